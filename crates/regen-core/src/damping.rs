@@ -1,0 +1,427 @@
+//! The damping module (MODEL.md §1): a DC motor braked through a switched circuit.
+//!
+//! Four schemes share one interface: for a command `u ∈ [0, 1]` the module yields the
+//! damping coefficient `d(u)` and the regeneration coefficient `P0(u)`, so that the
+//! damping torque is `d·q̇` and the power into the store is `P_rege = P0·q̇²`.
+//! Both depend on `q̇²` only (four-switch bidirectional circuit).
+
+use crate::error::{Result, RegenError, check_positive, check_range};
+
+/// Circuit parameters of the damping motor and its store (paper §II-B, §III-D).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorCircuit {
+    /// Torque constant `k_t` (= back-EMF constant `k_b`), Nm/A.
+    pub k_t: f64,
+    /// Motor terminal resistance `R_m`, Ω.
+    pub r_m: f64,
+    /// Load (store) resistance `R_l`, Ω.
+    pub r_l: f64,
+    /// Gear ratio `n_d` between the joint and the motor.
+    pub n_d: f64,
+}
+
+impl MotorCircuit {
+    /// Maxon A-max 22/110125 and the 25.3 Ω load resistor of the paper, with gear ratio `n_d`.
+    pub fn paper_hardware(n_d: f64) -> Self {
+        Self { k_t: 0.0212, r_m: 21.2, r_l: 25.3, n_d }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        check_positive("k_t", self.k_t)?;
+        check_positive("r_m", self.r_m)?;
+        check_positive("r_l", self.r_l)?;
+        check_positive("n_d", self.n_d)
+    }
+
+    /// `n_d² k_t²`, the numerator shared by every damping bound.
+    fn gain(&self) -> f64 {
+        (self.n_d * self.k_t).powi(2)
+    }
+
+    /// Maximum damping of dynamic braking, `n_d² k_t² / R_m`.
+    pub fn d1_bar(&self) -> f64 {
+        self.gain() / self.r_m
+    }
+
+    /// Maximum damping of regenerative braking, `n_d² k_t² / (R_m + R_l)`.
+    pub fn d2_bar(&self) -> f64 {
+        self.gain() / (self.r_m + self.r_l)
+    }
+
+    /// Share of the generated power that reaches the load, `R_l / (R_m + R_l)`.
+    pub fn alpha(&self) -> f64 {
+        self.r_l / (self.r_m + self.r_l)
+    }
+}
+
+/// The switching scheme of the module.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scheme {
+    /// Scheme 1: the motor shorted with duty `u`; nothing is harvested.
+    Dynamic,
+    /// Scheme 2: the motor on the load with duty `u`.
+    Regenerative,
+    /// Scheme 3: regenerative up to `u_r`, then blended with dynamic braking.
+    Hybrid,
+    /// A constant damping `d`, realised by the hybrid module (so it regenerates as the
+    /// hybrid module does at the command that gives this `d`). The command is ignored.
+    Fixed { d: f64 },
+}
+
+/// Where the hybrid scheme switches from pure regenerative to blended braking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SwitchOver {
+    /// A given `u_r ∈ (0, 1)`; the paper uses 0.5.
+    At(f64),
+    /// `u_r = d2_bar / d3_bar`, which makes `d(u) = d3_bar·u` exactly linear.
+    Linear,
+}
+
+/// Damping and regeneration coefficients at one command, with their derivatives in `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Coefficients {
+    /// Damping coefficient `d(u)`, Nms/rad.
+    pub d: f64,
+    pub d_u: f64,
+    pub d_uu: f64,
+    /// Regeneration coefficient `P0(u)`: `P_rege = P0·q̇²`, W·s²/rad².
+    pub p0: f64,
+    pub p0_u: f64,
+    pub p0_uu: f64,
+}
+
+/// PWM duty cycles of the two switches: `D_r` (load) and `D_d` (short).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DutyCycles {
+    pub d_r: f64,
+    pub d_d: f64,
+}
+
+/// A power and its partial derivatives in the command and the joint speed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PowerTerm {
+    pub value: f64,
+    pub d_u: f64,
+    pub d_qdot: f64,
+    pub d_uu: f64,
+    pub d_uqdot: f64,
+    pub d_qdotqdot: f64,
+}
+
+/// A damping module: bounds `(d2_bar, d3_bar, alpha)`, a scheme and the switch-over point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampingModule {
+    pub d2_bar: f64,
+    /// `d3_bar = d1_bar`, the maximum damping (all switches shorting the motor).
+    pub d3_bar: f64,
+    pub alpha: f64,
+    pub u_r: f64,
+    pub scheme: Scheme,
+    /// Width of the smoothing of the duty-cycle kink at `u_r` (0 = the exact module).
+    /// Only the optimiser's homotopy sets this; plants always run with 0.
+    pub smoothing: f64,
+}
+
+impl DampingModule {
+    /// Build from `(d2_bar, d3_bar, alpha)` directly (the pendulum study gives only these).
+    pub fn from_bounds(
+        d2_bar: f64,
+        d3_bar: f64,
+        alpha: f64,
+        scheme: Scheme,
+        switch_over: SwitchOver,
+    ) -> Result<Self> {
+        check_positive("d2_bar", d2_bar)?;
+        check_positive("d3_bar", d3_bar)?;
+        check_range("alpha", alpha, 0.0, 1.0)?;
+        if d2_bar > d3_bar {
+            return Err(RegenError::InvalidParameter {
+                name: "d2_bar".into(),
+                value: d2_bar,
+                reason: format!("must not exceed d3_bar = {d3_bar} (a load only adds resistance)"),
+            });
+        }
+        let u_r = match switch_over {
+            SwitchOver::At(u_r) => u_r,
+            SwitchOver::Linear => d2_bar / d3_bar,
+        };
+        if !(u_r.is_finite() && u_r > 0.0 && u_r < 1.0) {
+            return Err(RegenError::InvalidParameter {
+                name: "u_r".into(),
+                value: u_r,
+                reason: "must lie in (0, 1)".into(),
+            });
+        }
+        let module = Self { d2_bar, d3_bar, alpha, u_r, scheme, smoothing: 0.0 };
+        if let Scheme::Fixed { d } = scheme {
+            check_range("d", d, 0.0, module.hybrid_max_damping())?;
+        }
+        Ok(module)
+    }
+
+    /// Build from the motor's circuit parameters.
+    pub fn from_circuit(circuit: &MotorCircuit, scheme: Scheme, switch_over: SwitchOver) -> Result<Self> {
+        circuit.validate()?;
+        Self::from_bounds(circuit.d2_bar(), circuit.d1_bar(), circuit.alpha(), scheme, switch_over)
+    }
+
+    /// The same module with its kink smoothed over a width `eps` (for the optimiser only).
+    pub fn smoothed(mut self, eps: f64) -> Self {
+        self.smoothing = eps.max(0.0);
+        self
+    }
+
+    pub fn d1_bar(&self) -> f64 {
+        self.d3_bar
+    }
+
+    /// The damping of the hybrid module at `u = 1`: `d2_bar + alpha·d3_bar`.
+    /// It equals `d3_bar` when the bounds come from one circuit (`d2 = (1 − alpha)·d3`).
+    pub fn hybrid_max_damping(&self) -> f64 {
+        self.d2_bar + self.alpha * self.d3_bar
+    }
+
+    /// The damping range this module can realise, `[0, d_max]`.
+    pub fn max_damping(&self) -> f64 {
+        match self.scheme {
+            Scheme::Dynamic => self.d3_bar,
+            Scheme::Regenerative => self.d2_bar,
+            Scheme::Hybrid => self.hybrid_max_damping(),
+            Scheme::Fixed { d } => d,
+        }
+    }
+
+    /// The hybrid command that realises damping `d` (inverse of the hybrid `d(u)`).
+    pub fn hybrid_command_for(&self, d: f64) -> f64 {
+        let d = d.clamp(0.0, self.hybrid_max_damping());
+        if d <= self.d2_bar {
+            self.u_r * d / self.d2_bar
+        } else {
+            self.u_r + (1.0 - self.u_r) * (d - self.d2_bar) / (self.alpha * self.d3_bar)
+        }
+    }
+
+    /// Duty cycles of the load switch (`D_r`) and the short switch (`D_d`) for command `u`.
+    pub fn duty_cycles(&self, u: f64) -> DutyCycles {
+        let u = u.clamp(0.0, 1.0);
+        match self.scheme {
+            Scheme::Dynamic => DutyCycles { d_r: 0.0, d_d: u },
+            Scheme::Regenerative => DutyCycles { d_r: u, d_d: 0.0 },
+            Scheme::Hybrid => {
+                let (d_r, d_d) = self.hybrid_duties(u, 0.0);
+                DutyCycles { d_r: d_r[0], d_d: d_d[0] }
+            }
+            Scheme::Fixed { d } => {
+                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0);
+                DutyCycles { d_r: d_r[0], d_d: d_d[0] }
+            }
+        }
+    }
+
+    /// Hybrid duty cycles (eq. D1D2) as `[value, d/du, d²/du²]`, optionally smoothed.
+    ///
+    /// With `z = u − u_r` and `ramp(z) = max(z, 0)`: `D_r = (u − ramp(z))/u_r`,
+    /// `D_d = ramp(z)/(1 − u_r)`. Smoothing replaces `ramp` by `(z + √(z² + ε²))/2`.
+    fn hybrid_duties(&self, u: f64, eps: f64) -> ([f64; 3], [f64; 3]) {
+        let z = u - self.u_r;
+        let ramp = if eps > 0.0 {
+            let s = (z * z + eps * eps).sqrt();
+            [0.5 * (z + s), 0.5 * (1.0 + z / s), 0.5 * eps * eps / (s * s * s)]
+        } else if z > 0.0 {
+            [z, 1.0, 0.0]
+        } else {
+            [0.0, 0.0, 0.0]
+        };
+        let d_r = [(u - ramp[0]) / self.u_r, (1.0 - ramp[1]) / self.u_r, -ramp[2] / self.u_r];
+        let k = 1.0 / (1.0 - self.u_r);
+        let d_d = [ramp[0] * k, ramp[1] * k, ramp[2] * k];
+        (d_r, d_d)
+    }
+
+    /// Damping and regeneration coefficients at command `u` (saturated to `[0, 1]`,
+    /// as a PWM duty cycle saturates; outside the range the derivatives are zero).
+    pub fn coefficients(&self, u: f64) -> Coefficients {
+        let inside = (0.0..=1.0).contains(&u);
+        let u = u.clamp(0.0, 1.0);
+        let g = if inside { 1.0 } else { 0.0 };
+        match self.scheme {
+            Scheme::Dynamic => Coefficients { d: self.d3_bar * u, d_u: g * self.d3_bar, ..Default::default() },
+            Scheme::Regenerative => Coefficients {
+                d: self.d2_bar * u,
+                d_u: g * self.d2_bar,
+                p0: self.alpha * self.d2_bar * u,
+                p0_u: g * self.alpha * self.d2_bar,
+                ..Default::default()
+            },
+            Scheme::Hybrid => {
+                let (d_r, d_d) = self.hybrid_duties(u, self.smoothing);
+                let (a, b) = (self.d2_bar, self.alpha * self.d3_bar);
+                let c = self.alpha * self.d2_bar;
+                Coefficients {
+                    d: a * d_r[0] + b * d_d[0],
+                    d_u: g * (a * d_r[1] + b * d_d[1]),
+                    d_uu: g * (a * d_r[2] + b * d_d[2]),
+                    p0: c * (d_r[0] - d_d[0]),
+                    p0_u: g * c * (d_r[1] - d_d[1]),
+                    p0_uu: g * c * (d_r[2] - d_d[2]),
+                }
+            }
+            Scheme::Fixed { d } => {
+                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0);
+                Coefficients { d, p0: self.alpha * self.d2_bar * (d_r[0] - d_d[0]), ..Default::default() }
+            }
+        }
+    }
+
+    /// Regeneration power `P_rege = P0(u)·q̇²` and its derivatives.
+    pub fn rege_power(&self, u: f64, qdot: f64) -> PowerTerm {
+        Self::quadratic_in_speed(self.coefficients(u), qdot, |c| (c.p0, c.p0_u, c.p0_uu))
+    }
+
+    /// Mechanical power absorbed by the damper, `d(u)·q̇²`, and its derivatives.
+    pub fn damping_power(&self, u: f64, qdot: f64) -> PowerTerm {
+        Self::quadratic_in_speed(self.coefficients(u), qdot, |c| (c.d, c.d_u, c.d_uu))
+    }
+
+    fn quadratic_in_speed(c: Coefficients, qdot: f64, pick: impl Fn(&Coefficients) -> (f64, f64, f64)) -> PowerTerm {
+        let (v, v_u, v_uu) = pick(&c);
+        let w = qdot * qdot;
+        PowerTerm {
+            value: v * w,
+            d_u: v_u * w,
+            d_qdot: 2.0 * v * qdot,
+            d_uu: v_uu * w,
+            d_uqdot: 2.0 * v_u * qdot,
+            d_qdotqdot: 2.0 * v,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hardware(scheme: Scheme) -> DampingModule {
+        DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), scheme, SwitchOver::At(0.5)).unwrap()
+    }
+
+    #[test]
+    fn hardware_bounds_match_the_spec() {
+        let c = MotorCircuit::paper_hardware(40.0);
+        assert!((c.d1_bar() - 0.03392).abs() < 1e-5, "{}", c.d1_bar());
+        assert!((c.d2_bar() - 0.015465).abs() < 1e-6, "{}", c.d2_bar());
+        assert!((c.alpha() - 0.5441).abs() < 1e-4, "{}", c.alpha());
+    }
+
+    #[test]
+    fn scheme_formulas() {
+        let c = MotorCircuit::paper_hardware(40.0);
+        let (d1, d2, a) = (c.d1_bar(), c.d2_bar(), c.alpha());
+        for &u in &[0.0, 0.13, 0.5, 0.77, 1.0] {
+            let dynm = hardware(Scheme::Dynamic).coefficients(u);
+            assert!((dynm.d - d1 * u).abs() < 1e-15 && dynm.p0 == 0.0);
+            let reg = hardware(Scheme::Regenerative).coefficients(u);
+            assert!((reg.d - d2 * u).abs() < 1e-15 && (reg.p0 - a * d2 * u).abs() < 1e-15);
+            let hyb = hardware(Scheme::Hybrid);
+            let DutyCycles { d_r, d_d } = hyb.duty_cycles(u);
+            let (er, ed) = if u <= 0.5 { (u / 0.5, 0.0) } else { (1.0, (u - 0.5) / 0.5) };
+            assert!((d_r - er).abs() < 1e-15 && (d_d - ed).abs() < 1e-15);
+            let h = hyb.coefficients(u);
+            assert!((h.d - (d2 * er + a * d1 * ed)).abs() < 1e-15);
+            assert!((h.p0 - a * d2 * (er - ed)).abs() < 1e-15);
+        }
+        // The shortcut d = d3·u does not hold with the hardware's u_r = 0.5 ...
+        let h = hardware(Scheme::Hybrid).coefficients(0.5);
+        assert!((h.d - d1 * 0.5).abs() > 1e-4);
+        // ... but holds exactly with the linear switch-over.
+        let lin = DampingModule::from_circuit(&c, Scheme::Hybrid, SwitchOver::Linear).unwrap();
+        assert!((lin.u_r - 0.456).abs() < 1e-3);
+        for &u in &[0.1, 0.456, 0.8, 1.0] {
+            assert!((lin.coefficients(u).d - d1 * u).abs() < 1e-12);
+        }
+        assert!((hardware(Scheme::Hybrid).coefficients(1.0).d - d1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rege_power_peaks_at_switch_over() {
+        let m = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.3)).unwrap();
+        let peak = m.rege_power(0.3, 2.0).value;
+        assert!((peak - 0.5 * 25.0 * 4.0).abs() < 1e-12);
+        for i in 0..=100 {
+            let u = i as f64 / 100.0;
+            assert!(m.rege_power(u, 2.0).value <= peak + 1e-12);
+        }
+        assert!(m.rege_power(1.0, 2.0).value.abs() < 1e-12);
+    }
+
+    #[test]
+    fn bidirectional_symmetry() {
+        for scheme in [Scheme::Dynamic, Scheme::Regenerative, Scheme::Hybrid, Scheme::Fixed { d: 0.02 }] {
+            let m = hardware(scheme);
+            for &u in &[0.2, 0.5, 0.9] {
+                for &w in &[0.3, 4.0] {
+                    let (p, n) = (m.rege_power(u, w), m.rege_power(u, -w));
+                    assert_eq!(p.value, n.value);
+                    assert_eq!(p.d_u, n.d_u);
+                    assert_eq!(p.d_qdot, -n.d_qdot);
+                    assert!(p.value >= 0.0);
+                    assert_eq!(m.damping_power(u, w).value, m.damping_power(u, -w).value);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fixed_scheme_regenerates_as_the_hybrid_module() {
+        let m = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 25.0 }, SwitchOver::At(0.5)).unwrap();
+        let c = m.coefficients(0.9);
+        assert_eq!(c.d, 25.0);
+        assert!((c.p0 - 12.5).abs() < 1e-12 && c.d_u == 0.0);
+        let crit = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 20.0 }, SwitchOver::At(0.5)).unwrap();
+        assert!((crit.coefficients(0.0).p0 - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences() {
+        let h = 1e-6;
+        for scheme in [Scheme::Dynamic, Scheme::Regenerative, Scheme::Hybrid] {
+            for eps in [0.0, 0.05] {
+                let m = hardware(scheme).smoothed(eps);
+                for &u in &[0.1, 0.37, 0.62, 0.93] {
+                    for &w in &[-1.5, 0.7] {
+                        let p = m.rege_power(u, w);
+                        let fd_u = (m.rege_power(u + h, w).value - m.rege_power(u - h, w).value) / (2.0 * h);
+                        let fd_w = (m.rege_power(u, w + h).value - m.rege_power(u, w - h).value) / (2.0 * h);
+                        assert!((p.d_u - fd_u).abs() < 1e-7, "{scheme:?} {u} {p:?} {fd_u}");
+                        assert!((p.d_qdot - fd_w).abs() < 1e-7);
+                        let fd_uu = (m.rege_power(u + h, w).d_u - m.rege_power(u - h, w).d_u) / (2.0 * h);
+                        assert!((p.d_uu - fd_uu).abs() < 1e-5 * (1.0 + fd_uu.abs()));
+                        let c = m.coefficients(u);
+                        let fd_d = (m.coefficients(u + h).d - m.coefficients(u - h).d) / (2.0 * h);
+                        assert!((c.d_u - fd_d).abs() < 1e-8);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn smoothing_approaches_the_exact_module() {
+        let exact = hardware(Scheme::Hybrid);
+        let smooth = exact.smoothed(1e-4);
+        for &u in &[0.0, 0.2, 0.5, 0.8, 1.0] {
+            assert!((exact.coefficients(u).p0 - smooth.coefficients(u).p0).abs() <= 2.0e-4 * exact.alpha * exact.d2_bar / exact.u_r);
+        }
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        assert!(DampingModule::from_bounds(-1.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
+        assert!(DampingModule::from_bounds(25.0, 50.0, f64::NAN, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
+        assert!(DampingModule::from_bounds(60.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
+        assert!(DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(1.0)).is_err());
+        assert!(DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 80.0 }, SwitchOver::At(0.5)).is_err());
+        let bad = MotorCircuit { r_m: 0.0, ..MotorCircuit::paper_hardware(20.0) };
+        assert!(DampingModule::from_circuit(&bad, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
+    }
+}
