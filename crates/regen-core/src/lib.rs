@@ -5,5 +5,8 @@
 
 pub mod damping;
 pub mod error;
+pub mod integrator;
+pub mod models;
+pub mod simulate;
 
 pub use error::{RegenError, Result};

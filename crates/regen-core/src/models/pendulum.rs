@@ -1,0 +1,109 @@
+//! Pendulum driven by an ideal VIA (MODEL.md §3):
+//! `m l² q̈ + b q̇ = k(u2)·(u1 − q) − d(u3)·q̇`, `k(u2) = k_max·u2`.
+//! State `(q, q̇)`, control `(u1, u2, u3)`: equilibrium, stiffness and damping commands.
+
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
+
+use super::{Dynamics, EnergyFlows};
+use crate::damping::DampingModule;
+use crate::error::{Result, check_non_negative, check_positive};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PendulumParams {
+    /// Mass, kg.
+    pub m: f64,
+    /// Length, m.
+    pub l: f64,
+    /// Viscous friction, Nms/rad.
+    pub b: f64,
+    /// Maximum stiffness `k̄`, Nm/rad.
+    pub k_max: f64,
+}
+
+impl Default for PendulumParams {
+    /// The paper's §IV values.
+    fn default() -> Self {
+        Self { m: 1.0, l: 1.0, b: 0.01, k_max: 200.0 }
+    }
+}
+
+impl PendulumParams {
+    pub fn validate(&self) -> Result<()> {
+        check_positive("m", self.m)?;
+        check_positive("l", self.l)?;
+        check_non_negative("b", self.b)?;
+        check_positive("k_max", self.k_max)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pendulum {
+    pub params: PendulumParams,
+    pub damper: DampingModule,
+}
+
+impl Pendulum {
+    pub fn new(params: PendulumParams, damper: DampingModule) -> Result<Self> {
+        params.validate()?;
+        Ok(Self { params, damper })
+    }
+
+    pub fn inertia(&self) -> f64 {
+        self.params.m * self.params.l * self.params.l
+    }
+
+    pub fn stiffness(&self, u: &Vector3<f64>) -> f64 {
+        self.params.k_max * u[1]
+    }
+
+    /// Torque of the ideal VIA's spring on the link, `k(u2)·(u1 − q)`.
+    pub fn spring_torque(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> f64 {
+        self.stiffness(u) * (u[0] - x[0])
+    }
+}
+
+/// Indices of [`Pendulum`]'s energy flows.
+pub mod flow {
+    pub const ACTUATOR: usize = 0;
+    pub const REGE: usize = 1;
+    pub const DAMPER: usize = 2;
+    pub const FRICTION: usize = 3;
+}
+
+impl Dynamics<2, 3> for Pendulum {
+    #[inline]
+    fn derivative(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> Vector2<f64> {
+        let d = self.damper.coefficients(u[2]).d;
+        let acc = (self.spring_torque(x, u) - (self.params.b + d) * x[1]) / self.inertia();
+        Vector2::new(x[1], acc)
+    }
+
+    #[inline]
+    fn linearize(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 3>) {
+        let c = self.damper.coefficients(u[2]);
+        let inv = 1.0 / self.inertia();
+        let k = self.stiffness(u);
+        let f = Vector2::new(x[1], (k * (u[0] - x[0]) - (self.params.b + c.d) * x[1]) * inv);
+        let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -k * inv, -(self.params.b + c.d) * inv);
+        let b = SMatrix::<f64, 2, 3>::new(
+            0.0,
+            0.0,
+            0.0,
+            k * inv,
+            self.params.k_max * (u[0] - x[0]) * inv,
+            -c.d_u * x[1] * inv,
+        );
+        (f, a, b)
+    }
+}
+
+impl EnergyFlows<2, 3, 4> for Pendulum {
+    const NAMES: [&'static str; 4] = ["P_actuator", "P_rege", "P_damper", "P_friction"];
+
+    #[inline]
+    fn powers(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> SVector<f64, 4> {
+        let c = self.damper.coefficients(u[2]);
+        let w2 = x[1] * x[1];
+        SVector::<f64, 4>::new(self.spring_torque(x, u) * x[1], c.p0 * w2, c.d * w2, self.params.b * w2)
+    }
+}
