@@ -7,6 +7,8 @@ pub mod damping;
 pub mod error;
 pub mod integrator;
 pub mod models;
+pub mod metrics;
 pub mod simulate;
+pub mod targets;
 
 pub use error::{RegenError, Result};
