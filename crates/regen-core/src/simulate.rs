@@ -73,3 +73,9 @@ where
     }
     Ok(Trajectory { states, controls: controls.to_vec(), energies, dt: rk4.dt })
 }
+
+/// The control applied at grid point `k` (the last point reuses the last control, as a
+/// zero-order hold that is still engaged at the end of the horizon).
+pub fn control_at<const NU: usize>(controls: &[SVector<f64, NU>], k: usize) -> SVector<f64, NU> {
+    controls[k.min(controls.len().saturating_sub(1))]
+}

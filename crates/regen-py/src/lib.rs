@@ -1,1 +1,16 @@
-//! placeholder replaced below
+//! `regendamp._core`: the thin pyo3 layer over `regen-core`. Conversion and errors only;
+//! the physics lives in the core crate, orchestration in the Python package.
+
+mod convert;
+mod errors;
+mod experiments;
+mod functions;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("BUILD_PROFILE", if cfg!(debug_assertions) { "debug" } else { "release" })?;
+    functions::register(m)
+}

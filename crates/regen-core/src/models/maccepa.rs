@@ -272,3 +272,38 @@ impl EnergyFlows<6, 3, 7> for Maccepa {
         ])
     }
 }
+
+/// What a sensor suite would read at one sample: derived quantities of `(x, u)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    pub qddot: f64,
+    pub spring_torque: f64,
+    pub spring_force: f64,
+    pub stiffness: f64,
+    pub spring_energy: f64,
+    pub damping: f64,
+    pub p_rege: f64,
+    pub p_in1: f64,
+    pub p_in2: f64,
+    pub p_out: f64,
+}
+
+impl Maccepa {
+    pub fn observe(&self, x: &State, u: &Control) -> Observation {
+        let sp = self.spring_at(x);
+        let c = self.damper.coefficients(u[2]);
+        let pw = self.powers(x, u);
+        Observation {
+            qddot: self.joint_acceleration(x, u),
+            spring_torque: sp.torque,
+            spring_force: sp.force,
+            stiffness: sp.stiffness,
+            spring_energy: sp.energy,
+            damping: c.d,
+            p_rege: pw[flow::P_REGE],
+            p_in1: pw[flow::P_IN1],
+            p_in2: pw[flow::P_IN2],
+            p_out: pw[flow::P_OUT],
+        }
+    }
+}

@@ -107,3 +107,26 @@ impl EnergyFlows<2, 3, 4> for Pendulum {
         SVector::<f64, 4>::new(self.spring_torque(x, u) * x[1], c.p0 * w2, c.d * w2, self.params.b * w2)
     }
 }
+
+/// Derived quantities of the pendulum at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    pub qddot: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub p_rege: f64,
+    pub p_actuator: f64,
+}
+
+impl Pendulum {
+    pub fn observe(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> Observation {
+        let c = self.damper.coefficients(u[2]);
+        Observation {
+            qddot: self.derivative(x, u)[1],
+            stiffness: self.stiffness(u),
+            damping: c.d,
+            p_rege: c.p0 * x[1] * x[1],
+            p_actuator: self.spring_torque(x, u) * x[1],
+        }
+    }
+}

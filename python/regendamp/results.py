@@ -1,0 +1,117 @@
+"""Result folders: metadata manifests and writes that never leave half a file behind."""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from . import _core
+from .errors import InvalidInput
+
+
+def prepare_output_dir(path: Path) -> Path:
+    """Create `path` if needed and check that it is a writable folder, before any work."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InvalidInput(f"output path {path} exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise InvalidInput(f"cannot write to output folder {path}: {exc.strerror or exc}") from exc
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(target: Path) -> Iterator[Path]:
+    """Yield a temporary path next to `target`; on success it replaces `target` at once."""
+    target = Path(target)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def write_csv(df: Any, target: Path) -> None:
+    with atomic_path(target) as tmp:
+        df.to_csv(tmp, index=False)
+
+
+def write_json(obj: Any, target: Path) -> None:
+    with atomic_path(target) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
+
+
+def save_figure(fig: Any, target: Path, **kwargs: Any) -> None:
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format=Path(target).suffix.lstrip("."), **kwargs)
+
+
+def _jsonable(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _git_state() -> dict[str, Any]:
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain"], capture_output=True, text=True, timeout=5, check=True
+            ).stdout.strip()
+        )
+        return {"git_sha": sha, "git_dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"git_sha": None, "git_dirty": None}
+
+
+def metadata(command: str, parameters: dict[str, Any], seed: int | None, started: _dt.datetime) -> dict[str, Any]:
+    """The manifest every result file set carries: what made it, with what, when."""
+    import matplotlib
+    import numpy
+    import pandas
+
+    from . import __version__
+
+    return {
+        "command": command,
+        "argv": sys.argv,
+        "regendamp_version": __version__,
+        "core_version": _core.__version__,
+        "build_profile": _core.BUILD_PROFILE,
+        "seed": seed,
+        "parameters": parameters,
+        "started": started.isoformat(timespec="seconds"),
+        "finished": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "numpy": numpy.__version__,
+        "pandas": pandas.__version__,
+        "matplotlib": matplotlib.__version__,
+        **_git_state(),
+    }
+
+
+def now() -> _dt.datetime:
+    return _dt.datetime.now(_dt.UTC)
