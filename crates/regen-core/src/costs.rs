@@ -1,0 +1,187 @@
+//! The cost functions of the paper's two tasks, with analytic gradients and Hessians.
+
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
+
+use crate::damping::DampingModule;
+use crate::ilqr::{RunningExpansion, TerminalExpansion};
+use crate::models::maccepa::{Maccepa, State};
+use crate::ocp::StageCost;
+
+/// Pendulum reaching (MODEL.md §3):
+/// `l = w1 (q − q*)² + w2 (u1 − q*)² + w3 u2² − w4 P_rege(u3, q̇)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PendulumCost {
+    pub target: f64,
+    pub weights: [f64; 4],
+    /// The damper whose regeneration the last term rewards (the plant's own).
+    pub damper: DampingModule,
+    /// Weight of an optional terminal term `w_T (q_N − q*)²`.
+    pub terminal_weight: f64,
+}
+
+impl StageCost<2, 3> for PendulumCost {
+    #[inline]
+    fn running(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> f64 {
+        let [w1, w2, w3, w4] = self.weights;
+        let p = self.damper.rege_power(u[2], x[1]).value;
+        w1 * (x[0] - self.target).powi(2) + w2 * (u[0] - self.target).powi(2) + w3 * u[1] * u[1] - w4 * p
+    }
+
+    fn running_expansion(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> RunningExpansion<2, 3> {
+        let [w1, w2, w3, w4] = self.weights;
+        let p = self.damper.rege_power(u[2], x[1]);
+        let e = x[0] - self.target;
+        let mut lux = SMatrix::<f64, 3, 2>::zeros();
+        lux[(2, 1)] = -w4 * p.d_uqdot;
+        RunningExpansion {
+            l: self.running(x, u),
+            lx: Vector2::new(2.0 * w1 * e, -w4 * p.d_qdot),
+            lu: Vector3::new(2.0 * w2 * (u[0] - self.target), 2.0 * w3 * u[1], -w4 * p.d_u),
+            lxx: SMatrix::<f64, 2, 2>::new(2.0 * w1, 0.0, 0.0, -w4 * p.d_qdotqdot),
+            luu: SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(2.0 * w2, 2.0 * w3, -w4 * p.d_uu)),
+            lux,
+        }
+    }
+
+    fn terminal(&self, x: &Vector2<f64>) -> f64 {
+        self.terminal_weight * (x[0] - self.target).powi(2)
+    }
+
+    fn terminal_expansion(&self, x: &Vector2<f64>) -> TerminalExpansion<2> {
+        let w = self.terminal_weight;
+        TerminalExpansion {
+            l: self.terminal(x),
+            lx: Vector2::new(2.0 * w * (x[0] - self.target), 0.0),
+            lxx: SMatrix::<f64, 2, 2>::new(2.0 * w, 0.0, 0.0, 0.0),
+        }
+    }
+}
+
+/// Consecutive reaching with MACCEPA-VD (MODEL.md §4, eq. j-consecutive-reaching):
+/// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReachCost {
+    pub target: f64,
+    pub weights: [f64; 4],
+    /// The damping command that maximises regeneration (the paper's 0.5).
+    pub u3_ref: f64,
+    pub terminal_weight: f64,
+    /// The plant whose spring force is penalised.
+    pub plant: Maccepa,
+}
+
+impl StageCost<6, 3> for ReachCost {
+    #[inline]
+    fn running(&self, x: &State, u: &Vector3<f64>) -> f64 {
+        let [w1, w2, w3, w4] = self.weights;
+        let f = self.plant.spring_at(x).force;
+        w1 * (x[0] - self.target).powi(2) + w2 * f * f + w3 * (u[2] - self.u3_ref).powi(2) + w4 * u.norm_squared()
+    }
+
+    fn running_expansion(&self, x: &State, u: &Vector3<f64>) -> RunningExpansion<6, 3> {
+        let [w1, w2, w3, w4] = self.weights;
+        let sp = self.plant.spring_at(x);
+        let kappa = self.plant.params.kappa;
+        // F_s = κ (A(θ1 − q) − D + r θ2): gradient and Hessian in x.
+        let mut gf = State::zeros();
+        gf[0] = -kappa * sp.a_phi;
+        gf[2] = kappa * sp.a_phi;
+        gf[3] = kappa * self.plant.params.r_drum;
+        let h = kappa * sp.a_phiphi;
+        let mut hf = SMatrix::<f64, 6, 6>::zeros();
+        hf[(0, 0)] = h;
+        hf[(0, 2)] = -h;
+        hf[(2, 0)] = -h;
+        hf[(2, 2)] = h;
+        let mut lx = gf * (2.0 * w2 * sp.force);
+        lx[0] += 2.0 * w1 * (x[0] - self.target);
+        let mut lxx = (gf * gf.transpose() + hf * sp.force) * (2.0 * w2);
+        lxx[(0, 0)] += 2.0 * w1;
+        let mut lu = u * (2.0 * w4);
+        lu[2] += 2.0 * w3 * (u[2] - self.u3_ref);
+        let mut luu = SMatrix::<f64, 3, 3>::identity() * (2.0 * w4);
+        luu[(2, 2)] += 2.0 * w3;
+        RunningExpansion { l: self.running(x, u), lx, lu, lxx, luu, lux: SMatrix::zeros() }
+    }
+
+    fn terminal(&self, x: &State) -> f64 {
+        self.terminal_weight * (x[0] - self.target).powi(2)
+    }
+
+    fn terminal_expansion(&self, x: &State) -> TerminalExpansion<6> {
+        let w = self.terminal_weight;
+        let mut lx = State::zeros();
+        lx[0] = 2.0 * w * (x[0] - self.target);
+        let mut lxx = SMatrix::<f64, 6, 6>::zeros();
+        lxx[(0, 0)] = 2.0 * w;
+        TerminalExpansion { l: self.terminal(x), lx, lxx }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::damping::{MotorCircuit, Scheme, SwitchOver};
+    use crate::models::maccepa::MaccepaParams;
+
+    fn check_expansion<C: StageCost<NX, NU>, const NX: usize, const NU: usize>(
+        c: &C,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) {
+        let h = 1e-5;
+        let e = c.running_expansion(x, u);
+        assert!((e.l - c.running(x, u)).abs() < 1e-14);
+        let gx = |x: &SVector<f64, NX>| c.running_expansion(x, u).lx;
+        let gu = |u: &SVector<f64, NU>| c.running_expansion(x, u).lu;
+        for j in 0..NX {
+            let mut d = SVector::<f64, NX>::zeros();
+            d[j] = h;
+            let fd = (c.running(&(x + d), u) - c.running(&(x - d), u)) / (2.0 * h);
+            assert!((e.lx[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()), "lx[{j}] {} vs {fd}", e.lx[j]);
+            let col = (gx(&(x + d)) - gx(&(x - d))) / (2.0 * h);
+            for i in 0..NX {
+                assert!((e.lxx[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()), "lxx[{i},{j}]");
+            }
+            let colu = (c.running_expansion(&(x + d), u).lu - c.running_expansion(&(x - d), u).lu) / (2.0 * h);
+            for i in 0..NU {
+                assert!((e.lux[(i, j)] - colu[i]).abs() < 1e-5 * (1.0 + colu[i].abs()), "lux[{i},{j}]");
+            }
+        }
+        for j in 0..NU {
+            let mut d = SVector::<f64, NU>::zeros();
+            d[j] = h;
+            let fd = (c.running(x, &(u + d)) - c.running(x, &(u - d))) / (2.0 * h);
+            assert!((e.lu[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()), "lu[{j}] {} vs {fd}", e.lu[j]);
+            let col = (gu(&(u + d)) - gu(&(u - d))) / (2.0 * h);
+            for i in 0..NU {
+                assert!((e.luu[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()), "luu[{i},{j}]");
+            }
+        }
+    }
+
+    #[test]
+    fn pendulum_cost_derivatives_match_finite_differences() {
+        for eps in [0.0, 0.05] {
+            let damper = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap().smoothed(eps);
+            let c = PendulumCost { target: 1.0, weights: [1000.0, 1.0, 1.0, 0.01], damper, terminal_weight: 3.0 };
+            for &(q, w, u3) in &[(0.2, 1.5, 0.3), (1.3, -2.0, 0.8), (0.9, 0.4, 0.55)] {
+                check_expansion(&c, &Vector2::new(q, w), &Vector3::new(1.0, 0.4, u3));
+            }
+        }
+    }
+
+    #[test]
+    fn reach_cost_derivatives_match_finite_differences() {
+        let damper =
+            DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
+        let plant = Maccepa::new(MaccepaParams::default(), damper).unwrap();
+        let c = ReachCost { target: 0.7, weights: [1000.0, 1.0, 500.0, 1e-6], u3_ref: 0.5, terminal_weight: 0.0, plant };
+        for x in [
+            State::from([0.1, 0.5, 0.6, 0.5, 1.0, -0.3]),
+            State::from([-0.8, -2.0, 0.2, 1.0, 0.0, 0.0]),
+        ] {
+            check_expansion(&c, &x, &Vector3::new(0.3, 0.9, 0.2));
+        }
+    }
+}

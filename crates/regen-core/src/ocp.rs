@@ -1,0 +1,164 @@
+//! Optimal control problems: a model discretised by RK4, a stage cost and box bounds,
+//! assembled into an [`ilqr::Problem`](crate::ilqr::Problem); and the smoothing homotopy
+//! that carries a solution across the hybrid damper's kink at `u_r` (MODEL.md §3).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Result, RegenError};
+use crate::ilqr::{self, IlqrOptions, Problem, RunningExpansion, Solution, Status, TerminalExpansion, Workspace};
+use crate::integrator::Rk4;
+use crate::models::Dynamics;
+
+/// A running cost `l(x, u)` (per unit time) and a terminal cost `φ(x)`, with analytic
+/// second-order expansions.
+pub trait StageCost<const NX: usize, const NU: usize>: Sync {
+    fn running(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64;
+    fn running_expansion(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU>;
+    fn terminal(&self, _x: &SVector<f64, NX>) -> f64 {
+        0.0
+    }
+    fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
+        TerminalExpansion { l: self.terminal(x), lx: SVector::zeros(), lxx: SMatrix::zeros() }
+    }
+}
+
+/// Box bounds on the controls; `lo == hi` fixes a component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds<const NU: usize> {
+    pub lo: SVector<f64, NU>,
+    pub hi: SVector<f64, NU>,
+}
+
+impl<const NU: usize> Bounds<NU> {
+    pub fn new(lo: SVector<f64, NU>, hi: SVector<f64, NU>) -> Result<Self> {
+        for i in 0..NU {
+            if !(lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
+                return Err(RegenError::InvalidInput(format!(
+                    "control bound {i}: [{}, {}] must be finite with lo <= hi",
+                    lo[i], hi[i]
+                )));
+            }
+        }
+        Ok(Self { lo, hi })
+    }
+
+    /// The same bounds with component `i` fixed at `value`.
+    pub fn fix(mut self, i: usize, value: f64) -> Self {
+        self.lo[i] = value;
+        self.hi[i] = value;
+        self
+    }
+
+    pub fn clamp(&self, u: &SVector<f64, NU>) -> SVector<f64, NU> {
+        u.zip_zip_map(&self.lo, &self.hi, |v, l, h| v.clamp(l, h))
+    }
+}
+
+/// `min Σ_k dt·l(x_k, u_k) + φ(x_N)` subject to `x_{k+1} = RK4(x_k, u_k)` and bounds.
+#[derive(Debug, Clone)]
+pub struct Ocp<M, C, const NU: usize> {
+    pub model: M,
+    pub cost: C,
+    pub rk4: Rk4,
+    pub horizon: usize,
+    pub bounds: Bounds<NU>,
+}
+
+impl<M, C, const NX: usize, const NU: usize> Problem<NX, NU> for Ocp<M, C, NU>
+where
+    M: Dynamics<NX, NU>,
+    C: StageCost<NX, NU>,
+{
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    #[inline]
+    fn step(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX> {
+        self.rk4.step(&self.model, x, u)
+    }
+
+    #[inline]
+    fn step_linearized(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.rk4.step_linearized(&self.model, x, u)
+    }
+
+    #[inline]
+    fn running_cost(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        self.rk4.dt * self.cost.running(x, u)
+    }
+
+    #[inline]
+    fn running_expansion(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU> {
+        let e = self.cost.running_expansion(x, u);
+        let dt = self.rk4.dt;
+        RunningExpansion { l: e.l * dt, lx: e.lx * dt, lu: e.lu * dt, lxx: e.lxx * dt, luu: e.luu * dt, lux: e.lux * dt }
+    }
+
+    fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64 {
+        self.cost.terminal(x)
+    }
+
+    fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
+        self.cost.terminal_expansion(x)
+    }
+
+    fn control_bounds(&self, _k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        (self.bounds.lo, self.bounds.hi)
+    }
+}
+
+/// The outcome of a homotopy: the exact problem's solution and the work spent on the way.
+#[derive(Debug, Clone)]
+pub struct HomotopySolution<const NX: usize, const NU: usize> {
+    /// Solution of the last (exact) stage.
+    pub solution: Solution<NX, NU>,
+    /// Iterations summed over all stages.
+    pub iterations: usize,
+    /// Final cost of each stage, in order.
+    pub stage_costs: Vec<f64>,
+}
+
+/// Solve a sequence of problems `build(ε)` for `ε` in `schedule`, each warm-started from
+/// the previous solution. The schedule should end at 0 (the exact problem).
+///
+/// Why: the hybrid module's `P_rege` (and, with `u_r ≠ d2/d3`, its `d`) has a kink at
+/// `u_r` where the optimum sits; one-sided derivatives stall a Newton-type method there,
+/// while the smoothed problems lead it to the kink.
+pub fn solve_homotopy<P, F, const NX: usize, const NU: usize>(
+    build: F,
+    schedule: &[f64],
+    x0: &SVector<f64, NX>,
+    u_init: &[SVector<f64, NU>],
+    options: &IlqrOptions,
+    workspace: &mut Workspace<NX, NU>,
+) -> Result<HomotopySolution<NX, NU>>
+where
+    P: Problem<NX, NU>,
+    F: Fn(f64) -> P,
+{
+    let schedule: &[f64] = if schedule.is_empty() { &[0.0] } else { schedule };
+    let mut u = u_init.to_vec();
+    let mut iterations = 0;
+    let mut stage_costs = Vec::with_capacity(schedule.len());
+    let mut last = None;
+    for &eps in schedule {
+        let problem = build(eps);
+        let sol = ilqr::solve(&problem, x0, &u, options, workspace)?;
+        iterations += sol.iterations;
+        stage_costs.push(sol.cost);
+        let failed = matches!(sol.status, Status::NonFinite);
+        u.clone_from(&sol.u);
+        last = Some(sol);
+        if failed {
+            break;
+        }
+    }
+    let solution = last.expect("the schedule has at least one stage");
+    Ok(HomotopySolution { solution, iterations, stage_costs })
+}
