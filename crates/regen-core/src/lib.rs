@@ -5,5 +5,6 @@
 
 pub mod damping;
 pub mod error;
+pub mod ilqr;
 
 pub use error::{RegenError, Result};

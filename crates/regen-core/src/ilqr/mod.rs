@@ -1,0 +1,78 @@
+//! Control-limited iLQR (Li & Todorov 2004; Tassa, Mansard & Todorov 2014).
+//!
+//! A [`Problem`] supplies discrete dynamics `x_{k+1} = f_k(x_k, u_k)` with their
+//! Jacobians, a running cost with its second-order expansion, a terminal cost and box
+//! bounds on the controls. [`solve`] minimises
+//! `J(u) = Σ_k l_k(x_k, u_k) + φ(x_N)` over the controls from a fixed `x0`.
+//!
+//! Only first-order dynamics enter the backward pass (iLQR, not DDP): the second
+//! derivatives of `f` are never asked for, so a problem needs Jacobians only.
+
+mod boxqp;
+mod solver;
+
+use nalgebra::{SMatrix, SVector};
+
+pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
+pub use solver::{IlqrOptions, Solution, Status, Workspace, cost_gradient, solve, solve_allocating};
+
+/// Second-order expansion of a running cost at (x, u).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunningExpansion<const NX: usize, const NU: usize> {
+    pub l: f64,
+    pub lx: SVector<f64, NX>,
+    pub lu: SVector<f64, NU>,
+    pub lxx: SMatrix<f64, NX, NX>,
+    pub luu: SMatrix<f64, NU, NU>,
+    pub lux: SMatrix<f64, NU, NX>,
+}
+
+impl<const NX: usize, const NU: usize> RunningExpansion<NX, NU> {
+    pub fn zeros() -> Self {
+        Self {
+            l: 0.0,
+            lx: SVector::zeros(),
+            lu: SVector::zeros(),
+            lxx: SMatrix::zeros(),
+            luu: SMatrix::zeros(),
+            lux: SMatrix::zeros(),
+        }
+    }
+}
+
+/// Second-order expansion of the terminal cost at x.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TerminalExpansion<const NX: usize> {
+    pub l: f64,
+    pub lx: SVector<f64, NX>,
+    pub lxx: SMatrix<f64, NX, NX>,
+}
+
+impl<const NX: usize> TerminalExpansion<NX> {
+    pub fn zeros() -> Self {
+        Self { l: 0.0, lx: SVector::zeros(), lxx: SMatrix::zeros() }
+    }
+}
+
+/// An optimal-control problem over `N = horizon()` control intervals.
+///
+/// `Sync` so that many independent solves (each with its own [`Workspace`]) can share
+/// one problem across threads; a single solve never spawns threads.
+pub trait Problem<const NX: usize, const NU: usize>: Sync {
+    /// N control intervals.
+    fn horizon(&self) -> usize;
+    fn step(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX>;
+    /// x_{k+1} and its Jacobians ∂x_{k+1}/∂x_k (NX×NX), ∂x_{k+1}/∂u_k (NX×NU)
+    fn step_linearized(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>);
+    fn running_cost(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64;
+    fn running_expansion(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU>;
+    fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64;
+    fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX>;
+    /// Box bounds on u_k; lo == hi fixes a component.
+    fn control_bounds(&self, k: usize) -> (SVector<f64, NU>, SVector<f64, NU>);
+}
