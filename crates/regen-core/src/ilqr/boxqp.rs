@@ -253,7 +253,7 @@ pub fn box_qp<const N: usize>(
         let newton = out.solve_free(&grad_clamped);
         let search = SVector::<f64, N>::from_fn(|i, _| if clamped[i] { 0.0 } else { -newton[i] - x[i] });
         let sdotg = search.dot(&grad);
-        if !(sdotg < 0.0) {
+        if sdotg.is_nan() || sdotg >= 0.0 {
             out.status = BoxQpStatus::NoDescent;
             break;
         }
