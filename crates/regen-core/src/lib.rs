@@ -2,12 +2,23 @@
 //! is a DC motor with hybrid dynamic/regenerative braking (Wu & Howard).
 //!
 //! Pure Rust (nalgebra); the Python binding lives in the `regen-py` crate.
+//!
+//! - [`damping`]: the damping module (schemes, duty cycles, `d(u)`, `P_rege`).
+//! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
+//! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
+//! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
+//! - [`pendulum_study`], [`reach`], [`targets`], [`metrics`]: the paper's experiments.
 
+pub mod costs;
 pub mod damping;
 pub mod error;
+pub mod ilqr;
 pub mod integrator;
-pub mod models;
 pub mod metrics;
+pub mod models;
+pub mod ocp;
+pub mod pendulum_study;
+pub mod reach;
 pub mod simulate;
 pub mod targets;
 
