@@ -136,6 +136,8 @@ impl fmt::Display for Status {
 /// on that trajectory whenever the status is `Converged` or `IterationLimit`, so
 /// `u_k + K_k (x − x_k)` is a local tracking law; `k_ff` is that pass's feed-forward
 /// correction (≈ 0 at convergence). Both are zero when the last backward pass failed.
+/// If the warm start itself blows up (`NonFinite`, no iteration), the states after the
+/// blow-up are NaN.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution<const NX: usize, const NU: usize> {
     pub status: Status,
@@ -382,7 +384,15 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         if dv[0].is_finite() && dv[1].is_finite() { Backward::Done(dv) } else { Backward::NonFinite }
     }
 
-    fn solution(&self, status: Status, cost: f64, cost_history: Vec<f64>, iterations: usize, grad: f64, mu: f64) -> Solution<NX, NU> {
+    fn solution(
+        &self,
+        status: Status,
+        cost: f64,
+        cost_history: Vec<f64>,
+        iterations: usize,
+        grad: f64,
+        mu: f64,
+    ) -> Solution<NX, NU> {
         let failed_pass = matches!(status, Status::NonFinite | Status::RegularizationLimit);
         let n = self.u.len();
         Solution {
@@ -413,7 +423,10 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         return Err(RegenError::InvalidInput("the horizon must be at least one interval".into()));
     }
     if u_init.len() != n {
-        return Err(RegenError::InvalidInput(format!("{} controls given for a horizon of {n} intervals", u_init.len())));
+        return Err(RegenError::InvalidInput(format!(
+            "{} controls given for a horizon of {n} intervals",
+            u_init.len()
+        )));
     }
     if !all_finite(x0) {
         return Err(RegenError::InvalidInput(format!("x0 is not finite: {:?}", x0.as_slice())));
@@ -776,7 +789,12 @@ mod tests {
         fn step(&self, k: usize, x: &Vector2<f64>, u: &Vector1<f64>) -> Vector2<f64> {
             self.step_linearized(k, x, u).0
         }
-        fn step_linearized(&self, _k: usize, x: &Vector2<f64>, u: &Vector1<f64>) -> (Vector2<f64>, Matrix2<f64>, Vector2<f64>) {
+        fn step_linearized(
+            &self,
+            _k: usize,
+            x: &Vector2<f64>,
+            u: &Vector1<f64>,
+        ) -> (Vector2<f64>, Matrix2<f64>, Vector2<f64>) {
             let (h, u) = (self.dt, u[0]);
             let eye = Matrix2::identity();
             let fu = Vector2::new(0.0, 1.0);
@@ -914,7 +932,10 @@ mod tests {
         let first = solve(&p, &x0, &vec![Vector1::zeros(); p.n], &opts, &mut ws).unwrap();
         assert!(first.status.is_converged());
         let again = solve(&p, &x0, &first.u, &opts, &mut ws).unwrap();
-        println!("warm start: {:?} after {} iterations, |g|∞ = {:.2e}", again.status, again.iterations, again.projected_gradient_norm);
+        println!(
+            "warm start: {:?} after {} iterations, |g|∞ = {:.2e}",
+            again.status, again.iterations, again.projected_gradient_norm
+        );
         assert!(again.status.is_converged());
         assert!(again.iterations <= 2, "{} iterations", again.iterations);
         assert!(again.cost <= first.cost);
@@ -957,7 +978,12 @@ mod tests {
         fn step(&self, _k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> Vector1<f64> {
             if self.nan_step || x[0] > self.cliff { Vector1::new(f64::NAN) } else { x + u }
         }
-        fn step_linearized(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
+        fn step_linearized(
+            &self,
+            k: usize,
+            x: &Vector1<f64>,
+            u: &Vector1<f64>,
+        ) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
             let a = if self.nan_jacobian { f64::NAN } else { 1.0 };
             (self.step(k, x, u), SMatrix::<f64, 1, 1>::new(a), Vector1::new(1.0))
         }
@@ -978,7 +1004,11 @@ mod tests {
             0.5 * (x[0] - 3.0).powi(2)
         }
         fn terminal_expansion(&self, x: &Vector1<f64>) -> TerminalExpansion<1> {
-            TerminalExpansion { l: self.terminal_cost(x), lx: Vector1::new(x[0] - 3.0), lxx: SMatrix::<f64, 1, 1>::new(1.0) }
+            TerminalExpansion {
+                l: self.terminal_cost(x),
+                lx: Vector1::new(x[0] - 3.0),
+                lxx: SMatrix::<f64, 1, 1>::new(1.0),
+            }
         }
         fn control_bounds(&self, _k: usize) -> (Vector1<f64>, Vector1<f64>) {
             (Vector1::new(-10.0), Vector1::new(10.0))
@@ -1045,7 +1075,8 @@ mod tests {
         let mut p = double_integrator();
         p.lo[0] = -0.5;
         p.hi[0] = 0.5;
-        let sol = solve_allocating(&p, &Vector2::new(1.0, 0.0), &vec![Vector1::new(7.0); p.n], &IlqrOptions::default()).unwrap();
+        let sol = solve_allocating(&p, &Vector2::new(1.0, 0.0), &vec![Vector1::new(7.0); p.n], &IlqrOptions::default())
+            .unwrap();
         assert!(sol.u.iter().all(|u| u[0].abs() <= 0.5));
         assert!(sol.status.is_converged(), "{}", sol.status);
         assert_eq!(Status::LineSearchFailed.to_string(), Status::LineSearchFailed.message());
@@ -1065,7 +1096,8 @@ mod tests {
         // Without the snap this swing-up stalled an ulp off the bound at k = 66, with a
         // projected gradient of 7e-3, and ended in `LineSearchFailed`.
         let p = Pendulum { dt: 0.05, n: 200, u_max: 1.0 };
-        let sol = solve_allocating(&p, &Vector2::zeros(), &vec![Vector1::zeros(); p.n], &IlqrOptions::default()).unwrap();
+        let sol =
+            solve_allocating(&p, &Vector2::zeros(), &vec![Vector1::zeros(); p.n], &IlqrOptions::default()).unwrap();
         assert_eq!(sol.status, Status::Converged);
         assert!(sol.projected_gradient_norm < 1e-6, "{}", sol.projected_gradient_norm);
     }
