@@ -3,6 +3,7 @@
 //!
 //! Pure Rust (nalgebra); the Python binding lives in the `regen-py` crate.
 
+pub mod circuit;
 pub mod damping;
 pub mod error;
 
