@@ -176,7 +176,7 @@ impl RigParams {
         check_non_negative("noise_abs", self.noise_abs)?;
         // Guard against runs that would never finish (more than 1e9 PWM periods).
         let periods = (self.settle_time + self.average_time) * self.pwm_hz;
-        if !(periods <= 1.0e9) {
+        if periods.is_nan() || periods > 1.0e9 {
             return Err(RegenError::InvalidParameter {
                 name: "pwm_hz".into(),
                 value: self.pwm_hz,
@@ -409,6 +409,8 @@ struct OffPhase {
     open_dyadic: Vec<Segment>,
 }
 
+/// One plan per command and simulation, so the size of its variants does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum PeriodPlan {
     /// Load for `D_r·T`, then the off phase (either may be absent).
@@ -736,6 +738,16 @@ mod tests {
     }
 
     #[test]
+    fn extremely_stiff_circuit_is_stable() {
+        // L/R = 2e-11 s against a 2 ms PWM period: an explicit step would need ~1e8 steps per period.
+        let p = quiet(RigParams { inductance: 1.0e-9, settle_time: 0.2, average_time: 0.05, ..Default::default() });
+        for r in run_circuit_test(&p, &[0.1, 0.5, 0.8], 1, 0).unwrap() {
+            assert!((r.d_hat[0] / r.d_theory - 1.0).abs() < 1e-4, "u={} {} vs {}", r.u, r.d_hat[0], r.d_theory);
+            assert!((r.p0_true[0] / r.p0_theory - 1.0).abs() < 1e-4, "u={} {} vs {}", r.u, r.p0_true[0], r.p0_theory);
+        }
+    }
+
+    #[test]
     fn power_balance_closes() {
         for params in [RigParams::default(), quiet(RigParams { inductance: 0.05, ..Default::default() }), ideal()] {
             for &u in &[0.0, 0.2, 0.5, 0.7, 1.0] {
@@ -900,5 +912,31 @@ mod tests {
             assert!(run_circuit_test(b, &[0.5], 1, 0).is_err());
         }
         assert!(run_circuit_test(&p, &[], 1, 0).unwrap().is_empty());
+    }
+
+    /// `cargo test --release -p regen-core print_sweeps -- --ignored --nocapture`
+    #[test]
+    #[ignore = "prints tables for reports"]
+    fn print_sweeps() {
+        let cases = [
+            ("default (L = 1 mH, 490 Hz)", RigParams::default()),
+            ("L = 10 mH", RigParams { inductance: 0.01, ..Default::default() }),
+            ("L = 0.1 H", RigParams { inductance: 0.1, ..Default::default() }),
+            ("plain body diode (blocking_voltage = 0)", RigParams { blocking_voltage: 0.0, ..Default::default() }),
+        ];
+        for (name, p) in cases {
+            let t0 = std::time::Instant::now();
+            let out = run_circuit_test(&p, &paper_commands(), 10, 2024).unwrap();
+            println!("{name}: 11 x 10 sweep in {:?}", t0.elapsed());
+            println!("   u   D_r   D_d   d_theory   d_hat(mean±std)      p0_theory  p0_hat(mean±std)     p0_true    omega");
+            for r in &out {
+                let (dm, ds) = r.d_hat_mean_std();
+                let (pm, ps) = r.p0_hat_mean_std();
+                println!(
+                    "{:4.1} {:5.2} {:5.2} {:9.3e} {:9.3e}±{:8.2e} {:9.3e} {:9.3e}±{:8.2e} {:9.3e} {:7.3}",
+                    r.u, r.d_r, r.d_d, r.d_theory, dm, ds, r.p0_theory, pm, ps, r.p0_true_mean_std().0, mean_std(&r.omega).0
+                );
+            }
+        }
     }
 }
