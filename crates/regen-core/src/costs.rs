@@ -1,6 +1,6 @@
 //! The cost functions of the paper's two tasks, with analytic gradients and Hessians.
 
-use nalgebra::{SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{SMatrix, Vector2, Vector3};
 
 use crate::damping::DampingModule;
 use crate::ilqr::{RunningExpansion, TerminalExpansion};
@@ -123,6 +123,7 @@ mod tests {
     use super::*;
     use crate::damping::{MotorCircuit, Scheme, SwitchOver};
     use crate::models::maccepa::MaccepaParams;
+    use nalgebra::SVector;
 
     fn check_expansion<C: StageCost<NX, NU>, const NX: usize, const NU: usize>(
         c: &C,

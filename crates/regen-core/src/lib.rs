@@ -3,12 +3,14 @@
 //!
 //! Pure Rust (nalgebra); the Python binding lives in the `regen-py` crate.
 //!
+//! - [`circuit`]: the simulated test rig of the damping module (paper §III-D).
 //! - [`damping`]: the damping module (schemes, duty cycles, `d(u)`, `P_rege`).
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
 //! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
 //! - [`pendulum_study`], [`reach`], [`targets`], [`metrics`]: the paper's experiments.
 
+pub mod circuit;
 pub mod costs;
 pub mod damping;
 pub mod error;
