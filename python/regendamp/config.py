@@ -121,3 +121,24 @@ def check_finite(where: str, *values: float) -> None:
     for v in values:
         if not math.isfinite(v):
             raise ConfigError(f"{where}: {v} is not a finite number")
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverConfig:
+    """iLQR options (the rest keep the core's defaults) and the smoothing homotopy."""
+
+    max_iterations: int = 300
+    tol_cost_rel: float = 1e-9
+    tol_grad: float = 1e-6
+    smoothing: tuple[float, ...] = (0.0,)
+
+    def core_options(self) -> dict[str, Any]:
+        return {"max_iterations": self.max_iterations, "tol_cost_rel": self.tol_cost_rel, "tol_grad": self.tol_grad}
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricsConfig:
+    """Settling bands relative to a movement's max |q̇| and max |q̈| (MODEL.md §5)."""
+
+    settle_velocity: float = 0.01
+    settle_acceleration: float = 0.015
