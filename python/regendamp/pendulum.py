@@ -187,3 +187,32 @@ def sweep_eta(cfg: PendulumConfig, w4_values: tuple[float, ...], tf_values: tupl
 
 def config_dict(cfg: PendulumConfig) -> dict[str, Any]:
     return to_dict(cfg)
+
+
+def write(
+    results: PendulumResults,
+    cfg: PendulumConfig,
+    out: Path,
+    started: Any,
+    sweep: pd.DataFrame | None = None,
+    command: str = "pendulum",
+) -> list[Path]:
+    """`pendulum.csv`, `pendulum_traj.csv`, `pendulum.png`, `pendulum.json` (and the sweep's
+    `pendulum_sweep.csv` / `.png`), all or none."""
+    from . import plots
+    from .results import metadata, transaction
+
+    names = ["pendulum.csv", "pendulum_traj.csv", "pendulum.png", "pendulum.json"]
+    with transaction(out) as tx:
+        tx.csv(results.summary, "pendulum.csv")
+        tx.csv(results.trajectories, "pendulum_traj.csv")
+        plots.pendulum_figure(results.trajectories, results.summary, tx.path("pendulum.png"), cfg.task.target)
+        meta = metadata(command, config_dict(cfg), None, started)
+        meta["cost_histories"] = {r["case"]: r["cost_history"] for r in results.raw}
+        meta["projected_gradient"] = {r["case"]: r["projected_gradient"] for r in results.raw}
+        tx.json(meta, "pendulum.json")
+        if sweep is not None:
+            tx.csv(sweep, "pendulum_sweep.csv")
+            plots.sweep_figure(sweep, tx.path("pendulum_sweep.png"), PAPER_ETA_HYBRID)
+            names += ["pendulum_sweep.csv", "pendulum_sweep.png"]
+    return [out / n for n in names]

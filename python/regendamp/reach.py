@@ -26,7 +26,7 @@ from . import _core
 from .config import MetricsConfig, SolverConfig, load, to_dict
 from .errors import Cancelled, ConfigError, InvalidInput
 from .plant import Damper, MaccepaParams, MotorCircuit
-from .results import atomic_path, metadata, now, write_csv, write_json
+from .results import atomic_path, metadata, now, transaction, write_csv
 
 CONDITIONS = ("FSFD", "FSVD", "VSFD", "VSVD")
 PI = math.pi
@@ -210,8 +210,10 @@ MOVEMENT_COLUMNS = [
 TRIAL_COLUMNS = ["trial", "settling_time", "overshoot", "E_in", "E_in_pos", "E_rege"]
 TRAJ_COLUMNS = [
     "trial", "movement", "t", "q", "qdot", "qddot", "theta1", "theta2", "u1", "u2", "u3", "d", "P_rege", "P_in1",
-    "P_in2",
+    "P_in2", "E_rege_acc",
 ]
+# `t` is the time within the movement; `E_rege_acc` the regenerated energy accumulated
+# within the movement up to `t` (from the integrator's quadrature, not a grid sum).
 #: Columns that depend on the machine's speed, not on the inputs.
 TIMING_COLUMNS = ("solve_ms",)
 
@@ -349,15 +351,15 @@ def run_condition(
     moves = moves[MOVEMENT_COLUMNS]
     trials = summarise_trials(moves)
     files = output_files(out, condition)
-    write_csv(moves, files["movements"])
-    write_csv(trials, files["trials"])
-    with atomic_path(files["traj"]) as tmp:
-        traj[TRAJ_COLUMNS].to_parquet(tmp, index=False, compression="zstd")
     meta = metadata(command, {"condition": condition, "config": to_dict(cfg), "jobs": jobs,
                               "settings_key": key}, cfg.targets.seed, started)
     meta["resumed_trials"] = len(done)
     meta["solver_status_counts"] = moves["status"].value_counts().to_dict()
-    write_json(meta, files["meta"])
+    with transaction(out) as tx:
+        tx.csv(moves, files["movements"].name)
+        tx.csv(trials, files["trials"].name)
+        traj[TRAJ_COLUMNS].to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
+        tx.json(meta, files["meta"].name)
     shutil.rmtree(cache, ignore_errors=True)
     _prune_cache(out)
     return ConditionResult(condition, moves, trials, traj, files, core_seconds, len(done))

@@ -47,6 +47,58 @@ def atomic_path(target: Path) -> Iterator[Path]:
             tmp_path.unlink()
 
 
+class Transaction:
+    """A set of result files that appear together or not at all.
+
+    `path(name)` hands out a temporary file in the output folder; `commit()` renames every
+    one onto its final name; leaving the block with an exception removes them all.
+    """
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+        self._pending: list[tuple[Path, Path]] = []
+
+    def path(self, name: str) -> Path:
+        target = self.out / name
+        fd, tmp = tempfile.mkstemp(dir=self.out, prefix=f".{target.name}.", suffix=".tmp")
+        os.close(fd)
+        self._pending.append((Path(tmp), target))
+        return Path(tmp)
+
+    def csv(self, df: Any, name: str) -> None:
+        df.to_csv(self.path(name), index=False)
+
+    def json(self, obj: Any, name: str) -> None:
+        self.path(name).write_text(json.dumps(obj, indent=2, default=_jsonable) + "\n")
+
+    def text(self, text: str, name: str) -> None:
+        self.path(name).write_text(text)
+
+    def commit(self) -> list[Path]:
+        done = []
+        for tmp, target in self._pending:
+            os.replace(tmp, target)
+            done.append(target)
+        self._pending.clear()
+        return done
+
+    def abort(self) -> None:
+        for tmp, _ in self._pending:
+            tmp.unlink(missing_ok=True)
+        self._pending.clear()
+
+
+@contextlib.contextmanager
+def transaction(out: Path) -> Iterator[Transaction]:
+    tx = Transaction(out)
+    try:
+        yield tx
+    except BaseException:
+        tx.abort()
+        raise
+    tx.commit()
+
+
 def write_csv(df: Any, target: Path) -> None:
     with atomic_path(target) as tmp:
         df.to_csv(tmp, index=False)
@@ -55,11 +107,6 @@ def write_csv(df: Any, target: Path) -> None:
 def write_json(obj: Any, target: Path) -> None:
     with atomic_path(target) as tmp:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
-
-
-def save_figure(fig: Any, target: Path, **kwargs: Any) -> None:
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format=Path(target).suffix.lstrip("."), **kwargs)
 
 
 def _jsonable(value: Any) -> Any:
