@@ -25,7 +25,7 @@ app = typer.Typer(
     help="Variable impedance actuators with hybrid dynamic/regenerative damping: "
     "the experiments of Wu & Howard, simulated and planned by iLQR.",
 )
-err = Console(stderr=True)
+err = Console(stderr=True, soft_wrap=True)
 F = TypeVar("F", bound=Callable[..., Any])
 
 

@@ -248,6 +248,8 @@ def _trial_frames(trial: int, r: dict[str, Any]) -> tuple[pd.DataFrame, pd.DataF
 
 
 ProgressHook = Callable[[int, int], None]
+#: How often the progress hook is polled while the core works, s.
+POLL_SECONDS = 0.1
 
 
 def _run_pending(
@@ -270,13 +272,13 @@ def _run_pending(
     interrupted = False
     while worker.is_alive():
         try:
-            worker.join(timeout=0.1)
-            if on_progress is not None:
+            worker.join(timeout=POLL_SECONDS)
+            if on_progress is not None and not interrupted:
                 on_progress(control.movements_done(), total)
         except KeyboardInterrupt:
             interrupted = True
             control.cancel()
-    if on_progress is not None:
+    if on_progress is not None and not interrupted:
         on_progress(control.movements_done(), total)
     if "error" in box:
         raise box["error"]

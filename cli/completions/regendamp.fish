@@ -1,0 +1,1 @@
+complete --command regendamp --no-files --arguments "(env _REGENDAMP_COMPLETE=complete_fish _TYPER_COMPLETE_FISH_ACTION=get-args _TYPER_COMPLETE_ARGS=(commandline -cp) regendamp)" --condition "env _REGENDAMP_COMPLETE=complete_fish _TYPER_COMPLETE_FISH_ACTION=is-args _TYPER_COMPLETE_ARGS=(commandline -cp) regendamp"
