@@ -234,17 +234,19 @@ def settings_key(cfg: ReachConfig, condition: str, targets: np.ndarray) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _trial_frames(trial: int, r: dict[str, Any]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def _trial_columns(trial: int, r: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A trial's movement and trajectory columns (arrays), tagged with its index."""
     n = len(r["target"])
-    moves = pd.DataFrame({"trial": trial, "movement": np.arange(n)})
-    for c in MOVEMENT_COLUMNS[2:]:
-        moves[c] = r[c]
+    moves: dict[str, Any] = {"trial": np.full(n, trial), "movement": np.arange(n)}
+    moves.update({c: np.asarray(r[c]) for c in MOVEMENT_COLUMNS[2:]})
     steps = r["steps"]
-    traj = pd.DataFrame({"trial": trial, "movement": np.repeat(np.arange(n), steps)})
-    for c in TRAJ_COLUMNS[2:]:
-        traj[c] = r[c]
-    traj["E_rege_acc"] = r["E_rege_acc"]
+    traj: dict[str, Any] = {"trial": np.full(n * steps, trial), "movement": np.repeat(np.arange(n), steps)}
+    traj.update({c: r[c] for c in TRAJ_COLUMNS[2:]})
     return moves, traj
+
+
+def _concat(parts: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
+    return pd.DataFrame({c: np.concatenate([p[c] for p in parts]) for c in columns})
 
 
 ProgressHook = Callable[[int, int], None]
@@ -311,7 +313,6 @@ def run_condition(
     setup = cfg.setup()
     key = settings_key(cfg, condition, arr)
     cache = out / ".reach-cache" / f"{condition}-{key}"
-    cache.mkdir(parents=True, exist_ok=True)
     started = now()
 
     def cached(i: int) -> tuple[Path, Path]:
@@ -319,6 +320,7 @@ def run_condition(
 
     done = [i for i in range(arr.shape[0]) if all(p.exists() for p in cached(i))]
     pending = [i for i in range(arr.shape[0]) if i not in done]
+    frames: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
     core_seconds = 0.0
     if pending:
         offset = len(done) * arr.shape[1]
@@ -331,26 +333,32 @@ def run_condition(
         results, interrupted = _run_pending(setup, condition, arr[pending], jobs, hook)
         core_seconds = time.perf_counter() - t0
         for i, r in zip(pending, results, strict=True):
-            if r is None:
-                continue
-            moves, traj = _trial_frames(i, r)
-            mp, tp = cached(i)
-            with atomic_path(tp) as tmp:
-                traj.to_parquet(tmp, index=False)
-            with atomic_path(mp) as tmp:
-                moves.to_parquet(tmp, index=False)
+            if r is not None:
+                frames[i] = _trial_columns(i, r)
         if interrupted:
-            finished = sum(r is not None for r in results) + len(done)
+            # Keep what finished, so that a rerun resumes from it.
+            cache.mkdir(parents=True, exist_ok=True)
+            for i, (m, t) in frames.items():
+                mp, tp = cached(i)
+                with atomic_path(tp) as tmp:
+                    pd.DataFrame(t).to_parquet(tmp, index=False)
+                with atomic_path(mp) as tmp:
+                    pd.DataFrame(m).to_parquet(tmp, index=False)
+            finished = len(frames) + len(done)
             raise Cancelled(
                 f"{condition}: interrupted; {finished} of {arr.shape[0]} trials are kept in {cache} "
                 "and a rerun with the same settings resumes from there"
             )
     elif on_progress is not None:
         on_progress(arr.size, arr.size)
+    for i in done:
+        mp, tp = cached(i)
+        m, t = pd.read_parquet(mp), pd.read_parquet(tp)
+        frames[i] = ({c: m[c].to_numpy() for c in m.columns}, {c: t[c].to_numpy() for c in t.columns})
 
-    moves = pd.concat([pd.read_parquet(cached(i)[0]) for i in range(arr.shape[0])], ignore_index=True)
-    traj = pd.concat([pd.read_parquet(cached(i)[1]) for i in range(arr.shape[0])], ignore_index=True)
-    moves = moves[MOVEMENT_COLUMNS]
+    order = sorted(frames)
+    moves = _concat([frames[i][0] for i in order], MOVEMENT_COLUMNS)
+    traj = _concat([frames[i][1] for i in order], TRAJ_COLUMNS)
     trials = summarise_trials(moves)
     files = output_files(out, condition)
     meta = metadata(command, {"condition": condition, "config": to_dict(cfg), "jobs": jobs,
@@ -360,7 +368,7 @@ def run_condition(
     with transaction(out) as tx:
         tx.csv(moves, files["movements"].name)
         tx.csv(trials, files["trials"].name)
-        traj[TRAJ_COLUMNS].to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
+        traj.to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
         tx.json(meta, files["meta"].name)
     shutil.rmtree(cache, ignore_errors=True)
     _prune_cache(out)

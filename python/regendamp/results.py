@@ -135,11 +135,15 @@ def _git_state() -> dict[str, Any]:
 
 def metadata(command: str, parameters: dict[str, Any], seed: int | None, started: _dt.datetime) -> dict[str, Any]:
     """The manifest every result file set carries: what made it, with what, when."""
-    import matplotlib
-    import numpy
-    import pandas
+    from importlib.metadata import PackageNotFoundError, version
 
     from . import __version__
+
+    def ver(name: str) -> str | None:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
 
     return {
         "command": command,
@@ -153,9 +157,10 @@ def metadata(command: str, parameters: dict[str, Any], seed: int | None, started
         "finished": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "platform": platform.platform(),
-        "numpy": numpy.__version__,
-        "pandas": pandas.__version__,
-        "matplotlib": matplotlib.__version__,
+        "numpy": ver("numpy"),
+        "pandas": ver("pandas"),
+        "matplotlib": ver("matplotlib"),
+        "pyarrow": ver("pyarrow"),
         **_git_state(),
     }
 
