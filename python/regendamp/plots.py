@@ -81,7 +81,8 @@ def pendulum_figure(traj: pd.DataFrame, summary: pd.DataFrame, path: Path, targe
         ae.text(i, e, f"η={100 * eta:.1f}%", ha="center", va="bottom", fontsize=8)
     ae.set_xticks(x, summary["case"], rotation=20)
     ae.set_ylabel("energy (J)")
-    ae.legend(fontsize=8)
+    ae.set_ylim(0, 1.35 * float(summary["E"].max()))
+    ae.legend(fontsize=8, loc="upper right", ncol=2)
     _finish(fig, path)
 
 
@@ -113,8 +114,11 @@ def radar_figure(scores: pd.DataFrame, path: Path) -> None:
         ax.plot(np.r_[angles, angles[0]], vals, label=cond, lw=2, **st)
         ax.fill(np.r_[angles, angles[0]], vals, alpha=0.08, color=st.get("color"))
     ax.set_xticks(angles, axes)
+    ax.tick_params(axis="x", pad=14)
     ax.set_ylim(0, 1.05)
     ax.set_yticks([0.25, 0.5, 0.75, 1.0])
+    ax.set_rlabel_position(22.5)
+    ax.tick_params(axis="y", labelsize=7)
     ax.legend(loc="upper right", bbox_to_anchor=(1.25, 1.1), fontsize=8)
     _finish(fig, path)
 
