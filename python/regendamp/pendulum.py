@@ -56,8 +56,10 @@ class PendulumBounds:
 
 @dataclass(frozen=True)
 class PendulumInitial:
+    """Starting controls: `u2`, and one solve per `u3` start (the best is kept)."""
+
     u2: float = 0.5
-    u3: float = 0.5
+    u3: tuple[float, ...] = (0.5, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,7 @@ class PendulumConfig:
             "u2_bounds": self.bounds.u2,
             "u3_bounds": self.bounds.u3,
             "u2_init": self.initial.u2,
-            "u3_init": self.initial.u3,
+            "u3_starts": list(self.initial.u3),
             "critical_stiffness": self.critical.stiffness,
             "critical_damping": self.critical.damping,
             "settle_velocity": self.metrics.settle_velocity,

@@ -11,7 +11,7 @@ use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::settling_index;
 use crate::models::pendulum::{Pendulum, PendulumParams, flow};
-use crate::ocp::{Bounds, Ocp, solve_homotopy};
+use crate::ocp::{Bounds, HomotopySolution, Ocp, solve_homotopy};
 use crate::simulate::{Trajectory, control_at, simulate};
 
 /// The five cases of the study.
@@ -68,7 +68,10 @@ pub struct PendulumStudy {
     pub u2_bounds: (f64, f64),
     pub u3_bounds: (f64, f64),
     pub u2_init: f64,
-    pub u3_init: f64,
+    /// Damping commands the planner starts from (constant over the horizon), one solve each;
+    /// the lowest cost wins. The problem is non-convex (when to switch between braking
+    /// modes), so several starts find better optima than one.
+    pub u3_starts: Vec<f64>,
     pub critical_stiffness: f64,
     pub critical_damping: f64,
     pub settle_velocity: f64,
@@ -97,7 +100,7 @@ impl Default for PendulumStudy {
             u2_bounds: (0.0, 1.0),
             u3_bounds: (0.0, 1.0),
             u2_init: 0.5,
-            u3_init: 0.5,
+            u3_starts: vec![0.5, 0.0, 1.0],
             critical_stiffness: 100.0,
             critical_damping: 20.0,
             settle_velocity: 0.01,
@@ -216,18 +219,35 @@ impl PendulumStudy {
         let bounds = exact.bounds;
         let n = exact.horizon;
         let x0 = Vector2::new(self.q0, 0.0);
-        let u_init = vec![bounds.clamp(&Vector3::new(self.u1, self.u2_init, self.u3_init)); n];
         // Only the hybrid scheme has a kink; the others are solved once, exactly.
         let schedule: &[f64] = if case == PendulumCase::Hybrid { &self.smoothing } else { &[0.0] };
+        // Starts that differ only in a fixed control are the same start.
+        let starts: Vec<f64> = if bounds.lo[2] == bounds.hi[2] { vec![bounds.lo[2]] } else { self.u3_starts.clone() };
+        if starts.is_empty() {
+            return Err(RegenError::InvalidInput("u3_starts must hold at least one start".into()));
+        }
         let mut ws = Workspace::new(n);
-        let hs = solve_homotopy(
-            |eps| self.problem(case, eps).expect("validated above"),
-            schedule,
-            &x0,
-            &u_init,
-            &self.solver,
-            &mut ws,
-        )?;
+        let mut best: Option<HomotopySolution<2, 3>> = None;
+        let mut iterations = 0;
+        for &u3 in &starts {
+            let u_init = vec![bounds.clamp(&Vector3::new(self.u1, self.u2_init, u3)); n];
+            let hs = solve_homotopy(
+                |eps| self.problem(case, eps).expect("validated above"),
+                schedule,
+                &x0,
+                &u_init,
+                &self.solver,
+                &mut ws,
+            )?;
+            iterations += hs.iterations;
+            let better = best.as_ref().is_none_or(|b| {
+                !b.solution.cost.is_finite() || (hs.solution.cost.is_finite() && hs.solution.cost < b.solution.cost)
+            });
+            if better {
+                best = Some(hs);
+            }
+        }
+        let hs = best.expect("at least one start");
         let sol = hs.solution;
         let traj = simulate(&exact.model, &exact.rk4, &x0, &sol.u)?;
         let cost: f64 = (0..n).map(|k| exact.running_cost(k, &traj.states[k], &sol.u[k])).sum::<f64>()
@@ -245,7 +265,7 @@ impl PendulumStudy {
         Ok(CaseOutcome {
             case,
             status: sol.status,
-            iterations: hs.iterations,
+            iterations,
             cost,
             cost_history: sol.cost_history.clone(),
             projected_gradient: sol.projected_gradient_norm,

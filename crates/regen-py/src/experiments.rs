@@ -162,7 +162,7 @@ fn pendulum_study(d: &Bound<'_, PyDict>) -> PyResult<PendulumStudy> {
         u2_bounds: item(d, "u2_bounds")?,
         u3_bounds: item(d, "u3_bounds")?,
         u2_init: item_f64(d, "u2_init")?,
-        u3_init: item_f64(d, "u3_init")?,
+        u3_starts: item(d, "u3_starts")?,
         critical_stiffness: item_f64(d, "critical_stiffness")?,
         critical_damping: item_f64(d, "critical_damping")?,
         settle_velocity: item_f64(d, "settle_velocity")?,
