@@ -1,0 +1,144 @@
+//! The paper's experiments through the core: optimality, statuses, determinism.
+
+use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
+use std::sync::atomic::Ordering;
+
+use nalgebra::Vector3;
+use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
+use regen_core::ilqr::{IlqrOptions, Problem, Status, cost_gradient, solve_allocating};
+use regen_core::models::maccepa::{MaccepaParams, State};
+use regen_core::pendulum_study::{PendulumCase, PendulumStudy, run_many};
+use regen_core::reach::{Condition, ReachSetup, RunControl, run_trials};
+use regen_core::RegenError;
+
+fn setup() -> ReachSetup {
+    let damper =
+        DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
+    ReachSetup {
+        plant: MaccepaParams::default(),
+        damper,
+        dt: 0.02,
+        substeps: 5,
+        steps: 75,
+        x0: State::from([0.0, 0.0, 0.0, FRAC_PI_6, 0.0, 0.0]),
+        lo: [-FRAC_PI_3, 0.0, 0.0],
+        hi: [FRAC_PI_3, FRAC_PI_3, 1.0],
+        fixed_u2: FRAC_PI_6,
+        fixed_u3: 0.5,
+        weights: [1000.0, 1.0, 500.0, 1e-6],
+        u3_ref: 0.5,
+        terminal_weight: 0.0,
+        settle_velocity: 0.01,
+        settle_acceleration: 0.015,
+        solver: IlqrOptions::default(),
+        smoothing: vec![0.0],
+    }
+}
+
+#[test]
+fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
+    let s = setup();
+    let p = s.problem(Condition::Vsvd, 0.7, 0.0).unwrap();
+    // A generic control sequence away from the kink at u3 = 0.5.
+    let u: Vec<_> = (0..s.steps)
+        .map(|k| Vector3::new(0.6 * (0.1 * k as f64).sin(), 0.4 + 0.3 * (0.05 * k as f64).cos(), 0.2 + 0.002 * k as f64))
+        .collect();
+    let (j, g) = cost_gradient(&p, &s.x0, &u).unwrap();
+    let cost = |u: &[Vector3<f64>]| cost_gradient(&p, &s.x0, u).unwrap().0;
+    let h = 1e-6;
+    let gmax = g.iter().map(|v| v.amax()).fold(0.0, f64::max);
+    for k in [0, 10, 37, 74] {
+        for i in 0..3 {
+            let (mut up, mut um) = (u.clone(), u.clone());
+            up[k][i] += h;
+            um[k][i] -= h;
+            let fd = (cost(&up) - cost(&um)) / (2.0 * h);
+            assert!((g[k][i] - fd).abs() < 1e-6 * gmax.max(1.0), "k={k} i={i}: {} vs {fd} (J = {j})", g[k][i]);
+        }
+    }
+}
+
+#[test]
+fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
+    // u_r = d2/d3 makes d(u) linear: no kink, so the projected gradient must vanish.
+    let mut s = setup();
+    s.damper = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::Linear).unwrap();
+    s.solver.tol_cost_rel = 1e-12;
+    for condition in [Condition::Vsvd, Condition::Fsvd, Condition::Vsfd] {
+        let p = s.problem(condition, FRAC_PI_3, 0.0).unwrap();
+        let u0 = s.initial_controls(condition, FRAC_PI_3).unwrap();
+        let sol = solve_allocating(&p, &s.x0, &u0, &s.solver).unwrap();
+        assert_eq!(sol.status, Status::Converged, "{condition:?}");
+        let j0 = sol.cost_history[0];
+        assert!(sol.cost < j0, "the solve must lower the cost");
+        assert!(sol.cost_history.windows(2).all(|w| w[1] <= w[0]), "accepted iterations never raise the cost");
+        // Relative to the gradient at the start, the projected gradient is tiny.
+        let (_, g0) = cost_gradient(&p, &s.x0, &u0).unwrap();
+        let g0max = g0.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        assert!(sol.projected_gradient_norm < 1e-4 * g0max, "{condition:?}: {} vs {g0max}", sol.projected_gradient_norm);
+        let (lo, hi) = p.control_bounds(0);
+        assert!(sol.u.iter().all(|u| (0..3).all(|i| u[i] >= lo[i] && u[i] <= hi[i])));
+    }
+}
+
+#[test]
+fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
+    let study = PendulumStudy::default();
+    let items: Vec<_> = PendulumCase::ALL.iter().map(|&c| (study.clone(), c)).collect();
+    let one = run_many(&items, 1).unwrap();
+    let two = run_many(&items, 2).unwrap();
+    for (a, b) in one.iter().zip(&two) {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        assert_eq!(a.cost, b.cost);
+        assert_eq!(a.trajectory.controls, b.trajectory.controls);
+        assert_eq!(a.status, Status::Converged, "{:?}", a.case);
+        // A movement that ends at rest regenerates at most alpha of the work.
+        assert!(a.eta <= study.alpha + 1e-3, "{:?}: η = {}", a.case, a.eta);
+        assert!(a.final_error < 1e-2);
+    }
+    let by = |c: PendulumCase| one[PendulumCase::ALL.iter().position(|&x| x == c).unwrap()].as_ref().unwrap().clone();
+    assert_eq!(by(PendulumCase::Dynamic).energy_rege, 0.0);
+    assert!(by(PendulumCase::Hybrid).cost <= by(PendulumCase::Dynamic).cost);
+    assert!(by(PendulumCase::CriticallyDamped).stiffness.iter().all(|&k| k == 100.0));
+    // u1 is fixed at the target in every case.
+    assert!(by(PendulumCase::Hybrid).trajectory.controls.iter().all(|u| u[0] == FRAC_PI_3));
+}
+
+#[test]
+fn reaching_trials_are_identical_whatever_the_thread_count() {
+    let s = setup();
+    let targets = vec![vec![0.8, -0.3], vec![-0.6, 0.4], vec![0.2, -0.9]];
+    let one = run_trials(&s, Condition::Vsvd, &targets, 1, None).unwrap();
+    let two = run_trials(&s, Condition::Vsvd, &targets, 2, None).unwrap();
+    for (a, b) in one.iter().zip(&two) {
+        for (ma, mb) in a.as_ref().unwrap().iter().zip(b.as_ref().unwrap()) {
+            assert_eq!(ma.cost, mb.cost);
+            assert_eq!(ma.trajectory.states, mb.trajectory.states);
+            assert_eq!(ma.e_rege, mb.e_rege);
+        }
+    }
+    // Each movement starts where the previous one ended.
+    let t0 = one[0].as_ref().unwrap();
+    assert_eq!(t0[1].q_start, t0[0].trajectory.final_state()[0]);
+}
+
+#[test]
+fn cancelled_trials_report_cancelled() {
+    let s = setup();
+    let control = RunControl::default();
+    control.cancel.store(true, Ordering::Relaxed);
+    let r = run_trials(&s, Condition::Fsfd, &[vec![0.5]], 1, Some(&control)).unwrap();
+    assert!(matches!(r[0], Err(RegenError::Cancelled)));
+}
+
+#[test]
+fn invalid_setups_are_errors() {
+    let mut s = setup();
+    s.fixed_u2 = 2.0; // outside [0, π/3]
+    assert!(s.validate().is_err());
+    let mut s = setup();
+    s.x0[0] = f64::NAN;
+    assert!(s.validate().is_err());
+    let s = setup();
+    assert!(run_trials(&s, Condition::Vsvd, &[vec![f64::NAN]], 1, None).unwrap()[0].is_err());
+}
