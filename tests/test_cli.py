@@ -44,3 +44,16 @@ def test_reference_is_in_step_with_the_app():
     assert committed == gen.reference(), "run `python cli/generate.py` and commit cli/reference.md"
     for command in COMMANDS:
         assert f"## `regendamp {command}`" in committed
+
+
+def test_extension_stub_lists_exactly_the_extension():
+    import ast
+
+    from regendamp import _core
+
+    stub = ast.parse((ROOT / "python" / "regendamp" / "_core.pyi").read_text())
+    names = {n.name for n in stub.body if isinstance(n, ast.FunctionDef | ast.ClassDef)}
+    names |= {t.target.id for t in stub.body if isinstance(t, ast.AnnAssign) and isinstance(t.target, ast.Name)}
+    names.discard("_F64")
+    public = {n for n in dir(_core) if not n.startswith("_")} | {"__version__"}
+    assert names == public
