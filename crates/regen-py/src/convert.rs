@@ -19,6 +19,27 @@ pub fn item_f64(d: &Bound<'_, PyDict>, key: &str) -> PyResult<f64> {
         .extract::<f64>()
 }
 
+pub fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+    d.get_item(key)?
+        .ok_or_else(|| PyValueError::new_err(format!("missing parameter `{key}`")))?
+        .extract::<T>()
+        .map_err(|e| {
+            let e: PyErr = e.into();
+            PyValueError::new_err(format!("parameter `{key}`: {e}"))
+        })
+}
+
+pub fn switch_over(d: &Bound<'_, PyDict>) -> PyResult<SwitchOver> {
+    match d.get_item("u_r")? {
+        None => Ok(SwitchOver::At(0.5)),
+        Some(v) => match v.extract::<f64>() {
+            Ok(u_r) => Ok(SwitchOver::At(u_r)),
+            Err(_) if v.extract::<String>().is_ok_and(|s| s == "linear") => Ok(SwitchOver::Linear),
+            Err(_) => Err(PyValueError::new_err("`u_r` must be a number in (0, 1) or \"linear\"")),
+        },
+    }
+}
+
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 pub struct PyMotorCircuit {
@@ -49,14 +70,7 @@ pub fn damper(d: &Bound<'_, PyDict>) -> PyResult<DampingModule> {
             )));
         }
     };
-    let switch_over = match d.get_item("u_r")? {
-        None => SwitchOver::At(0.5),
-        Some(v) => match v.extract::<f64>() {
-            Ok(u_r) => SwitchOver::At(u_r),
-            Err(_) if v.extract::<String>().is_ok_and(|s| s == "linear") => SwitchOver::Linear,
-            Err(_) => return Err(PyValueError::new_err("`u_r` must be a number in (0, 1) or \"linear\"")),
-        },
-    };
+    let switch_over = switch_over(d)?;
     match d.get_item("circuit")? {
         Some(c) if !c.is_none() => {
             let circuit: MotorCircuit = c.extract::<PyMotorCircuit>()?.into();

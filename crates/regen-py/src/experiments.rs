@@ -10,13 +10,12 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use regen_core::RegenError;
 use regen_core::circuit::{RigParams, run_circuit_test};
-use regen_core::damping::SwitchOver;
 use regen_core::ilqr::{IlqrOptions, Solution, Status, Workspace};
 use regen_core::models::maccepa::flow;
 use regen_core::pendulum_study::{CaseOutcome, PendulumCase, PendulumStudy, run_many};
 use regen_core::reach::{Condition, Movement, ReachSetup, RunControl, run_trials};
 
-use crate::convert::{PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item_f64, matrix, rows};
+use crate::convert::{PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item, item_f64, matrix, rows, switch_over};
 use crate::errors::{IntoPyResult, to_pyerr};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -26,27 +25,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reach_plan, m)?)?;
     m.add_function(wrap_pyfunction!(reach_run, m)?)?;
     Ok(())
-}
-
-fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
-    d.get_item(key)?
-        .ok_or_else(|| PyValueError::new_err(format!("missing parameter `{key}`")))?
-        .extract::<T>()
-        .map_err(|e| {
-            let e: PyErr = e.into();
-            PyValueError::new_err(format!("parameter `{key}`: {e}"))
-        })
-}
-
-fn switch_over(d: &Bound<'_, PyDict>) -> PyResult<SwitchOver> {
-    match d.get_item("u_r")? {
-        None => Ok(SwitchOver::At(0.5)),
-        Some(v) => match v.extract::<f64>() {
-            Ok(u_r) => Ok(SwitchOver::At(u_r)),
-            Err(_) if v.extract::<String>().is_ok_and(|s| s == "linear") => Ok(SwitchOver::Linear),
-            Err(_) => Err(PyValueError::new_err("`u_r` must be a number in (0, 1) or \"linear\"")),
-        },
-    }
 }
 
 fn status_name(s: Status) -> &'static str {

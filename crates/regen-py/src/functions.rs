@@ -7,7 +7,8 @@ use pyo3::types::PyDict;
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::Maccepa;
 use regen_core::models::pendulum::Pendulum;
-use regen_core::simulate::{control_at, simulate};
+use regen_core::models::EnergyFlows;
+use regen_core::simulate::{Trajectory, control_at, simulate};
 use regen_core::targets::{TargetSpec, draw_targets as core_draw_targets};
 
 use crate::convert::{PyMaccepaParams, PyPendulumParams, array, damper, matrix, rows, vector};
@@ -46,6 +47,46 @@ fn damping_coefficients<'py>(
     Ok(out)
 }
 
+/// The shared part of the simulate functions: integrate, and return the states and
+/// cumulative energies with the trajectory for the model-specific observations.
+fn simulated<'py, M, const NX: usize, const NQ: usize>(
+    py: Python<'py>,
+    model: &M,
+    x0: &PyReadonlyArray1<'py, f64>,
+    controls: &PyReadonlyArray2<'py, f64>,
+    dt: f64,
+    substeps: usize,
+) -> PyResult<(Bound<'py, PyDict>, Trajectory<NX, 3, NQ>)>
+where
+    M: EnergyFlows<NX, 3, NQ>,
+{
+    let rk4 = Rk4::new(dt, substeps).py()?;
+    let x0: SVector<f64, NX> = vector(x0, "x0")?;
+    let u = rows::<3>(controls, "controls")?;
+    let traj = py.detach(|| simulate(model, &rk4, &x0, &u)).py()?;
+    let out = PyDict::new(py);
+    out.set_item("states", matrix(py, &traj.states)?)?;
+    out.set_item("energies", matrix(py, &traj.energies)?)?;
+    out.set_item("energy_names", M::NAMES.to_vec())?;
+    Ok((out, traj))
+}
+
+/// Per-sample observations `f(model, x_k, u_k)` as named arrays.
+fn observations<'py, O, const NX: usize, const NQ: usize>(
+    py: Python<'py>,
+    out: &Bound<'py, PyDict>,
+    traj: &Trajectory<NX, 3, NQ>,
+    observe: impl Fn(&SVector<f64, NX>, &SVector<f64, 3>) -> O,
+    fields: &[(&str, fn(&O) -> f64)],
+) -> PyResult<()> {
+    let obs: Vec<O> =
+        traj.states.iter().enumerate().map(|(k, x)| observe(x, &control_at(&traj.controls, k))).collect();
+    for (name, f) in fields {
+        out.set_item(*name, array(py, obs.iter().map(f).collect()))?;
+    }
+    Ok(())
+}
+
 /// Simulate MACCEPA-VD open loop: states, cumulative energies and observations per sample.
 #[pyfunction]
 #[pyo3(signature = (params, damper_spec, x0, controls, dt, substeps))]
@@ -58,18 +99,11 @@ fn simulate_maccepa<'py>(
     dt: f64,
     substeps: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
+    use regen_core::models::maccepa::Observation as O;
     let model = Maccepa::new(params.into(), damper(damper_spec)?).py()?;
-    let rk4 = Rk4::new(dt, substeps).py()?;
-    let x0: SVector<f64, 6> = vector(&x0, "x0")?;
-    let u = rows::<3>(&controls, "controls")?;
-    let traj = py.detach(|| simulate(&model, &rk4, &x0, &u)).py()?;
-    let obs: Vec<_> = traj.states.iter().enumerate().map(|(k, x)| model.observe(x, &control_at(&u, k))).collect();
-    let out = PyDict::new(py);
-    out.set_item("states", matrix(py, &traj.states)?)?;
-    out.set_item("energies", matrix(py, &traj.energies)?)?;
-    out.set_item("energy_names", <Maccepa as regen_core::models::EnergyFlows<6, 3, 7>>::NAMES.to_vec())?;
-    for (name, f) in [
-        ("qddot", (|o: &regen_core::models::maccepa::Observation| o.qddot) as fn(&_) -> f64),
+    let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
+    let fields: [(&str, fn(&O) -> f64); 10] = [
+        ("qddot", |o| o.qddot),
         ("spring_force", |o| o.spring_force),
         ("spring_torque", |o| o.spring_torque),
         ("stiffness", |o| o.stiffness),
@@ -79,9 +113,8 @@ fn simulate_maccepa<'py>(
         ("p_in1", |o| o.p_in1),
         ("p_in2", |o| o.p_in2),
         ("p_out", |o| o.p_out),
-    ] {
-        out.set_item(name, array(py, obs.iter().map(f).collect()))?;
-    }
+    ];
+    observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
     Ok(out)
 }
 
@@ -97,20 +130,12 @@ fn simulate_pendulum<'py>(
     dt: f64,
     substeps: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
+    use regen_core::models::pendulum::Observation as O;
     let model = Pendulum::new(params.into(), damper(damper_spec)?).py()?;
-    let rk4 = Rk4::new(dt, substeps).py()?;
-    let x0: SVector<f64, 2> = vector(&x0, "x0")?;
-    let u = rows::<3>(&controls, "controls")?;
-    let traj = py.detach(|| simulate(&model, &rk4, &x0, &u)).py()?;
-    let obs: Vec<_> = traj.states.iter().enumerate().map(|(k, x)| model.observe(x, &control_at(&u, k))).collect();
-    let out = PyDict::new(py);
-    out.set_item("states", matrix(py, &traj.states)?)?;
-    out.set_item("energies", matrix(py, &traj.energies)?)?;
-    out.set_item("energy_names", <Pendulum as regen_core::models::EnergyFlows<2, 3, 4>>::NAMES.to_vec())?;
-    out.set_item("qddot", array(py, obs.iter().map(|o| o.qddot).collect()))?;
-    out.set_item("stiffness", array(py, obs.iter().map(|o| o.stiffness).collect()))?;
-    out.set_item("damping", array(py, obs.iter().map(|o| o.damping).collect()))?;
-    out.set_item("p_rege", array(py, obs.iter().map(|o| o.p_rege).collect()))?;
+    let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
+    let fields: [(&str, fn(&O) -> f64); 4] =
+        [("qddot", |o| o.qddot), ("stiffness", |o| o.stiffness), ("damping", |o| o.damping), ("p_rege", |o| o.p_rege)];
+    observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
     Ok(out)
 }
 
