@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use crate::costs::ReachCost;
-use crate::damping::DampingModule;
+use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use crate::error::{Result, RegenError, check_non_negative};
 use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
 use crate::integrator::Rk4;
@@ -82,6 +82,38 @@ pub struct ReachSetup {
     pub settle_acceleration: f64,
     pub solver: IlqrOptions,
     pub smoothing: Vec<f64>,
+}
+
+impl Default for ReachSetup {
+    /// The paper's set-up (MODEL.md §4–§5): MACCEPA-VD with the hybrid damper of the
+    /// paper's hardware (`n_d = 40`, `u_r = 0.5`), 75 steps of 0.02 s with 5 RK4
+    /// sub-steps, from rest at the fixed-stiffness set point, the paper's bounds
+    /// `u1 ∈ [−π/3, π/3]`, `u2 ∈ [0, π/3]`, `u3 ∈ [0, 1]`, weights `(1000, 1, 500, 1e-6)`,
+    /// settling bands of 1 % / 1.5 %, default solver options and no smoothing homotopy.
+    fn default() -> Self {
+        use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
+        let damper = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5))
+            .expect("the paper's circuit is valid");
+        Self {
+            plant: MaccepaParams::default(),
+            damper,
+            dt: 0.02,
+            substeps: 5,
+            steps: 75,
+            x0: State::from([0.0, 0.0, 0.0, FRAC_PI_6, 0.0, 0.0]),
+            lo: [-FRAC_PI_3, 0.0, 0.0],
+            hi: [FRAC_PI_3, FRAC_PI_3, 1.0],
+            fixed_u2: FRAC_PI_6,
+            fixed_u3: 0.5,
+            weights: [1000.0, 1.0, 500.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 0.0,
+            settle_velocity: 0.01,
+            settle_acceleration: 0.015,
+            solver: IlqrOptions::default(),
+            smoothing: vec![0.0],
+        }
+    }
 }
 
 impl ReachSetup {
