@@ -222,6 +222,7 @@ impl DampingModule {
     ///
     /// With `z = u − u_r` and `ramp(z) = max(z, 0)`: `D_r = (u − ramp(z))/u_r`,
     /// `D_d = ramp(z)/(1 − u_r)`. Smoothing replaces `ramp` by `(z + √(z² + ε²))/2`.
+    #[inline]
     fn hybrid_duties(&self, u: f64, eps: f64) -> ([f64; 3], [f64; 3]) {
         let z = u - self.u_r;
         let ramp = if eps > 0.0 {
@@ -240,6 +241,7 @@ impl DampingModule {
 
     /// Damping and regeneration coefficients at command `u` (saturated to `[0, 1]`,
     /// as a PWM duty cycle saturates; outside the range the derivatives are zero).
+    #[inline]
     pub fn coefficients(&self, u: f64) -> Coefficients {
         let inside = (0.0..=1.0).contains(&u);
         let u = u.clamp(0.0, 1.0);
@@ -274,6 +276,7 @@ impl DampingModule {
     }
 
     /// Regeneration power `P_rege = P0(u)·q̇²` and its derivatives.
+    #[inline]
     pub fn rege_power(&self, u: f64, qdot: f64) -> PowerTerm {
         Self::quadratic_in_speed(self.coefficients(u), qdot, |c| (c.p0, c.p0_u, c.p0_uu))
     }
@@ -283,6 +286,7 @@ impl DampingModule {
         Self::quadratic_in_speed(self.coefficients(u), qdot, |c| (c.d, c.d_u, c.d_uu))
     }
 
+    #[inline]
     fn quadratic_in_speed(c: Coefficients, qdot: f64, pick: impl Fn(&Coefficients) -> (f64, f64, f64)) -> PowerTerm {
         let (v, v_u, v_uu) = pick(&c);
         let w = qdot * qdot;

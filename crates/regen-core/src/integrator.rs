@@ -26,13 +26,28 @@ impl Rk4 {
         Ok(Self { dt, substeps })
     }
 
-    fn h(&self) -> f64 {
+    /// The RK4 step `dt / substeps`.
+    #[inline]
+    pub fn h(&self) -> f64 {
         self.dt / self.substeps as f64
     }
 
-    /// State after one control interval.
+    /// State after one control interval (the model's [`Dynamics::rk4_step`], by default
+    /// [`Rk4::step_generic`]).
     #[inline]
     pub fn step<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> SVector<f64, NX> {
+        model.rk4_step(self, x, u)
+    }
+
+    /// State after one control interval by the generic recursion over
+    /// [`Dynamics::derivative`]: the reference that models' overrides must reproduce.
+    #[inline]
+    pub fn step_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
         &self,
         model: &M,
         x: &SVector<f64, NX>,
@@ -76,12 +91,25 @@ impl Rk4 {
         (x, e)
     }
 
-    /// State after one interval with its exact Jacobians `∂x⁺/∂x`, `∂x⁺/∂u`.
+    /// State after one interval with its exact Jacobians `∂x⁺/∂x`, `∂x⁺/∂u` (the model's
+    /// [`Dynamics::rk4_step_linearized`], by default [`Rk4::step_linearized_generic`]).
+    #[inline]
+    pub fn step_linearized<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        model.rk4_step_linearized(self, x, u)
+    }
+
+    /// [`Rk4::step_linearized`] by the generic recursion over [`Dynamics::tangent`]: the
+    /// reference that models' overrides must reproduce.
     ///
     /// Forward-mode sensitivities ride along every stage: for a stage evaluated at
     /// `y = x + c·h·k_prev`, `∂k/∂· = A(y)·∂y/∂· (+ B(y) for u)`.
     #[inline]
-    pub fn step_linearized<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+    pub fn step_linearized_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
         &self,
         model: &M,
         x: &SVector<f64, NX>,

@@ -127,6 +127,58 @@ fn rk4_jacobians_match_finite_differences() {
     }
 }
 
+/// `v` with `-0.0` made `+0.0`: the structured overrides skip terms that are exact zeros,
+/// which can flip the sign of a zero entry and nothing else.
+fn unsigned_zero_bits<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<u64> {
+    m.iter().map(|v| (v + 0.0).to_bits()).collect()
+}
+
+#[test]
+fn maccepa_rk4_overrides_reproduce_the_generic_recursion_bit_for_bit() {
+    let mut points = maccepa_points(40);
+    // And on the kink and the saturation of u3.
+    for u3 in [0.0, 0.5, 1.0, 1.2, -0.1] {
+        points.push((points[0].0, Vector3::new(0.3, 0.6, u3)));
+    }
+    for scheme in [Scheme::Hybrid, Scheme::Dynamic, Scheme::Regenerative] {
+        for eps in [0.0, 0.03] {
+            let mut m = maccepa(scheme);
+            m.damper = m.damper.smoothed(eps);
+            for (dt, substeps) in [(0.02, 5), (0.02, 1), (0.013, 3)] {
+                let rk4 = Rk4::new(dt, substeps).unwrap();
+                for (x, u) in &points {
+                    let x1 = rk4.step(&m, x, u);
+                    assert_eq!(x1, rk4.step_generic(&m, x, u), "step at {x} {u}");
+                    let (xl, a, b) = rk4.step_linearized(&m, x, u);
+                    let (xg, ag, bg) = rk4.step_linearized_generic(&m, x, u);
+                    assert_eq!(xl, xg);
+                    assert_eq!(xl, x1, "the linearised step returns the plain step's state");
+                    assert_eq!(unsigned_zero_bits(&a), unsigned_zero_bits(&ag), "dx+/dx at {x} {u}");
+                    assert_eq!(unsigned_zero_bits(&b), unsigned_zero_bits(&bg), "dx+/du at {x} {u}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn pendulum_rk4_override_reproduces_the_generic_recursion_bit_for_bit() {
+    let mut r = Lcg(5);
+    for eps in [0.0, 0.03] {
+        let mut p = pendulum();
+        p.damper = p.damper.smoothed(eps);
+        for (dt, substeps) in [(0.02, 4), (0.05, 1)] {
+            let rk4 = Rk4::new(dt, substeps).unwrap();
+            for _ in 0..40 {
+                let x = Vector2::new(r.next(-1.0, 2.0), r.next(-4.0, 4.0));
+                let u = Vector3::new(r.next(-1.5, 1.5), r.next(0.0, 1.0), r.next(-0.1, 1.1));
+                assert_eq!(rk4.step(&p, &x, &u), rk4.step_generic(&p, &x, &u));
+                assert_eq!(rk4.step_linearized(&p, &x, &u).0, rk4.step(&p, &x, &u));
+            }
+        }
+    }
+}
+
 #[test]
 fn stiffness_is_the_derivative_of_the_spring_torque() {
     let m = maccepa(Scheme::Hybrid);

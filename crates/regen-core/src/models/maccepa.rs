@@ -7,7 +7,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{Dynamics, EnergyFlows};
-use crate::damping::DampingModule;
+use crate::damping::{Coefficients, DampingModule};
+use crate::integrator::Rk4;
 use crate::error::{Result, RegenError, check_finite, check_non_negative, check_positive};
 
 pub type State = SVector<f64, 6>;
@@ -227,9 +228,185 @@ impl Dynamics<6, 3> for Maccepa {
         ou[(5, 1)] += beta2;
         (f, ox, ou)
     }
+
+    /// [`Rk4::step_generic`] with the damper's coefficients, constant over the interval,
+    /// evaluated once instead of at every stage. Same arithmetic, same result.
+    #[inline]
+    fn rk4_step(&self, rk4: &Rk4, x: &State, u: &Control) -> State {
+        let h = rk4.h();
+        let d = self.damper.coefficients(u[2]).d;
+        let mut x = *x;
+        for _ in 0..rk4.substeps {
+            let k1 = self.derivative_held(&x, u, d);
+            let k2 = self.derivative_held(&(x + k1 * (0.5 * h)), u, d);
+            let k3 = self.derivative_held(&(x + k2 * (0.5 * h)), u, d);
+            let k4 = self.derivative_held(&(x + k3 * h), u, d);
+            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        x
+    }
+
+    /// [`Rk4::step_linearized_generic`] without its structural zeros, the same arithmetic on
+    /// the entries that are not identically zero (so the same values, up to the sign of
+    /// zeros).
+    ///
+    /// The sensitivities of `x(t)` with respect to `(x_0, u)` have this structure: the two
+    /// servos are linear, decoupled from the joint and alike, so the servo rows hold one
+    /// 2×3 block `∂(θ_i, θ̇_i)/∂(θ_i0, θ̇_i0, u_i)`, the same for both servos, and zeros;
+    /// only the joint rows `(q, q̇)` are dense (9 columns). The damper's coefficients are
+    /// evaluated once per interval.
+    #[inline]
+    fn rk4_step_linearized(&self, rk4: &Rk4, x: &State, u: &Control) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+        let h = rk4.h();
+        let c = self.damper.coefficients(u[2]);
+        let mut x = *x;
+        // Joint rows: ∂q/∂(x_0, u) and ∂q̇/∂(x_0, u), columns (q, q̇, θ1, θ2, θ̇1, θ̇2, u1, u2, u3).
+        let mut jq = [0.0; 9];
+        let mut jw = [0.0; 9];
+        jq[0] = 1.0;
+        jw[1] = 1.0;
+        // Servo block: ∂θ/∂(θ_0, θ̇_0, u) and ∂θ̇/∂(θ_0, θ̇_0, u).
+        let mut st = [1.0, 0.0, 0.0];
+        let mut so = [0.0, 1.0, 0.0];
+        let w = h / 6.0;
+        for _ in 0..rk4.substeps {
+            let s1 = self.stage_tangent(&x, u, &c, &jq, &jw, &st, &so);
+            let (x2, jq2, jw2, st2, so2) = Self::stage_point(&x, &jq, &jw, &st, &so, &s1, 0.5 * h);
+            let s2 = self.stage_tangent(&x2, u, &c, &jq2, &jw2, &st2, &so2);
+            let (x3, jq3, jw3, st3, so3) = Self::stage_point(&x, &jq, &jw, &st, &so, &s2, 0.5 * h);
+            let s3 = self.stage_tangent(&x3, u, &c, &jq3, &jw3, &st3, &so3);
+            let (x4, jq4, jw4, st4, so4) = Self::stage_point(&x, &jq, &jw, &st, &so, &s3, h);
+            let s4 = self.stage_tangent(&x4, u, &c, &jq4, &jw4, &st4, &so4);
+            x += (s1.f + (s2.f + s3.f) * 2.0 + s4.f) * w;
+            let comb = |a: f64, k1: f64, k2: f64, k3: f64, k4: f64| a + (k1 + (k2 + k3) * 2.0 + k4) * w;
+            for j in 0..9 {
+                jq[j] = comb(jq[j], s1.jq[j], s2.jq[j], s3.jq[j], s4.jq[j]);
+                jw[j] = comb(jw[j], s1.jw[j], s2.jw[j], s3.jw[j], s4.jw[j]);
+            }
+            for j in 0..3 {
+                st[j] = comb(st[j], s1.st[j], s2.st[j], s3.st[j], s4.st[j]);
+                so[j] = comb(so[j], s1.so[j], s2.so[j], s3.so[j], s4.so[j]);
+            }
+        }
+        let mut sx = SMatrix::<f64, 6, 6>::zeros();
+        let mut su = SMatrix::<f64, 6, 3>::zeros();
+        for j in 0..6 {
+            sx[(0, j)] = jq[j];
+            sx[(1, j)] = jw[j];
+        }
+        for j in 0..3 {
+            su[(0, j)] = jq[6 + j];
+            su[(1, j)] = jw[6 + j];
+        }
+        // Servo i ∈ {1, 2}: rows θ_i (2, 3) and θ̇_i (4, 5), columns θ_i0, θ̇_i0 and u_i.
+        for i in 0..2 {
+            sx[(2 + i, 2 + i)] = st[0];
+            sx[(2 + i, 4 + i)] = st[1];
+            su[(2 + i, i)] = st[2];
+            sx[(4 + i, 2 + i)] = so[0];
+            sx[(4 + i, 4 + i)] = so[1];
+            su[(4 + i, i)] = so[2];
+        }
+        (x, sx, su)
+    }
+}
+
+/// One RK4 stage of [`Maccepa`]'s structured tangent: `f` and the stage derivatives of the
+/// joint rows (`jq`, `jw`) and of the servo block (`st`, `so`).
+#[derive(Clone, Copy)]
+struct StageTangent {
+    f: State,
+    jq: [f64; 9],
+    jw: [f64; 9],
+    st: [f64; 3],
+    so: [f64; 3],
 }
 
 impl Maccepa {
+    /// [`Dynamics::derivative`] with the damping coefficient `d = d(u3)` given.
+    #[inline(always)]
+    fn derivative_held(&self, x: &State, u: &Control, d: f64) -> State {
+        let p = &self.params;
+        let sp = self.spring_at(x);
+        let (beta, beta2) = (p.beta, p.beta * p.beta);
+        State::new(
+            x[1],
+            (sp.torque - (d + p.friction) * x[1] - p.tau_ext) * (1.0 / p.inertia),
+            x[4],
+            x[5],
+            beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
+            beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
+        )
+    }
+
+    /// The point of the next RK4 stage, `y = x + c·k` (`c` = ½h or h), and its sensitivities.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn stage_point(
+        x: &State,
+        jq: &[f64; 9],
+        jw: &[f64; 9],
+        st: &[f64; 3],
+        so: &[f64; 3],
+        k: &StageTangent,
+        c: f64,
+    ) -> (State, [f64; 9], [f64; 9], [f64; 3], [f64; 3]) {
+        (
+            x + k.f * c,
+            std::array::from_fn(|j| jq[j] + k.jq[j] * c),
+            std::array::from_fn(|j| jw[j] + k.jw[j] * c),
+            std::array::from_fn(|j| st[j] + k.st[j] * c),
+            std::array::from_fn(|j| so[j] + k.so[j] * c),
+        )
+    }
+
+    /// [`Dynamics::tangent`] on the structured sensitivities of `rk4_step_linearized`: the
+    /// same products and sums as the dense version, with the identically zero terms left out
+    /// (in the dense sums they come last or add an exact zero, so nothing else changes).
+    #[inline(always)]
+    fn stage_tangent(
+        &self,
+        x: &State,
+        u: &Control,
+        c: &Coefficients,
+        jq: &[f64; 9],
+        jw: &[f64; 9],
+        st: &[f64; 3],
+        so: &[f64; 3],
+    ) -> StageTangent {
+        let p = &self.params;
+        let sp = self.spring_at(x);
+        let inv = 1.0 / p.inertia;
+        let (beta, beta2) = (p.beta, p.beta * p.beta);
+        let f = State::new(
+            x[1],
+            (sp.torque - (c.d + p.friction) * x[1] - p.tau_ext) * inv,
+            x[4],
+            x[5],
+            beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
+            beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
+        );
+        let row = [-sp.stiffness * inv, -(c.d + p.friction) * inv, sp.stiffness * inv, sp.torque_theta2 * inv];
+        // Joint rows: q̇ row is jw; q̈ row is row · (jq, jw, ∂θ1, ∂θ2), where the servo
+        // sensitivities are st in the columns of their own servo and zero elsewhere.
+        let base = |j: usize| row[0] * jq[j] + row[1] * jw[j];
+        let mut kw = [0.0; 9];
+        kw[0] = base(0);
+        kw[1] = base(1);
+        // Columns θ1_0, θ̇1_0, u1 (2, 4, 6) see θ1; θ2_0, θ̇2_0, u2 (3, 5, 7) see θ2.
+        for (m, (j1, j2)) in [(2, 3), (4, 5), (6, 7)].into_iter().enumerate() {
+            kw[j1] = base(j1) + row[2] * st[m];
+            kw[j2] = base(j2) + row[3] * st[m];
+        }
+        kw[8] = base(8) + -c.d_u * x[1] * inv;
+        let ko = [
+            -beta2 * st[0] - 2.0 * beta * so[0],
+            -beta2 * st[1] - 2.0 * beta * so[1],
+            -beta2 * st[2] - 2.0 * beta * so[2] + beta2,
+        ];
+        StageTangent { f, jq: *jw, jw: kw, st: *so, so: ko }
+    }
+
     /// `f`, the dense row `∂q̈/∂(q, q̇, θ1, θ2)` and `∂q̈/∂u3`.
     #[inline]
     fn joint_row(&self, x: &State, u: &Control) -> (State, [f64; 4], f64) {

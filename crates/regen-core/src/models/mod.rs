@@ -5,6 +5,8 @@ pub mod pendulum;
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::integrator::Rk4;
+
 /// A continuous-time model with `NX` states and `NU` controls.
 pub trait Dynamics<const NX: usize, const NU: usize>: Sync {
     /// `ẋ = f(x, u)`.
@@ -29,6 +31,34 @@ pub trait Dynamics<const NX: usize, const NU: usize>: Sync {
     ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
         let (f, a, b) = self.linearize(x, u);
         (f, a * sx, a * su + b)
+    }
+
+    /// One RK4 control interval, [`Rk4::step`]. The default is the generic recursion
+    /// [`Rk4::step_generic`]; a model may override it with the same arithmetic organised
+    /// more cheaply (per-interval constants hoisted), and must then return the same state.
+    #[inline]
+    fn rk4_step(&self, rk4: &Rk4, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX>
+    where
+        Self: Sized,
+    {
+        rk4.step_generic(self, x, u)
+    }
+
+    /// One RK4 control interval with its exact Jacobians, [`Rk4::step_linearized`]. The
+    /// default is the generic forward-mode recursion [`Rk4::step_linearized_generic`]; a
+    /// model may override it to skip structural zeros, and must then return the same
+    /// state as [`Dynamics::rk4_step`] and the same Jacobians (to round-off).
+    #[inline]
+    fn rk4_step_linearized(
+        &self,
+        rk4: &Rk4,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)
+    where
+        Self: Sized,
+    {
+        rk4.step_linearized_generic(self, x, u)
     }
 }
 

@@ -6,6 +6,7 @@ use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 
 use super::{Dynamics, EnergyFlows};
 use crate::damping::DampingModule;
+use crate::integrator::Rk4;
 use crate::error::{Result, check_non_negative, check_positive};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,6 +95,27 @@ impl Dynamics<2, 3> for Pendulum {
             -c.d_u * x[1] * inv,
         );
         (f, a, b)
+    }
+
+    /// [`Rk4::step_generic`] with the damper's coefficient, constant over the interval,
+    /// evaluated once instead of at every stage. Same arithmetic, same result.
+    #[inline]
+    fn rk4_step(&self, rk4: &Rk4, x: &Vector2<f64>, u: &Vector3<f64>) -> Vector2<f64> {
+        let h = rk4.h();
+        let d = self.damper.coefficients(u[2]).d;
+        let f = |x: &Vector2<f64>| {
+            let acc = (self.spring_torque(x, u) - (self.params.b + d) * x[1]) / self.inertia();
+            Vector2::new(x[1], acc)
+        };
+        let mut x = *x;
+        for _ in 0..rk4.substeps {
+            let k1 = f(&x);
+            let k2 = f(&(x + k1 * (0.5 * h)));
+            let k3 = f(&(x + k2 * (0.5 * h)));
+            let k4 = f(&(x + k3 * h));
+            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        x
     }
 }
 
