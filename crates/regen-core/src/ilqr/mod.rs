@@ -62,7 +62,8 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
     /// N control intervals.
     fn horizon(&self) -> usize;
     fn step(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX>;
-    /// x_{k+1} and its Jacobians ∂x_{k+1}/∂x_k (NX×NX), ∂x_{k+1}/∂u_k (NX×NU)
+    /// x_{k+1} and its Jacobians ∂x_{k+1}/∂x_k (NX×NX), ∂x_{k+1}/∂u_k (NX×NU).
+    /// x_{k+1} must be `step`'s: [`solve`] rolls its trajectories out with this method.
     fn step_linearized(
         &self,
         k: usize,

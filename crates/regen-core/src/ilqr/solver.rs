@@ -168,6 +168,9 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     u_new: Vec<SVector<f64, NU>>,
     fx: Vec<SMatrix<f64, NX, NX>>,
     fu: Vec<SMatrix<f64, NX, NU>>,
+    /// Jacobians along the candidate `x_new`, `u_new` (swapped in when it is accepted).
+    fx_new: Vec<SMatrix<f64, NX, NX>>,
+    fu_new: Vec<SMatrix<f64, NX, NU>>,
     running: Vec<RunningExpansion<NX, NU>>,
     terminal: TerminalExpansion<NX>,
     k_ff: Vec<SVector<f64, NU>>,
@@ -224,6 +227,8 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             u_new: Vec::new(),
             fx: Vec::new(),
             fu: Vec::new(),
+            fx_new: Vec::new(),
+            fu_new: Vec::new(),
             running: Vec::new(),
             terminal: TerminalExpansion::zeros(),
             k_ff: Vec::new(),
@@ -253,6 +258,8 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         self.u_new.resize(n, zu);
         self.fx.resize(n, SMatrix::zeros());
         self.fu.resize(n, SMatrix::zeros());
+        self.fx_new.resize(n, SMatrix::zeros());
+        self.fu_new.resize(n, SMatrix::zeros());
         self.running.resize(n, RunningExpansion::zeros());
         self.k_ff.resize(n, zu);
         self.gains.resize(n, SMatrix::zeros());
@@ -280,8 +287,34 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         if cost.is_finite() { cost } else { f64::INFINITY }
     }
 
+    /// [`Workspace::rollout`] by `step_linearized`, keeping the Jacobians in `fx`, `fu`
+    /// (the trajectory is `step_linearized`'s states, which are `step`'s).
+    fn rollout_linearized<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P, x0: &SVector<f64, NX>) -> f64 {
+        let n = self.u.len();
+        self.x[0] = *x0;
+        let mut cost = 0.0;
+        for k in 0..n {
+            cost += problem.running_cost(k, &self.x[k], &self.u[k]);
+            let (next, fx, fu) = problem.step_linearized(k, &self.x[k], &self.u[k]);
+            if !(cost.is_finite() && all_finite(&next)) {
+                self.x[k + 1..].fill(SVector::repeat(f64::NAN));
+                return f64::INFINITY;
+            }
+            self.x[k + 1] = next;
+            self.fx[k] = fx;
+            self.fu[k] = fu;
+        }
+        cost += problem.terminal_cost(&self.x[n]);
+        if cost.is_finite() { cost } else { f64::INFINITY }
+    }
+
     /// Closed-loop rollout `û = clamp(u + α k + K (x̂ − x))` into `x_new`, `u_new`;
     /// the cost, or `+∞` on a blow-up.
+    ///
+    /// The rollout is made by `step_linearized`, its Jacobians kept in `fx_new`, `fu_new`:
+    /// an accepted candidate is linearised at once, without a second pass over the
+    /// trajectory (most candidates are accepted, and the Jacobians of the structured
+    /// models cost much less than a second evaluation of their states).
     fn forward_pass<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P, x0: &SVector<f64, NX>, alpha: f64) -> f64 {
         let n = self.u.len();
         self.x_new[0] = *x0;
@@ -291,14 +324,25 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let u = clamp(&(self.u[k] + du), &self.lo[k], &self.hi[k]);
             self.u_new[k] = u;
             cost += problem.running_cost(k, &self.x_new[k], &u);
-            let next = problem.step(k, &self.x_new[k], &u);
+            let (next, fx, fu) = problem.step_linearized(k, &self.x_new[k], &u);
             if !(cost.is_finite() && all_finite(&next)) {
                 return f64::INFINITY;
             }
             self.x_new[k + 1] = next;
+            self.fx_new[k] = fx;
+            self.fu_new[k] = fu;
         }
         cost += problem.terminal_cost(&self.x_new[n]);
         if cost.is_finite() { cost } else { f64::INFINITY }
+    }
+
+    /// Cost expansions along the current trajectory (the Jacobians come with the rollout).
+    fn expand<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
+        let n = self.u.len();
+        for k in 0..n {
+            self.running[k] = problem.running_expansion(k, &self.x[k], &self.u[k]);
+        }
+        self.terminal = problem.terminal_expansion(&self.x[n]);
     }
 
     /// Dynamics Jacobians and cost expansions along the current trajectory.
@@ -479,7 +523,7 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         *mu = if *mu > options.mu_min { *mu * *dmu } else { 0.0 };
     };
 
-    let mut cost = ws.rollout(problem, x0);
+    let mut cost = ws.rollout_linearized(problem, x0);
     let mut history = Vec::with_capacity(options.max_iterations + 1);
     history.push(cost);
     if !cost.is_finite() {
@@ -492,7 +536,7 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     let mut cost_converged = false;
     let status = 'outer: loop {
         if relinearize {
-            ws.linearize(problem);
+            ws.expand(problem);
             ws.adjoint_gradient();
             grad_norm = ws.projected_gradient_norm();
             relinearize = false;
@@ -556,6 +600,8 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 decrease(&mut mu, &mut dmu);
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
+                std::mem::swap(&mut ws.fx, &mut ws.fx_new);
+                std::mem::swap(&mut ws.fu, &mut ws.fu_new);
                 let old = cost;
                 cost = new_cost;
                 history.push(cost);

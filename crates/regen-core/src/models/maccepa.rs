@@ -389,16 +389,16 @@ impl Maccepa {
         let row = [-sp.stiffness * inv, -(c.d + p.friction) * inv, sp.stiffness * inv, sp.torque_theta2 * inv];
         // Joint rows: q̇ row is jw; q̈ row is row · (jq, jw, ∂θ1, ∂θ2), where the servo
         // sensitivities are st in the columns of their own servo and zero elsewhere.
-        let base = |j: usize| row[0] * jq[j] + row[1] * jw[j];
         let mut kw = [0.0; 9];
-        kw[0] = base(0);
-        kw[1] = base(1);
-        // Columns θ1_0, θ̇1_0, u1 (2, 4, 6) see θ1; θ2_0, θ̇2_0, u2 (3, 5, 7) see θ2.
-        for (m, (j1, j2)) in [(2, 3), (4, 5), (6, 7)].into_iter().enumerate() {
-            kw[j1] = base(j1) + row[2] * st[m];
-            kw[j2] = base(j2) + row[3] * st[m];
+        for j in 0..9 {
+            kw[j] = row[0] * jq[j] + row[1] * jw[j];
         }
-        kw[8] = base(8) + -c.d_u * x[1] * inv;
+        // Columns θ1_0, θ̇1_0, u1 (2, 4, 6) see θ1; θ2_0, θ̇2_0, u2 (3, 5, 7) see θ2.
+        for m in 0..3 {
+            kw[2 + 2 * m] += row[2] * st[m];
+            kw[3 + 2 * m] += row[3] * st[m];
+        }
+        kw[8] += -c.d_u * x[1] * inv;
         let ko = [
             -beta2 * st[0] - 2.0 * beta * so[0],
             -beta2 * st[1] - 2.0 * beta * so[1],

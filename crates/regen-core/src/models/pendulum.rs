@@ -84,7 +84,9 @@ impl Dynamics<2, 3> for Pendulum {
         let c = self.damper.coefficients(u[2]);
         let inv = 1.0 / self.inertia();
         let k = self.stiffness(u);
-        let f = Vector2::new(x[1], (k * (u[0] - x[0]) - (self.params.b + c.d) * x[1]) * inv);
+        // `f` exactly as `derivative` computes it, so that RK4's linearised step returns the
+        // plain step's state.
+        let f = Vector2::new(x[1], (k * (u[0] - x[0]) - (self.params.b + c.d) * x[1]) / self.inertia());
         let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -k * inv, -(self.params.b + c.d) * inv);
         let b = SMatrix::<f64, 2, 3>::new(
             0.0,
