@@ -311,11 +311,17 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// Closed-loop rollout `û = clamp(u + α k + K (x̂ − x))` into `x_new`, `u_new`;
     /// the cost, or `+∞` on a blow-up.
     ///
-    /// The rollout is made by `step_linearized`, its Jacobians kept in `fx_new`, `fu_new`:
-    /// an accepted candidate is linearised at once, without a second pass over the
-    /// trajectory (most candidates are accepted, and the Jacobians of the structured
-    /// models cost much less than a second evaluation of their states).
-    fn forward_pass<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P, x0: &SVector<f64, NX>, alpha: f64) -> f64 {
+    /// With `jacobians`, the rollout is made by `step_linearized` and its Jacobians are kept
+    /// in `fx_new`, `fu_new`: an accepted candidate is then linearised without a second
+    /// pass over the trajectory (the full step usually is accepted, and the Jacobians of
+    /// the structured models cost much less than a second evaluation of their states).
+    fn forward_pass<P: Problem<NX, NU> + ?Sized>(
+        &mut self,
+        problem: &P,
+        x0: &SVector<f64, NX>,
+        alpha: f64,
+        jacobians: bool,
+    ) -> f64 {
         let n = self.u.len();
         self.x_new[0] = *x0;
         let mut cost = 0.0;
@@ -324,13 +330,18 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let u = clamp(&(self.u[k] + du), &self.lo[k], &self.hi[k]);
             self.u_new[k] = u;
             cost += problem.running_cost(k, &self.x_new[k], &u);
-            let (next, fx, fu) = problem.step_linearized(k, &self.x_new[k], &u);
+            let next = if jacobians {
+                let (next, fx, fu) = problem.step_linearized(k, &self.x_new[k], &u);
+                self.fx_new[k] = fx;
+                self.fu_new[k] = fu;
+                next
+            } else {
+                problem.step(k, &self.x_new[k], &u)
+            };
             if !(cost.is_finite() && all_finite(&next)) {
                 return f64::INFINITY;
             }
             self.x_new[k + 1] = next;
-            self.fx_new[k] = fx;
-            self.fu_new[k] = fu;
         }
         cost += problem.terminal_cost(&self.x_new[n]);
         if cost.is_finite() { cost } else { f64::INFINITY }
@@ -533,10 +544,16 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     let mut iterations = 0;
     let mut grad_norm = f64::NAN;
     let mut relinearize = true;
+    // Whether `fx`, `fu` already hold the Jacobians along the current trajectory.
+    let mut have_jacobians = true;
     let mut cost_converged = false;
     let status = 'outer: loop {
         if relinearize {
-            ws.expand(problem);
+            if have_jacobians {
+                ws.expand(problem);
+            } else {
+                ws.linearize(problem);
+            }
             ws.adjoint_gradient();
             grad_norm = ws.projected_gradient_norm();
             relinearize = false;
@@ -573,8 +590,14 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         iterations += 1;
 
         let mut accepted = None;
+        // Only the first (full) step is rolled out with its Jacobians: it is the one that
+        // is usually accepted, while the shorter ones tend to come in runs of rejections.
+        let mut jacobians = true;
+        let mut candidate_jacobians = false;
         for &alpha in &options.line_search_steps {
-            let new_cost = ws.forward_pass(problem, x0, alpha);
+            let new_cost = ws.forward_pass(problem, x0, alpha, jacobians);
+            candidate_jacobians = jacobians;
+            jacobians = false;
             if !new_cost.is_finite() {
                 continue;
             }
@@ -600,8 +623,11 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 decrease(&mut mu, &mut dmu);
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
-                std::mem::swap(&mut ws.fx, &mut ws.fx_new);
-                std::mem::swap(&mut ws.fu, &mut ws.fu_new);
+                have_jacobians = candidate_jacobians;
+                if have_jacobians {
+                    std::mem::swap(&mut ws.fx, &mut ws.fx_new);
+                    std::mem::swap(&mut ws.fu, &mut ws.fu_new);
+                }
                 let old = cost;
                 cost = new_cost;
                 history.push(cost);
