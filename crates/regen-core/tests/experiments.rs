@@ -1,38 +1,17 @@
 //! The paper's experiments through the core: optimality, statuses, determinism.
 
-use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
+use std::f64::consts::FRAC_PI_3;
 use std::sync::atomic::Ordering;
 
 use nalgebra::Vector3;
 use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
-use regen_core::ilqr::{IlqrOptions, Problem, Status, cost_gradient, solve_allocating};
-use regen_core::models::maccepa::{MaccepaParams, State};
+use regen_core::ilqr::{Problem, Status, cost_gradient, solve_allocating};
 use regen_core::pendulum_study::{PendulumCase, PendulumStudy, run_many};
 use regen_core::reach::{Condition, ReachSetup, RunControl, run_trials};
 use regen_core::RegenError;
 
 fn setup() -> ReachSetup {
-    let damper =
-        DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
-    ReachSetup {
-        plant: MaccepaParams::default(),
-        damper,
-        dt: 0.02,
-        substeps: 5,
-        steps: 75,
-        x0: State::from([0.0, 0.0, 0.0, FRAC_PI_6, 0.0, 0.0]),
-        lo: [-FRAC_PI_3, 0.0, 0.0],
-        hi: [FRAC_PI_3, FRAC_PI_3, 1.0],
-        fixed_u2: FRAC_PI_6,
-        fixed_u3: 0.5,
-        weights: [1000.0, 1.0, 500.0, 1e-6],
-        u3_ref: 0.5,
-        terminal_weight: 0.0,
-        settle_velocity: 0.01,
-        settle_acceleration: 0.015,
-        solver: IlqrOptions::default(),
-        smoothing: vec![0.0],
-    }
+    ReachSetup::default()
 }
 
 #[test]
