@@ -71,13 +71,16 @@ where
     Ok((out, traj))
 }
 
+/// A named field of an observation struct.
+type Field<O> = (&'static str, fn(&O) -> f64);
+
 /// Per-sample observations `f(model, x_k, u_k)` as named arrays.
 fn observations<'py, O, const NX: usize, const NQ: usize>(
     py: Python<'py>,
     out: &Bound<'py, PyDict>,
     traj: &Trajectory<NX, 3, NQ>,
     observe: impl Fn(&SVector<f64, NX>, &SVector<f64, 3>) -> O,
-    fields: &[(&str, fn(&O) -> f64)],
+    fields: &[Field<O>],
 ) -> PyResult<()> {
     let obs: Vec<O> =
         traj.states.iter().enumerate().map(|(k, x)| observe(x, &control_at(&traj.controls, k))).collect();
@@ -102,7 +105,7 @@ fn simulate_maccepa<'py>(
     use regen_core::models::maccepa::Observation as O;
     let model = Maccepa::new(params.into(), damper(damper_spec)?).py()?;
     let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
-    let fields: [(&str, fn(&O) -> f64); 10] = [
+    let fields: [Field<O>; 10] = [
         ("qddot", |o| o.qddot),
         ("spring_force", |o| o.spring_force),
         ("spring_torque", |o| o.spring_torque),
@@ -133,7 +136,7 @@ fn simulate_pendulum<'py>(
     use regen_core::models::pendulum::Observation as O;
     let model = Pendulum::new(params.into(), damper(damper_spec)?).py()?;
     let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
-    let fields: [(&str, fn(&O) -> f64); 4] =
+    let fields: [Field<O>; 4] =
         [("qddot", |o| o.qddot), ("stiffness", |o| o.stiffness), ("damping", |o| o.damping), ("p_rege", |o| o.p_rege)];
     observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
     Ok(out)
