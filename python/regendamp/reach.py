@@ -261,25 +261,31 @@ def _run_pending(
     ask the core to stop after the current movements and return what finished."""
     control = _core.RunControl()
     box: dict[str, Any] = {}
+    finished = threading.Event()
 
     def work() -> None:
         try:
             box["result"] = _core.reach_run(setup, condition, targets, jobs, control)
         except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
             box["error"] = exc
+        finally:
+            finished.set()
 
+    # Wait on an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread
+    # reported as not alive while it still runs (CPython gh-90882).
     worker = threading.Thread(target=work, name=f"reach-{condition}", daemon=True)
     worker.start()
     total = targets.size
     interrupted = False
-    while worker.is_alive():
+    while not finished.is_set():
         try:
-            worker.join(timeout=POLL_SECONDS)
+            finished.wait(timeout=POLL_SECONDS)
             if on_progress is not None and not interrupted:
                 on_progress(control.movements_done(), total)
         except KeyboardInterrupt:
             interrupted = True
             control.cancel()
+    worker.join()
     if on_progress is not None and not interrupted:
         on_progress(control.movements_done(), total)
     if "error" in box:
