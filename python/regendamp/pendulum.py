@@ -70,7 +70,7 @@ class CriticalCase:
 
 @dataclass(frozen=True)
 class PendulumSweep:
-    w4: tuple[float, ...] = (0.0, 0.001, 0.002, 0.003, 0.005, 0.01, 0.03, 0.1, 0.3, 1.0)
+    w4: tuple[float, ...] = (0.0, 0.001, 0.002, 0.003, 0.005, 0.006, 0.007, 0.008, 0.01, 0.03, 0.1, 0.3, 1.0)
     tf: tuple[float, ...] = (0.6, 0.8, 1.0, 1.5, 2.0)
 
 
