@@ -99,3 +99,15 @@ def test_config_file_flag(tmp_path, out):
     bad.write_text("[rig]\npwm = 3\n")
     r = runner.invoke(app, ["circuit-test", "--config", str(bad), "--out", str(out / "x")])
     assert r.exit_code == 1 and "unknown key" in r.output
+
+
+def test_result_files_are_readable_by_others(out):
+    import os
+    import stat
+
+    r = runner.invoke(app, ["circuit-test", "--reps", "1", "--out", str(out)])
+    assert r.exit_code == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    for p in out.iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask, p

@@ -18,6 +18,23 @@ from . import _core
 from .errors import InvalidInput
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: Mode of result files: what `open()` would give (temporary files start at 0600).
+FILE_MODE = 0o666 & ~_umask()
+
+
+def _temporary(target: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    os.chmod(tmp, FILE_MODE)
+    return Path(tmp)
+
+
 def prepare_output_dir(path: Path) -> Path:
     """Create `path` if needed and check that it is a writable folder, before any work."""
     path = Path(path)
@@ -35,10 +52,7 @@ def prepare_output_dir(path: Path) -> Path:
 @contextlib.contextmanager
 def atomic_path(target: Path) -> Iterator[Path]:
     """Yield a temporary path next to `target`; on success it replaces `target` at once."""
-    target = Path(target)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp_path = Path(tmp)
+    tmp_path = _temporary(Path(target))
     try:
         yield tmp_path
         os.replace(tmp_path, target)
@@ -60,10 +74,9 @@ class Transaction:
 
     def path(self, name: str) -> Path:
         target = self.out / name
-        fd, tmp = tempfile.mkstemp(dir=self.out, prefix=f".{target.name}.", suffix=".tmp")
-        os.close(fd)
-        self._pending.append((Path(tmp), target))
-        return Path(tmp)
+        tmp = _temporary(target)
+        self._pending.append((tmp, target))
+        return tmp
 
     def csv(self, df: Any, name: str) -> None:
         df.to_csv(self.path(name), index=False)
