@@ -22,7 +22,7 @@ def one_run(jobs: int, trials: int, per_trial: int) -> tuple[float, float, int]:
         out = Path(tmp)
         t0 = time.perf_counter()
         targets = reach.draw_targets(cfg)
-        reach.write_targets(targets, out)
+        reach.write_targets(targets, out, cfg)
         core = 0.0
         iterations = 0
         for cond in reach.CONDITIONS:

@@ -203,7 +203,7 @@ def reach(
     cfg = rc.ReachConfig.load(config).with_targets(trials=trials, per_trial=targets, seed=seed, s_min=s_min)
     out = prepare_output_dir(out)
     tdf = rc.read_targets(targets_file) if targets_file is not None else rc.draw_targets(cfg)
-    rc.write_targets(tdf, out)
+    rc.write_targets(tdf, out, cfg, source=str(targets_file) if targets_file is not None else "drawn")
     conditions = rc.CONDITIONS if condition is ConditionChoice.all else (condition.value,)
     for cond in conditions:
         with _progress(cond) as bar:

@@ -26,7 +26,7 @@ from . import _core
 from .config import MetricsConfig, SolverConfig, load, to_dict
 from .errors import Cancelled, ConfigError, InvalidInput
 from .plant import Damper, MaccepaParams, MotorCircuit
-from .results import atomic_path, metadata, now, transaction, write_csv
+from .results import atomic_path, metadata, now, transaction
 
 CONDITIONS = ("FSFD", "FSVD", "VSFD", "VSVD")
 PI = math.pi
@@ -402,10 +402,14 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
     return out[TRIAL_COLUMNS]
 
 
-def write_targets(targets: pd.DataFrame, out: Path) -> Path:
-    path = out / "targets.csv"
-    write_csv(targets, path)
-    return path
+def write_targets(targets: pd.DataFrame, out: Path, cfg: ReachConfig, source: str = "drawn") -> Path:
+    """`targets.csv` and `targets.json` (seed, sampler settings, or the replayed file)."""
+    started = now()
+    with transaction(out) as tx:
+        tx.csv(targets, "targets.csv")
+        meta = metadata("targets", {"targets": dataclasses.asdict(cfg.targets), "source": source}, cfg.targets.seed, started)
+        tx.json(meta, "targets.json")
+    return out / "targets.csv"
 
 
 def config_dict(cfg: ReachConfig) -> dict[str, Any]:

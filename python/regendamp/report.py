@@ -93,13 +93,14 @@ def ensure_reach(
 ) -> tuple[pd.DataFrame, dict[str, reach.ConditionResult | None]]:
     tpath = out / "targets.csv"
     targets = reach.draw_targets(cfg)
+    source = "drawn"
     if tpath.exists() and not force:
-        # A report over a replayed targets file keeps those targets.
+        # A report over a replayed targets file (same shape) keeps those targets.
         existing = reach.read_targets(tpath)
         if existing.shape == targets.shape and not np.allclose(existing["target"], targets["target"]):
             log("targets.csv differs from the configured draw; keeping the file's targets")
-        targets = existing if existing.shape == targets.shape else targets
-    reach.write_targets(targets, out)
+            targets, source = existing, str(tpath)
+    reach.write_targets(targets, out, cfg, source)
     arr = reach.targets_array(targets)
     results: dict[str, reach.ConditionResult | None] = {}
     for cond in reach.CONDITIONS:
