@@ -215,6 +215,10 @@ def reach(
             res = rc.run_condition(cfg, cond, tdf, out, jobs=jobs, on_progress=hook)
         for p in res.files.values():
             typer.echo(p)
+        bad = res.movements[res.movements["status"] != "converged"]
+        if len(bad):
+            counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
+            err.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(res.movements)} plans did not converge ({counts})")
 
 
 @app.command()
@@ -239,10 +243,6 @@ def report(
     path = rep.build(out, trials=trials, per_trial=targets, seed=seed, jobs=jobs, force=force,
                      progress=progress_factory, log=lambda m: err.print(m))
     typer.echo(path)
-
-
-def run() -> None:  # pragma: no cover - console entry point alias
-    app()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,14 +65,13 @@ def _coerce(hint: Any, value: Any, where: str) -> Any:
     if dataclasses.is_dataclass(hint):
         return build(hint, value, where)  # type: ignore[arg-type]
     if origin in (typing.Union, types.UnionType):
-        errors = []
         for option in typing.get_args(hint):
             if option is type(None) and value is None:
                 return None
             try:
                 return _coerce(option, value, where)
-            except ConfigError as exc:
-                errors.append(str(exc))
+            except ConfigError:
+                continue
         raise ConfigError(f"{where}: {value!r} fits none of {hint}")
     if origin is tuple:
         args = typing.get_args(hint)

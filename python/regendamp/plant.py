@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .errors import InvalidInput
 
 Scheme = Literal["hybrid", "dynamic", "regenerative", "fixed"]
 
@@ -99,8 +100,6 @@ class PendulumParams:
 def _controls(controls: npt.ArrayLike) -> npt.NDArray[np.float64]:
     u = np.ascontiguousarray(controls, dtype=float)
     if u.ndim != 2 or u.shape[1] != 3:
-        from .errors import InvalidInput
-
         raise InvalidInput(f"controls must have shape (N, 3), got {u.shape}")
     return u
 

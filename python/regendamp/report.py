@@ -90,7 +90,9 @@ def ensure_pendulum(out: Path, force: bool, jobs: int, log: Log) -> tuple[pd.Dat
 
 def ensure_reach(
     out: Path, cfg: reach.ReachConfig, force: bool, jobs: int, progress: Callable[[str], Any] | None, log: Log
-) -> tuple[pd.DataFrame, dict[str, reach.ConditionResult | None]]:
+) -> pd.DataFrame:
+    """Targets, and every condition's result files, rerunning those that are missing or
+    were made with other settings."""
     tpath = out / "targets.csv"
     targets = reach.draw_targets(cfg)
     source = "drawn"
@@ -102,7 +104,6 @@ def ensure_reach(
             targets, source = existing, str(tpath)
     reach.write_targets(targets, out, cfg, source)
     arr = reach.targets_array(targets)
-    results: dict[str, reach.ConditionResult | None] = {}
     for cond in reach.CONDITIONS:
         files = reach.output_files(out, cond)
         meta = _meta(files["meta"])
@@ -113,16 +114,14 @@ def ensure_reach(
             if progress is not None:
                 with progress(cond) as bar:
                     task = bar.add_task(f"reach {cond}", total=arr.size)
-                    results[cond] = reach.run_condition(
+                    reach.run_condition(
                         cfg, cond, targets, out, jobs,
                         on_progress=lambda d, t, bar=bar, task=task: bar.update(task, completed=d, total=t),
                         command="report",
                     )
             else:
-                results[cond] = reach.run_condition(cfg, cond, targets, out, jobs, command="report")
-        else:
-            results[cond] = None
-    return targets, results
+                reach.run_condition(cfg, cond, targets, out, jobs, command="report")
+    return targets
 
 
 # ------------------------------------------------------------------ analysis
@@ -303,7 +302,7 @@ def build(
     cfg = reach.ReachConfig.load().with_targets(trials=trials, per_trial=per_trial, seed=seed)
     ct = ensure_circuit(out, force, log)
     pend, pend_traj, sweep = ensure_pendulum(out, force, jobs, log)
-    targets, _ = ensure_reach(out, cfg, force, jobs, progress, log)
+    targets = ensure_reach(out, cfg, force, jobs, progress, log)
     t1 = table1(out)
     scores = normalised_scores(t1)
     rel = relative_improvement(t1)
