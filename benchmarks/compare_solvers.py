@@ -192,6 +192,7 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
     qs = task.target
     out = []
     for case in cases:
+
         def dynamics(x: Any, u: Any, case: str = case) -> Any:
             d, _ = damper_terms(ca, case, u[2], dm.d2_bar, dm.d3_bar, dm.alpha, u_r)
             acc = (pl.k_max * u[1] * (u[0] - x[0]) - (pl.b + d) * x[1]) / inertia
@@ -211,9 +212,18 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
             return _core.pendulum_run([study], [case], 1)[0]
 
         prob = Problem(
-            name=f"pendulum/{case}", x0=np.array([task.q0, 0.0]), horizon=n, dt=task.dt,
-            substeps=task.substeps, lo=lo, hi=hi, u_init=u_init, dynamics=dynamics, running=running,
-            terminal=terminal, regen=regen,
+            name=f"pendulum/{case}",
+            x0=np.array([task.q0, 0.0]),
+            horizon=n,
+            dt=task.dt,
+            substeps=task.substeps,
+            lo=lo,
+            hi=hi,
+            u_init=u_init,
+            dynamics=dynamics,
+            running=running,
+            terminal=terminal,
+            regen=regen,
         )
         # Epigraph form of the hybrid P_rege: valid when its weight −w4·alpha·d2·q̇² is ≤ 0.
         if case == "hybrid" and w.w4 >= 0 and dm.alpha >= 0 and dm.d2_bar > 0:
@@ -231,8 +241,9 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
 
             if with_kink:  # diagnostic: the same case with the raw fmin/fmax cost
                 out.append(dataclasses.replace(prob, name="pendulum/hybrid[fmin]", notes=["fmin/fmax cost"]))
-            prob = dataclasses.replace(prob, running_epi=running_epi, epi_constraints=epi_constraints,
-                                       epi_init=epi_init, notes=["epigraph"])
+            prob = dataclasses.replace(
+                prob, running_epi=running_epi, epi_constraints=epi_constraints, epi_init=epi_init, notes=["epigraph"]
+            )
             out.insert(len(out) - 1 if with_kink else len(out), prob)
             continue
         out.append(prob)
@@ -285,8 +296,12 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
 
             def running(x: Any, u: Any, qs: float = qs) -> Any:
                 f_s, _ = spring(x)
-                return (w.w1 * (x[0] - qs) ** 2 + w.w2 * f_s**2 + w.w3 * (u[2] - w.u3_ref) ** 2
-                        + w.w4 * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2))
+                return (
+                    w.w1 * (x[0] - qs) ** 2
+                    + w.w2 * f_s**2
+                    + w.w3 * (u[2] - w.u3_ref) ** 2
+                    + w.w4 * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+                )
 
             def terminal(x: Any, qs: float = qs) -> Any:
                 return w.terminal * (x[0] - qs) ** 2
@@ -294,11 +309,22 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
             def regen(cond: str = cond, qs: float = qs) -> dict[str, Any]:
                 return plan_movements(cfg, cond, x0[None, :], [qs], 1)[0]
 
-            out.append(Problem(
-                name=f"reach/{cond} q*={fmt_angle(qs)}", x0=x0, horizon=task.steps, dt=task.dt,
-                substeps=task.substeps, lo=lo, hi=hi, u_init=u_init, dynamics=dynamics, running=running,
-                terminal=terminal, regen=regen,
-            ))
+            out.append(
+                Problem(
+                    name=f"reach/{cond} q*={fmt_angle(qs)}",
+                    x0=x0,
+                    horizon=task.steps,
+                    dt=task.dt,
+                    substeps=task.substeps,
+                    lo=lo,
+                    hi=hi,
+                    u_init=u_init,
+                    dynamics=dynamics,
+                    running=running,
+                    terminal=terminal,
+                    regen=regen,
+                )
+            )
     return out
 
 
@@ -392,10 +418,15 @@ class CasadiOcp:
         self.lbw, self.ubw = np.array(lbw), np.array(ubw)
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         self.nw = off
-        self.cold = ca.nlpsol("ipopt_cold", "ipopt", self.nlp, {"expand": True, "print_time": False,
-                                                               "ipopt": dict(IPOPT_OPTIONS)})
-        self.warm = ca.nlpsol("ipopt_warm", "ipopt", self.nlp, {"expand": True, "print_time": False,
-                                                               "ipopt": {**IPOPT_OPTIONS, **WARM_OPTIONS}})
+        self.cold = ca.nlpsol(
+            "ipopt_cold", "ipopt", self.nlp, {"expand": True, "print_time": False, "ipopt": dict(IPOPT_OPTIONS)}
+        )
+        self.warm = ca.nlpsol(
+            "ipopt_warm",
+            "ipopt",
+            self.nlp,
+            {"expand": True, "print_time": False, "ipopt": {**IPOPT_OPTIONS, **WARM_OPTIONS}},
+        )
 
     def simulate(self, controls: np.ndarray) -> tuple[float, np.ndarray]:
         """Exact cost and states of full controls (N, 3) from x0, by the same RK4 map."""
@@ -440,9 +471,16 @@ class CasadiOcp:
         st = solver.stats()
         w = np.asarray(sol["x"]).ravel()
         callbacks = sum(float(st.get(f"t_wall_nlp_{k}", 0.0)) for k in ("f", "g", "grad_f", "jac_g", "hess_l"))
-        return {"w": w, "f": float(sol["f"]), "time": elapsed, "cpu": cpu, "success": bool(st["success"]),
-                "status": st["return_status"], "iterations": int(st["iter_count"]),
-                "callback_share": callbacks / max(float(st.get("t_wall_total", elapsed)), 1e-12)}
+        return {
+            "w": w,
+            "f": float(sol["f"]),
+            "time": elapsed,
+            "cpu": cpu,
+            "success": bool(st["success"]),
+            "status": st["return_status"],
+            "iterations": int(st["iter_count"]),
+            "callback_share": callbacks / max(float(st.get("t_wall_total", elapsed)), 1e-12),
+        }
 
 
 # ---------------------------------------------------------------- the benchmark
@@ -534,7 +572,11 @@ def print_table(rows: list[dict[str, Any]]) -> None:
     cells = [[h for _, h, _ in COLUMNS]] + [[f.format(r[k]) for k, _, f in COLUMNS] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(COLUMNS))]
     for j, line in enumerate(cells):
-        print("  ".join(c.ljust(wd) if i == 0 else c.rjust(wd) for i, (c, wd) in enumerate(zip(line, widths))))
+        print(
+            "  ".join(
+                c.ljust(wd) if i == 0 else c.rjust(wd) for i, (c, wd) in enumerate(zip(line, widths, strict=True))
+            )
+        )
         if j == 0:
             print("  ".join("-" * wd for wd in widths))
 
@@ -543,16 +585,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="timed solves per problem and solver (median)")
     ap.add_argument("--out", help="also write the table as CSV to this file")
-    ap.add_argument("--with-kink", action="store_true",
-                    help="also solve the pendulum hybrid case with the raw fmin/fmax cost (diagnostic row)")
+    ap.add_argument(
+        "--with-kink",
+        action="store_true",
+        help="also solve the pendulum hybrid case with the raw fmin/fmax cost (diagnostic row)",
+    )
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     try:
         import casadi as ca
     except ImportError:
-        print("compare_solvers: casadi is not installed; install the benchmark extra, "
-              "e.g. pip install 'regendamp[bench]' (or pip install 'casadi>=3.6')", file=sys.stderr)
+        print(
+            "compare_solvers: casadi is not installed; install the benchmark extra, "
+            "e.g. pip install 'regendamp[bench]' (or pip install 'casadi>=3.6')",
+            file=sys.stderr,
+        )
         return 2
 
     problems = pendulum_problems(ca, ("hybrid", "dynamic", "regenerative"), with_kink=args.with_kink)
@@ -563,17 +611,21 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(run_problem(ca, prob, args.repeats))
 
     sys.stderr.flush()
-    print(f"\nregendamp vs CasADi {ca.__version__} + IPOPT (median of {args.repeats} solves; "
-          "rel diff = (J_regen − J_ipopt)/|J_ipopt|; check = |J_regen − J_casadi(u_regen)|/|J_regen|)\n")
+    print(
+        f"\nregendamp vs CasADi {ca.__version__} + IPOPT (median of {args.repeats} solves; "
+        "rel diff = (J_regen − J_ipopt)/|J_ipopt|; check = |J_regen − J_casadi(u_regen)|/|J_regen|)\n"
+    )
     print_table(rows)
     print()
     for r in rows:
-        print(f"  {r['problem']}: regendamp {r['regen_iters']} it ({r['regen_status']}), "
-              f"IPOPT {r['ipopt_iters']} it ({r['ipopt_status']}, {100 * r['ipopt_callback_share']:.0f} % in "
-              f"CasADi callbacks), warm {r['warm_iters']} it ({r['warm_status']}); "
-              f"max|x_regen − x_casadi| = {r['dx']:.1e}; IPOPT objective vs re-simulated {r['ipopt_obj_vs_resim']:.1e}; "
-              f"warm start with the cold options: J = {r['J_ipopt_warm_default']:.10g} "
-              f"(rel diff {r['rel_diff_warm_default']:+.2e}, {r['warm_default_status']})")
+        print(
+            f"  {r['problem']}: regendamp {r['regen_iters']} it ({r['regen_status']}), "
+            f"IPOPT {r['ipopt_iters']} it ({r['ipopt_status']}, {100 * r['ipopt_callback_share']:.0f} % in "
+            f"CasADi callbacks), warm {r['warm_iters']} it ({r['warm_status']}); "
+            f"max|x_regen − x_casadi| = {r['dx']:.1e}; IPOPT objective vs re-simulated {r['ipopt_obj_vs_resim']:.1e}; "
+            f"warm start with the cold options: J = {r['J_ipopt_warm_default']:.10g} "
+            f"(rel diff {r['rel_diff_warm_default']:+.2e}, {r['warm_default_status']})"
+        )
 
     if args.out:
         with open(args.out, "w", newline="") as fh:
@@ -589,16 +641,25 @@ def main(argv: list[str] | None = None) -> int:
     warm_ok = all(r["rel_diff_warm"] <= TARGET_WARM for r in counted)
     fast_ok = all(r["speedup"] >= TARGET_SPEEDUP for r in counted)
     print("\ntargets (reported, not enforced):")
-    print(f"  cost <= {TARGET_COLD:g} rel. above IPOPT on every problem: {'met' if cold_ok else 'NOT met'}"
-          + ("" if cold_ok else f" ({', '.join(r['problem'] for r in counted if r['rel_diff'] > TARGET_COLD)})"))
-    print(f"  cost <= {TARGET_WARM:g} rel. above warm-started IPOPT:     {'met' if warm_ok else 'NOT met'}"
-          + ("" if warm_ok else f" ({', '.join(r['problem'] for r in counted if r['rel_diff_warm'] > TARGET_WARM)})"))
+    print(
+        f"  cost <= {TARGET_COLD:g} rel. above IPOPT on every problem: {'met' if cold_ok else 'NOT met'}"
+        + ("" if cold_ok else f" ({', '.join(r['problem'] for r in counted if r['rel_diff'] > TARGET_COLD)})")
+    )
+    print(
+        f"  cost <= {TARGET_WARM:g} rel. above warm-started IPOPT:     {'met' if warm_ok else 'NOT met'}"
+        + ("" if warm_ok else f" ({', '.join(r['problem'] for r in counted if r['rel_diff_warm'] > TARGET_WARM)})")
+    )
     escaped = [r for r in counted if r["rel_diff_warm_default"] > TARGET_WARM]
     if escaped:
-        print("    (from regendamp's point with the cold-start options IPOPT leaves for a better local minimum on "
-              + ", ".join(f"{r['problem']} ({r['rel_diff_warm_default']:+.1e})" for r in escaped) + ")")
-    print(f"  >= {TARGET_SPEEDUP:g}x faster:                                  {'met' if fast_ok else 'NOT met'}"
-          + ("" if fast_ok else f" ({', '.join(r['problem'] for r in counted if r['speedup'] < TARGET_SPEEDUP)})"))
+        print(
+            "    (from regendamp's point with the cold-start options IPOPT leaves for a better local minimum on "
+            + ", ".join(f"{r['problem']} ({r['rel_diff_warm_default']:+.1e})" for r in escaped)
+            + ")"
+        )
+    print(
+        f"  >= {TARGET_SPEEDUP:g}x faster:                                  {'met' if fast_ok else 'NOT met'}"
+        + ("" if fast_ok else f" ({', '.join(r['problem'] for r in counted if r['speedup'] < TARGET_SPEEDUP)})")
+    )
     if bad_check:
         print(f"  WARNING: the formulations disagree (cost check > {CHECK_TOL:g}) on {', '.join(bad_check)}")
     failed = [r["problem"] for r in counted if not r["ipopt_ok"]]

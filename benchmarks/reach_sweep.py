@@ -47,8 +47,10 @@ def main() -> None:
     n = 4 * a.trials * a.targets
     print(f"{n} movements, {iters} iLQR iterations")
     print(f"wall time: median {med:.3f} s over {a.repeats} runs (min {min(walls):.3f}, max {max(walls):.3f})")
-    print(f"in the Rust core: {core:.3f} s; in Python (I/O, tables, caching, orchestration): "
-          f"{w - core:.3f} s = {100 * (w - core) / w:.1f} %")
+    print(
+        f"in the Rust core: {core:.3f} s; in Python (I/O, tables, caching, orchestration): "
+        f"{w - core:.3f} s = {100 * (w - core) / w:.1f} %"
+    )
 
 
 if __name__ == "__main__":

@@ -30,7 +30,14 @@ def reference() -> str:
     ]
     for name in sorted(group.commands):  # type: ignore[attr-defined]
         cmd = group.commands[name]  # type: ignore[attr-defined]
-        lines += [f"## `regendamp {name}`", "", (cmd.help or "").strip(), "", "| option | default | help |", "|---|---|---|"]
+        lines += [
+            f"## `regendamp {name}`",
+            "",
+            (cmd.help or "").strip(),
+            "",
+            "| option | default | help |",
+            "|---|---|---|",
+        ]
         for p in cmd.params:
             if not p.opts or p.name == "help":
                 continue

@@ -17,7 +17,7 @@ def test_packaged_file_equals_defaults(cls):
 def test_unknown_key_is_rejected(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[task]\ntff = 2.0\n")
-    with pytest.raises(ConfigError, match="unknown key.*tff"):
+    with pytest.raises(ConfigError, match=r"unknown key.*tff"):
         PendulumConfig.load(p)
 
 

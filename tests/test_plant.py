@@ -10,12 +10,20 @@ import regendamp as rd
 
 def busy_controls(n=75):
     t = np.arange(n) * 0.02
-    return np.column_stack([np.where(t < 0.4, 0.9, -0.6), np.where(t < 0.7, math.pi / 3, 0.2), 0.5 + 0.45 * np.sin(9 * t)])
+    return np.column_stack(
+        [np.where(t < 0.4, 0.9, -0.6), np.where(t < 0.7, math.pi / 3, 0.2), 0.5 + 0.45 * np.sin(9 * t)]
+    )
 
 
 def test_maccepa_energy_balance_closes():
-    s = rd.simulate_maccepa(rd.MaccepaParams(), rd.Damper(circuit=rd.MotorCircuit()), [0, 0, 0, math.pi / 6, 0, 0],
-                            busy_controls(), dt=0.02, substeps=5)
+    s = rd.simulate_maccepa(
+        rd.MaccepaParams(),
+        rd.Damper(circuit=rd.MotorCircuit()),
+        [0, 0, 0, math.pi / 6, 0, 0],
+        busy_controls(),
+        dt=0.02,
+        substeps=5,
+    )
     names = s["energy_names"]
     e = dict(zip(names, s["energies"][-1], strict=True))
     d_es = s["spring_energy"][-1] - s["spring_energy"][0]

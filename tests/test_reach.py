@@ -96,7 +96,9 @@ def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
 
 def test_targets_file_replay(tmp_path):
     tf = tmp_path / "hw.csv"
-    pd.DataFrame({"trial": [0, 0, 1, 1], "movement": [0, 1, 0, 1], "target": [0.5, -0.4, -0.8, 0.1]}).to_csv(tf, index=False)
+    pd.DataFrame({"trial": [0, 0, 1, 1], "movement": [0, 1, 0, 1], "target": [0.5, -0.4, -0.8, 0.1]}).to_csv(
+        tf, index=False
+    )
     out = tmp_path / "out"
     r = runner.invoke(app, ["reach", "-c", "FSFD", "--targets-file", str(tf), "--out", str(out)])
     assert r.exit_code == 0, r.output

@@ -15,8 +15,17 @@ def test_report_from_a_small_run(out):
     r = runner.invoke(app, ["report", "--out", str(out), "--trials", "2", "--targets", "3"])
     assert r.exit_code == 0, r.output
     text = (out / "report.md").read_text()
-    for needle in ("Table I", "radar.png", "multireach.png", "strategies.png", "circuit_test.png", "pendulum.png",
-                   "pendulum_sweep.png", "combined score", "27.4 %"):
+    for needle in (
+        "Table I",
+        "radar.png",
+        "multireach.png",
+        "strategies.png",
+        "circuit_test.png",
+        "pendulum.png",
+        "pendulum_sweep.png",
+        "combined score",
+        "27.4 %",
+    ):
         assert needle in text, needle
     for name in ("radar.png", "multireach.png", "strategies.png", "table1.csv", "report.json"):
         assert (out / name).exists(), name
@@ -34,13 +43,15 @@ def test_report_from_a_small_run(out):
 
 
 def test_scores_are_normalised_per_axis():
-    t1 = pd.DataFrame({
-        "condition": ["FSFD", "FSVD", "VSFD", "VSVD"],
-        "settling_time_mean": [1.0, 0.9, 0.8, 0.7],
-        "overshoot_mean": [4.0, 1.0, 0.5, 0.5],
-        "E_in_mean": [4.0, 4.0, 3.0, 2.0],
-        "E_rege_mean": [0.2, 0.05, 0.1, 0.15],
-    })
+    t1 = pd.DataFrame(
+        {
+            "condition": ["FSFD", "FSVD", "VSFD", "VSVD"],
+            "settling_time_mean": [1.0, 0.9, 0.8, 0.7],
+            "overshoot_mean": [4.0, 1.0, 0.5, 0.5],
+            "E_in_mean": [4.0, 4.0, 3.0, 2.0],
+            "E_rege_mean": [0.2, 0.05, 0.1, 0.15],
+        }
+    )
     s = report.normalised_scores(t1)
     assert s.loc["VSVD", "settling γt"] == 1.0 and s.loc["FSFD", "settling γt"] == 0.0
     assert s.loc["FSFD", "regeneration γr"] == 1.0 and s.loc["FSVD", "regeneration γr"] == 0.0

@@ -29,9 +29,7 @@ def simulate_pendulum(
 ) -> dict[str, Any]:
     """`states` (N+1, 2), `energies` (N+1, 4), `energy_names`, `qddot`, `stiffness`, `damping`, `p_rege`."""
 
-def draw_targets(
-    seed: int, trials: int, n: int, lo: float, hi: float, min_step: float, start: float = 0.0
-) -> _F64:
+def draw_targets(seed: int, trials: int, n: int, lo: float, hi: float, min_step: float, start: float = 0.0) -> _F64:
     """Targets `(trials, n)`, one seeded stream per trial."""
 
 def circuit_test(rig: dict[str, Any], commands: _F64, reps: int, seed: int) -> dict[str, Any]:

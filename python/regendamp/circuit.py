@@ -67,8 +67,17 @@ class CircuitConfig:
 
 
 COLUMNS = [
-    "u", "D_r", "D_d", "d_theory", "P0_theory", "d_hat_mean", "d_hat_std", "P0_hat_mean", "P0_hat_std",
-    "P0_true_mean", "omega_mean",
+    "u",
+    "D_r",
+    "D_d",
+    "d_theory",
+    "P0_theory",
+    "d_hat_mean",
+    "d_hat_std",
+    "P0_hat_mean",
+    "P0_hat_std",
+    "P0_true_mean",
+    "omega_mean",
 ]
 
 
@@ -114,7 +123,9 @@ def config_dict(cfg: CircuitConfig) -> dict[str, Any]:
     return to_dict(cfg)
 
 
-def write(results: CircuitResults, cfg: CircuitConfig, out: Path, started: Any, command: str = "circuit-test") -> list[Path]:
+def write(
+    results: CircuitResults, cfg: CircuitConfig, out: Path, started: Any, command: str = "circuit-test"
+) -> list[Path]:
     """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none."""
     from . import plots
     from .results import metadata, transaction

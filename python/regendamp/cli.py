@@ -88,7 +88,8 @@ def main(
 
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
 ConfigOption = Annotated[
-    Path | None, typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False)
+    Path | None,
+    typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),
 ]
 JobsOption = Annotated[int, typer.Option("--jobs", "-j", min=0, help="Worker threads (0 = all cores).")]
 
@@ -143,7 +144,9 @@ def circuit_test(
 @app.command()
 @_handle_errors
 def pendulum(
-    tf: Annotated[float | None, typer.Option("--tf", callback=_positive_finite, help="Horizon, s (config: 1.0).")] = None,
+    tf: Annotated[
+        float | None, typer.Option("--tf", callback=_positive_finite, help="Horizon, s (config: 1.0).")
+    ] = None,
     w4: Annotated[
         float | None, typer.Option("--w4", callback=_non_negative_finite, help="Weight of -P_rege (config: 0.01).")
     ] = None,
@@ -177,7 +180,9 @@ def pendulum(
 @app.command()
 @_handle_errors
 def reach(
-    condition: Annotated[ConditionChoice, typer.Option("--condition", "-c", help="Condition to run.")] = ConditionChoice.all,
+    condition: Annotated[
+        ConditionChoice, typer.Option("--condition", "-c", help="Condition to run.")
+    ] = ConditionChoice.all,
     trials: Annotated[int | None, typer.Option(min=1, help="Trials (config: 20).")] = None,
     targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (config: 25).")] = None,
     seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (config: 0).")] = None,
@@ -218,7 +223,9 @@ def reach(
         bad = res.movements[res.movements["status"] != "converged"]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
-            err.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(res.movements)} plans did not converge ({counts})")
+            err.print(
+                f"[yellow]warning:[/] {cond}: {len(bad)} of {len(res.movements)} plans did not converge ({counts})"
+            )
 
 
 @app.command()
@@ -236,12 +243,9 @@ def report(
     from .results import prepare_output_dir
 
     out = prepare_output_dir(out)
-
-    def progress_factory(description: str) -> Progress:
-        return _progress(description)
-
-    path = rep.build(out, trials=trials, per_trial=targets, seed=seed, jobs=jobs, force=force,
-                     progress=progress_factory, log=lambda m: err.print(m))
+    path = rep.build(
+        out, trials=trials, per_trial=targets, seed=seed, jobs=jobs, force=force, progress=_progress, log=err.print
+    )
     typer.echo(path)
 
 

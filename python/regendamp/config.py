@@ -49,7 +49,9 @@ def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"unknown key(s) in [{where or cls.__name__}]: {', '.join(unknown)}; known: {', '.join(fields)}")
+        raise ConfigError(
+            f"unknown key(s) in [{where or cls.__name__}]: {', '.join(unknown)}; known: {', '.join(fields)}"
+        )
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for name, value in data.items():

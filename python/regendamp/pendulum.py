@@ -132,7 +132,17 @@ class PendulumConfig:
 
 
 SUMMARY_COLUMNS = [
-    "case", "J", "E", "E_rege", "E_net", "eta", "final_error", "overshoot", "settling_time", "iterations", "status",
+    "case",
+    "J",
+    "E",
+    "E_rege",
+    "E_net",
+    "eta",
+    "final_error",
+    "overshoot",
+    "settling_time",
+    "iterations",
+    "status",
 ]
 TRAJ_COLUMNS = ["case", "t", "q", "qdot", "u1", "u2", "u3", "k", "d", "P_rege"]
 
@@ -173,15 +183,25 @@ def run_cases(cfg: PendulumConfig, cases: tuple[str, ...] = CASES, threads: int 
     return PendulumResults(pd.DataFrame(rows, columns=SUMMARY_COLUMNS), pd.concat(traj, ignore_index=True), raw)
 
 
-def sweep_eta(cfg: PendulumConfig, w4_values: tuple[float, ...], tf_values: tuple[float, ...], threads: int = 0) -> pd.DataFrame:
+def sweep_eta(
+    cfg: PendulumConfig, w4_values: tuple[float, ...], tf_values: tuple[float, ...], threads: int = 0
+) -> pd.DataFrame:
     """η, E, E_rege and J of the hybrid case over a grid of `w4` × `t_f` (one parallel call)."""
     grid = [(w4, tf) for tf in tf_values for w4 in w4_values]
     studies = [cfg.with_overrides(tf=tf, w4=w4).study() for (w4, tf) in grid]
     raw = _core.pendulum_run(studies, ["hybrid"] * len(grid), threads)
     return pd.DataFrame(
         [
-            {"w4": w4, "tf": tf, "eta": r["eta"], "E": r["E"], "E_rege": r["E_rege"], "J": r["J"],
-             "final_error": r["final_error"], "status": r["status"]}
+            {
+                "w4": w4,
+                "tf": tf,
+                "eta": r["eta"],
+                "E": r["E"],
+                "E_rege": r["E_rege"],
+                "J": r["J"],
+                "final_error": r["final_error"],
+                "status": r["status"],
+            }
             for (w4, tf), r in zip(grid, raw, strict=True)
         ]
     )

@@ -115,7 +115,12 @@ def simulate_maccepa(
     """Open-loop MACCEPA-VD simulation: `states` (N+1, 6), cumulative `energies`
     (N+1, 7; names in `energy_names`) and per-sample observations."""
     return _core.simulate_maccepa(
-        dataclasses.asdict(params), damper.spec(), np.ascontiguousarray(x0, dtype=float), _controls(controls), dt, substeps
+        dataclasses.asdict(params),
+        damper.spec(),
+        np.ascontiguousarray(x0, dtype=float),
+        _controls(controls),
+        dt,
+        substeps,
     )
 
 
@@ -129,5 +134,10 @@ def simulate_pendulum(
 ) -> dict[str, Any]:
     """Open-loop pendulum simulation: `states` (N+1, 2), cumulative `energies` (N+1, 4)."""
     return _core.simulate_pendulum(
-        dataclasses.asdict(params), damper.spec(), np.ascontiguousarray(x0, dtype=float), _controls(controls), dt, substeps
+        dataclasses.asdict(params),
+        damper.spec(),
+        np.ascontiguousarray(x0, dtype=float),
+        _controls(controls),
+        dt,
+        substeps,
     )

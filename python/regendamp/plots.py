@@ -7,18 +7,19 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+from typing import Any
 
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-CONDITION_STYLE = {
+CONDITION_STYLE: dict[str, dict[str, Any]] = {
     "FSFD": {"color": "tab:blue", "ls": "--"},
     "FSVD": {"color": "tab:orange", "ls": "-."},
     "VSFD": {"color": "tab:green", "ls": ":"},
     "VSVD": {"color": "tab:red", "ls": "-"},
 }
-CASE_STYLE = {
+CASE_STYLE: dict[str, dict[str, Any]] = {
     "hybrid": {"color": "tab:red", "ls": "-"},
     "dynamic": {"color": "tab:blue", "ls": "--"},
     "regenerative": {"color": "tab:green", "ls": "-."},
@@ -38,16 +39,39 @@ def circuit_figure(table: pd.DataFrame, path: Path, title: str = "") -> None:
     fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True)
     u = table["u"]
     a.plot(u, table["d_theory"] * 1e3, "r-", label="model $d(u)$")
-    a.errorbar(u, table["d_hat_mean"] * 1e3, yerr=table["d_hat_std"] * 1e3, fmt="o", color="tab:blue",
-               capsize=3, ms=4, label=r"simulated rig $\hat d$")
+    a.errorbar(
+        u,
+        table["d_hat_mean"] * 1e3,
+        yerr=table["d_hat_std"] * 1e3,
+        fmt="o",
+        color="tab:blue",
+        capsize=3,
+        ms=4,
+        label=r"simulated rig $\hat d$",
+    )
     a.set_ylabel("damping $d$ (mNms/rad)")
     a.legend(loc="upper left")
     a.grid(alpha=0.3)
     b.plot(u, table["P0_theory"] * 1e3, "r-", label=r"model $P^0_\mathrm{rege}$")
-    b.errorbar(u, table["P0_hat_mean"] * 1e3, yerr=table["P0_hat_std"] * 1e3, fmt="o", color="tab:blue",
-               capsize=3, ms=4, label=r"estimate $\hat P^0$ (from mean $I_r$)")
-    b.plot(u, table["P0_true_mean"] * 1e3, "s", mfc="none", color="tab:gray", ms=5,
-           label=r"true $\langle i_r^2 R_l\rangle/\omega^2$")
+    b.errorbar(
+        u,
+        table["P0_hat_mean"] * 1e3,
+        yerr=table["P0_hat_std"] * 1e3,
+        fmt="o",
+        color="tab:blue",
+        capsize=3,
+        ms=4,
+        label=r"estimate $\hat P^0$ (from mean $I_r$)",
+    )
+    b.plot(
+        u,
+        table["P0_true_mean"] * 1e3,
+        "s",
+        mfc="none",
+        color="tab:gray",
+        ms=5,
+        label=r"true $\langle i_r^2 R_l\rangle/\omega^2$",
+    )
     b.set_xlabel("damping command $u$")
     b.set_ylabel(r"regeneration coeff. (mW s$^2$/rad$^2$)")
     b.legend(loc="upper right", fontsize=8)
@@ -117,7 +141,7 @@ def radar_figure(scores: pd.DataFrame, path: Path) -> None:
     ax.tick_params(axis="x", pad=14)
     ax.set_ylim(0, 1.05)
     ax.set_yticks([0.25, 0.5, 0.75, 1.0])
-    ax.set_rlabel_position(22.5)
+    ax.set_rlabel_position(22.5)  # type: ignore[attr-defined]  # a PolarAxes
     ax.tick_params(axis="y", labelsize=7)
     ax.legend(loc="upper right", bbox_to_anchor=(1.25, 1.1), fontsize=8)
     _finish(fig, path)

@@ -196,21 +196,50 @@ def plan_movements(
 ) -> list[dict[str, Any]]:
     """Plan movements from states `x0s` (m, 6) to `targets` (m) in parallel (GIL released)."""
     return _core.reach_plan(
-        cfg.setup(), check_condition(condition), np.ascontiguousarray(x0s, dtype=float),
-        np.ascontiguousarray(targets, dtype=float), threads,
+        cfg.setup(),
+        check_condition(condition),
+        np.ascontiguousarray(x0s, dtype=float),
+        np.ascontiguousarray(targets, dtype=float),
+        threads,
     )
 
 
 # ------------------------------------------------------------------ the experiment
 
 MOVEMENT_COLUMNS = [
-    "trial", "movement", "target", "q_start", "settling_time", "overshoot", "E_in", "E_in_pos", "E_rege",
-    "final_error", "J", "iterations", "status", "solve_ms",
+    "trial",
+    "movement",
+    "target",
+    "q_start",
+    "settling_time",
+    "overshoot",
+    "E_in",
+    "E_in_pos",
+    "E_rege",
+    "final_error",
+    "J",
+    "iterations",
+    "status",
+    "solve_ms",
 ]
 TRIAL_COLUMNS = ["trial", "settling_time", "overshoot", "E_in", "E_in_pos", "E_rege"]
 TRAJ_COLUMNS = [
-    "trial", "movement", "t", "q", "qdot", "qddot", "theta1", "theta2", "u1", "u2", "u3", "d", "P_rege", "P_in1",
-    "P_in2", "E_rege_acc",
+    "trial",
+    "movement",
+    "t",
+    "q",
+    "qdot",
+    "qddot",
+    "theta1",
+    "theta2",
+    "u1",
+    "u2",
+    "u3",
+    "d",
+    "P_rege",
+    "P_in1",
+    "P_in2",
+    "E_rege_acc",
 ]
 # `t` is the time within the movement; `E_rege_acc` the regenerated energy accumulated
 # within the movement up to `t` (from the integrator's quadrature, not a grid sum).
@@ -229,8 +258,10 @@ def output_files(out: Path, condition: str) -> dict[str, Path]:
 
 def settings_key(cfg: ReachConfig, condition: str, targets: np.ndarray) -> str:
     """A digest of everything that determines a condition's results."""
-    blob = json.dumps({"setup": cfg.setup(), "condition": condition, "targets": targets.tolist(),
-                       "core": _core.__version__}, sort_keys=True)
+    blob = json.dumps(
+        {"setup": cfg.setup(), "condition": condition, "targets": targets.tolist(), "core": _core.__version__},
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -266,7 +297,7 @@ def _run_pending(
     def work() -> None:
         try:
             box["result"] = _core.reach_run(setup, condition, targets, jobs, control)
-        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+        except BaseException as exc:
             box["error"] = exc
         finally:
             finished.set()
@@ -367,8 +398,12 @@ def run_condition(
     traj = _concat([frames[i][1] for i in order], TRAJ_COLUMNS)
     trials = summarise_trials(moves)
     files = output_files(out, condition)
-    meta = metadata(command, {"condition": condition, "config": to_dict(cfg), "jobs": jobs,
-                              "settings_key": key}, cfg.targets.seed, started)
+    meta = metadata(
+        command,
+        {"condition": condition, "config": to_dict(cfg), "jobs": jobs, "settings_key": key},
+        cfg.targets.seed,
+        started,
+    )
     meta["resumed_trials"] = len(done)
     meta["solver_status_counts"] = moves["status"].value_counts().to_dict()
     with transaction(out) as tx:
@@ -407,7 +442,9 @@ def write_targets(targets: pd.DataFrame, out: Path, cfg: ReachConfig, source: st
     started = now()
     with transaction(out) as tx:
         tx.csv(targets, "targets.csv")
-        meta = metadata("targets", {"targets": dataclasses.asdict(cfg.targets), "source": source}, cfg.targets.seed, started)
+        meta = metadata(
+            "targets", {"targets": dataclasses.asdict(cfg.targets), "source": source}, cfg.targets.seed, started
+        )
         tx.json(meta, "targets.json")
     return out / "targets.csv"
 

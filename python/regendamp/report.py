@@ -51,7 +51,7 @@ def markdown_table(df: pd.DataFrame, digits: int = 3, fmt: Callable[[float], str
     lines = ["| " + " | ".join(str(c) for c in cols) + " |", "|" + "---|" * len(cols)]
     number = fmt or (lambda v: _fmt(v, digits))
     for _, row in df.iterrows():
-        cells = [number(v) if isinstance(v, float | np.floating) else str(v) for v in row]
+        cells = [number(float(v)) if isinstance(v, float | np.floating) else str(v) for v in row]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -76,7 +76,8 @@ def ensure_circuit(out: Path, force: bool, log: Log) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
-def ensure_pendulum(out: Path, force: bool, jobs: int, log: Log) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def ensure_pendulum(out: Path, force: bool, jobs: int, log: Log) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The pendulum summary and the w4 × t_f sweep (run if missing)."""
     names = ["pendulum.csv", "pendulum_traj.csv", "pendulum_sweep.csv", "pendulum.json"]
     if force or not all((out / n).exists() for n in names):
         log("running the pendulum study and its w4 × t_f sweep …")
@@ -85,7 +86,10 @@ def ensure_pendulum(out: Path, force: bool, jobs: int, log: Log) -> tuple[pd.Dat
         res = pendulum.run_cases(cfg, threads=jobs)
         sweep = pendulum.sweep_eta(cfg, cfg.sweep.w4, cfg.sweep.tf, threads=jobs)
         pendulum.write(res, cfg, out, started, sweep, command="report")
-    return pd.read_csv(out / "pendulum.csv"), pd.read_csv(out / "pendulum_traj.csv"), pd.read_csv(out / "pendulum_sweep.csv")
+    return (
+        pd.read_csv(out / "pendulum.csv"),
+        pd.read_csv(out / "pendulum_sweep.csv"),
+    )
 
 
 def ensure_reach(
@@ -114,11 +118,11 @@ def ensure_reach(
             if progress is not None:
                 with progress(cond) as bar:
                     task = bar.add_task(f"reach {cond}", total=arr.size)
-                    reach.run_condition(
-                        cfg, cond, targets, out, jobs,
-                        on_progress=lambda d, t, bar=bar, task=task: bar.update(task, completed=d, total=t),
-                        command="report",
-                    )
+
+                    def hook(done: int, total: int, bar: Any = bar, task: Any = task) -> None:
+                        bar.update(task, completed=done, total=total)
+
+                    reach.run_condition(cfg, cond, targets, out, jobs, on_progress=hook, command="report")
             else:
                 reach.run_condition(cfg, cond, targets, out, jobs, command="report")
     return targets
@@ -186,38 +190,76 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
     st, os_, ein, er = (m[f"{c}_mean"] for c in ("settling_time", "overshoot", "E_in", "E_rege"))
     comb = scores.mean(axis=1)
     f = [
-        Finding("FSFD harvests the most energy", bool(er.idxmax() == "FSFD"),
-                f"E_rege: " + ", ".join(f"{c} {er[c]:.3f} J" for c in er.index) + "."),
-        Finding("FSFD is worst in settling time and overshoot",
-                bool(st.idxmax() == "FSFD" and os_.idxmax() == "FSFD"),
-                f"settling max at {st.idxmax()} ({st.max():.3f} s), overshoot max at {os_.idxmax()} ({os_.max():.3f}e-2 rad² s)."),
-        Finding("FSVD settles faster and overshoots less than FSFD",
-                bool(st["FSVD"] < st["FSFD"] and os_["FSVD"] < os_["FSFD"]),
-                f"settling {st['FSVD']:.3f} vs {st['FSFD']:.3f} s; overshoot {os_['FSVD']:.3f} vs {os_['FSFD']:.3f}e-2 rad² s."),
-        Finding("FSVD regenerates the least energy", bool(er.idxmin() == "FSVD"),
-                f"minimum E_rege at {er.idxmin()} ({er.min():.3f} J)."),
-        Finding("FSVD's consumption is not clearly lower than FSFD's",
-                bool(abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * ein["FSFD"]),
-                f"E_in {ein['FSVD']:.3f} vs {ein['FSFD']:.3f} J ({100 * (ein['FSVD'] / ein['FSFD'] - 1):+.1f} %)."),
-        Finding("VSFD beats FSVD on every metric",
-                bool(st["VSFD"] < st["FSVD"] and os_["VSFD"] < os_["FSVD"] and ein["VSFD"] < ein["FSVD"] and er["VSFD"] > er["FSVD"]),
-                f"settling {st['VSFD']:.3f}/{st['FSVD']:.3f} s, overshoot {os_['VSFD']:.3f}/{os_['FSVD']:.3f}, "
-                f"E_in {ein['VSFD']:.3f}/{ein['FSVD']:.3f} J, E_rege {er['VSFD']:.3f}/{er['FSVD']:.3f} J."),
-        Finding("VSVD consumes the least energy", bool(ein.idxmin() == "VSVD"),
-                "E_in: " + ", ".join(f"{c} {ein[c]:.3f} J" for c in ein.index) + "."),
-        Finding("VSVD regenerates more than VSFD and FSVD", bool(er["VSVD"] > er["VSFD"] and er["VSVD"] > er["FSVD"]),
-                f"E_rege VSVD {er['VSVD']:.3f}, VSFD {er['VSFD']:.3f}, FSVD {er['FSVD']:.3f} J."),
-        Finding("VSVD has the lowest overshoot, with settling time close to VSFD's",
-                bool(os_.idxmin() == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
-                f"overshoot min at {os_.idxmin()} ({os_.min():.4f}e-2 rad² s); settling VSVD {st['VSVD']:.3f} vs VSFD {st['VSFD']:.3f} s."),
-        Finding("VSVD has the best combined score", bool(comb.idxmax() == "VSVD"),
-                "combined: " + ", ".join(f"{c} {comb[c]:.2f}" for c in comb.index) + "."),
+        Finding(
+            "FSFD harvests the most energy",
+            bool(er.idxmax() == "FSFD"),
+            "E_rege: " + ", ".join(f"{c} {er[c]:.3f} J" for c in er.index) + ".",
+        ),
+        Finding(
+            "FSFD is worst in settling time and overshoot",
+            bool(st.idxmax() == "FSFD" and os_.idxmax() == "FSFD"),
+            f"settling max at {st.idxmax()} ({st.max():.3f} s), "
+            f"overshoot max at {os_.idxmax()} ({os_.max():.3f}e-2 rad² s).",
+        ),
+        Finding(
+            "FSVD settles faster and overshoots less than FSFD",
+            bool(st["FSVD"] < st["FSFD"] and os_["FSVD"] < os_["FSFD"]),
+            f"settling {st['FSVD']:.3f} vs {st['FSFD']:.3f} s; "
+            f"overshoot {os_['FSVD']:.3f} vs {os_['FSFD']:.3f}e-2 rad² s.",
+        ),
+        Finding(
+            "FSVD regenerates the least energy",
+            bool(er.idxmin() == "FSVD"),
+            f"minimum E_rege at {er.idxmin()} ({er.min():.3f} J).",
+        ),
+        Finding(
+            "FSVD's consumption is not clearly lower than FSFD's",
+            bool(abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * ein["FSFD"]),
+            f"E_in {ein['FSVD']:.3f} vs {ein['FSFD']:.3f} J ({100 * (ein['FSVD'] / ein['FSFD'] - 1):+.1f} %).",
+        ),
+        Finding(
+            "VSFD beats FSVD on every metric",
+            bool(
+                st["VSFD"] < st["FSVD"]
+                and os_["VSFD"] < os_["FSVD"]
+                and ein["VSFD"] < ein["FSVD"]
+                and er["VSFD"] > er["FSVD"]
+            ),
+            f"settling {st['VSFD']:.3f}/{st['FSVD']:.3f} s, overshoot {os_['VSFD']:.3f}/{os_['FSVD']:.3f}, "
+            f"E_in {ein['VSFD']:.3f}/{ein['FSVD']:.3f} J, E_rege {er['VSFD']:.3f}/{er['FSVD']:.3f} J.",
+        ),
+        Finding(
+            "VSVD consumes the least energy",
+            bool(ein.idxmin() == "VSVD"),
+            "E_in: " + ", ".join(f"{c} {ein[c]:.3f} J" for c in ein.index) + ".",
+        ),
+        Finding(
+            "VSVD regenerates more than VSFD and FSVD",
+            bool(er["VSVD"] > er["VSFD"] and er["VSVD"] > er["FSVD"]),
+            f"E_rege VSVD {er['VSVD']:.3f}, VSFD {er['VSFD']:.3f}, FSVD {er['FSVD']:.3f} J.",
+        ),
+        Finding(
+            "VSVD has the lowest overshoot, with settling time close to VSFD's",
+            bool(os_.idxmin() == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
+            f"overshoot min at {os_.idxmin()} ({os_.min():.4f}e-2 rad² s); "
+            f"settling VSVD {st['VSVD']:.3f} vs VSFD {st['VSFD']:.3f} s.",
+        ),
+        Finding(
+            "VSVD has the best combined score",
+            bool(comb.idxmax() == "VSVD"),
+            "combined: " + ", ".join(f"{c} {comb[c]:.2f}" for c in comb.index) + ".",
+        ),
     ]
     r = rel.set_index("vs")["mean"]
-    f.append(Finding("VSVD improves on the other conditions by up to 25 % (paper's headline)",
-                     bool(r.max() >= 0.25),
-                     "mean relative gain of VSVD over the four metrics: "
-                     + ", ".join(f"{c} {100 * r[c]:+.1f} %" for c in r.index) + "."))
+    f.append(
+        Finding(
+            "VSVD improves on the other conditions by up to 25 % (paper's headline)",
+            bool(r.max() >= 0.25),
+            "mean relative gain of VSVD over the four metrics: "
+            + ", ".join(f"{c} {100 * r[c]:+.1f} %" for c in r.index)
+            + ".",
+        )
+    )
     return f
 
 
@@ -227,13 +269,22 @@ def circuit_findings(ct: pd.DataFrame) -> list[Finding]:
     reg = ct[(ct["u"] > 0) & (ct["u"] <= 0.5)]
     lin_ratio = (reg["P0_hat_mean"] / reg["P0_theory"]).to_numpy()
     return [
-        Finding("the damping coefficient grows almost proportionally with u", bool(np.nanmax(rel) < 0.1),
-                f"max |d̂ − d|/d = {100 * np.nanmax(rel):.1f} % over u > 0."),
-        Finding("the regeneration coefficient peaks at u = 0.5", bool(abs(peak - 0.5) < 1e-9),
-                f"P̂0 is largest at u = {peak:g}."),
-        Finding("P̂0 is not linear in u within each region", bool(np.ptp(lin_ratio) > 0.1),
-                f"P̂0/P0 over u ∈ (0, 0.5] ranges {lin_ratio.min():.2f}–{lin_ratio.max():.2f}: the estimator squares a "
-                "time-averaged current, so under ideal switching it equals α·d2·D_r², not α·d2·D_r (MODEL.md §2)."),
+        Finding(
+            "the damping coefficient grows almost proportionally with u",
+            bool(np.nanmax(rel) < 0.1),
+            f"max |d̂ − d|/d = {100 * np.nanmax(rel):.1f} % over u > 0.",
+        ),
+        Finding(
+            "the regeneration coefficient peaks at u = 0.5",
+            bool(abs(peak - 0.5) < 1e-9),
+            f"P̂0 is largest at u = {peak:g}.",
+        ),
+        Finding(
+            "P̂0 is not linear in u within each region",
+            bool(np.ptp(lin_ratio) > 0.1),
+            f"P̂0/P0 over u ∈ (0, 0.5] ranges {lin_ratio.min():.2f}–{lin_ratio.max():.2f}: the estimator squares a "
+            "time-averaged current, so under ideal switching it equals α·d2·D_r², not α·d2·D_r (MODEL.md §2).",
+        ),
     ]
 
 
@@ -243,21 +294,36 @@ def pendulum_findings(p: pd.DataFrame) -> list[Finding]:
     eta = float(m.loc["hybrid", "eta"])
     fastest = st[["hybrid", "dynamic"]].max()
     return [
-        Finding("the critically damped system is the slowest and does not overshoot",
-                bool(st.idxmax() == "critical" and os_["critical"] < 1e-3),
-                f"settling: " + ", ".join(f"{c} {st[c]:.2f} s" for c in st.index) + "."),
-        Finding("fixed damping (d = d2_bar) is faster than critical damping", bool(st["fixed"] < st["critical"]),
-                f"{st['fixed']:.2f} vs {st['critical']:.2f} s."),
-        Finding("regenerative braking overshoots more than hybrid and dynamic braking",
-                bool(os_["regenerative"] > max(os_["hybrid"], os_["dynamic"])),
-                f"peak overshoot (rad): " + ", ".join(f"{c} {os_[c]:.4f}" for c in os_.index) + "."),
-        Finding("hybrid and dynamic braking reach the target quickest",
-                bool(fastest <= st[["regenerative", "fixed", "critical"]].min()),
-                f"hybrid {st['hybrid']:.2f} s, dynamic {st['dynamic']:.2f} s."),
-        Finding("dynamic braking recovers no energy", bool(abs(m.loc["dynamic", "E_rege"]) < 1e-12),
-                f"E_rege = {m.loc['dynamic', 'E_rege']:.3g} J."),
-        Finding("the hybrid scheme recovers 27.4 % of the work", bool(abs(eta - pendulum.PAPER_ETA_HYBRID) < 0.02),
-                f"η = {100 * eta:.1f} %; see the w4 × t_f sweep below for why it differs."),
+        Finding(
+            "the critically damped system is the slowest and does not overshoot",
+            bool(st.idxmax() == "critical" and os_["critical"] < 1e-3),
+            "settling: " + ", ".join(f"{c} {st[c]:.2f} s" for c in st.index) + ".",
+        ),
+        Finding(
+            "fixed damping (d = d2_bar) is faster than critical damping",
+            bool(st["fixed"] < st["critical"]),
+            f"{st['fixed']:.2f} vs {st['critical']:.2f} s.",
+        ),
+        Finding(
+            "regenerative braking overshoots more than hybrid and dynamic braking",
+            bool(os_["regenerative"] > max(os_["hybrid"], os_["dynamic"])),
+            "peak overshoot (rad): " + ", ".join(f"{c} {os_[c]:.4f}" for c in os_.index) + ".",
+        ),
+        Finding(
+            "hybrid and dynamic braking reach the target quickest",
+            bool(fastest <= st[["regenerative", "fixed", "critical"]].min()),
+            f"hybrid {st['hybrid']:.2f} s, dynamic {st['dynamic']:.2f} s.",
+        ),
+        Finding(
+            "dynamic braking recovers no energy",
+            bool(abs(m.loc["dynamic", "E_rege"]) < 1e-12),
+            f"E_rege = {m.loc['dynamic', 'E_rege']:.3g} J.",
+        ),
+        Finding(
+            "the hybrid scheme recovers 27.4 % of the work",
+            bool(abs(eta - pendulum.PAPER_ETA_HYBRID) < 0.02),
+            f"η = {100 * eta:.1f} %; see the w4 × t_f sweep below for why it differs.",
+        ),
     ]
 
 
@@ -301,7 +367,7 @@ def build(
     started = now()
     cfg = reach.ReachConfig.load().with_targets(trials=trials, per_trial=per_trial, seed=seed)
     ct = ensure_circuit(out, force, log)
-    pend, pend_traj, sweep = ensure_pendulum(out, force, jobs, log)
+    pend, sweep = ensure_pendulum(out, force, jobs, log)
     targets = ensure_reach(out, cfg, force, jobs, progress, log)
     t1 = table1(out)
     scores = normalised_scores(t1)
@@ -336,14 +402,16 @@ def eta_paragraph(eta: float, sweep: pd.DataFrame) -> str:
     above = at_tf[at_tf["eta"] >= paper]["w4"]
     bracket = (
         f"the paper's value lies between w4 = {below.max():g} and w4 = {above.min():g}"
-        if len(below) and len(above) else "the paper's value lies outside the swept range"
+        if len(below) and len(above)
+        else "the paper's value lies outside the swept range"
     )
     spread = sweep[sweep["w4"] == w]["eta"]
     tf_effect = (
         f"At w4 = {w:g}, η varies by {100 * (spread.max() - spread.min()):.1f} points over t_f = "
         f"{sweep['tf'].min():g}–{sweep['tf'].max():g} s: the movement is over well before the horizon ends, "
         "so the unstated horizon does not explain the difference."
-        if len(spread) > 1 else ""
+        if len(spread) > 1
+        else ""
     )
     return (
         f"**On η.** Our hybrid case recovers η = {100 * eta:.1f} % of the actuator's work; the paper reports "
@@ -370,8 +438,16 @@ def render(
 
     tg = cfg.targets
     ours = pd.DataFrame({"condition": t1["condition"]})
-    for col, unit in (("settling_time", "s"), ("overshoot", "1e-2 rad² s"), ("E_in", "J"), ("E_in_pos", "J"), ("E_rege", "J")):
-        ours[f"{col} ({unit})"] = [f"{a:.3f} ± {b:.3f}" for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)]
+    for col, unit in (
+        ("settling_time", "s"),
+        ("overshoot", "1e-2 rad² s"),
+        ("E_in", "J"),
+        ("E_in_pos", "J"),
+        ("E_rege", "J"),
+    ):
+        ours[f"{col} ({unit})"] = [
+            f"{a:.3f} ± {b:.3f}" for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)
+        ]
     paper = pd.DataFrame({"condition": PAPER_TABLE1.index})
     for col in PAPER_TABLE1.columns:
         paper[col] = [f"{a:.3f} ± {b:.3f}" for a, b in PAPER_TABLE1[col]]
