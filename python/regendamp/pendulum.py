@@ -84,7 +84,7 @@ class PendulumConfig:
     initial: PendulumInitial = field(default_factory=PendulumInitial)
     critical: CriticalCase = field(default_factory=CriticalCase)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
-    solver: SolverConfig = field(default_factory=lambda: SolverConfig(smoothing=(0.1, 0.03, 0.01, 0.003, 0.0)))
+    solver: SolverConfig = field(default_factory=lambda: SolverConfig(smoothing=(0.0,)))
     sweep: PendulumSweep = field(default_factory=PendulumSweep)
 
     @classmethod

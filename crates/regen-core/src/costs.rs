@@ -43,6 +43,16 @@ impl StageCost<2, 3> for PendulumCost {
         }
     }
 
+    /// `P_rege` has its kink (and maximum) at `u_r` for the hybrid scheme.
+    fn control_breakpoints(&self) -> [Option<f64>; 3] {
+        [None, None, self.damper.rege_kink()]
+    }
+
+    fn running_expansion_side(&self, x: &Vector2<f64>, u: &Vector3<f64>, right: [bool; 3]) -> RunningExpansion<2, 3> {
+        let cost = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+        cost.running_expansion(x, u)
+    }
+
     fn terminal(&self, x: &Vector2<f64>) -> f64 {
         self.terminal_weight * (x[0] - self.target).powi(2)
     }

@@ -120,6 +120,11 @@ pub struct DampingModule {
     /// Width of the smoothing of the duty-cycle kink at `u_r` (0 = the exact module).
     /// Only the optimiser's homotopy sets this; plants always run with 0.
     pub smoothing: f64,
+    /// Whether [`DampingModule::coefficients`] returns the right-sided derivatives at the
+    /// kink `u = u_r` (the values are continuous there; by default the derivatives are the
+    /// left-sided ones, of the branch `u ≤ u_r`). Only the optimiser's linearisation on a
+    /// breakpoint sets this, through [`DampingModule::with_right_derivatives`].
+    pub right_derivatives_at_kink: bool,
 }
 
 impl DampingModule {
@@ -152,7 +157,7 @@ impl DampingModule {
                 reason: "must lie in (0, 1)".into(),
             });
         }
-        let module = Self { d2_bar, d3_bar, alpha, u_r, scheme, smoothing: 0.0 };
+        let module = Self { d2_bar, d3_bar, alpha, u_r, scheme, smoothing: 0.0, right_derivatives_at_kink: false };
         if let Scheme::Fixed { d } = scheme {
             check_range("d", d, 0.0, module.hybrid_max_damping())?;
         }
@@ -169,6 +174,31 @@ impl DampingModule {
     pub fn smoothed(mut self, eps: f64) -> Self {
         self.smoothing = eps.max(0.0);
         self
+    }
+
+    /// The same module with the right-sided derivatives at its kink (see
+    /// [`DampingModule::right_derivatives_at_kink`]); away from the kink nothing changes.
+    pub fn with_right_derivatives(mut self) -> Self {
+        self.right_derivatives_at_kink = true;
+        self
+    }
+
+    /// Where `d(u)` has a kink: `u_r` for the exact (unsmoothed) hybrid scheme, unless its
+    /// two slopes `d2_bar/u_r` and `alpha·d3_bar/(1 − u_r)` agree to round-off (as with
+    /// [`SwitchOver::Linear`]); otherwise `d` is smooth in `u` and this is `None`.
+    pub fn damping_kink(&self) -> Option<f64> {
+        if self.scheme != Scheme::Hybrid || self.smoothing > 0.0 {
+            return None;
+        }
+        let left = self.d2_bar / self.u_r;
+        let right = self.alpha * self.d3_bar / (1.0 - self.u_r);
+        ((left - right).abs() > 1e-12 * left.max(right)).then_some(self.u_r)
+    }
+
+    /// Where `P0(u)` has a kink: `u_r` for the exact hybrid scheme (its maximum, with slopes
+    /// of opposite sign), unless nothing is harvested (`alpha·d2_bar = 0`).
+    pub fn rege_kink(&self) -> Option<f64> {
+        (self.scheme == Scheme::Hybrid && self.smoothing == 0.0 && self.alpha * self.d2_bar > 0.0).then_some(self.u_r)
     }
 
     pub fn d1_bar(&self) -> f64 {
@@ -208,11 +238,11 @@ impl DampingModule {
             Scheme::Dynamic => DutyCycles { d_r: 0.0, d_d: u },
             Scheme::Regenerative => DutyCycles { d_r: u, d_d: 0.0 },
             Scheme::Hybrid => {
-                let (d_r, d_d) = self.hybrid_duties(u, 0.0);
+                let (d_r, d_d) = self.hybrid_duties(u, 0.0, false);
                 DutyCycles { d_r: d_r[0], d_d: d_d[0] }
             }
             Scheme::Fixed { d } => {
-                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0);
+                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
                 DutyCycles { d_r: d_r[0], d_d: d_d[0] }
             }
         }
@@ -222,13 +252,15 @@ impl DampingModule {
     ///
     /// With `z = u − u_r` and `ramp(z) = max(z, 0)`: `D_r = (u − ramp(z))/u_r`,
     /// `D_d = ramp(z)/(1 − u_r)`. Smoothing replaces `ramp` by `(z + √(z² + ε²))/2`.
+    /// At `z = 0` the exact ramp's derivative is the left one (0), or the right one (1)
+    /// with `right`.
     #[inline]
-    fn hybrid_duties(&self, u: f64, eps: f64) -> ([f64; 3], [f64; 3]) {
+    fn hybrid_duties(&self, u: f64, eps: f64, right: bool) -> ([f64; 3], [f64; 3]) {
         let z = u - self.u_r;
         let ramp = if eps > 0.0 {
             let s = (z * z + eps * eps).sqrt();
             [0.5 * (z + s), 0.5 * (1.0 + z / s), 0.5 * eps * eps / (s * s * s)]
-        } else if z > 0.0 {
+        } else if z > 0.0 || (right && z == 0.0) {
             [z, 1.0, 0.0]
         } else {
             [0.0, 0.0, 0.0]
@@ -256,7 +288,7 @@ impl DampingModule {
                 ..Default::default()
             },
             Scheme::Hybrid => {
-                let (d_r, d_d) = self.hybrid_duties(u, self.smoothing);
+                let (d_r, d_d) = self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink);
                 let (a, b) = (self.d2_bar, self.alpha * self.d3_bar);
                 let c = self.alpha * self.d2_bar;
                 Coefficients {
@@ -269,7 +301,7 @@ impl DampingModule {
                 }
             }
             Scheme::Fixed { d } => {
-                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0);
+                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
                 Coefficients { d, p0: self.alpha * self.d2_bar * (d_r[0] - d_d[0]), ..Default::default() }
             }
         }
@@ -407,6 +439,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn one_sided_derivatives_at_the_kink() {
+        let m = hardware(Scheme::Hybrid);
+        assert_eq!(m.damping_kink(), Some(0.5));
+        assert_eq!(m.rege_kink(), Some(0.5));
+        assert_eq!(m.smoothed(0.01).damping_kink(), None);
+        assert_eq!(hardware(Scheme::Dynamic).rege_kink(), None);
+        // With the linear switch-over d(u) has no kink, P0(u) still has.
+        let lin = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::Linear).unwrap();
+        assert_eq!((lin.damping_kink(), lin.rege_kink()), (None, Some(lin.u_r)));
+        let (left, right) = (m.coefficients(0.5), m.with_right_derivatives().coefficients(0.5));
+        assert_eq!((left.d, left.p0), (right.d, right.p0), "values are continuous");
+        let h = 1e-7;
+        let fd_left = (m.coefficients(0.5).d - m.coefficients(0.5 - h).d) / h;
+        let fd_right = (m.coefficients(0.5 + h).d - m.coefficients(0.5).d) / h;
+        assert!((left.d_u - fd_left).abs() < 1e-8 && (right.d_u - fd_right).abs() < 1e-8);
+        assert!((left.d_u - right.d_u).abs() > 1e-3, "the hardware's slopes differ");
+        let fdp_right = (m.coefficients(0.5 + h).p0 - m.coefficients(0.5).p0) / h;
+        assert!((right.p0_u - fdp_right).abs() < 1e-8 && left.p0_u > 0.0 && right.p0_u < 0.0);
+        // Away from the kink the flag changes nothing.
+        assert_eq!(m.coefficients(0.3), m.with_right_derivatives().coefficients(0.3));
     }
 
     #[test]

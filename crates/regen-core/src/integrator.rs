@@ -103,6 +103,20 @@ impl Rk4 {
         model.rk4_step_linearized(self, x, u)
     }
 
+    /// [`Rk4::step_linearized`] with right-sided derivatives in the components with
+    /// `right[i]`, for a control on the model's breakpoints
+    /// ([`Dynamics::rk4_step_linearized_side`]).
+    #[inline]
+    pub fn step_linearized_side<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        model.rk4_step_linearized_side(self, x, u, right)
+    }
+
     /// [`Rk4::step_linearized`] by the generic recursion over [`Dynamics::tangent`]: the
     /// reference that models' overrides must reproduce.
     ///

@@ -20,6 +20,20 @@ pub trait StageCost<const NX: usize, const NU: usize>: Sync {
     fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
         TerminalExpansion { l: self.terminal(x), lx: SVector::zeros(), lxx: SMatrix::zeros() }
     }
+    /// Controls at which `l` has a kink in `u_i` (as [`Dynamics::control_breakpoints`];
+    /// at the kink `running_expansion` is left-sided). Default: none.
+    fn control_breakpoints(&self) -> [Option<f64>; NU] {
+        [None; NU]
+    }
+    /// `running_expansion` with right-sided derivatives in the components with `right[i]`.
+    fn running_expansion_side(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _right: [bool; NU],
+    ) -> RunningExpansion<NX, NU> {
+        self.running_expansion(x, u)
+    }
 }
 
 /// Box bounds on the controls; `lo == hi` fixes a component.
@@ -95,9 +109,7 @@ where
 
     #[inline]
     fn running_expansion(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU> {
-        let e = self.cost.running_expansion(x, u);
-        let dt = self.rk4.dt;
-        RunningExpansion { l: e.l * dt, lx: e.lx * dt, lu: e.lu * dt, lxx: e.lxx * dt, luu: e.luu * dt, lux: e.lux * dt }
+        self.scaled(self.cost.running_expansion(x, u))
     }
 
     fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64 {
@@ -110,6 +122,48 @@ where
 
     fn control_bounds(&self, _k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
         (self.bounds.lo, self.bounds.hi)
+    }
+
+    /// The kinks of the model and of the cost (the hybrid damper's `u_r` in `u3`, where
+    /// either `d(u3)` or `P_rege(u3)` has one). A component may have one breakpoint only:
+    /// where both have one, they must agree (they come from the same damper).
+    fn control_breakpoints(&self, _k: usize) -> [Option<f64>; NU] {
+        let (m, c) = (self.model.control_breakpoints(), self.cost.control_breakpoints());
+        std::array::from_fn(|i| {
+            debug_assert!(m[i].is_none() || c[i].is_none() || m[i] == c[i], "two breakpoints in u{i}");
+            m[i].or(c[i])
+        })
+    }
+
+    #[inline]
+    fn step_linearized_side(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.rk4.step_linearized_side(&self.model, x, u, right)
+    }
+
+    #[inline]
+    fn running_expansion_side(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+    ) -> RunningExpansion<NX, NU> {
+        self.scaled(self.cost.running_expansion_side(x, u, right))
+    }
+}
+
+impl<M, C, const NU: usize> Ocp<M, C, NU> {
+    /// A per-unit-time expansion times `dt`.
+    #[inline]
+    fn scaled<const NX: usize>(&self, e: RunningExpansion<NX, NU>) -> RunningExpansion<NX, NU> {
+        let dt = self.rk4.dt;
+        RunningExpansion { l: e.l * dt, lx: e.lx * dt, lu: e.lu * dt, lxx: e.lxx * dt, luu: e.luu * dt, lux: e.lux * dt }
     }
 }
 

@@ -106,7 +106,8 @@ impl Default for PendulumStudy {
             settle_velocity: 0.01,
             settle_acceleration: 0.015,
             solver: IlqrOptions::default(),
-            smoothing: vec![0.1, 0.03, 0.01, 0.003, 0.0],
+            // The solver treats the kink at u_r exactly (a breakpoint): no homotopy needed.
+            smoothing: vec![0.0],
         }
     }
 }

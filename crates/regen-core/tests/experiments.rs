@@ -121,3 +121,25 @@ fn invalid_setups_are_errors() {
     let s = setup();
     assert!(run_trials(&s, Condition::Vsvd, &[vec![f64::NAN]], 1, None).unwrap()[0].is_err());
 }
+
+#[test]
+fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
+    let s = setup();
+    let p = s.problem(Condition::Vsvd, 0.7, 0.0).unwrap();
+    assert_eq!(p.control_breakpoints(0), [None, None, Some(0.5)]);
+    assert_eq!(s.problem(Condition::Vsvd, 0.7, 0.01).unwrap().control_breakpoints(0), [None; 3], "smoothed: no kink");
+    let x = regen_core::models::maccepa::State::from([0.1, 0.8, 0.6, 0.5, 1.0, -0.3]);
+    let u = Vector3::new(0.3, 0.9, 0.5);
+    let (x1, _, left) = p.step_linearized(0, &x, &u);
+    let (x1r, _, right) = p.step_linearized_side(0, &x, &u, [false, false, true]);
+    assert_eq!(x1, x1r);
+    let h = 1e-7;
+    let e = Vector3::new(0.0, 0.0, h);
+    let fd_left = (x1 - p.step(0, &x, &(u - e))) / h;
+    let fd_right = (p.step(0, &x, &(u + e)) - x1) / h;
+    let scale = left.column(2).amax();
+    assert!((left.column(2) - fd_left).amax() < 1e-6 * scale, "{} vs {fd_left}", left.column(2));
+    assert!((right.column(2) - fd_right).amax() < 1e-6 * scale, "{} vs {fd_right}", right.column(2));
+    assert!((left.column(2) - right.column(2)).amax() > 0.1 * scale, "the two sides differ by the slope ratio");
+    assert_eq!(left.columns(0, 2), right.columns(0, 2));
+}

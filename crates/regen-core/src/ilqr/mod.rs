@@ -76,4 +76,43 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
     fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX>;
     /// Box bounds on u_k; lo == hi fixes a component.
     fn control_bounds(&self, k: usize) -> (SVector<f64, NU>, SVector<f64, NU>);
+
+    /// Known kinks of u_k: `Some(b)` in component `i` when the dynamics or the running cost
+    /// are continuous in `u_i` but only piecewise smooth, with one-sided derivatives that
+    /// differ at `u_i = b`. At `u_i = b`, `step_linearized` and `running_expansion` must
+    /// give the left-sided derivatives (of the branch `u_i ≤ b`), and the `_side` methods
+    /// the right-sided ones. [`solve`] treats a breakpoint like a bound that it may cross
+    /// only after stopping on it: see the solver's documentation. Default: none.
+    ///
+    /// Kinks are taken to be separable: the one-sided derivatives in `u_i` depend only on
+    /// the side of `u_i` (with two components on their kinks at once, mixed second
+    /// derivatives `l_{u_i u_j}` come from the expansion with both right-sided).
+    fn control_breakpoints(&self, _k: usize) -> [Option<f64>; NU] {
+        [None; NU]
+    }
+
+    /// `step_linearized` with the derivatives in the components with `right[i]` taken from
+    /// the right, at a control on those breakpoints. Only `∂x_{k+1}/∂u_k`'s columns `i`
+    /// with `right[i]` are used. A problem without breakpoints needs no override.
+    fn step_linearized_side(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _right: [bool; NU],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.step_linearized(k, x, u)
+    }
+
+    /// `running_expansion` with right-sided derivatives in the components with `right[i]`
+    /// (`lu[i]`, row and column `i` of `luu`, row `i` of `lux` are used).
+    fn running_expansion_side(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _right: [bool; NU],
+    ) -> RunningExpansion<NX, NU> {
+        self.running_expansion(k, x, u)
+    }
 }

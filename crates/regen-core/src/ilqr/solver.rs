@@ -178,6 +178,53 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     lo: Vec<SVector<f64, NU>>,
     hi: Vec<SVector<f64, NU>>,
     grad: Vec<SVector<f64, NU>>,
+    /// `Problem::control_breakpoints`, per step.
+    breakpoints: Vec<[Option<f64>; NU]>,
+    /// Whether any step has a breakpoint inside its box (else the kink logic is skipped).
+    any_breakpoint: bool,
+    /// Components of the current `u_k` that sit exactly on a breakpoint with room to move
+    /// off it (`lo < hi`): the backward pass weighs both sides of these.
+    on_kink: Vec<[bool; NU]>,
+    /// At steps with a component on its kink: `∂x_{k+1}/∂u_k`, the cost expansion and the
+    /// gradient with right-sided derivatives in those components (the plain ones are
+    /// left-sided).
+    fu_right: Vec<SMatrix<f64, NX, NU>>,
+    running_right: Vec<RunningExpansion<NX, NU>>,
+    grad_right: Vec<SVector<f64, NU>>,
+    /// The box of the last backward pass: the bounds narrowed to the side of each
+    /// breakpoint that the step stays on. The forward pass clamps into it, so a step that
+    /// would cross a kink stops on it.
+    step_lo: Vec<SVector<f64, NU>>,
+    step_hi: Vec<SVector<f64, NU>>,
+}
+
+/// The Q-function's expansion at one step: `Q(δx, δu) ≈ qxᵀδx + quᵀδu + ½[δx; δu]ᵀ[qxx quxᵀ; qux quu][δx; δu]`.
+struct QTerms<const NX: usize, const NU: usize> {
+    qx: SVector<f64, NX>,
+    qu: SVector<f64, NU>,
+    qxx: SMatrix<f64, NX, NX>,
+    qux: SMatrix<f64, NU, NX>,
+    quu: SMatrix<f64, NU, NU>,
+}
+
+impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
+    #[inline]
+    fn new(
+        e: &RunningExpansion<NX, NU>,
+        fx: &SMatrix<f64, NX, NX>,
+        fu: &SMatrix<f64, NX, NU>,
+        vx: &SVector<f64, NX>,
+        vxx: &SMatrix<f64, NX, NX>,
+    ) -> Self {
+        let fu_vxx = fu.tr_mul(vxx);
+        Self {
+            qx: e.lx + fx.tr_mul(vx),
+            qu: e.lu + fu.tr_mul(vx),
+            qxx: e.lxx + fx.tr_mul(&(vxx * fx)),
+            qux: e.lux + fu_vxx * fx,
+            quu: symmetrize(&(e.luu + fu_vxx * fu)),
+        }
+    }
 }
 
 /// Outcome of one backward pass.
@@ -236,6 +283,14 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             lo: Vec::new(),
             hi: Vec::new(),
             grad: Vec::new(),
+            breakpoints: Vec::new(),
+            any_breakpoint: false,
+            on_kink: Vec::new(),
+            fu_right: Vec::new(),
+            running_right: Vec::new(),
+            grad_right: Vec::new(),
+            step_lo: Vec::new(),
+            step_hi: Vec::new(),
         };
         ws.resize(horizon);
         ws
@@ -266,6 +321,13 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         self.lo.resize(n, zu);
         self.hi.resize(n, zu);
         self.grad.resize(n, zu);
+        self.breakpoints.resize(n, [None; NU]);
+        self.on_kink.resize(n, [false; NU]);
+        self.fu_right.resize(n, SMatrix::zeros());
+        self.running_right.resize(n, RunningExpansion::zeros());
+        self.grad_right.resize(n, zu);
+        self.step_lo.resize(n, zu);
+        self.step_hi.resize(n, zu);
     }
 
     /// Roll `self.u` out from `x0` into `self.x`; the cost, or `+∞` on a blow-up
@@ -327,7 +389,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         let mut cost = 0.0;
         for k in 0..n {
             let du = self.k_ff[k] * alpha + self.gains[k] * (self.x_new[k] - self.x[k]);
-            let u = clamp(&(self.u[k] + du), &self.lo[k], &self.hi[k]);
+            let u = clamp(&(self.u[k] + du), &self.step_lo[k], &self.step_hi[k]);
             self.u_new[k] = u;
             cost += problem.running_cost(k, &self.x_new[k], &u);
             let next = if jacobians {
@@ -347,6 +409,17 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         if cost.is_finite() { cost } else { f64::INFINITY }
     }
 
+    /// Whether the candidate `u_new` puts a component onto a breakpoint that it was not on.
+    fn candidate_stopped_on_kink(&self) -> bool {
+        self.any_breakpoint
+            && (0..self.u.len()).any(|k| {
+                (0..NU).any(|i| {
+                    let b = self.breakpoints[k][i];
+                    b == Some(self.u_new[k][i]) && b != Some(self.u[k][i])
+                })
+            })
+    }
+
     /// Cost expansions along the current trajectory (the Jacobians come with the rollout).
     fn expand<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
         let n = self.u.len();
@@ -354,6 +427,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.running[k] = problem.running_expansion(k, &self.x[k], &self.u[k]);
         }
         self.terminal = problem.terminal_expansion(&self.x[n]);
+        self.linearize_kinks(problem);
     }
 
     /// Dynamics Jacobians and cost expansions along the current trajectory.
@@ -366,6 +440,24 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.running[k] = problem.running_expansion(k, &self.x[k], &self.u[k]);
         }
         self.terminal = problem.terminal_expansion(&self.x[n]);
+        self.linearize_kinks(problem);
+    }
+
+    /// Find the components on their kinks and add the right-sided derivatives there.
+    fn linearize_kinks<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
+        if !self.any_breakpoint {
+            return;
+        }
+        for k in 0..self.u.len() {
+            let (u, lo, hi) = (&self.u[k], &self.lo[k], &self.hi[k]);
+            let on: [bool; NU] = std::array::from_fn(|i| lo[i] < hi[i] && self.breakpoints[k][i] == Some(u[i]));
+            self.on_kink[k] = on;
+            if on.iter().any(|&o| o) {
+                let (_, _, fu) = problem.step_linearized_side(k, &self.x[k], u, on);
+                self.fu_right[k] = fu;
+                self.running_right[k] = problem.running_expansion_side(k, &self.x[k], u, on);
+            }
+        }
     }
 
     /// Adjoint recursion for `∂J/∂u_k` into `self.grad`:
@@ -375,12 +467,19 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         for k in (0..self.u.len()).rev() {
             let e = &self.running[k];
             self.grad[k] = e.lu + self.fu[k].tr_mul(&lambda);
+            if self.any_breakpoint && self.on_kink[k].iter().any(|&o| o) {
+                self.grad_right[k] = self.running_right[k].lu + self.fu_right[k].tr_mul(&lambda);
+            }
             lambda = e.lx + self.fx[k].tr_mul(&lambda);
         }
     }
 
     /// Inf-norm of the gradient with the components that the bounds block removed;
     /// NaN if any component is not finite.
+    ///
+    /// A component on its kink is blocked like one on a bound when neither side descends
+    /// (left derivative ≤ 0 ≤ right derivative); otherwise it counts with the steeper
+    /// descending side's slope.
     fn projected_gradient_norm(&self) -> f64 {
         let mut norm: f64 = 0.0;
         for k in 0..self.u.len() {
@@ -388,6 +487,16 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             for i in 0..NU {
                 if !g[i].is_finite() {
                     return f64::NAN;
+                }
+                if self.any_breakpoint && self.on_kink[k][i] {
+                    let gr = self.grad_right[k][i];
+                    if !gr.is_finite() {
+                        return f64::NAN;
+                    }
+                    let left = if u[i] > lo[i] && g[i] > 0.0 { g[i] } else { 0.0 };
+                    let right = if u[i] < hi[i] && gr < 0.0 { -gr } else { 0.0 };
+                    norm = norm.max(left).max(right);
+                    continue;
                 }
                 let blocked = lo[i] == hi[i] || (u[i] == lo[i] && g[i] > 0.0) || (u[i] == hi[i] && g[i] < 0.0);
                 if !blocked {
@@ -398,6 +507,46 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         norm
     }
 
+    /// Step `k`'s box narrowed to one side of each breakpoint: the side `u_k` lies on, and
+    /// for a component on its kink the right side where `right[i]`, else the left.
+    fn side_box(&self, k: usize, right: &[bool; NU]) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        let (mut lo, mut hi) = (self.lo[k], self.hi[k]);
+        if self.any_breakpoint {
+            for i in 0..NU {
+                if let Some(b) = self.breakpoints[k][i].filter(|&b| lo[i] <= b && b <= hi[i]) {
+                    let u = self.u[k][i];
+                    if u < b || (u == b && !right[i]) {
+                        hi[i] = b;
+                    } else {
+                        lo[i] = b;
+                    }
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// The box of the all-left side choice (what a step off every kink keeps to).
+    #[inline]
+    fn narrowed_box(&self, k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        self.side_box(k, &[false; NU])
+    }
+
+    /// Cost expansion and `∂x_{k+1}/∂u_k` at step `k` with the components `right[i]` (on
+    /// their kinks) taken from the right-sided linearisation.
+    fn side_expansion(&self, k: usize, right: &[bool; NU]) -> (RunningExpansion<NX, NU>, SMatrix<f64, NX, NU>) {
+        let (mut e, mut fu) = (self.running[k], self.fu[k]);
+        let r = &self.running_right[k];
+        for i in (0..NU).filter(|&i| right[i]) {
+            e.lu[i] = r.lu[i];
+            e.lux.set_row(i, &r.lux.row(i));
+            e.luu.set_row(i, &r.luu.row(i));
+            e.luu.set_column(i, &r.luu.column(i));
+            fu.set_column(i, &self.fu_right[k].column(i));
+        }
+        (e, fu)
+    }
+
     /// Riccati-like sweep producing `k_ff`, `gains` and the expected reduction.
     fn backward_pass(&mut self, mu: f64, qp_options: &BoxQpOptions) -> Backward {
         let mut vx = self.terminal.lx;
@@ -406,21 +555,46 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         let eye = SMatrix::<f64, NU, NU>::identity();
         for k in (0..self.u.len()).rev() {
             let (fx, fu, e) = (&self.fx[k], &self.fu[k], &self.running[k]);
-            let fu_vxx = fu.tr_mul(&vxx);
-            let qx = e.lx + fx.tr_mul(&vx);
-            let qu = e.lu + fu.tr_mul(&vx);
-            let qxx = e.lxx + fx.tr_mul(&(vxx * fx));
-            let qux = e.lux + fu_vxx * fx;
-            let quu = symmetrize(&(e.luu + fu_vxx * fu));
-            let quu_reg = quu + eye * mu;
-
-            // Steps keep u + k inside the bounds.
-            let lower = self.lo[k] - self.u[k];
-            let upper = self.hi[k] - self.u[k];
-            let qp = box_qp(&quu_reg, &qu, &lower, &upper, &self.k_ff[k], qp_options);
+            let (step_lo, step_hi) = self.narrowed_box(k);
+            let mut q = QTerms::new(e, fx, fu, &vx, &vxx);
+            let quu_reg = q.quu + eye * mu;
+            // Steps keep u + k inside the bounds (and on this side of the breakpoints).
+            let mut qp = box_qp(&quu_reg, &q.qu, &(step_lo - self.u[k]), &(step_hi - self.u[k]), &self.k_ff[k], qp_options);
             if !qp.status.is_success() {
                 return if all_finite(&quu_reg) { Backward::NotPositiveDefinite } else { Backward::NonFinite };
             }
+            self.step_lo[k] = step_lo;
+            self.step_hi[k] = step_hi;
+            if self.any_breakpoint && self.on_kink[k].iter().any(|&o| o) {
+                // On a kink the local model is piecewise quadratic: minimise it on every
+                // combination of sides (the one above is all-left) and keep the lowest.
+                // Both one-sided models agree where the component stays on the kink, so
+                // staying there is a candidate of each.
+                let mut best = qp.x.dot(&q.qu) + 0.5 * qp.x.dot(&(quu_reg * qp.x));
+                for sides in 1..(1usize << NU) {
+                    let right: [bool; NU] = std::array::from_fn(|i| sides >> i & 1 == 1);
+                    if (0..NU).any(|i| right[i] && !self.on_kink[k][i]) {
+                        continue;
+                    }
+                    let (lo_c, hi_c) = self.side_box(k, &right);
+                    let (e_c, fu_c) = self.side_expansion(k, &right);
+                    let q_c = QTerms::new(&e_c, fx, &fu_c, &vx, &vxx);
+                    let quu_reg_c = q_c.quu + eye * mu;
+                    let qp_c =
+                        box_qp(&quu_reg_c, &q_c.qu, &(lo_c - self.u[k]), &(hi_c - self.u[k]), &self.k_ff[k], qp_options);
+                    if !qp_c.status.is_success() {
+                        return if all_finite(&quu_reg_c) { Backward::NotPositiveDefinite } else { Backward::NonFinite };
+                    }
+                    let value = qp_c.x.dot(&q_c.qu) + 0.5 * qp_c.x.dot(&(quu_reg_c * qp_c.x));
+                    if value < best {
+                        best = value;
+                        (q, qp) = (q_c, qp_c);
+                        self.step_lo[k] = lo_c;
+                        self.step_hi[k] = hi_c;
+                    }
+                }
+            }
+            let QTerms { qx, qu, qxx, qux, quu } = q;
             let kk = qp.x;
             let gain = -qp.solve_free(&qux);
 
@@ -502,8 +676,24 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         }
         ws.lo[k] = lo;
         ws.hi[k] = hi;
+        ws.step_lo[k] = lo;
+        ws.step_hi[k] = hi;
         ws.u[k] = if clamp_to_bounds { clamp(&u_init[k], &lo, &hi) } else { u_init[k] };
+        ws.breakpoints[k] = problem.control_breakpoints(k);
+        for i in 0..NU {
+            if let Some(b) = ws.breakpoints[k][i] {
+                if !b.is_finite() {
+                    return Err(RegenError::InvalidInput(format!("breakpoint at step {k}, component {i} is not finite: {b}")));
+                }
+                // A breakpoint outside the box, or of a fixed component, is never met.
+                if !(lo[i] <= b && b <= hi[i] && lo[i] < hi[i]) {
+                    ws.breakpoints[k][i] = None;
+                }
+            }
+        }
     }
+    ws.any_breakpoint = ws.breakpoints.iter().any(|b| b.iter().any(Option::is_some));
+    ws.on_kink.fill([false; NU]);
     ws.k_ff.fill(SVector::zeros());
     ws.gains.fill(SMatrix::zeros());
     Ok(())
@@ -613,14 +803,17 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 0.0
             };
             if z > options.min_reduction_ratio {
-                accepted = Some(new_cost);
+                accepted = Some((new_cost, alpha));
                 break;
             }
         }
 
         match accepted {
-            Some(new_cost) => {
+            Some((new_cost, alpha)) => {
                 decrease(&mut mu, &mut dmu);
+                // A step cut short (on a kink, or by the line search) makes little progress
+                // by construction; only a later full step tells whether the cost converged.
+                let truncated = ws.candidate_stopped_on_kink() || alpha < options.line_search_steps[0];
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
                 have_jacobians = candidate_jacobians;
@@ -632,7 +825,7 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 cost = new_cost;
                 history.push(cost);
                 relinearize = true;
-                cost_converged = old - cost <= options.tol_cost_rel * old.abs();
+                cost_converged = !truncated && old - cost <= options.tol_cost_rel * old.abs();
             }
             None => {
                 increase(&mut mu, &mut dmu);
@@ -1030,6 +1223,119 @@ mod tests {
         assert_eq!(a, b, "a solve must not depend on the workspace's history");
         let c = solve(&p, &x0, &u0, &opts, &mut ws).unwrap();
         assert_eq!(a, c);
+    }
+
+    // ---------------------------------------------------------------- kinks
+
+    /// `x⁺ = x + u`, `l = s·c·|u − b| + ½ r (u − a)²` per step (`s = ±1`: a convex or a
+    /// concave kink at `b`), bounds `[−2, 2]`. The steps decouple, so the optimum is known:
+    /// for `s = 1`, `u* = b` when `r·|a − b| ≤ c`, else `a ∓ c/r` on `a`'s side.
+    struct KinkToy {
+        n: usize,
+        a: f64,
+        b: f64,
+        c: f64,
+        r: f64,
+        sign: f64,
+        declared: bool,
+    }
+
+    impl KinkToy {
+        /// `∂l/∂u`, left-sided at `u = b` unless `right`.
+        fn slope(&self, u: f64, right: bool) -> f64 {
+            let side = if u > self.b || (u == self.b && right) { 1.0 } else { -1.0 };
+            self.sign * self.c * side + self.r * (u - self.a)
+        }
+    }
+
+    impl Problem<1, 1> for KinkToy {
+        fn horizon(&self) -> usize {
+            self.n
+        }
+        fn step(&self, _k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> Vector1<f64> {
+            x + u
+        }
+        fn step_linearized(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
+            (self.step(k, x, u), SMatrix::<f64, 1, 1>::new(1.0), Vector1::new(1.0))
+        }
+        fn running_cost(&self, _k: usize, _x: &Vector1<f64>, u: &Vector1<f64>) -> f64 {
+            self.sign * self.c * (u[0] - self.b).abs() + 0.5 * self.r * (u[0] - self.a).powi(2)
+        }
+        fn running_expansion(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> RunningExpansion<1, 1> {
+            self.running_expansion_side(k, x, u, [false])
+        }
+        fn running_expansion_side(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>, right: [bool; 1]) -> RunningExpansion<1, 1> {
+            RunningExpansion {
+                l: self.running_cost(k, x, u),
+                lx: Vector1::zeros(),
+                lu: Vector1::new(self.slope(u[0], right[0])),
+                lxx: SMatrix::zeros(),
+                luu: SMatrix::<f64, 1, 1>::new(self.r),
+                lux: SMatrix::zeros(),
+            }
+        }
+        fn terminal_cost(&self, _x: &Vector1<f64>) -> f64 {
+            0.0
+        }
+        fn terminal_expansion(&self, _x: &Vector1<f64>) -> TerminalExpansion<1> {
+            TerminalExpansion::zeros()
+        }
+        fn control_bounds(&self, _k: usize) -> (Vector1<f64>, Vector1<f64>) {
+            (Vector1::new(-2.0), Vector1::new(2.0))
+        }
+        fn control_breakpoints(&self, _k: usize) -> [Option<f64>; 1] {
+            [self.declared.then_some(self.b)]
+        }
+    }
+
+    fn kink_toy(c: f64, sign: f64, declared: bool) -> KinkToy {
+        KinkToy { n: 10, a: 0.8, b: 0.5, c, r: 1.0, sign, declared }
+    }
+
+    /// Starts on both sides of the kink and on it.
+    fn kink_starts(p: &KinkToy) -> Vec<Vec<Vector1<f64>>> {
+        [vec![Vector1::new(0.0); p.n], vec![Vector1::new(1.5); p.n], vec![Vector1::new(p.b); p.n]].into()
+    }
+
+    #[test]
+    fn an_optimum_on_a_kink_is_reached_exactly_in_a_few_iterations() {
+        // r·|a − b| = 0.3 < c = 0.5: the optimum is the kink itself.
+        let p = kink_toy(0.5, 1.0, true);
+        for u0 in kink_starts(&p) {
+            let sol = solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
+            println!("on the kink from {}: {:?} in {} iterations, |g| = {:e}", u0[0][0], sol.status, sol.iterations, sol.projected_gradient_norm);
+            assert_eq!(sol.status, Status::Converged);
+            assert!(sol.iterations <= 3, "{} iterations", sol.iterations);
+            assert!(sol.u.iter().all(|u| u[0] == p.b), "{:?}", sol.u);
+            assert!(sol.projected_gradient_norm == 0.0, "{}", sol.projected_gradient_norm);
+            assert!(sol.gains.iter().all(|g| g[(0, 0)] == 0.0), "a control held on its kink has no feedback");
+        }
+        // The same problem without the breakpoint declared: the one-sided Newton steps
+        // overshoot the kink and never settle on it.
+        let blind = kink_toy(0.5, 1.0, false);
+        let sol = solve_allocating(&blind, &Vector1::zeros(), &vec![Vector1::new(0.0); blind.n], &IlqrOptions::default()).unwrap();
+        println!("undeclared: {:?} in {} iterations, |g| = {:e}", sol.status, sol.iterations, sol.projected_gradient_norm);
+        assert!(sol.u.iter().any(|u| u[0] != blind.b));
+    }
+
+    #[test]
+    fn an_optimum_off_the_kink_is_reached_across_it() {
+        // c = 0.1 < r·|a − b|: u* = a − c/r = 0.7, beyond the kink from u = 0.
+        let p = kink_toy(0.1, 1.0, true);
+        for u0 in kink_starts(&p) {
+            let sol = solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
+            println!("off the kink from {}: {:?} in {} iterations", u0[0][0], sol.status, sol.iterations);
+            assert_eq!(sol.status, Status::Converged);
+            assert!(sol.iterations <= 4, "{} iterations", sol.iterations);
+            assert!(sol.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-12), "{:?}", sol.u);
+            assert!(sol.projected_gradient_norm < 1e-12);
+        }
+        // A concave kink (a local maximum of l in u): started on it, both sides descend and
+        // the solver takes the better one, u = a + c = 0.9 (l = −0.005) over a − c = 0.7 (0.02).
+        let p = kink_toy(0.1, -1.0, true);
+        let sol = solve_allocating(&p, &Vector1::zeros(), &vec![Vector1::new(p.b); p.n], &IlqrOptions::default()).unwrap();
+        assert_eq!(sol.status, Status::Converged);
+        assert!(sol.u.iter().all(|u| (u[0] - 0.9).abs() < 1e-12), "{:?}", sol.u);
     }
 
     // ---------------------------------------------------------------- failures

@@ -309,6 +309,24 @@ impl Dynamics<6, 3> for Maccepa {
         }
         (x, sx, su)
     }
+
+    /// The damper's kink in `d(u3)` at `u_r` (hybrid scheme: slopes 0.0309 and 0.0369 with
+    /// the paper's hardware).
+    fn control_breakpoints(&self) -> [Option<f64>; 3] {
+        [None, None, self.damper.damping_kink()]
+    }
+
+    /// The same step with the damper's right-sided derivative at its kink.
+    fn rk4_step_linearized_side(
+        &self,
+        rk4: &Rk4,
+        x: &State,
+        u: &Control,
+        right: [bool; 3],
+    ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+        let model = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+        model.rk4_step_linearized(rk4, x, u)
+    }
 }
 
 /// One RK4 stage of [`Maccepa`]'s structured tangent: `f` and the stage derivatives of the

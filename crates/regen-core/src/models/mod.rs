@@ -60,6 +60,31 @@ pub trait Dynamics<const NX: usize, const NU: usize>: Sync {
     {
         rk4.step_linearized_generic(self, x, u)
     }
+
+    /// Controls at which `f` is only piecewise smooth: `Some(b)` in component `i` when `f`
+    /// is continuous in `u_i` but its derivative jumps at `u_i = b` (a kink). At `u_i = b`
+    /// the Jacobians of [`Dynamics::rk4_step_linearized`] are the left-sided ones (of the
+    /// branch `u_i ≤ b`). Default: none.
+    fn control_breakpoints(&self) -> [Option<f64>; NU] {
+        [None; NU]
+    }
+
+    /// [`Dynamics::rk4_step_linearized`] with the derivatives in the components with
+    /// `right[i]` taken from the right (the branch `u_i ≥ b_i`), for a control on those
+    /// breakpoints. A model without breakpoints needs no override.
+    #[inline]
+    fn rk4_step_linearized_side(
+        &self,
+        rk4: &Rk4,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _right: [bool; NU],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)
+    where
+        Self: Sized,
+    {
+        self.rk4_step_linearized(rk4, x, u)
+    }
 }
 
 /// Instantaneous powers that the integrator accumulates into energies (quadrature states).

@@ -119,6 +119,24 @@ impl Dynamics<2, 3> for Pendulum {
         }
         x
     }
+
+    /// The damper's kink in `d(u3)`, if its slopes differ (with the paper's `(25, 50, 0.5)`
+    /// they do not: only `P_rege`, in the cost, has a kink).
+    fn control_breakpoints(&self) -> [Option<f64>; 3] {
+        [None, None, self.damper.damping_kink()]
+    }
+
+    /// The same step with the damper's right-sided derivative at its kink.
+    fn rk4_step_linearized_side(
+        &self,
+        rk4: &Rk4,
+        x: &Vector2<f64>,
+        u: &Vector3<f64>,
+        right: [bool; 3],
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 3>) {
+        let model = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+        model.rk4_step_linearized(rk4, x, u)
+    }
 }
 
 impl EnergyFlows<2, 3, 4> for Pendulum {
