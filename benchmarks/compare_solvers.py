@@ -15,9 +15,10 @@ Problems
 --------
 * The pendulum study (MODEL.md §3) from `PendulumConfig.load()`: the `hybrid`,
   `dynamic` and `regenerative` cases. regendamp side: `_core.pendulum_run([cfg.study()],
-  [case], 1)`, i.e. the full homotopy `smoothing = [0.1, 0.03, 0.01, 0.003, 0]` for the
-  hybrid case, one exact solve otherwise; its reported J is the cost of the executed
-  controls on the exact problem.
+  [case], 1)`: one exact solve from each of the configured starts (u3 = 0.5, 0, 1; the
+  best is kept), with the hybrid kink at u_r handled as a breakpoint by the solver; its
+  reported J is the cost of the executed controls on the exact problem, and its time
+  covers all the starts.
 * MACCEPA-VD reaching (MODEL.md §4) from `ReachConfig.load()`: from rest
   x0 = (0, 0, 0, π/6, 0, 0) to q* = π/3, π/6 and −π/4, for VSVD, FSVD and VSFD.
   regendamp side: `regendamp.reach.plan_movements(cfg, condition, x0[None], [q*], 1)`.
@@ -188,7 +189,7 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
     inertia = pl.m * pl.l**2
     lo = np.array([task.u1, cfg.bounds.u2[0], cfg.bounds.u3[0]])
     hi = np.array([task.u1, cfg.bounds.u2[1], cfg.bounds.u3[1]])
-    u_init = np.clip([task.u1, cfg.initial.u2, cfg.initial.u3], lo, hi)
+    u_init = np.clip([task.u1, cfg.initial.u2, cfg.initial.u3[0]], lo, hi)  # the first of regendamp's starts
     qs = task.target
     out = []
     for case in cases:
