@@ -251,13 +251,20 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
         ),
     ]
     r = rel.set_index("vs")["mean"]
+    gains = ", ".join(f"{c} {100 * r[c]:+.1f} %" for c in r.index)
+    fixed_stiffness = [c for c in ("FSFD", "FSVD") if c in r.index]
     f.append(
         Finding(
-            "VSVD improves on the other conditions by up to 25 % (paper's headline)",
-            bool(r.max() >= 0.25),
-            "mean relative gain of VSVD over the four metrics: "
-            + ", ".join(f"{c} {100 * r[c]:+.1f} %" for c in r.index)
-            + ".",
+            "VSVD improves on the fixed-stiffness conditions by 25 % or more (paper's headline)",
+            bool(min(r[c] for c in fixed_stiffness) >= 0.25),
+            f"mean relative gain of VSVD over the four metrics: {gains}.",
+        )
+    )
+    f.append(
+        Finding(
+            "VSVD improves on every other condition, VSFD included (paper's headline)",
+            bool(r.min() > 0),
+            f"smallest mean relative gain: {r.idxmin()} {100 * r.min():+.1f} %.",
         )
     )
     return f
@@ -485,7 +492,8 @@ def render(
         markdown_table(paper),
         "",
         "A simulation is not the robot: absolute values differ (no servo power model, no friction in the "
-        "gearing, no sensor noise); the orderings are what can be compared. `E_in` is the signed integral "
+        "gearing, no sensor noise); the orderings are what can be compared. A movement that has not settled "
+        "by its end counts its full duration as settling time. `E_in` is the signed integral "
         "of `P_in1 + P_in2`, as the paper integrates `P_in`; `E_in_pos` counts only positive servo power.",
         "",
         "### Scores and the headline claim",
