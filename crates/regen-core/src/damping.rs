@@ -201,6 +201,18 @@ impl DampingModule {
         (self.scheme == Scheme::Hybrid && self.smoothing == 0.0 && self.alpha * self.d2_bar > 0.0).then_some(self.u_r)
     }
 
+    /// `d′_right(u) / d′_left(u)`, the ratio of the one-sided slopes of `d` at `u` (1 off
+    /// the kink), or `None` where the left slope is zero or not finite.
+    ///
+    /// Why: a model in which `u` enters only through `d(u)`, held over the interval, has
+    /// `∂x⁺/∂u = (∂x⁺/∂d)·d′(u)`, so its right-sided column is the left one times this.
+    #[inline]
+    pub fn kink_slope_ratio(&self, u: f64) -> Option<f64> {
+        let left = self.coefficients(u).d_u;
+        let right = self.with_right_derivatives().coefficients(u).d_u;
+        (left != 0.0 && left.is_finite() && right.is_finite()).then(|| right / left)
+    }
+
     pub fn d1_bar(&self) -> f64 {
         self.d3_bar
     }

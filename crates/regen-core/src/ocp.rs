@@ -146,6 +146,29 @@ where
         self.rk4.step_linearized_side(&self.model, x, u, right)
     }
 
+    /// `∂x⁺/∂u` from the model's [`Dynamics::rk4_jacobian_u_side`] (which may rescale the
+    /// left-sided one); the cost's expansion is recomputed only where the cost itself has a
+    /// kink in a right-sided component (elsewhere its left expansion is the right one).
+    #[inline]
+    fn linearize_side(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+        fu: &SMatrix<f64, NX, NU>,
+        e: &RunningExpansion<NX, NU>,
+    ) -> (SMatrix<f64, NX, NU>, RunningExpansion<NX, NU>) {
+        let fu_right = self.model.rk4_jacobian_u_side(&self.rk4, x, u, right, fu);
+        let cost_kinks = self.cost.control_breakpoints();
+        let e_right = if (0..NU).any(|i| right[i] && cost_kinks[i].is_some()) {
+            self.scaled(self.cost.running_expansion_side(x, u, right))
+        } else {
+            *e
+        };
+        (fu_right, e_right)
+    }
+
     #[inline]
     fn running_expansion_side(
         &self,

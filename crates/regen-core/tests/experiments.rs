@@ -142,4 +142,9 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
     assert!((right.column(2) - fd_right).amax() < 1e-6 * scale, "{} vs {fd_right}", right.column(2));
     assert!((left.column(2) - right.column(2)).amax() > 0.1 * scale, "the two sides differ by the slope ratio");
     assert_eq!(left.columns(0, 2), right.columns(0, 2));
+    // The solver's shortcut rescales the left column instead of linearising again.
+    let e = p.running_expansion(0, &x, &u);
+    let (rescaled, e_right) = p.linearize_side(0, &x, &u, [false, false, true], &left, &e);
+    assert!((rescaled - right).amax() <= 1e-14 * scale, "{rescaled} vs {right}");
+    assert_eq!(e_right, e, "the reach cost has no kink");
 }

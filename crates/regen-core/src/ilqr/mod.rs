@@ -104,6 +104,23 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
         self.step_linearized(k, x, u)
     }
 
+    /// The right-sided `∂x_{k+1}/∂u_k` and cost expansion at a control on breakpoints
+    /// (`step_linearized_side`'s `fu` and `running_expansion_side`), given the left-sided
+    /// ones at the same point (`step_linearized`'s `fu`, `running_expansion`'s `e`): a
+    /// problem may rescale those instead of linearising again. Only the parts named in the
+    /// `_side` methods are used. Default: the `_side` methods.
+    fn linearize_side(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+        _fu: &SMatrix<f64, NX, NU>,
+        _e: &RunningExpansion<NX, NU>,
+    ) -> (SMatrix<f64, NX, NU>, RunningExpansion<NX, NU>) {
+        (self.step_linearized_side(k, x, u, right).2, self.running_expansion_side(k, x, u, right))
+    }
+
     /// `running_expansion` with right-sided derivatives in the components with `right[i]`
     /// (`lu[i]`, row and column `i` of `luu`, row `i` of `lux` are used).
     fn running_expansion_side(

@@ -453,9 +453,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let on: [bool; NU] = std::array::from_fn(|i| lo[i] < hi[i] && self.breakpoints[k][i] == Some(u[i]));
             self.on_kink[k] = on;
             if on.iter().any(|&o| o) {
-                let (_, _, fu) = problem.step_linearized_side(k, &self.x[k], u, on);
+                let (fu, e) = problem.linearize_side(k, &self.x[k], u, on, &self.fu[k], &self.running[k]);
                 self.fu_right[k] = fu;
-                self.running_right[k] = problem.running_expansion_side(k, &self.x[k], u, on);
+                self.running_right[k] = e;
             }
         }
     }

@@ -85,6 +85,24 @@ pub trait Dynamics<const NX: usize, const NU: usize>: Sync {
     {
         self.rk4_step_linearized(rk4, x, u)
     }
+
+    /// `∂x⁺/∂u` of [`Dynamics::rk4_step_linearized_side`], given `fu`, the left-sided one
+    /// at the same point, which a model may rescale instead of linearising again (see
+    /// [`crate::damping::DampingModule::kink_slope_ratio`]). Default: the full side step.
+    #[inline]
+    fn rk4_jacobian_u_side(
+        &self,
+        rk4: &Rk4,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+        _fu: &SMatrix<f64, NX, NU>,
+    ) -> SMatrix<f64, NX, NU>
+    where
+        Self: Sized,
+    {
+        self.rk4_step_linearized_side(rk4, x, u, right).2
+    }
 }
 
 /// Instantaneous powers that the integrator accumulates into energies (quadrature states).

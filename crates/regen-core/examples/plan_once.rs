@@ -1,0 +1,23 @@
+//! One reach plan from rest to π/3 (`VSVD`, `FSVD`, `VSFD`), or the pendulum hybrid case
+//! (`pendulum`): a fixed workload for `valgrind --tool=callgrind` instruction counts.
+//!
+//! `cargo build --release -p regen-core --example plan_once && valgrind --tool=callgrind target/release/examples/plan_once VSVD`
+
+use std::f64::consts::FRAC_PI_3;
+
+use regen_core::ilqr::Workspace;
+use regen_core::pendulum_study::{PendulumCase, PendulumStudy};
+use regen_core::reach::{Condition, ReachSetup};
+
+fn main() {
+    let which = std::env::args().nth(1).unwrap_or_else(|| "VSVD".into());
+    if which == "pendulum" {
+        let r = PendulumStudy::default().run(PendulumCase::Hybrid).unwrap();
+        std::hint::black_box(r);
+        return;
+    }
+    let setup = ReachSetup::default();
+    let mut ws = Workspace::new(setup.steps);
+    let plan = setup.plan(Condition::from_name(&which).unwrap(), &setup.x0, FRAC_PI_3, &mut ws).unwrap();
+    println!("{which}: {} iterations, cost {:.17e}", plan.iterations, plan.solution.cost);
+}
