@@ -227,6 +227,29 @@ impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
     }
 }
 
+impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
+    /// The terms with another side's `e`, `fu` at a kink: only `qu`, `qux`, `quu` depend
+    /// on them, so `qx` and the costly `qxx = lxx + fxᵀ Vxx fx` are kept (same values).
+    #[inline]
+    fn side(
+        &self,
+        e: &RunningExpansion<NX, NU>,
+        fx: &SMatrix<f64, NX, NX>,
+        fu: &SMatrix<f64, NX, NU>,
+        vx: &SVector<f64, NX>,
+        vxx: &SMatrix<f64, NX, NX>,
+    ) -> Self {
+        let fu_vxx = fu.tr_mul(vxx);
+        Self {
+            qx: self.qx,
+            qu: e.lu + fu.tr_mul(vx),
+            qxx: self.qxx,
+            qux: e.lux + fu_vxx * fx,
+            quu: symmetrize(&(e.luu + fu_vxx * fu)),
+        }
+    }
+}
+
 /// Outcome of one backward pass.
 enum Backward {
     /// Expected reduction terms `[Σ kᵀQu, ½ Σ kᵀQuu k]`.
@@ -578,7 +601,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                     }
                     let (lo_c, hi_c) = self.side_box(k, &right);
                     let (e_c, fu_c) = self.side_expansion(k, &right);
-                    let q_c = QTerms::new(&e_c, fx, &fu_c, &vx, &vxx);
+                    let q_c = q.side(&e_c, fx, &fu_c, &vx, &vxx);
                     let quu_reg_c = q_c.quu + eye * mu;
                     let qp_c =
                         box_qp(&quu_reg_c, &q_c.qu, &(lo_c - self.u[k]), &(hi_c - self.u[k]), &self.k_ff[k], qp_options);
