@@ -227,6 +227,29 @@ impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
     }
 }
 
+impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
+    /// The terms with another side's `e`, `fu` at a kink: only `qu`, `qux`, `quu` depend
+    /// on them, so `qx` and the costly `qxx = lxx + fxᵀ Vxx fx` are kept (same values).
+    #[inline]
+    fn side(
+        &self,
+        e: &RunningExpansion<NX, NU>,
+        fx: &SMatrix<f64, NX, NX>,
+        fu: &SMatrix<f64, NX, NU>,
+        vx: &SVector<f64, NX>,
+        vxx: &SMatrix<f64, NX, NX>,
+    ) -> Self {
+        let fu_vxx = fu.tr_mul(vxx);
+        Self {
+            qx: self.qx,
+            qu: e.lu + fu.tr_mul(vx),
+            qxx: self.qxx,
+            qux: e.lux + fu_vxx * fx,
+            quu: symmetrize(&(e.luu + fu_vxx * fu)),
+        }
+    }
+}
+
 /// Outcome of one backward pass.
 enum Backward {
     /// Expected reduction terms `[Σ kᵀQu, ½ Σ kᵀQuu k]`.
@@ -453,9 +476,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let on: [bool; NU] = std::array::from_fn(|i| lo[i] < hi[i] && self.breakpoints[k][i] == Some(u[i]));
             self.on_kink[k] = on;
             if on.iter().any(|&o| o) {
-                let (_, _, fu) = problem.step_linearized_side(k, &self.x[k], u, on);
+                let (fu, e) = problem.linearize_side(k, &self.x[k], u, on, &self.fu[k], &self.running[k]);
                 self.fu_right[k] = fu;
-                self.running_right[k] = problem.running_expansion_side(k, &self.x[k], u, on);
+                self.running_right[k] = e;
             }
         }
     }
@@ -578,7 +601,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                     }
                     let (lo_c, hi_c) = self.side_box(k, &right);
                     let (e_c, fu_c) = self.side_expansion(k, &right);
-                    let q_c = QTerms::new(&e_c, fx, &fu_c, &vx, &vxx);
+                    let q_c = q.side(&e_c, fx, &fu_c, &vx, &vxx);
                     let quu_reg_c = q_c.quu + eye * mu;
                     let qp_c =
                         box_qp(&quu_reg_c, &q_c.qu, &(lo_c - self.u[k]), &(hi_c - self.u[k]), &self.k_ff[k], qp_options);
