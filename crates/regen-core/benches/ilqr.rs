@@ -30,7 +30,11 @@ fn reach(c: &mut Criterion) {
             sol.solution.cost
         );
         group.bench_function(cond.name(), |b| {
-            b.iter(|| setup.plan(cond, black_box(&setup.x0), black_box(target), &mut ws).unwrap())
+            b.iter(|| {
+                setup
+                    .plan(cond, black_box(&setup.x0), black_box(target), &mut ws)
+                    .unwrap()
+            })
         });
     }
     group.finish();
@@ -38,7 +42,9 @@ fn reach(c: &mut Criterion) {
 
 fn pendulum(c: &mut Criterion) {
     let study = PendulumStudy::default();
-    c.bench_function("pendulum_hybrid", |b| b.iter(|| study.run(black_box(PendulumCase::Hybrid)).unwrap()));
+    c.bench_function("pendulum_hybrid", |b| {
+        b.iter(|| study.run(black_box(PendulumCase::Hybrid)).unwrap())
+    });
 }
 
 fn step_linearized(c: &mut Criterion) {
@@ -50,7 +56,9 @@ fn step_linearized(c: &mut Criterion) {
     c.bench_function("maccepa_rk4_step_linearized", |b| {
         b.iter(|| rk4.step_linearized(&problem.model, black_box(&x), black_box(&u)))
     });
-    c.bench_function("maccepa_rk4_step", |b| b.iter(|| rk4.step(&problem.model, black_box(&x), black_box(&u))));
+    c.bench_function("maccepa_rk4_step", |b| {
+        b.iter(|| rk4.step(&problem.model, black_box(&x), black_box(&u)))
+    });
 }
 
 /// `max_iterations = 0`: rollout, linearisation, gradient and one backward pass;
@@ -62,7 +70,10 @@ fn ilqr_iteration(c: &mut Criterion) {
     let u0 = setup.initial_controls(Condition::Vsvd, target).unwrap();
     let mut ws = Workspace::new(setup.steps);
     for iters in [0, 1] {
-        let opts = IlqrOptions { max_iterations: iters, ..IlqrOptions::default() };
+        let opts = IlqrOptions {
+            max_iterations: iters,
+            ..IlqrOptions::default()
+        };
         c.bench_function(&format!("vsvd_solve_max_iterations_{iters}"), |b| {
             b.iter(|| ilqr::solve(&problem, black_box(&setup.x0), &u0, &opts, &mut ws).unwrap())
         });

@@ -27,7 +27,11 @@ fn main() {
 
     println!("from rest:");
     for cond in conds {
-        for (name, q) in [("pi/3", FRAC_PI_3), ("pi/6", FRAC_PI_6), ("-pi/4", -FRAC_PI_4)] {
+        for (name, q) in [
+            ("pi/3", FRAC_PI_3),
+            ("pi/6", FRAC_PI_6),
+            ("-pi/4", -FRAC_PI_4),
+        ] {
             let mut ws = Workspace::new(setup.steps);
             let plan = setup.plan(cond, &setup.x0, q, &mut ws).unwrap();
             let s = &plan.solution;
@@ -43,11 +47,23 @@ fn main() {
                 s.projected_gradient_norm,
                 s.status
             );
-            writeln!(lines, "rest\t{}\t{name}\t{}\t{:.17e}", cond.name(), plan.iterations, s.cost).unwrap();
+            writeln!(
+                lines,
+                "rest\t{}\t{name}\t{}\t{:.17e}",
+                cond.name(),
+                plan.iterations,
+                s.cost
+            )
+            .unwrap();
         }
     }
 
-    let spec = TargetSpec { lo: -FRAC_PI_3, hi: FRAC_PI_3, min_step: FRAC_PI_6, start: 0.0 };
+    let spec = TargetSpec {
+        lo: -FRAC_PI_3,
+        hi: FRAC_PI_3,
+        min_step: FRAC_PI_6,
+        start: 0.0,
+    };
     let targets = draw_targets(&spec, 0, 2, 25).unwrap();
     println!("consecutive (trials 0-1, 50 movements):");
     for cond in conds {
@@ -55,16 +71,32 @@ fn main() {
         for (t, tr) in targets.iter().enumerate() {
             let ms = run_trial(&setup, cond, tr, None).unwrap();
             for (i, m) in ms.iter().enumerate() {
-                let x: Vec<f64> = if i == 0 { setup.x0.iter().copied().collect() } else { ms[i - 1].trajectory.final_state().iter().copied().collect() };
+                let x: Vec<f64> = if i == 0 {
+                    setup.x0.iter().copied().collect()
+                } else {
+                    ms[i - 1].trajectory.final_state().iter().copied().collect()
+                };
                 writeln!(starts, "{}\t{t}:{i}\t{}\t{x:?}", cond.name(), tr[i]).unwrap();
                 it += m.iterations;
                 cost += m.cost;
                 n += 1;
                 worst = worst.max(m.iterations);
-                writeln!(lines, "trial\t{}\t{t}:{i}\t{}\t{:.17e}\t{:?}", cond.name(), m.iterations, m.cost, m.status).unwrap();
+                writeln!(
+                    lines,
+                    "trial\t{}\t{t}:{i}\t{}\t{:.17e}\t{:?}",
+                    cond.name(),
+                    m.iterations,
+                    m.cost,
+                    m.status
+                )
+                .unwrap();
             }
         }
-        println!("  {}: {n} movements, iterations total {it} (mean {:.1}, max {worst}), cost sum {cost:.10}", cond.name(), it as f64 / n as f64);
+        println!(
+            "  {}: {n} movements, iterations total {it} (mean {:.1}, max {worst}), cost sum {cost:.10}",
+            cond.name(),
+            it as f64 / n as f64
+        );
     }
 
     if let Some(path) = &starts_in {
@@ -75,32 +107,60 @@ fn main() {
             let f: Vec<&str> = line.split('\t').collect();
             let cond = Condition::from_name(f[0]).unwrap();
             let target: f64 = f[2].parse().unwrap();
-            let x: Vec<f64> = f[3].trim_matches(|c| c == '[' || c == ']').split(", ").map(|v| v.parse().unwrap()).collect();
+            let x: Vec<f64> = f[3]
+                .trim_matches(|c| c == '[' || c == ']')
+                .split(", ")
+                .map(|v| v.parse().unwrap())
+                .collect();
             let x = regen_core::models::maccepa::State::from_column_slice(&x);
             let mut ws = Workspace::new(setup.steps);
             let m = regen_core::reach::run_movement(&setup, cond, &x, target, &mut ws).unwrap();
-            let e = sums.entry(f[0].to_string()).or_insert((0usize, 0.0f64, 0usize));
+            let e = sums
+                .entry(f[0].to_string())
+                .or_insert((0usize, 0.0f64, 0usize));
             e.0 += m.iterations;
             e.1 += m.cost;
             e.2 += 1;
-            writeln!(lines, "fixed\t{}\t{}\t{}\t{:.17e}\t{:?}", f[0], f[1], m.iterations, m.cost, m.status).unwrap();
+            writeln!(
+                lines,
+                "fixed\t{}\t{}\t{}\t{:.17e}\t{:?}",
+                f[0], f[1], m.iterations, m.cost, m.status
+            )
+            .unwrap();
         }
         for (c, (it, cost, n)) in sums {
-            println!("  {c}: {n} movements, iterations total {it} (mean {:.1}), cost sum {cost:.10}", it as f64 / n as f64);
+            println!(
+                "  {c}: {n} movements, iterations total {it} (mean {:.1}), cost sum {cost:.10}",
+                it as f64 / n as f64
+            );
         }
     }
 
     println!("pendulum hybrid:");
-    let schedules: [&[f64]; 4] = [&[0.1, 0.03, 0.01, 0.003, 0.0], &[0.01, 0.0], &[0.1, 0.0], &[0.0]];
+    let schedules: [&[f64]; 4] = [
+        &[0.1, 0.03, 0.01, 0.003, 0.0],
+        &[0.01, 0.0],
+        &[0.1, 0.0],
+        &[0.0],
+    ];
     for sched in schedules {
         for starts in [vec![0.5, 0.0, 1.0], vec![0.5], vec![0.0]] {
-            let study = PendulumStudy { smoothing: sched.to_vec(), u3_starts: starts.clone(), ..PendulumStudy::default() };
+            let study = PendulumStudy {
+                smoothing: sched.to_vec(),
+                u3_starts: starts.clone(),
+                ..PendulumStudy::default()
+            };
             let o = study.run(PendulumCase::Hybrid).unwrap();
             println!(
                 "  schedule {sched:?} starts {starts:?}: it {:3} J {:.9} |g| {:.2e} {:?} eta {:.4}",
                 o.iterations, o.cost, o.projected_gradient, o.status, o.eta
             );
-            writeln!(lines, "pend\t{sched:?}\t{starts:?}\t{}\t{:.17e}", o.iterations, o.cost).unwrap();
+            writeln!(
+                lines,
+                "pend\t{sched:?}\t{starts:?}\t{}\t{:.17e}",
+                o.iterations, o.cost
+            )
+            .unwrap();
         }
     }
     if let Some(path) = out {

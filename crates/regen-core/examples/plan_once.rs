@@ -18,6 +18,16 @@ fn main() {
     }
     let setup = ReachSetup::default();
     let mut ws = Workspace::new(setup.steps);
-    let plan = setup.plan(Condition::from_name(&which).unwrap(), &setup.x0, FRAC_PI_3, &mut ws).unwrap();
-    println!("{which}: {} iterations, cost {:.17e}", plan.iterations, plan.solution.cost);
+    let plan = setup
+        .plan(
+            Condition::from_name(&which).unwrap(),
+            &setup.x0,
+            FRAC_PI_3,
+            &mut ws,
+        )
+        .unwrap();
+    println!(
+        "{which}: {} iterations, cost {:.17e}",
+        plan.iterations, plan.solution.cost
+    );
 }

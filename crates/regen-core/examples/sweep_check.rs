@@ -24,21 +24,42 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let trials: usize = args.get(3).map_or(4, |s| s.parse().unwrap());
     let setup = ReachSetup::default();
-    let spec = TargetSpec { lo: -FRAC_PI_3, hi: FRAC_PI_3, min_step: FRAC_PI_6, start: 0.0 };
+    let spec = TargetSpec {
+        lo: -FRAC_PI_3,
+        hi: FRAC_PI_3,
+        min_step: FRAC_PI_6,
+        start: 0.0,
+    };
     let targets = draw_targets(&spec, 0, 20, 25).unwrap();
     let targets = &targets[..trials];
     let mut lines = String::new();
     let (mut core_ms, started) = (0.0, std::time::Instant::now());
     for cond in Condition::ALL {
-        for (t, r) in run_trials(&setup, cond, targets, 0, None).unwrap().into_iter().enumerate() {
+        for (t, r) in run_trials(&setup, cond, targets, 0, None)
+            .unwrap()
+            .into_iter()
+            .enumerate()
+        {
             for (i, m) in r.unwrap().iter().enumerate() {
                 core_ms += m.solve_ms;
                 let x: Vec<f64> = m.trajectory.states[0].iter().copied().collect();
-                writeln!(lines, "{}\t{t}:{i}\t{}\t{:.17e}\t{:?}\t{x:?}", cond.name(), m.iterations, m.cost, m.target).unwrap();
+                writeln!(
+                    lines,
+                    "{}\t{t}:{i}\t{}\t{:.17e}\t{:?}\t{x:?}",
+                    cond.name(),
+                    m.iterations,
+                    m.cost,
+                    m.target
+                )
+                .unwrap();
             }
         }
     }
-    println!("{trials} trials x 4 conditions: planning core time {:.0} ms, wall {:.0} ms", core_ms, started.elapsed().as_secs_f64() * 1e3);
+    println!(
+        "{trials} trials x 4 conditions: planning core time {:.0} ms, wall {:.0} ms",
+        core_ms,
+        started.elapsed().as_secs_f64() * 1e3
+    );
     if let Some(out) = args.get(1) {
         std::fs::write(out, &lines).unwrap();
     }
@@ -51,8 +72,19 @@ fn main() {
                 || Workspace::new(setup.steps),
                 |ws, f| {
                     let cond = Condition::from_name(f[0]).unwrap();
-                    let x: Vec<f64> = f[5].trim_matches(|c| c == '[' || c == ']').split(", ").map(|v| v.parse().unwrap()).collect();
-                    let m = run_movement(&setup, cond, &State::from_column_slice(&x), f[4].parse().unwrap(), ws).unwrap();
+                    let x: Vec<f64> = f[5]
+                        .trim_matches(|c| c == '[' || c == ']')
+                        .split(", ")
+                        .map(|v| v.parse().unwrap())
+                        .collect();
+                    let m = run_movement(
+                        &setup,
+                        cond,
+                        &State::from_column_slice(&x),
+                        f[4].parse().unwrap(),
+                        ws,
+                    )
+                    .unwrap();
                     (m.iterations, m.cost)
                 },
             )
@@ -66,6 +98,9 @@ fn main() {
                 println!("  iterations differ at {} {}: {} vs {it}", f[0], f[1], f[2]);
             }
         }
-        println!("{} movements compared: max relative cost difference {worst:.3e}, {it_diff} iteration counts differ", rows.len());
+        println!(
+            "{} movements compared: max relative cost difference {worst:.3e}, {it_diff} iteration counts differ",
+            rows.len()
+        );
     }
 }

@@ -64,7 +64,7 @@ use rayon::prelude::*;
 
 use crate::damping::{DampingModule, DutyCycles, MotorCircuit, Scheme, SwitchOver};
 use crate::error::{
-    Result, RegenError, check_finite, check_non_negative, check_positive, check_range,
+    RegenError, Result, check_finite, check_non_negative, check_positive, check_range,
 };
 
 type M10 = SMatrix<f64, 10, 10>;
@@ -180,7 +180,9 @@ impl RigParams {
             return Err(RegenError::InvalidParameter {
                 name: "pwm_hz".into(),
                 value: self.pwm_hz,
-                reason: format!("(settle_time + average_time)·pwm_hz = {periods:e} PWM periods is too many"),
+                reason: format!(
+                    "(settle_time + average_time)·pwm_hz = {periods:e} PWM periods is too many"
+                ),
             });
         }
         self.module().map(|_| ())
@@ -355,7 +357,8 @@ impl Segment {
         }
         let mut g = M20::zeros();
         g.fixed_view_mut::<10, 10>(0, 0).copy_from(&(n * h));
-        g.fixed_view_mut::<10, 10>(0, 10).copy_from(&(M10::identity() * h));
+        g.fixed_view_mut::<10, 10>(0, 10)
+            .copy_from(&(M10::identity() * h));
         let e = g.exp();
         Self {
             topology,
@@ -414,9 +417,15 @@ struct OffPhase {
 #[derive(Debug, Clone)]
 enum PeriodPlan {
     /// Load for `D_r·T`, then the off phase (either may be absent).
-    Regenerative { load: Option<(Segment, f64)>, off: Option<OffPhase> },
+    Regenerative {
+        load: Option<(Segment, f64)>,
+        off: Option<OffPhase>,
+    },
     /// Short for `D_d·T`, then load (either may be absent).
-    Hybrid { short: Option<(Segment, f64)>, load: Option<(Segment, f64)> },
+    Hybrid {
+        short: Option<(Segment, f64)>,
+        load: Option<(Segment, f64)>,
+    },
 }
 
 /// The rig at one command, with its cached propagators.
@@ -431,7 +440,12 @@ struct Rig {
 impl Rig {
     fn new(params: &RigParams, duty: DutyCycles) -> Self {
         let m = &params.motor;
-        let (l, jm, b, k) = (params.inductance, params.total_inertia(), params.friction, params.emf_constant());
+        let (l, jm, b, k) = (
+            params.inductance,
+            params.total_inertia(),
+            params.friction,
+            params.emf_constant(),
+        );
         let r_load = m.r_m + m.r_l;
         let system = |topology: Topology| {
             let mut a = Matrix3::zeros();
@@ -469,14 +483,19 @@ impl Rig {
         // Each level by its own exponential: building them by repeated squaring from the
         // finest one amplifies rounding by 2^32 (a 2e-5 error in the energy balance).
         let dyadic = |topology: Topology, r: f64| {
-            (1..=DYADIC_LEVELS).map(|k| seg(topology, r / 2f64.powi(k as i32))).collect::<Vec<_>>()
+            (1..=DYADIC_LEVELS)
+                .map(|k| seg(topology, r / 2f64.powi(k as i32)))
+                .collect::<Vec<_>>()
         };
         let period = 1.0 / params.pwm_hz;
         let part = |topology: Topology, frac: f64| {
             (frac > 0.0).then(|| (seg(topology, frac * period), frac * period))
         };
         let plan = if duty.d_d > 0.0 {
-            PeriodPlan::Hybrid { short: part(Topology::Short, duty.d_d), load: part(Topology::Load, 1.0 - duty.d_d) }
+            PeriodPlan::Hybrid {
+                short: part(Topology::Short, duty.d_d),
+                load: part(Topology::Load, 1.0 - duty.d_d),
+            }
         } else {
             let r = (1.0 - duty.d_r) * period;
             let off = (r > 0.0).then(|| OffPhase {
@@ -486,9 +505,17 @@ impl Rig {
                 comm_dyadic: dyadic(Topology::Commutation, r),
                 open_dyadic: dyadic(Topology::Open, r),
             });
-            PeriodPlan::Regenerative { load: part(Topology::Load, duty.d_r), off }
+            PeriodPlan::Regenerative {
+                load: part(Topology::Load, duty.d_r),
+                off,
+            }
         };
-        Self { l, j: jm, plan, period }
+        Self {
+            l,
+            j: jm,
+            plan,
+            period,
+        }
     }
 
     fn stored_energy(&self, x: &[f64; 3]) -> f64 {
@@ -600,15 +627,34 @@ pub fn simulate_rig(params: &RigParams, u: f64, windows: usize) -> Result<RigTra
             stored_energy_start: e0,
             stored_energy_end: rig.stored_energy(&x),
         };
-        let finite = [w.i1, w.i2, w.i_r, w.i1_sq, w.i2_sq, w.omega, w.omega_sq, w.load_power, w.commutation_loss]
-            .iter()
-            .all(|v| v.is_finite());
+        let finite = [
+            w.i1,
+            w.i2,
+            w.i_r,
+            w.i1_sq,
+            w.i2_sq,
+            w.omega,
+            w.omega_sq,
+            w.load_power,
+            w.commutation_loss,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
         if !finite {
-            return Err(RegenError::NonFinite(format!("circuit rig at u = {u}: {w:?}")));
+            return Err(RegenError::NonFinite(format!(
+                "circuit rig at u = {u}: {w:?}"
+            )));
         }
         out.push(w);
     }
-    Ok(RigTrace { u, duty, settle_periods, window_periods, windows: out, final_state: x })
+    Ok(RigTrace {
+        u,
+        duty,
+        settle_periods,
+        window_periods,
+        windows: out,
+        final_state: x,
+    })
 }
 
 /// Random stream of repetition `rep` at command index `ui`: independent of thread count.
@@ -621,7 +667,12 @@ fn reading_rng(seed: u64, ui: usize, rep: usize) -> ChaCha8Rng {
 /// The circuit test: for each command, simulate the rig, read `reps` consecutive windows
 /// with seeded multimeter noise and apply the paper's estimators. Commands run in parallel
 /// (rayon); the results do not depend on the thread count.
-pub fn run_circuit_test(params: &RigParams, commands: &[f64], reps: usize, seed: u64) -> Result<Vec<CircuitReading>> {
+pub fn run_circuit_test(
+    params: &RigParams,
+    commands: &[f64],
+    reps: usize,
+    seed: u64,
+) -> Result<Vec<CircuitReading>> {
     params.validate()?;
     if reps == 0 {
         return Err(RegenError::InvalidInput("reps must be at least 1".into()));
@@ -667,9 +718,14 @@ pub fn run_circuit_test(params: &RigParams, commands: &[f64], reps: usize, seed:
                 reading.omega_hat.push(emf / k);
                 reading.currents.push([i1, i2, i_r]);
             }
-            for (name, vals) in [("d_hat", &reading.d_hat), ("p0_hat", &reading.p0_hat), ("p0_true", &reading.p0_true)] {
+            for (name, vals) in [
+                ("d_hat", &reading.d_hat),
+                ("p0_hat", &reading.p0_hat),
+                ("p0_true", &reading.p0_true),
+            ] {
                 for &x in vals.iter() {
-                    check_finite(name, x).map_err(|_| RegenError::NonFinite(format!("{name} at u = {u}")))?;
+                    check_finite(name, x)
+                        .map_err(|_| RegenError::NonFinite(format!("{name} at u = {u}")))?;
                 }
             }
             Ok(reading)
@@ -687,19 +743,32 @@ mod tests {
     use super::*;
 
     fn quiet(params: RigParams) -> RigParams {
-        RigParams { noise_rel: 0.0, noise_abs: 0.0, ..params }
+        RigParams {
+            noise_rel: 0.0,
+            noise_abs: 0.0,
+            ..params
+        }
     }
 
     /// Fast switching, tiny inductance: the ideal-switching limit of the theory.
     fn ideal() -> RigParams {
-        quiet(RigParams { pwm_hz: 20_000.0, inductance: 1.0e-7, settle_time: 0.15, average_time: 0.05, ..Default::default() })
+        quiet(RigParams {
+            pwm_hz: 20_000.0,
+            inductance: 1.0e-7,
+            settle_time: 0.15,
+            average_time: 0.05,
+            ..Default::default()
+        })
     }
 
     #[test]
     fn defaults_validate_and_match_the_paper() {
         let p = RigParams::default();
         p.validate().unwrap();
-        assert_eq!((p.motor.k_t, p.motor.r_m, p.motor.r_l, p.motor.n_d), (0.0212, 21.2, 25.3, 20.0));
+        assert_eq!(
+            (p.motor.k_t, p.motor.r_m, p.motor.r_l, p.motor.n_d),
+            (0.0212, 21.2, 25.3, 20.0)
+        );
         assert_eq!((p.v_bb, p.pwm_hz), (10.0, 490.0));
         assert!((p.total_inertia() - 3.2e-4).abs() < 1e-12);
     }
@@ -717,15 +786,33 @@ mod tests {
                 assert_eq!(p0_true, 0.0);
                 continue;
             }
-            assert!((d_hat / r.d_theory - 1.0).abs() < 1e-3, "u={} d_hat={d_hat} theory={}", r.u, r.d_theory);
+            assert!(
+                (d_hat / r.d_theory - 1.0).abs() < 1e-3,
+                "u={} d_hat={d_hat} theory={}",
+                r.u,
+                r.d_theory
+            );
             if r.p0_theory > 0.0 {
-                assert!((p0_true / r.p0_theory - 1.0).abs() < 2e-3, "u={} p0_true={p0_true} theory={}", r.u, r.p0_theory);
+                assert!(
+                    (p0_true / r.p0_theory - 1.0).abs() < 2e-3,
+                    "u={} p0_true={p0_true} theory={}",
+                    r.u,
+                    r.p0_theory
+                );
             } else {
                 assert!(p0_true.abs() < 1e-9);
             }
-            let ideal_hat = if r.d_d == 0.0 { a * d2 * r.d_r * r.d_r } else { a * d2 * (1.0 - r.d_d).powi(2) };
+            let ideal_hat = if r.d_d == 0.0 {
+                a * d2 * r.d_r * r.d_r
+            } else {
+                a * d2 * (1.0 - r.d_d).powi(2)
+            };
             if ideal_hat > 0.0 {
-                assert!((p0_hat / ideal_hat - 1.0).abs() < 3e-3, "u={} p0_hat={p0_hat} ideal={ideal_hat}", r.u);
+                assert!(
+                    (p0_hat / ideal_hat - 1.0).abs() < 3e-3,
+                    "u={} p0_hat={p0_hat} ideal={ideal_hat}",
+                    r.u
+                );
             } else {
                 assert!(p0_hat.abs() < 1e-9);
             }
@@ -734,22 +821,50 @@ mod tests {
         }
         // P0_hat is not the theory off the end points: at u = 0.2 it is D_r² = 0.16 of the peak, not 0.4.
         let r = &out[2];
-        assert!((r.p0_hat[0] / r.p0_theory - 0.4).abs() < 0.01, "{}", r.p0_hat[0] / r.p0_theory);
+        assert!(
+            (r.p0_hat[0] / r.p0_theory - 0.4).abs() < 0.01,
+            "{}",
+            r.p0_hat[0] / r.p0_theory
+        );
     }
 
     #[test]
     fn extremely_stiff_circuit_is_stable() {
         // L/R = 2e-11 s against a 2 ms PWM period: an explicit step would need ~1e8 steps per period.
-        let p = quiet(RigParams { inductance: 1.0e-9, settle_time: 0.2, average_time: 0.05, ..Default::default() });
+        let p = quiet(RigParams {
+            inductance: 1.0e-9,
+            settle_time: 0.2,
+            average_time: 0.05,
+            ..Default::default()
+        });
         for r in run_circuit_test(&p, &[0.1, 0.5, 0.8], 1, 0).unwrap() {
-            assert!((r.d_hat[0] / r.d_theory - 1.0).abs() < 1e-4, "u={} {} vs {}", r.u, r.d_hat[0], r.d_theory);
-            assert!((r.p0_true[0] / r.p0_theory - 1.0).abs() < 1e-4, "u={} {} vs {}", r.u, r.p0_true[0], r.p0_theory);
+            assert!(
+                (r.d_hat[0] / r.d_theory - 1.0).abs() < 1e-4,
+                "u={} {} vs {}",
+                r.u,
+                r.d_hat[0],
+                r.d_theory
+            );
+            assert!(
+                (r.p0_true[0] / r.p0_theory - 1.0).abs() < 1e-4,
+                "u={} {} vs {}",
+                r.u,
+                r.p0_true[0],
+                r.p0_theory
+            );
         }
     }
 
     #[test]
     fn power_balance_closes() {
-        for params in [RigParams::default(), quiet(RigParams { inductance: 0.05, ..Default::default() }), ideal()] {
+        for params in [
+            RigParams::default(),
+            quiet(RigParams {
+                inductance: 0.05,
+                ..Default::default()
+            }),
+            ideal(),
+        ] {
             for &u in &[0.0, 0.2, 0.5, 0.7, 1.0] {
                 let tr = simulate_rig(&params, u, 2).unwrap();
                 for w in &tr.windows {
@@ -771,7 +886,11 @@ mod tests {
                         params.inductance
                     );
                     // ... and in steady state the stored energy no longer changes.
-                    assert!((supplied - dissipated).abs() < 1e-4 * supplied, "L={} u={u}", params.inductance);
+                    assert!(
+                        (supplied - dissipated).abs() < 1e-4 * supplied,
+                        "L={} u={u}",
+                        params.inductance
+                    );
                     let k = params.emf_constant();
                     assert!(w.i_r <= w.i2 + 1e-15 && w.i_r >= 0.0);
                     assert!(w.omega > 0.0 && k * w.omega < params.v_bb);
@@ -784,61 +903,113 @@ mod tests {
     fn commutation_path_is_modelled() {
         // With L/R comparable to the off interval, the current keeps flowing into the store
         // after the load switch opens: the load current exceeds the load-on share alone.
-        let p = quiet(RigParams { inductance: 0.02, blocking_voltage: 0.0, diode_drop: 5.0, ..Default::default() });
+        let p = quiet(RigParams {
+            inductance: 0.02,
+            blocking_voltage: 0.0,
+            diode_drop: 5.0,
+            ..Default::default()
+        });
         let w = simulate_rig(&p, 0.25, 1).unwrap().windows[0];
         assert!(w.commutation_loss > 0.0);
-        assert!((w.i_r - w.i2).abs() < 1e-15, "no short switch: all damper current goes to the store");
+        assert!(
+            (w.i_r - w.i2).abs() < 1e-15,
+            "no short switch: all damper current goes to the store"
+        );
         // With the default blocking voltage the commutation is fast and its loss small.
-        let q = quiet(RigParams { inductance: 0.02, ..Default::default() });
+        let q = quiet(RigParams {
+            inductance: 0.02,
+            ..Default::default()
+        });
         let v = simulate_rig(&q, 0.25, 1).unwrap().windows[0];
         assert!(v.commutation_loss > 0.0 && v.commutation_loss < w.commutation_loss);
         // The plain body-diode model (no blocking voltage, a 1 V drop): the current never
         // decays, so the load switch cannot interrupt it and d loses its modulation.
-        let plain = quiet(RigParams { blocking_voltage: 0.0, ..Default::default() });
+        let plain = quiet(RigParams {
+            blocking_voltage: 0.0,
+            ..Default::default()
+        });
         let out = run_circuit_test(&plain, &[0.1, 0.3], 1, 0).unwrap();
         let d2 = plain.module().unwrap().d2_bar;
         for r in &out {
-            assert!(r.d_hat[0] > 0.7 * d2, "u={} d_hat={} d2_bar={d2}", r.u, r.d_hat[0]);
+            assert!(
+                r.d_hat[0] > 0.7 * d2,
+                "u={} d_hat={} d2_bar={d2}",
+                r.u,
+                r.d_hat[0]
+            );
         }
     }
 
     #[test]
     fn large_inductance_moves_the_curves_away_from_theory() {
         // L/(R_m + R_l) = 2.2 ms, about one PWM period at 490 Hz.
-        let p = quiet(RigParams { inductance: 0.1, ..Default::default() });
+        let p = quiet(RigParams {
+            inductance: 0.1,
+            ..Default::default()
+        });
         let out = run_circuit_test(&p, &[0.2, 0.5, 0.75], 1, 1).unwrap();
         // Regenerative region: the current never reaches its load value within D_r·T.
         let r = &out[0];
-        assert!(r.d_hat[0] < 0.5 * r.d_theory, "u=0.2: {} vs {}", r.d_hat[0], r.d_theory);
+        assert!(
+            r.d_hat[0] < 0.5 * r.d_theory,
+            "u=0.2: {} vs {}",
+            r.d_hat[0],
+            r.d_theory
+        );
         assert!(r.p0_true[0] < 0.5 * r.p0_theory);
         // Hybrid region: the current hardly ripples, so d follows 1/(R_m + (1 − D_d) R_l),
         // not the linear blend of the two topologies.
         let h = &out[2];
         let k2 = (p.motor.n_d * p.motor.k_t).powi(2);
         let smooth = k2 / (p.motor.r_m + (1.0 - h.d_d) * p.motor.r_l);
-        assert!(h.d_hat[0] < 0.93 * h.d_theory, "u=0.75: {} vs {}", h.d_hat[0], h.d_theory);
-        assert!((h.d_hat[0] / smooth - 1.0).abs() < 0.05, "{} vs {smooth}", h.d_hat[0]);
+        assert!(
+            h.d_hat[0] < 0.93 * h.d_theory,
+            "u=0.75: {} vs {}",
+            h.d_hat[0],
+            h.d_theory
+        );
+        assert!(
+            (h.d_hat[0] / smooth - 1.0).abs() < 0.05,
+            "{} vs {smooth}",
+            h.d_hat[0]
+        );
         // The default inductance (1 mH) stays close to the ideal limit.
         let q = quiet(RigParams::default());
         let near = run_circuit_test(&q, &[0.2, 0.75], 1, 1).unwrap();
         for r in &near {
-            assert!((r.d_hat[0] / r.d_theory - 1.0).abs() < 0.05, "u={} {} vs {}", r.u, r.d_hat[0], r.d_theory);
+            assert!(
+                (r.d_hat[0] / r.d_theory - 1.0).abs() < 0.05,
+                "u={} {} vs {}",
+                r.u,
+                r.d_hat[0],
+                r.d_theory
+            );
         }
     }
 
     #[test]
     fn deterministic_and_seeded() {
-        let p = RigParams { settle_time: 0.1, average_time: 0.05, ..Default::default() };
+        let p = RigParams {
+            settle_time: 0.1,
+            average_time: 0.05,
+            ..Default::default()
+        };
         let u = [0.0, 0.3, 0.6, 1.0];
         let a = run_circuit_test(&p, &u, 3, 42).unwrap();
         let b = run_circuit_test(&p, &u, 3, 42).unwrap();
         assert_eq!(a, b);
         let c = run_circuit_test(&p, &u, 3, 43).unwrap();
         assert_ne!(a[1].d_hat, c[1].d_hat);
-        assert_eq!(a[1].p0_true, c[1].p0_true, "the noise-free quantities do not depend on the seed");
+        assert_eq!(
+            a[1].p0_true, c[1].p0_true,
+            "the noise-free quantities do not depend on the seed"
+        );
         // Repetitions differ (fresh noise per repetition).
         assert_ne!(a[1].d_hat[0], a[1].d_hat[1]);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         let single = pool.install(|| run_circuit_test(&p, &u, 3, 42)).unwrap();
         assert_eq!(a, single);
         // A command's results do not depend on which other commands are run beside it at the same index.
@@ -848,10 +1019,19 @@ mod tests {
 
     #[test]
     fn noise_has_the_stated_size() {
-        let p = RigParams { settle_time: 0.1, average_time: 0.01, ..Default::default() };
+        let p = RigParams {
+            settle_time: 0.1,
+            average_time: 0.01,
+            ..Default::default()
+        };
         let out = run_circuit_test(&p, &[0.5], 400, 3).unwrap();
         let tr = simulate_rig(&p, 0.5, 400).unwrap();
-        let errs: Vec<f64> = out[0].currents.iter().zip(&tr.windows).map(|(c, w)| c[1] - w.i2).collect();
+        let errs: Vec<f64> = out[0]
+            .currents
+            .iter()
+            .zip(&tr.windows)
+            .map(|(c, w)| c[1] - w.i2)
+            .collect();
         let (mean, std) = mean_std(&errs);
         let sigma = p.noise_rel * tr.windows[0].i2 + p.noise_abs;
         assert!(mean.abs() < 4.0 * sigma / 20.0, "{mean} {sigma}");
@@ -870,10 +1050,16 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, r)| (i, r.p0_hat_mean_std().0))
-            .fold((0, f64::MIN), |acc, (i, v)| if v > acc.1 { (i, v) } else { acc });
+            .fold(
+                (0, f64::MIN),
+                |acc, (i, v)| if v > acc.1 { (i, v) } else { acc },
+            );
         assert_eq!(peak, 5, "P0_hat peaks at u = u_r = 0.5");
         for w in out.windows(2) {
-            assert!(w[1].d_hat_mean_std().0 > w[0].d_hat_mean_std().0, "d_hat increases with u");
+            assert!(
+                w[1].d_hat_mean_std().0 > w[0].d_hat_mean_std().0,
+                "d_hat increases with u"
+            );
         }
         for r in &out[1..] {
             let (m, s) = r.d_hat_mean_std();
@@ -884,31 +1070,85 @@ mod tests {
     #[test]
     fn rejects_bad_input() {
         let p = RigParams::default();
-        assert!(matches!(run_circuit_test(&p, &[0.5], 0, 0), Err(RegenError::InvalidInput(_))));
+        assert!(matches!(
+            run_circuit_test(&p, &[0.5], 0, 0),
+            Err(RegenError::InvalidInput(_))
+        ));
         for u in [f64::NAN, -0.1, 1.1, f64::INFINITY] {
-            assert!(matches!(run_circuit_test(&p, &[0.2, u], 1, 0), Err(RegenError::InvalidParameter { .. })), "{u}");
+            assert!(
+                matches!(
+                    run_circuit_test(&p, &[0.2, u], 1, 0),
+                    Err(RegenError::InvalidParameter { .. })
+                ),
+                "{u}"
+            );
             assert!(simulate_rig(&p, u, 1).is_err());
         }
         let bad = [
-            RigParams { inductance: 0.0, ..p },
-            RigParams { inductance: f64::NAN, ..p },
-            RigParams { rotor_inertia: -1.0, ..p },
-            RigParams { gear_inertia: -1e-6, ..p },
-            RigParams { friction: f64::INFINITY, ..p },
+            RigParams {
+                inductance: 0.0,
+                ..p
+            },
+            RigParams {
+                inductance: f64::NAN,
+                ..p
+            },
+            RigParams {
+                rotor_inertia: -1.0,
+                ..p
+            },
+            RigParams {
+                gear_inertia: -1e-6,
+                ..p
+            },
+            RigParams {
+                friction: f64::INFINITY,
+                ..p
+            },
             RigParams { pwm_hz: 0.0, ..p },
             RigParams { pwm_hz: 1e12, ..p },
             RigParams { v_bb: -10.0, ..p },
-            RigParams { diode_drop: -0.1, ..p },
-            RigParams { blocking_voltage: f64::NAN, ..p },
-            RigParams { settle_time: -1.0, ..p },
-            RigParams { average_time: 0.0, ..p },
-            RigParams { noise_rel: -0.01, ..p },
-            RigParams { noise_abs: f64::NAN, ..p },
-            RigParams { switch_over: SwitchOver::At(1.0), ..p },
-            RigParams { motor: MotorCircuit { r_l: 0.0, ..p.motor }, ..p },
+            RigParams {
+                diode_drop: -0.1,
+                ..p
+            },
+            RigParams {
+                blocking_voltage: f64::NAN,
+                ..p
+            },
+            RigParams {
+                settle_time: -1.0,
+                ..p
+            },
+            RigParams {
+                average_time: 0.0,
+                ..p
+            },
+            RigParams {
+                noise_rel: -0.01,
+                ..p
+            },
+            RigParams {
+                noise_abs: f64::NAN,
+                ..p
+            },
+            RigParams {
+                switch_over: SwitchOver::At(1.0),
+                ..p
+            },
+            RigParams {
+                motor: MotorCircuit {
+                    r_l: 0.0,
+                    ..p.motor
+                },
+                ..p
+            },
         ];
         for b in &bad {
-            assert!(matches!(b.validate(), Err(RegenError::InvalidParameter { .. })), "{b:?}");
+            assert!(
+                matches!(b.validate(), Err(RegenError::InvalidParameter { .. })),
+                "{b:?}"
+            );
             assert!(run_circuit_test(b, &[0.5], 1, 0).is_err());
         }
         assert!(run_circuit_test(&p, &[], 1, 0).unwrap().is_empty());
@@ -920,21 +1160,51 @@ mod tests {
     fn print_sweeps() {
         let cases = [
             ("default (L = 1 mH, 490 Hz)", RigParams::default()),
-            ("L = 10 mH", RigParams { inductance: 0.01, ..Default::default() }),
-            ("L = 0.1 H", RigParams { inductance: 0.1, ..Default::default() }),
-            ("plain body diode (blocking_voltage = 0)", RigParams { blocking_voltage: 0.0, ..Default::default() }),
+            (
+                "L = 10 mH",
+                RigParams {
+                    inductance: 0.01,
+                    ..Default::default()
+                },
+            ),
+            (
+                "L = 0.1 H",
+                RigParams {
+                    inductance: 0.1,
+                    ..Default::default()
+                },
+            ),
+            (
+                "plain body diode (blocking_voltage = 0)",
+                RigParams {
+                    blocking_voltage: 0.0,
+                    ..Default::default()
+                },
+            ),
         ];
         for (name, p) in cases {
             let t0 = std::time::Instant::now();
             let out = run_circuit_test(&p, &paper_commands(), 10, 2024).unwrap();
             println!("{name}: 11 x 10 sweep in {:?}", t0.elapsed());
-            println!("   u   D_r   D_d   d_theory   d_hat(mean±std)      p0_theory  p0_hat(mean±std)     p0_true    omega");
+            println!(
+                "   u   D_r   D_d   d_theory   d_hat(mean±std)      p0_theory  p0_hat(mean±std)     p0_true    omega"
+            );
             for r in &out {
                 let (dm, ds) = r.d_hat_mean_std();
                 let (pm, ps) = r.p0_hat_mean_std();
                 println!(
                     "{:4.1} {:5.2} {:5.2} {:9.3e} {:9.3e}±{:8.2e} {:9.3e} {:9.3e}±{:8.2e} {:9.3e} {:7.3}",
-                    r.u, r.d_r, r.d_d, r.d_theory, dm, ds, r.p0_theory, pm, ps, r.p0_true_mean_std().0, mean_std(&r.omega).0
+                    r.u,
+                    r.d_r,
+                    r.d_d,
+                    r.d_theory,
+                    dm,
+                    ds,
+                    r.p0_theory,
+                    pm,
+                    ps,
+                    r.p0_true_mean_std().0,
+                    mean_std(&r.omega).0
                 );
             }
         }

@@ -24,7 +24,8 @@ impl StageCost<2, 3> for PendulumCost {
     fn running(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> f64 {
         let [w1, w2, w3, w4] = self.weights;
         let p = self.damper.rege_power(u[2], x[1]).value;
-        w1 * (x[0] - self.target).powi(2) + w2 * (u[0] - self.target).powi(2) + w3 * u[1] * u[1] - w4 * p
+        w1 * (x[0] - self.target).powi(2) + w2 * (u[0] - self.target).powi(2) + w3 * u[1] * u[1]
+            - w4 * p
     }
 
     fn running_expansion(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> RunningExpansion<2, 3> {
@@ -36,9 +37,17 @@ impl StageCost<2, 3> for PendulumCost {
         RunningExpansion {
             l: self.running(x, u),
             lx: Vector2::new(2.0 * w1 * e, -w4 * p.d_qdot),
-            lu: Vector3::new(2.0 * w2 * (u[0] - self.target), 2.0 * w3 * u[1], -w4 * p.d_u),
+            lu: Vector3::new(
+                2.0 * w2 * (u[0] - self.target),
+                2.0 * w3 * u[1],
+                -w4 * p.d_u,
+            ),
             lxx: SMatrix::<f64, 2, 2>::new(2.0 * w1, 0.0, 0.0, -w4 * p.d_qdotqdot),
-            luu: SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(2.0 * w2, 2.0 * w3, -w4 * p.d_uu)),
+            luu: SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(
+                2.0 * w2,
+                2.0 * w3,
+                -w4 * p.d_uu,
+            )),
             lux,
         }
     }
@@ -48,8 +57,20 @@ impl StageCost<2, 3> for PendulumCost {
         [None, None, self.damper.rege_kink()]
     }
 
-    fn running_expansion_side(&self, x: &Vector2<f64>, u: &Vector3<f64>, right: [bool; 3]) -> RunningExpansion<2, 3> {
-        let cost = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+    fn running_expansion_side(
+        &self,
+        x: &Vector2<f64>,
+        u: &Vector3<f64>,
+        right: [bool; 3],
+    ) -> RunningExpansion<2, 3> {
+        let cost = if right[2] {
+            Self {
+                damper: self.damper.with_right_derivatives(),
+                ..*self
+            }
+        } else {
+            *self
+        };
         cost.running_expansion(x, u)
     }
 
@@ -85,7 +106,10 @@ impl StageCost<6, 3> for ReachCost {
     fn running(&self, x: &State, u: &Vector3<f64>) -> f64 {
         let [w1, w2, w3, w4] = self.weights;
         let f = self.plant.spring_at(x).force;
-        w1 * (x[0] - self.target).powi(2) + w2 * f * f + w3 * (u[2] - self.u3_ref).powi(2) + w4 * u.norm_squared()
+        w1 * (x[0] - self.target).powi(2)
+            + w2 * f * f
+            + w3 * (u[2] - self.u3_ref).powi(2)
+            + w4 * u.norm_squared()
     }
 
     fn running_expansion(&self, x: &State, u: &Vector3<f64>) -> RunningExpansion<6, 3> {
@@ -111,7 +135,14 @@ impl StageCost<6, 3> for ReachCost {
         lu[2] += 2.0 * w3 * (u[2] - self.u3_ref);
         let mut luu = SMatrix::<f64, 3, 3>::identity() * (2.0 * w4);
         luu[(2, 2)] += 2.0 * w3;
-        RunningExpansion { l: self.running(x, u), lx, lu, lxx, luu, lux: SMatrix::zeros() }
+        RunningExpansion {
+            l: self.running(x, u),
+            lx,
+            lu,
+            lxx,
+            luu,
+            lux: SMatrix::zeros(),
+        }
     }
 
     fn terminal(&self, x: &State) -> f64 {
@@ -124,7 +155,11 @@ impl StageCost<6, 3> for ReachCost {
         lx[0] = 2.0 * w * (x[0] - self.target);
         let mut lxx = SMatrix::<f64, 6, 6>::zeros();
         lxx[(0, 0)] = 2.0 * w;
-        TerminalExpansion { l: self.terminal(x), lx, lxx }
+        TerminalExpansion {
+            l: self.terminal(x),
+            lx,
+            lxx,
+        }
     }
 }
 
@@ -149,24 +184,42 @@ mod tests {
             let mut d = SVector::<f64, NX>::zeros();
             d[j] = h;
             let fd = (c.running(&(x + d), u) - c.running(&(x - d), u)) / (2.0 * h);
-            assert!((e.lx[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()), "lx[{j}] {} vs {fd}", e.lx[j]);
+            assert!(
+                (e.lx[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                "lx[{j}] {} vs {fd}",
+                e.lx[j]
+            );
             let col = (gx(&(x + d)) - gx(&(x - d))) / (2.0 * h);
             for i in 0..NX {
-                assert!((e.lxx[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()), "lxx[{i},{j}]");
+                assert!(
+                    (e.lxx[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()),
+                    "lxx[{i},{j}]"
+                );
             }
-            let colu = (c.running_expansion(&(x + d), u).lu - c.running_expansion(&(x - d), u).lu) / (2.0 * h);
+            let colu = (c.running_expansion(&(x + d), u).lu - c.running_expansion(&(x - d), u).lu)
+                / (2.0 * h);
             for i in 0..NU {
-                assert!((e.lux[(i, j)] - colu[i]).abs() < 1e-5 * (1.0 + colu[i].abs()), "lux[{i},{j}]");
+                assert!(
+                    (e.lux[(i, j)] - colu[i]).abs() < 1e-5 * (1.0 + colu[i].abs()),
+                    "lux[{i},{j}]"
+                );
             }
         }
         for j in 0..NU {
             let mut d = SVector::<f64, NU>::zeros();
             d[j] = h;
             let fd = (c.running(x, &(u + d)) - c.running(x, &(u - d))) / (2.0 * h);
-            assert!((e.lu[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()), "lu[{j}] {} vs {fd}", e.lu[j]);
+            assert!(
+                (e.lu[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                "lu[{j}] {} vs {fd}",
+                e.lu[j]
+            );
             let col = (gu(&(u + d)) - gu(&(u - d))) / (2.0 * h);
             for i in 0..NU {
-                assert!((e.luu[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()), "luu[{i},{j}]");
+                assert!(
+                    (e.luu[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()),
+                    "luu[{i},{j}]"
+                );
             }
         }
     }
@@ -174,8 +227,16 @@ mod tests {
     #[test]
     fn pendulum_cost_derivatives_match_finite_differences() {
         for eps in [0.0, 0.05] {
-            let damper = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap().smoothed(eps);
-            let c = PendulumCost { target: 1.0, weights: [1000.0, 1.0, 1.0, 0.01], damper, terminal_weight: 3.0 };
+            let damper =
+                DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5))
+                    .unwrap()
+                    .smoothed(eps);
+            let c = PendulumCost {
+                target: 1.0,
+                weights: [1000.0, 1.0, 1.0, 0.01],
+                damper,
+                terminal_weight: 3.0,
+            };
             for &(q, w, u3) in &[(0.2, 1.5, 0.3), (1.3, -2.0, 0.8), (0.9, 0.4, 0.55)] {
                 check_expansion(&c, &Vector2::new(q, w), &Vector3::new(1.0, 0.4, u3));
             }
@@ -184,10 +245,20 @@ mod tests {
 
     #[test]
     fn reach_cost_derivatives_match_finite_differences() {
-        let damper =
-            DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
+        let damper = DampingModule::from_circuit(
+            &MotorCircuit::paper_hardware(40.0),
+            Scheme::Hybrid,
+            SwitchOver::At(0.5),
+        )
+        .unwrap();
         let plant = Maccepa::new(MaccepaParams::default(), damper).unwrap();
-        let c = ReachCost { target: 0.7, weights: [1000.0, 1.0, 500.0, 1e-6], u3_ref: 0.5, terminal_weight: 0.0, plant };
+        let c = ReachCost {
+            target: 0.7,
+            weights: [1000.0, 1.0, 500.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 0.0,
+            plant,
+        };
         for x in [
             State::from([0.1, 0.5, 0.6, 0.5, 1.0, -0.3]),
             State::from([-0.8, -2.0, 0.2, 1.0, 0.0, 0.0]),

@@ -5,7 +5,7 @@
 //! damping torque is `d·q̇` and the power into the store is `P_rege = P0·q̇²`.
 //! Both depend on `q̇²` only (four-switch bidirectional circuit).
 
-use crate::error::{Result, RegenError, check_positive, check_range};
+use crate::error::{RegenError, Result, check_positive, check_range};
 
 /// Circuit parameters of the damping motor and its store (paper §II-B, §III-D).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,7 +23,12 @@ pub struct MotorCircuit {
 impl MotorCircuit {
     /// Maxon A-max 22/110125 and the 25.3 Ω load resistor of the paper, with gear ratio `n_d`.
     pub fn paper_hardware(n_d: f64) -> Self {
-        Self { k_t: 0.0212, r_m: 21.2, r_l: 25.3, n_d }
+        Self {
+            k_t: 0.0212,
+            r_m: 21.2,
+            r_l: 25.3,
+            n_d,
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -157,7 +162,15 @@ impl DampingModule {
                 reason: "must lie in (0, 1)".into(),
             });
         }
-        let module = Self { d2_bar, d3_bar, alpha, u_r, scheme, smoothing: 0.0, right_derivatives_at_kink: false };
+        let module = Self {
+            d2_bar,
+            d3_bar,
+            alpha,
+            u_r,
+            scheme,
+            smoothing: 0.0,
+            right_derivatives_at_kink: false,
+        };
         if let Scheme::Fixed { d } = scheme {
             check_range("d", d, 0.0, module.hybrid_max_damping())?;
         }
@@ -165,9 +178,19 @@ impl DampingModule {
     }
 
     /// Build from the motor's circuit parameters.
-    pub fn from_circuit(circuit: &MotorCircuit, scheme: Scheme, switch_over: SwitchOver) -> Result<Self> {
+    pub fn from_circuit(
+        circuit: &MotorCircuit,
+        scheme: Scheme,
+        switch_over: SwitchOver,
+    ) -> Result<Self> {
         circuit.validate()?;
-        Self::from_bounds(circuit.d2_bar(), circuit.d1_bar(), circuit.alpha(), scheme, switch_over)
+        Self::from_bounds(
+            circuit.d2_bar(),
+            circuit.d1_bar(),
+            circuit.alpha(),
+            scheme,
+            switch_over,
+        )
     }
 
     /// The same module with its kink smoothed over a width `eps` (for the optimiser only).
@@ -198,7 +221,8 @@ impl DampingModule {
     /// Where `P0(u)` has a kink: `u_r` for the exact hybrid scheme (its maximum, with slopes
     /// of opposite sign), unless nothing is harvested (`alpha·d2_bar = 0`).
     pub fn rege_kink(&self) -> Option<f64> {
-        (self.scheme == Scheme::Hybrid && self.smoothing == 0.0 && self.alpha * self.d2_bar > 0.0).then_some(self.u_r)
+        (self.scheme == Scheme::Hybrid && self.smoothing == 0.0 && self.alpha * self.d2_bar > 0.0)
+            .then_some(self.u_r)
     }
 
     /// `d′_right(u) / d′_left(u)`, the ratio of the one-sided slopes of `d` at `u` (1 off
@@ -251,11 +275,17 @@ impl DampingModule {
             Scheme::Regenerative => DutyCycles { d_r: u, d_d: 0.0 },
             Scheme::Hybrid => {
                 let (d_r, d_d) = self.hybrid_duties(u, 0.0, false);
-                DutyCycles { d_r: d_r[0], d_d: d_d[0] }
+                DutyCycles {
+                    d_r: d_r[0],
+                    d_d: d_d[0],
+                }
             }
             Scheme::Fixed { d } => {
                 let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
-                DutyCycles { d_r: d_r[0], d_d: d_d[0] }
+                DutyCycles {
+                    d_r: d_r[0],
+                    d_d: d_d[0],
+                }
             }
         }
     }
@@ -271,13 +301,21 @@ impl DampingModule {
         let z = u - self.u_r;
         let ramp = if eps > 0.0 {
             let s = (z * z + eps * eps).sqrt();
-            [0.5 * (z + s), 0.5 * (1.0 + z / s), 0.5 * eps * eps / (s * s * s)]
+            [
+                0.5 * (z + s),
+                0.5 * (1.0 + z / s),
+                0.5 * eps * eps / (s * s * s),
+            ]
         } else if z > 0.0 || (right && z == 0.0) {
             [z, 1.0, 0.0]
         } else {
             [0.0, 0.0, 0.0]
         };
-        let d_r = [(u - ramp[0]) / self.u_r, (1.0 - ramp[1]) / self.u_r, -ramp[2] / self.u_r];
+        let d_r = [
+            (u - ramp[0]) / self.u_r,
+            (1.0 - ramp[1]) / self.u_r,
+            -ramp[2] / self.u_r,
+        ];
         let k = 1.0 / (1.0 - self.u_r);
         let d_d = [ramp[0] * k, ramp[1] * k, ramp[2] * k];
         (d_r, d_d)
@@ -291,7 +329,11 @@ impl DampingModule {
         let u = u.clamp(0.0, 1.0);
         let g = if inside { 1.0 } else { 0.0 };
         match self.scheme {
-            Scheme::Dynamic => Coefficients { d: self.d3_bar * u, d_u: g * self.d3_bar, ..Default::default() },
+            Scheme::Dynamic => Coefficients {
+                d: self.d3_bar * u,
+                d_u: g * self.d3_bar,
+                ..Default::default()
+            },
             Scheme::Regenerative => Coefficients {
                 d: self.d2_bar * u,
                 d_u: g * self.d2_bar,
@@ -300,7 +342,8 @@ impl DampingModule {
                 ..Default::default()
             },
             Scheme::Hybrid => {
-                let (d_r, d_d) = self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink);
+                let (d_r, d_d) =
+                    self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink);
                 let (a, b) = (self.d2_bar, self.alpha * self.d3_bar);
                 let c = self.alpha * self.d2_bar;
                 Coefficients {
@@ -314,7 +357,11 @@ impl DampingModule {
             }
             Scheme::Fixed { d } => {
                 let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
-                Coefficients { d, p0: self.alpha * self.d2_bar * (d_r[0] - d_d[0]), ..Default::default() }
+                Coefficients {
+                    d,
+                    p0: self.alpha * self.d2_bar * (d_r[0] - d_d[0]),
+                    ..Default::default()
+                }
             }
         }
     }
@@ -331,7 +378,11 @@ impl DampingModule {
     }
 
     #[inline]
-    fn quadratic_in_speed(c: Coefficients, qdot: f64, pick: impl Fn(&Coefficients) -> (f64, f64, f64)) -> PowerTerm {
+    fn quadratic_in_speed(
+        c: Coefficients,
+        qdot: f64,
+        pick: impl Fn(&Coefficients) -> (f64, f64, f64),
+    ) -> PowerTerm {
         let (v, v_u, v_uu) = pick(&c);
         let w = qdot * qdot;
         PowerTerm {
@@ -350,7 +401,12 @@ mod tests {
     use super::*;
 
     fn hardware(scheme: Scheme) -> DampingModule {
-        DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), scheme, SwitchOver::At(0.5)).unwrap()
+        DampingModule::from_circuit(
+            &MotorCircuit::paper_hardware(40.0),
+            scheme,
+            SwitchOver::At(0.5),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -372,7 +428,11 @@ mod tests {
             assert!((reg.d - d2 * u).abs() < 1e-15 && (reg.p0 - a * d2 * u).abs() < 1e-15);
             let hyb = hardware(Scheme::Hybrid);
             let DutyCycles { d_r, d_d } = hyb.duty_cycles(u);
-            let (er, ed) = if u <= 0.5 { (u / 0.5, 0.0) } else { (1.0, (u - 0.5) / 0.5) };
+            let (er, ed) = if u <= 0.5 {
+                (u / 0.5, 0.0)
+            } else {
+                (1.0, (u - 0.5) / 0.5)
+            };
             assert!((d_r - er).abs() < 1e-15 && (d_d - ed).abs() < 1e-15);
             let h = hyb.coefficients(u);
             assert!((h.d - (d2 * er + a * d1 * ed)).abs() < 1e-15);
@@ -392,7 +452,8 @@ mod tests {
 
     #[test]
     fn rege_power_peaks_at_switch_over() {
-        let m = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.3)).unwrap();
+        let m = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.3))
+            .unwrap();
         let peak = m.rege_power(0.3, 2.0).value;
         assert!((peak - 0.5 * 25.0 * 4.0).abs() < 1e-12);
         for i in 0..=100 {
@@ -404,7 +465,12 @@ mod tests {
 
     #[test]
     fn bidirectional_symmetry() {
-        for scheme in [Scheme::Dynamic, Scheme::Regenerative, Scheme::Hybrid, Scheme::Fixed { d: 0.02 }] {
+        for scheme in [
+            Scheme::Dynamic,
+            Scheme::Regenerative,
+            Scheme::Hybrid,
+            Scheme::Fixed { d: 0.02 },
+        ] {
             let m = hardware(scheme);
             for &u in &[0.2, 0.5, 0.9] {
                 for &w in &[0.3, 4.0] {
@@ -421,11 +487,25 @@ mod tests {
 
     #[test]
     fn fixed_scheme_regenerates_as_the_hybrid_module() {
-        let m = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 25.0 }, SwitchOver::At(0.5)).unwrap();
+        let m = DampingModule::from_bounds(
+            25.0,
+            50.0,
+            0.5,
+            Scheme::Fixed { d: 25.0 },
+            SwitchOver::At(0.5),
+        )
+        .unwrap();
         let c = m.coefficients(0.9);
         assert_eq!(c.d, 25.0);
         assert!((c.p0 - 12.5).abs() < 1e-12 && c.d_u == 0.0);
-        let crit = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 20.0 }, SwitchOver::At(0.5)).unwrap();
+        let crit = DampingModule::from_bounds(
+            25.0,
+            50.0,
+            0.5,
+            Scheme::Fixed { d: 20.0 },
+            SwitchOver::At(0.5),
+        )
+        .unwrap();
         assert!((crit.coefficients(0.0).p0 - 10.0).abs() < 1e-12);
     }
 
@@ -438,11 +518,14 @@ mod tests {
                 for &u in &[0.1, 0.37, 0.62, 0.93] {
                     for &w in &[-1.5, 0.7] {
                         let p = m.rege_power(u, w);
-                        let fd_u = (m.rege_power(u + h, w).value - m.rege_power(u - h, w).value) / (2.0 * h);
-                        let fd_w = (m.rege_power(u, w + h).value - m.rege_power(u, w - h).value) / (2.0 * h);
+                        let fd_u = (m.rege_power(u + h, w).value - m.rege_power(u - h, w).value)
+                            / (2.0 * h);
+                        let fd_w = (m.rege_power(u, w + h).value - m.rege_power(u, w - h).value)
+                            / (2.0 * h);
                         assert!((p.d_u - fd_u).abs() < 1e-7, "{scheme:?} {u} {p:?} {fd_u}");
                         assert!((p.d_qdot - fd_w).abs() < 1e-7);
-                        let fd_uu = (m.rege_power(u + h, w).d_u - m.rege_power(u - h, w).d_u) / (2.0 * h);
+                        let fd_uu =
+                            (m.rege_power(u + h, w).d_u - m.rege_power(u - h, w).d_u) / (2.0 * h);
                         assert!((p.d_uu - fd_uu).abs() < 1e-5 * (1.0 + fd_uu.abs()));
                         let c = m.coefficients(u);
                         let fd_d = (m.coefficients(u + h).d - m.coefficients(u - h).d) / (2.0 * h);
@@ -461,19 +544,37 @@ mod tests {
         assert_eq!(m.smoothed(0.01).damping_kink(), None);
         assert_eq!(hardware(Scheme::Dynamic).rege_kink(), None);
         // With the linear switch-over d(u) has no kink, P0(u) still has.
-        let lin = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::Linear).unwrap();
+        let lin = DampingModule::from_circuit(
+            &MotorCircuit::paper_hardware(40.0),
+            Scheme::Hybrid,
+            SwitchOver::Linear,
+        )
+        .unwrap();
         assert_eq!((lin.damping_kink(), lin.rege_kink()), (None, Some(lin.u_r)));
-        let (left, right) = (m.coefficients(0.5), m.with_right_derivatives().coefficients(0.5));
-        assert_eq!((left.d, left.p0), (right.d, right.p0), "values are continuous");
+        let (left, right) = (
+            m.coefficients(0.5),
+            m.with_right_derivatives().coefficients(0.5),
+        );
+        assert_eq!(
+            (left.d, left.p0),
+            (right.d, right.p0),
+            "values are continuous"
+        );
         let h = 1e-7;
         let fd_left = (m.coefficients(0.5).d - m.coefficients(0.5 - h).d) / h;
         let fd_right = (m.coefficients(0.5 + h).d - m.coefficients(0.5).d) / h;
         assert!((left.d_u - fd_left).abs() < 1e-8 && (right.d_u - fd_right).abs() < 1e-8);
-        assert!((left.d_u - right.d_u).abs() > 1e-3, "the hardware's slopes differ");
+        assert!(
+            (left.d_u - right.d_u).abs() > 1e-3,
+            "the hardware's slopes differ"
+        );
         let fdp_right = (m.coefficients(0.5 + h).p0 - m.coefficients(0.5).p0) / h;
         assert!((right.p0_u - fdp_right).abs() < 1e-8 && left.p0_u > 0.0 && right.p0_u < 0.0);
         // Away from the kink the flag changes nothing.
-        assert_eq!(m.coefficients(0.3), m.with_right_derivatives().coefficients(0.3));
+        assert_eq!(
+            m.coefficients(0.3),
+            m.with_right_derivatives().coefficients(0.3)
+        );
     }
 
     #[test]
@@ -481,18 +582,45 @@ mod tests {
         let exact = hardware(Scheme::Hybrid);
         let smooth = exact.smoothed(1e-4);
         for &u in &[0.0, 0.2, 0.5, 0.8, 1.0] {
-            assert!((exact.coefficients(u).p0 - smooth.coefficients(u).p0).abs() <= 2.0e-4 * exact.alpha * exact.d2_bar / exact.u_r);
+            assert!(
+                (exact.coefficients(u).p0 - smooth.coefficients(u).p0).abs()
+                    <= 2.0e-4 * exact.alpha * exact.d2_bar / exact.u_r
+            );
         }
     }
 
     #[test]
     fn rejects_bad_parameters() {
-        assert!(DampingModule::from_bounds(-1.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
-        assert!(DampingModule::from_bounds(25.0, 50.0, f64::NAN, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
-        assert!(DampingModule::from_bounds(60.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
-        assert!(DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(1.0)).is_err());
-        assert!(DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Fixed { d: 80.0 }, SwitchOver::At(0.5)).is_err());
-        let bad = MotorCircuit { r_m: 0.0, ..MotorCircuit::paper_hardware(20.0) };
+        assert!(
+            DampingModule::from_bounds(-1.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5))
+                .is_err()
+        );
+        assert!(
+            DampingModule::from_bounds(25.0, 50.0, f64::NAN, Scheme::Hybrid, SwitchOver::At(0.5))
+                .is_err()
+        );
+        assert!(
+            DampingModule::from_bounds(60.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5))
+                .is_err()
+        );
+        assert!(
+            DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(1.0))
+                .is_err()
+        );
+        assert!(
+            DampingModule::from_bounds(
+                25.0,
+                50.0,
+                0.5,
+                Scheme::Fixed { d: 80.0 },
+                SwitchOver::At(0.5)
+            )
+            .is_err()
+        );
+        let bad = MotorCircuit {
+            r_m: 0.0,
+            ..MotorCircuit::paper_hardware(20.0)
+        };
         assert!(DampingModule::from_circuit(&bad, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
     }
 }

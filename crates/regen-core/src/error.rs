@@ -7,7 +7,11 @@ use thiserror::Error;
 pub enum RegenError {
     /// A parameter is out of its physical or numerical range (the caller's input is at fault).
     #[error("invalid parameter `{name}` = {value}: {reason}")]
-    InvalidParameter { name: String, value: f64, reason: String },
+    InvalidParameter {
+        name: String,
+        value: f64,
+        reason: String,
+    },
     /// Inputs are inconsistent with each other (wrong lengths, incompatible options).
     #[error("invalid input: {0}")]
     InvalidInput(String),

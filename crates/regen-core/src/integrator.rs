@@ -5,7 +5,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::error::{Result, RegenError};
+use crate::error::{RegenError, Result};
 use crate::models::{Dynamics, EnergyFlows};
 
 /// Time grid of a discretisation: control interval `dt` split into `substeps` RK4 steps.
@@ -18,10 +18,18 @@ pub struct Rk4 {
 impl Rk4 {
     pub fn new(dt: f64, substeps: usize) -> Result<Self> {
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(RegenError::InvalidParameter { name: "dt".into(), value: dt, reason: "must be finite and > 0".into() });
+            return Err(RegenError::InvalidParameter {
+                name: "dt".into(),
+                value: dt,
+                reason: "must be finite and > 0".into(),
+            });
         }
         if substeps == 0 {
-            return Err(RegenError::InvalidParameter { name: "substeps".into(), value: 0.0, reason: "must be >= 1".into() });
+            return Err(RegenError::InvalidParameter {
+                name: "substeps".into(),
+                value: 0.0,
+                reason: "must be >= 1".into(),
+            });
         }
         Ok(Self { dt, substeps })
     }
@@ -67,7 +75,12 @@ impl Rk4 {
 
     /// State after one interval and the energies accumulated over it (`∫ P dt`).
     #[inline]
-    pub fn step_with_energy<M: EnergyFlows<NX, NU, NQ>, const NX: usize, const NU: usize, const NQ: usize>(
+    pub fn step_with_energy<
+        M: EnergyFlows<NX, NU, NQ>,
+        const NX: usize,
+        const NU: usize,
+        const NQ: usize,
+    >(
         &self,
         model: &M,
         x: &SVector<f64, NX>,
@@ -84,7 +97,9 @@ impl Rk4 {
             let k3 = model.derivative(&x3, u);
             let x4 = x + k3 * h;
             let k4 = model.derivative(&x4, u);
-            let p = model.powers(&x, u) + (model.powers(&x2, u) + model.powers(&x3, u)) * 2.0 + model.powers(&x4, u);
+            let p = model.powers(&x, u)
+                + (model.powers(&x2, u) + model.powers(&x3, u)) * 2.0
+                + model.powers(&x4, u);
             e += p * (h / 6.0);
             x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
         }
@@ -135,10 +150,18 @@ impl Rk4 {
         let mut su = SMatrix::<f64, NX, NU>::zeros();
         for _ in 0..self.substeps {
             let (k1, k1x, k1u) = model.tangent(&x, u, &sx, &su);
-            let (k2, k2x, k2u) =
-                model.tangent(&(x + k1 * (0.5 * h)), u, &(sx + k1x * (0.5 * h)), &(su + k1u * (0.5 * h)));
-            let (k3, k3x, k3u) =
-                model.tangent(&(x + k2 * (0.5 * h)), u, &(sx + k2x * (0.5 * h)), &(su + k2u * (0.5 * h)));
+            let (k2, k2x, k2u) = model.tangent(
+                &(x + k1 * (0.5 * h)),
+                u,
+                &(sx + k1x * (0.5 * h)),
+                &(su + k1u * (0.5 * h)),
+            );
+            let (k3, k3x, k3u) = model.tangent(
+                &(x + k2 * (0.5 * h)),
+                u,
+                &(sx + k2x * (0.5 * h)),
+                &(su + k2u * (0.5 * h)),
+            );
             let (k4, k4x, k4u) = model.tangent(&(x + k3 * h), u, &(sx + k3x * h), &(su + k3u * h));
             let w = h / 6.0;
             x += (k1 + (k2 + k3) * 2.0 + k4) * w;

@@ -6,8 +6,17 @@
 ///
 /// Returns the index of that sample (`None` if the last sample is still moving).
 /// A signal that never moves settles at index 0.
-pub fn settling_index(qdot: &[f64], qddot: &[f64], rel_velocity: f64, rel_acceleration: f64) -> Option<usize> {
-    assert_eq!(qdot.len(), qddot.len(), "qdot and qddot must be sampled alike");
+pub fn settling_index(
+    qdot: &[f64],
+    qddot: &[f64],
+    rel_velocity: f64,
+    rel_acceleration: f64,
+) -> Option<usize> {
+    assert_eq!(
+        qdot.len(),
+        qddot.len(),
+        "qdot and qddot must be sampled alike"
+    );
     let vmax = qdot.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     let amax = qddot.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     if vmax == 0.0 && amax == 0.0 {
@@ -15,7 +24,8 @@ pub fn settling_index(qdot: &[f64], qddot: &[f64], rel_velocity: f64, rel_accele
     }
     let (e1, e2) = (rel_velocity * vmax, rel_acceleration * amax);
     // A channel that never moves (max 0) imposes nothing.
-    let quiet = |k: usize| (vmax == 0.0 || qdot[k].abs() < e1) && (amax == 0.0 || qddot[k].abs() < e2);
+    let quiet =
+        |k: usize| (vmax == 0.0 || qdot[k].abs() < e1) && (amax == 0.0 || qddot[k].abs() < e2);
     // Walk back from the end while the signal stays quiet.
     let mut first = qdot.len();
     while first > 0 && quiet(first - 1) {
@@ -36,7 +46,10 @@ pub fn overshoot(q: &[f64], target: f64, settling: usize, dt: f64) -> f64 {
     if reached >= end {
         return 0.0;
     }
-    q[reached..end].iter().map(|v| (v - target).powi(2) * dt).sum()
+    q[reached..end]
+        .iter()
+        .map(|v| (v - target).powi(2) * dt)
+        .sum()
 }
 
 #[cfg(test)]
@@ -50,12 +63,20 @@ mod tests {
         let n = 6000;
         let t: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
         let w = 2.0 * std::f64::consts::PI;
-        let v: Vec<f64> = t.iter().map(|&t| (-t).exp() * (-(w * t).cos() - w * (w * t).sin())).collect();
-        let a: Vec<f64> = t.iter().map(|&t| (-t).exp() * ((1.0 - w * w) * (w * t).cos() + 2.0 * w * (w * t).sin())).collect();
+        let v: Vec<f64> = t
+            .iter()
+            .map(|&t| (-t).exp() * (-(w * t).cos() - w * (w * t).sin()))
+            .collect();
+        let a: Vec<f64> = t
+            .iter()
+            .map(|&t| (-t).exp() * ((1.0 - w * w) * (w * t).cos() + 2.0 * w * (w * t).sin()))
+            .collect();
         let k = settling_index(&v, &a, 0.01, 0.015).unwrap();
         let vmax = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
         let amax = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-        let brute = (0..n).find(|&s| (s..n).all(|j| v[j].abs() < 0.01 * vmax && a[j].abs() < 0.015 * amax)).unwrap();
+        let brute = (0..n)
+            .find(|&s| (s..n).all(|j| v[j].abs() < 0.01 * vmax && a[j].abs() < 0.015 * amax))
+            .unwrap();
         assert_eq!(k, brute);
         // The velocity envelope e^{-t}·√(1+w²) falls below 1 % of max|q̇| ≈ w near
         // t = ln(100) ≈ 4.6 (the acceleration's 1.5 % bound is met earlier, near 4.2).

@@ -4,8 +4,10 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::error::{Result, RegenError};
-use crate::ilqr::{self, IlqrOptions, Problem, RunningExpansion, Solution, Status, TerminalExpansion, Workspace};
+use crate::error::{RegenError, Result};
+use crate::ilqr::{
+    self, IlqrOptions, Problem, RunningExpansion, Solution, Status, TerminalExpansion, Workspace,
+};
 use crate::integrator::Rk4;
 use crate::models::Dynamics;
 
@@ -13,12 +15,20 @@ use crate::models::Dynamics;
 /// second-order expansions.
 pub trait StageCost<const NX: usize, const NU: usize>: Sync {
     fn running(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64;
-    fn running_expansion(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU>;
+    fn running_expansion(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> RunningExpansion<NX, NU>;
     fn terminal(&self, _x: &SVector<f64, NX>) -> f64 {
         0.0
     }
     fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
-        TerminalExpansion { l: self.terminal(x), lx: SVector::zeros(), lxx: SMatrix::zeros() }
+        TerminalExpansion {
+            l: self.terminal(x),
+            lx: SVector::zeros(),
+            lxx: SMatrix::zeros(),
+        }
     }
     /// Controls at which `l` has a kink in `u_i` (as [`Dynamics::control_breakpoints`];
     /// at the kink `running_expansion` is left-sided). Default: none.
@@ -108,7 +118,12 @@ where
     }
 
     #[inline]
-    fn running_expansion(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU> {
+    fn running_expansion(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> RunningExpansion<NX, NU> {
         self.scaled(self.cost.running_expansion(x, u))
     }
 
@@ -128,9 +143,15 @@ where
     /// either `d(u3)` or `P_rege(u3)` has one). A component may have one breakpoint only:
     /// where both have one, they must agree (they come from the same damper).
     fn control_breakpoints(&self, _k: usize) -> [Option<f64>; NU] {
-        let (m, c) = (self.model.control_breakpoints(), self.cost.control_breakpoints());
+        let (m, c) = (
+            self.model.control_breakpoints(),
+            self.cost.control_breakpoints(),
+        );
         std::array::from_fn(|i| {
-            debug_assert!(m[i].is_none() || c[i].is_none() || m[i] == c[i], "two breakpoints in u{i}");
+            debug_assert!(
+                m[i].is_none() || c[i].is_none() || m[i] == c[i],
+                "two breakpoints in u{i}"
+            );
             m[i].or(c[i])
         })
     }
@@ -186,7 +207,14 @@ impl<M, C, const NU: usize> Ocp<M, C, NU> {
     #[inline]
     fn scaled<const NX: usize>(&self, e: RunningExpansion<NX, NU>) -> RunningExpansion<NX, NU> {
         let dt = self.rk4.dt;
-        RunningExpansion { l: e.l * dt, lx: e.lx * dt, lu: e.lu * dt, lxx: e.lxx * dt, luu: e.luu * dt, lux: e.lux * dt }
+        RunningExpansion {
+            l: e.l * dt,
+            lx: e.lx * dt,
+            lu: e.lu * dt,
+            lxx: e.lxx * dt,
+            luu: e.luu * dt,
+            lux: e.lux * dt,
+        }
     }
 }
 
@@ -219,7 +247,11 @@ where
     P: Problem<NX, NU>,
     F: Fn(f64) -> P,
 {
-    let schedule: &[f64] = if schedule.is_empty() { &[0.0] } else { schedule };
+    let schedule: &[f64] = if schedule.is_empty() {
+        &[0.0]
+    } else {
+        schedule
+    };
     let mut u = u_init.to_vec();
     let mut iterations = 0;
     let mut stage_costs = Vec::with_capacity(schedule.len());
@@ -237,5 +269,9 @@ where
         }
     }
     let solution = last.expect("the schedule has at least one stage");
-    Ok(HomotopySolution { solution, iterations, stage_costs })
+    Ok(HomotopySolution {
+        solution,
+        iterations,
+        stage_costs,
+    })
 }

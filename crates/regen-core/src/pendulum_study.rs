@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::costs::PendulumCost;
 use crate::damping::{DampingModule, Scheme, SwitchOver};
-use crate::error::{Result, RegenError, check_positive};
+use crate::error::{RegenError, Result, check_positive};
 use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::settling_index;
@@ -27,8 +27,13 @@ pub enum PendulumCase {
 }
 
 impl PendulumCase {
-    pub const ALL: [PendulumCase; 5] =
-        [Self::Hybrid, Self::Dynamic, Self::Regenerative, Self::FixedDamping, Self::CriticallyDamped];
+    pub const ALL: [PendulumCase; 5] = [
+        Self::Hybrid,
+        Self::Dynamic,
+        Self::Regenerative,
+        Self::FixedDamping,
+        Self::CriticallyDamped,
+    ];
 
     pub fn name(&self) -> &'static str {
         match self {
@@ -181,9 +186,17 @@ impl PendulumStudy {
             PendulumCase::Dynamic => Scheme::Dynamic,
             PendulumCase::Regenerative => Scheme::Regenerative,
             PendulumCase::FixedDamping => Scheme::Fixed { d: self.d2_bar },
-            PendulumCase::CriticallyDamped => Scheme::Fixed { d: self.critical_damping },
+            PendulumCase::CriticallyDamped => Scheme::Fixed {
+                d: self.critical_damping,
+            },
         };
-        DampingModule::from_bounds(self.d2_bar, self.d3_bar, self.alpha, scheme, self.switch_over)
+        DampingModule::from_bounds(
+            self.d2_bar,
+            self.d3_bar,
+            self.alpha,
+            scheme,
+            self.switch_over,
+        )
     }
 
     fn bounds(&self, case: PendulumCase) -> Result<Bounds<3>> {
@@ -194,9 +207,9 @@ impl PendulumStudy {
         Ok(match case {
             PendulumCase::Hybrid | PendulumCase::Dynamic | PendulumCase::Regenerative => b,
             PendulumCase::FixedDamping => b.fix(2, self.u3_bounds.0),
-            PendulumCase::CriticallyDamped => {
-                b.fix(1, self.critical_stiffness / self.plant.k_max).fix(2, self.u3_bounds.0)
-            }
+            PendulumCase::CriticallyDamped => b
+                .fix(1, self.critical_stiffness / self.plant.k_max)
+                .fix(2, self.u3_bounds.0),
         })
     }
 
@@ -206,7 +219,12 @@ impl PendulumStudy {
         let damper = self.damper(case)?.smoothed(eps);
         Ok(Ocp {
             model: Pendulum::new(self.plant, damper)?,
-            cost: PendulumCost { target: self.target, weights: self.weights, damper, terminal_weight: self.terminal_weight },
+            cost: PendulumCost {
+                target: self.target,
+                weights: self.weights,
+                damper,
+                terminal_weight: self.terminal_weight,
+            },
             rk4: Rk4::new(self.dt, self.substeps)?,
             horizon: horizon_steps(self.tf, self.dt)?,
             bounds: self.bounds(case)?,
@@ -221,11 +239,21 @@ impl PendulumStudy {
         let n = exact.horizon;
         let x0 = Vector2::new(self.q0, 0.0);
         // Only the hybrid scheme has a kink; the others are solved once, exactly.
-        let schedule: &[f64] = if case == PendulumCase::Hybrid { &self.smoothing } else { &[0.0] };
+        let schedule: &[f64] = if case == PendulumCase::Hybrid {
+            &self.smoothing
+        } else {
+            &[0.0]
+        };
         // Starts that differ only in a fixed control are the same start.
-        let starts: Vec<f64> = if bounds.lo[2] == bounds.hi[2] { vec![bounds.lo[2]] } else { self.u3_starts.clone() };
+        let starts: Vec<f64> = if bounds.lo[2] == bounds.hi[2] {
+            vec![bounds.lo[2]]
+        } else {
+            self.u3_starts.clone()
+        };
         if starts.is_empty() {
-            return Err(RegenError::InvalidInput("u3_starts must hold at least one start".into()));
+            return Err(RegenError::InvalidInput(
+                "u3_starts must hold at least one start".into(),
+            ));
         }
         let mut ws = Workspace::new(n);
         let mut best: Option<HomotopySolution<2, 3>> = None;
@@ -242,7 +270,8 @@ impl PendulumStudy {
             )?;
             iterations += hs.iterations;
             let better = best.as_ref().is_none_or(|b| {
-                !b.solution.cost.is_finite() || (hs.solution.cost.is_finite() && hs.solution.cost < b.solution.cost)
+                !b.solution.cost.is_finite()
+                    || (hs.solution.cost.is_finite() && hs.solution.cost < b.solution.cost)
             });
             if better {
                 best = Some(hs);
@@ -251,16 +280,31 @@ impl PendulumStudy {
         let hs = best.expect("at least one start");
         let sol = hs.solution;
         let traj = simulate(&exact.model, &exact.rk4, &x0, &sol.u)?;
-        let cost: f64 = (0..n).map(|k| exact.running_cost(k, &traj.states[k], &sol.u[k])).sum::<f64>()
+        let cost: f64 = (0..n)
+            .map(|k| exact.running_cost(k, &traj.states[k], &sol.u[k]))
+            .sum::<f64>()
             + exact.terminal_cost(&traj.final_state());
-        let obs: Vec<_> =
-            traj.states.iter().enumerate().map(|(k, x)| exact.model.observe(x, &control_at(&sol.u, k))).collect();
+        let obs: Vec<_> = traj
+            .states
+            .iter()
+            .enumerate()
+            .map(|(k, x)| exact.model.observe(x, &control_at(&sol.u, k)))
+            .collect();
         let qdot: Vec<f64> = traj.states.iter().map(|x| x[1]).collect();
         let qddot: Vec<f64> = obs.iter().map(|o| o.qddot).collect();
-        let settling = settling_index(&qdot, &qddot, self.settle_velocity, self.settle_acceleration)
-            .map_or(self.tf, |k| k as f64 * self.dt);
+        let settling = settling_index(
+            &qdot,
+            &qddot,
+            self.settle_velocity,
+            self.settle_acceleration,
+        )
+        .map_or(self.tf, |k| k as f64 * self.dt);
         let side = (self.target - self.q0).signum();
-        let overshoot = traj.states.iter().map(|x| (x[0] - self.target) * side).fold(0.0_f64, f64::max);
+        let overshoot = traj
+            .states
+            .iter()
+            .map(|x| (x[0] - self.target) * side)
+            .fold(0.0_f64, f64::max);
         let e = traj.total_energy();
         let (energy, energy_rege) = (e[flow::ACTUATOR], e[flow::REGE]);
         Ok(CaseOutcome {
@@ -278,7 +322,11 @@ impl PendulumStudy {
             energy,
             energy_rege,
             energy_net: energy - energy_rege,
-            eta: if energy != 0.0 { energy_rege / energy } else { f64::NAN },
+            eta: if energy != 0.0 {
+                energy_rege / energy
+            } else {
+                f64::NAN
+            },
             overshoot,
             settling_time: settling,
             trajectory: traj,
@@ -288,10 +336,18 @@ impl PendulumStudy {
 
 /// Run many (study, case) pairs in parallel on `threads` threads (0 = all cores).
 /// Each run is independent and deterministic, so results do not depend on `threads`.
-pub fn run_many(items: &[(PendulumStudy, PendulumCase)], threads: usize) -> Result<Vec<Result<CaseOutcome>>> {
+pub fn run_many(
+    items: &[(PendulumStudy, PendulumCase)],
+    threads: usize,
+) -> Result<Vec<Result<CaseOutcome>>> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| RegenError::InvalidInput(format!("cannot start {threads} threads: {e}")))?;
-    Ok(pool.install(|| items.par_iter().map(|(study, case)| study.run(*case)).collect()))
+    Ok(pool.install(|| {
+        items
+            .par_iter()
+            .map(|(study, case)| study.run(*case))
+            .collect()
+    }))
 }

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::costs::ReachCost;
 use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
-use crate::error::{Result, RegenError, check_non_negative};
+use crate::error::{RegenError, Result, check_non_negative};
 use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::{overshoot, settling_index};
@@ -47,7 +47,11 @@ impl Condition {
         Self::ALL
             .into_iter()
             .find(|c| c.name().eq_ignore_ascii_case(name))
-            .ok_or_else(|| RegenError::InvalidInput(format!("unknown condition `{name}` (FSFD, FSVD, VSFD, VSVD)")))
+            .ok_or_else(|| {
+                RegenError::InvalidInput(format!(
+                    "unknown condition `{name}` (FSFD, FSVD, VSFD, VSVD)"
+                ))
+            })
     }
 
     fn varies_stiffness(&self) -> bool {
@@ -92,8 +96,12 @@ impl Default for ReachSetup {
     /// settling bands of 1 % / 1.5 %, default solver options and no smoothing homotopy.
     fn default() -> Self {
         use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
-        let damper = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5))
-            .expect("the paper's circuit is valid");
+        let damper = DampingModule::from_circuit(
+            &MotorCircuit::paper_hardware(40.0),
+            Scheme::Hybrid,
+            SwitchOver::At(0.5),
+        )
+        .expect("the paper's circuit is valid");
         Self {
             plant: MaccepaParams::default(),
             damper,
@@ -121,7 +129,11 @@ impl ReachSetup {
         self.plant.validate()?;
         Rk4::new(self.dt, self.substeps)?;
         if self.steps == 0 {
-            return Err(RegenError::InvalidParameter { name: "steps".into(), value: 0.0, reason: "must be >= 1".into() });
+            return Err(RegenError::InvalidParameter {
+                name: "steps".into(),
+                value: 0.0,
+                reason: "must be >= 1".into(),
+            });
         }
         if self.x0.iter().any(|v| !v.is_finite()) {
             return Err(RegenError::NonFinite("initial state x0".into()));
@@ -131,7 +143,10 @@ impl ReachSetup {
             check_non_negative(name, w)?;
         }
         check_non_negative("terminal_weight", self.terminal_weight)?;
-        for (name, v, i) in [("fixed_u2", self.fixed_u2, 1), ("fixed_u3", self.fixed_u3, 2)] {
+        for (name, v, i) in [
+            ("fixed_u2", self.fixed_u2, 1),
+            ("fixed_u3", self.fixed_u3, 2),
+        ] {
             crate::error::check_range(name, v, self.lo[i], self.hi[i])?;
         }
         Ok(())
@@ -144,7 +159,9 @@ impl ReachSetup {
     fn bounds(&self, condition: Condition, target: f64) -> Result<Bounds<3>> {
         let mut b = Bounds::new(self.lo.into(), self.hi.into())?;
         if !condition.varies_stiffness() {
-            b = b.fix(0, target.clamp(self.lo[0], self.hi[0])).fix(1, self.fixed_u2);
+            b = b
+                .fix(0, target.clamp(self.lo[0], self.hi[0]))
+                .fix(1, self.fixed_u2);
         }
         if !condition.varies_damping() {
             b = b.fix(2, self.fixed_u3);
@@ -153,7 +170,12 @@ impl ReachSetup {
     }
 
     /// The movement's optimal control problem with the damper smoothed by `eps`.
-    pub fn problem(&self, condition: Condition, target: f64, eps: f64) -> Result<Ocp<Maccepa, ReachCost, 3>> {
+    pub fn problem(
+        &self,
+        condition: Condition,
+        target: f64,
+        eps: f64,
+    ) -> Result<Ocp<Maccepa, ReachCost, 3>> {
         let plant = Maccepa::new(self.plant, self.damper.smoothed(eps))?;
         Ok(Ocp {
             model: plant,
@@ -173,7 +195,14 @@ impl ReachSetup {
     /// The controls the planner starts from: the fixed-impedance strategy.
     pub fn initial_controls(&self, condition: Condition, target: f64) -> Result<Vec<Vector3<f64>>> {
         let b = self.bounds(condition, target)?;
-        Ok(vec![b.clamp(&Vector3::new(target, self.fixed_u2, self.fixed_u3)); self.steps])
+        Ok(vec![
+            b.clamp(&Vector3::new(
+                target,
+                self.fixed_u2,
+                self.fixed_u3
+            ));
+            self.steps
+        ])
     }
 
     /// Plan one movement from `x`.
@@ -186,9 +215,16 @@ impl ReachSetup {
     ) -> Result<HomotopySolution<6, 3>> {
         let u_init = self.initial_controls(condition, target)?;
         // With fixed damping the kink is never visited: one exact solve suffices.
-        let schedule: &[f64] = if condition.varies_damping() { &self.smoothing } else { &[0.0] };
+        let schedule: &[f64] = if condition.varies_damping() {
+            &self.smoothing
+        } else {
+            &[0.0]
+        };
         solve_homotopy(
-            |eps| self.problem(condition, target, eps).expect("validated set-up"),
+            |eps| {
+                self.problem(condition, target, eps)
+                    .expect("validated set-up")
+            },
             schedule,
             x,
             &u_init,
@@ -238,13 +274,25 @@ pub fn run_movement(
     let exact = setup.problem(condition, target, 0.0)?;
     let u = plan.solution.u;
     let traj = simulate(&exact.model, &exact.rk4, x, &u)?;
-    let cost = (0..u.len()).map(|k| exact.running_cost(k, &traj.states[k], &u[k])).sum::<f64>()
+    let cost = (0..u.len())
+        .map(|k| exact.running_cost(k, &traj.states[k], &u[k]))
+        .sum::<f64>()
         + exact.terminal_cost(&traj.final_state());
-    let obs: Vec<_> = traj.states.iter().enumerate().map(|(k, x)| exact.model.observe(x, &control_at(&u, k))).collect();
+    let obs: Vec<_> = traj
+        .states
+        .iter()
+        .enumerate()
+        .map(|(k, x)| exact.model.observe(x, &control_at(&u, k)))
+        .collect();
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
     let qdot: Vec<f64> = traj.states.iter().map(|x| x[1]).collect();
     let qddot: Vec<f64> = obs.iter().map(|o| o.qddot).collect();
-    let settle = settling_index(&qdot, &qddot, setup.settle_velocity, setup.settle_acceleration);
+    let settle = settling_index(
+        &qdot,
+        &qddot,
+        setup.settle_velocity,
+        setup.settle_acceleration,
+    );
     let settle_k = settle.unwrap_or(q.len());
     let e = traj.total_energy();
     Ok(Movement {
@@ -319,5 +367,10 @@ pub fn run_trials(
         .num_threads(threads)
         .build()
         .map_err(|e| RegenError::InvalidInput(format!("cannot start {threads} threads: {e}")))?;
-    Ok(pool.install(|| targets.par_iter().map(|t| run_trial(setup, condition, t, control)).collect()))
+    Ok(pool.install(|| {
+        targets
+            .par_iter()
+            .map(|t| run_trial(setup, condition, t, control))
+            .collect()
+    }))
 }

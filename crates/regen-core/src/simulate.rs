@@ -3,7 +3,7 @@
 
 use nalgebra::SVector;
 
-use crate::error::{Result, RegenError};
+use crate::error::{RegenError, Result};
 use crate::integrator::Rk4;
 use crate::models::EnergyFlows;
 
@@ -30,11 +30,17 @@ impl<const NX: usize, const NU: usize, const NQ: usize> Trajectory<NX, NU, NQ> {
 
     /// Energies accumulated over the whole trajectory.
     pub fn total_energy(&self) -> SVector<f64, NQ> {
-        *self.energies.last().expect("a trajectory has at least its initial point")
+        *self
+            .energies
+            .last()
+            .expect("a trajectory has at least its initial point")
     }
 
     pub fn final_state(&self) -> SVector<f64, NX> {
-        *self.states.last().expect("a trajectory has at least its initial point")
+        *self
+            .states
+            .last()
+            .expect("a trajectory has at least its initial point")
     }
 }
 
@@ -52,7 +58,10 @@ where
     if x0.iter().any(|v| !v.is_finite()) {
         return Err(RegenError::NonFinite("initial state".into()));
     }
-    if let Some(k) = controls.iter().position(|u| u.iter().any(|v| !v.is_finite())) {
+    if let Some(k) = controls
+        .iter()
+        .position(|u| u.iter().any(|v| !v.is_finite()))
+    {
         return Err(RegenError::NonFinite(format!("control at step {k}")));
     }
     let mut states = Vec::with_capacity(controls.len() + 1);
@@ -71,7 +80,12 @@ where
         states.push(x);
         energies.push(e);
     }
-    Ok(Trajectory { states, controls: controls.to_vec(), energies, dt: rk4.dt })
+    Ok(Trajectory {
+        states,
+        controls: controls.to_vec(),
+        energies,
+        dt: rk4.dt,
+    })
 }
 
 /// The control applied at grid point `k` (the last point reuses the last control, as a

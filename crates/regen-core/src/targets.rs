@@ -6,7 +6,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::error::{Result, RegenError};
+use crate::error::{RegenError, Result};
 
 /// How targets are drawn: `q*_i ~ U[lo, hi]`, redrawn until `|q*_i − q*_{i−1}| ≥ s_min`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,10 +21,17 @@ pub struct TargetSpec {
 impl TargetSpec {
     pub fn validate(&self) -> Result<()> {
         if !(self.lo.is_finite() && self.hi.is_finite() && self.lo < self.hi) {
-            return Err(RegenError::InvalidInput(format!("target range [{}, {}] must be finite with lo < hi", self.lo, self.hi)));
+            return Err(RegenError::InvalidInput(format!(
+                "target range [{}, {}] must be finite with lo < hi",
+                self.lo, self.hi
+            )));
         }
         if !self.start.is_finite() {
-            return Err(RegenError::InvalidParameter { name: "start".into(), value: self.start, reason: "must be finite".into() });
+            return Err(RegenError::InvalidParameter {
+                name: "start".into(),
+                value: self.start,
+                reason: "must be finite".into(),
+            });
         }
         // From the middle of the range the farthest target is (hi − lo)/2 away: a larger
         // or equal minimum step leaves a set of measure zero and the sampler would hang.
@@ -33,7 +40,9 @@ impl TargetSpec {
             return Err(RegenError::InvalidParameter {
                 name: "s_min".into(),
                 value: self.min_step,
-                reason: format!("must lie in [0, {half}) (half the target range), or some targets cannot be followed"),
+                reason: format!(
+                    "must lie in [0, {half}) (half the target range), or some targets cannot be followed"
+                ),
             });
         }
         Ok(())
@@ -58,7 +67,9 @@ pub fn draw_trial_targets(spec: &TargetSpec, seed: u64, trial: u64, n: usize) ->
                 break;
             }
         }
-        let q = drawn.ok_or_else(|| RegenError::InvalidInput("target sampler found no admissible target".into()))?;
+        let q = drawn.ok_or_else(|| {
+            RegenError::InvalidInput("target sampler found no admissible target".into())
+        })?;
         out.push(q);
         prev = q;
     }
@@ -66,8 +77,15 @@ pub fn draw_trial_targets(spec: &TargetSpec, seed: u64, trial: u64, n: usize) ->
 }
 
 /// Targets of trials `0 … trials−1`.
-pub fn draw_targets(spec: &TargetSpec, seed: u64, trials: usize, n: usize) -> Result<Vec<Vec<f64>>> {
-    (0..trials as u64).map(|t| draw_trial_targets(spec, seed, t, n)).collect()
+pub fn draw_targets(
+    spec: &TargetSpec,
+    seed: u64,
+    trials: usize,
+    n: usize,
+) -> Result<Vec<Vec<f64>>> {
+    (0..trials as u64)
+        .map(|t| draw_trial_targets(spec, seed, t, n))
+        .collect()
 }
 
 #[cfg(test)]
@@ -76,7 +94,12 @@ mod tests {
     use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
 
     fn spec() -> TargetSpec {
-        TargetSpec { lo: -FRAC_PI_3, hi: FRAC_PI_3, min_step: FRAC_PI_6, start: 0.0 }
+        TargetSpec {
+            lo: -FRAC_PI_3,
+            hi: FRAC_PI_3,
+            min_step: FRAC_PI_6,
+            start: 0.0,
+        }
     }
 
     #[test]
@@ -105,8 +128,23 @@ mod tests {
 
     #[test]
     fn the_papers_minimum_step_is_rejected() {
-        let bad = TargetSpec { min_step: FRAC_PI_3, ..spec() };
+        let bad = TargetSpec {
+            min_step: FRAC_PI_3,
+            ..spec()
+        };
         assert!(draw_targets(&bad, 0, 1, 3).is_err());
-        assert!(draw_targets(&TargetSpec { lo: 1.0, hi: 0.0, ..spec() }, 0, 1, 3).is_err());
+        assert!(
+            draw_targets(
+                &TargetSpec {
+                    lo: 1.0,
+                    hi: 0.0,
+                    ..spec()
+                },
+                0,
+                1,
+                3
+            )
+            .is_err()
+        );
     }
 }

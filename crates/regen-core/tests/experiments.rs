@@ -4,11 +4,11 @@ use std::f64::consts::FRAC_PI_3;
 use std::sync::atomic::Ordering;
 
 use nalgebra::Vector3;
+use regen_core::RegenError;
 use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use regen_core::ilqr::{Problem, Status, cost_gradient, solve_allocating};
 use regen_core::pendulum_study::{PendulumCase, PendulumStudy, run_many};
 use regen_core::reach::{Condition, ReachSetup, RunControl, run_trials};
-use regen_core::RegenError;
 
 fn setup() -> ReachSetup {
     ReachSetup::default()
@@ -20,7 +20,13 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
     let p = s.problem(Condition::Vsvd, 0.7, 0.0).unwrap();
     // A generic control sequence away from the kink at u3 = 0.5.
     let u: Vec<_> = (0..s.steps)
-        .map(|k| Vector3::new(0.6 * (0.1 * k as f64).sin(), 0.4 + 0.3 * (0.05 * k as f64).cos(), 0.2 + 0.002 * k as f64))
+        .map(|k| {
+            Vector3::new(
+                0.6 * (0.1 * k as f64).sin(),
+                0.4 + 0.3 * (0.05 * k as f64).cos(),
+                0.2 + 0.002 * k as f64,
+            )
+        })
         .collect();
     let (j, g) = cost_gradient(&p, &s.x0, &u).unwrap();
     let cost = |u: &[Vector3<f64>]| cost_gradient(&p, &s.x0, u).unwrap().0;
@@ -32,7 +38,11 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
             up[k][i] += h;
             um[k][i] -= h;
             let fd = (cost(&up) - cost(&um)) / (2.0 * h);
-            assert!((g[k][i] - fd).abs() < 1e-6 * gmax.max(1.0), "k={k} i={i}: {} vs {fd} (J = {j})", g[k][i]);
+            assert!(
+                (g[k][i] - fd).abs() < 1e-6 * gmax.max(1.0),
+                "k={k} i={i}: {} vs {fd} (J = {j})",
+                g[k][i]
+            );
         }
     }
 }
@@ -41,7 +51,12 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
 fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
     // u_r = d2/d3 makes d(u) linear: no kink, so the projected gradient must vanish.
     let mut s = setup();
-    s.damper = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), Scheme::Hybrid, SwitchOver::Linear).unwrap();
+    s.damper = DampingModule::from_circuit(
+        &MotorCircuit::paper_hardware(40.0),
+        Scheme::Hybrid,
+        SwitchOver::Linear,
+    )
+    .unwrap();
     s.solver.tol_cost_rel = 1e-12;
     for condition in [Condition::Vsvd, Condition::Fsvd, Condition::Vsfd] {
         let p = s.problem(condition, FRAC_PI_3, 0.0).unwrap();
@@ -50,20 +65,34 @@ fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
         assert_eq!(sol.status, Status::Converged, "{condition:?}");
         let j0 = sol.cost_history[0];
         assert!(sol.cost < j0, "the solve must lower the cost");
-        assert!(sol.cost_history.windows(2).all(|w| w[1] <= w[0]), "accepted iterations never raise the cost");
+        assert!(
+            sol.cost_history.windows(2).all(|w| w[1] <= w[0]),
+            "accepted iterations never raise the cost"
+        );
         // Relative to the gradient at the start, the projected gradient is tiny.
         let (_, g0) = cost_gradient(&p, &s.x0, &u0).unwrap();
         let g0max = g0.iter().map(|v| v.amax()).fold(0.0, f64::max);
-        assert!(sol.projected_gradient_norm < 1e-4 * g0max, "{condition:?}: {} vs {g0max}", sol.projected_gradient_norm);
+        assert!(
+            sol.projected_gradient_norm < 1e-4 * g0max,
+            "{condition:?}: {} vs {g0max}",
+            sol.projected_gradient_norm
+        );
         let (lo, hi) = p.control_bounds(0);
-        assert!(sol.u.iter().all(|u| (0..3).all(|i| u[i] >= lo[i] && u[i] <= hi[i])));
+        assert!(
+            sol.u
+                .iter()
+                .all(|u| (0..3).all(|i| u[i] >= lo[i] && u[i] <= hi[i]))
+        );
     }
 }
 
 #[test]
 fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
     let study = PendulumStudy::default();
-    let items: Vec<_> = PendulumCase::ALL.iter().map(|&c| (study.clone(), c)).collect();
+    let items: Vec<_> = PendulumCase::ALL
+        .iter()
+        .map(|&c| (study.clone(), c))
+        .collect();
     let one = run_many(&items, 1).unwrap();
     let two = run_many(&items, 2).unwrap();
     for (a, b) in one.iter().zip(&two) {
@@ -75,12 +104,28 @@ fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
         assert!(a.eta <= study.alpha + 1e-3, "{:?}: η = {}", a.case, a.eta);
         assert!(a.final_error < 1e-2);
     }
-    let by = |c: PendulumCase| one[PendulumCase::ALL.iter().position(|&x| x == c).unwrap()].as_ref().unwrap().clone();
+    let by = |c: PendulumCase| {
+        one[PendulumCase::ALL.iter().position(|&x| x == c).unwrap()]
+            .as_ref()
+            .unwrap()
+            .clone()
+    };
     assert_eq!(by(PendulumCase::Dynamic).energy_rege, 0.0);
     assert!(by(PendulumCase::Hybrid).cost <= by(PendulumCase::Dynamic).cost);
-    assert!(by(PendulumCase::CriticallyDamped).stiffness.iter().all(|&k| k == 100.0));
+    assert!(
+        by(PendulumCase::CriticallyDamped)
+            .stiffness
+            .iter()
+            .all(|&k| k == 100.0)
+    );
     // u1 is fixed at the target in every case.
-    assert!(by(PendulumCase::Hybrid).trajectory.controls.iter().all(|u| u[0] == FRAC_PI_3));
+    assert!(
+        by(PendulumCase::Hybrid)
+            .trajectory
+            .controls
+            .iter()
+            .all(|u| u[0] == FRAC_PI_3)
+    );
 }
 
 #[test]
@@ -127,7 +172,13 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
     let s = setup();
     let p = s.problem(Condition::Vsvd, 0.7, 0.0).unwrap();
     assert_eq!(p.control_breakpoints(0), [None, None, Some(0.5)]);
-    assert_eq!(s.problem(Condition::Vsvd, 0.7, 0.01).unwrap().control_breakpoints(0), [None; 3], "smoothed: no kink");
+    assert_eq!(
+        s.problem(Condition::Vsvd, 0.7, 0.01)
+            .unwrap()
+            .control_breakpoints(0),
+        [None; 3],
+        "smoothed: no kink"
+    );
     let x = regen_core::models::maccepa::State::from([0.1, 0.8, 0.6, 0.5, 1.0, -0.3]);
     let u = Vector3::new(0.3, 0.9, 0.5);
     let (x1, _, left) = p.step_linearized(0, &x, &u);
@@ -138,13 +189,27 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
     let fd_left = (x1 - p.step(0, &x, &(u - e))) / h;
     let fd_right = (p.step(0, &x, &(u + e)) - x1) / h;
     let scale = left.column(2).amax();
-    assert!((left.column(2) - fd_left).amax() < 1e-6 * scale, "{} vs {fd_left}", left.column(2));
-    assert!((right.column(2) - fd_right).amax() < 1e-6 * scale, "{} vs {fd_right}", right.column(2));
-    assert!((left.column(2) - right.column(2)).amax() > 0.1 * scale, "the two sides differ by the slope ratio");
+    assert!(
+        (left.column(2) - fd_left).amax() < 1e-6 * scale,
+        "{} vs {fd_left}",
+        left.column(2)
+    );
+    assert!(
+        (right.column(2) - fd_right).amax() < 1e-6 * scale,
+        "{} vs {fd_right}",
+        right.column(2)
+    );
+    assert!(
+        (left.column(2) - right.column(2)).amax() > 0.1 * scale,
+        "the two sides differ by the slope ratio"
+    );
     assert_eq!(left.columns(0, 2), right.columns(0, 2));
     // The solver's shortcut rescales the left column instead of linearising again.
     let e = p.running_expansion(0, &x, &u);
     let (rescaled, e_right) = p.linearize_side(0, &x, &u, [false, false, true], &left, &e);
-    assert!((rescaled - right).amax() <= 1e-14 * scale, "{rescaled} vs {right}");
+    assert!(
+        (rescaled - right).amax() <= 1e-14 * scale,
+        "{rescaled} vs {right}"
+    );
     assert_eq!(e_right, e, "the reach cost has no kink");
 }

@@ -9,12 +9,18 @@ use regen_core::models::{Dynamics, EnergyFlows};
 use regen_core::simulate::simulate;
 
 fn maccepa(scheme: Scheme) -> Maccepa {
-    let damper = DampingModule::from_circuit(&MotorCircuit::paper_hardware(40.0), scheme, SwitchOver::At(0.5)).unwrap();
+    let damper = DampingModule::from_circuit(
+        &MotorCircuit::paper_hardware(40.0),
+        scheme,
+        SwitchOver::At(0.5),
+    )
+    .unwrap();
     Maccepa::new(MaccepaParams::default(), damper).unwrap()
 }
 
 fn pendulum() -> Pendulum {
-    let damper = DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
+    let damper =
+        DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
     Pendulum::new(PendulumParams::default(), damper).unwrap()
 }
 
@@ -22,7 +28,10 @@ fn pendulum() -> Pendulum {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
     }
 }
@@ -49,9 +58,17 @@ fn maccepa_points(n: usize) -> Vec<(SVector<f64, 6>, Vector3<f64>)> {
         .collect()
 }
 
-fn assert_close<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>, tol: f64, what: &str) {
+fn assert_close<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    b: &SMatrix<f64, R, C>,
+    tol: f64,
+    what: &str,
+) {
     let scale = 1.0 + b.amax();
-    assert!((a - b).amax() <= tol * scale, "{what}: analytic\n{a}\nfinite differences\n{b}");
+    assert!(
+        (a - b).amax() <= tol * scale,
+        "{what}: analytic\n{a}\nfinite differences\n{b}"
+    );
 }
 
 fn fd_jacobians<F, const NX: usize, const NU: usize>(
@@ -153,8 +170,16 @@ fn maccepa_rk4_overrides_reproduce_the_generic_recursion_bit_for_bit() {
                     let (xg, ag, bg) = rk4.step_linearized_generic(&m, x, u);
                     assert_eq!(xl, xg);
                     assert_eq!(xl, x1, "the linearised step returns the plain step's state");
-                    assert_eq!(unsigned_zero_bits(&a), unsigned_zero_bits(&ag), "dx+/dx at {x} {u}");
-                    assert_eq!(unsigned_zero_bits(&b), unsigned_zero_bits(&bg), "dx+/du at {x} {u}");
+                    assert_eq!(
+                        unsigned_zero_bits(&a),
+                        unsigned_zero_bits(&ag),
+                        "dx+/dx at {x} {u}"
+                    );
+                    assert_eq!(
+                        unsigned_zero_bits(&b),
+                        unsigned_zero_bits(&bg),
+                        "dx+/du at {x} {u}"
+                    );
                 }
             }
         }
@@ -188,7 +213,11 @@ fn stiffness_is_the_derivative_of_the_spring_torque() {
         let (q, t1, t2) = (r.next(-1.2, 1.2), r.next(-1.2, 1.2), r.next(0.0, 1.1));
         let s = m.spring(q, t1, t2);
         let fd = (m.spring(q, t1 + h, t2).torque - m.spring(q, t1 - h, t2).torque) / (2.0 * h);
-        assert!((s.stiffness - fd).abs() < 1e-7 * (1.0 + fd.abs()), "k = {} vs {fd}", s.stiffness);
+        assert!(
+            (s.stiffness - fd).abs() < 1e-7 * (1.0 + fd.abs()),
+            "k = {} vs {fd}",
+            s.stiffness
+        );
         // τ_s = F_s·B C sin φ / A and τ_s = ∂E_s/∂θ1, F_s r = ∂E_s/∂θ2.
         let p = MaccepaParams::default();
         let tau = s.force * p.b_lever * p.c_lever * s.phi.sin() / s.a;
@@ -209,7 +238,11 @@ fn busy_controls(n: usize) -> Vec<Vector3<f64>> {
             let t = k as f64 * 0.02;
             Vector3::new(
                 if t < 0.4 { 0.9 } else { -0.6 },
-                if t < 0.7 { std::f64::consts::FRAC_PI_3 } else { 0.2 },
+                if t < 0.7 {
+                    std::f64::consts::FRAC_PI_3
+                } else {
+                    0.2
+                },
                 0.5 + 0.45 * (9.0 * t).sin(),
             )
         })
@@ -231,7 +264,10 @@ fn maccepa_energy_balance_closes() {
     let rhs = e[flow::P_IN1] + e[flow::P_IN2] - e[flow::P_OUT];
     let scale = e[flow::P_IN1].abs() + e[flow::P_IN2].abs();
     assert!(scale > 1e-2, "the test movement must move energy: {scale}");
-    assert!((lhs - rhs).abs() < 1e-5 * scale, "spring balance: ΔE_s = {lhs}, ∫P = {rhs}");
+    assert!(
+        (lhs - rhs).abs() < 1e-5 * scale,
+        "spring balance: ΔE_s = {lhs}, ∫P = {rhs}"
+    );
     let ke = |x: &SVector<f64, 6>| 0.5 * m.params.inertia * x[1] * x[1];
     let rhs_k = e[flow::P_OUT] - e[flow::P_DAMPER] - e[flow::P_FRICTION];
     assert!((ke(&xf) - ke(&x0) - rhs_k).abs() < 1e-5 * scale);
@@ -259,20 +295,28 @@ fn energy_balance_is_off_with_a_coarse_grid_rule() {
         .sum();
     let e = traj.total_energy();
     let exact = e[flow::P_IN1] + e[flow::P_IN2];
-    assert!((grid - exact).abs() > 1e-3 * exact.abs(), "grid {grid} vs quadrature {exact}");
+    assert!(
+        (grid - exact).abs() > 1e-3 * exact.abs(),
+        "grid {grid} vs quadrature {exact}"
+    );
 }
 
 #[test]
 fn pendulum_work_balance_closes() {
     let p = pendulum();
     let rk4 = Rk4::new(0.02, 4).unwrap();
-    let controls: Vec<_> = (0..50).map(|k| Vector3::new(1.0, 0.6, (k as f64 * 0.03).min(1.0))).collect();
+    let controls: Vec<_> = (0..50)
+        .map(|k| Vector3::new(1.0, 0.6, (k as f64 * 0.03).min(1.0)))
+        .collect();
     let traj = simulate(&p, &rk4, &Vector2::new(0.0, 0.0), &controls).unwrap();
     let e = traj.total_energy();
     let xf = traj.final_state();
     let ke = 0.5 * p.inertia() * xf[1] * xf[1];
     let rhs = e[pflow::ACTUATOR] - e[pflow::DAMPER] - e[pflow::FRICTION];
-    assert!((ke - rhs).abs() < 1e-6 * e[pflow::ACTUATOR].abs(), "{ke} vs {rhs}");
+    assert!(
+        (ke - rhs).abs() < 1e-6 * e[pflow::ACTUATOR].abs(),
+        "{ke} vs {rhs}"
+    );
 }
 
 #[test]
@@ -284,7 +328,10 @@ fn rk4_converges_at_fourth_order() {
     let err = |n: usize| (Rk4::new(0.1, n).unwrap().step(&m, &x0, &u) - reference).norm();
     let (e1, e2, e3) = (err(16), err(32), err(64));
     let (o1, o2) = ((e1 / e2).log2(), (e2 / e3).log2());
-    assert!((o1 - 4.0).abs() < 0.3 && (o2 - 4.0).abs() < 0.3, "orders {o1}, {o2} (errors {e1}, {e2}, {e3})");
+    assert!(
+        (o1 - 4.0).abs() < 0.3 && (o2 - 4.0).abs() < 0.3,
+        "orders {o1}, {o2} (errors {e1}, {e2}, {e3})"
+    );
 }
 
 #[test]
@@ -295,7 +342,9 @@ fn simulate_rejects_non_finite_input() {
     let mut u = busy_controls(5);
     u[2][0] = f64::NAN;
     assert!(simulate(&m, &rk4, &x0, &u).is_err());
-    assert!(Rk4::new(0.0, 1).is_err() && Rk4::new(0.02, 0).is_err() && Rk4::new(f64::NAN, 1).is_err());
+    assert!(
+        Rk4::new(0.0, 1).is_err() && Rk4::new(0.02, 0).is_err() && Rk4::new(f64::NAN, 1).is_err()
+    );
 }
 
 #[test]

@@ -35,7 +35,9 @@ pub fn switch_over(d: &Bound<'_, PyDict>) -> PyResult<SwitchOver> {
         Some(v) => match v.extract::<f64>() {
             Ok(u_r) => Ok(SwitchOver::At(u_r)),
             Err(_) if v.extract::<String>().is_ok_and(|s| s == "linear") => Ok(SwitchOver::Linear),
-            Err(_) => Err(PyValueError::new_err("`u_r` must be a number in (0, 1) or \"linear\"")),
+            Err(_) => Err(PyValueError::new_err(
+                "`u_r` must be a number in (0, 1) or \"linear\"",
+            )),
         },
     }
 }
@@ -51,19 +53,30 @@ pub struct PyMotorCircuit {
 
 impl From<PyMotorCircuit> for MotorCircuit {
     fn from(c: PyMotorCircuit) -> Self {
-        MotorCircuit { k_t: c.k_t, r_m: c.r_m, r_l: c.r_l, n_d: c.n_d }
+        MotorCircuit {
+            k_t: c.k_t,
+            r_m: c.r_m,
+            r_l: c.r_l,
+            n_d: c.n_d,
+        }
     }
 }
 
 /// `{"scheme": ..., "u_r": float | "linear", "fixed_d": float | None,
 ///   "circuit": {...} | None, "d2_bar", "d3_bar", "alpha" (when no circuit)}`.
 pub fn damper(d: &Bound<'_, PyDict>) -> PyResult<DampingModule> {
-    let scheme_name: String = d.get_item("scheme")?.map(|v| v.extract()).transpose()?.unwrap_or_else(|| "hybrid".into());
+    let scheme_name: String = d
+        .get_item("scheme")?
+        .map(|v| v.extract())
+        .transpose()?
+        .unwrap_or_else(|| "hybrid".into());
     let scheme = match scheme_name.as_str() {
         "hybrid" => Scheme::Hybrid,
         "dynamic" => Scheme::Dynamic,
         "regenerative" => Scheme::Regenerative,
-        "fixed" => Scheme::Fixed { d: item_f64(d, "fixed_d")? },
+        "fixed" => Scheme::Fixed {
+            d: item_f64(d, "fixed_d")?,
+        },
         other => {
             return Err(PyValueError::new_err(format!(
                 "unknown damping scheme `{other}` (expected hybrid, dynamic, regenerative or fixed)"
@@ -126,30 +139,54 @@ pub struct PyPendulumParams {
 
 impl From<PyPendulumParams> for PendulumParams {
     fn from(p: PyPendulumParams) -> Self {
-        PendulumParams { m: p.m, l: p.l, b: p.b, k_max: p.k_max }
+        PendulumParams {
+            m: p.m,
+            l: p.l,
+            b: p.b,
+            k_max: p.k_max,
+        }
     }
 }
 
 /// A fixed-size vector from a 1-D array of exactly `N` entries.
-pub fn vector<const N: usize>(a: &PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<SVector<f64, N>> {
+pub fn vector<const N: usize>(
+    a: &PyReadonlyArray1<'_, f64>,
+    what: &str,
+) -> PyResult<SVector<f64, N>> {
     let s = a.as_slice()?;
     if s.len() != N {
-        return Err(PyValueError::new_err(format!("`{what}` must have {N} entries, got {}", s.len())));
+        return Err(PyValueError::new_err(format!(
+            "`{what}` must have {N} entries, got {}",
+            s.len()
+        )));
     }
     Ok(SVector::<f64, N>::from_column_slice(s))
 }
 
 /// Rows of an `(n, N)` array as fixed-size vectors.
-pub fn rows<const N: usize>(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<SVector<f64, N>>> {
+pub fn rows<const N: usize>(
+    a: &PyReadonlyArray2<'_, f64>,
+    what: &str,
+) -> PyResult<Vec<SVector<f64, N>>> {
     let view = a.as_array();
     if view.ncols() != N {
-        return Err(PyValueError::new_err(format!("`{what}` must have {N} columns, got {}", view.ncols())));
+        return Err(PyValueError::new_err(format!(
+            "`{what}` must have {N} columns, got {}",
+            view.ncols()
+        )));
     }
-    Ok(view.rows().into_iter().map(|r| SVector::<f64, N>::from_iterator(r.iter().copied())).collect())
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| SVector::<f64, N>::from_iterator(r.iter().copied()))
+        .collect())
 }
 
 /// An `(n, N)` array from fixed-size vectors (numpy is row-major: copy row by row).
-pub fn matrix<'py, const N: usize>(py: Python<'py>, v: &[SVector<f64, N>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+pub fn matrix<'py, const N: usize>(
+    py: Python<'py>,
+    v: &[SVector<f64, N>],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let flat: Vec<f64> = v.iter().flat_map(|r| r.iter().copied()).collect();
     PyArray1::from_vec(py, flat).reshape([v.len(), N])
 }

@@ -15,7 +15,11 @@ pub fn to_pyerr(err: RegenError) -> PyErr {
     };
     let message = err.to_string();
     Python::attach(|py| {
-        match py.import("regendamp.errors").and_then(|m| m.getattr(class)).and_then(|c| Ok(c.cast_into::<PyType>()?)) {
+        match py
+            .import("regendamp.errors")
+            .and_then(|m| m.getattr(class))
+            .and_then(|c| Ok(c.cast_into::<PyType>()?))
+        {
             Ok(cls) => PyErr::from_type(cls, message),
             Err(_) => PyRuntimeError::new_err(message),
         }

@@ -15,7 +15,10 @@ use regen_core::models::maccepa::flow;
 use regen_core::pendulum_study::{CaseOutcome, PendulumCase, PendulumStudy, run_many};
 use regen_core::reach::{Condition, Movement, ReachSetup, RunControl, run_trials};
 
-use crate::convert::{PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item, item_f64, matrix, rows, switch_over};
+use crate::convert::{
+    PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item, item_f64, matrix, rows,
+    switch_over,
+};
 use crate::errors::{IntoPyResult, to_pyerr};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -54,7 +57,11 @@ fn solver_options(d: Option<Bound<'_, PyAny>>) -> PyResult<IlqrOptions> {
             "mu_factor" => o.mu_factor = v.extract()?,
             "min_reduction_ratio" => o.min_reduction_ratio = v.extract()?,
             "line_search_steps" => o.line_search_steps = v.extract()?,
-            other => return Err(PyValueError::new_err(format!("unknown solver option `{other}`"))),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown solver option `{other}`"
+                )));
+            }
         }
     }
     o.validate().py()?;
@@ -94,9 +101,13 @@ fn circuit_test<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let params = rig_params(rig)?;
     let commands = commands.as_slice()?.to_vec();
-    let readings = py.detach(|| run_circuit_test(&params, &commands, reps, seed)).py()?;
+    let readings = py
+        .detach(|| run_circuit_test(&params, &commands, reps, seed))
+        .py()?;
     let out = PyDict::new(py);
-    let col = |f: fn(&regen_core::circuit::CircuitReading) -> f64| readings.iter().map(f).collect::<Vec<_>>();
+    let col = |f: fn(&regen_core::circuit::CircuitReading) -> f64| {
+        readings.iter().map(f).collect::<Vec<_>>()
+    };
     out.set_item("u", array(py, col(|r| r.u)))?;
     out.set_item("d_r", array(py, col(|r| r.d_r)))?;
     out.set_item("d_d", array(py, col(|r| r.d_d)))?;
@@ -113,7 +124,10 @@ fn circuit_test<'py>(
     out.set_item("omega", table(|r| &r.omega)?)?;
     out.set_item("omega_hat", table(|r| &r.omega_hat)?)?;
     for (i, name) in ["i1", "i2", "i_r"].iter().enumerate() {
-        let flat: Vec<f64> = readings.iter().flat_map(|r| r.currents.iter().map(move |c| c[i])).collect();
+        let flat: Vec<f64> = readings
+            .iter()
+            .flat_map(|r| r.currents.iter().map(move |c| c[i]))
+            .collect();
         out.set_item(*name, PyArray1::from_vec(py, flat).reshape([n, reps])?)?;
     }
     Ok(out)
@@ -186,7 +200,9 @@ fn pendulum_run<'py>(
     threads: usize,
 ) -> PyResult<Bound<'py, PyList>> {
     if studies.len() != cases.len() {
-        return Err(PyValueError::new_err("`studies` and `cases` must have the same length"));
+        return Err(PyValueError::new_err(
+            "`studies` and `cases` must have the same length",
+        ));
     }
     let items = studies
         .iter()
@@ -230,7 +246,11 @@ fn reach_setup(d: &Bound<'_, PyDict>) -> PyResult<ReachSetup> {
     Ok(setup)
 }
 
-fn plan_dict<'py>(py: Python<'py>, s: &Solution<6, 3>, iterations: usize) -> PyResult<Bound<'py, PyDict>> {
+fn plan_dict<'py>(
+    py: Python<'py>,
+    s: &Solution<6, 3>,
+    iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("status", status_name(s.status))?;
     out.set_item("message", s.status.message())?;
@@ -241,8 +261,15 @@ fn plan_dict<'py>(py: Python<'py>, s: &Solution<6, 3>, iterations: usize) -> PyR
     out.set_item("states", matrix(py, &s.x)?)?;
     out.set_item("controls", matrix(py, &s.u)?)?;
     // Gains K_k (3×6) row-major, shape (N, 3, 6).
-    let flat: Vec<f64> = s.gains.iter().flat_map(|k| (0..3).flat_map(move |i| (0..6).map(move |j| k[(i, j)]))).collect();
-    out.set_item("gains", PyArray1::from_vec(py, flat).reshape([s.gains.len(), 3, 6])?)?;
+    let flat: Vec<f64> = s
+        .gains
+        .iter()
+        .flat_map(|k| (0..3).flat_map(move |i| (0..6).map(move |j| k[(i, j)])))
+        .collect();
+    out.set_item(
+        "gains",
+        PyArray1::from_vec(py, flat).reshape([s.gains.len(), 3, 6])?,
+    )?;
     Ok(out)
 }
 
@@ -263,24 +290,29 @@ fn reach_plan<'py>(
     let x0s: Vec<SVector<f64, 6>> = rows::<6>(&x0s, "x0s")?;
     let targets = targets.as_slice()?.to_vec();
     if x0s.len() != targets.len() {
-        return Err(PyValueError::new_err("`x0s` and `targets` must have the same length"));
+        return Err(PyValueError::new_err(
+            "`x0s` and `targets` must have the same length",
+        ));
     }
-    let results = py.detach(|| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| RegenError::InvalidInput(format!("cannot start {threads} threads: {e}")))?;
-        Ok::<_, RegenError>(pool.install(|| {
-            x0s.par_iter()
-                .zip(&targets)
-                .map_init(
-                    || Workspace::new(setup.steps),
-                    |ws, (x, &t)| setup.plan(condition, x, t, ws),
-                )
-                .collect::<Vec<_>>()
-        }))
-    })
-    .py()?;
+    let results = py
+        .detach(|| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| {
+                    RegenError::InvalidInput(format!("cannot start {threads} threads: {e}"))
+                })?;
+            Ok::<_, RegenError>(pool.install(|| {
+                x0s.par_iter()
+                    .zip(&targets)
+                    .map_init(
+                        || Workspace::new(setup.steps),
+                        |ws, (x, &t)| setup.plan(condition, x, t, ws),
+                    )
+                    .collect::<Vec<_>>()
+            }))
+        })
+        .py()?;
     let out = PyList::empty(py);
     for r in results {
         let h = r.py()?;
@@ -299,17 +331,23 @@ struct PyRunControl {
 impl PyRunControl {
     #[new]
     fn new() -> Self {
-        Self { inner: Arc::new(RunControl::default()) }
+        Self {
+            inner: Arc::new(RunControl::default()),
+        }
     }
 
     /// Movements finished so far.
     fn movements_done(&self) -> usize {
-        self.inner.movements_done.load(std::sync::atomic::Ordering::Relaxed)
+        self.inner
+            .movements_done
+            .load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Ask the workers to stop after their current movement.
     fn cancel(&self) {
-        self.inner.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.inner
+            .cancel
+            .store(true, std::sync::atomic::Ordering::Relaxed);
     }
 
     fn cancelled(&self) -> bool {
@@ -330,12 +368,27 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("final_error", scalar(|m| m.final_error))?;
     out.set_item("J", scalar(|m| m.cost))?;
     out.set_item("solve_ms", scalar(|m| m.solve_ms))?;
-    out.set_item("iterations", moves.iter().map(|m| m.iterations).collect::<Vec<_>>())?;
-    out.set_item("status", moves.iter().map(|m| status_name(m.status)).collect::<Vec<_>>())?;
+    out.set_item(
+        "iterations",
+        moves.iter().map(|m| m.iterations).collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "status",
+        moves
+            .iter()
+            .map(|m| status_name(m.status))
+            .collect::<Vec<_>>(),
+    )?;
     // Executed samples k = 0 … N−1 of every movement, concatenated.
     let steps = |m: &Movement| 0..m.trajectory.len();
     let series = |f: &dyn Fn(&Movement, usize) -> f64| {
-        array(py, moves.iter().flat_map(|m| steps(m).map(move |k| f(m, k))).collect())
+        array(
+            py,
+            moves
+                .iter()
+                .flat_map(|m| steps(m).map(move |k| f(m, k)))
+                .collect(),
+        )
     };
     let dt = moves.first().map_or(0.0, |m| m.trajectory.dt);
     out.set_item("t", series(&|_, k| k as f64 * dt))?;
@@ -350,7 +403,10 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("P_rege", series(&|m, k| m.p_rege[k]))?;
     out.set_item("P_in1", series(&|m, k| m.p_in1[k]))?;
     out.set_item("P_in2", series(&|m, k| m.p_in2[k]))?;
-    out.set_item("E_rege_acc", series(&|m, k| m.trajectory.energies[k][flow::P_REGE]))?;
+    out.set_item(
+        "E_rege_acc",
+        series(&|m, k| m.trajectory.energies[k][flow::P_REGE]),
+    )?;
     out.set_item("steps", moves.first().map_or(0, |m| m.trajectory.len()))?;
     Ok(out)
 }
@@ -372,7 +428,9 @@ fn reach_run<'py>(
     let view = targets.as_array();
     let targets: Vec<Vec<f64>> = view.rows().into_iter().map(|r| r.to_vec()).collect();
     let control = control.map(|c| c.get().inner.clone());
-    let results = py.detach(|| run_trials(&setup, condition, &targets, threads, control.as_deref())).py()?;
+    let results = py
+        .detach(|| run_trials(&setup, condition, &targets, threads, control.as_deref()))
+        .py()?;
     let out = PyList::empty(py);
     for r in results {
         match r {

@@ -5,9 +5,9 @@ use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use regen_core::integrator::Rk4;
+use regen_core::models::EnergyFlows;
 use regen_core::models::maccepa::Maccepa;
 use regen_core::models::pendulum::Pendulum;
-use regen_core::models::EnergyFlows;
 use regen_core::simulate::{Trajectory, control_at, simulate};
 use regen_core::targets::{TargetSpec, draw_targets as core_draw_targets};
 
@@ -82,8 +82,12 @@ fn observations<'py, O, const NX: usize, const NQ: usize>(
     observe: impl Fn(&SVector<f64, NX>, &SVector<f64, 3>) -> O,
     fields: &[Field<O>],
 ) -> PyResult<()> {
-    let obs: Vec<O> =
-        traj.states.iter().enumerate().map(|(k, x)| observe(x, &control_at(&traj.controls, k))).collect();
+    let obs: Vec<O> = traj
+        .states
+        .iter()
+        .enumerate()
+        .map(|(k, x)| observe(x, &control_at(&traj.controls, k)))
+        .collect();
     for (name, f) in fields {
         out.set_item(*name, array(py, obs.iter().map(f).collect()))?;
     }
@@ -136,8 +140,12 @@ fn simulate_pendulum<'py>(
     use regen_core::models::pendulum::Observation as O;
     let model = Pendulum::new(params.into(), damper(damper_spec)?).py()?;
     let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
-    let fields: [Field<O>; 4] =
-        [("qddot", |o| o.qddot), ("stiffness", |o| o.stiffness), ("damping", |o| o.damping), ("p_rege", |o| o.p_rege)];
+    let fields: [Field<O>; 4] = [
+        ("qddot", |o| o.qddot),
+        ("stiffness", |o| o.stiffness),
+        ("damping", |o| o.damping),
+        ("p_rege", |o| o.p_rege),
+    ];
     observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
     Ok(out)
 }
@@ -155,7 +163,12 @@ fn draw_targets<'py>(
     min_step: f64,
     start: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let spec = TargetSpec { lo, hi, min_step, start };
+    let spec = TargetSpec {
+        lo,
+        hi,
+        min_step,
+        start,
+    };
     let t = core_draw_targets(&spec, seed, trials, n).py()?;
     let flat: Vec<f64> = t.into_iter().flatten().collect();
     numpy::PyArray1::from_vec(py, flat).reshape([trials, n])

@@ -26,7 +26,14 @@ pub struct BoxQpOptions {
 
 impl Default for BoxQpOptions {
     fn default() -> Self {
-        Self { max_iterations: 100, min_grad: 1e-8, min_rel_improve: 1e-8, step_dec: 0.6, min_step: 1e-22, armijo: 0.1 }
+        Self {
+            max_iterations: 100,
+            min_grad: 1e-8,
+            min_rel_improve: 1e-8,
+            step_dec: 0.6,
+            min_step: 1e-22,
+            armijo: 0.1,
+        }
     }
 }
 
@@ -91,12 +98,20 @@ impl<const N: usize> BoxQpSolution<N> {
 
 /// Objective `½xᵀHx + gᵀx`.
 #[inline]
-fn objective<const N: usize>(h: &SMatrix<f64, N, N>, g: &SVector<f64, N>, x: &SVector<f64, N>) -> f64 {
+fn objective<const N: usize>(
+    h: &SMatrix<f64, N, N>,
+    g: &SVector<f64, N>,
+    x: &SVector<f64, N>,
+) -> f64 {
     x.dot(g) + 0.5 * x.dot(&(h * x))
 }
 
 #[inline]
-fn clamp<const N: usize>(x: &SVector<f64, N>, lo: &SVector<f64, N>, hi: &SVector<f64, N>) -> SVector<f64, N> {
+fn clamp<const N: usize>(
+    x: &SVector<f64, N>,
+    lo: &SVector<f64, N>,
+    hi: &SVector<f64, N>,
+) -> SVector<f64, N> {
     SVector::from_fn(|i, _| x[i].max(lo[i]).min(hi[i]))
 }
 
@@ -131,7 +146,10 @@ pub(crate) fn cholesky_in_place<const N: usize>(a: &mut SMatrix<f64, N, N>) -> b
 
 /// Solve `L Lᵀ X = B` in place, column by column.
 #[inline]
-pub(crate) fn chol_solve_in_place<const N: usize, const C: usize>(l: &SMatrix<f64, N, N>, b: &mut SMatrix<f64, N, C>) {
+pub(crate) fn chol_solve_in_place<const N: usize, const C: usize>(
+    l: &SMatrix<f64, N, N>,
+    b: &mut SMatrix<f64, N, C>,
+) {
     for c in 0..C {
         for i in 0..N {
             let mut s = b[(i, c)];
@@ -152,7 +170,10 @@ pub(crate) fn chol_solve_in_place<const N: usize, const C: usize>(l: &SMatrix<f6
 
 /// `H` on the free block, identity on the clamped rows/columns, factorised in place.
 #[inline]
-fn factor_free<const N: usize>(h: &SMatrix<f64, N, N>, free: &[bool; N]) -> Option<SMatrix<f64, N, N>> {
+fn factor_free<const N: usize>(
+    h: &SMatrix<f64, N, N>,
+    free: &[bool; N],
+) -> Option<SMatrix<f64, N, N>> {
     let mut m = SMatrix::<f64, N, N>::from_fn(|i, j| {
         if free[i] && free[j] {
             h[(i, j)]
@@ -221,7 +242,8 @@ pub fn box_qp<const N: usize>(
         let grad = g + h * x;
         let old_clamped = clamped;
         for i in 0..N {
-            clamped[i] = fixed[i] || (x[i] == lo[i] && grad[i] > 0.0) || (x[i] == hi[i] && grad[i] < 0.0);
+            clamped[i] =
+                fixed[i] || (x[i] == lo[i] && grad[i] > 0.0) || (x[i] == hi[i] && grad[i] < 0.0);
             out.free[i] = !clamped[i];
         }
         if clamped.iter().all(|&c| c) {
@@ -241,7 +263,11 @@ pub fn box_qp<const N: usize>(
             }
         }
 
-        let grad_norm = (0..N).filter(|&i| out.free[i]).map(|i| grad[i] * grad[i]).sum::<f64>().sqrt();
+        let grad_norm = (0..N)
+            .filter(|&i| out.free[i])
+            .map(|i| grad[i] * grad[i])
+            .sum::<f64>()
+            .sqrt();
         if grad_norm < options.min_grad {
             out.status = BoxQpStatus::SmallGradient;
             break;
@@ -251,7 +277,8 @@ pub fn box_qp<const N: usize>(
         let x_clamped = SVector::<f64, N>::from_fn(|i, _| if clamped[i] { x[i] } else { 0.0 });
         let grad_clamped = g + h * x_clamped;
         let newton = out.solve_free(&grad_clamped);
-        let search = SVector::<f64, N>::from_fn(|i, _| if clamped[i] { 0.0 } else { -newton[i] - x[i] });
+        let search =
+            SVector::<f64, N>::from_fn(|i, _| if clamped[i] { 0.0 } else { -newton[i] - x[i] });
         let sdotg = search.dot(&grad);
         if sdotg.is_nan() || sdotg >= 0.0 {
             out.status = BoxQpStatus::NoDescent;
@@ -289,7 +316,9 @@ mod tests {
     use nalgebra::{Matrix4, Vector4};
 
     fn spd4() -> Matrix4<f64> {
-        let a = Matrix4::new(2.0, 0.3, -0.5, 0.1, 0.0, 1.5, 0.2, -0.7, 0.4, -0.1, 1.8, 0.3, 0.2, 0.6, -0.3, 1.2);
+        let a = Matrix4::new(
+            2.0, 0.3, -0.5, 0.1, 0.0, 1.5, 0.2, -0.7, 0.4, -0.1, 1.8, 0.3, 0.2, 0.6, -0.3, 1.2,
+        );
         a * a.transpose() + Matrix4::identity() * 0.1
     }
 
@@ -309,32 +338,62 @@ mod tests {
         assert!((s.x - exact).amax() < 1e-12, "{} vs {}", s.x, exact);
         // Wide finite bounds: the projected-Newton iteration itself.
         let wide = Vector4::repeat(1e3);
-        let s = box_qp(&h, &g, &-wide, &wide, &Vector4::new(5.0, -3.0, 0.0, 1.0), &opts);
+        let s = box_qp(
+            &h,
+            &g,
+            &-wide,
+            &wide,
+            &Vector4::new(5.0, -3.0, 0.0, 1.0),
+            &opts,
+        );
         assert!(s.status.is_success() && s.free.iter().all(|&f| f), "{s:?}");
         assert!((s.x - exact).amax() < 1e-12, "{} vs {}", s.x, exact);
         // The factor reproduces H⁻¹.
         assert!((s.solve_free(&g) + exact).amax() < 1e-12);
     }
 
-    fn check_kkt(h: &Matrix4<f64>, g: &Vector4<f64>, lo: &Vector4<f64>, hi: &Vector4<f64>, s: &BoxQpSolution<4>) {
+    fn check_kkt(
+        h: &Matrix4<f64>,
+        g: &Vector4<f64>,
+        lo: &Vector4<f64>,
+        hi: &Vector4<f64>,
+        s: &BoxQpSolution<4>,
+    ) {
         let grad = g + h * s.x;
         for i in 0..4 {
             assert!(s.x[i] >= lo[i] && s.x[i] <= hi[i]);
             if s.free[i] {
-                assert!(grad[i].abs() < 1e-9, "free component {i} has gradient {}", grad[i]);
+                assert!(
+                    grad[i].abs() < 1e-9,
+                    "free component {i} has gradient {}",
+                    grad[i]
+                );
             } else if lo[i] == hi[i] {
                 assert_eq!(s.x[i], lo[i]);
             } else if s.x[i] == lo[i] {
-                assert!(grad[i] >= -1e-12, "at lower bound {i} with gradient {}", grad[i]);
+                assert!(
+                    grad[i] >= -1e-12,
+                    "at lower bound {i} with gradient {}",
+                    grad[i]
+                );
             } else {
                 assert_eq!(s.x[i], hi[i]);
-                assert!(grad[i] <= 1e-12, "at upper bound {i} with gradient {}", grad[i]);
+                assert!(
+                    grad[i] <= 1e-12,
+                    "at upper bound {i} with gradient {}",
+                    grad[i]
+                );
             }
         }
     }
 
     /// The exact minimiser by enumerating all 3^4 active sets.
-    fn brute_force(h: &Matrix4<f64>, g: &Vector4<f64>, lo: &Vector4<f64>, hi: &Vector4<f64>) -> Vector4<f64> {
+    fn brute_force(
+        h: &Matrix4<f64>,
+        g: &Vector4<f64>,
+        lo: &Vector4<f64>,
+        hi: &Vector4<f64>,
+    ) -> Vector4<f64> {
         let mut best = (f64::INFINITY, Vector4::zeros());
         for code in 0..81usize {
             let set: [usize; 4] = std::array::from_fn(|i| (code / 3usize.pow(i as u32)) % 3);
@@ -372,15 +431,27 @@ mod tests {
         let (h, g) = (spd4(), g4());
         let opts = BoxQpOptions::default();
         let cases = [
-            (Vector4::new(-0.2, -0.2, -0.2, -0.2), Vector4::new(0.2, 0.2, 0.2, 0.2)),
-            (Vector4::new(-1.0, 0.0, -0.1, -5.0), Vector4::new(0.0, 0.5, 0.1, -1.0)),
-            (Vector4::new(0.3, f64::NEG_INFINITY, -1.0, -0.5), Vector4::new(1.0, 0.1, f64::INFINITY, 0.5)),
+            (
+                Vector4::new(-0.2, -0.2, -0.2, -0.2),
+                Vector4::new(0.2, 0.2, 0.2, 0.2),
+            ),
+            (
+                Vector4::new(-1.0, 0.0, -0.1, -5.0),
+                Vector4::new(0.0, 0.5, 0.1, -1.0),
+            ),
+            (
+                Vector4::new(0.3, f64::NEG_INFINITY, -1.0, -0.5),
+                Vector4::new(1.0, 0.1, f64::INFINITY, 0.5),
+            ),
         ];
         for (lo, hi) in cases {
             for x0 in [Vector4::zeros(), Vector4::new(1.0, -1.0, 1.0, -1.0)] {
                 let s = box_qp(&h, &g, &lo, &hi, &x0, &opts);
                 assert!(s.status.is_success(), "{s:?}");
-                assert!(s.free.iter().any(|&f| !f), "expected an active bound: {s:?}");
+                assert!(
+                    s.free.iter().any(|&f| !f),
+                    "expected an active bound: {s:?}"
+                );
                 check_kkt(&h, &g, &lo, &hi, &s);
                 let bf = brute_force(&h, &g, &lo, &hi);
                 assert!((s.x - bf).amax() < 1e-9, "{} vs brute force {}", s.x, bf);
@@ -404,7 +475,14 @@ mod tests {
             assert_eq!((y[1], y[3]), (0.0, 0.0));
         }
         // Even a zero gradient cannot free a fixed component.
-        let s = box_qp(&h, &Vector4::zeros(), &lo, &hi, &Vector4::zeros(), &BoxQpOptions::default());
+        let s = box_qp(
+            &h,
+            &Vector4::zeros(),
+            &lo,
+            &hi,
+            &Vector4::zeros(),
+            &BoxQpOptions::default(),
+        );
         assert!(!s.free[1] && !s.free[3]);
     }
 
@@ -412,14 +490,35 @@ mod tests {
     fn indefinite_hessian_is_reported() {
         let h = Matrix4::from_diagonal(&Vector4::new(1.0, -1.0, 2.0, 1.0));
         let b = Vector4::repeat(1.0);
-        let s = box_qp(&h, &g4(), &-b, &b, &Vector4::zeros(), &BoxQpOptions::default());
+        let s = box_qp(
+            &h,
+            &g4(),
+            &-b,
+            &b,
+            &Vector4::zeros(),
+            &BoxQpOptions::default(),
+        );
         assert_eq!(s.status, BoxQpStatus::NotPositiveDefinite);
         let inf = Vector4::repeat(f64::INFINITY);
-        let s = box_qp(&h, &g4(), &-inf, &inf, &Vector4::zeros(), &BoxQpOptions::default());
+        let s = box_qp(
+            &h,
+            &g4(),
+            &-inf,
+            &inf,
+            &Vector4::zeros(),
+            &BoxQpOptions::default(),
+        );
         assert_eq!(s.status, BoxQpStatus::NotPositiveDefinite);
         let mut nan = spd4();
         nan[(2, 2)] = f64::NAN;
-        let s = box_qp(&nan, &g4(), &-b, &b, &Vector4::zeros(), &BoxQpOptions::default());
+        let s = box_qp(
+            &nan,
+            &g4(),
+            &-b,
+            &b,
+            &Vector4::zeros(),
+            &BoxQpOptions::default(),
+        );
         assert_eq!(s.status, BoxQpStatus::NotPositiveDefinite);
     }
 

@@ -14,7 +14,9 @@ mod solver;
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
-pub use solver::{IlqrOptions, Solution, Status, Workspace, cost_gradient, solve, solve_allocating};
+pub use solver::{
+    IlqrOptions, Solution, Status, Workspace, cost_gradient, solve, solve_allocating,
+};
 
 /// Second-order expansion of a running cost at (x, u).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,7 +52,11 @@ pub struct TerminalExpansion<const NX: usize> {
 
 impl<const NX: usize> TerminalExpansion<NX> {
     pub fn zeros() -> Self {
-        Self { l: 0.0, lx: SVector::zeros(), lxx: SMatrix::zeros() }
+        Self {
+            l: 0.0,
+            lx: SVector::zeros(),
+            lxx: SMatrix::zeros(),
+        }
     }
 }
 
@@ -71,7 +77,12 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>);
     fn running_cost(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64;
-    fn running_expansion(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU>;
+    fn running_expansion(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> RunningExpansion<NX, NU>;
     fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64;
     fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX>;
     /// Box bounds on u_k; lo == hi fixes a component.
@@ -118,7 +129,10 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
         _fu: &SMatrix<f64, NX, NU>,
         _e: &RunningExpansion<NX, NU>,
     ) -> (SMatrix<f64, NX, NU>, RunningExpansion<NX, NU>) {
-        (self.step_linearized_side(k, x, u, right).2, self.running_expansion_side(k, x, u, right))
+        (
+            self.step_linearized_side(k, x, u, right).2,
+            self.running_expansion_side(k, x, u, right),
+        )
     }
 
     /// `running_expansion` with right-sided derivatives in the components with `right[i]`

@@ -78,7 +78,9 @@ impl IlqrOptions {
             });
         }
         if self.line_search_steps.is_empty() {
-            return Err(RegenError::InvalidInput("line_search_steps must not be empty".into()));
+            return Err(RegenError::InvalidInput(
+                "line_search_steps must not be empty".into(),
+            ));
         }
         for &a in &self.line_search_steps {
             if !(a > 0.0 && a <= 1.0) {
@@ -114,8 +116,12 @@ impl Status {
         match self {
             Status::Converged => "converged",
             Status::IterationLimit => "iteration limit reached before convergence",
-            Status::LineSearchFailed => "line search failed: no step lowered the cost even at maximum regularisation",
-            Status::NonFinite => "non-finite values in the rollout, the linearisation or the backward pass",
+            Status::LineSearchFailed => {
+                "line search failed: no step lowered the cost even at maximum regularisation"
+            }
+            Status::NonFinite => {
+                "non-finite values in the rollout, the linearisation or the backward pass"
+            }
             Status::RegularizationLimit => "Quu stayed indefinite up to the maximum regularisation",
         }
     }
@@ -264,7 +270,11 @@ enum Backward {
 /// control would then count as free, its projected gradient would stay large, and no
 /// measurable cost change could ever move it the last ulp, stalling the line search.
 #[inline]
-fn clamp<const N: usize>(u: &SVector<f64, N>, lo: &SVector<f64, N>, hi: &SVector<f64, N>) -> SVector<f64, N> {
+fn clamp<const N: usize>(
+    u: &SVector<f64, N>,
+    lo: &SVector<f64, N>,
+    hi: &SVector<f64, N>,
+) -> SVector<f64, N> {
     SVector::from_fn(|i, _| {
         let v = u[i].max(lo[i]).min(hi[i]);
         let tol = 4.0 * f64::EPSILON * v.abs();
@@ -369,12 +379,20 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.x[k + 1] = next;
         }
         cost += problem.terminal_cost(&self.x[n]);
-        if cost.is_finite() { cost } else { f64::INFINITY }
+        if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// [`Workspace::rollout`] by `step_linearized`, keeping the Jacobians in `fx`, `fu`
     /// (the trajectory is `step_linearized`'s states, which are `step`'s).
-    fn rollout_linearized<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P, x0: &SVector<f64, NX>) -> f64 {
+    fn rollout_linearized<P: Problem<NX, NU> + ?Sized>(
+        &mut self,
+        problem: &P,
+        x0: &SVector<f64, NX>,
+    ) -> f64 {
         let n = self.u.len();
         self.x[0] = *x0;
         let mut cost = 0.0;
@@ -390,7 +408,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.fu[k] = fu;
         }
         cost += problem.terminal_cost(&self.x[n]);
-        if cost.is_finite() { cost } else { f64::INFINITY }
+        if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Closed-loop rollout `û = clamp(u + α k + K (x̂ − x))` into `x_new`, `u_new`;
@@ -429,7 +451,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.x_new[k + 1] = next;
         }
         cost += problem.terminal_cost(&self.x_new[n]);
-        if cost.is_finite() { cost } else { f64::INFINITY }
+        if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Whether the candidate `u_new` puts a component onto a breakpoint that it was not on.
@@ -473,10 +499,12 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         }
         for k in 0..self.u.len() {
             let (u, lo, hi) = (&self.u[k], &self.lo[k], &self.hi[k]);
-            let on: [bool; NU] = std::array::from_fn(|i| lo[i] < hi[i] && self.breakpoints[k][i] == Some(u[i]));
+            let on: [bool; NU] =
+                std::array::from_fn(|i| lo[i] < hi[i] && self.breakpoints[k][i] == Some(u[i]));
             self.on_kink[k] = on;
             if on.iter().any(|&o| o) {
-                let (fu, e) = problem.linearize_side(k, &self.x[k], u, on, &self.fu[k], &self.running[k]);
+                let (fu, e) =
+                    problem.linearize_side(k, &self.x[k], u, on, &self.fu[k], &self.running[k]);
                 self.fu_right[k] = fu;
                 self.running_right[k] = e;
             }
@@ -516,12 +544,18 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                     if !gr.is_finite() {
                         return f64::NAN;
                     }
-                    let left = if u[i] > lo[i] && g[i] > 0.0 { g[i] } else { 0.0 };
+                    let left = if u[i] > lo[i] && g[i] > 0.0 {
+                        g[i]
+                    } else {
+                        0.0
+                    };
                     let right = if u[i] < hi[i] && gr < 0.0 { -gr } else { 0.0 };
                     norm = norm.max(left).max(right);
                     continue;
                 }
-                let blocked = lo[i] == hi[i] || (u[i] == lo[i] && g[i] > 0.0) || (u[i] == hi[i] && g[i] < 0.0);
+                let blocked = lo[i] == hi[i]
+                    || (u[i] == lo[i] && g[i] > 0.0)
+                    || (u[i] == hi[i] && g[i] < 0.0);
                 if !blocked {
                     norm = norm.max(g[i].abs());
                 }
@@ -557,7 +591,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 
     /// Cost expansion and `∂x_{k+1}/∂u_k` at step `k` with the components `right[i]` (on
     /// their kinks) taken from the right-sided linearisation.
-    fn side_expansion(&self, k: usize, right: &[bool; NU]) -> (RunningExpansion<NX, NU>, SMatrix<f64, NX, NU>) {
+    fn side_expansion(
+        &self,
+        k: usize,
+        right: &[bool; NU],
+    ) -> (RunningExpansion<NX, NU>, SMatrix<f64, NX, NU>) {
         let (mut e, mut fu) = (self.running[k], self.fu[k]);
         let r = &self.running_right[k];
         for i in (0..NU).filter(|&i| right[i]) {
@@ -582,9 +620,20 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let mut q = QTerms::new(e, fx, fu, &vx, &vxx);
             let quu_reg = q.quu + eye * mu;
             // Steps keep u + k inside the bounds (and on this side of the breakpoints).
-            let mut qp = box_qp(&quu_reg, &q.qu, &(step_lo - self.u[k]), &(step_hi - self.u[k]), &self.k_ff[k], qp_options);
+            let mut qp = box_qp(
+                &quu_reg,
+                &q.qu,
+                &(step_lo - self.u[k]),
+                &(step_hi - self.u[k]),
+                &self.k_ff[k],
+                qp_options,
+            );
             if !qp.status.is_success() {
-                return if all_finite(&quu_reg) { Backward::NotPositiveDefinite } else { Backward::NonFinite };
+                return if all_finite(&quu_reg) {
+                    Backward::NotPositiveDefinite
+                } else {
+                    Backward::NonFinite
+                };
             }
             self.step_lo[k] = step_lo;
             self.step_hi[k] = step_hi;
@@ -603,10 +652,20 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                     let (e_c, fu_c) = self.side_expansion(k, &right);
                     let q_c = q.side(&e_c, fx, &fu_c, &vx, &vxx);
                     let quu_reg_c = q_c.quu + eye * mu;
-                    let qp_c =
-                        box_qp(&quu_reg_c, &q_c.qu, &(lo_c - self.u[k]), &(hi_c - self.u[k]), &self.k_ff[k], qp_options);
+                    let qp_c = box_qp(
+                        &quu_reg_c,
+                        &q_c.qu,
+                        &(lo_c - self.u[k]),
+                        &(hi_c - self.u[k]),
+                        &self.k_ff[k],
+                        qp_options,
+                    );
                     if !qp_c.status.is_success() {
-                        return if all_finite(&quu_reg_c) { Backward::NotPositiveDefinite } else { Backward::NonFinite };
+                        return if all_finite(&quu_reg_c) {
+                            Backward::NotPositiveDefinite
+                        } else {
+                            Backward::NonFinite
+                        };
                     }
                     let value = qp_c.x.dot(&q_c.qu) + 0.5 * qp_c.x.dot(&(quu_reg_c * qp_c.x));
                     if value < best {
@@ -617,7 +676,13 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                     }
                 }
             }
-            let QTerms { qx, qu, qxx, qux, quu } = q;
+            let QTerms {
+                qx,
+                qu,
+                qxx,
+                qux,
+                quu,
+            } = q;
             let kk = qp.x;
             let gain = -qp.solve_free(&qux);
 
@@ -626,14 +691,20 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             // Tassa's update with the unregularised Quu.
             let quu_k = quu * kk;
             vx = qx + gain.tr_mul(&quu_k) + gain.tr_mul(&qu) + qux.tr_mul(&kk);
-            vxx = symmetrize(&(qxx + gain.tr_mul(&(quu * gain)) + gain.tr_mul(&qux) + qux.tr_mul(&gain)));
+            vxx = symmetrize(
+                &(qxx + gain.tr_mul(&(quu * gain)) + gain.tr_mul(&qux) + qux.tr_mul(&gain)),
+            );
             if !(all_finite(&kk) && all_finite(&gain) && all_finite(&vx) && all_finite(&vxx)) {
                 return Backward::NonFinite;
             }
             self.k_ff[k] = kk;
             self.gains[k] = gain;
         }
-        if dv[0].is_finite() && dv[1].is_finite() { Backward::Done(dv) } else { Backward::NonFinite }
+        if dv[0].is_finite() && dv[1].is_finite() {
+            Backward::Done(dv)
+        } else {
+            Backward::NonFinite
+        }
     }
 
     fn solution(
@@ -651,8 +722,16 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             status,
             x: self.x.clone(),
             u: self.u.clone(),
-            k_ff: if failed_pass { vec![SVector::zeros(); n] } else { self.k_ff.clone() },
-            gains: if failed_pass { vec![SMatrix::zeros(); n] } else { self.gains.clone() },
+            k_ff: if failed_pass {
+                vec![SVector::zeros(); n]
+            } else {
+                self.k_ff.clone()
+            },
+            gains: if failed_pass {
+                vec![SMatrix::zeros(); n]
+            } else {
+                self.gains.clone()
+            },
             cost,
             cost_history,
             iterations,
@@ -672,7 +751,9 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
 ) -> Result<()> {
     let n = problem.horizon();
     if n == 0 {
-        return Err(RegenError::InvalidInput("the horizon must be at least one interval".into()));
+        return Err(RegenError::InvalidInput(
+            "the horizon must be at least one interval".into(),
+        ));
     }
     if u_init.len() != n {
         return Err(RegenError::InvalidInput(format!(
@@ -681,10 +762,16 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         )));
     }
     if !all_finite(x0) {
-        return Err(RegenError::InvalidInput(format!("x0 is not finite: {:?}", x0.as_slice())));
+        return Err(RegenError::InvalidInput(format!(
+            "x0 is not finite: {:?}",
+            x0.as_slice()
+        )));
     }
     if let Some(k) = u_init.iter().position(|u| !all_finite(u)) {
-        return Err(RegenError::InvalidInput(format!("control {k} is not finite: {:?}", u_init[k].as_slice())));
+        return Err(RegenError::InvalidInput(format!(
+            "control {k} is not finite: {:?}",
+            u_init[k].as_slice()
+        )));
     }
     ws.resize(n);
     for k in 0..n {
@@ -701,12 +788,18 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         ws.hi[k] = hi;
         ws.step_lo[k] = lo;
         ws.step_hi[k] = hi;
-        ws.u[k] = if clamp_to_bounds { clamp(&u_init[k], &lo, &hi) } else { u_init[k] };
+        ws.u[k] = if clamp_to_bounds {
+            clamp(&u_init[k], &lo, &hi)
+        } else {
+            u_init[k]
+        };
         ws.breakpoints[k] = problem.control_breakpoints(k);
         for i in 0..NU {
             if let Some(b) = ws.breakpoints[k][i] {
                 if !b.is_finite() {
-                    return Err(RegenError::InvalidInput(format!("breakpoint at step {k}, component {i} is not finite: {b}")));
+                    return Err(RegenError::InvalidInput(format!(
+                        "breakpoint at step {k}, component {i} is not finite: {b}"
+                    )));
                 }
                 // A breakpoint outside the box, or of a fixed component, is never met.
                 if !(lo[i] <= b && b <= hi[i] && lo[i] < hi[i]) {
@@ -744,7 +837,11 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     };
     let decrease = |mu: &mut f64, dmu: &mut f64| {
         *dmu = (*dmu / f).min(1.0 / f);
-        *mu = if *mu > options.mu_min { *mu * *dmu } else { 0.0 };
+        *mu = if *mu > options.mu_min {
+            *mu * *dmu
+        } else {
+            0.0
+        };
     };
 
     let mut cost = ws.rollout_linearized(problem, x0);
@@ -836,7 +933,8 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 decrease(&mut mu, &mut dmu);
                 // A step cut short (on a kink, or by the line search) makes little progress
                 // by construction; only a later full step tells whether the cost converged.
-                let truncated = ws.candidate_stopped_on_kink() || alpha < options.line_search_steps[0];
+                let truncated =
+                    ws.candidate_stopped_on_kink() || alpha < options.line_search_steps[0];
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
                 have_jacobians = candidate_jacobians;
@@ -884,7 +982,9 @@ pub fn cost_gradient<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usi
     prepare(problem, x0, u, &mut ws, false)?;
     let cost = ws.rollout(problem, x0);
     if !cost.is_finite() {
-        return Err(RegenError::NonFinite("the rollout of the given controls".into()));
+        return Err(RegenError::NonFinite(
+            "the rollout of the given controls".into(),
+        ));
     }
     ws.linearize(problem);
     ws.adjoint_gradient();
@@ -932,7 +1032,12 @@ mod tests {
         fn running_cost(&self, _k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
             0.5 * x.dot(&(self.q * x)) + 0.5 * u.dot(&(self.r * u)) + u.dot(&(self.s * x))
         }
-        fn running_expansion(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> RunningExpansion<NX, NU> {
+        fn running_expansion(
+            &self,
+            k: usize,
+            x: &SVector<f64, NX>,
+            u: &SVector<f64, NU>,
+        ) -> RunningExpansion<NX, NU> {
             RunningExpansion {
                 l: self.running_cost(k, x, u),
                 lx: self.q * x + self.s.transpose() * u,
@@ -946,7 +1051,11 @@ mod tests {
             0.5 * x.dot(&(self.qf * x))
         }
         fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
-            TerminalExpansion { l: self.terminal_cost(x), lx: self.qf * x, lxx: self.qf }
+            TerminalExpansion {
+                l: self.terminal_cost(x),
+                lx: self.qf * x,
+                lxx: self.qf,
+            }
         }
         fn control_bounds(&self, _k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
             (self.lo, self.hi)
@@ -1005,22 +1114,57 @@ mod tests {
         let q = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::from([1.0, 0.5, 2.0, 0.1]));
         let r = SMatrix::<f64, 2, 2>::new(0.2, 0.05, 0.05, 0.1);
         let s = SMatrix::<f64, 2, 4>::new(0.01, 0.0, -0.02, 0.0, 0.0, 0.03, 0.0, 0.01);
-        Lq { a, b, q, r, s, qf: q * 10.0, n: 50, lo: SVector::repeat(-100.0), hi: SVector::repeat(100.0) }
+        Lq {
+            a,
+            b,
+            q,
+            r,
+            s,
+            qf: q * 10.0,
+            n: 50,
+            lo: SVector::repeat(-100.0),
+            hi: SVector::repeat(100.0),
+        }
     }
 
-    fn check_matches_riccati<const NX: usize, const NU: usize>(p: &Lq<NX, NU>, x0: SVector<f64, NX>) {
+    fn check_matches_riccati<const NX: usize, const NU: usize>(
+        p: &Lq<NX, NU>,
+        x0: SVector<f64, NX>,
+    ) {
         let (u_lqr, k_lqr) = riccati(p, &x0);
-        let sol = solve_allocating(p, &x0, &vec![SVector::zeros(); p.n], &IlqrOptions::default()).unwrap();
+        let sol = solve_allocating(
+            p,
+            &x0,
+            &vec![SVector::zeros(); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         assert_eq!(sol.status, Status::Converged, "{sol:?}");
         assert!(sol.iterations <= 2, "took {} iterations", sol.iterations);
-        let u_err = sol.u.iter().zip(&u_lqr).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
+        let u_err = sol
+            .u
+            .iter()
+            .zip(&u_lqr)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
         let u_scale = u_lqr.iter().map(|u| u.amax()).fold(0.0, f64::max);
-        assert!(u_err < 1e-8 * u_scale.max(1.0), "controls differ from Riccati by {u_err}");
+        assert!(
+            u_err < 1e-8 * u_scale.max(1.0),
+            "controls differ from Riccati by {u_err}"
+        );
         // At the optimum the feedback gains are the LQR gains.
-        let k_err = sol.gains.iter().zip(&k_lqr).map(|(a, b)| (a + b).amax()).fold(0.0, f64::max);
+        let k_err = sol
+            .gains
+            .iter()
+            .zip(&k_lqr)
+            .map(|(a, b)| (a + b).amax())
+            .fold(0.0, f64::max);
         assert!(k_err < 1e-8, "gains differ from Riccati by {k_err}");
         assert!(sol.projected_gradient_norm < 1e-9);
-        println!("LQ {NX}x{NU}: {} iterations, cost {:.6e}", sol.iterations, sol.cost);
+        println!(
+            "LQ {NX}x{NU}: {} iterations, cost {:.6e}",
+            sol.iterations, sol.cost
+        );
     }
 
     #[test]
@@ -1035,14 +1179,23 @@ mod tests {
         p.lo[1] = 0.3;
         p.hi[1] = 0.3;
         let x0 = SVector::from([1.0, -1.0, 0.5, 2.0]);
-        let sol = solve_allocating(&p, &x0, &vec![SVector::from([0.0, -5.0]); p.n], &IlqrOptions::default()).unwrap();
+        let sol = solve_allocating(
+            &p,
+            &x0,
+            &vec![SVector::from([0.0, -5.0]); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         assert_eq!(sol.status, Status::Converged);
         assert!(sol.u.iter().all(|u| u[1] == 0.3));
         assert!(sol.gains.iter().all(|g| g.row(1).iter().all(|&v| v == 0.0)));
         // The free component is stationary.
         let (_, grad) = cost_gradient(&p, &x0, &sol.u).unwrap();
         assert!(grad.iter().all(|g| g[0].abs() < 1e-8), "{grad:?}");
-        assert!(grad.iter().any(|g| g[1].abs() > 1e-3), "the fixed input should be pushing against its bound");
+        assert!(
+            grad.iter().any(|g| g[1].abs() > 1e-3),
+            "the fixed input should be pushing against its bound"
+        );
     }
 
     // ---------------------------------------------------------------- pendulum
@@ -1090,13 +1243,22 @@ mod tests {
             let (j1x, j1u) = (Self::fx(x), fu);
             let x2 = x + k1 * (0.5 * h);
             let k2 = Self::f(&x2, u);
-            let (j2x, j2u) = (Self::fx(&x2) * (eye + j1x * (0.5 * h)), Self::fx(&x2) * j1u * (0.5 * h) + fu);
+            let (j2x, j2u) = (
+                Self::fx(&x2) * (eye + j1x * (0.5 * h)),
+                Self::fx(&x2) * j1u * (0.5 * h) + fu,
+            );
             let x3 = x + k2 * (0.5 * h);
             let k3 = Self::f(&x3, u);
-            let (j3x, j3u) = (Self::fx(&x3) * (eye + j2x * (0.5 * h)), Self::fx(&x3) * j2u * (0.5 * h) + fu);
+            let (j3x, j3u) = (
+                Self::fx(&x3) * (eye + j2x * (0.5 * h)),
+                Self::fx(&x3) * j2u * (0.5 * h) + fu,
+            );
             let x4 = x + k3 * h;
             let k4 = Self::f(&x4, u);
-            let (j4x, j4u) = (Self::fx(&x4) * (eye + j3x * h), Self::fx(&x4) * j3u * h + fu);
+            let (j4x, j4u) = (
+                Self::fx(&x4) * (eye + j3x * h),
+                Self::fx(&x4) * j3u * h + fu,
+            );
             let next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
             let ax = eye + (j1x + j2x * 2.0 + j3x * 2.0 + j4x) * (h / 6.0);
             let bu = (j1u + j2u * 2.0 + j3u * 2.0 + j4u) * (h / 6.0);
@@ -1105,7 +1267,12 @@ mod tests {
         fn running_cost(&self, _k: usize, x: &Vector2<f64>, u: &Vector1<f64>) -> f64 {
             self.dt * (0.5 * R * u[0] * u[0] + C * (1.0 + x[0].cos()))
         }
-        fn running_expansion(&self, k: usize, x: &Vector2<f64>, u: &Vector1<f64>) -> RunningExpansion<2, 1> {
+        fn running_expansion(
+            &self,
+            k: usize,
+            x: &Vector2<f64>,
+            u: &Vector1<f64>,
+        ) -> RunningExpansion<2, 1> {
             RunningExpansion {
                 l: self.running_cost(k, x, u),
                 lx: Vector2::new(-self.dt * C * x[0].sin(), 0.0),
@@ -1131,7 +1298,11 @@ mod tests {
     }
 
     fn pendulum() -> Pendulum {
-        Pendulum { dt: 0.05, n: 100, u_max: 2.5 }
+        Pendulum {
+            dt: 0.05,
+            n: 100,
+            u_max: 2.5,
+        }
     }
 
     fn total_cost<P: Problem<2, 1>>(p: &P, x0: &Vector2<f64>, u: &[Vector1<f64>]) -> f64 {
@@ -1149,7 +1320,13 @@ mod tests {
         let p = pendulum();
         let x0 = Vector2::zeros();
         let start = std::time::Instant::now();
-        let sol = solve_allocating(&p, &x0, &vec![Vector1::zeros(); p.n], &IlqrOptions::default()).unwrap();
+        let sol = solve_allocating(
+            &p,
+            &x0,
+            &vec![Vector1::zeros(); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         let elapsed = start.elapsed();
         println!(
             "pendulum: {:?} after {} iterations ({} accepted) in {elapsed:?}; cost {:.6} → {:.6}, |g|∞ = {:.2e}, μ = {:.1e}, θ_N = {:.4}",
@@ -1166,10 +1343,21 @@ mod tests {
         for w in sol.cost_history.windows(2) {
             assert!(w[1] <= w[0], "cost rose: {} → {}", w[0], w[1]);
         }
-        assert!(sol.cost < 0.1 * sol.cost_history[0], "no swing-up: {}", sol.cost);
+        assert!(
+            sol.cost < 0.1 * sol.cost_history[0],
+            "no swing-up: {}",
+            sol.cost
+        );
         assert!(sol.u.iter().all(|u| u[0] >= -p.u_max && u[0] <= p.u_max));
-        assert!(sol.u.iter().any(|u| u[0].abs() == p.u_max), "expected active torque limits");
-        assert!(sol.projected_gradient_norm < 1e-5, "{}", sol.projected_gradient_norm);
+        assert!(
+            sol.u.iter().any(|u| u[0].abs() == p.u_max),
+            "expected active torque limits"
+        );
+        assert!(
+            sol.projected_gradient_norm < 1e-5,
+            "{}",
+            sol.projected_gradient_norm
+        );
         // The reported trajectory is the rollout of the reported controls.
         assert_eq!(total_cost(&p, &x0, &sol.u), sol.cost);
         // Stationarity, checked independently of the solver's internals.
@@ -1186,7 +1374,9 @@ mod tests {
     fn cost_gradient_matches_finite_differences() {
         let p = pendulum();
         let x0 = Vector2::new(0.3, -0.2);
-        let u: Vec<Vector1<f64>> = (0..p.n).map(|k| Vector1::new(1.5 * (0.1 * k as f64).sin())).collect();
+        let u: Vec<Vector1<f64>> = (0..p.n)
+            .map(|k| Vector1::new(1.5 * (0.1 * k as f64).sin()))
+            .collect();
         let (j, grad) = cost_gradient(&p, &x0, &u).unwrap();
         assert_eq!(j, total_cost(&p, &x0, &u));
         let scale = grad.iter().map(|g| g[0].abs()).fold(0.0, f64::max);
@@ -1197,7 +1387,11 @@ mod tests {
             up[k][0] += h;
             dn[k][0] -= h;
             let fd = (total_cost(&p, &x0, &up) - total_cost(&p, &x0, &dn)) / (2.0 * h);
-            assert!((fd - grad[k][0]).abs() <= 1e-6 * scale, "k = {k}: adjoint {} vs fd {fd}", grad[k][0]);
+            assert!(
+                (fd - grad[k][0]).abs() <= 1e-6 * scale,
+                "k = {k}: adjoint {} vs fd {fd}",
+                grad[k][0]
+            );
         }
         // And the Jacobians of the test's RK4 are right, so the check above is meaningful.
         let (xk, uk) = (Vector2::new(0.7, 1.1), Vector1::new(0.4));
@@ -1207,7 +1401,8 @@ mod tests {
             let col = (p.step(0, &(xk + e), &uk) - p.step(0, &(xk - e), &uk)) / (2.0 * h);
             assert!((col - ax.column(i)).amax() < 1e-8);
         }
-        let col = (p.step(0, &xk, &(uk.add_scalar(h))) - p.step(0, &xk, &(uk.add_scalar(-h)))) / (2.0 * h);
+        let col = (p.step(0, &xk, &(uk.add_scalar(h))) - p.step(0, &xk, &(uk.add_scalar(-h))))
+            / (2.0 * h);
         assert!((col - bu).amax() < 1e-8);
     }
 
@@ -1238,7 +1433,10 @@ mod tests {
         let opts = IlqrOptions::default();
         let a = solve_allocating(&p, &x0, &u0, &opts).unwrap();
         // A workspace sized for another horizon and dirtied by another solve.
-        let short = Pendulum { n: 37, ..pendulum() };
+        let short = Pendulum {
+            n: 37,
+            ..pendulum()
+        };
         let mut ws = Workspace::new(5);
         solve(&short, &x0, &vec![Vector1::new(-0.3); 37], &opts, &mut ws).unwrap();
         assert_eq!(ws.horizon(), 37);
@@ -1266,7 +1464,11 @@ mod tests {
     impl KinkToy {
         /// `∂l/∂u`, left-sided at `u = b` unless `right`.
         fn slope(&self, u: f64, right: bool) -> f64 {
-            let side = if u > self.b || (u == self.b && right) { 1.0 } else { -1.0 };
+            let side = if u > self.b || (u == self.b && right) {
+                1.0
+            } else {
+                -1.0
+            };
             self.sign * self.c * side + self.r * (u - self.a)
         }
     }
@@ -1278,16 +1480,36 @@ mod tests {
         fn step(&self, _k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> Vector1<f64> {
             x + u
         }
-        fn step_linearized(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
-            (self.step(k, x, u), SMatrix::<f64, 1, 1>::new(1.0), Vector1::new(1.0))
+        fn step_linearized(
+            &self,
+            k: usize,
+            x: &Vector1<f64>,
+            u: &Vector1<f64>,
+        ) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
+            (
+                self.step(k, x, u),
+                SMatrix::<f64, 1, 1>::new(1.0),
+                Vector1::new(1.0),
+            )
         }
         fn running_cost(&self, _k: usize, _x: &Vector1<f64>, u: &Vector1<f64>) -> f64 {
             self.sign * self.c * (u[0] - self.b).abs() + 0.5 * self.r * (u[0] - self.a).powi(2)
         }
-        fn running_expansion(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> RunningExpansion<1, 1> {
+        fn running_expansion(
+            &self,
+            k: usize,
+            x: &Vector1<f64>,
+            u: &Vector1<f64>,
+        ) -> RunningExpansion<1, 1> {
             self.running_expansion_side(k, x, u, [false])
         }
-        fn running_expansion_side(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>, right: [bool; 1]) -> RunningExpansion<1, 1> {
+        fn running_expansion_side(
+            &self,
+            k: usize,
+            x: &Vector1<f64>,
+            u: &Vector1<f64>,
+            right: [bool; 1],
+        ) -> RunningExpansion<1, 1> {
             RunningExpansion {
                 l: self.running_cost(k, x, u),
                 lx: Vector1::zeros(),
@@ -1312,12 +1534,25 @@ mod tests {
     }
 
     fn kink_toy(c: f64, sign: f64, declared: bool) -> KinkToy {
-        KinkToy { n: 10, a: 0.8, b: 0.5, c, r: 1.0, sign, declared }
+        KinkToy {
+            n: 10,
+            a: 0.8,
+            b: 0.5,
+            c,
+            r: 1.0,
+            sign,
+            declared,
+        }
     }
 
     /// Starts on both sides of the kink and on it.
     fn kink_starts(p: &KinkToy) -> Vec<Vec<Vector1<f64>>> {
-        [vec![Vector1::new(0.0); p.n], vec![Vector1::new(1.5); p.n], vec![Vector1::new(p.b); p.n]].into()
+        [
+            vec![Vector1::new(0.0); p.n],
+            vec![Vector1::new(1.5); p.n],
+            vec![Vector1::new(p.b); p.n],
+        ]
+        .into()
     }
 
     #[test]
@@ -1325,19 +1560,39 @@ mod tests {
         // r·|a − b| = 0.3 < c = 0.5: the optimum is the kink itself.
         let p = kink_toy(0.5, 1.0, true);
         for u0 in kink_starts(&p) {
-            let sol = solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
-            println!("on the kink from {}: {:?} in {} iterations, |g| = {:e}", u0[0][0], sol.status, sol.iterations, sol.projected_gradient_norm);
+            let sol =
+                solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
+            println!(
+                "on the kink from {}: {:?} in {} iterations, |g| = {:e}",
+                u0[0][0], sol.status, sol.iterations, sol.projected_gradient_norm
+            );
             assert_eq!(sol.status, Status::Converged);
             assert!(sol.iterations <= 3, "{} iterations", sol.iterations);
             assert!(sol.u.iter().all(|u| u[0] == p.b), "{:?}", sol.u);
-            assert!(sol.projected_gradient_norm == 0.0, "{}", sol.projected_gradient_norm);
-            assert!(sol.gains.iter().all(|g| g[(0, 0)] == 0.0), "a control held on its kink has no feedback");
+            assert!(
+                sol.projected_gradient_norm == 0.0,
+                "{}",
+                sol.projected_gradient_norm
+            );
+            assert!(
+                sol.gains.iter().all(|g| g[(0, 0)] == 0.0),
+                "a control held on its kink has no feedback"
+            );
         }
         // The same problem without the breakpoint declared: the one-sided Newton steps
         // overshoot the kink and never settle on it.
         let blind = kink_toy(0.5, 1.0, false);
-        let sol = solve_allocating(&blind, &Vector1::zeros(), &vec![Vector1::new(0.0); blind.n], &IlqrOptions::default()).unwrap();
-        println!("undeclared: {:?} in {} iterations, |g| = {:e}", sol.status, sol.iterations, sol.projected_gradient_norm);
+        let sol = solve_allocating(
+            &blind,
+            &Vector1::zeros(),
+            &vec![Vector1::new(0.0); blind.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
+        println!(
+            "undeclared: {:?} in {} iterations, |g| = {:e}",
+            sol.status, sol.iterations, sol.projected_gradient_norm
+        );
         assert!(sol.u.iter().any(|u| u[0] != blind.b));
     }
 
@@ -1346,19 +1601,37 @@ mod tests {
         // c = 0.1 < r·|a − b|: u* = a − c/r = 0.7, beyond the kink from u = 0.
         let p = kink_toy(0.1, 1.0, true);
         for u0 in kink_starts(&p) {
-            let sol = solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
-            println!("off the kink from {}: {:?} in {} iterations", u0[0][0], sol.status, sol.iterations);
+            let sol =
+                solve_allocating(&p, &Vector1::zeros(), &u0, &IlqrOptions::default()).unwrap();
+            println!(
+                "off the kink from {}: {:?} in {} iterations",
+                u0[0][0], sol.status, sol.iterations
+            );
             assert_eq!(sol.status, Status::Converged);
             assert!(sol.iterations <= 4, "{} iterations", sol.iterations);
-            assert!(sol.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-12), "{:?}", sol.u);
+            assert!(
+                sol.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-12),
+                "{:?}",
+                sol.u
+            );
             assert!(sol.projected_gradient_norm < 1e-12);
         }
         // A concave kink (a local maximum of l in u): started on it, both sides descend and
         // the solver takes the better one, u = a + c = 0.9 (l = −0.005) over a − c = 0.7 (0.02).
         let p = kink_toy(0.1, -1.0, true);
-        let sol = solve_allocating(&p, &Vector1::zeros(), &vec![Vector1::new(p.b); p.n], &IlqrOptions::default()).unwrap();
+        let sol = solve_allocating(
+            &p,
+            &Vector1::zeros(),
+            &vec![Vector1::new(p.b); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         assert_eq!(sol.status, Status::Converged);
-        assert!(sol.u.iter().all(|u| (u[0] - 0.9).abs() < 1e-12), "{:?}", sol.u);
+        assert!(
+            sol.u.iter().all(|u| (u[0] - 0.9).abs() < 1e-12),
+            "{:?}",
+            sol.u
+        );
     }
 
     // ---------------------------------------------------------------- failures
@@ -1377,7 +1650,11 @@ mod tests {
             self.n
         }
         fn step(&self, _k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> Vector1<f64> {
-            if self.nan_step || x[0] > self.cliff { Vector1::new(f64::NAN) } else { x + u }
+            if self.nan_step || x[0] > self.cliff {
+                Vector1::new(f64::NAN)
+            } else {
+                x + u
+            }
         }
         fn step_linearized(
             &self,
@@ -1386,12 +1663,21 @@ mod tests {
             u: &Vector1<f64>,
         ) -> (Vector1<f64>, SMatrix<f64, 1, 1>, Vector1<f64>) {
             let a = if self.nan_jacobian { f64::NAN } else { 1.0 };
-            (self.step(k, x, u), SMatrix::<f64, 1, 1>::new(a), Vector1::new(1.0))
+            (
+                self.step(k, x, u),
+                SMatrix::<f64, 1, 1>::new(a),
+                Vector1::new(1.0),
+            )
         }
         fn running_cost(&self, _k: usize, _x: &Vector1<f64>, u: &Vector1<f64>) -> f64 {
             0.01 * u[0] * u[0]
         }
-        fn running_expansion(&self, k: usize, x: &Vector1<f64>, u: &Vector1<f64>) -> RunningExpansion<1, 1> {
+        fn running_expansion(
+            &self,
+            k: usize,
+            x: &Vector1<f64>,
+            u: &Vector1<f64>,
+        ) -> RunningExpansion<1, 1> {
             RunningExpansion {
                 l: self.running_cost(k, x, u),
                 lx: Vector1::zeros(),
@@ -1421,23 +1707,44 @@ mod tests {
         let opts = IlqrOptions::default();
         let x0 = Vector1::zeros();
         let u0 = vec![Vector1::zeros(); 10];
-        let nan_step = Scalar { n: 10, nan_step: true, nan_jacobian: false, cliff: f64::INFINITY };
+        let nan_step = Scalar {
+            n: 10,
+            nan_step: true,
+            nan_jacobian: false,
+            cliff: f64::INFINITY,
+        };
         let sol = solve_allocating(&nan_step, &x0, &u0, &opts).unwrap();
         assert_eq!(sol.status, Status::NonFinite);
         assert_eq!(sol.iterations, 0);
         assert!(cost_gradient(&nan_step, &x0, &u0).is_err());
 
-        let nan_jac = Scalar { n: 10, nan_step: false, nan_jacobian: true, cliff: f64::INFINITY };
+        let nan_jac = Scalar {
+            n: 10,
+            nan_step: false,
+            nan_jacobian: true,
+            cliff: f64::INFINITY,
+        };
         let sol = solve_allocating(&nan_jac, &x0, &u0, &opts).unwrap();
         assert_eq!(sol.status, Status::NonFinite);
-        assert!(sol.gains.iter().all(|g| g[(0, 0)] == 0.0), "no NaN gains handed out");
+        assert!(
+            sol.gains.iter().all(|g| g[(0, 0)] == 0.0),
+            "no NaN gains handed out"
+        );
         assert!(sol.u.iter().all(|u| u[0] == 0.0));
 
         // Dynamics that blow up past x = 1.5 while the cost pulls x to 3: the line search
         // must reject the blown-up steps and still return a finite, improved trajectory.
-        let cliff = Scalar { n: 10, nan_step: false, nan_jacobian: false, cliff: 1.5 };
+        let cliff = Scalar {
+            n: 10,
+            nan_step: false,
+            nan_jacobian: false,
+            cliff: 1.5,
+        };
         let sol = solve_allocating(&cliff, &x0, &u0, &opts).unwrap();
-        println!("cliff: {:?} after {} iterations, cost {:.4}", sol.status, sol.iterations, sol.cost);
+        println!(
+            "cliff: {:?} after {} iterations, cost {:.4}",
+            sol.status, sol.iterations, sol.cost
+        );
         assert!(sol.cost.is_finite() && sol.cost < sol.cost_history[0]);
         assert!(sol.x.iter().all(|x| x[0].is_finite() && x[0] <= 1.5 + 10.0));
         assert!(sol.u.iter().all(|u| u[0].is_finite()));
@@ -1452,7 +1759,10 @@ mod tests {
         let opts = IlqrOptions::default();
         let x0 = Vector2::new(1.0, 0.0);
         let short = vec![Vector1::zeros(); p.n - 1];
-        assert!(matches!(solve_allocating(&p, &x0, &short, &opts), Err(RegenError::InvalidInput(_))));
+        assert!(matches!(
+            solve_allocating(&p, &x0, &short, &opts),
+            Err(RegenError::InvalidInput(_))
+        ));
         assert!(cost_gradient(&p, &x0, &short).is_err());
         let good = vec![Vector1::zeros(); p.n];
         assert!(solve_allocating(&p, &Vector2::new(f64::NAN, 0.0), &good, &opts).is_err());
@@ -1463,11 +1773,20 @@ mod tests {
         bad_bounds.lo[0] = 1.0;
         bad_bounds.hi[0] = -1.0;
         assert!(solve_allocating(&bad_bounds, &x0, &good, &opts).is_err());
-        let bad_opts = IlqrOptions { mu_factor: 1.0, ..IlqrOptions::default() };
+        let bad_opts = IlqrOptions {
+            mu_factor: 1.0,
+            ..IlqrOptions::default()
+        };
         assert!(solve_allocating(&p, &x0, &good, &bad_opts).is_err());
-        let bad_opts = IlqrOptions { line_search_steps: vec![], ..IlqrOptions::default() };
+        let bad_opts = IlqrOptions {
+            line_search_steps: vec![],
+            ..IlqrOptions::default()
+        };
         assert!(solve_allocating(&p, &x0, &good, &bad_opts).is_err());
-        let empty = Lq { n: 0, ..double_integrator() };
+        let empty = Lq {
+            n: 0,
+            ..double_integrator()
+        };
         assert!(solve_allocating(&empty, &x0, &[], &opts).is_err());
     }
 
@@ -1476,15 +1795,35 @@ mod tests {
         let mut p = double_integrator();
         p.lo[0] = -0.5;
         p.hi[0] = 0.5;
-        let sol = solve_allocating(&p, &Vector2::new(1.0, 0.0), &vec![Vector1::new(7.0); p.n], &IlqrOptions::default())
-            .unwrap();
+        let sol = solve_allocating(
+            &p,
+            &Vector2::new(1.0, 0.0),
+            &vec![Vector1::new(7.0); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         assert!(sol.u.iter().all(|u| u[0].abs() <= 0.5));
         assert!(sol.status.is_converged(), "{}", sol.status);
-        assert_eq!(Status::LineSearchFailed.to_string(), Status::LineSearchFailed.message());
-        let one = IlqrOptions { max_iterations: 0, ..IlqrOptions::default() };
-        let sol = solve_allocating(&p, &Vector2::new(1.0, 0.0), &vec![Vector1::new(7.0); p.n], &one).unwrap();
+        assert_eq!(
+            Status::LineSearchFailed.to_string(),
+            Status::LineSearchFailed.message()
+        );
+        let one = IlqrOptions {
+            max_iterations: 0,
+            ..IlqrOptions::default()
+        };
+        let sol = solve_allocating(
+            &p,
+            &Vector2::new(1.0, 0.0),
+            &vec![Vector1::new(7.0); p.n],
+            &one,
+        )
+        .unwrap();
         assert_eq!(sol.status, Status::IterationLimit);
-        assert!(sol.u.iter().all(|u| u[0] == 0.5), "the clamped warm start comes back");
+        assert!(
+            sol.u.iter().all(|u| u[0] == 0.5),
+            "the clamped warm start comes back"
+        );
     }
 
     #[test]
@@ -1496,10 +1835,23 @@ mod tests {
         assert_eq!(clamp(&Vector1::new(-0.9999999), &lo, &hi)[0], -0.9999999);
         // Without the snap this swing-up stalled an ulp off the bound at k = 66, with a
         // projected gradient of 7e-3, and ended in `LineSearchFailed`.
-        let p = Pendulum { dt: 0.05, n: 200, u_max: 1.0 };
-        let sol =
-            solve_allocating(&p, &Vector2::zeros(), &vec![Vector1::zeros(); p.n], &IlqrOptions::default()).unwrap();
+        let p = Pendulum {
+            dt: 0.05,
+            n: 200,
+            u_max: 1.0,
+        };
+        let sol = solve_allocating(
+            &p,
+            &Vector2::zeros(),
+            &vec![Vector1::zeros(); p.n],
+            &IlqrOptions::default(),
+        )
+        .unwrap();
         assert_eq!(sol.status, Status::Converged);
-        assert!(sol.projected_gradient_norm < 1e-6, "{}", sol.projected_gradient_norm);
+        assert!(
+            sol.projected_gradient_norm < 1e-6,
+            "{}",
+            sol.projected_gradient_norm
+        );
     }
 }

@@ -8,8 +8,8 @@ use nalgebra::{SMatrix, SVector};
 
 use super::{Dynamics, EnergyFlows};
 use crate::damping::{Coefficients, DampingModule};
+use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
 use crate::integrator::Rk4;
-use crate::error::{Result, RegenError, check_finite, check_non_negative, check_positive};
 
 pub type State = SVector<f64, 6>;
 pub type Control = SVector<f64, 3>;
@@ -209,7 +209,10 @@ impl Dynamics<6, 3> for Maccepa {
         let mut ou = SMatrix::<f64, 6, 3>::zeros();
         for j in 0..6 {
             ox[(0, j)] = sx[(1, j)];
-            ox[(1, j)] = row[0] * sx[(0, j)] + row[1] * sx[(1, j)] + row[2] * sx[(2, j)] + row[3] * sx[(3, j)];
+            ox[(1, j)] = row[0] * sx[(0, j)]
+                + row[1] * sx[(1, j)]
+                + row[2] * sx[(2, j)]
+                + row[3] * sx[(3, j)];
             ox[(2, j)] = sx[(4, j)];
             ox[(3, j)] = sx[(5, j)];
             ox[(4, j)] = -beta2 * sx[(2, j)] - 2.0 * beta * sx[(4, j)];
@@ -217,7 +220,10 @@ impl Dynamics<6, 3> for Maccepa {
         }
         for j in 0..3 {
             ou[(0, j)] = su[(1, j)];
-            ou[(1, j)] = row[0] * su[(0, j)] + row[1] * su[(1, j)] + row[2] * su[(2, j)] + row[3] * su[(3, j)];
+            ou[(1, j)] = row[0] * su[(0, j)]
+                + row[1] * su[(1, j)]
+                + row[2] * su[(2, j)]
+                + row[3] * su[(3, j)];
             ou[(2, j)] = su[(4, j)];
             ou[(3, j)] = su[(5, j)];
             ou[(4, j)] = -beta2 * su[(2, j)] - 2.0 * beta * su[(4, j)];
@@ -256,7 +262,12 @@ impl Dynamics<6, 3> for Maccepa {
     /// only the joint rows `(q, q̇)` are dense (9 columns). The damper's coefficients are
     /// evaluated once per interval.
     #[inline]
-    fn rk4_step_linearized(&self, rk4: &Rk4, x: &State, u: &Control) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+    fn rk4_step_linearized(
+        &self,
+        rk4: &Rk4,
+        x: &State,
+        u: &Control,
+    ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
         let h = rk4.h();
         let c = self.damper.coefficients(u[2]);
         let mut x = *x;
@@ -278,7 +289,8 @@ impl Dynamics<6, 3> for Maccepa {
             let (x4, jq4, jw4, st4, so4) = Self::stage_point(&x, &jq, &jw, &st, &so, &s3, h);
             let s4 = self.stage_tangent(&x4, u, &c, &jq4, &jw4, &st4, &so4);
             x += (s1.f + (s2.f + s3.f) * 2.0 + s4.f) * w;
-            let comb = |a: f64, k1: f64, k2: f64, k3: f64, k4: f64| a + (k1 + (k2 + k3) * 2.0 + k4) * w;
+            let comb =
+                |a: f64, k1: f64, k2: f64, k3: f64, k4: f64| a + (k1 + (k2 + k3) * 2.0 + k4) * w;
             for j in 0..9 {
                 jq[j] = comb(jq[j], s1.jq[j], s2.jq[j], s3.jq[j], s4.jq[j]);
                 jw[j] = comb(jw[j], s1.jw[j], s2.jw[j], s3.jw[j], s4.jw[j]);
@@ -349,7 +361,14 @@ impl Dynamics<6, 3> for Maccepa {
         u: &Control,
         right: [bool; 3],
     ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
-        let model = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+        let model = if right[2] {
+            Self {
+                damper: self.damper.with_right_derivatives(),
+                ..*self
+            }
+        } else {
+            *self
+        };
         model.rk4_step_linearized(rk4, x, u)
     }
 }
@@ -429,7 +448,12 @@ impl Maccepa {
             beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
             beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
         );
-        let row = [-sp.stiffness * inv, -(c.d + p.friction) * inv, sp.stiffness * inv, sp.torque_theta2 * inv];
+        let row = [
+            -sp.stiffness * inv,
+            -(c.d + p.friction) * inv,
+            sp.stiffness * inv,
+            sp.torque_theta2 * inv,
+        ];
         // Joint rows: q̇ row is jw; q̈ row is row · (jq, jw, ∂θ1, ∂θ2), where the servo
         // sensitivities are st in the columns of their own servo and zero elsewhere.
         let mut kw = [0.0; 9];
@@ -447,7 +471,13 @@ impl Maccepa {
             -beta2 * st[1] - 2.0 * beta * so[1],
             -beta2 * st[2] - 2.0 * beta * so[2] + beta2,
         ];
-        StageTangent { f, jq: *jw, jw: kw, st: *so, so: ko }
+        StageTangent {
+            f,
+            jq: *jw,
+            jw: kw,
+            st: *so,
+            so: ko,
+        }
     }
 
     /// `f`, the dense row `∂q̈/∂(q, q̇, θ1, θ2)` and `∂q̈/∂u3`.
@@ -466,13 +496,26 @@ impl Maccepa {
             beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
             beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
         );
-        let row = [-sp.stiffness * inv, -(c.d + p.friction) * inv, sp.stiffness * inv, sp.torque_theta2 * inv];
+        let row = [
+            -sp.stiffness * inv,
+            -(c.d + p.friction) * inv,
+            sp.stiffness * inv,
+            sp.torque_theta2 * inv,
+        ];
         (f, row, -c.d_u * x[1] * inv)
     }
 }
 
 impl EnergyFlows<6, 3, 7> for Maccepa {
-    const NAMES: [&'static str; 7] = ["P_in1", "P_in2", "P_in_pos", "P_out", "P_rege", "P_damper", "P_friction"];
+    const NAMES: [&'static str; 7] = [
+        "P_in1",
+        "P_in2",
+        "P_in_pos",
+        "P_out",
+        "P_rege",
+        "P_damper",
+        "P_friction",
+    ];
 
     #[inline]
     fn powers(&self, x: &State, u: &Control) -> SVector<f64, 7> {

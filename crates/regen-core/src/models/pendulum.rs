@@ -6,8 +6,8 @@ use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 
 use super::{Dynamics, EnergyFlows};
 use crate::damping::DampingModule;
-use crate::integrator::Rk4;
 use crate::error::{Result, check_non_negative, check_positive};
+use crate::integrator::Rk4;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PendulumParams {
@@ -24,7 +24,12 @@ pub struct PendulumParams {
 impl Default for PendulumParams {
     /// The paper's §IV values.
     fn default() -> Self {
-        Self { m: 1.0, l: 1.0, b: 0.01, k_max: 200.0 }
+        Self {
+            m: 1.0,
+            l: 1.0,
+            b: 0.01,
+            k_max: 200.0,
+        }
     }
 }
 
@@ -80,13 +85,20 @@ impl Dynamics<2, 3> for Pendulum {
     }
 
     #[inline]
-    fn linearize(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 3>) {
+    fn linearize(
+        &self,
+        x: &Vector2<f64>,
+        u: &Vector3<f64>,
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 3>) {
         let c = self.damper.coefficients(u[2]);
         let inv = 1.0 / self.inertia();
         let k = self.stiffness(u);
         // `f` exactly as `derivative` computes it, so that RK4's linearised step returns the
         // plain step's state.
-        let f = Vector2::new(x[1], (k * (u[0] - x[0]) - (self.params.b + c.d) * x[1]) / self.inertia());
+        let f = Vector2::new(
+            x[1],
+            (k * (u[0] - x[0]) - (self.params.b + c.d) * x[1]) / self.inertia(),
+        );
         let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -k * inv, -(self.params.b + c.d) * inv);
         let b = SMatrix::<f64, 2, 3>::new(
             0.0,
@@ -159,7 +171,14 @@ impl Dynamics<2, 3> for Pendulum {
         u: &Vector3<f64>,
         right: [bool; 3],
     ) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 3>) {
-        let model = if right[2] { Self { damper: self.damper.with_right_derivatives(), ..*self } } else { *self };
+        let model = if right[2] {
+            Self {
+                damper: self.damper.with_right_derivatives(),
+                ..*self
+            }
+        } else {
+            *self
+        };
         model.rk4_step_linearized(rk4, x, u)
     }
 }
@@ -171,7 +190,12 @@ impl EnergyFlows<2, 3, 4> for Pendulum {
     fn powers(&self, x: &Vector2<f64>, u: &Vector3<f64>) -> SVector<f64, 4> {
         let c = self.damper.coefficients(u[2]);
         let w2 = x[1] * x[1];
-        SVector::<f64, 4>::new(self.spring_torque(x, u) * x[1], c.p0 * w2, c.d * w2, self.params.b * w2)
+        SVector::<f64, 4>::new(
+            self.spring_torque(x, u) * x[1],
+            c.p0 * w2,
+            c.d * w2,
+            self.params.b * w2,
+        )
     }
 }
 
