@@ -436,24 +436,9 @@ impl Maccepa {
         st: &[f64; 3],
         so: &[f64; 3],
     ) -> StageTangent {
-        let p = &self.params;
-        let sp = self.spring_at(x);
-        let inv = 1.0 / p.inertia;
-        let (beta, beta2) = (p.beta, p.beta * p.beta);
-        let f = State::new(
-            x[1],
-            (sp.torque - (c.d + p.friction) * x[1] - p.tau_ext) * inv,
-            x[4],
-            x[5],
-            beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
-            beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
-        );
-        let row = [
-            -sp.stiffness * inv,
-            -(c.d + p.friction) * inv,
-            sp.stiffness * inv,
-            sp.torque_theta2 * inv,
-        ];
+        let (f, row) = self.joint_row_with(x, u, c);
+        let (beta, beta2) = (self.params.beta, self.params.beta * self.params.beta);
+        let inv = 1.0 / self.params.inertia;
         // Joint rows: q̇ row is jw; q̈ row is row · (jq, jw, ∂θ1, ∂θ2), where the servo
         // sensitivities are st in the columns of their own servo and zero elsewhere.
         let mut kw = [0.0; 9];
@@ -483,9 +468,17 @@ impl Maccepa {
     /// `f`, the dense row `∂q̈/∂(q, q̇, θ1, θ2)` and `∂q̈/∂u3`.
     #[inline]
     fn joint_row(&self, x: &State, u: &Control) -> (State, [f64; 4], f64) {
+        let c = self.damper.coefficients(u[2]);
+        let (f, row) = self.joint_row_with(x, u, &c);
+        (f, row, -c.d_u * x[1] * (1.0 / self.params.inertia))
+    }
+
+    /// `f` and the dense row `∂q̈/∂(q, q̇, θ1, θ2)` for given damper coefficients (the RK4
+    /// hooks evaluate the damper once per interval, the control being held).
+    #[inline(always)]
+    fn joint_row_with(&self, x: &State, u: &Control, c: &Coefficients) -> (State, [f64; 4]) {
         let p = &self.params;
         let sp = self.spring_at(x);
-        let c = self.damper.coefficients(u[2]);
         let inv = 1.0 / p.inertia;
         let (beta, beta2) = (p.beta, p.beta * p.beta);
         let f = State::new(
@@ -502,7 +495,7 @@ impl Maccepa {
             sp.stiffness * inv,
             sp.torque_theta2 * inv,
         ];
-        (f, row, -c.d_u * x[1] * inv)
+        (f, row)
     }
 }
 
