@@ -11,6 +11,8 @@ import numpy.typing as npt
 
 __version__: str
 BUILD_PROFILE: str
+GIT_SHA: str
+GIT_DIRTY: bool | None
 
 _F64 = npt.NDArray[np.float64]
 

@@ -7,7 +7,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -112,16 +111,6 @@ def transaction(out: Path) -> Iterator[Transaction]:
     tx.commit()
 
 
-def write_csv(df: Any, target: Path) -> None:
-    with atomic_path(target) as tmp:
-        df.to_csv(tmp, index=False)
-
-
-def write_json(obj: Any, target: Path) -> None:
-    with atomic_path(target) as tmp:
-        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
-
-
 def _jsonable(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
@@ -131,19 +120,8 @@ def _jsonable(value: Any) -> Any:
 
 
 def _git_state() -> dict[str, Any]:
-    root = Path(__file__).resolve().parents[2]
-    try:
-        sha = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
-        ).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                ["git", "-C", str(root), "status", "--porcelain"], capture_output=True, text=True, timeout=5, check=True
-            ).stdout.strip()
-        )
-        return {"git_sha": sha, "git_dirty": dirty}
-    except (OSError, subprocess.SubprocessError):
-        return {"git_sha": None, "git_dirty": None}
+    """The commit the extension was built from (recorded at build time)."""
+    return {"git_sha": _core.GIT_SHA or None, "git_dirty": _core.GIT_DIRTY}
 
 
 def metadata(command: str, parameters: dict[str, Any], seed: int | None, started: _dt.datetime) -> dict[str, Any]:

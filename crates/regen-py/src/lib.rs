@@ -19,5 +19,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
             "release"
         },
     )?;
+    // The commit the extension was built from ("" when built outside a git checkout).
+    m.add("GIT_SHA", env!("REGEN_GIT_SHA"))?;
+    let dirty = match env!("REGEN_GIT_DIRTY") {
+        "true" => Some(true),
+        "false" => Some(false),
+        _ => None,
+    };
+    m.add("GIT_DIRTY", dirty)?;
     functions::register(m)
 }
