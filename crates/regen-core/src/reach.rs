@@ -213,6 +213,11 @@ impl ReachSetup {
         target: f64,
         workspace: &mut Workspace<6, 3>,
     ) -> Result<HomotopySolution<6, 3>> {
+        if !target.is_finite() {
+            return Err(RegenError::NonFinite("target".into()));
+        }
+        // Building the exact problem validates the set-up, so the smoothed ones below build too.
+        self.problem(condition, target, 0.0)?;
         let u_init = self.initial_controls(condition, target)?;
         // With fixed damping the kink is never visited: one exact solve suffices.
         let schedule: &[f64] = if condition.varies_damping() {
@@ -223,7 +228,7 @@ impl ReachSetup {
         solve_homotopy(
             |eps| {
                 self.problem(condition, target, eps)
-                    .expect("validated set-up")
+                    .expect("the exact problem built, so this one does")
             },
             schedule,
             x,
