@@ -270,23 +270,19 @@ impl DampingModule {
     /// Duty cycles of the load switch (`D_r`) and the short switch (`D_d`) for command `u`.
     pub fn duty_cycles(&self, u: f64) -> DutyCycles {
         let u = u.clamp(0.0, 1.0);
+        let hybrid = |u: f64| {
+            let (d_r, d_d) = self.hybrid_duties(u, 0.0, false);
+            // `(1 − u_r)·1/(1 − u_r)` can round to 1 + ε: a duty cycle is a fraction of time.
+            DutyCycles {
+                d_r: d_r[0].clamp(0.0, 1.0),
+                d_d: d_d[0].clamp(0.0, 1.0),
+            }
+        };
         match self.scheme {
             Scheme::Dynamic => DutyCycles { d_r: 0.0, d_d: u },
             Scheme::Regenerative => DutyCycles { d_r: u, d_d: 0.0 },
-            Scheme::Hybrid => {
-                let (d_r, d_d) = self.hybrid_duties(u, 0.0, false);
-                DutyCycles {
-                    d_r: d_r[0],
-                    d_d: d_d[0],
-                }
-            }
-            Scheme::Fixed { d } => {
-                let (d_r, d_d) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
-                DutyCycles {
-                    d_r: d_r[0],
-                    d_d: d_d[0],
-                }
-            }
+            Scheme::Hybrid => hybrid(u),
+            Scheme::Fixed { d } => hybrid(self.hybrid_command_for(d)),
         }
     }
 
