@@ -119,3 +119,22 @@ def test_bad_reach_input(tmp_path):
     assert r.exit_code == 2
     r = runner.invoke(app, ["reach", "--s-min", "1.2", *SMALL, "--out", str(tmp_path / "x")])
     assert r.exit_code == 1 and "s_min" in r.output
+
+
+def test_feedback_execution_on_a_mismatched_plant(tmp_path):
+    cfgfile = tmp_path / "heavy.toml"
+    cfgfile.write_text("[execution.plant]\ninertia = 0.0045\n[targets]\ntrials = 1\nper_trial = 3\n")
+    finals = {}
+    for mode in ("--open-loop", "--feedback"):
+        out = tmp_path / mode.strip("-")
+        r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(cfgfile), mode, "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        finals[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")["final_error"].sum()
+        meta = json.loads((out / "reach_VSVD.json").read_text())
+        assert meta["parameters"]["config"]["execution"]["plant"] == {"inertia": 0.0045}
+        assert meta["parameters"]["config"]["execution"]["feedback"] == (mode == "--feedback")
+    assert finals["--feedback"] < 0.2 * finals["--open-loop"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[execution.plant]\nmass = 1.0\n")
+    r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(bad), "--out", str(tmp_path / "bad")])
+    assert r.exit_code == 1 and "execution.plant" in r.output

@@ -12,6 +12,7 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from . import __version__
@@ -57,13 +58,13 @@ def _handle_errors(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except Cancelled as exc:
-            err.print(f"[yellow]interrupted:[/] {exc}")
+            err.print(f"[yellow]interrupted:[/] {escape(str(exc))}")
             raise typer.Exit(130) from None
         except KeyboardInterrupt:
             err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
             raise typer.Exit(130) from None
         except (RegenError, ValueError, OSError) as exc:
-            err.print(f"[red]error:[/] {exc}")
+            err.print(f"[red]error:[/] {escape(str(exc))}")
             raise typer.Exit(1) from None
 
     return wrapper  # type: ignore[return-value]
@@ -193,6 +194,13 @@ def reach(
         Path | None,
         typer.Option("--targets-file", exists=True, dir_okay=False, help="Replay targets (trial, movement, target)."),
     ] = None,
+    feedback: Annotated[
+        bool | None,
+        typer.Option(
+            "--feedback/--open-loop",
+            help="Track plans with iLQR's feedback gains, or play them open loop as the paper (config: open loop).",
+        ),
+    ] = None,
     jobs: JobsOption = 0,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
@@ -205,7 +213,11 @@ def reach(
     from . import reach as rc
     from .results import prepare_output_dir
 
-    cfg = rc.ReachConfig.load(config).with_targets(trials=trials, per_trial=targets, seed=seed, s_min=s_min)
+    cfg = (
+        rc.ReachConfig.load(config)
+        .with_targets(trials=trials, per_trial=targets, seed=seed, s_min=s_min)
+        .with_execution(feedback=feedback)
+    )
     out = prepare_output_dir(out)
     tdf = rc.read_targets(targets_file) if targets_file is not None else rc.draw_targets(cfg)
     rc.write_targets(tdf, out, cfg, source=str(targets_file) if targets_file is not None else "drawn")
@@ -244,7 +256,14 @@ def report(
 
     out = prepare_output_dir(out)
     path = rep.build(
-        out, trials=trials, per_trial=targets, seed=seed, jobs=jobs, force=force, progress=_progress, log=err.print
+        out,
+        trials=trials,
+        per_trial=targets,
+        seed=seed,
+        jobs=jobs,
+        force=force,
+        progress=_progress,
+        log=lambda m: err.print(m, markup=False),
     )
     typer.echo(path)
 

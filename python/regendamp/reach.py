@@ -86,6 +86,30 @@ class TargetConfig:
 
 
 @dataclass(frozen=True)
+class ExecutionConfig:
+    """How plans run. The paper: open loop on the planning model. `plant` holds fields of
+    `[plant]` that differ on the plant the movements run on (model error); `feedback`
+    tracks each plan with iLQR's gains, `u = clamp(u* + K (x − x*))`."""
+
+    feedback: bool = False
+    plant: dict[str, float] = field(default_factory=dict)
+
+    def plant_params(self, model: MaccepaParams) -> MaccepaParams | None:
+        if not self.plant:
+            return None
+        known = [f.name for f in dataclasses.fields(MaccepaParams)]
+        unknown = sorted(set(self.plant) - set(known))
+        if unknown:
+            raise ConfigError(f"unknown key(s) in [execution.plant]: {', '.join(unknown)}; known: {', '.join(known)}")
+        values = {}
+        for k, v in self.plant.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ConfigError(f"execution.plant.{k}: expected a number, got {v!r}")
+            values[k] = float(v)
+        return dataclasses.replace(model, **values)
+
+
+@dataclass(frozen=True)
 class ReachConfig:
     plant: MaccepaParams = field(default_factory=MaccepaParams)
     damper: ReachDamper = field(default_factory=ReachDamper)
@@ -96,10 +120,16 @@ class ReachConfig:
     targets: TargetConfig = field(default_factory=TargetConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
 
     @classmethod
     def load(cls, path: Path | None = None) -> ReachConfig:
         return load(cls, path, "reach")
+
+    def with_execution(self, feedback: bool | None = None) -> ReachConfig:
+        if feedback is None:
+            return self
+        return dataclasses.replace(self, execution=dataclasses.replace(self.execution, feedback=feedback))
 
     def with_targets(self, **changes: Any) -> ReachConfig:
         changes = {k: v for k, v in changes.items() if v is not None}
@@ -130,7 +160,13 @@ class ReachConfig:
             "settle_acceleration": self.metrics.settle_acceleration,
             "solver": self.solver.core_options(),
             "smoothing": list(self.solver.smoothing),
+            "feedback": self.execution.feedback,
+            "execution_plant": _asdict_or_none(self.execution.plant_params(self.plant)),
         }
+
+
+def _asdict_or_none(p: MaccepaParams | None) -> dict[str, float] | None:
+    return None if p is None else dataclasses.asdict(p)
 
 
 def check_condition(name: str) -> str:

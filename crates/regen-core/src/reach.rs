@@ -16,7 +16,7 @@ use crate::integrator::Rk4;
 use crate::metrics::{overshoot, settling_index};
 use crate::models::maccepa::{Maccepa, MaccepaParams, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp, solve_homotopy};
-use crate::simulate::{Trajectory, control_at, simulate};
+use crate::simulate::{Trajectory, control_at, simulate, simulate_policy};
 
 /// Which impedance channels the planner may vary (paper §V-C).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -86,6 +86,19 @@ pub struct ReachSetup {
     pub settle_acceleration: f64,
     pub solver: IlqrOptions,
     pub smoothing: Vec<f64>,
+    /// How plans are executed (the paper: open loop on the planning model).
+    pub execution: Execution,
+}
+
+/// How a planned movement is executed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Execution {
+    /// The plant the plans run on; `None` = the planning model itself. A different plant
+    /// (a heavier link, a weaker spring, …) measures how the strategies stand model error.
+    pub plant: Option<MaccepaParams>,
+    /// Track the plan with iLQR's feedback gains, `u = clamp(u* + K (x − x*))`, instead of
+    /// playing the controls open loop. With the planning model as plant both are the same.
+    pub feedback: bool,
 }
 
 impl Default for ReachSetup {
@@ -120,6 +133,10 @@ impl Default for ReachSetup {
             settle_acceleration: 0.015,
             solver: IlqrOptions::default(),
             smoothing: vec![0.0],
+            execution: Execution {
+                plant: None,
+                feedback: false,
+            },
         }
     }
 }
@@ -127,6 +144,9 @@ impl Default for ReachSetup {
 impl ReachSetup {
     pub fn validate(&self) -> Result<()> {
         self.plant.validate()?;
+        if let Some(p) = &self.execution.plant {
+            p.validate()?;
+        }
         Rk4::new(self.dt, self.substeps)?;
         if self.steps == 0 {
             return Err(RegenError::InvalidParameter {
@@ -251,7 +271,8 @@ pub struct Movement {
     pub e_in_pos: f64,
     pub e_rege: f64,
     pub final_error: f64,
-    /// Cost of the executed controls on the exact problem.
+    /// The planning problem's cost of the executed states and controls (on the plant the
+    /// movement ran on, which is the planning model unless `Execution::plant` is set).
     pub cost: f64,
     pub iterations: usize,
     pub status: Status,
@@ -277,8 +298,20 @@ pub fn run_movement(
     let plan = setup.plan(condition, x, target, workspace)?;
     let solve_ms = started.elapsed().as_secs_f64() * 1e3;
     let exact = setup.problem(condition, target, 0.0)?;
-    let u = plan.solution.u;
-    let traj = simulate(&exact.model, &exact.rk4, x, &u)?;
+    let plant = match setup.execution.plant {
+        Some(p) => Maccepa::new(p, exact.model.damper)?,
+        None => exact.model,
+    };
+    let sol = &plan.solution;
+    let traj = if setup.execution.feedback {
+        let bounds = exact.bounds;
+        simulate_policy(&plant, &exact.rk4, x, sol.u.len(), |k, xk| {
+            bounds.clamp(&(sol.u[k] + sol.gains[k] * (xk - sol.x[k])))
+        })?
+    } else {
+        simulate(&plant, &exact.rk4, x, &sol.u)?
+    };
+    let u = traj.controls.clone();
     let cost = (0..u.len())
         .map(|k| exact.running_cost(k, &traj.states[k], &u[k]))
         .sum::<f64>()
@@ -287,7 +320,7 @@ pub fn run_movement(
         .states
         .iter()
         .enumerate()
-        .map(|(k, x)| exact.model.observe(x, &control_at(&u, k)))
+        .map(|(k, x)| plant.observe(x, &control_at(&u, k)))
         .collect();
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
     let qdot: Vec<f64> = traj.states.iter().map(|x| x[1]).collect();

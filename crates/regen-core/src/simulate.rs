@@ -88,6 +88,52 @@ where
     })
 }
 
+/// Simulate `steps` intervals from `x0` under a policy `u_k = policy(k, x_k)` (feedback
+/// execution); the controls actually applied are recorded in the trajectory.
+pub fn simulate_policy<M, const NX: usize, const NU: usize, const NQ: usize>(
+    model: &M,
+    rk4: &Rk4,
+    x0: &SVector<f64, NX>,
+    steps: usize,
+    mut policy: impl FnMut(usize, &SVector<f64, NX>) -> SVector<f64, NU>,
+) -> Result<Trajectory<NX, NU, NQ>>
+where
+    M: EnergyFlows<NX, NU, NQ>,
+{
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(RegenError::NonFinite("initial state".into()));
+    }
+    let mut states = Vec::with_capacity(steps + 1);
+    let mut controls = Vec::with_capacity(steps);
+    let mut energies = Vec::with_capacity(steps + 1);
+    states.push(*x0);
+    energies.push(SVector::<f64, NQ>::zeros());
+    let mut x = *x0;
+    let mut e = SVector::<f64, NQ>::zeros();
+    for k in 0..steps {
+        let u = policy(k, &x);
+        let (xn, de) = rk4.step_with_energy(model, &x, &u);
+        if u.iter()
+            .chain(xn.iter())
+            .chain(de.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(RegenError::NonFinite(format!("state after step {k}")));
+        }
+        x = xn;
+        e += de;
+        states.push(x);
+        controls.push(u);
+        energies.push(e);
+    }
+    Ok(Trajectory {
+        states,
+        controls,
+        energies,
+        dt: rk4.dt,
+    })
+}
+
 /// The control applied at grid point `k` (the last point reuses the last control, as a
 /// zero-order hold that is still engaged at the end of the horizon).
 pub fn control_at<const NU: usize>(controls: &[SVector<f64, NU>], k: usize) -> SVector<f64, NU> {

@@ -213,3 +213,56 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
     );
     assert_eq!(e_right, e, "the reach cost has no kink");
 }
+
+#[test]
+fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
+    use regen_core::models::maccepa::MaccepaParams;
+    use regen_core::reach::Execution;
+    let targets = vec![vec![0.9, -0.6, 0.3]];
+    let run = |execution: Execution| {
+        let s = ReachSetup {
+            execution,
+            ..setup()
+        };
+        run_trials(&s, Condition::Vsvd, &targets, 1, None)
+            .unwrap()
+            .remove(0)
+            .unwrap()
+    };
+    let open = run(Execution {
+        plant: None,
+        feedback: false,
+    });
+    // On the planning model itself, feedback changes nothing (x = x* along the plan).
+    let same = run(Execution {
+        plant: None,
+        feedback: true,
+    });
+    for (a, b) in open.iter().zip(&same) {
+        assert_eq!(a.trajectory.states, b.trajectory.states);
+    }
+    // A 25 % heavier link: open loop misses, the iLQR gains bring it back.
+    let heavy = Some(MaccepaParams {
+        inertia: 0.0045,
+        ..MaccepaParams::default()
+    });
+    let open_heavy = run(Execution {
+        plant: heavy,
+        feedback: false,
+    });
+    let fb_heavy = run(Execution {
+        plant: heavy,
+        feedback: true,
+    });
+    let err = |m: &[regen_core::reach::Movement]| m.iter().map(|m| m.final_error).sum::<f64>();
+    assert!(
+        err(&fb_heavy) < 0.2 * err(&open_heavy),
+        "{} vs {}",
+        err(&fb_heavy),
+        err(&open_heavy)
+    );
+    assert!(
+        err(&open_heavy) > 10.0 * err(&open),
+        "the mismatch must matter"
+    );
+}

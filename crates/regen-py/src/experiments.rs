@@ -13,7 +13,7 @@ use regen_core::circuit::{RigParams, run_circuit_test};
 use regen_core::ilqr::{IlqrOptions, Solution, Status, Workspace};
 use regen_core::models::maccepa::flow;
 use regen_core::pendulum_study::{CaseOutcome, PendulumCase, PendulumStudy, run_many};
-use regen_core::reach::{Condition, Movement, ReachSetup, RunControl, run_trials};
+use regen_core::reach::{Condition, Execution, Movement, ReachSetup, RunControl, run_trials};
 
 use crate::convert::{
     PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item, item_f64, matrix, rows,
@@ -241,6 +241,16 @@ fn reach_setup(d: &Bound<'_, PyDict>) -> PyResult<ReachSetup> {
         settle_acceleration: item_f64(d, "settle_acceleration")?,
         solver: solver_options(d.get_item("solver")?)?,
         smoothing: item(d, "smoothing")?,
+        execution: Execution {
+            plant: match d.get_item("execution_plant")? {
+                Some(p) if !p.is_none() => Some(p.extract::<PyMaccepaParams>()?.into()),
+                _ => None,
+            },
+            feedback: match d.get_item("feedback")? {
+                Some(v) => v.extract()?,
+                None => false,
+            },
+        },
     };
     setup.validate().py()?;
     Ok(setup)
