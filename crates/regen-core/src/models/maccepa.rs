@@ -328,9 +328,7 @@ impl Dynamics<6, 3> for Maccepa {
         [None, None, self.damper.damping_kink()]
     }
 
-    /// `u3` enters only through `d(u3)`, held over the interval (zero-order hold), so the
-    /// right-sided `∂x⁺/∂u3` is the left-sided one times `d′_right/d′_left`: a kink costs a
-    /// rescaled column instead of a second linearisation.
+    /// `u3` enters only through `d(u3)`: see [`super::damper_column_side`].
     #[inline]
     fn rk4_jacobian_u_side(
         &self,
@@ -343,14 +341,8 @@ impl Dynamics<6, 3> for Maccepa {
         if !right[2] {
             return *fu;
         }
-        match self.damper.kink_slope_ratio(u[2]) {
-            Some(ratio) => {
-                let mut fu = *fu;
-                fu.column_mut(2).scale_mut(ratio);
-                fu
-            }
-            None => self.rk4_step_linearized_side(rk4, x, u, right).2,
-        }
+        super::damper_column_side(&self.damper, u[2], fu)
+            .unwrap_or_else(|| self.rk4_step_linearized_side(rk4, x, u, right).2)
     }
 
     /// The same step with the damper's right-sided derivative at its kink.

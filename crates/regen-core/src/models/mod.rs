@@ -111,3 +111,21 @@ pub trait EnergyFlows<const NX: usize, const NU: usize, const NQ: usize>: Dynami
     const NAMES: [&'static str; NQ];
     fn powers(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NQ>;
 }
+
+/// The right-sided `∂x⁺/∂u` at the damper's kink for a model whose third control is the
+/// damping command: `u3` enters only through `d(u3)`, held over the interval (zero-order
+/// hold), so the right-sided column is the left-sided one times `d′_right/d′_left` — a
+/// kink costs a rescaled column instead of a second linearisation. `None` when the ratio
+/// is not defined (the caller then linearises again).
+#[inline]
+pub(crate) fn damper_column_side<const NX: usize>(
+    damper: &crate::damping::DampingModule,
+    u3: f64,
+    fu: &SMatrix<f64, NX, 3>,
+) -> Option<SMatrix<f64, NX, 3>> {
+    damper.kink_slope_ratio(u3).map(|ratio| {
+        let mut fu = *fu;
+        fu.column_mut(2).scale_mut(ratio);
+        fu
+    })
+}
