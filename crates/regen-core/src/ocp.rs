@@ -10,6 +10,7 @@ use crate::ilqr::{
 };
 use crate::integrator::Rk4;
 use crate::models::Dynamics;
+use crate::simulate::Trajectory;
 
 /// A running cost `l(x, u)` (per unit time) and a terminal cost `φ(x)`, with analytic
 /// second-order expansions.
@@ -215,6 +216,25 @@ impl<M, C, const NU: usize> Ocp<M, C, NU> {
             luu: e.luu * dt,
             lux: e.lux * dt,
         }
+    }
+}
+
+impl<M, C, const NU: usize> Ocp<M, C, NU> {
+    /// The problem's cost of an executed trajectory (`x_0 … x_N`, `u_0 … u_{N−1}`), e.g.
+    /// of a plan played on the plant; the same sum as the solver's.
+    pub fn trajectory_cost<const NX: usize, const NQ: usize>(
+        &self,
+        traj: &Trajectory<NX, NU, NQ>,
+    ) -> f64
+    where
+        Self: Problem<NX, NU>,
+    {
+        traj.controls
+            .iter()
+            .enumerate()
+            .map(|(k, u)| self.running_cost(k, &traj.states[k], u))
+            .sum::<f64>()
+            + self.terminal_cost(&traj.final_state())
     }
 }
 

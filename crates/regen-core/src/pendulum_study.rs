@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use crate::costs::PendulumCost;
 use crate::damping::{DampingModule, Scheme, SwitchOver};
 use crate::error::{RegenError, Result, check_positive};
-use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
+use crate::ilqr::{IlqrOptions, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::settling_index;
 use crate::models::pendulum::{Pendulum, PendulumParams, flow};
@@ -280,10 +280,7 @@ impl PendulumStudy {
         let hs = best.expect("at least one start");
         let sol = hs.solution;
         let traj = simulate(&exact.model, &exact.rk4, &x0, &sol.u)?;
-        let cost: f64 = (0..n)
-            .map(|k| exact.running_cost(k, &traj.states[k], &sol.u[k]))
-            .sum::<f64>()
-            + exact.terminal_cost(&traj.final_state());
+        let cost = exact.trajectory_cost(&traj);
         let obs: Vec<_> = traj
             .states
             .iter()

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::costs::ReachCost;
 use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use crate::error::{RegenError, Result, check_non_negative};
-use crate::ilqr::{IlqrOptions, Problem, Status, Workspace};
+use crate::ilqr::{IlqrOptions, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::{overshoot, settling_index};
 use crate::models::maccepa::{Maccepa, MaccepaParams, State, flow};
@@ -311,16 +311,13 @@ pub fn run_movement(
     } else {
         simulate(&plant, &exact.rk4, x, &sol.u)?
     };
-    let u = traj.controls.clone();
-    let cost = (0..u.len())
-        .map(|k| exact.running_cost(k, &traj.states[k], &u[k]))
-        .sum::<f64>()
-        + exact.terminal_cost(&traj.final_state());
+    let cost = exact.trajectory_cost(&traj);
+    let u = &traj.controls;
     let obs: Vec<_> = traj
         .states
         .iter()
         .enumerate()
-        .map(|(k, x)| plant.observe(x, &control_at(&u, k)))
+        .map(|(k, x)| plant.observe(x, &control_at(u, k)))
         .collect();
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
     let qdot: Vec<f64> = traj.states.iter().map(|x| x[1]).collect();
