@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use regen_core::ilqr::{self, IlqrOptions, Workspace};
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::State;
-use regen_core::pendulum_study::{PendulumCase, PendulumStudy};
+use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup};
 
 fn reach(c: &mut Criterion) {
@@ -20,8 +20,8 @@ fn reach(c: &mut Criterion) {
     let target = FRAC_PI_3;
     let mut group = c.benchmark_group("reach_plan");
     for cond in [Condition::Vsvd, Condition::Fsvd, Condition::Vsfd] {
-        let mut ws = Workspace::new(setup.steps);
-        let sol = setup.plan(cond, &setup.x0, target, &mut ws).unwrap();
+        let mut ws = Workspace::new(setup.task.steps);
+        let sol = setup.plan(cond, &setup.x0(), target, &mut ws).unwrap();
         eprintln!(
             "{}: {:?}, {} iterations, cost {:.12e}",
             cond.name(),
@@ -32,7 +32,7 @@ fn reach(c: &mut Criterion) {
         group.bench_function(cond.name(), |b| {
             b.iter(|| {
                 setup
-                    .plan(cond, black_box(&setup.x0), black_box(target), &mut ws)
+                    .plan(cond, black_box(&setup.x0()), black_box(target), &mut ws)
                     .unwrap()
             })
         });
@@ -41,7 +41,7 @@ fn reach(c: &mut Criterion) {
 }
 
 fn pendulum(c: &mut Criterion) {
-    let study = PendulumStudy::default();
+    let study = PendulumSetup::default();
     c.bench_function("pendulum_hybrid", |b| {
         b.iter(|| study.run(black_box(PendulumCase::Hybrid)).unwrap())
     });
@@ -50,7 +50,7 @@ fn pendulum(c: &mut Criterion) {
 fn step_linearized(c: &mut Criterion) {
     let setup = ReachSetup::default();
     let problem = setup.problem(Condition::Vsvd, FRAC_PI_3, 0.0).unwrap();
-    let rk4 = Rk4::new(setup.dt, setup.substeps).unwrap();
+    let rk4 = Rk4::new(setup.task.dt, setup.task.substeps).unwrap();
     let x = State::from([0.3, 1.2, 0.8, 0.6, 2.0, -1.0]);
     let u = Vector3::new(0.9, 0.7, 0.4);
     c.bench_function("maccepa_rk4_step_linearized", |b| {
@@ -68,14 +68,14 @@ fn ilqr_iteration(c: &mut Criterion) {
     let target = FRAC_PI_3;
     let problem = setup.problem(Condition::Vsvd, target, 0.0).unwrap();
     let u0 = setup.initial_controls(Condition::Vsvd, target).unwrap();
-    let mut ws = Workspace::new(setup.steps);
+    let mut ws = Workspace::new(setup.task.steps);
     for iters in [0, 1] {
         let opts = IlqrOptions {
             max_iterations: iters,
             ..IlqrOptions::default()
         };
         c.bench_function(&format!("vsvd_solve_max_iterations_{iters}"), |b| {
-            b.iter(|| ilqr::solve(&problem, black_box(&setup.x0), &u0, &opts, &mut ws).unwrap())
+            b.iter(|| ilqr::solve(&problem, black_box(&setup.x0()), &u0, &opts, &mut ws).unwrap())
         });
     }
 }

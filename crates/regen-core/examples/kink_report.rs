@@ -13,7 +13,7 @@ use std::f64::consts::{FRAC_PI_3, FRAC_PI_4, FRAC_PI_6};
 use std::fmt::Write as _;
 
 use regen_core::ilqr::Workspace;
-use regen_core::pendulum_study::{PendulumCase, PendulumStudy};
+use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup, run_trial};
 use regen_core::targets::{TargetSpec, draw_targets};
 
@@ -32,10 +32,10 @@ fn main() {
             ("pi/6", FRAC_PI_6),
             ("-pi/4", -FRAC_PI_4),
         ] {
-            let mut ws = Workspace::new(setup.steps);
-            let plan = setup.plan(cond, &setup.x0, q, &mut ws).unwrap();
+            let mut ws = Workspace::new(setup.task.steps);
+            let plan = setup.plan(cond, &setup.x0(), q, &mut ws).unwrap();
             let s = &plan.solution;
-            let ur = setup.damper.u_r;
+            let ur = setup.damper.module().unwrap().u_r;
             let near = s.u.iter().filter(|u| (u[2] - ur).abs() < 1e-3).count();
             let on = s.u.iter().filter(|u| u[2] == ur).count();
             println!(
@@ -72,7 +72,7 @@ fn main() {
             let ms = run_trial(&setup, cond, tr, None).unwrap();
             for (i, m) in ms.iter().enumerate() {
                 let x: Vec<f64> = if i == 0 {
-                    setup.x0.iter().copied().collect()
+                    setup.x0().iter().copied().collect()
                 } else {
                     ms[i - 1].trajectory.final_state().iter().copied().collect()
                 };
@@ -113,7 +113,7 @@ fn main() {
                 .map(|v| v.parse().unwrap())
                 .collect();
             let x = regen_core::models::maccepa::State::from_column_slice(&x);
-            let mut ws = Workspace::new(setup.steps);
+            let mut ws = Workspace::new(setup.task.steps);
             let m = regen_core::reach::run_movement(&setup, cond, &x, target, &mut ws).unwrap();
             let e = sums
                 .entry(f[0].to_string())
@@ -145,11 +145,9 @@ fn main() {
     ];
     for sched in schedules {
         for starts in [vec![0.5, 0.0, 1.0], vec![0.5], vec![0.0]] {
-            let study = PendulumStudy {
-                smoothing: sched.to_vec(),
-                u3_starts: starts.clone(),
-                ..PendulumStudy::default()
-            };
+            let mut study = PendulumSetup::default();
+            study.solver.smoothing = sched.to_vec();
+            study.initial.u3 = starts.clone();
             let o = study.run(PendulumCase::Hybrid).unwrap();
             println!(
                 "  schedule {sched:?} starts {starts:?}: it {:3} J {:.9} |g| {:.2e} {:?} eta {:.4}",

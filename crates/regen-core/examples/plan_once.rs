@@ -6,22 +6,22 @@
 use std::f64::consts::FRAC_PI_3;
 
 use regen_core::ilqr::Workspace;
-use regen_core::pendulum_study::{PendulumCase, PendulumStudy};
+use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup};
 
 fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "VSVD".into());
     if which == "pendulum" {
-        let r = PendulumStudy::default().run(PendulumCase::Hybrid).unwrap();
+        let r = PendulumSetup::default().run(PendulumCase::Hybrid).unwrap();
         std::hint::black_box(r);
         return;
     }
     let setup = ReachSetup::default();
-    let mut ws = Workspace::new(setup.steps);
+    let mut ws = Workspace::new(setup.task.steps);
     let plan = setup
         .plan(
             Condition::from_name(&which).unwrap(),
-            &setup.x0,
+            &setup.x0(),
             FRAC_PI_3,
             &mut ws,
         )

@@ -69,7 +69,7 @@ fn main() {
         let redo: Vec<(usize, f64)> = rows
             .par_iter()
             .map_init(
-                || Workspace::new(setup.steps),
+                || Workspace::new(setup.task.steps),
                 |ws, f| {
                     let cond = Condition::from_name(f[0]).unwrap();
                     let x: Vec<f64> = f[5]

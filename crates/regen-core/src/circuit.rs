@@ -104,7 +104,8 @@ const W: usize = 2;
 /// | `settle_time` | 0.5 s | **assumed**: > 10 mechanical time constants (`J/(d + K²/R_m) ≈ 20–40 ms`) |
 /// | `average_time` | 0.2 s per reading | **assumed** DMM averaging window (≈ 100 PWM periods) |
 /// | `noise_rel`, `noise_abs` | 0.005, 1e-4 A | **assumed** 3½-digit DMM (Rapid DMM 318) DC-current accuracy class: 0.5 % of reading + 0.1 mA |
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RigParams {
     /// Both motors (identical) and the load resistor; `n_d` is the gearhead ratio.
     pub motor: MotorCircuit,
@@ -121,6 +122,7 @@ pub struct RigParams {
     /// PWM frequency `f` of both switches, Hz.
     pub pwm_hz: f64,
     /// The hybrid module's switch-over point `u_r`.
+    #[serde(rename = "u_r")]
     pub switch_over: SwitchOver,
     /// Forward drop of the body diode in the commutation path, V.
     pub diode_drop: f64,
@@ -139,23 +141,10 @@ pub struct RigParams {
 }
 
 impl Default for RigParams {
+    /// The paper's rig: the packaged circuit-test set-up's.
     fn default() -> Self {
-        Self {
-            motor: MotorCircuit::paper_hardware(20.0),
-            v_bb: 10.0,
-            inductance: 1.0e-3,
-            rotor_inertia: 4.0e-7,
-            gear_inertia: 0.0,
-            friction: 1.0e-4,
-            pwm_hz: 490.0,
-            switch_over: SwitchOver::At(0.5),
-            diode_drop: 1.0,
-            blocking_voltage: 100.0,
-            settle_time: 0.5,
-            average_time: 0.2,
-            noise_rel: 0.005,
-            noise_abs: 1.0e-4,
-        }
+        use crate::setup::Setup;
+        crate::setup::CircuitSetup::packaged().rig
     }
 }
 

@@ -8,7 +8,8 @@
 use crate::error::{RegenError, Result, check_positive, check_range};
 
 /// Circuit parameters of the damping motor and its store (paper §II-B, §III-D).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MotorCircuit {
     /// Torque constant `k_t` (= back-EMF constant `k_b`), Nm/A.
     pub k_t: f64,
@@ -21,13 +22,13 @@ pub struct MotorCircuit {
 }
 
 impl MotorCircuit {
-    /// Maxon A-max 22/110125 and the 25.3 Ω load resistor of the paper, with gear ratio `n_d`.
+    /// Maxon A-max 22/110125 and the 25.3 Ω load resistor of the paper (the packaged
+    /// reaching set-up's circuit), with gear ratio `n_d`.
     pub fn paper_hardware(n_d: f64) -> Self {
+        use crate::setup::Setup;
         Self {
-            k_t: 0.0212,
-            r_m: 21.2,
-            r_l: 25.3,
             n_d,
+            ..crate::setup::ReachSetup::packaged().damper.circuit
         }
     }
 
@@ -73,13 +74,44 @@ pub enum Scheme {
     Fixed { d: f64 },
 }
 
-/// Where the hybrid scheme switches from pure regenerative to blended braking.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Where the hybrid scheme switches from pure regenerative to blended braking. In a
+/// set-up file: a number, or the string `"linear"`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "SwitchOverRepr", into = "SwitchOverRepr")]
 pub enum SwitchOver {
     /// A given `u_r ∈ (0, 1)`; the paper uses 0.5.
     At(f64),
     /// `u_r = d2_bar / d3_bar`, which makes `d(u) = d3_bar·u` exactly linear.
     Linear,
+}
+
+/// The file form of [`SwitchOver`]: a number or `"linear"`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+enum SwitchOverRepr {
+    At(f64),
+    Named(String),
+}
+
+impl TryFrom<SwitchOverRepr> for SwitchOver {
+    type Error = String;
+    fn try_from(r: SwitchOverRepr) -> std::result::Result<Self, String> {
+        match r {
+            SwitchOverRepr::At(u) if u.is_finite() && u > 0.0 && u < 1.0 => Ok(Self::At(u)),
+            SwitchOverRepr::At(u) => Err(format!("u_r = {u} must lie in (0, 1)")),
+            SwitchOverRepr::Named(s) if s == "linear" => Ok(Self::Linear),
+            SwitchOverRepr::Named(s) => Err(format!("`{s}`: expected a number in (0, 1) or \"linear\"")),
+        }
+    }
+}
+
+impl From<SwitchOver> for SwitchOverRepr {
+    fn from(s: SwitchOver) -> Self {
+        match s {
+            SwitchOver::At(u) => Self::At(u),
+            SwitchOver::Linear => Self::Named("linear".into()),
+        }
+    }
 }
 
 /// Damping and regeneration coefficients at one command, with their derivatives in `u`.

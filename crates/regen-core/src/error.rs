@@ -21,6 +21,10 @@ pub enum RegenError {
     /// The run was cancelled by the caller (Ctrl-C in the front end).
     #[error("cancelled")]
     Cancelled,
+    /// A set-up is malformed: an unknown key, a wrong type or an out-of-range value. The
+    /// message starts with the field's dotted path.
+    #[error("{0}")]
+    Config(String),
 }
 
 pub type Result<T> = std::result::Result<T, RegenError>;

@@ -8,6 +8,8 @@
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
 //! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
+//! - [`setup`]: the experiments' typed set-ups, whose defaults are the packaged TOML files.
+//! - [`pipeline`]: plan → execute → observe, shared by the experiments.
 //! - [`pendulum_study`], [`reach`], [`targets`], [`metrics`]: the paper's experiments.
 
 pub mod circuit;
@@ -20,7 +22,9 @@ pub mod metrics;
 pub mod models;
 pub mod ocp;
 pub mod pendulum_study;
+pub mod pipeline;
 pub mod reach;
+pub mod setup;
 pub mod simulate;
 pub mod targets;
 

@@ -5,10 +5,11 @@ use std::sync::atomic::Ordering;
 
 use nalgebra::Vector3;
 use regen_core::RegenError;
-use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
+use regen_core::damping::SwitchOver;
 use regen_core::ilqr::{Problem, Status, cost_gradient, solve_allocating};
-use regen_core::pendulum_study::{PendulumCase, PendulumStudy, run_many};
+use regen_core::pendulum_study::{PendulumCase, PendulumSetup, run_many};
 use regen_core::reach::{Condition, ReachSetup, RunControl, run_trials};
+use regen_core::setup::Setup;
 
 fn setup() -> ReachSetup {
     ReachSetup::default()
@@ -19,7 +20,7 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
     let s = setup();
     let p = s.problem(Condition::Vsvd, 0.7, 0.0).unwrap();
     // A generic control sequence away from the kink at u3 = 0.5.
-    let u: Vec<_> = (0..s.steps)
+    let u: Vec<_> = (0..s.task.steps)
         .map(|k| {
             Vector3::new(
                 0.6 * (0.1 * k as f64).sin(),
@@ -28,8 +29,8 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
             )
         })
         .collect();
-    let (j, g) = cost_gradient(&p, &s.x0, &u).unwrap();
-    let cost = |u: &[Vector3<f64>]| cost_gradient(&p, &s.x0, u).unwrap().0;
+    let (j, g) = cost_gradient(&p, &s.x0(), &u).unwrap();
+    let cost = |u: &[Vector3<f64>]| cost_gradient(&p, &s.x0(), u).unwrap().0;
     let h = 1e-6;
     let gmax = g.iter().map(|v| v.amax()).fold(0.0, f64::max);
     for k in [0, 10, 37, 74] {
@@ -51,17 +52,12 @@ fn adjoint_gradient_of_the_reaching_cost_matches_finite_differences() {
 fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
     // u_r = d2/d3 makes d(u) linear: no kink, so the projected gradient must vanish.
     let mut s = setup();
-    s.damper = DampingModule::from_circuit(
-        &MotorCircuit::paper_hardware(40.0),
-        Scheme::Hybrid,
-        SwitchOver::Linear,
-    )
-    .unwrap();
-    s.solver.tol_cost_rel = 1e-12;
+    s.damper.u_r = SwitchOver::Linear;
+    s.solver.ilqr.tol_cost_rel = 1e-12;
     for condition in [Condition::Vsvd, Condition::Fsvd, Condition::Vsfd] {
         let p = s.problem(condition, FRAC_PI_3, 0.0).unwrap();
         let u0 = s.initial_controls(condition, FRAC_PI_3).unwrap();
-        let sol = solve_allocating(&p, &s.x0, &u0, &s.solver).unwrap();
+        let sol = solve_allocating(&p, &s.x0(), &u0, &s.solver.ilqr).unwrap();
         assert_eq!(sol.status, Status::Converged, "{condition:?}");
         let j0 = sol.cost_history[0];
         assert!(sol.cost < j0, "the solve must lower the cost");
@@ -70,7 +66,7 @@ fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
             "accepted iterations never raise the cost"
         );
         // Relative to the gradient at the start, the projected gradient is tiny.
-        let (_, g0) = cost_gradient(&p, &s.x0, &u0).unwrap();
+        let (_, g0) = cost_gradient(&p, &s.x0(), &u0).unwrap();
         let g0max = g0.iter().map(|v| v.amax()).fold(0.0, f64::max);
         assert!(
             sol.projected_gradient_norm < 1e-4 * g0max,
@@ -88,7 +84,7 @@ fn reaching_solve_meets_first_order_optimality_on_a_smooth_problem() {
 
 #[test]
 fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
-    let study = PendulumStudy::default();
+    let study = PendulumSetup::default();
     let items: Vec<_> = PendulumCase::ALL
         .iter()
         .map(|&c| (study.clone(), c))
@@ -101,7 +97,7 @@ fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
         assert_eq!(a.trajectory.controls, b.trajectory.controls);
         assert_eq!(a.status, Status::Converged, "{:?}", a.case);
         // A movement that ends at rest regenerates at most alpha of the work.
-        assert!(a.eta <= study.alpha + 1e-3, "{:?}: η = {}", a.case, a.eta);
+        assert!(a.eta <= study.damper.alpha + 1e-3, "{:?}: η = {}", a.case, a.eta);
         assert!(a.final_error < 1e-2);
     }
     let by = |c: PendulumCase| {
@@ -124,7 +120,7 @@ fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
             .trajectory
             .controls
             .iter()
-            .all(|u| u[0] == FRAC_PI_3)
+            .all(|u| u[0] == study.task.u1)
     );
 }
 
@@ -158,13 +154,16 @@ fn cancelled_trials_report_cancelled() {
 #[test]
 fn invalid_setups_are_errors() {
     let mut s = setup();
-    s.fixed_u2 = 2.0; // outside [0, π/3]
+    s.fixed.u2 = 2.0; // outside [0, π/3]
     assert!(s.validate().is_err());
     let mut s = setup();
-    s.x0[0] = f64::NAN;
+    s.task.x0[0] = f64::NAN;
     assert!(s.validate().is_err());
     let s = setup();
-    assert!(run_trials(&s, Condition::Vsvd, &[vec![f64::NAN]], 1, None).unwrap()[0].is_err());
+    assert!(run_trials(&s, Condition::Vsvd, &[vec![f64::NAN]], 1, None).is_err());
+    // A target the joint cannot hold at rest (outside bounds.u1) is refused up front.
+    let e = run_trials(&s, Condition::Vsvd, &[vec![5.0]], 1, None).unwrap_err();
+    assert!(e.to_string().contains("bounds.u1"), "{e}");
 }
 
 #[test]
@@ -216,10 +215,9 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
 
 #[test]
 fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
-    use regen_core::models::maccepa::MaccepaParams;
-    use regen_core::reach::Execution;
+    use regen_core::setup::{ExecutionSetup, PlantOverrides};
     let targets = vec![vec![0.9, -0.6, 0.3]];
-    let run = |execution: Execution| {
+    let run = |execution: ExecutionSetup| {
         let s = ReachSetup {
             execution,
             ..setup()
@@ -229,28 +227,29 @@ fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
             .remove(0)
             .unwrap()
     };
-    let open = run(Execution {
-        plant: None,
+    let nominal = PlantOverrides::default();
+    let open = run(ExecutionSetup {
+        plant: nominal,
         feedback: false,
     });
     // On the planning model itself, feedback changes nothing (x = x* along the plan).
-    let same = run(Execution {
-        plant: None,
+    let same = run(ExecutionSetup {
+        plant: nominal,
         feedback: true,
     });
     for (a, b) in open.iter().zip(&same) {
         assert_eq!(a.trajectory.states, b.trajectory.states);
     }
     // A 25 % heavier link: open loop misses, the iLQR gains bring it back.
-    let heavy = Some(MaccepaParams {
-        inertia: 0.0045,
-        ..MaccepaParams::default()
-    });
-    let open_heavy = run(Execution {
+    let heavy = PlantOverrides {
+        inertia: Some(0.0045),
+        ..PlantOverrides::default()
+    };
+    let open_heavy = run(ExecutionSetup {
         plant: heavy,
         feedback: false,
     });
-    let fb_heavy = run(Execution {
+    let fb_heavy = run(ExecutionSetup {
         plant: heavy,
         feedback: true,
     });

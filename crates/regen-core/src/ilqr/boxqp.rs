@@ -9,7 +9,8 @@
 use nalgebra::{SMatrix, SVector};
 
 /// Tuning of the projected-Newton iteration; the defaults are those of `boxQP.m`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct BoxQpOptions {
     pub max_iterations: usize,
     /// Stop when the free-subspace gradient norm falls below this.

@@ -11,8 +11,10 @@ use super::boxqp::{BoxQpOptions, box_qp};
 use super::{Problem, RunningExpansion, TerminalExpansion};
 use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
 
-/// Options of [`solve`]; the defaults follow `iLQG.m` except where noted.
-#[derive(Debug, Clone, PartialEq)]
+/// Options of [`solve`]; the defaults follow `iLQG.m` except where noted. This `Default`
+/// is the one place of the solver's defaults (set-up files name only what they change).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct IlqrOptions {
     /// Forward passes (accepted or not) before giving up.
     pub max_iterations: usize,
@@ -42,7 +44,7 @@ pub struct IlqrOptions {
 impl Default for IlqrOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 200,
+            max_iterations: 300,
             tol_cost_rel: 1e-9,
             tol_grad: 1e-6,
             mu_init: 0.0,

@@ -14,7 +14,8 @@ use crate::integrator::Rk4;
 pub type State = SVector<f64, 6>;
 pub type Control = SVector<f64, 3>;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MaccepaParams {
     /// Lever length `B`, m.
     pub b_lever: f64,
@@ -35,18 +36,10 @@ pub struct MaccepaParams {
 }
 
 impl Default for MaccepaParams {
-    /// The paper's hardware (Fig. maccepavd).
+    /// The paper's hardware (Fig. maccepavd): the packaged reaching set-up's plant.
     fn default() -> Self {
-        Self {
-            b_lever: 0.036,
-            c_lever: 0.135,
-            r_drum: 0.015,
-            kappa: 394.0,
-            inertia: 0.0036,
-            friction: 0.0077,
-            beta: 25.0,
-            tau_ext: 0.0,
-        }
+        use crate::setup::Setup;
+        crate::setup::ReachSetup::packaged().plant
     }
 }
 

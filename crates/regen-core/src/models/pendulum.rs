@@ -9,7 +9,8 @@ use crate::damping::DampingModule;
 use crate::error::{Result, check_non_negative, check_positive};
 use crate::integrator::Rk4;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PendulumParams {
     /// Mass, kg.
     pub m: f64,
@@ -22,14 +23,10 @@ pub struct PendulumParams {
 }
 
 impl Default for PendulumParams {
-    /// The paper's §IV values.
+    /// The paper's §IV values: the packaged pendulum set-up's plant.
     fn default() -> Self {
-        Self {
-            m: 1.0,
-            l: 1.0,
-            b: 0.01,
-            k_max: 200.0,
-        }
+        use crate::setup::Setup;
+        crate::setup::PendulumSetup::packaged().plant
     }
 }
 

@@ -1,0 +1,406 @@
+//! Experiment set-ups: typed, validated, and defined once.
+//!
+//! Each experiment has one set-up type ([`ReachSetup`], [`PendulumSetup`],
+//! [`CircuitSetup`]) whose shape is the packaged TOML file's
+//! (`python/regendamp/experiments/*.toml`) and whose defaults *are* that file, compiled in
+//! with `include_str!`. A user's file is laid over the defaults key by key, so it names only
+//! what it changes; unknown keys, wrong types and out-of-range values are
+//! [`RegenError::Config`] errors naming the field by its dotted path
+//! (`plant.inertia`). The Python front end, the CLI, the Rust tests, benches and examples
+//! all go through here, so there is no second copy of any default.
+
+mod circuit;
+mod pendulum;
+mod reach;
+
+use std::fmt::Debug;
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use sha2::{Digest, Sha256};
+use toml::{Table, Value};
+
+use crate::error::{RegenError, Result};
+
+pub use circuit::{CircuitSetup, CircuitSweep};
+pub use pendulum::{horizon_steps as pendulum_horizon_steps, 
+    PendulumBounds, PendulumCritical, PendulumDamper, PendulumInitial, PendulumSetup,
+    PendulumSweep, PendulumTask, PendulumWeights,
+};
+pub use reach::{
+    DamperScheme, DamperSetup, ExecutionSetup, FixedCommands, PlantOverrides, ReachBounds,
+    ReachSetup, ReachTask, ReachWeights, TargetSetup,
+};
+
+/// Settling bands relative to a movement's peak |q̇| and |q̈| (docs/MODEL.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SettlingBands {
+    pub settle_velocity: f64,
+    pub settle_acceleration: f64,
+}
+
+impl SettlingBands {
+    pub(crate) fn validate(&self) -> Result<()> {
+        check(
+            "metrics.settle_velocity",
+            self.settle_velocity,
+            |v| v > 0.0 && v < 1.0,
+            "in (0, 1)",
+        )?;
+        check(
+            "metrics.settle_acceleration",
+            self.settle_acceleration,
+            |v| v > 0.0 && v < 1.0,
+            "in (0, 1)",
+        )
+    }
+}
+
+/// The planner's settings: iLQR options and the smoothing homotopy across the damper's kink.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSetup {
+    /// Smoothing widths, solved in turn, each warm-starting the next; must end at 0 (exact).
+    pub smoothing: Vec<f64>,
+    /// iLQR options; unset ones keep the solver's defaults ([`crate::ilqr::IlqrOptions`]).
+    #[serde(default)]
+    pub ilqr: crate::ilqr::IlqrOptions,
+}
+
+impl SolverSetup {
+    pub(crate) fn validate(&self) -> Result<()> {
+        if self.smoothing.is_empty() || self.smoothing.len() > 64 {
+            return Err(config(
+                "solver.smoothing",
+                "must hold 1 to 64 widths, ending at 0",
+            ));
+        }
+        for &eps in &self.smoothing {
+            check("solver.smoothing", eps, |e| e >= 0.0, ">= 0")?;
+        }
+        if *self.smoothing.last().expect("non-empty") != 0.0 {
+            return Err(config(
+                "solver.smoothing",
+                "must end at 0 (the exact, unsmoothed problem)",
+            ));
+        }
+        self.ilqr.validate().map_err(|e| within("solver.ilqr", e))
+    }
+}
+
+/// What every set-up type provides: its name, its packaged defaults and its checks.
+pub trait Setup: Serialize + DeserializeOwned + Clone + PartialEq + Debug {
+    /// The experiment's name, which is also its packaged file's stem (`reach`).
+    const NAME: &'static str;
+    /// The packaged TOML file, the one source of the defaults.
+    const DEFAULTS: &'static str;
+
+    /// Every field's range and the fields' consistency; errors name the dotted path.
+    fn validate(&self) -> Result<()>;
+
+    /// The packaged set-up.
+    fn packaged() -> Self {
+        from_toml_str(Self::DEFAULTS, "the packaged defaults")
+            .expect("the packaged set-up parses and validates (tested)")
+    }
+}
+
+macro_rules! packaged_default {
+    ($($t:ty),*) => {$(
+        impl Default for $t {
+            /// The packaged set-up (the experiment's TOML file).
+            fn default() -> Self {
+                <$t as Setup>::packaged()
+            }
+        }
+    )*};
+}
+packaged_default!(ReachSetup, PendulumSetup, CircuitSetup);
+
+/// A user's TOML text laid over the packaged defaults, then checked.
+pub fn from_toml_str<S: Setup>(text: &str, origin: &str) -> Result<S> {
+    let user: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| RegenError::Config(format!("{origin} is not valid TOML: {e}")))?;
+    from_table(user)
+}
+
+/// A set-up read from a TOML file (missing keys keep the packaged defaults).
+pub fn from_toml_file<S: Setup>(path: &Path) -> Result<S> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        RegenError::Config(format!("cannot read set-up file {}: {e}", path.display()))
+    })?;
+    from_toml_str(&text, &format!("set-up file {}", path.display()))
+}
+
+/// A set-up from a (possibly partial) table laid over the packaged defaults.
+pub fn from_table<S: Setup>(user: Table) -> Result<S> {
+    let mut merged: Table = S::DEFAULTS
+        .parse()
+        .expect("the packaged set-up is valid TOML (tested)");
+    overlay(&mut merged, user, "")?;
+    decode(merged)
+}
+
+/// The set-up as a TOML table (every field, in the file's layout).
+pub fn to_table<S: Setup>(setup: &S) -> Table {
+    match Value::try_from(setup).expect("set-ups serialise") {
+        Value::Table(t) => t,
+        _ => unreachable!("a set-up serialises to a table"),
+    }
+}
+
+/// A copy with the fields at dotted `paths` set to new values, checked as a whole.
+pub fn replace<S: Setup>(setup: &S, changes: Vec<(String, Value)>) -> Result<S> {
+    let mut table = to_table(setup);
+    for (path, value) in changes {
+        set_path(&mut table, &path, value)?;
+    }
+    decode(table)
+}
+
+/// The value at a dotted path (`plant.inertia`), as TOML.
+pub fn get_path<S: Setup>(setup: &S, path: &str) -> Result<Value> {
+    let table = to_table(setup);
+    let mut node: &Value = &Value::Table(table.clone());
+    for part in path.split('.') {
+        node = node
+            .as_table()
+            .and_then(|t| t.get(part))
+            .ok_or_else(|| unknown_path::<S>(path))?;
+    }
+    Ok(node.clone())
+}
+
+/// Dotted paths and values of every leaf that differs between `setup` and `base`.
+pub fn differences<S: Setup>(setup: &S, base: &S) -> Vec<(String, Value, Value)> {
+    fn walk(prefix: &str, a: &Value, b: Option<&Value>, out: &mut Vec<(String, Value, Value)>) {
+        match (a, b) {
+            (Value::Table(ta), Some(Value::Table(tb))) => {
+                for (k, va) in ta {
+                    let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    walk(&p, va, tb.get(k), out);
+                }
+            }
+            (a, Some(b)) if a == b => {}
+            (a, b) => out.push((
+                prefix.to_string(),
+                a.clone(),
+                b.cloned().unwrap_or(Value::String("(unset)".into())),
+            )),
+        }
+    }
+    let mut out = Vec::new();
+    walk(
+        "",
+        &Value::Table(to_table(setup)),
+        Some(&Value::Table(to_table(base))),
+        &mut out,
+    );
+    out
+}
+
+/// The set-up as canonical JSON: fields in declaration order, floats in shortest
+/// round-trip form, so equal set-ups give equal text on every machine.
+pub fn canonical_json<S: Setup>(setup: &S) -> String {
+    serde_json::to_string(setup).expect("set-ups serialise to JSON")
+}
+
+/// A stable digest of everything in the set-up (16 hex digits of SHA-256 of its
+/// canonical JSON together with `extra`, e.g. the condition and the targets).
+pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
+    let mut h = Sha256::new();
+    h.update(S::NAME.as_bytes());
+    h.update([0]);
+    h.update(canonical_json(setup).as_bytes());
+    h.update([0]);
+    h.update(extra.as_bytes());
+    h.finalize()[..8].iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn decode<S: Setup>(table: Table) -> Result<S> {
+    let setup: S = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        let inner = inner.trim_end();
+        if path == "." {
+            RegenError::Config(format!("{} set-up: {inner}", S::NAME))
+        } else {
+            RegenError::Config(format!("{path}: {inner}"))
+        }
+    })?;
+    setup.validate()?;
+    Ok(setup)
+}
+
+/// Lay `user` over `base`: tables merge key by key, anything else replaces. Keys that the
+/// base does not have are left to the decoder, which names them.
+fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
+    for (k, v) in user {
+        let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match (base.get_mut(&k), v) {
+            (Some(Value::Table(b)), Value::Table(u)) => overlay(b, u, &path)?,
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(RegenError::Config(format!("`{path}` is not a dotted field path")));
+    }
+    let (last, parents) = parts.split_last().expect("split gives at least one part");
+    let mut node = table;
+    for (i, part) in parents.iter().enumerate() {
+        // An optional section that is unset (e.g. `execution.plant`) starts empty.
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| Value::Table(Table::new()));
+        node = match entry {
+            Value::Table(t) => t,
+            _ => {
+                return Err(RegenError::Config(format!(
+                    "`{}` is a value, not a section, so `{path}` does not exist",
+                    parts[..=i].join(".")
+                )));
+            }
+        };
+    }
+    if let Some(old) = node.get(*last)
+        && old.is_table()
+        && !value.is_table()
+    {
+        return Err(RegenError::Config(format!(
+            "`{path}` is a section; set one of its fields instead"
+        )));
+    }
+    // Unknown leaves are inserted and then named by the decoder (deny_unknown_fields).
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+fn unknown_path<S: Setup>(path: &str) -> RegenError {
+    RegenError::Config(format!("{} set-up has no field `{path}`", S::NAME))
+}
+
+/// A config error naming `field`.
+pub(crate) fn config(field: &str, reason: &str) -> RegenError {
+    RegenError::Config(format!("{field}: {reason}"))
+}
+
+/// Check a number: finite and `ok`; else a config error naming `field`.
+pub(crate) fn check(field: &str, value: f64, ok: impl Fn(f64) -> bool, what: &str) -> Result<()> {
+    if value.is_finite() && ok(value) {
+        Ok(())
+    } else {
+        Err(RegenError::Config(format!(
+            "{field} = {value}: must be a finite number {what}"
+        )))
+    }
+}
+
+/// Check a count: within `lo..=hi`.
+pub(crate) fn check_count(field: &str, value: usize, lo: usize, hi: usize) -> Result<()> {
+    if (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(RegenError::Config(format!(
+            "{field} = {value}: must be an integer in [{lo}, {hi}]"
+        )))
+    }
+}
+
+/// Re-home a parameter error from a part's own checks under its section's path
+/// (`inertia` → `plant.inertia`), as a config error.
+pub(crate) fn within(section: &str, err: RegenError) -> RegenError {
+    match err {
+        RegenError::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => RegenError::Config(format!("{section}.{name} = {value}: {reason}")),
+        RegenError::Config(m) => RegenError::Config(format!("{section}.{m}")),
+        RegenError::InvalidInput(m) | RegenError::NonFinite(m) => {
+            RegenError::Config(format!("{section}: {m}"))
+        }
+        other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packaged_setups_parse_and_round_trip() {
+        fn round_trip<S: Setup>() {
+            let s = S::packaged();
+            let back: S = from_table(to_table(&s)).unwrap();
+            assert_eq!(back, s);
+            assert_eq!(settings_key(&back, ""), settings_key(&s, ""));
+            assert!(differences(&s, &back).is_empty());
+        }
+        round_trip::<ReachSetup>();
+        round_trip::<PendulumSetup>();
+        round_trip::<CircuitSetup>();
+    }
+
+    #[test]
+    fn replace_names_the_field_and_changes_only_it() {
+        let s = ReachSetup::packaged();
+        let t = replace(&s, vec![("plant.inertia".into(), Value::Float(0.0045))]).unwrap();
+        assert_eq!(t.plant.inertia, 0.0045);
+        let d = differences(&t, &s);
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].0, "plant.inertia");
+        assert_ne!(settings_key(&t, ""), settings_key(&s, ""));
+        // An integer is a fine value for a float field.
+        let t = replace(&s, vec![("damper.circuit.n_d".into(), Value::Integer(30))]).unwrap();
+        assert_eq!(t.damper.circuit.n_d, 30.0);
+        for (path, value, needle) in [
+            ("plant.inertai", Value::Float(1.0), "inertai"),
+            ("plant.inertia", Value::Float(-1.0), "plant.inertia"),
+            ("plant.inertia", Value::String("x".into()), "plant.inertia"),
+            ("task.steps", Value::Integer(-1), "task.steps"),
+            ("task.steps", Value::Integer(1 << 62), "task.steps"),
+            ("plant", Value::Float(1.0), "plant"),
+            ("plant.inertia.x", Value::Float(1.0), "plant.inertia"),
+            ("damper.u_r", Value::Float(2.0), "damper.u_r"),
+            ("solver.smoothing", Value::Array(vec![Value::Float(0.1)]), "solver.smoothing"),
+        ] {
+            let e = replace(&s, vec![(path.into(), value)]).unwrap_err();
+            assert!(
+                matches!(&e, RegenError::Config(m) if m.contains(needle)),
+                "{path}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_user_file_overrides_only_what_it_names() {
+        let s: ReachSetup = from_toml_str("[plant]\nkappa = 300.0\n", "test").unwrap();
+        assert_eq!(s.plant.kappa, 300.0);
+        assert_eq!(s.plant.inertia, ReachSetup::packaged().plant.inertia);
+        let e = from_toml_str::<ReachSetup>("[plant]\nkapa = 300.0\n", "test").unwrap_err();
+        assert!(e.to_string().contains("kapa"), "{e}");
+        let e = from_toml_str::<PendulumSetup>("[task]\ntf = nan\n", "test").unwrap_err();
+        assert!(e.to_string().contains("task.tf"), "{e}");
+        let e = from_toml_str::<CircuitSetup>("[sweep]\nreps = 0\n", "test").unwrap_err();
+        assert!(e.to_string().contains("sweep.reps"), "{e}");
+    }
+
+    #[test]
+    fn settings_key_is_stable_text() {
+        // The key is a pure function of the canonical JSON: 16 hex digits.
+        let k = settings_key(&ReachSetup::packaged(), "VSVD");
+        assert_eq!(k.len(), 16);
+        assert!(k.chars().all(|c| c.is_ascii_hexdigit()));
+        assert_ne!(k, settings_key(&ReachSetup::packaged(), "VSFD"));
+    }
+}
