@@ -87,7 +87,8 @@ pub struct CaseOutcome {
 }
 
 impl PendulumSetup {
-    fn damper(&self, case: PendulumCase) -> Result<DampingModule> {
+    /// The damping module of a case.
+    pub fn damper_for(&self, case: PendulumCase) -> Result<DampingModule> {
         let scheme = match case {
             PendulumCase::Hybrid => Scheme::Hybrid,
             PendulumCase::Dynamic => Scheme::Dynamic,
@@ -120,7 +121,7 @@ impl PendulumSetup {
     /// The case's optimal control problem with the damper smoothed by `eps`.
     pub fn problem(&self, case: PendulumCase, eps: f64) -> Result<Ocp<Pendulum, PendulumCost, 3>> {
         self.validate()?;
-        let damper = self.damper(case)?.smoothed(eps);
+        let damper = self.damper_for(case)?.smoothed(eps);
         Ok(Ocp {
             model: Pendulum::new(self.plant, damper)?,
             cost: PendulumCost {

@@ -5,105 +5,41 @@ use std::sync::Arc;
 
 use nalgebra::SVector;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use regen_core::RegenError;
-use regen_core::circuit::{RigParams, run_circuit_test};
-use regen_core::ilqr::{IlqrOptions, Solution, Status, Workspace};
+use regen_core::circuit::run_circuit_test;
+use regen_core::ilqr::{IterationInfo, Solution, Workspace};
 use regen_core::models::maccepa::flow;
-use regen_core::pendulum_study::{CaseOutcome, PendulumCase, PendulumStudy, run_many};
-use regen_core::reach::{Condition, Execution, Movement, ReachSetup, RunControl, run_trials};
+use regen_core::pendulum_study::{CaseOutcome, PendulumCase, run_many};
+use regen_core::reach::{Condition, Movement, PlanRequest, RunControl, run_trials};
+use regen_core::setup::MAX_MOVEMENTS;
 
-use crate::convert::{
-    PyMaccepaParams, PyMotorCircuit, PyPendulumParams, array, damper, item, item_f64, matrix, rows,
-    switch_over,
-};
-use crate::errors::{IntoPyResult, to_pyerr};
+use crate::convert::{array, matrix, rows, vector};
+use crate::errors::{IntoPyResult, detached, input_error, to_pyerr};
+use crate::setups::{PyCircuitSetup, PyPendulumSetup, PyReachSetup};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRunControl>()?;
     m.add_function(wrap_pyfunction!(circuit_test, m)?)?;
     m.add_function(wrap_pyfunction!(pendulum_run, m)?)?;
     m.add_function(wrap_pyfunction!(reach_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(reach_plan_many, m)?)?;
     m.add_function(wrap_pyfunction!(reach_run, m)?)?;
     Ok(())
 }
 
-fn status_name(s: Status) -> &'static str {
-    match s {
-        Status::Converged => "converged",
-        Status::IterationLimit => "iteration_limit",
-        Status::LineSearchFailed => "line_search_failed",
-        Status::NonFinite => "non_finite",
-        Status::RegularizationLimit => "regularization_limit",
-    }
-}
-
-/// Solver options: the defaults, overridden by whatever keys the dict holds.
-fn solver_options(d: Option<Bound<'_, PyAny>>) -> PyResult<IlqrOptions> {
-    let mut o = IlqrOptions::default();
-    let Some(d) = d else { return Ok(o) };
-    let d = d.cast_into::<PyDict>()?;
-    for (k, v) in d.iter() {
-        let key: String = k.extract()?;
-        match key.as_str() {
-            "max_iterations" => o.max_iterations = v.extract()?,
-            "tol_cost_rel" => o.tol_cost_rel = v.extract()?,
-            "tol_grad" => o.tol_grad = v.extract()?,
-            "mu_init" => o.mu_init = v.extract()?,
-            "mu_min" => o.mu_min = v.extract()?,
-            "mu_max" => o.mu_max = v.extract()?,
-            "mu_factor" => o.mu_factor = v.extract()?,
-            "min_reduction_ratio" => o.min_reduction_ratio = v.extract()?,
-            "line_search_steps" => o.line_search_steps = v.extract()?,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown solver option `{other}`"
-                )));
-            }
-        }
-    }
-    o.validate().py()?;
-    Ok(o)
-}
-
 // ---------------------------------------------------------------- circuit test
-
-fn rig_params(d: &Bound<'_, PyDict>) -> PyResult<RigParams> {
-    let motor: PyMotorCircuit = item(d, "motor")?;
-    Ok(RigParams {
-        motor: motor.into(),
-        v_bb: item_f64(d, "v_bb")?,
-        inductance: item_f64(d, "inductance")?,
-        rotor_inertia: item_f64(d, "rotor_inertia")?,
-        gear_inertia: item_f64(d, "gear_inertia")?,
-        friction: item_f64(d, "friction")?,
-        pwm_hz: item_f64(d, "pwm_hz")?,
-        switch_over: switch_over(d)?,
-        diode_drop: item_f64(d, "diode_drop")?,
-        blocking_voltage: item_f64(d, "blocking_voltage")?,
-        settle_time: item_f64(d, "settle_time")?,
-        average_time: item_f64(d, "average_time")?,
-        noise_rel: item_f64(d, "noise_rel")?,
-        noise_abs: item_f64(d, "noise_abs")?,
-    })
-}
 
 /// The simulated circuit test: per command, theory and per-repetition readings `(n, reps)`.
 #[pyfunction]
 fn circuit_test<'py>(
     py: Python<'py>,
-    rig: &Bound<'py, PyDict>,
-    commands: PyReadonlyArray1<'py, f64>,
-    reps: usize,
-    seed: u64,
+    setup: PyCircuitSetup,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = rig_params(rig)?;
-    let commands = commands.as_slice()?.to_vec();
-    let readings = py
-        .detach(|| run_circuit_test(&params, &commands, reps, seed))
-        .py()?;
+    let s = setup.inner;
+    let (rig, commands, reps, seed) = (s.rig, s.sweep.u, s.sweep.reps, s.sweep.seed);
+    let readings = detached(py, || run_circuit_test(&rig, &commands, reps, seed))?;
     let out = PyDict::new(py);
     let col = |f: fn(&regen_core::circuit::CircuitReading) -> f64| {
         readings.iter().map(f).collect::<Vec<_>>()
@@ -133,41 +69,13 @@ fn circuit_test<'py>(
     Ok(out)
 }
 
-// ---------------------------------------------------------------- pendulum study
 
-fn pendulum_study(d: &Bound<'_, PyDict>) -> PyResult<PendulumStudy> {
-    let plant: PyPendulumParams = item(d, "plant")?;
-    Ok(PendulumStudy {
-        plant: plant.into(),
-        d2_bar: item_f64(d, "d2_bar")?,
-        d3_bar: item_f64(d, "d3_bar")?,
-        alpha: item_f64(d, "alpha")?,
-        switch_over: switch_over(d)?,
-        q0: item_f64(d, "q0")?,
-        target: item_f64(d, "target")?,
-        u1: item_f64(d, "u1")?,
-        tf: item_f64(d, "tf")?,
-        dt: item_f64(d, "dt")?,
-        substeps: item(d, "substeps")?,
-        weights: item(d, "weights")?,
-        terminal_weight: item_f64(d, "terminal_weight")?,
-        u2_bounds: item(d, "u2_bounds")?,
-        u3_bounds: item(d, "u3_bounds")?,
-        u2_init: item_f64(d, "u2_init")?,
-        u3_starts: item(d, "u3_starts")?,
-        critical_stiffness: item_f64(d, "critical_stiffness")?,
-        critical_damping: item_f64(d, "critical_damping")?,
-        settle_velocity: item_f64(d, "settle_velocity")?,
-        settle_acceleration: item_f64(d, "settle_acceleration")?,
-        solver: solver_options(d.get_item("solver")?)?,
-        smoothing: item(d, "smoothing")?,
-    })
-}
+// ---------------------------------------------------------------- pendulum study
 
 fn case_dict<'py>(py: Python<'py>, o: &CaseOutcome) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("case", o.case.name())?;
-    out.set_item("status", status_name(o.status))?;
+    out.set_item("status", o.status.name())?;
     out.set_item("message", o.status.message())?;
     out.set_item("iterations", o.iterations)?;
     out.set_item("J", o.cost)?;
@@ -178,7 +86,8 @@ fn case_dict<'py>(py: Python<'py>, o: &CaseOutcome) -> PyResult<Bound<'py, PyDic
     out.set_item("E_net", o.energy_net)?;
     out.set_item("eta", o.eta)?;
     out.set_item("final_error", o.final_error)?;
-    out.set_item("overshoot", o.overshoot)?;
+    out.set_item("peak_overshoot", o.peak_overshoot)?;
+    out.set_item("settled", o.settled)?;
     out.set_item("settling_time", o.settling_time)?;
     out.set_item("states", matrix(py, &o.trajectory.states)?)?;
     out.set_item("controls", matrix(py, &o.trajectory.controls)?)?;
@@ -190,26 +99,24 @@ fn case_dict<'py>(py: Python<'py>, o: &CaseOutcome) -> PyResult<Bound<'py, PyDic
     Ok(out)
 }
 
-/// Run (study, case) pairs in parallel; one result dict per pair, in order.
+/// Run (set-up, case) pairs in parallel; one result dict per pair, in order.
 #[pyfunction]
-#[pyo3(signature = (studies, cases, threads = 0))]
+#[pyo3(signature = (setups, cases, threads = 0))]
 fn pendulum_run<'py>(
     py: Python<'py>,
-    studies: Vec<Bound<'py, PyDict>>,
+    setups: Vec<PyPendulumSetup>,
     cases: Vec<String>,
     threads: usize,
 ) -> PyResult<Bound<'py, PyList>> {
-    if studies.len() != cases.len() {
-        return Err(PyValueError::new_err(
-            "`studies` and `cases` must have the same length",
-        ));
+    if setups.len() != cases.len() {
+        return Err(input_error("`setups` and `cases` must have the same length".into()));
     }
-    let items = studies
-        .iter()
+    let items = setups
+        .into_iter()
         .zip(&cases)
-        .map(|(s, c)| Ok((pendulum_study(s)?, PendulumCase::from_name(c).py()?)))
+        .map(|(s, c)| Ok((s.inner, PendulumCase::from_name(c).py()?)))
         .collect::<PyResult<Vec<_>>>()?;
-    let results = py.detach(|| run_many(&items, threads)).py()?;
+    let results = detached(py, || run_many(&items, threads))?;
     let out = PyList::empty(py);
     for r in results {
         out.append(case_dict(py, &r.py()?)?)?;
@@ -219,50 +126,13 @@ fn pendulum_run<'py>(
 
 // ---------------------------------------------------------------- reaching
 
-fn reach_setup(d: &Bound<'_, PyDict>) -> PyResult<ReachSetup> {
-    let plant: PyMaccepaParams = item(d, "plant")?;
-    let damper_spec: Bound<'_, PyDict> = item(d, "damper")?;
-    let x0: [f64; 6] = item(d, "x0")?;
-    let setup = ReachSetup {
-        plant: plant.into(),
-        damper: damper(&damper_spec)?,
-        dt: item_f64(d, "dt")?,
-        substeps: item(d, "substeps")?,
-        steps: item(d, "steps")?,
-        x0: x0.into(),
-        lo: item(d, "lo")?,
-        hi: item(d, "hi")?,
-        fixed_u2: item_f64(d, "fixed_u2")?,
-        fixed_u3: item_f64(d, "fixed_u3")?,
-        weights: item(d, "weights")?,
-        u3_ref: item_f64(d, "u3_ref")?,
-        terminal_weight: item_f64(d, "terminal_weight")?,
-        settle_velocity: item_f64(d, "settle_velocity")?,
-        settle_acceleration: item_f64(d, "settle_acceleration")?,
-        solver: solver_options(d.get_item("solver")?)?,
-        smoothing: item(d, "smoothing")?,
-        execution: Execution {
-            plant: match d.get_item("execution_plant")? {
-                Some(p) if !p.is_none() => Some(p.extract::<PyMaccepaParams>()?.into()),
-                _ => None,
-            },
-            feedback: match d.get_item("feedback")? {
-                Some(v) => v.extract()?,
-                None => false,
-            },
-        },
-    };
-    setup.validate().py()?;
-    Ok(setup)
-}
-
 fn plan_dict<'py>(
     py: Python<'py>,
     s: &Solution<6, 3>,
     iterations: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    out.set_item("status", status_name(s.status))?;
+    out.set_item("status", s.status.name())?;
     out.set_item("message", s.status.message())?;
     out.set_item("iterations", iterations)?;
     out.set_item("J", s.cost)?;
@@ -283,46 +153,92 @@ fn plan_dict<'py>(
     Ok(out)
 }
 
-/// Plan movements (one per row of `x0s` / entry of `targets`) in parallel.
+/// The per-iteration record a plan's callback receives.
+fn info_dict<'py>(py: Python<'py>, info: &IterationInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("iteration", info.iteration)?;
+    d.set_item("cost", info.cost)?;
+    d.set_item("regularization", info.regularization)?;
+    d.set_item("step", info.step)?;
+    d.set_item("expected_reduction", info.expected_reduction)?;
+    d.set_item("actual_reduction", info.actual_reduction)?;
+    d.set_item("projected_gradient", info.projected_gradient)?;
+    Ok(d)
+}
+
+/// Plan one movement from `x0` to `target`. `warm_start` (N, 3) replaces the
+/// fixed-impedance initial controls; `callback(info: dict)` is called after every
+/// iteration, and returning `False` stops the solve (status "stopped").
 #[pyfunction]
-#[pyo3(signature = (setup, condition, x0s, targets, threads = 0))]
+#[pyo3(signature = (setup, condition, x0, target, warm_start = None, callback = None))]
 fn reach_plan<'py>(
     py: Python<'py>,
-    setup: &Bound<'py, PyDict>,
+    setup: PyReachSetup,
+    condition: &str,
+    x0: PyReadonlyArray1<'py, f64>,
+    target: f64,
+    warm_start: Option<PyReadonlyArray2<'py, f64>>,
+    callback: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let setup = setup.inner;
+    let condition = Condition::from_name(condition).py()?;
+    let request = PlanRequest {
+        x0: vector::<6>(&x0, "x0")?,
+        target,
+        warm_start: warm_start.map(|w| rows::<3>(&w, "warm_start")).transpose()?,
+    };
+    let mut ws = Workspace::new(setup.task.steps);
+    let plan = match callback {
+        None => detached(py, || setup.plan_observed(condition, &request, &mut ws, &mut |_| true))?,
+        Some(cb) => {
+            // The callback needs the GIL, so this solve keeps it. An exception in the
+            // callback stops the solve and is raised here.
+            let mut raised: Option<PyErr> = None;
+            let mut observer = |info: &IterationInfo| -> bool {
+                let go_on = info_dict(py, info)
+                    .and_then(|d| cb.call1((d,)))
+                    .and_then(|r| Ok(r.is_none() || r.is_truthy()?));
+                go_on.unwrap_or_else(|e| {
+                    raised = Some(e);
+                    false
+                })
+            };
+            let plan = setup.plan_observed(condition, &request, &mut ws, &mut observer);
+            if let Some(e) = raised {
+                return Err(e);
+            }
+            plan.py()?
+        }
+    };
+    plan_dict(py, &plan.solution, plan.iterations)
+}
+
+/// Plan movements (one per row of `x0s` / entry of `targets`) in parallel in the core.
+#[pyfunction]
+#[pyo3(signature = (setup, condition, x0s, targets, threads = 0))]
+fn reach_plan_many<'py>(
+    py: Python<'py>,
+    setup: PyReachSetup,
     condition: &str,
     x0s: PyReadonlyArray2<'py, f64>,
     targets: PyReadonlyArray1<'py, f64>,
     threads: usize,
 ) -> PyResult<Bound<'py, PyList>> {
-    use rayon::prelude::*;
-    let setup = reach_setup(setup)?;
+    let setup = setup.inner;
     let condition = Condition::from_name(condition).py()?;
     let x0s: Vec<SVector<f64, 6>> = rows::<6>(&x0s, "x0s")?;
-    let targets = targets.as_slice()?.to_vec();
-    if x0s.len() != targets.len() {
-        return Err(PyValueError::new_err(
-            "`x0s` and `targets` must have the same length",
-        ));
+    let targets = targets.as_slice()?;
+    if x0s.len() != targets.len() || x0s.len() > MAX_MOVEMENTS {
+        return Err(input_error(format!(
+            "`x0s` and `targets` must have the same length, at most {MAX_MOVEMENTS}"
+        )));
     }
-    let results = py
-        .detach(|| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .map_err(|e| {
-                    RegenError::InvalidInput(format!("cannot start {threads} threads: {e}"))
-                })?;
-            Ok::<_, RegenError>(pool.install(|| {
-                x0s.par_iter()
-                    .zip(&targets)
-                    .map_init(
-                        || Workspace::new(setup.steps),
-                        |ws, (x, &t)| setup.plan(condition, x, t, ws),
-                    )
-                    .collect::<Vec<_>>()
-            }))
-        })
-        .py()?;
+    let requests: Vec<PlanRequest> = x0s
+        .into_iter()
+        .zip(targets)
+        .map(|(x0, &target)| PlanRequest { x0, target, warm_start: None })
+        .collect();
+    let results = detached(py, || setup.plan_many(condition, &requests, threads))?;
     let out = PyList::empty(py);
     for r in results {
         let h = r.py()?;
@@ -371,6 +287,7 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("target", scalar(|m| m.target))?;
     out.set_item("q_start", scalar(|m| m.q_start))?;
     out.set_item("settling_time", scalar(|m| m.settling_time))?;
+    out.set_item("settled", moves.iter().map(|m| m.settled).collect::<Vec<_>>())?;
     out.set_item("overshoot", scalar(|m| m.overshoot))?;
     out.set_item("E_in", scalar(|m| m.e_in))?;
     out.set_item("E_in_pos", scalar(|m| m.e_in_pos))?;
@@ -386,7 +303,7 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
         "status",
         moves
             .iter()
-            .map(|m| status_name(m.status))
+            .map(|m| m.status.name())
             .collect::<Vec<_>>(),
     )?;
     // Executed samples k = 0 … N−1 of every movement, concatenated.
@@ -427,20 +344,24 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
 #[pyo3(signature = (setup, condition, targets, threads = 0, control = None))]
 fn reach_run<'py>(
     py: Python<'py>,
-    setup: &Bound<'py, PyDict>,
+    setup: PyReachSetup,
     condition: &str,
     targets: PyReadonlyArray2<'py, f64>,
     threads: usize,
     control: Option<&Bound<'py, PyRunControl>>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let setup = reach_setup(setup)?;
+    let setup = setup.inner;
     let condition = Condition::from_name(condition).py()?;
     let view = targets.as_array();
+    if view.len() > MAX_MOVEMENTS {
+        return Err(input_error(format!(
+            "{} movements: at most {MAX_MOVEMENTS} per run",
+            view.len()
+        )));
+    }
     let targets: Vec<Vec<f64>> = view.rows().into_iter().map(|r| r.to_vec()).collect();
     let control = control.map(|c| c.get().inner.clone());
-    let results = py
-        .detach(|| run_trials(&setup, condition, &targets, threads, control.as_deref()))
-        .py()?;
+    let results = detached(py, || run_trials(&setup, condition, &targets, threads, control.as_deref()))?;
     let out = PyList::empty(py);
     for r in results {
         match r {

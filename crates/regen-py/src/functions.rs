@@ -1,36 +1,75 @@
-//! Model-level functions: damping tables, open-loop simulation, target draws.
+//! Model-level functions: damping coefficients, open-loop simulation, target drawing.
+//! Conversion only.
 
 use nalgebra::SVector;
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use regen_core::damping::DampingModule;
 use regen_core::integrator::Rk4;
 use regen_core::models::EnergyFlows;
 use regen_core::models::maccepa::Maccepa;
 use regen_core::models::pendulum::Pendulum;
-use regen_core::simulate::{Trajectory, control_at, simulate};
-use regen_core::targets::{TargetSpec, draw_targets as core_draw_targets};
+use regen_core::pendulum_study::PendulumCase;
+use regen_core::pipeline::Observe;
+use regen_core::simulate::{Trajectory, control_at, simulate as core_simulate};
+use regen_core::targets::draw_targets as core_draw_targets;
 
-use crate::convert::{PyMaccepaParams, PyPendulumParams, array, damper, matrix, rows, vector};
-use crate::errors::IntoPyResult;
+use crate::convert::{array, matrix, rows, vector};
+use crate::errors::{IntoPyResult, detached, input_error};
+use crate::setups::{PyPendulumSetup, PyReachSetup};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(damping_coefficients, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_maccepa, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_pendulum, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(draw_targets, m)?)?;
-    crate::experiments::register(m)
+    Ok(())
 }
 
-/// Damping `d(u)`, regeneration coefficient `P0(u)`, their slopes and the duty cycles.
+/// The most samples one call may simulate or evaluate (about 1 GB of output).
+const MAX_SAMPLES: usize = 10_000_000;
+
+/// Either experiment's set-up, as the functions below accept.
+#[derive(FromPyObject)]
+pub enum AnySetup {
+    Reach(PyReachSetup),
+    Pendulum(PyPendulumSetup),
+}
+
+impl AnySetup {
+    /// The damping module: the reaching damper, or the pendulum case's.
+    fn damper(&self, case: Option<&str>) -> PyResult<DampingModule> {
+        match (self, case) {
+            (Self::Reach(s), None) => s.inner.damper.module().py(),
+            (Self::Reach(_), Some(_)) => Err(input_error(
+                "`case` names a pendulum damping case; a ReachSetup has one damper".into(),
+            )),
+            (Self::Pendulum(s), c) => {
+                let case = PendulumCase::from_name(c.unwrap_or("hybrid")).py()?;
+                s.inner.damper_for(case).py()
+            }
+        }
+    }
+}
+
+/// `d(u)`, `P0(u)`, their slopes and the duty cycles for commands `u`, with the module's
+/// `u_r`, `d2_bar`, `d3_bar` (= `d1_bar`) and `alpha`.
 #[pyfunction]
+#[pyo3(signature = (setup, u, case = None))]
 fn damping_coefficients<'py>(
     py: Python<'py>,
-    damper_spec: &Bound<'py, PyDict>,
+    setup: AnySetup,
     u: PyReadonlyArray1<'py, f64>,
+    case: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let module = damper(damper_spec)?;
+    let module = setup.damper(case)?;
     let u = u.as_slice()?;
+    if u.len() > MAX_SAMPLES {
+        return Err(input_error(format!("at most {MAX_SAMPLES} commands per call")));
+    }
+    if let Some(bad) = u.iter().find(|v| !v.is_finite()) {
+        return Err(input_error(format!("commands must be finite numbers, got {bad}")));
+    }
     let c: Vec<_> = u.iter().map(|&u| module.coefficients(u)).collect();
     let duty: Vec<_> = u.iter().map(|&u| module.duty_cycles(u)).collect();
     let out = PyDict::new(py);
@@ -47,129 +86,115 @@ fn damping_coefficients<'py>(
     Ok(out)
 }
 
-/// The shared part of the simulate functions: integrate, and return the states and
-/// cumulative energies with the trajectory for the model-specific observations.
+type Field<O> = (&'static str, fn(&O) -> f64);
+
+/// States, cumulative energies and every sample's observations of an open-loop run.
 fn simulated<'py, M, const NX: usize, const NQ: usize>(
     py: Python<'py>,
     model: &M,
-    x0: &PyReadonlyArray1<'py, f64>,
-    controls: &PyReadonlyArray2<'py, f64>,
-    dt: f64,
-    substeps: usize,
-) -> PyResult<(Bound<'py, PyDict>, Trajectory<NX, 3, NQ>)>
+    rk4: &Rk4,
+    x0: SVector<f64, NX>,
+    u: Vec<SVector<f64, 3>>,
+    fields: &[Field<M::Observation>],
+) -> PyResult<Bound<'py, PyDict>>
 where
-    M: EnergyFlows<NX, 3, NQ>,
+    M: EnergyFlows<NX, 3, NQ> + Observe<NX, 3> + Sync,
 {
-    let rk4 = Rk4::new(dt, substeps).py()?;
-    let x0: SVector<f64, NX> = vector(x0, "x0")?;
-    let u = rows::<3>(controls, "controls")?;
-    let traj = py.detach(|| simulate(model, &rk4, &x0, &u)).py()?;
-    let out = PyDict::new(py);
-    out.set_item("states", matrix(py, &traj.states)?)?;
-    out.set_item("energies", matrix(py, &traj.energies)?)?;
-    out.set_item("energy_names", M::NAMES.to_vec())?;
-    Ok((out, traj))
-}
-
-/// A named field of an observation struct.
-type Field<O> = (&'static str, fn(&O) -> f64);
-
-/// Per-sample observations `f(model, x_k, u_k)` as named arrays.
-fn observations<'py, O, const NX: usize, const NQ: usize>(
-    py: Python<'py>,
-    out: &Bound<'py, PyDict>,
-    traj: &Trajectory<NX, 3, NQ>,
-    observe: impl Fn(&SVector<f64, NX>, &SVector<f64, 3>) -> O,
-    fields: &[Field<O>],
-) -> PyResult<()> {
-    let obs: Vec<O> = traj
+    if u.is_empty() {
+        return Err(input_error("controls must hold at least one row".into()));
+    }
+    if u.len().saturating_mul(rk4.substeps) > MAX_SAMPLES {
+        return Err(input_error(format!(
+            "{} controls × {} sub-steps is over {MAX_SAMPLES} integration steps",
+            u.len(),
+            rk4.substeps
+        )));
+    }
+    let traj: Trajectory<NX, 3, NQ> = detached(py, || core_simulate(model, rk4, &x0, &u))?;
+    let obs: Vec<M::Observation> = traj
         .states
         .iter()
         .enumerate()
-        .map(|(k, x)| observe(x, &control_at(&traj.controls, k)))
+        .map(|(k, x)| model.observation(x, &control_at(&traj.controls, k)))
         .collect();
+    let out = PyDict::new(py);
+    out.set_item("states", matrix(py, &traj.states)?)?;
+    out.set_item("controls", matrix(py, &traj.controls)?)?;
+    out.set_item("energies", matrix(py, &traj.energies)?)?;
+    out.set_item("energy_names", M::NAMES.to_vec())?;
+    out.set_item("dt", traj.dt)?;
     for (name, f) in fields {
         out.set_item(*name, array(py, obs.iter().map(f).collect()))?;
     }
-    Ok(())
-}
-
-/// Simulate MACCEPA-VD open loop: states, cumulative energies and observations per sample.
-#[pyfunction]
-#[pyo3(signature = (params, damper_spec, x0, controls, dt, substeps))]
-fn simulate_maccepa<'py>(
-    py: Python<'py>,
-    params: PyMaccepaParams,
-    damper_spec: &Bound<'py, PyDict>,
-    x0: PyReadonlyArray1<'py, f64>,
-    controls: PyReadonlyArray2<'py, f64>,
-    dt: f64,
-    substeps: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    use regen_core::models::maccepa::Observation as O;
-    let model = Maccepa::new(params.into(), damper(damper_spec)?).py()?;
-    let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
-    let fields: [Field<O>; 10] = [
-        ("qddot", |o| o.qddot),
-        ("spring_force", |o| o.spring_force),
-        ("spring_torque", |o| o.spring_torque),
-        ("stiffness", |o| o.stiffness),
-        ("spring_energy", |o| o.spring_energy),
-        ("damping", |o| o.damping),
-        ("p_rege", |o| o.p_rege),
-        ("p_in1", |o| o.p_in1),
-        ("p_in2", |o| o.p_in2),
-        ("p_out", |o| o.p_out),
-    ];
-    observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
     Ok(out)
 }
 
-/// Simulate the ideal-VIA pendulum open loop.
+/// Simulate `controls` (N, 3) open loop from `x0` (default: the set-up's start) with the
+/// set-up's plant, damper (the pendulum: `case`'s) and integrator.
 #[pyfunction]
-#[pyo3(signature = (params, damper_spec, x0, controls, dt, substeps))]
-fn simulate_pendulum<'py>(
+#[pyo3(signature = (setup, controls, x0 = None, case = None))]
+fn simulate<'py>(
     py: Python<'py>,
-    params: PyPendulumParams,
-    damper_spec: &Bound<'py, PyDict>,
-    x0: PyReadonlyArray1<'py, f64>,
+    setup: AnySetup,
     controls: PyReadonlyArray2<'py, f64>,
-    dt: f64,
-    substeps: usize,
+    x0: Option<PyReadonlyArray1<'py, f64>>,
+    case: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use regen_core::models::pendulum::Observation as O;
-    let model = Pendulum::new(params.into(), damper(damper_spec)?).py()?;
-    let (out, traj) = simulated(py, &model, &x0, &controls, dt, substeps)?;
-    let fields: [Field<O>; 4] = [
-        ("qddot", |o| o.qddot),
-        ("stiffness", |o| o.stiffness),
-        ("damping", |o| o.damping),
-        ("p_rege", |o| o.p_rege),
-    ];
-    observations(py, &out, &traj, |x, u| model.observe(x, u), &fields)?;
-    Ok(out)
+    let damper = setup.damper(case)?;
+    let u = rows::<3>(&controls, "controls")?;
+    match &setup {
+        AnySetup::Reach(s) => {
+            use regen_core::models::maccepa::Observation as O;
+            let s = &s.inner;
+            let model = Maccepa::new(s.plant, damper).py()?;
+            let rk4 = Rk4::new(s.task.dt, s.task.substeps).py()?;
+            let x0 = match &x0 {
+                Some(x) => vector::<6>(x, "x0")?,
+                None => s.x0(),
+            };
+            let fields: [Field<O>; 10] = [
+                ("qddot", |o| o.qddot),
+                ("spring_force", |o| o.spring_force),
+                ("spring_torque", |o| o.spring_torque),
+                ("stiffness", |o| o.stiffness),
+                ("spring_energy", |o| o.spring_energy),
+                ("damping", |o| o.damping),
+                ("p_rege", |o| o.p_rege),
+                ("p_in1", |o| o.p_in1),
+                ("p_in2", |o| o.p_in2),
+                ("p_out", |o| o.p_out),
+            ];
+            simulated(py, &model, &rk4, x0, u, &fields)
+        }
+        AnySetup::Pendulum(s) => {
+            use regen_core::models::pendulum::Observation as O;
+            let s = &s.inner;
+            let model = Pendulum::new(s.plant, damper).py()?;
+            let rk4 = Rk4::new(s.task.dt, s.task.substeps).py()?;
+            let x0 = match &x0 {
+                Some(x) => vector::<2>(x, "x0")?,
+                None => SVector::<f64, 2>::new(s.task.q0, 0.0),
+            };
+            let fields: [Field<O>; 5] = [
+                ("qddot", |o| o.qddot),
+                ("stiffness", |o| o.stiffness),
+                ("damping", |o| o.damping),
+                ("p_rege", |o| o.p_rege),
+                ("p_actuator", |o| o.p_actuator),
+            ];
+            simulated(py, &model, &rk4, x0, u, &fields)
+        }
+    }
 }
 
-/// Reaching targets, `(trials, n)`: each trial from its own seeded stream.
+/// The set-up's targets, `(trials, per_trial)`: each trial from its own seeded stream,
+/// starting from the set-up's start position.
 #[pyfunction]
-#[pyo3(signature = (seed, trials, n, lo, hi, min_step, start = 0.0))]
-fn draw_targets<'py>(
-    py: Python<'py>,
-    seed: u64,
-    trials: usize,
-    n: usize,
-    lo: f64,
-    hi: f64,
-    min_step: f64,
-    start: f64,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let spec = TargetSpec {
-        lo,
-        hi,
-        min_step,
-        start,
-    };
-    let t = core_draw_targets(&spec, seed, trials, n).py()?;
+fn draw_targets<'py>(py: Python<'py>, setup: PyReachSetup) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let s = &setup.inner;
+    let g = &s.targets;
+    let spec = g.spec(s.task.x0[0]);
+    let t = detached(py, || core_draw_targets(&spec, g.seed, g.trials, g.per_trial))?;
     let flat: Vec<f64> = t.into_iter().flatten().collect();
-    numpy::PyArray1::from_vec(py, flat).reshape([trials, n])
+    numpy::PyArray1::from_vec(py, flat).reshape([g.trials, g.per_trial])
 }

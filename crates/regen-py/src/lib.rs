@@ -5,6 +5,7 @@ mod convert;
 mod errors;
 mod experiments;
 mod functions;
+mod setups;
 
 use pyo3::prelude::*;
 
@@ -27,5 +28,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         _ => None,
     };
     m.add("GIT_DIRTY", dirty)?;
-    functions::register(m)
+    errors::register(m)?;
+    setups::register(m)?;
+    functions::register(m)?;
+    experiments::register(m)
 }
