@@ -8,15 +8,19 @@
 //! Only first-order dynamics enter the backward pass (iLQR, not DDP): the second
 //! derivatives of `f` are never asked for, so a problem needs Jacobians only.
 
+mod backward;
 mod boxqp;
+mod kink;
+mod options;
 mod solver;
+#[cfg(test)]
+mod tests;
 
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
-pub use solver::{
-    IlqrOptions, Solution, Status, Workspace, cost_gradient, solve, solve_allocating,
-};
+pub use options::{IlqrOptions, Status};
+pub use solver::{Solution, Workspace, cost_gradient, solve, solve_allocating};
 
 /// Second-order expansion of a running cost at (x, u).
 #[derive(Debug, Clone, Copy, PartialEq)]

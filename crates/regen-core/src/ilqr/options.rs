@@ -1,0 +1,132 @@
+//! What a solve is asked to do ([`IlqrOptions`]) and how it ended ([`Status`]).
+
+use std::fmt;
+
+use super::boxqp::BoxQpOptions;
+use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
+
+/// Options of [`solve`](super::solve); the defaults follow `iLQG.m` except where noted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IlqrOptions {
+    /// Forward passes (accepted or not) before giving up.
+    pub max_iterations: usize,
+    /// Converged when an accepted step lowers the cost by less than this, relative to it.
+    pub tol_cost_rel: f64,
+    /// Converged when the projected gradient `∂J/∂u` has an inf-norm below this.
+    pub tol_grad: f64,
+    /// Initial regularisation `μ` of `Quu`. Tassa starts at 1; we start unregularised,
+    /// because `μ` is not scale-free and a Gauss–Newton backward pass on a convex cost
+    /// needs none: linear-quadratic problems then converge in one step.
+    pub mu_init: f64,
+    /// Below this, a decrease sets `μ` to zero; an increase starts from at least this.
+    pub mu_min: f64,
+    /// Give up (`RegularizationLimit` / `LineSearchFailed`) once `μ` exceeds this.
+    pub mu_max: f64,
+    /// Base factor of the adaptive schedule (`lambdaFactor`).
+    pub mu_factor: f64,
+    /// Step sizes tried in order by the line search (`10^linspace(0, -3, 11)`).
+    pub line_search_steps: Vec<f64>,
+    /// A step is accepted when actual / expected reduction exceeds this (`zMin`). Tassa
+    /// uses 0; a small positive value keeps round-off-level "decreases" from counting.
+    pub min_reduction_ratio: f64,
+    /// Options of the per-step box QP.
+    pub box_qp: BoxQpOptions,
+}
+
+impl Default for IlqrOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 200,
+            tol_cost_rel: 1e-9,
+            tol_grad: 1e-6,
+            mu_init: 0.0,
+            mu_min: 1e-6,
+            mu_max: 1e10,
+            mu_factor: 1.6,
+            line_search_steps: (0..11).map(|i| 10f64.powf(-0.3 * i as f64)).collect(),
+            min_reduction_ratio: 1e-4,
+            box_qp: BoxQpOptions::default(),
+        }
+    }
+}
+
+impl IlqrOptions {
+    pub fn validate(&self) -> Result<()> {
+        check_non_negative("tol_cost_rel", self.tol_cost_rel)?;
+        check_non_negative("tol_grad", self.tol_grad)?;
+        check_non_negative("mu_init", self.mu_init)?;
+        check_positive("mu_min", self.mu_min)?;
+        check_finite("mu_max", self.mu_max)?;
+        if self.mu_max <= self.mu_min {
+            return Err(RegenError::InvalidParameter {
+                name: "mu_max".into(),
+                value: self.mu_max,
+                reason: format!("must exceed mu_min = {}", self.mu_min),
+            });
+        }
+        if !(self.mu_factor > 1.0 && self.mu_factor.is_finite()) {
+            return Err(RegenError::InvalidParameter {
+                name: "mu_factor".into(),
+                value: self.mu_factor,
+                reason: "must be finite and > 1".into(),
+            });
+        }
+        if self.line_search_steps.is_empty() {
+            return Err(RegenError::InvalidInput(
+                "line_search_steps must not be empty".into(),
+            ));
+        }
+        for &a in &self.line_search_steps {
+            if !(a > 0.0 && a <= 1.0) {
+                return Err(RegenError::InvalidParameter {
+                    name: "line_search_steps".into(),
+                    value: a,
+                    reason: "every step must lie in (0, 1]".into(),
+                });
+            }
+        }
+        check_finite("min_reduction_ratio", self.min_reduction_ratio)
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// The relative cost change, the projected gradient or the predicted reduction is
+    /// below its tolerance.
+    Converged,
+    /// `max_iterations` forward passes were made without converging.
+    IterationLimit,
+    /// No step size lowered the cost, even with `μ` raised to `mu_max`.
+    LineSearchFailed,
+    /// The initial rollout, or a linearisation / backward pass, produced NaN or infinity.
+    NonFinite,
+    /// `Quu + μI` stayed indefinite up to `μ = mu_max`.
+    RegularizationLimit,
+}
+
+impl Status {
+    pub fn message(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::IterationLimit => "iteration limit reached before convergence",
+            Status::LineSearchFailed => {
+                "line search failed: no step lowered the cost even at maximum regularisation"
+            }
+            Status::NonFinite => {
+                "non-finite values in the rollout, the linearisation or the backward pass"
+            }
+            Status::RegularizationLimit => "Quu stayed indefinite up to the maximum regularisation",
+        }
+    }
+
+    pub fn is_converged(self) -> bool {
+        self == Status::Converged
+    }
+}
+
+impl fmt::Display for Status {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.message())
+    }
+}
