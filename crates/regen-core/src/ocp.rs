@@ -6,7 +6,8 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{RegenError, Result};
 use crate::ilqr::{
-    self, IlqrOptions, Problem, RunningExpansion, Solution, Status, TerminalExpansion, Workspace,
+    self, IlqrOptions, IterationInfo, Problem, RunningExpansion, Solution, Status,
+    TerminalExpansion, Workspace,
 };
 use crate::integrator::Rk4;
 use crate::models::Dynamics;
@@ -267,6 +268,52 @@ where
     P: Problem<NX, NU>,
     F: Fn(f64) -> P,
 {
+    // A no-op observer, compiled away as in `ilqr::solve`.
+    homotopy_with(
+        build,
+        schedule,
+        x0,
+        u_init,
+        options,
+        workspace,
+        &mut |_: &IterationInfo| true,
+    )
+}
+
+/// [`solve_homotopy`] with `observer` passed to every stage's
+/// [`ilqr::solve_observed`]: its iteration numbers start again at 1 with each stage.
+/// When it returns `false`, that stage ends in [`Status::Stopped`] and the homotopy stops
+/// there, returning that stage's solution (not the exact problem's unless it was the last).
+pub fn solve_homotopy_observed<P, F, const NX: usize, const NU: usize>(
+    build: F,
+    schedule: &[f64],
+    x0: &SVector<f64, NX>,
+    u_init: &[SVector<f64, NU>],
+    options: &IlqrOptions,
+    workspace: &mut Workspace<NX, NU>,
+    observer: &mut dyn FnMut(&IterationInfo) -> bool,
+) -> Result<HomotopySolution<NX, NU>>
+where
+    P: Problem<NX, NU>,
+    F: Fn(f64) -> P,
+{
+    homotopy_with(build, schedule, x0, u_init, options, workspace, observer)
+}
+
+fn homotopy_with<P, F, O, const NX: usize, const NU: usize>(
+    build: F,
+    schedule: &[f64],
+    x0: &SVector<f64, NX>,
+    u_init: &[SVector<f64, NU>],
+    options: &IlqrOptions,
+    workspace: &mut Workspace<NX, NU>,
+    observer: &mut O,
+) -> Result<HomotopySolution<NX, NU>>
+where
+    P: Problem<NX, NU>,
+    F: Fn(f64) -> P,
+    O: FnMut(&IterationInfo) -> bool + ?Sized,
+{
     let schedule: &[f64] = if schedule.is_empty() {
         &[0.0]
     } else {
@@ -278,10 +325,11 @@ where
     let mut last = None;
     for &eps in schedule {
         let problem = build(eps);
-        let sol = ilqr::solve(&problem, x0, &u, options, workspace)?;
+        let sol = ilqr::solve_with(&problem, x0, &u, options, workspace, observer)?;
         iterations += sol.iterations;
         stage_costs.push(sol.cost);
-        let failed = matches!(sol.status, Status::NonFinite);
+        // A stopped stage ends the homotopy too: the caller asked to stop.
+        let failed = matches!(sol.status, Status::NonFinite | Status::Stopped);
         u.clone_from(&sol.u);
         last = Some(sol);
         if failed {

@@ -37,6 +37,7 @@ fn status_name(s: Status) -> &'static str {
         Status::LineSearchFailed => "line_search_failed",
         Status::NonFinite => "non_finite",
         Status::RegularizationLimit => "regularization_limit",
+        Status::Stopped => "stopped",
     }
 }
 

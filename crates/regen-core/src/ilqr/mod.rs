@@ -20,7 +20,10 @@ use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
 pub use options::{IlqrOptions, Status};
-pub use solver::{Solution, Workspace, cost_gradient, solve, solve_allocating};
+pub(crate) use solver::solve_with;
+pub use solver::{
+    IterationInfo, Solution, Workspace, cost_gradient, solve, solve_allocating, solve_observed,
+};
 
 /// Second-order expansion of a running cost at (x, u).
 #[derive(Debug, Clone, Copy, PartialEq)]

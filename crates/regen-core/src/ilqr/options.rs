@@ -103,6 +103,8 @@ pub enum Status {
     NonFinite,
     /// `Quu + μI` stayed indefinite up to `μ = mu_max`.
     RegularizationLimit,
+    /// The observer of [`solve_observed`](super::solve_observed) returned `false`.
+    Stopped,
 }
 
 impl Status {
@@ -117,6 +119,7 @@ impl Status {
                 "non-finite values in the rollout, the linearisation or the backward pass"
             }
             Status::RegularizationLimit => "Quu stayed indefinite up to the maximum regularisation",
+            Status::Stopped => "stopped by the caller's callback",
         }
     }
 

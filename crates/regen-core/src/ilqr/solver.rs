@@ -13,7 +13,7 @@ use crate::error::{RegenError, Result};
 
 /// Result of [`solve`]. `x` and `u` are the last accepted trajectory (the warm start if no
 /// step was accepted). `gains` are the feedback gains of the last backward pass, made
-/// on that trajectory whenever the status is `Converged` or `IterationLimit`, so
+/// on that trajectory whenever the status is `Converged`, `IterationLimit` or `Stopped`, so
 /// `u_k + K_k (x − x_k)` is a local tracking law; `k_ff` is that pass's feed-forward
 /// correction (≈ 0 at convergence). Both are zero when the last backward pass failed.
 /// If the warm start itself blows up (`NonFinite`, no iteration), the states after the
@@ -36,6 +36,31 @@ pub struct Solution<const NX: usize, const NU: usize> {
     pub projected_gradient_norm: f64,
     /// `μ` at the end.
     pub regularization: f64,
+}
+
+/// What [`solve_observed`] tells its observer after each iteration (one forward pass with
+/// its line search, whether a step was accepted or not).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationInfo {
+    /// The iteration's number: 1 for the first, counting rejected ones too (as
+    /// [`Solution::iterations`] does).
+    pub iteration: usize,
+    /// The cost after the iteration: the new one after an accepted step (the latest entry
+    /// of [`Solution::cost_history`]), else unchanged.
+    pub cost: f64,
+    /// `μ` after the iteration's update (lowered after an accepted step, raised after a
+    /// rejection; above `mu_max` when the solve then ends in `LineSearchFailed`).
+    pub regularization: f64,
+    /// The accepted line-search step size `α`; 0 when no step was accepted.
+    pub step: f64,
+    /// The reduction the backward pass's quadratic model predicted for `step`,
+    /// `−α (Σ kᵀQu + α ½ Σ kᵀQuu k)`; 0 when no step was accepted.
+    pub expected_reduction: f64,
+    /// The cost before the iteration minus `cost`; 0 when no step was accepted.
+    pub actual_reduction: f64,
+    /// Inf-norm of the projected `∂J/∂u` at the trajectory after the iteration (NaN when
+    /// it is not finite, and the solve then ends in `NonFinite`).
+    pub projected_gradient: f64,
 }
 
 /// Buffers of one solve, sized to the horizon once and reused by later solves of the
@@ -440,6 +465,48 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     options: &IlqrOptions,
     ws: &mut Workspace<NX, NU>,
 ) -> Result<Solution<NX, NU>> {
+    // A no-op observer: the generic is compiled for it, so the calls vanish.
+    solve_with(
+        problem,
+        x0,
+        u_init,
+        options,
+        ws,
+        &mut |_: &IterationInfo| true,
+    )
+}
+
+/// [`solve`], calling `observer` after each iteration (accepted or rejected) with what the
+/// solver knows then. When it returns `false` the solve stops after that iteration with
+/// [`Status::Stopped`] and returns the current iterate, with the gains of a backward pass
+/// on it (as at convergence), unless the solve ends there anyway: converged, at the
+/// iteration limit, or failed, with that status. The observer cannot change the
+/// iterates: with one that never returns `false` the result is [`solve`]'s, bit for bit.
+pub fn solve_observed<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    u_init: &[SVector<f64, NU>],
+    options: &IlqrOptions,
+    ws: &mut Workspace<NX, NU>,
+    observer: &mut dyn FnMut(&IterationInfo) -> bool,
+) -> Result<Solution<NX, NU>> {
+    solve_with(problem, x0, u_init, options, ws, observer)
+}
+
+/// The solve loop behind [`solve`] and [`solve_observed`], generic in the observer so
+/// that [`solve`]'s no-op one costs nothing.
+pub(crate) fn solve_with<P, O, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    u_init: &[SVector<f64, NU>],
+    options: &IlqrOptions,
+    ws: &mut Workspace<NX, NU>,
+    observer: &mut O,
+) -> Result<Solution<NX, NU>>
+where
+    P: Problem<NX, NU> + ?Sized,
+    O: FnMut(&IterationInfo) -> bool + ?Sized,
+{
     options.validate()?;
     prepare(problem, x0, u_init, ws, true)?;
 
@@ -472,6 +539,10 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     // Whether `fx`, `fu` already hold the Jacobians along the current trajectory.
     let mut have_jacobians = true;
     let mut cost_converged = false;
+    // An accepted iteration is reported once the gradient at its trajectory is known.
+    let mut pending: Option<IterationInfo> = None;
+    // The observer asked to stop.
+    let mut stop = false;
     let status = 'outer: loop {
         if relinearize {
             if have_jacobians {
@@ -482,6 +553,12 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
             ws.adjoint_gradient();
             grad_norm = ws.projected_gradient_norm();
             relinearize = false;
+            if let Some(info) = pending.take() {
+                stop = !observer(&IterationInfo {
+                    projected_gradient: grad_norm,
+                    ..info
+                });
+            }
             if !grad_norm.is_finite() {
                 break Status::NonFinite;
             }
@@ -508,6 +585,10 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         // An (almost) unregularised model that predicts no relative progress.
         if mu <= options.mu_min && -(dv[0] + dv[1]) <= options.tol_cost_rel * cost.abs() {
             break Status::Converged;
+        }
+        // After the convergence tests: a solve that ends here anyway keeps its status.
+        if stop {
+            break Status::Stopped;
         }
         if iterations >= options.max_iterations {
             break Status::IterationLimit;
@@ -538,13 +619,13 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 0.0
             };
             if z > options.min_reduction_ratio {
-                accepted = Some((new_cost, alpha));
+                accepted = Some((new_cost, alpha, expected));
                 break;
             }
         }
 
         match accepted {
-            Some((new_cost, alpha)) => {
+            Some((new_cost, alpha, expected)) => {
                 decrease(&mut mu, &mut dmu);
                 // A step cut short (on a kink, or by the line search) makes little progress
                 // by construction; only a later full step tells whether the cost converged.
@@ -562,9 +643,27 @@ pub fn solve<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
                 history.push(cost);
                 relinearize = true;
                 cost_converged = !truncated && old - cost <= options.tol_cost_rel * old.abs();
+                pending = Some(IterationInfo {
+                    iteration: iterations,
+                    cost,
+                    regularization: mu,
+                    step: alpha,
+                    expected_reduction: expected,
+                    actual_reduction: old - cost,
+                    projected_gradient: f64::NAN,
+                });
             }
             None => {
                 increase(&mut mu, &mut dmu);
+                stop = !observer(&IterationInfo {
+                    iteration: iterations,
+                    cost,
+                    regularization: mu,
+                    step: 0.0,
+                    expected_reduction: 0.0,
+                    actual_reduction: 0.0,
+                    projected_gradient: grad_norm,
+                });
                 if mu > options.mu_max {
                     break Status::LineSearchFailed;
                 }

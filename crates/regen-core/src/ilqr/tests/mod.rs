@@ -10,6 +10,7 @@ use crate::error::RegenError;
 
 mod failures;
 mod kinks;
+mod observer;
 
 // ---------------------------------------------------------------- linear-quadratic
 
