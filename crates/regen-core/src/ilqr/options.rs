@@ -8,7 +8,8 @@ use crate::error::{RegenError, Result, check_finite, check_non_negative, check_p
 /// Options of [`solve`](super::solve); the defaults follow `iLQG.m` except where noted.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IlqrOptions {
-    /// Forward passes (accepted or not) before giving up.
+    /// Forward passes (accepted or not) before giving up. 300, the experiments' value
+    /// (so their TOML files need not repeat it); converged plans take far fewer.
     pub max_iterations: usize,
     /// Converged when an accepted step lowers the cost by less than this, relative to it.
     pub tol_cost_rel: f64,
@@ -36,7 +37,7 @@ pub struct IlqrOptions {
 impl Default for IlqrOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 200,
+            max_iterations: 300,
             tol_cost_rel: 1e-9,
             tol_grad: 1e-6,
             mu_init: 0.0,
