@@ -1,70 +1,17 @@
-"""The circuit test (paper §III-D, MODEL.md §2): a simulated rig of two coupled motors,
-the damper's switched circuit at PWM frequency, read by noisy multimeters."""
+"""The circuit test (paper §III-D, docs/MODEL.md §2): a simulated rig of two coupled
+motors, the damper's switched circuit at PWM frequency, read by noisy multimeters."""
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from . import _core
-from .config import load, to_dict
-from .errors import InvalidParameter
-from .plant import MotorCircuit
-
-
-@dataclass(frozen=True)
-class RigConfig:
-    v_bb: float = 10.0
-    u_r: float | str = 0.5
-    pwm_hz: float = 490.0
-    inductance: float = 1.0e-3
-    rotor_inertia: float = 4.0e-7
-    gear_inertia: float = 0.0
-    friction: float = 1.0e-4
-    diode_drop: float = 1.0
-    blocking_voltage: float = 100.0
-    settle_time: float = 0.5
-    average_time: float = 0.2
-    noise_rel: float = 0.005
-    noise_abs: float = 1.0e-4
-    motor: MotorCircuit = field(default_factory=lambda: MotorCircuit(n_d=20.0))
-
-
-@dataclass(frozen=True)
-class SweepConfig:
-    u: tuple[float, ...] = tuple(round(0.1 * i, 10) for i in range(11))
-    reps: int = 10
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class CircuitConfig:
-    rig: RigConfig = field(default_factory=RigConfig)
-    sweep: SweepConfig = field(default_factory=SweepConfig)
-
-    @classmethod
-    def load(cls, path: Path | None = None) -> CircuitConfig:
-        return load(cls, path, "circuit_test")
-
-    def with_overrides(self, **changes: Any) -> CircuitConfig:
-        """Override rig fields (`pwm_hz`, `inductance`, …) and sweep fields (`reps`, `seed`)."""
-        rig_fields = {f.name for f in dataclasses.fields(RigConfig)}
-        sweep_fields = {f.name for f in dataclasses.fields(SweepConfig)}
-        rig = {k: v for k, v in changes.items() if k in rig_fields and v is not None}
-        sweep = {k: v for k, v in changes.items() if k in sweep_fields and v is not None}
-        unknown = set(changes) - rig_fields - sweep_fields
-        if unknown:
-            raise TypeError(f"unknown override(s): {', '.join(sorted(unknown))}")
-        return dataclasses.replace(
-            self, rig=dataclasses.replace(self.rig, **rig), sweep=dataclasses.replace(self.sweep, **sweep)
-        )
-
+from ._core import CircuitSetup
+from .results import metadata, now, transaction
 
 COLUMNS = [
     "u",
@@ -82,25 +29,57 @@ COLUMNS = [
 
 
 @dataclass
-class CircuitResults:
+class CircuitResult:
+    """`table` (as circuit_test.csv: one row per command, SI units) and `raw`, the
+    per-repetition readings `(n, reps)`."""
+
+    setup: CircuitSetup
     table: pd.DataFrame
     raw: dict[str, Any]
+    started: Any = field(default_factory=now)
+
+    @property
+    def settings_key(self) -> str:
+        return settings_key(self.setup)
+
+    def save(self, out: Path | str, command: str = "circuit-test") -> list[Path]:
+        """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none."""
+        from . import plots
+        from .results import prepare_output_dir
+
+        out = prepare_output_dir(Path(out))
+        rig, reps = self.setup["rig"], self.setup["sweep.reps"]
+        title = f"simulated rig: {rig['pwm_hz']:g} Hz PWM, L = {rig['inductance'] * 1e3:g} mH, {reps} reps"
+        with transaction(out) as tx:
+            tx.csv(self.table, "circuit_test.csv")
+            plots.circuit_figure(self.table, tx.path("circuit_test.png"), title)
+            params = {"setup": self.setup.to_dict(), "settings_key": self.settings_key}
+            tx.json(metadata(command, params, self.setup["sweep.seed"], self.started), "circuit_test.json")
+        return [out / n for n in ("circuit_test.csv", "circuit_test.png", "circuit_test.json")]
 
 
-def run(cfg: CircuitConfig) -> CircuitResults:
-    """Simulate the sweep; one table row per command (SI: Nms/rad, W·s²/rad², rad/s)."""
-    s = cfg.sweep
-    if s.reps < 1:
-        raise InvalidParameter(f"reps must be >= 1, got {s.reps}")
-    u = np.asarray(s.u, dtype=float)
-    if not np.isfinite(u).all():
-        raise InvalidParameter("commands must be finite")
-    rig = dataclasses.asdict(cfg.rig)
-    for k, v in rig.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            raise InvalidParameter(f"rig.{k} = {v} is not finite")
-    raw = _core.circuit_test(rig, u, s.reps, s.seed)
-    ddof = 1 if s.reps > 1 else 0
+def settings_key(setup: CircuitSetup) -> str:
+    """A digest of everything that determines the circuit test's results."""
+    return setup.settings_key(_core.__version__)
+
+
+def circuit_test(setup: CircuitSetup, *, reps: int | None = None, seed: int | None = None) -> CircuitResult:
+    """Simulate the rig at every command of `sweep.u`, `reps` readings each.
+
+    Parameters
+    ----------
+    setup
+        The rig and the sweep (`CircuitSetup.default()` is the paper's).
+    reps, seed
+        Override `sweep.reps` and `sweep.seed`.
+    """
+    started = now()
+    changes = {k: v for k, v in (("sweep.reps", reps), ("sweep.seed", seed)) if v is not None}
+    if changes:
+        setup = setup.replace(changes)
+    raw = _core.circuit_test(setup)
+    reps_ = setup["sweep.reps"]
+    ddof = 1 if reps_ > 1 else 0
     table = pd.DataFrame(
         {
             "u": raw["u"],
@@ -116,24 +95,4 @@ def run(cfg: CircuitConfig) -> CircuitResults:
             "omega_mean": raw["omega"].mean(axis=1),
         }
     )
-    return CircuitResults(table[COLUMNS], raw)
-
-
-def config_dict(cfg: CircuitConfig) -> dict[str, Any]:
-    return to_dict(cfg)
-
-
-def write(
-    results: CircuitResults, cfg: CircuitConfig, out: Path, started: Any, command: str = "circuit-test"
-) -> list[Path]:
-    """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none."""
-    from . import plots
-    from .results import metadata, transaction
-
-    s = cfg.sweep
-    title = f"simulated rig: {cfg.rig.pwm_hz:g} Hz PWM, L = {cfg.rig.inductance * 1e3:g} mH, {s.reps} reps"
-    with transaction(out) as tx:
-        tx.csv(results.table, "circuit_test.csv")
-        plots.circuit_figure(results.table, tx.path("circuit_test.png"), title)
-        tx.json(metadata(command, config_dict(cfg), s.seed, started), "circuit_test.json")
-    return [out / n for n in ("circuit_test.csv", "circuit_test.png", "circuit_test.json")]
+    return CircuitResult(setup, table[COLUMNS], raw, started)

@@ -108,6 +108,13 @@ def _progress(description: str) -> Progress:
     )
 
 
+def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
+    """The packaged set-up or `config`'s, with the flags' fields replaced (None: unset)."""
+    setup = cls.default() if config is None else cls.from_toml(config)
+    changes = {k: v for k, v in changes.items() if v is not None}
+    return setup.replace(changes) if changes else setup
+
+
 @app.command("circuit-test")
 @_handle_errors
 def circuit_test(
@@ -129,16 +136,22 @@ def circuit_test(
 
     Writes circuit_test.csv, circuit_test.png and circuit_test.json.
     """
-    from . import circuit
-    from .results import now, prepare_output_dir
+    from . import CircuitSetup, circuit_test
+    from .results import prepare_output_dir
 
-    cfg = circuit.CircuitConfig.load(config).with_overrides(
-        reps=reps, seed=seed, pwm_hz=pwm_hz, inductance=inductance, noise_rel=noise_rel
+    setup = _load(
+        CircuitSetup,
+        config,
+        {
+            "sweep.reps": reps,
+            "sweep.seed": seed,
+            "rig.pwm_hz": pwm_hz,
+            "rig.inductance": inductance,
+            "rig.noise_rel": noise_rel,
+        },
     )
     out = prepare_output_dir(out)
-    started = now()
-    res = circuit.run(cfg)
-    for p in circuit.write(res, cfg, out, started):
+    for p in circuit_test(setup).save(out):
         typer.echo(p)
 
 
@@ -163,17 +176,16 @@ def pendulum(
     Writes pendulum.csv, pendulum_traj.csv, pendulum.png, pendulum.json (and with
     --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png).
     """
-    from . import pendulum as pend
-    from .results import now, prepare_output_dir
+    from . import PendulumSetup
+    from . import pendulum as run_pendulum
+    from .results import prepare_output_dir
 
-    cfg = pend.PendulumConfig.load(config).with_overrides(tf=tf, w4=w4)
+    setup = _load(PendulumSetup, config, {"task.tf": tf, "weights.w4": w4})
     out = prepare_output_dir(out)
-    started = now()
-    res = pend.run_cases(cfg, threads=jobs)
-    sweep = pend.sweep_eta(cfg, cfg.sweep.w4, cfg.sweep.tf, threads=jobs) if sweep_w4 else None
-    for p in pend.write(res, cfg, out, started, sweep):
+    res = run_pendulum(setup, sweep=sweep_w4, jobs=jobs)
+    for p in res.save(out):
         typer.echo(p)
-    bad = res.summary[res.summary["status"] != "converged"]
+    bad = res.table[res.table["status"] != "converged"]
     if len(bad):
         err.print(f"[yellow]warning:[/] solver did not converge for: {', '.join(bad['case'])}")
 
@@ -182,7 +194,7 @@ def pendulum(
 @_handle_errors
 def reach(
     condition: Annotated[
-        ConditionChoice, typer.Option("--condition", "-c", help="Condition to run.")
+        ConditionChoice, typer.Option("--condition", "-c", case_sensitive=False, help="Condition to run.")
     ] = ConditionChoice.all,
     trials: Annotated[int | None, typer.Option(min=1, help="Trials (config: 20).")] = None,
     targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (config: 25).")] = None,
@@ -210,34 +222,64 @@ def reach(
     Writes targets.csv and, per condition C, reach_C_movements.csv, reach_C_trials.csv,
     reach_C_traj.parquet and reach_C.json. Ctrl-C stops cleanly; rerun to resume.
     """
+    from . import ReachSetup
     from . import reach as rc
     from .results import prepare_output_dir
 
-    cfg = (
-        rc.ReachConfig.load(config)
-        .with_targets(trials=trials, per_trial=targets, seed=seed, s_min=s_min)
-        .with_execution(feedback=feedback)
+    if targets_file is not None and any(v is not None for v in (trials, targets, seed, s_min)):
+        raise typer.BadParameter("--trials, --targets, --seed and --s-min draw targets; --targets-file replays them")
+    setup = _load(
+        ReachSetup,
+        config,
+        {
+            "targets.trials": trials,
+            "targets.per_trial": targets,
+            "targets.seed": seed,
+            "targets.s_min": s_min,
+            "execution.feedback": feedback,
+        },
     )
+    if targets_file is not None:
+        table, source = rc.read_targets(targets_file, setup), str(targets_file)
+    else:
+        table, source = rc.draw_targets(setup), "drawn"
     out = prepare_output_dir(out)
-    tdf = rc.read_targets(targets_file) if targets_file is not None else rc.draw_targets(cfg)
-    rc.write_targets(tdf, out, cfg, source=str(targets_file) if targets_file is not None else "drawn")
-    conditions = rc.CONDITIONS if condition is ConditionChoice.all else (condition.value,)
-    for cond in conditions:
-        with _progress(cond) as bar:
-            task = bar.add_task(f"reach {cond}", total=tdf.shape[0])
+    conditions = rc.conditions(condition.value)
+    with _progress("reach") as bar:
+        tasks = {c: bar.add_task(f"reach {c}", total=table.shape[0], start=False) for c in conditions}
 
-            def hook(done: int, total: int, task: Any = task, bar: Progress = bar) -> None:
-                bar.update(task, completed=done, total=total)
+        def hook(cond: str, done: int, total: int) -> None:
+            bar.start_task(tasks[cond])
+            bar.update(tasks[cond], completed=done, total=total)
 
-            res = rc.run_condition(cfg, cond, tdf, out, jobs=jobs, on_progress=hook)
-        for p in res.files.values():
-            typer.echo(p)
-        bad = res.movements[res.movements["status"] != "converged"]
+        paths, results = rc.run_into(out, setup, conditions, table, source, jobs, hook)
+    for p in paths:
+        typer.echo(p)
+    for cond, r in results.items():
+        moves = r.movements
+        bad = moves[moves["status"] != "converged"]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
-            err.print(
-                f"[yellow]warning:[/] {cond}: {len(bad)} of {len(res.movements)} plans did not converge ({counts})"
-            )
+            err.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")
+
+
+class Experiment(str, Enum):
+    reach = "reach"
+    pendulum = "pendulum"
+    circuit_test = "circuit-test"
+
+
+@app.command()
+@_handle_errors
+def show(
+    experiment: Annotated[Experiment, typer.Argument(help="Which set-up.")],
+    config: ConfigOption = None,
+) -> None:
+    """Print a set-up in full (every field, as TOML): the packaged one, or --config's."""
+    from . import CircuitSetup, PendulumSetup, ReachSetup
+
+    cls = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}[experiment.value]
+    typer.echo(_load(cls, config, {}).to_toml(), nl=False)
 
 
 @app.command()
@@ -250,16 +292,18 @@ def report(
     jobs: JobsOption = 0,
     force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
 ) -> None:
-    """Run whatever is missing (circuit test, pendulum, reach ×4) and write report.md."""
+    """Run whatever is missing or was made with other settings (circuit test, pendulum,
+    reach ×4), then write report.md."""
+    from . import ReachSetup
     from . import report as rep
+    from .reach import with_targets
     from .results import prepare_output_dir
 
+    rs = with_targets(ReachSetup.default(), trials=trials, per_trial=targets, seed=seed)
     out = prepare_output_dir(out)
     path = rep.build(
         out,
-        trials=trials,
-        per_trial=targets,
-        seed=seed,
+        reach_setup=rs,
         jobs=jobs,
         force=force,
         progress=_progress,

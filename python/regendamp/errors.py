@@ -1,28 +1,18 @@
-"""Exception hierarchy. Every error regendamp raises on purpose derives from `RegenError`;
-classes for bad input also derive from `ValueError`, so generic handlers still work."""
+"""Exception hierarchy, created by the compiled extension and re-exported here. Every
+error regendamp raises on purpose derives from `RegenError`; classes for bad input also
+derive from `ValueError`, so generic handlers still work.
+
+- `RegenError(Exception)`: the root.
+- `InvalidParameter(RegenError, ValueError)`: a parameter out of its range.
+- `InvalidInput(RegenError, ValueError)`: inconsistent inputs (lengths, files, sizes).
+- `ConfigError(RegenError, ValueError)`: a malformed set-up; the message starts with the
+  field's dotted path.
+- `NonFiniteError(RegenError, ArithmeticError)`: NaN or infinity where a number was needed.
+- `Cancelled(RegenError)`: a long run was interrupted; finished work was kept.
+"""
 
 from __future__ import annotations
 
+from ._core import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
 
-class RegenError(Exception):
-    """Root of regendamp's exceptions."""
-
-
-class InvalidParameter(RegenError, ValueError):
-    """A parameter is out of its physical or numerical range."""
-
-
-class InvalidInput(RegenError, ValueError):
-    """Inputs are inconsistent (lengths, combinations, files)."""
-
-
-class NonFiniteError(RegenError, ArithmeticError):
-    """A computation produced NaN or infinity where a finite value was needed."""
-
-
-class Cancelled(RegenError):
-    """A long run was interrupted; finished work was kept."""
-
-
-class ConfigError(RegenError, ValueError):
-    """An experiment file is malformed or holds unknown keys."""
+__all__ = ["Cancelled", "ConfigError", "InvalidInput", "InvalidParameter", "NonFiniteError", "RegenError"]

@@ -1,16 +1,15 @@
-"""The consecutive-reaching experiment (paper §V, MODEL.md §4–§5).
+"""The consecutive-reaching experiment (paper §V, docs/MODEL.md §4–§5).
 
 Targets are drawn once per seed (the same for every condition). Each condition's trials
-run in parallel inside the Rust core; finished trials are cached as they arrive so that an
-interrupted run resumes where it stopped, and the result files appear only when complete.
+run in parallel inside the Rust core. `reach()` runs in memory and returns a
+`ReachResult`; `ReachResult.save()` writes exactly the files of `regendamp reach`. With a
+`cache` folder, finished trials are kept when a run is interrupted, and a rerun with the
+same settings resumes from them.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import json
-import math
 import shutil
 import threading
 import time
@@ -23,157 +22,37 @@ import numpy as np
 import pandas as pd
 
 from . import _core
-from .config import MetricsConfig, SolverConfig, load, to_dict
-from .errors import Cancelled, ConfigError, InvalidInput
-from .plant import Damper, MaccepaParams, MotorCircuit
+from ._core import ReachSetup
+from .errors import Cancelled, InvalidInput
 from .results import atomic_path, metadata, now, transaction
 
-CONDITIONS = ("FSFD", "FSVD", "VSFD", "VSVD")
-PI = math.pi
-
-
-@dataclass(frozen=True)
-class ReachDamper:
-    scheme: str = "hybrid"
-    u_r: float | str = 0.5
-    circuit: MotorCircuit = field(default_factory=MotorCircuit)
-
-    def damper(self) -> Damper:
-        if self.scheme not in ("hybrid", "dynamic", "regenerative"):
-            raise ConfigError(f"damper.scheme must be hybrid, dynamic or regenerative, got {self.scheme!r}")
-        return Damper(scheme=self.scheme, u_r=self.u_r, circuit=self.circuit)  # type: ignore[arg-type]
-
-
-@dataclass(frozen=True)
-class ReachTask:
-    dt: float = 0.02
-    substeps: int = 5
-    steps: int = 75
-    x0: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, PI / 6, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class ReachBounds:
-    u1: tuple[float, float] = (-PI / 3, PI / 3)
-    u2: tuple[float, float] = (0.0, PI / 3)
-    u3: tuple[float, float] = (0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class FixedCommands:
-    u2: float = PI / 6
-    u3: float = 0.5
-
-
-@dataclass(frozen=True)
-class ReachWeights:
-    w1: float = 1000.0
-    w2: float = 1.0
-    w3: float = 500.0
-    w4: float = 1e-6
-    u3_ref: float = 0.5
-    terminal: float = 0.0
-
-
-@dataclass(frozen=True)
-class TargetConfig:
-    trials: int = 20
-    per_trial: int = 25
-    lo: float = -PI / 3
-    hi: float = PI / 3
-    s_min: float = PI / 6
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class ExecutionConfig:
-    """How plans run. The paper: open loop on the planning model. `plant` holds fields of
-    `[plant]` that differ on the plant the movements run on (model error); `feedback`
-    tracks each plan with iLQR's gains, `u = clamp(u* + K (x − x*))`."""
-
-    feedback: bool = False
-    plant: dict[str, float] = field(default_factory=dict)
-
-    def plant_params(self, model: MaccepaParams) -> MaccepaParams | None:
-        if not self.plant:
-            return None
-        known = [f.name for f in dataclasses.fields(MaccepaParams)]
-        unknown = sorted(set(self.plant) - set(known))
-        if unknown:
-            raise ConfigError(f"unknown key(s) in [execution.plant]: {', '.join(unknown)}; known: {', '.join(known)}")
-        values = {}
-        for k, v in self.plant.items():
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise ConfigError(f"execution.plant.{k}: expected a number, got {v!r}")
-            values[k] = float(v)
-        return dataclasses.replace(model, **values)
-
-
-@dataclass(frozen=True)
-class ReachConfig:
-    plant: MaccepaParams = field(default_factory=MaccepaParams)
-    damper: ReachDamper = field(default_factory=ReachDamper)
-    task: ReachTask = field(default_factory=ReachTask)
-    bounds: ReachBounds = field(default_factory=ReachBounds)
-    fixed: FixedCommands = field(default_factory=FixedCommands)
-    weights: ReachWeights = field(default_factory=ReachWeights)
-    targets: TargetConfig = field(default_factory=TargetConfig)
-    metrics: MetricsConfig = field(default_factory=MetricsConfig)
-    solver: SolverConfig = field(default_factory=SolverConfig)
-    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
-
-    @classmethod
-    def load(cls, path: Path | None = None) -> ReachConfig:
-        return load(cls, path, "reach")
-
-    def with_execution(self, feedback: bool | None = None) -> ReachConfig:
-        if feedback is None:
-            return self
-        return dataclasses.replace(self, execution=dataclasses.replace(self.execution, feedback=feedback))
-
-    def with_targets(self, **changes: Any) -> ReachConfig:
-        changes = {k: v for k, v in changes.items() if v is not None}
-        return dataclasses.replace(self, targets=dataclasses.replace(self.targets, **changes))
-
-    @property
-    def duration(self) -> float:
-        return self.task.steps * self.task.dt
-
-    def setup(self) -> dict[str, Any]:
-        """The dict the core's `reach_plan` / `reach_run` read."""
-        b, w = self.bounds, self.weights
-        return {
-            "plant": dataclasses.asdict(self.plant),
-            "damper": self.damper.damper().spec(),
-            "dt": self.task.dt,
-            "substeps": self.task.substeps,
-            "steps": self.task.steps,
-            "x0": list(self.task.x0),
-            "lo": [b.u1[0], b.u2[0], b.u3[0]],
-            "hi": [b.u1[1], b.u2[1], b.u3[1]],
-            "fixed_u2": self.fixed.u2,
-            "fixed_u3": self.fixed.u3,
-            "weights": [w.w1, w.w2, w.w3, w.w4],
-            "u3_ref": w.u3_ref,
-            "terminal_weight": w.terminal,
-            "settle_velocity": self.metrics.settle_velocity,
-            "settle_acceleration": self.metrics.settle_acceleration,
-            "solver": self.solver.core_options(),
-            "smoothing": list(self.solver.smoothing),
-            "feedback": self.execution.feedback,
-            "execution_plant": _asdict_or_none(self.execution.plant_params(self.plant)),
-        }
-
-
-def _asdict_or_none(p: MaccepaParams | None) -> dict[str, float] | None:
-    return None if p is None else dataclasses.asdict(p)
+#: The four conditions (paper §V-C), in the core's order.
+CONDITIONS: tuple[str, ...] = tuple(_core.CONDITIONS)
 
 
 def check_condition(name: str) -> str:
-    c = name.upper()
+    """The condition's canonical name (case-insensitive), or `InvalidInput`."""
+    c = str(name).upper()
     if c not in CONDITIONS:
-        raise InvalidInput(f"unknown condition {name!r}; choose from {', '.join(CONDITIONS)}")
+        raise InvalidInput(f"unknown condition {name!r}; choose from {', '.join(CONDITIONS)} or all")
     return c
+
+
+def conditions(name: str | Sequence[str]) -> tuple[str, ...]:
+    """`"all"`, one name, or several, as canonical names."""
+    if isinstance(name, str):
+        return CONDITIONS if name.lower() == "all" else (check_condition(name),)
+    return tuple(check_condition(n) for n in name)
+
+
+def with_targets(setup: ReachSetup, trials: int | None = None, per_trial: int | None = None, seed: int | None = None, s_min: float | None = None) -> ReachSetup:
+    """`setup` with the given `[targets]` fields changed (None keeps a field)."""
+    changes = {
+        f"targets.{k}": v
+        for k, v in (("trials", trials), ("per_trial", per_trial), ("seed", seed), ("s_min", s_min))
+        if v is not None
+    }
+    return setup.replace(changes) if changes else setup
 
 
 # ------------------------------------------------------------------ targets
@@ -181,41 +60,52 @@ def check_condition(name: str) -> str:
 TARGET_COLUMNS = ["trial", "movement", "target"]
 
 
-def draw_targets(cfg: ReachConfig) -> pd.DataFrame:
-    """Targets of every trial (MODEL.md §5), long format `trial, movement, target`."""
-    t = cfg.targets
-    if t.trials < 1 or t.per_trial < 1:
-        raise InvalidInput("trials and targets per trial must be >= 1")
-    arr = _core.draw_targets(t.seed, t.trials, t.per_trial, t.lo, t.hi, t.s_min, 0.0)
-    return targets_frame(arr)
+def draw_targets(setup: ReachSetup) -> pd.DataFrame:
+    """Targets of every trial (docs/MODEL.md §5), long format `trial, movement, target`."""
+    return targets_frame(_core.draw_targets(setup))
 
 
-def targets_frame(arr: np.ndarray) -> pd.DataFrame:
+def targets_frame(arr: np.ndarray, trial_ids: Sequence[int] | None = None) -> pd.DataFrame:
     trials, n = arr.shape
-    return pd.DataFrame(
-        {"trial": np.repeat(np.arange(trials), n), "movement": np.tile(np.arange(n), trials), "target": arr.ravel()}
-    )
+    ids = np.arange(trials) if trial_ids is None else np.asarray(trial_ids)
+    return pd.DataFrame({"trial": np.repeat(ids, n), "movement": np.tile(np.arange(n), trials), "target": arr.ravel()})
 
 
-def read_targets(path: Path) -> pd.DataFrame:
-    """Read a `trial, movement, target` file (e.g. a hardware session's targets)."""
+def read_targets(path: Path, setup: ReachSetup | None = None) -> pd.DataFrame:
+    """Read a `trial, movement, target` file (e.g. a hardware session's targets). With a
+    set-up, every target must lie where its joint can rest (within `bounds.u1`)."""
     try:
         df = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InvalidInput(f"cannot read targets file {path}: {exc}") from exc
     missing = set(TARGET_COLUMNS) - set(df.columns)
     if missing:
         raise InvalidInput(f"targets file {path} lacks column(s) {', '.join(sorted(missing))}")
-    df = df[TARGET_COLUMNS].sort_values(["trial", "movement"]).reset_index(drop=True)
-    if not np.isfinite(df["target"].to_numpy(dtype=float)).all():
-        raise InvalidInput(f"targets file {path} holds non-finite targets")
+    df = df[TARGET_COLUMNS]
+    for c in ("trial", "movement"):
+        if not pd.api.types.is_integer_dtype(df[c]):
+            raise InvalidInput(f"targets file {path}: column {c} must hold integers")
+    if not pd.api.types.is_numeric_dtype(df["target"]) or not np.isfinite(df["target"].to_numpy(dtype=float)).all():
+        raise InvalidInput(f"targets file {path} holds non-numeric or non-finite targets")
+    df = df.sort_values(["trial", "movement"]).reset_index(drop=True)
+    if len(df) == 0:
+        raise InvalidInput(f"targets file {path} holds no targets")
+    if len(df) > _core.MAX_MOVEMENTS:
+        raise InvalidInput(f"targets file {path} holds {len(df)} movements; at most {_core.MAX_MOVEMENTS} fit one run")
     counts = df.groupby("trial")["movement"].apply(list)
-    n = len(counts.iloc[0]) if len(counts) else 0
+    n = len(counts.iloc[0])
     for trial, moves in counts.items():
         if moves != list(range(n)):
             raise InvalidInput(f"targets file {path}: trial {trial} must list movements 0…{n - 1} once each")
-    if n == 0:
-        raise InvalidInput(f"targets file {path} holds no targets")
+    if setup is not None:
+        lo, hi = setup["bounds.u1"]
+        bad = df[(df["target"] < lo) | (df["target"] > hi)]
+        if len(bad):
+            r = bad.iloc[0]
+            raise InvalidInput(
+                f"targets file {path}: target {r['target']} (trial {r['trial']}, movement {r['movement']}) "
+                f"lies outside bounds.u1 = [{lo}, {hi}], where the joint cannot rest"
+            )
     return df
 
 
@@ -224,23 +114,11 @@ def targets_array(df: pd.DataFrame) -> np.ndarray:
     return df["target"].to_numpy(dtype=float).reshape(trials, -1)
 
 
-# ------------------------------------------------------------------ planning one movement
+def trial_ids(df: pd.DataFrame) -> np.ndarray:
+    return df["trial"].drop_duplicates().to_numpy()
 
 
-def plan_movements(
-    cfg: ReachConfig, condition: str, x0s: np.ndarray, targets: Sequence[float], threads: int = 0
-) -> list[dict[str, Any]]:
-    """Plan movements from states `x0s` (m, 6) to `targets` (m) in parallel (GIL released)."""
-    return _core.reach_plan(
-        cfg.setup(),
-        check_condition(condition),
-        np.ascontiguousarray(x0s, dtype=float),
-        np.ascontiguousarray(targets, dtype=float),
-        threads,
-    )
-
-
-# ------------------------------------------------------------------ the experiment
+# ------------------------------------------------------------------ columns
 
 MOVEMENT_COLUMNS = [
     "trial",
@@ -284,6 +162,7 @@ TIMING_COLUMNS = ("solve_ms",)
 
 
 def output_files(out: Path, condition: str) -> dict[str, Path]:
+    out = Path(out)
     return {
         "movements": out / f"reach_{condition}_movements.csv",
         "trials": out / f"reach_{condition}_trials.csv",
@@ -292,17 +171,15 @@ def output_files(out: Path, condition: str) -> dict[str, Path]:
     }
 
 
-def settings_key(cfg: ReachConfig, condition: str, targets: np.ndarray) -> str:
-    """A digest of everything that determines a condition's results."""
-    blob = json.dumps(
-        {"setup": cfg.setup(), "condition": condition, "targets": targets.tolist(), "core": _core.__version__},
-        sort_keys=True,
-    )
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+def settings_key(setup: ReachSetup, condition: str, targets: np.ndarray) -> str:
+    """A digest of everything that determines a condition's results: the set-up, the
+    condition, the targets and the core's version."""
+    digest = hashlib.sha256(np.ascontiguousarray(targets, dtype=float).tobytes()).hexdigest()
+    return setup.settings_key(f"{condition}|{targets.shape}|{digest}|{_core.__version__}")
 
 
 def _trial_columns(trial: int, r: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """A trial's movement and trajectory columns (arrays), tagged with its index."""
+    """A trial's movement and trajectory columns (arrays), tagged with its id."""
     n = len(r["target"])
     moves: dict[str, Any] = {"trial": np.full(n, trial), "movement": np.arange(n)}
     moves.update({c: np.asarray(r[c]) for c in MOVEMENT_COLUMNS[2:]})
@@ -316,13 +193,30 @@ def _concat(parts: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
     return pd.DataFrame({c: np.concatenate([p[c] for p in parts]) for c in columns})
 
 
+def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
+    """Per trial: settling time and overshoot averaged over movements, energies summed."""
+    g = moves.groupby("trial", sort=True)
+    out = pd.DataFrame(
+        {
+            "settling_time": g["settling_time"].mean(),
+            "overshoot": g["overshoot"].mean(),
+            "E_in": g["E_in"].sum(),
+            "E_in_pos": g["E_in_pos"].sum(),
+            "E_rege": g["E_rege"].sum(),
+        }
+    ).reset_index()
+    return out[TRIAL_COLUMNS]
+
+
+# ------------------------------------------------------------------ running
+
 ProgressHook = Callable[[int, int], None]
 #: How often the progress hook is polled while the core works, s.
 POLL_SECONDS = 0.1
 
 
 def _run_pending(
-    setup: dict[str, Any], condition: str, targets: np.ndarray, jobs: int, on_progress: ProgressHook | None
+    setup: ReachSetup, condition: str, targets: np.ndarray, jobs: int, on_progress: ProgressHook | None
 ) -> tuple[list[dict[str, Any] | None], bool]:
     """Run trials in a worker thread (the core releases the GIL); poll progress; on Ctrl-C
     ask the core to stop after the current movements and return what finished."""
@@ -350,6 +244,8 @@ def _run_pending(
             if on_progress is not None and not interrupted:
                 on_progress(control.movements_done(), total)
         except KeyboardInterrupt:
+            # A second Ctrl-C lands here too and changes nothing: the core stops after
+            # the movements under way, and what finished is kept.
             interrupted = True
             control.cancel()
     worker.join()
@@ -362,38 +258,64 @@ def _run_pending(
 
 @dataclass
 class ConditionResult:
+    """One condition's movements, per-trial summary and trajectories (the files' tables)."""
+
     condition: str
     movements: pd.DataFrame
     trials: pd.DataFrame
     trajectories: pd.DataFrame
-    files: dict[str, Path]
+    settings_key: str
+    started: Any = None
     core_seconds: float = 0.0
     resumed_trials: int = 0
+    jobs: int = 0
+
+    def manifest(self, setup: ReachSetup, command: str) -> dict[str, Any]:
+        meta = metadata(
+            command,
+            {"condition": self.condition, "setup": setup.to_dict(), "jobs": self.jobs, "settings_key": self.settings_key},
+            setup["targets.seed"],
+            self.started or now(),
+        )
+        meta["resumed_trials"] = self.resumed_trials
+        meta["solver_status_counts"] = self.movements["status"].value_counts().to_dict()
+        return meta
 
 
 def run_condition(
-    cfg: ReachConfig,
+    setup: ReachSetup,
     condition: str,
     targets: pd.DataFrame,
-    out: Path,
     jobs: int = 0,
     on_progress: ProgressHook | None = None,
-    command: str = "reach",
+    cache: Path | None = None,
 ) -> ConditionResult:
-    """Run (or resume) one condition and write its result files."""
+    """Run one condition over `targets` in memory; with `cache`, resume from trials kept
+    by an interrupted run with the same settings, and keep finished ones on Ctrl-C."""
     condition = check_condition(condition)
     arr = targets_array(targets)
-    setup = cfg.setup()
-    key = settings_key(cfg, condition, arr)
-    cache = out / ".reach-cache" / f"{condition}-{key}"
+    ids = trial_ids(targets)
+    key = settings_key(setup, condition, arr)
     started = now()
+    folder = None if cache is None else Path(cache) / f"{condition}-{key}"
 
     def cached(i: int) -> tuple[Path, Path]:
-        return cache / f"trial_{i:04d}_movements.parquet", cache / f"trial_{i:04d}_traj.parquet"
+        assert folder is not None
+        return folder / f"trial_{i:04d}_movements.parquet", folder / f"trial_{i:04d}_traj.parquet"
 
-    done = [i for i in range(arr.shape[0]) if all(p.exists() for p in cached(i))]
-    pending = [i for i in range(arr.shape[0]) if i not in done]
     frames: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
+    if folder is not None and folder.is_dir():
+        for i in range(arr.shape[0]):
+            mp, tp = cached(i)
+            if mp.exists() and tp.exists():
+                try:
+                    m, t = pd.read_parquet(mp), pd.read_parquet(tp)
+                    frames[i] = ({c: m[c].to_numpy() for c in m.columns}, {c: t[c].to_numpy() for c in t.columns})
+                except Exception:  # a damaged entry (killed mid-write): recompute the trial
+                    mp.unlink(missing_ok=True)
+                    tp.unlink(missing_ok=True)
+    done = sorted(frames)
+    pending = [i for i in range(arr.shape[0]) if i not in frames]
     core_seconds = 0.0
     if pending:
         offset = len(done) * arr.shape[1]
@@ -407,83 +329,197 @@ def run_condition(
         core_seconds = time.perf_counter() - t0
         for i, r in zip(pending, results, strict=True):
             if r is not None:
-                frames[i] = _trial_columns(i, r)
+                frames[i] = _trial_columns(int(ids[i]), r)
         if interrupted:
+            if folder is None:
+                raise Cancelled(f"{condition}: interrupted; {len(frames)} of {arr.shape[0]} trials had finished")
             # Keep what finished, so that a rerun resumes from it.
-            cache.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(parents=True, exist_ok=True)
             for i, (m, t) in frames.items():
                 mp, tp = cached(i)
+                if mp.exists() and tp.exists():
+                    continue
                 with atomic_path(tp) as tmp:
                     pd.DataFrame(t).to_parquet(tmp, index=False)
                 with atomic_path(mp) as tmp:
                     pd.DataFrame(m).to_parquet(tmp, index=False)
-            finished = len(frames) + len(done)
             raise Cancelled(
-                f"{condition}: interrupted; {finished} of {arr.shape[0]} trials are kept in {cache} "
+                f"{condition}: interrupted; {len(frames)} of {arr.shape[0]} trials are kept in {folder} "
                 "and a rerun with the same settings resumes from there"
             )
     elif on_progress is not None:
         on_progress(arr.size, arr.size)
-    for i in done:
-        mp, tp = cached(i)
-        m, t = pd.read_parquet(mp), pd.read_parquet(tp)
-        frames[i] = ({c: m[c].to_numpy() for c in m.columns}, {c: t[c].to_numpy() for c in t.columns})
-
     order = sorted(frames)
     moves = _concat([frames[i][0] for i in order], MOVEMENT_COLUMNS)
     traj = _concat([frames[i][1] for i in order], TRAJ_COLUMNS)
-    trials = summarise_trials(moves)
-    files = output_files(out, condition)
-    meta = metadata(
-        command,
-        {"condition": condition, "config": to_dict(cfg), "jobs": jobs, "settings_key": key},
-        cfg.targets.seed,
-        started,
+    return ConditionResult(
+        condition, moves, summarise_trials(moves), traj, key, started, core_seconds, len(done), jobs
     )
-    meta["resumed_trials"] = len(done)
-    meta["solver_status_counts"] = moves["status"].value_counts().to_dict()
+
+
+@dataclass
+class ReachResult:
+    """The result of `reach()`: per condition, the tables of `regendamp reach`'s files.
+
+    `movements`, `trials` and `trajectories` hold every condition's rows (with a leading
+    `condition` column when there are several); `result["VSVD"]` is one condition's.
+    """
+
+    setup: ReachSetup
+    targets: pd.DataFrame
+    by_condition: dict[str, ConditionResult]
+    targets_source: str = "drawn"
+    started: Any = field(default_factory=now)
+
+    def __getitem__(self, condition: str) -> ConditionResult:
+        return self.by_condition[check_condition(condition)]
+
+    def _table(self, name: str) -> pd.DataFrame:
+        frames = {c: getattr(r, name) for c, r in self.by_condition.items()}
+        if len(frames) == 1:
+            return next(iter(frames.values()))
+        return pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+
+    @property
+    def movements(self) -> pd.DataFrame:
+        return self._table("movements")
+
+    @property
+    def trials(self) -> pd.DataFrame:
+        return self._table("trials")
+
+    @property
+    def trajectories(self) -> pd.DataFrame:
+        return self._table("trajectories")
+
+    def save(self, out: Path | str, command: str = "reach") -> list[Path]:
+        """Write `targets.csv`, `targets.json` and, per condition, its movements, trials,
+        trajectories and manifest: exactly what `regendamp reach` writes."""
+        from .results import prepare_output_dir
+
+        out = prepare_output_dir(Path(out))
+        paths = [write_targets(self.targets, out, self.setup, self.targets_source, self.started)]
+        for cond, r in self.by_condition.items():
+            paths += write_condition(r, self.setup, out, command)
+        return paths
+
+
+def write_condition(r: ConditionResult, setup: ReachSetup, out: Path, command: str = "reach") -> list[Path]:
+    """A condition's four files, all or none."""
+    files = output_files(out, r.condition)
     with transaction(out) as tx:
-        tx.csv(moves, files["movements"].name)
-        tx.csv(trials, files["trials"].name)
-        traj.to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
-        tx.json(meta, files["meta"].name)
-    shutil.rmtree(cache, ignore_errors=True)
-    _prune_cache(out)
-    return ConditionResult(condition, moves, trials, traj, files, core_seconds, len(done))
+        tx.csv(r.movements, files["movements"].name)
+        tx.csv(r.trials, files["trials"].name)
+        r.trajectories.to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
+        tx.json(r.manifest(setup, command), files["meta"].name)
+    return list(files.values())
 
 
-def _prune_cache(out: Path) -> None:
-    root = out / ".reach-cache"
-    if root.is_dir() and not any(root.iterdir()):
-        root.rmdir()
-
-
-def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
-    """Per trial: settling time and overshoot averaged over movements, energies summed."""
-    g = moves.groupby("trial", sort=True)
-    out = pd.DataFrame(
-        {
-            "settling_time": g["settling_time"].mean(),
-            "overshoot": g["overshoot"].mean(),
-            "E_in": g["E_in"].sum(),
-            "E_in_pos": g["E_in_pos"].sum(),
-            "E_rege": g["E_rege"].sum(),
-        }
-    ).reset_index()
-    return out[TRIAL_COLUMNS]
-
-
-def write_targets(targets: pd.DataFrame, out: Path, cfg: ReachConfig, source: str = "drawn") -> Path:
-    """`targets.csv` and `targets.json` (seed, sampler settings, or the replayed file)."""
-    started = now()
+def write_targets(
+    targets: pd.DataFrame, out: Path, setup: ReachSetup, source: str = "drawn", started: Any = None
+) -> Path:
+    """`targets.csv` and `targets.json` (seed and sampler settings, or the replayed file)."""
     with transaction(out) as tx:
         tx.csv(targets, "targets.csv")
-        meta = metadata(
-            "targets", {"targets": dataclasses.asdict(cfg.targets), "source": source}, cfg.targets.seed, started
-        )
-        tx.json(meta, "targets.json")
-    return out / "targets.csv"
+        params: dict[str, Any] = {"source": source}
+        if source == "drawn":
+            params["targets"] = setup.to_dict()["targets"]
+        tx.json(metadata("targets", params, setup["targets.seed"] if source == "drawn" else None, started or now()), "targets.json")
+    return Path(out) / "targets.csv"
 
 
-def config_dict(cfg: ReachConfig) -> dict[str, Any]:
-    return to_dict(cfg)
+def reach(
+    setup: ReachSetup,
+    condition: str | Sequence[str] = "all",
+    *,
+    trials: int | None = None,
+    targets: int | None = None,
+    seed: int | None = None,
+    target_table: pd.DataFrame | None = None,
+    jobs: int = 0,
+    progress: Callable[[str, int, int], None] | None = None,
+    cache: Path | None = None,
+) -> ReachResult:
+    """Consecutive reaching under one or all conditions, in memory.
+
+    Parameters
+    ----------
+    setup
+        The set-up (`ReachSetup.default()` is the paper's).
+    condition
+        "FSFD", "FSVD", "VSFD", "VSVD" (any case), "all", or a list of them.
+    trials, targets, seed
+        Override `targets.trials`, `targets.per_trial` and `targets.seed`.
+    target_table
+        Targets to replay (`trial, movement, target`, as `read_targets` gives) instead
+        of drawing them; `trials`, `targets` and `seed` must then be None.
+    jobs
+        Worker threads in the core (0 = all cores); the results do not depend on it.
+    progress
+        `progress(condition, done, total)`, called as movements finish.
+    cache
+        A folder for finished trials of an interrupted run; a rerun resumes from it.
+
+    Returns
+    -------
+    ReachResult
+        `.movements`, `.trials`, `.trajectories` (DataFrames with the files' columns),
+        `["VSVD"]` per condition, and `.save(folder)`.
+    """
+    started = now()
+    if target_table is not None:
+        if any(v is not None for v in (trials, targets, seed)):
+            raise InvalidInput("trials, targets and seed describe drawn targets; give them or a target table, not both")
+        table = target_table
+        source = "replayed"
+    else:
+        setup = with_targets(setup, trials=trials, per_trial=targets, seed=seed)
+        table = draw_targets(setup)
+        source = "drawn"
+    by: dict[str, ConditionResult] = {}
+    for cond in conditions(condition):
+
+        def hook(done: int, total: int, cond: str = cond) -> None:
+            if progress is not None:
+                progress(cond, done, total)
+
+        by[cond] = run_condition(setup, cond, table, jobs, hook, cache)
+    return ReachResult(setup, table, by, source, started)
+
+
+def prune_cache(cache: Path) -> None:
+    """Remove the cache folder of a run once nothing is left in it."""
+    if cache.is_dir() and not any(p for p in cache.iterdir() if p.is_dir() and any(p.iterdir())):
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def run_into(
+    out: Path,
+    setup: ReachSetup,
+    condition: str | Sequence[str],
+    table: pd.DataFrame,
+    source: str = "drawn",
+    jobs: int = 0,
+    progress: Callable[[str, int, int], None] | None = None,
+    command: str = "reach",
+) -> tuple[list[Path], dict[str, ConditionResult]]:
+    """What `regendamp reach` does: write the targets, then run each condition (resuming
+    from `out/.reach-cache`) and write its files as soon as it is done."""
+    cache = Path(out) / CACHE_DIR
+    paths = [write_targets(table, out, setup, source)]
+    results: dict[str, ConditionResult] = {}
+    for cond in conditions(condition):
+
+        def hook(done: int, total: int, cond: str = cond) -> None:
+            if progress is not None:
+                progress(cond, done, total)
+
+        r = results[cond] = run_condition(setup, cond, table, jobs, hook, cache)
+        paths += write_condition(r, setup, out, command)
+        shutil.rmtree(cache / f"{cond}-{r.settings_key}", ignore_errors=True)
+    prune_cache(cache)
+    return paths, results
+
+
+#: Where an interrupted run keeps its finished trials, inside the output folder.
+CACHE_DIR = ".reach-cache"

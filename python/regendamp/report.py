@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+import pyarrow.parquet as pq
+
 from . import __version__, circuit, pendulum, plots, reach
+from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .results import metadata, now, transaction
 
 PAPER_TABLE1 = pd.DataFrame(
@@ -61,70 +65,100 @@ def markdown_table(df: pd.DataFrame, digits: int = 3, fmt: Callable[[float], str
 
 def _meta(path: Path) -> dict[str, Any] | None:
     try:
-        return json.loads(path.read_text())
+        meta = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+    return meta if isinstance(meta, dict) else None
 
 
-def ensure_circuit(out: Path, force: bool, log: Log) -> pd.DataFrame:
-    path = out / "circuit_test.csv"
-    if force or not path.exists() or not (out / "circuit_test.json").exists():
-        log("running the circuit test …")
-        cfg = circuit.CircuitConfig.load()
-        started = now()
-        circuit.write(circuit.run(cfg), cfg, out, started, command="report")
-    return pd.read_csv(path)
+def _fresh(meta_path: Path, key: str, files: list[Path]) -> bool:
+    """Whether the files exist and their manifest records settings key `key`."""
+    meta = _meta(meta_path)
+    params = meta.get("parameters") if meta else None
+    return isinstance(params, dict) and params.get("settings_key") == key and all(p.is_file() for p in files)
 
 
-def ensure_pendulum(out: Path, force: bool, jobs: int, log: Log) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The pendulum summary and the w4 × t_f sweep (run if missing)."""
-    names = ["pendulum.csv", "pendulum_traj.csv", "pendulum_sweep.csv", "pendulum.json"]
-    if force or not all((out / n).exists() for n in names):
-        log("running the pendulum study and its w4 × t_f sweep …")
-        cfg = pendulum.PendulumConfig.load()
-        started = now()
-        res = pendulum.run_cases(cfg, threads=jobs)
-        sweep = pendulum.sweep_eta(cfg, cfg.sweep.w4, cfg.sweep.tf, threads=jobs)
-        pendulum.write(res, cfg, out, started, sweep, command="report")
-    return (
-        pd.read_csv(out / "pendulum.csv"),
-        pd.read_csv(out / "pendulum_sweep.csv"),
-    )
+def _table(path: Path, columns: list[str], rows: int | None = None) -> pd.DataFrame | None:
+    """A result table, or None if it is damaged (unreadable, other columns, cut short)."""
+    try:
+        df = pd.read_csv(path)
+    except Exception:
+        return None
+    if list(df.columns) != columns or (rows is not None and len(df) != rows):
+        return None
+    return df
+
+
+def ensure_circuit(out: Path, setup: CircuitSetup, force: bool, log: Log) -> pd.DataFrame:
+    """The circuit-test table: reused when its manifest's settings key is this set-up's,
+    else (re)computed."""
+    path, meta = out / "circuit_test.csv", out / "circuit_test.json"
+    if not force and _fresh(meta, circuit.settings_key(setup), [path, out / "circuit_test.png"]):
+        table = _table(path, circuit.COLUMNS, len(setup["sweep.u"]))
+        if table is not None:
+            return table
+    log("running the circuit test …")
+    res = circuit.circuit_test(setup)
+    res.save(out, command="report")
+    return res.table
+
+
+def ensure_pendulum(out: Path, setup: PendulumSetup, force: bool, jobs: int, log: Log) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The pendulum summary and its w4 × t_f sweep: reused when the manifest's settings
+    key is this set-up's (with the sweep), else (re)computed."""
+    names = ["pendulum.csv", "pendulum_traj.csv", "pendulum_sweep.csv", "pendulum.png", "pendulum_sweep.png"]
+    if not force and _fresh(out / "pendulum.json", pendulum.settings_key(setup, True), [out / n for n in names]):
+        table = _table(out / "pendulum.csv", pendulum.SUMMARY_COLUMNS, len(pendulum.CASES))
+        grid = len(setup["sweep.w4"]) * len(setup["sweep.tf"])
+        sweep = _table(out / "pendulum_sweep.csv", pendulum.SWEEP_COLUMNS, grid)
+        if table is not None and sweep is not None:
+            return table, sweep
+    log("running the pendulum study and its w4 × t_f sweep …")
+    res = pendulum.pendulum(setup, sweep=True, jobs=jobs)
+    res.save(out, command="report")
+    assert res.sweep is not None
+    return res.table, res.sweep
 
 
 def ensure_reach(
-    out: Path, cfg: reach.ReachConfig, force: bool, jobs: int, progress: Callable[[str], Any] | None, log: Log
+    out: Path, setup: ReachSetup, force: bool, jobs: int, progress: Callable[[str], Any] | None, log: Log
 ) -> pd.DataFrame:
-    """Targets, and every condition's result files, rerunning those that are missing or
-    were made with other settings."""
-    tpath = out / "targets.csv"
-    targets = reach.draw_targets(cfg)
-    source = "drawn"
-    if tpath.exists() and not force:
-        # A report over a replayed targets file (same shape) keeps those targets.
-        existing = reach.read_targets(tpath)
-        if existing.shape == targets.shape and not np.allclose(existing["target"], targets["target"]):
-            log("targets.csv differs from the configured draw; keeping the file's targets")
-            targets, source = existing, str(tpath)
-    reach.write_targets(targets, out, cfg, source)
+    """The set-up's targets, and every condition's result files, rerunning those that are
+    missing, damaged or made with other settings."""
+    targets = reach.draw_targets(setup)
+    reach.write_targets(targets, out, setup, "drawn")
     arr = reach.targets_array(targets)
+    cache = out / reach.CACHE_DIR
     for cond in reach.CONDITIONS:
         files = reach.output_files(out, cond)
-        meta = _meta(files["meta"])
-        key = reach.settings_key(cfg, cond, arr)
-        fresh = meta is not None and meta.get("parameters", {}).get("settings_key") == key
-        if force or not fresh or not all(p.exists() for p in files.values()):
-            log(f"running reach {cond} …")
-            if progress is not None:
-                with progress(cond) as bar:
-                    task = bar.add_task(f"reach {cond}", total=arr.size)
+        key = reach.settings_key(setup, cond, arr)
+        if not force and _fresh(files["meta"], key, list(files.values())):
+            moves = _table(files["movements"], reach.MOVEMENT_COLUMNS, arr.size)
+            trials = _table(files["trials"], reach.TRIAL_COLUMNS, arr.shape[0])
+            try:
+                traj_rows = pq.ParquetFile(files["traj"]).metadata.num_rows
+            except Exception:
+                traj_rows = -1
+            if moves is not None and trials is not None and traj_rows == arr.size * setup["task.steps"]:
+                continue
+        log(f"running reach {cond} …")
 
-                    def hook(done: int, total: int, bar: Any = bar, task: Any = task) -> None:
-                        bar.update(task, completed=done, total=total)
+        def run(hook: Any = None, cond: str = cond) -> None:
+            r = reach.run_condition(setup, cond, targets, jobs, hook, cache)
+            reach.write_condition(r, setup, out, "report")
+            shutil.rmtree(cache / f"{cond}-{r.settings_key}", ignore_errors=True)
 
-                    reach.run_condition(cfg, cond, targets, out, jobs, on_progress=hook, command="report")
-            else:
-                reach.run_condition(cfg, cond, targets, out, jobs, command="report")
+        if progress is not None:
+            with progress(cond) as bar:
+                task = bar.add_task(f"reach {cond}", total=arr.size)
+
+                def hook(done: int, total: int, bar: Any = bar, task: Any = task) -> None:
+                    bar.update(task, completed=done, total=total)
+
+                run(hook)
+        else:
+            run()
+    reach.prune_cache(cache)
     return targets
 
 
@@ -297,7 +331,7 @@ def circuit_findings(ct: pd.DataFrame) -> list[Finding]:
 
 def pendulum_findings(p: pd.DataFrame) -> list[Finding]:
     m = p.set_index("case")
-    st, os_ = m["settling_time"], m["overshoot"]
+    st, os_ = m["settling_time"], m["peak_overshoot"]
     eta = float(m.loc["hybrid", "eta"])
     fastest = st[["hybrid", "dynamic"]].max()
     return [
@@ -362,20 +396,23 @@ def _strategies(out: Path, targets: pd.DataFrame, path: Path) -> float:
 
 def build(
     out: Path,
-    trials: int | None = None,
-    per_trial: int | None = None,
-    seed: int | None = None,
+    reach_setup: ReachSetup | None = None,
+    pendulum_setup: PendulumSetup | None = None,
+    circuit_setup: CircuitSetup | None = None,
     jobs: int = 0,
     force: bool = False,
     progress: Callable[[str], Any] | None = None,
     log: Log = lambda _m: None,
 ) -> Path:
-    """Run what is missing into `out` and write `report.md` (with its tables and figures)."""
+    """Run into `out` whatever is missing or was made with other settings, then write
+    `report.md` (with its tables and figures). Set-ups default to the packaged ones."""
     started = now()
-    cfg = reach.ReachConfig.load().with_targets(trials=trials, per_trial=per_trial, seed=seed)
-    ct = ensure_circuit(out, force, log)
-    pend, sweep = ensure_pendulum(out, force, jobs, log)
-    targets = ensure_reach(out, cfg, force, jobs, progress, log)
+    rs = reach_setup or ReachSetup.default()
+    ps = pendulum_setup or PendulumSetup.default()
+    cs = circuit_setup or CircuitSetup.default()
+    ct = ensure_circuit(out, cs, force, log)
+    pend, sweep = ensure_pendulum(out, ps, force, jobs, log)
+    targets = ensure_reach(out, rs, force, jobs, progress, log)
     t1 = table1(out)
     scores = normalised_scores(t1)
     rel = relative_improvement(t1)
@@ -388,21 +425,22 @@ def build(
         tx.csv(t1, "table1.csv")
         tx.csv(scores.reset_index(names="condition"), "scores.csv")
         plots.radar_figure(scores, tx.path("radar.png"))
-        _multireach(out, targets, cfg.duration, tx.path("multireach.png"))
+        _multireach(out, targets, rs["task.steps"] * rs["task.dt"], tx.path("multireach.png"))
         strat_target = _strategies(out, targets, tx.path("strategies.png"))
-        text = render(cfg, ct, pend, sweep, t1, scores, rel, findings, strat_target)
+        text = render(rs, ps, ct, pend, sweep, t1, scores, rel, findings, strat_target)
         tx.text(text, "report.md")
-        meta = metadata("report", {"reach": reach.config_dict(cfg)}, cfg.targets.seed, started)
+        params = {"reach": rs.to_dict(), "pendulum": ps.to_dict(), "circuit_test": cs.to_dict()}
+        meta = metadata("report", params, rs["targets.seed"], started)
         meta["findings"] = {k: [{"claim": f.claim, "reproduced": f.reproduced} for f in v] for k, v in findings.items()}
         tx.json(meta, "report.json")
     return out / "report.md"
 
 
-def eta_paragraph(eta: float, sweep: pd.DataFrame) -> str:
+def eta_paragraph(eta: float, sweep: pd.DataFrame, setup: PendulumSetup) -> str:
     """What the w4 × t_f sweep says about the paper's η = 27.4 %, from the numbers."""
     paper = pendulum.PAPER_ETA_HYBRID
-    w = pendulum.PendulumConfig().weights.w4
-    tf0 = pendulum.PendulumConfig().task.tf
+    w = setup["weights.w4"]
+    tf0 = setup["task.tf"]
     at_tf = sweep[sweep["tf"] == tf0].sort_values("w4") if (sweep["tf"] == tf0).any() else sweep.sort_values("w4")
     lo, hi = at_tf["eta"].min(), at_tf["eta"].max()
     below = at_tf[at_tf["eta"] < paper]["w4"]
@@ -431,7 +469,8 @@ def eta_paragraph(eta: float, sweep: pd.DataFrame) -> str:
 
 
 def render(
-    cfg: reach.ReachConfig,
+    rs: ReachSetup,
+    ps: PendulumSetup,
     ct: pd.DataFrame,
     pend: pd.DataFrame,
     sweep: pd.DataFrame,
@@ -443,7 +482,7 @@ def render(
 ) -> str:
     from . import BUILD_PROFILE
 
-    tg = cfg.targets
+    tg = rs.to_dict()["targets"]
     ours = pd.DataFrame({"condition": t1["condition"]})
     for col, unit in (
         ("settling_time", "s"),
@@ -475,7 +514,7 @@ def render(
         "# regendamp report",
         "",
         f"regendamp {__version__} ({BUILD_PROFILE} build), generated {now().isoformat(timespec='seconds')}. "
-        f"Reaching: {tg.trials} trials × {tg.per_trial} targets, seed {tg.seed}, s_min = {tg.s_min:.4f} rad. "
+        f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, s_min = {tg['s_min']:.4f} rad. "
         "Every figure and table below is computed from the CSV/Parquet files in this folder; their JSON "
         "files record the parameters, seeds and versions that made them.",
         "",
@@ -535,7 +574,7 @@ def render(
         "",
         *[f.line() for f in findings["pendulum"]],
         "",
-        eta_paragraph(eta, sweep),
+        eta_paragraph(eta, sweep, ps),
         "",
         "![sweep](pendulum_sweep.png)",
         "",

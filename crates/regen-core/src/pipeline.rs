@@ -5,13 +5,11 @@
 use nalgebra::SVector;
 
 use crate::error::{RegenError, Result};
-use crate::ilqr::{IlqrOptions, Problem, Workspace};
-// TEMP until the solver's observer lands
-#[derive(Debug)] pub struct IterationInfo;
+use crate::ilqr::{IlqrOptions, IterationInfo, Problem, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::settling_index;
 use crate::models::EnergyFlows;
-use crate::ocp::{Bounds, HomotopySolution, solve_homotopy};
+use crate::ocp::{Bounds, HomotopySolution, solve_homotopy_observed};
 use crate::setup::SettlingBands;
 use crate::simulate::{Trajectory, control_at, simulate, simulate_policy};
 
@@ -41,8 +39,7 @@ where
     let mut best: Option<HomotopySolution<NX, NU>> = None;
     let mut iterations = 0;
     for u_init in starts {
-        let _ = &observer;
-        let hs = solve_homotopy(&make, schedule, x0, u_init, options, workspace)?;
+        let hs = solve_homotopy_observed(&make, schedule, x0, u_init, options, workspace, observer)?;
         iterations += hs.iterations;
         let better = best.as_ref().is_none_or(|b| {
             !b.solution.cost.is_finite()

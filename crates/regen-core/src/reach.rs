@@ -10,8 +10,7 @@ use rayon::prelude::*;
 
 use crate::costs::ReachCost;
 use crate::error::{RegenError, Result};
-use crate::ilqr::{Status, Workspace};
-use crate::pipeline::IterationInfo;
+use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::overshoot;
 use crate::models::maccepa::{Maccepa, State, flow};

@@ -113,7 +113,7 @@ fn changes(changes: &Bound<'_, PyDict>) -> PyResult<Vec<(String, Value)>> {
 macro_rules! setup_class {
     ($py_name:literal, $rust:ident, $core:ty, $doc:literal) => {
         #[doc = $doc]
-        #[pyclass(name = $py_name, module = "regendamp", frozen, eq)]
+        #[pyclass(name = $py_name, module = "regendamp", frozen, eq, from_py_object)]
         #[derive(Clone, PartialEq)]
         pub struct $rust {
             pub inner: $core,

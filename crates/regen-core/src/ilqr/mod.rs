@@ -8,14 +8,21 @@
 //! Only first-order dynamics enter the backward pass (iLQR, not DDP): the second
 //! derivatives of `f` are never asked for, so a problem needs Jacobians only.
 
+mod backward;
 mod boxqp;
+mod kink;
+mod options;
 mod solver;
+#[cfg(test)]
+mod tests;
 
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
+pub use options::{IlqrOptions, Status};
+pub(crate) use solver::solve_with;
 pub use solver::{
-    IlqrOptions, Solution, Status, Workspace, cost_gradient, solve, solve_allocating,
+    IterationInfo, Solution, Workspace, cost_gradient, solve, solve_allocating, solve_observed,
 };
 
 /// Second-order expansion of a running cost at (x, u).

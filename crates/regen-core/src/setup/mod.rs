@@ -28,7 +28,7 @@ pub use pendulum::{horizon_steps as pendulum_horizon_steps,
     PendulumBounds, PendulumCritical, PendulumDamper, PendulumInitial, PendulumSetup,
     PendulumSweep, PendulumTask, PendulumWeights,
 };
-pub use reach::{
+pub use reach::{MAX_MOVEMENTS, 
     DamperScheme, DamperSetup, ExecutionSetup, FixedCommands, PlantOverrides, ReachBounds,
     ReachSetup, ReachTask, ReachWeights, TargetSetup,
 };

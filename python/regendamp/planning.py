@@ -1,0 +1,234 @@
+"""Planning one movement with iLQR, and simulating a control sequence (docs/MODEL.md §4, §6).
+
+`plan()` and `simulate()` are the building blocks of the experiments, public so that a
+notebook can ask its own questions: one movement, another motor, a warm start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from . import _core
+from ._core import PendulumSetup, ReachSetup
+from .errors import InvalidInput
+from .reach import check_condition
+
+STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
+CONTROL_NAMES = ("u1", "u2", "u3")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An iLQR plan of one movement.
+
+    Attributes
+    ----------
+    status : str
+        "converged", "iteration_limit", "line_search_failed", "non_finite",
+        "regularization_limit" or "stopped" (by the callback); `message` says more.
+    cost : float
+        The plan's cost `J`.
+    iterations : int
+        iLQR iterations, over every stage of the smoothing homotopy.
+    cost_history : list of float
+        The cost after every accepted iteration (the first entry is the start's).
+    projected_gradient : float
+        Inf-norm of the projected gradient `∂J/∂u` at the plan.
+    states : ndarray, shape (N+1, 6)
+        `q, q̇, θ1, θ2, θ̇1, θ̇2` on the control grid (rad, rad/s).
+    controls : ndarray, shape (N, 3)
+        `u1, u2` (rad) and `u3` (duty), held over each interval.
+    gains : ndarray, shape (N, 3, 6)
+        The feedback gains `K_k` of the final backward pass.
+    dt : float
+        The control interval, s.
+    """
+
+    status: str
+    message: str
+    cost: float
+    iterations: int
+    cost_history: list[float]
+    projected_gradient: float
+    states: npt.NDArray[np.float64]
+    controls: npt.NDArray[np.float64]
+    gains: npt.NDArray[np.float64]
+    dt: float
+    condition: str
+    target: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    def to_frame(self) -> pd.DataFrame:
+        """`t, q, qdot, theta1, theta2, theta1dot, theta2dot, u1, u2, u3` on the grid
+        (the last row repeats the last control: the hold is still engaged)."""
+        n = self.controls.shape[0]
+        u = np.vstack([self.controls, self.controls[-1:]])
+        data: dict[str, Any] = {"t": np.arange(n + 1) * self.dt}
+        data.update({name: self.states[:, i] for i, name in enumerate(STATE_NAMES)})
+        data.update({name: u[:, i] for i, name in enumerate(CONTROL_NAMES)})
+        return pd.DataFrame(data)
+
+
+def _plan(raw: dict[str, Any], dt: float, condition: str, target: float) -> Plan:
+    return Plan(
+        status=raw["status"],
+        message=raw["message"],
+        cost=raw["J"],
+        iterations=raw["iterations"],
+        cost_history=list(raw["cost_history"]),
+        projected_gradient=raw["projected_gradient"],
+        states=raw["states"],
+        controls=raw["controls"],
+        gains=raw["gains"],
+        dt=dt,
+        condition=condition,
+        target=target,
+    )
+
+
+def plan(
+    setup: ReachSetup,
+    condition: str,
+    target: float,
+    *,
+    x0: npt.ArrayLike | None = None,
+    warm_start: Plan | npt.ArrayLike | None = None,
+    callback: Callable[[dict[str, Any]], bool | None] | None = None,
+) -> Plan:
+    """Plan one reaching movement of MACCEPA-VD by iLQR.
+
+    Parameters
+    ----------
+    setup
+        The set-up: plant, damper, horizon, bounds, weights and solver options.
+    condition
+        "FSFD", "FSVD", "VSFD" or "VSVD" (any case): which impedance channels may vary.
+    target
+        The target angle `q*`, rad; it must lie within `bounds.u1`.
+    x0
+        Start state (6,); default the set-up's `task.x0`.
+    warm_start
+        Controls (N, 3) or an earlier `Plan` to start the solver from, instead of the
+        condition's fixed-impedance strategy.
+    callback
+        Called after every iteration with a dict of `iteration, cost, regularization,
+        step, expected_reduction, actual_reduction, projected_gradient`; returning
+        False stops the solve (status "stopped"). Without a callback the solve runs
+        without the GIL.
+
+    Returns
+    -------
+    Plan
+    """
+    cond = check_condition(condition)
+    x = np.ascontiguousarray(setup["task.x0"] if x0 is None else x0, dtype=float)
+    if isinstance(warm_start, Plan):
+        warm = np.ascontiguousarray(warm_start.controls, dtype=float)
+    elif warm_start is not None:
+        warm = np.ascontiguousarray(warm_start, dtype=float)
+        if warm.ndim != 2:
+            raise InvalidInput(f"warm_start must have shape (N, 3), got {warm.shape}")
+    else:
+        warm = None
+    raw = _core.reach_plan(setup, cond, x, float(target), warm, callback)
+    return _plan(raw, setup["task.dt"], cond, float(target))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """An open-loop simulation: states, cumulative energies and per-sample observations.
+
+    Attributes
+    ----------
+    states : ndarray, shape (N+1, n_x)
+    controls : ndarray, shape (N, 3)
+    energies : ndarray, shape (N+1, n_e)
+        Cumulative `∫ P dt` of each flow in `energy_names`, J (the first row is zero).
+    energy_names : list of str
+    observations : dict of str to ndarray (N+1,)
+        `qddot`, `damping` (`d`), `p_rege`, … at every sample.
+    dt : float
+    """
+
+    states: npt.NDArray[np.float64]
+    controls: npt.NDArray[np.float64]
+    energies: npt.NDArray[np.float64]
+    energy_names: list[str]
+    observations: dict[str, npt.NDArray[np.float64]]
+    dt: float
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per sample: `t`, the states, the controls (held), every observation
+        (`qddot`, `d`, powers `P_*`) and the cumulative energies `E_*`."""
+        n = self.controls.shape[0]
+        nx = self.states.shape[1]
+        names = STATE_NAMES if nx == 6 else ("q", "qdot")
+        u = np.vstack([self.controls, self.controls[-1:]])
+        data: dict[str, Any] = {"t": np.arange(n + 1) * self.dt}
+        data.update({name: self.states[:, i] for i, name in enumerate(names)})
+        data.update({name: u[:, i] for i, name in enumerate(CONTROL_NAMES)})
+        for k, v in self.observations.items():
+            data[_column(k)] = v
+        for i, name in enumerate(self.energy_names):
+            data[f"E_{name.removeprefix('P_')}"] = self.energies[:, i]
+        return pd.DataFrame(data)
+
+
+def _column(name: str) -> str:
+    return {"damping": "d"}.get(name, name if not name.startswith("p_") else "P_" + name[2:])
+
+
+def simulate(
+    setup: ReachSetup | PendulumSetup,
+    controls: npt.ArrayLike,
+    *,
+    x0: npt.ArrayLike | None = None,
+    case: str | None = None,
+) -> Trajectory:
+    """Simulate `controls` (N, 3) open loop on the set-up's plant and integrator.
+
+    Parameters
+    ----------
+    setup
+        A `ReachSetup` (MACCEPA-VD) or a `PendulumSetup` (the ideal-VIA pendulum).
+    controls
+        `(N, 3)` commands, held over each control interval.
+    x0
+        Start state; default the set-up's (`task.x0`, or `(task.q0, 0)`).
+    case
+        For a pendulum: the damping case ("hybrid" by default, "dynamic",
+        "regenerative", "fixed", "critical").
+    """
+    u = np.ascontiguousarray(controls, dtype=float)
+    if u.ndim != 2 or u.shape[1] != 3:
+        raise InvalidInput(f"controls must have shape (N, 3), got {u.shape}")
+    x = None if x0 is None else np.ascontiguousarray(x0, dtype=float)
+    raw = _core.simulate(setup, u, x, case)
+    skip = {"states", "controls", "energies", "energy_names", "dt"}
+    return Trajectory(
+        states=raw["states"],
+        controls=raw["controls"],
+        energies=raw["energies"],
+        energy_names=list(raw["energy_names"]),
+        observations={k: v for k, v in raw.items() if k not in skip},
+        dt=raw["dt"],
+    )
+
+
+def damping(setup: ReachSetup | PendulumSetup, u: npt.ArrayLike, *, case: str | None = None) -> dict[str, Any]:
+    """The damping module's `d(u)`, `P0(u)`, slopes `d_u`, `p0_u` and duty cycles `d_r`,
+    `d_d` at commands `u`, with its `u_r`, `d2_bar`, `d3_bar` and `alpha`.
+
+    The module is the set-up's: the reaching damper from its motor circuit, or the
+    pendulum's from its bounds, under `case`'s scheme.
+    """
+    return _core.damping_coefficients(setup, np.ascontiguousarray(u, dtype=float).ravel(), case)
