@@ -2,11 +2,15 @@
 //! `substeps` RK4 steps per interval, exact discrete Jacobians by the chain rule through
 //! every stage, and energies integrated as quadrature states inside the same stages
 //! (MODEL.md §6: a rectangle rule on the control grid misplaces the servo transients).
+//!
+//! One stage loop, [`Rk4::integrate`], serves every variant: the plain step, the step with
+//! energies and the forward-mode linearisation integrate different [`Rk4State`]s. This
+//! module knows no model: the model-facing steps (`Rk4::step` and the like) are in
+//! `models`, which depends on it and not the other way round.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use crate::error::{RegenError, Result};
-use crate::models::{Dynamics, EnergyFlows};
 
 /// Time grid of a discretisation: control interval `dt` split into `substeps` RK4 steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,134 +44,70 @@ impl Rk4 {
         self.dt / self.substeps as f64
     }
 
-    /// State after one control interval (the model's [`Dynamics::rk4_step`], by default
-    /// [`Rk4::step_generic`]).
-    #[inline]
-    pub fn step<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> SVector<f64, NX> {
-        model.rk4_step(self, x, u)
-    }
-
-    /// State after one control interval by the generic recursion over
-    /// [`Dynamics::derivative`]: the reference that models' overrides must reproduce.
-    #[inline]
-    pub fn step_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> SVector<f64, NX> {
-        let h = self.h();
-        let mut x = *x;
-        for _ in 0..self.substeps {
-            let k1 = model.derivative(&x, u);
-            let k2 = model.derivative(&(x + k1 * (0.5 * h)), u);
-            let k3 = model.derivative(&(x + k2 * (0.5 * h)), u);
-            let k4 = model.derivative(&(x + k3 * h), u);
-            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        }
-        x
-    }
-
-    /// State after one interval and the energies accumulated over it (`∫ P dt`).
-    #[inline]
-    pub fn step_with_energy<
-        M: EnergyFlows<NX, NU, NQ>,
-        const NX: usize,
-        const NU: usize,
-        const NQ: usize,
-    >(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> (SVector<f64, NX>, SVector<f64, NQ>) {
-        let h = self.h();
-        let mut x = *x;
-        let mut e = SVector::<f64, NQ>::zeros();
-        for _ in 0..self.substeps {
-            let k1 = model.derivative(&x, u);
-            let x2 = x + k1 * (0.5 * h);
-            let k2 = model.derivative(&x2, u);
-            let x3 = x + k2 * (0.5 * h);
-            let k3 = model.derivative(&x3, u);
-            let x4 = x + k3 * h;
-            let k4 = model.derivative(&x4, u);
-            let p = model.powers(&x, u)
-                + (model.powers(&x2, u) + model.powers(&x3, u)) * 2.0
-                + model.powers(&x4, u);
-            e += p * (h / 6.0);
-            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        }
-        (x, e)
-    }
-
-    /// State after one interval with its exact Jacobians `∂x⁺/∂x`, `∂x⁺/∂u` (the model's
-    /// [`Dynamics::rk4_step_linearized`], by default [`Rk4::step_linearized_generic`]).
-    #[inline]
-    pub fn step_linearized<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
-        model.rk4_step_linearized(self, x, u)
-    }
-
-    /// [`Rk4::step_linearized`] with right-sided derivatives in the components with
-    /// `right[i]`, for a control on the model's breakpoints
-    /// ([`Dynamics::rk4_step_linearized_side`]).
-    #[inline]
-    pub fn step_linearized_side<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-        right: [bool; NU],
-    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
-        model.rk4_step_linearized_side(self, x, u, right)
-    }
-
-    /// [`Rk4::step_linearized`] by the generic recursion over [`Dynamics::tangent`]: the
-    /// reference that models' overrides must reproduce.
+    /// `substeps` classical RK4 steps of `ż = f(z)` from `z`: the one stage loop.
     ///
-    /// Forward-mode sensitivities ride along every stage: for a stage evaluated at
-    /// `y = x + c·h·k_prev`, `∂k/∂· = A(y)·∂y/∂· (+ B(y) for u)`.
-    #[inline]
-    pub fn step_linearized_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
-        &self,
-        model: &M,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+    /// Every variant must round alike, so the arithmetic is fixed here: stage points
+    /// `z + k·(h/2)`, `z + k·h`, and `z += (k1 + (k2 + k3)·2 + k4)·(h/6)`, per component.
+    #[inline(always)]
+    pub fn integrate<S: Rk4State>(&self, mut z: S, mut f: impl FnMut(&S) -> S) -> S {
         let h = self.h();
-        let mut x = *x;
-        let mut sx = SMatrix::<f64, NX, NX>::identity();
-        let mut su = SMatrix::<f64, NX, NU>::zeros();
+        let w = h / 6.0;
         for _ in 0..self.substeps {
-            let (k1, k1x, k1u) = model.tangent(&x, u, &sx, &su);
-            let (k2, k2x, k2u) = model.tangent(
-                &(x + k1 * (0.5 * h)),
-                u,
-                &(sx + k1x * (0.5 * h)),
-                &(su + k1u * (0.5 * h)),
-            );
-            let (k3, k3x, k3u) = model.tangent(
-                &(x + k2 * (0.5 * h)),
-                u,
-                &(sx + k2x * (0.5 * h)),
-                &(su + k2u * (0.5 * h)),
-            );
-            let (k4, k4x, k4u) = model.tangent(&(x + k3 * h), u, &(sx + k3x * h), &(su + k3u * h));
-            let w = h / 6.0;
-            x += (k1 + (k2 + k3) * 2.0 + k4) * w;
-            sx += (k1x + (k2x + k3x) * 2.0 + k4x) * w;
-            su += (k1u + (k2u + k3u) * 2.0 + k4u) * w;
+            let k1 = f(&z);
+            let k2 = f(&z.shifted(&k1, 0.5 * h));
+            let k3 = f(&z.shifted(&k2, 0.5 * h));
+            let k4 = f(&z.shifted(&k3, h));
+            z.advance(&k1, &k2, &k3, &k4, w);
         }
-        (x, sx, su)
+        z
+    }
+}
+
+/// What [`Rk4::integrate`] integrates: a state, or a state with quantities that ride along
+/// (energies, sensitivities), component by component.
+pub trait Rk4State: Sized {
+    /// The stage point `self + k·c`.
+    fn shifted(&self, k: &Self, c: f64) -> Self;
+    /// `self += (k1 + (k2 + k3)·2 + k4)·w`.
+    fn advance(&mut self, k1: &Self, k2: &Self, k3: &Self, k4: &Self, w: f64);
+}
+
+impl<const R: usize, const C: usize> Rk4State for SMatrix<f64, R, C> {
+    #[inline(always)]
+    fn shifted(&self, k: &Self, c: f64) -> Self {
+        self + k * c
+    }
+    #[inline(always)]
+    fn advance(&mut self, k1: &Self, k2: &Self, k3: &Self, k4: &Self, w: f64) {
+        *self += (k1 + (k2 + k3) * 2.0 + k4) * w;
+    }
+}
+
+impl<A: Rk4State, B: Rk4State> Rk4State for (A, B) {
+    #[inline(always)]
+    fn shifted(&self, k: &Self, c: f64) -> Self {
+        (self.0.shifted(&k.0, c), self.1.shifted(&k.1, c))
+    }
+    #[inline(always)]
+    fn advance(&mut self, k1: &Self, k2: &Self, k3: &Self, k4: &Self, w: f64) {
+        self.0.advance(&k1.0, &k2.0, &k3.0, &k4.0, w);
+        self.1.advance(&k1.1, &k2.1, &k3.1, &k4.1, w);
+    }
+}
+
+impl<A: Rk4State, B: Rk4State, C: Rk4State> Rk4State for (A, B, C) {
+    #[inline(always)]
+    fn shifted(&self, k: &Self, c: f64) -> Self {
+        (
+            self.0.shifted(&k.0, c),
+            self.1.shifted(&k.1, c),
+            self.2.shifted(&k.2, c),
+        )
+    }
+    #[inline(always)]
+    fn advance(&mut self, k1: &Self, k2: &Self, k3: &Self, k4: &Self, w: f64) {
+        self.0.advance(&k1.0, &k2.0, &k3.0, &k4.0, w);
+        self.1.advance(&k1.1, &k2.1, &k3.1, &k4.1, w);
+        self.2.advance(&k1.2, &k2.2, &k3.2, &k4.2, w);
     }
 }

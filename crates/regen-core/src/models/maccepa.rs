@@ -239,17 +239,8 @@ impl Dynamics<6, 3> for Maccepa {
     /// evaluated once instead of at every stage. Same arithmetic, same result.
     #[inline]
     fn rk4_step(&self, rk4: &Rk4, x: &State, u: &Control) -> State {
-        let h = rk4.h();
         let d = self.damper.coefficients(u[2]).d;
-        let mut x = *x;
-        for _ in 0..rk4.substeps {
-            let k1 = self.derivative_held(&x, u, d);
-            let k2 = self.derivative_held(&(x + k1 * (0.5 * h)), u, d);
-            let k3 = self.derivative_held(&(x + k2 * (0.5 * h)), u, d);
-            let k4 = self.derivative_held(&(x + k3 * h), u, d);
-            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        }
-        x
+        rk4.integrate(*x, |x| self.derivative_held(x, u, d))
     }
 
     /// [`Rk4::step_linearized_generic`] without its structural zeros, the same arithmetic on

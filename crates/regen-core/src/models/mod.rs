@@ -112,6 +112,99 @@ pub trait EnergyFlows<const NX: usize, const NU: usize, const NQ: usize>: Dynami
     fn powers(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NQ>;
 }
 
+/// The model-facing RK4 steps. They live here, not in `integrator`, so that the
+/// integrator knows no model (one dependency direction); all run [`Rk4::integrate`].
+impl Rk4 {
+    /// State after one control interval (the model's [`Dynamics::rk4_step`], by default
+    /// [`Rk4::step_generic`]).
+    #[inline]
+    pub fn step<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> SVector<f64, NX> {
+        model.rk4_step(self, x, u)
+    }
+
+    /// State after one control interval by the generic recursion over
+    /// [`Dynamics::derivative`]: the reference that models' overrides must reproduce.
+    #[inline]
+    pub fn step_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> SVector<f64, NX> {
+        self.integrate(*x, |x| model.derivative(x, u))
+    }
+
+    /// State after one interval and the energies accumulated over it (`∫ P dt`).
+    #[inline]
+    pub fn step_with_energy<
+        M: EnergyFlows<NX, NU, NQ>,
+        const NX: usize,
+        const NU: usize,
+        const NQ: usize,
+    >(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SVector<f64, NQ>) {
+        // The energies are quadrature states: their stage values never feed back.
+        self.integrate((*x, SVector::<f64, NQ>::zeros()), |(x, _)| {
+            (model.derivative(x, u), model.powers(x, u))
+        })
+    }
+
+    /// State after one interval with its exact Jacobians `∂x⁺/∂x`, `∂x⁺/∂u` (the model's
+    /// [`Dynamics::rk4_step_linearized`], by default [`Rk4::step_linearized_generic`]).
+    #[inline]
+    pub fn step_linearized<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        model.rk4_step_linearized(self, x, u)
+    }
+
+    /// [`Rk4::step_linearized`] with right-sided derivatives in the components with
+    /// `right[i]`, for a control on the model's breakpoints
+    /// ([`Dynamics::rk4_step_linearized_side`]).
+    #[inline]
+    pub fn step_linearized_side<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        right: [bool; NU],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        model.rk4_step_linearized_side(self, x, u, right)
+    }
+
+    /// [`Rk4::step_linearized`] by the generic recursion over [`Dynamics::tangent`]: the
+    /// reference that models' overrides must reproduce.
+    ///
+    /// Forward-mode sensitivities ride along every stage: for a stage evaluated at
+    /// `y = x + c·h·k_prev`, `∂k/∂· = A(y)·∂y/∂· (+ B(y) for u)`.
+    #[inline]
+    pub fn step_linearized_generic<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        let start = (
+            *x,
+            SMatrix::<f64, NX, NX>::identity(),
+            SMatrix::<f64, NX, NU>::zeros(),
+        );
+        self.integrate(start, |(x, sx, su)| model.tangent(x, u, sx, su))
+    }
+}
+
 /// The right-sided `∂x⁺/∂u` at the damper's kink for a model whose third control is the
 /// damping command: `u3` enters only through `d(u3)`, held over the interval (zero-order
 /// hold), so the right-sided column is the left-sided one times `d′_right/d′_left` — a

@@ -115,21 +115,11 @@ impl Dynamics<2, 3> for Pendulum {
     /// evaluated once instead of at every stage. Same arithmetic, same result.
     #[inline]
     fn rk4_step(&self, rk4: &Rk4, x: &Vector2<f64>, u: &Vector3<f64>) -> Vector2<f64> {
-        let h = rk4.h();
         let d = self.damper.coefficients(u[2]).d;
-        let f = |x: &Vector2<f64>| {
+        rk4.integrate(*x, |x: &Vector2<f64>| {
             let acc = (self.spring_torque(x, u) - (self.params.b + d) * x[1]) / self.inertia();
             Vector2::new(x[1], acc)
-        };
-        let mut x = *x;
-        for _ in 0..rk4.substeps {
-            let k1 = f(&x);
-            let k2 = f(&(x + k1 * (0.5 * h)));
-            let k3 = f(&(x + k2 * (0.5 * h)));
-            let k4 = f(&(x + k3 * h));
-            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        }
-        x
+        })
     }
 
     /// The damper's kink in `d(u3)`, if its slopes differ (with the paper's `(25, 50, 0.5)`
