@@ -17,9 +17,9 @@ from . import _core
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .circuit import CircuitResult, circuit_test
 from .errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
-from .pendulum import PendulumResult, pendulum
+from .pendulum_study import PendulumResult, pendulum
 from .planning import Plan, Trajectory, damping, plan, simulate
-from .reach import CONDITIONS, ConditionResult, ReachResult, read_targets, reach
+from .reaching import CONDITIONS, ConditionResult, ReachResult, read_targets, reach
 
 __version__: str = _core.__version__
 BUILD_PROFILE: str = _core.BUILD_PROFILE

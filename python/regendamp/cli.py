@@ -223,7 +223,7 @@ def reach(
     reach_C_traj.parquet and reach_C.json. Ctrl-C stops cleanly; rerun to resume.
     """
     from . import ReachSetup
-    from . import reach as rc
+    from . import reaching as rc
     from .results import prepare_output_dir
 
     if targets_file is not None and any(v is not None for v in (trials, targets, seed, s_min)):
@@ -296,7 +296,7 @@ def report(
     reach ×4), then write report.md."""
     from . import ReachSetup
     from . import report as rep
-    from .reach import with_targets
+    from .reaching import with_targets
     from .results import prepare_output_dir
 
     rs = with_targets(ReachSetup.default(), trials=trials, per_trial=targets, seed=seed)

@@ -17,7 +17,7 @@ import pandas as pd
 from . import _core
 from ._core import PendulumSetup, ReachSetup
 from .errors import InvalidInput
-from .reach import check_condition
+from .reaching import check_condition
 
 STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
 CONTROL_NAMES = ("u1", "u2", "u3")

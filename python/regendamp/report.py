@@ -20,7 +20,9 @@ import pandas as pd
 
 import pyarrow.parquet as pq
 
-from . import __version__, circuit, pendulum, plots, reach
+from . import __version__, circuit, plots
+from . import pendulum_study as pendulum
+from . import reaching as reach
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .results import metadata, now, transaction
 
