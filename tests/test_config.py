@@ -1,45 +1,62 @@
-"""Experiment files: the packaged TOMLs equal the typed defaults; typos are errors."""
+"""Experiment files: the packaged TOMLs equal the set-ups' defaults; typos are errors."""
+
+import tomllib
+from importlib.resources import files
 
 import pytest
 
-from regendamp.circuit import CircuitConfig
-from regendamp.config import build, read_toml
+import regendamp as rd
 from regendamp.errors import ConfigError
-from regendamp.pendulum import PendulumConfig
-from regendamp.reach import ReachConfig
+
+PACKAGED = {
+    rd.CircuitSetup: "circuit_test.toml",
+    rd.PendulumSetup: "pendulum.toml",
+    rd.ReachSetup: "reach.toml",
+}
 
 
-@pytest.mark.parametrize("cls", [CircuitConfig, PendulumConfig, ReachConfig])
-def test_packaged_file_equals_defaults(cls):
-    assert cls.load() == cls()
+@pytest.mark.parametrize("cls", list(PACKAGED), ids=lambda c: c.__name__)
+def test_packaged_file_equals_defaults(cls, tmp_path):
+    path = files("regendamp") / "experiments" / PACKAGED[cls]
+    s = cls.from_toml(path)
+    assert s == cls.default()
+    assert s.differences() == []
+    # The full set-up round-trips through its dict and TOML forms.
+    assert cls.from_dict(s.to_dict()) == s
+    full = tmp_path / "full.toml"
+    full.write_text(s.to_toml())
+    assert cls.from_toml(full) == s
 
 
 def test_unknown_key_is_rejected(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[task]\ntff = 2.0\n")
-    with pytest.raises(ConfigError, match=r"unknown key.*tff"):
-        PendulumConfig.load(p)
+    with pytest.raises(ConfigError, match=r"task\.tff: unknown field.*tff"):
+        rd.PendulumSetup.from_toml(p)
 
 
 def test_wrong_type_is_rejected(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('[sweep]\nreps = "ten"\n')
-    with pytest.raises(ConfigError, match="integer"):
-        CircuitConfig.load(p)
+    # The old loader said "integer"; the set-up names the field and the wrong type.
+    with pytest.raises(ConfigError, match=r'sweep\.reps: invalid type: string "ten"'):
+        rd.CircuitSetup.from_toml(p)
 
 
 def test_invalid_toml_and_missing_file(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[task\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
-        ReachConfig.load(p)
+        rd.ReachSetup.from_toml(p)
     with pytest.raises(ConfigError, match="cannot read"):
-        ReachConfig.load(tmp_path / "missing.toml")
+        rd.ReachSetup.from_toml(tmp_path / "missing.toml")
 
 
 def test_partial_file_keeps_defaults(tmp_path):
     p = tmp_path / "partial.toml"
     p.write_text("[targets]\ntrials = 3\n")
-    cfg = ReachConfig.load(p)
-    assert cfg.targets.trials == 3 and cfg.targets.per_trial == 25
-    assert build(ReachConfig, read_toml(p)) == cfg
+    s = rd.ReachSetup.from_toml(p)
+    assert s["targets.trials"] == 3 and s["targets.per_trial"] == 25
+    assert rd.ReachSetup.from_dict(tomllib.loads(p.read_text())) == s
+    assert s == rd.ReachSetup.default().replace({"targets.trials": 3})
+    assert s.differences() == [("targets.trials", 3, 20)]

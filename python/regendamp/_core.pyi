@@ -1,9 +1,11 @@
 """Type stubs of the compiled extension `regendamp._core` (crates/regen-py).
 
-Parameter dicts are built by the typed configs of the Python package
-(`Damper.spec()`, `PendulumConfig.study()`, `ReachConfig.setup()`, `RigConfig`).
+The set-up classes are the core's typed set-ups; the functions convert arrays and map
+errors, nothing more. The public, documented API is the `regendamp` package.
 """
 
+from collections.abc import Callable
+from os import PathLike
 from typing import Any
 
 import numpy as np
@@ -13,40 +15,112 @@ __version__: str
 BUILD_PROFILE: str
 GIT_SHA: str
 GIT_DIRTY: bool | None
+CONDITIONS: list[str]
+PENDULUM_CASES: list[str]
+STATUSES: list[str]
+MAX_MOVEMENTS: int
+MAX_THREADS: int
 
 _F64 = npt.NDArray[np.float64]
 
-def damping_coefficients(damper_spec: dict[str, Any], u: _F64) -> dict[str, Any]:
+class RegenError(Exception): ...
+class Cancelled(RegenError): ...
+class InvalidParameter(RegenError, ValueError): ...
+class InvalidInput(RegenError, ValueError): ...
+class ConfigError(RegenError, ValueError): ...
+class NonFiniteError(RegenError, ArithmeticError): ...
+
+class ReachSetup:
+    """The consecutive-reaching set-up; see `regendamp` for the documented API."""
+
+    @staticmethod
+    def default() -> ReachSetup: ...
+    @staticmethod
+    def from_toml(path: str | PathLike[str]) -> ReachSetup: ...
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> ReachSetup: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_toml(self) -> str: ...
+    def replace(self, changes: dict[str, Any]) -> ReachSetup: ...
+    def __getitem__(self, path: str) -> Any: ...
+    def settings_key(self, extra: str = "") -> str: ...
+    def differences(self, other: ReachSetup | None = None) -> list[tuple[str, Any, Any]]: ...
+    def __eq__(self, other: object) -> bool: ...
+    def __hash__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+
+class PendulumSetup:
+    """The pendulum study's set-up; see `regendamp` for the documented API."""
+
+    @staticmethod
+    def default() -> PendulumSetup: ...
+    @staticmethod
+    def from_toml(path: str | PathLike[str]) -> PendulumSetup: ...
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> PendulumSetup: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_toml(self) -> str: ...
+    def replace(self, changes: dict[str, Any]) -> PendulumSetup: ...
+    def __getitem__(self, path: str) -> Any: ...
+    def settings_key(self, extra: str = "") -> str: ...
+    def differences(self, other: PendulumSetup | None = None) -> list[tuple[str, Any, Any]]: ...
+    def __eq__(self, other: object) -> bool: ...
+    def __hash__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+
+class CircuitSetup:
+    """The circuit test's set-up; see `regendamp` for the documented API."""
+
+    @staticmethod
+    def default() -> CircuitSetup: ...
+    @staticmethod
+    def from_toml(path: str | PathLike[str]) -> CircuitSetup: ...
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> CircuitSetup: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_toml(self) -> str: ...
+    def replace(self, changes: dict[str, Any]) -> CircuitSetup: ...
+    def __getitem__(self, path: str) -> Any: ...
+    def settings_key(self, extra: str = "") -> str: ...
+    def differences(self, other: CircuitSetup | None = None) -> list[tuple[str, Any, Any]]: ...
+    def __eq__(self, other: object) -> bool: ...
+    def __hash__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+
+def damping_coefficients(setup: ReachSetup | PendulumSetup, u: _F64, case: str | None = None) -> dict[str, Any]:
     """`d`, `d_u`, `p0`, `p0_u`, `d_r`, `d_d` (arrays) and `u_r`, `d2_bar`, `d3_bar`, `alpha`."""
 
-def simulate_maccepa(
-    params: dict[str, float], damper_spec: dict[str, Any], x0: _F64, controls: _F64, dt: float, substeps: int
+def simulate(
+    setup: ReachSetup | PendulumSetup, controls: _F64, x0: _F64 | None = None, case: str | None = None
 ) -> dict[str, Any]:
-    """`states` (N+1, 6), `energies` (N+1, 7) cumulative, `energy_names`, and per-sample
-    `qddot`, `spring_force`, `spring_torque`, `stiffness`, `spring_energy`, `damping`,
-    `p_rege`, `p_in1`, `p_in2`, `p_out`."""
+    """`states`, `controls`, cumulative `energies`, `energy_names`, `dt` and per-sample observations."""
 
-def simulate_pendulum(
-    params: dict[str, float], damper_spec: dict[str, Any], x0: _F64, controls: _F64, dt: float, substeps: int
-) -> dict[str, Any]:
-    """`states` (N+1, 2), `energies` (N+1, 4), `energy_names`, `qddot`, `stiffness`, `damping`, `p_rege`."""
+def draw_targets(setup: ReachSetup) -> _F64:
+    """Targets `(trials, per_trial)`, one seeded stream per trial."""
 
-def draw_targets(seed: int, trials: int, n: int, lo: float, hi: float, min_step: float, start: float = 0.0) -> _F64:
-    """Targets `(trials, n)`, one seeded stream per trial."""
-
-def circuit_test(rig: dict[str, Any], commands: _F64, reps: int, seed: int) -> dict[str, Any]:
+def circuit_test(setup: CircuitSetup) -> dict[str, Any]:
     """Theory per command (`u`, `d_r`, `d_d`, `d_theory`, `p0_theory`) and readings
     `(n, reps)`: `d_hat`, `p0_hat`, `p0_true`, `omega`, `omega_hat`, `i1`, `i2`, `i_r`."""
 
-def pendulum_run(studies: list[dict[str, Any]], cases: list[str], threads: int = 0) -> list[dict[str, Any]]:
-    """One result per (study, case): scalars (`J`, `E`, `E_rege`, `eta`, …, `status`) and
+def pendulum_run(setups: list[PendulumSetup], cases: list[str], threads: int = 0) -> list[dict[str, Any]]:
+    """One result per (set-up, case): scalars (`J`, `E`, `E_rege`, `eta`, …, `status`) and
     arrays (`states`, `controls`, `energies`, `stiffness`, `damping`, `p_rege`, `qddot`)."""
 
 def reach_plan(
-    setup: dict[str, Any], condition: str, x0s: _F64, targets: _F64, threads: int = 0
-) -> list[dict[str, Any]]:
-    """One plan per movement: `status`, `message`, `iterations`, `J`, `cost_history`,
+    setup: ReachSetup,
+    condition: str,
+    x0: _F64,
+    target: float,
+    warm_start: _F64 | None = None,
+    callback: Callable[[dict[str, Any]], bool | None] | None = None,
+) -> dict[str, Any]:
+    """One plan: `status`, `message`, `iterations`, `J`, `cost_history`,
     `projected_gradient`, `states` (N+1, 6), `controls` (N, 3), `gains` (N, 3, 6)."""
+
+def reach_plan_many(
+    setup: ReachSetup, condition: str, x0s: _F64, targets: _F64, threads: int = 0
+) -> list[dict[str, Any]]:
+    """One plan per movement, planned in parallel."""
 
 class RunControl:
     """Progress and cancellation shared with a running `reach_run`."""
@@ -57,7 +131,7 @@ class RunControl:
     def cancelled(self) -> bool: ...
 
 def reach_run(
-    setup: dict[str, Any], condition: str, targets: _F64, threads: int = 0, control: RunControl | None = None
+    setup: ReachSetup, condition: str, targets: _F64, threads: int = 0, control: RunControl | None = None
 ) -> list[dict[str, Any] | None]:
     """Per trial a dict of movement columns and concatenated trajectory samples, or `None`
     when the run was cancelled before the trial finished."""

@@ -100,7 +100,9 @@ impl TryFrom<SwitchOverRepr> for SwitchOver {
             SwitchOverRepr::At(u) if u.is_finite() && u > 0.0 && u < 1.0 => Ok(Self::At(u)),
             SwitchOverRepr::At(u) => Err(format!("u_r = {u} must lie in (0, 1)")),
             SwitchOverRepr::Named(s) if s == "linear" => Ok(Self::Linear),
-            SwitchOverRepr::Named(s) => Err(format!("`{s}`: expected a number in (0, 1) or \"linear\"")),
+            SwitchOverRepr::Named(s) => {
+                Err(format!("`{s}`: expected a number in (0, 1) or \"linear\""))
+            }
         }
     }
 }

@@ -39,7 +39,8 @@ where
     let mut best: Option<HomotopySolution<NX, NU>> = None;
     let mut iterations = 0;
     for u_init in starts {
-        let hs = solve_homotopy_observed(&make, schedule, x0, u_init, options, workspace, observer)?;
+        let hs =
+            solve_homotopy_observed(&make, schedule, x0, u_init, options, workspace, observer)?;
         iterations += hs.iterations;
         let better = best.as_ref().is_none_or(|b| {
             !b.solution.cost.is_finite()
@@ -94,7 +95,12 @@ where
         .collect();
     let qdot: Vec<f64> = traj.states.iter().map(|x| x[1]).collect();
     let qddot: Vec<f64> = obs.iter().map(M::qddot).collect();
-    let settle = settling_index(&qdot, &qddot, bands.settle_velocity, bands.settle_acceleration);
+    let settle = settling_index(
+        &qdot,
+        &qddot,
+        bands.settle_velocity,
+        bands.settle_acceleration,
+    );
     (obs, settle)
 }
 

@@ -80,9 +80,7 @@ impl ReachSetup {
         let (lo, hi) = (self.bounds.lo(), self.bounds.hi());
         let mut b = Bounds::new(lo.into(), hi.into())?;
         if !condition.varies_stiffness() {
-            b = b
-                .fix(0, target.clamp(lo[0], hi[0]))
-                .fix(1, self.fixed.u2);
+            b = b.fix(0, target.clamp(lo[0], hi[0])).fix(1, self.fixed.u2);
         }
         if !condition.varies_damping() {
             b = b.fix(2, self.fixed.u3);
@@ -117,7 +115,11 @@ impl ReachSetup {
     pub fn initial_controls(&self, condition: Condition, target: f64) -> Result<Vec<Vector3<f64>>> {
         let b = self.bounds(condition, target)?;
         Ok(vec![
-            b.clamp(&Vector3::new(target, self.fixed.u2, self.fixed.u3));
+            b.clamp(&Vector3::new(
+                target,
+                self.fixed.u2,
+                self.fixed.u3
+            ));
             self.task.steps
         ])
     }

@@ -97,7 +97,12 @@ fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
         assert_eq!(a.trajectory.controls, b.trajectory.controls);
         assert_eq!(a.status, Status::Converged, "{:?}", a.case);
         // A movement that ends at rest regenerates at most alpha of the work.
-        assert!(a.eta <= study.damper.alpha + 1e-3, "{:?}: η = {}", a.case, a.eta);
+        assert!(
+            a.eta <= study.damper.alpha + 1e-3,
+            "{:?}: η = {}",
+            a.case,
+            a.eta
+        );
         assert!(a.final_error < 1e-2);
     }
     let by = |c: PendulumCase| {

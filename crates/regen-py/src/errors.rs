@@ -27,10 +27,26 @@ create_exception!(
 
 /// (name, extra built-in base, doc) of the classes with two bases.
 const DUAL: [(&str, &str, &str); 4] = [
-    ("InvalidParameter", "ValueError", "A parameter is out of its physical or numerical range."),
-    ("InvalidInput", "ValueError", "Inputs are inconsistent (lengths, combinations, files)."),
-    ("ConfigError", "ValueError", "A set-up is malformed: an unknown key, a wrong type or an out-of-range value."),
-    ("NonFiniteError", "ArithmeticError", "A computation produced NaN or infinity where a finite value was needed."),
+    (
+        "InvalidParameter",
+        "ValueError",
+        "A parameter is out of its physical or numerical range.",
+    ),
+    (
+        "InvalidInput",
+        "ValueError",
+        "Inputs are inconsistent (lengths, combinations, files).",
+    ),
+    (
+        "ConfigError",
+        "ValueError",
+        "A set-up is malformed: an unknown key, a wrong type or an out-of-range value.",
+    ),
+    (
+        "NonFiniteError",
+        "ArithmeticError",
+        "A computation produced NaN or infinity where a finite value was needed.",
+    ),
 ];
 
 static DUAL_TYPES: PyOnceLock<Vec<Py<PyType>>> = PyOnceLock::new();
@@ -45,7 +61,8 @@ fn dual_types(py: Python<'_>) -> &Vec<Py<PyType>> {
                     _ => py.get_type::<PyArithmeticError>(),
                 };
                 let ns = PyDict::new(py);
-                ns.set_item("__module__", "regendamp.errors").expect("dict insert");
+                ns.set_item("__module__", "regendamp.errors")
+                    .expect("dict insert");
                 ns.set_item("__doc__", *doc).expect("dict insert");
                 let bases = PyTuple::new(py, [py.get_type::<RegenError>(), base]).expect("tuple");
                 type_
@@ -68,7 +85,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 }
 
 fn dual(py: Python<'_>, name: &str, message: String) -> PyErr {
-    let i = DUAL.iter().position(|(n, _, _)| *n == name).expect("a known class");
+    let i = DUAL
+        .iter()
+        .position(|(n, _, _)| *n == name)
+        .expect("a known class");
     PyErr::from_type(dual_types(py)[i].bind(py).clone(), message)
 }
 
@@ -105,7 +125,10 @@ impl<T> IntoPyResult<T> for regen_core::Result<T> {
 
 /// Run core work without the GIL; a panic in it becomes a `RegenError`, never a
 /// `PanicException` in Python.
-pub fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> regen_core::Result<T> + Send) -> PyResult<T> {
+pub fn detached<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce() -> regen_core::Result<T> + Send,
+) -> PyResult<T> {
     py.detach(|| {
         catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|panic| {
             let what = panic
@@ -113,7 +136,9 @@ pub fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> regen_core::Result<
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown".into());
-            Err(CoreError::InvalidInput(format!("internal error in the core (please report): {what}")))
+            Err(CoreError::InvalidInput(format!(
+                "internal error in the core (please report): {what}"
+            )))
         })
     })
     .py()

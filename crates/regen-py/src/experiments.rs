@@ -33,10 +33,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 
 /// The simulated circuit test: per command, theory and per-repetition readings `(n, reps)`.
 #[pyfunction]
-fn circuit_test<'py>(
-    py: Python<'py>,
-    setup: PyCircuitSetup,
-) -> PyResult<Bound<'py, PyDict>> {
+fn circuit_test<'py>(py: Python<'py>, setup: PyCircuitSetup) -> PyResult<Bound<'py, PyDict>> {
     let s = setup.inner;
     let (rig, commands, reps, seed) = (s.rig, s.sweep.u, s.sweep.reps, s.sweep.seed);
     let readings = detached(py, || run_circuit_test(&rig, &commands, reps, seed))?;
@@ -68,7 +65,6 @@ fn circuit_test<'py>(
     }
     Ok(out)
 }
-
 
 // ---------------------------------------------------------------- pendulum study
 
@@ -109,7 +105,9 @@ fn pendulum_run<'py>(
     threads: usize,
 ) -> PyResult<Bound<'py, PyList>> {
     if setups.len() != cases.len() {
-        return Err(input_error("`setups` and `cases` must have the same length".into()));
+        return Err(input_error(
+            "`setups` and `cases` must have the same length".into(),
+        ));
     }
     let items = setups
         .into_iter()
@@ -185,11 +183,15 @@ fn reach_plan<'py>(
     let request = PlanRequest {
         x0: vector::<6>(&x0, "x0")?,
         target,
-        warm_start: warm_start.map(|w| rows::<3>(&w, "warm_start")).transpose()?,
+        warm_start: warm_start
+            .map(|w| rows::<3>(&w, "warm_start"))
+            .transpose()?,
     };
     let mut ws = Workspace::new(setup.task.steps);
     let plan = match callback {
-        None => detached(py, || setup.plan_observed(condition, &request, &mut ws, &mut |_| true))?,
+        None => detached(py, || {
+            setup.plan_observed(condition, &request, &mut ws, &mut |_| true)
+        })?,
         Some(cb) => {
             // The callback needs the GIL, so this solve keeps it. An exception in the
             // callback stops the solve and is raised here.
@@ -236,7 +238,11 @@ fn reach_plan_many<'py>(
     let requests: Vec<PlanRequest> = x0s
         .into_iter()
         .zip(targets)
-        .map(|(x0, &target)| PlanRequest { x0, target, warm_start: None })
+        .map(|(x0, &target)| PlanRequest {
+            x0,
+            target,
+            warm_start: None,
+        })
         .collect();
     let results = detached(py, || setup.plan_many(condition, &requests, threads))?;
     let out = PyList::empty(py);
@@ -287,7 +293,10 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("target", scalar(|m| m.target))?;
     out.set_item("q_start", scalar(|m| m.q_start))?;
     out.set_item("settling_time", scalar(|m| m.settling_time))?;
-    out.set_item("settled", moves.iter().map(|m| m.settled).collect::<Vec<_>>())?;
+    out.set_item(
+        "settled",
+        moves.iter().map(|m| m.settled).collect::<Vec<_>>(),
+    )?;
     out.set_item("overshoot", scalar(|m| m.overshoot))?;
     out.set_item("E_in", scalar(|m| m.e_in))?;
     out.set_item("E_in_pos", scalar(|m| m.e_in_pos))?;
@@ -301,10 +310,7 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     )?;
     out.set_item(
         "status",
-        moves
-            .iter()
-            .map(|m| m.status.name())
-            .collect::<Vec<_>>(),
+        moves.iter().map(|m| m.status.name()).collect::<Vec<_>>(),
     )?;
     // Executed samples k = 0 … N−1 of every movement, concatenated.
     let steps = |m: &Movement| 0..m.trajectory.len();
@@ -361,7 +367,9 @@ fn reach_run<'py>(
     }
     let targets: Vec<Vec<f64>> = view.rows().into_iter().map(|r| r.to_vec()).collect();
     let control = control.map(|c| c.get().inner.clone());
-    let results = detached(py, || run_trials(&setup, condition, &targets, threads, control.as_deref()))?;
+    let results = detached(py, || {
+        run_trials(&setup, condition, &targets, threads, control.as_deref())
+    })?;
     let out = PyList::empty(py);
     for r in results {
         match r {

@@ -65,10 +65,14 @@ fn damping_coefficients<'py>(
     let module = setup.damper(case)?;
     let u = u.as_slice()?;
     if u.len() > MAX_SAMPLES {
-        return Err(input_error(format!("at most {MAX_SAMPLES} commands per call")));
+        return Err(input_error(format!(
+            "at most {MAX_SAMPLES} commands per call"
+        )));
     }
     if let Some(bad) = u.iter().find(|v| !v.is_finite()) {
-        return Err(input_error(format!("commands must be finite numbers, got {bad}")));
+        return Err(input_error(format!(
+            "commands must be finite numbers, got {bad}"
+        )));
     }
     let c: Vec<_> = u.iter().map(|&u| module.coefficients(u)).collect();
     let duty: Vec<_> = u.iter().map(|&u| module.duty_cycles(u)).collect();
@@ -194,7 +198,9 @@ fn draw_targets<'py>(py: Python<'py>, setup: PyReachSetup) -> PyResult<Bound<'py
     let s = &setup.inner;
     let g = &s.targets;
     let spec = g.spec(s.task.x0[0]);
-    let t = detached(py, || core_draw_targets(&spec, g.seed, g.trials, g.per_trial))?;
+    let t = detached(py, || {
+        core_draw_targets(&spec, g.seed, g.trials, g.per_trial)
+    })?;
     let flat: Vec<f64> = t.into_iter().flatten().collect();
     numpy::PyArray1::from_vec(py, flat).reshape([g.trials, g.per_trial])
 }

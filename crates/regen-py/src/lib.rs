@@ -31,7 +31,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // The one list of each kind of name, in the core's order.
     use regen_core::{ilqr::Status, pendulum_study::PendulumCase, reach::Condition};
     m.add("CONDITIONS", Condition::ALL.map(|c| c.name()).to_vec())?;
-    m.add("PENDULUM_CASES", PendulumCase::ALL.map(|c| c.name()).to_vec())?;
+    m.add(
+        "PENDULUM_CASES",
+        PendulumCase::ALL.map(|c| c.name()).to_vec(),
+    )?;
     m.add("STATUSES", Status::ALL.map(|s| s.name()).to_vec())?;
     m.add("MAX_MOVEMENTS", regen_core::setup::MAX_MOVEMENTS)?;
     m.add("MAX_THREADS", regen_core::pipeline::MAX_THREADS)?;

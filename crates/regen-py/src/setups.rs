@@ -23,9 +23,10 @@ pub fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
         return Ok(Value::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyInt>() {
-        return v.extract::<i64>().map(Value::Integer).map_err(|_| {
-            config_error(format!("{path}: integer {v} is out of range"))
-        });
+        return v
+            .extract::<i64>()
+            .map(Value::Integer)
+            .map_err(|_| config_error(format!("{path}: integer {v} is out of range")));
     }
     if v.is_instance_of::<PyFloat>() {
         return Ok(Value::Float(v.extract()?));
@@ -39,7 +40,11 @@ pub fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
             let k: String = k
                 .extract()
                 .map_err(|_| config_error(format!("{path}: keys must be strings")))?;
-            let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
             t.insert(k, to_toml(&item, &p)?);
         }
         return Ok(Value::Table(t));
@@ -124,20 +129,28 @@ macro_rules! setup_class {
             /// The packaged set-up (the experiment's TOML file in `experiments/`).
             #[staticmethod]
             fn default() -> Self {
-                Self { inner: <$core as Setup>::packaged() }
+                Self {
+                    inner: <$core as Setup>::packaged(),
+                }
             }
 
             /// A set-up from a TOML file; keys it does not name keep the packaged defaults.
             #[staticmethod]
             fn from_toml(path: PathBuf) -> PyResult<Self> {
-                Ok(Self { inner: setup::from_toml_file(&path).py()? })
+                Ok(Self {
+                    inner: setup::from_toml_file(&path).py()?,
+                })
             }
 
             /// A set-up from a (possibly partial, nested) dict, as `to_dict()` gives.
             #[staticmethod]
             fn from_dict(data: &Bound<'_, PyDict>) -> PyResult<Self> {
-                let Value::Table(t) = to_toml(data.as_any(), "")? else { unreachable!() };
-                Ok(Self { inner: setup::from_table(t).py()? })
+                let Value::Table(t) = to_toml(data.as_any(), "")? else {
+                    unreachable!()
+                };
+                Ok(Self {
+                    inner: setup::from_table(t).py()?,
+                })
             }
 
             /// Every field, nested as in the TOML file.
@@ -153,14 +166,18 @@ macro_rules! setup_class {
             /// A copy with fields changed, by dotted path: `{"plant.inertia": 0.0045}`.
             fn replace(&self, changes: &Bound<'_, PyDict>) -> PyResult<Self> {
                 let changes = self::changes(changes)?;
-                Ok(Self { inner: setup::replace(&self.inner, changes).py()? })
+                Ok(Self {
+                    inner: setup::replace(&self.inner, changes).py()?,
+                })
             }
 
             /// The value at a dotted path.
             fn __getitem__<'py>(&self, py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
-                from_toml(py, &setup::get_path(&self.inner, path).map_err(|e| {
-                    pyo3::exceptions::PyKeyError::new_err(e.to_string())
-                })?)
+                from_toml(
+                    py,
+                    &setup::get_path(&self.inner, path)
+                        .map_err(|e| pyo3::exceptions::PyKeyError::new_err(e.to_string()))?,
+                )
             }
 
             /// A stable digest (16 hex digits) of every setting, with `extra` (e.g. a
@@ -173,7 +190,11 @@ macro_rules! setup_class {
             /// `(path, value, other's value)` for every field that differs from `other`
             /// (default: the packaged set-up).
             #[pyo3(signature = (other = None))]
-            fn differences<'py>(&self, py: Python<'py>, other: Option<&Self>) -> PyResult<Vec<(String, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
+            fn differences<'py>(
+                &self,
+                py: Python<'py>,
+                other: Option<&Self>,
+            ) -> PyResult<Vec<(String, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
                 let base = other.map_or_else(<$core as Setup>::packaged, |o| o.inner.clone());
                 setup::differences(&self.inner, &base)
                     .into_iter()
@@ -186,7 +207,8 @@ macro_rules! setup_class {
                 if d.is_empty() {
                     format!("{}.default()", $py_name)
                 } else {
-                    let items: Vec<String> = d.iter().map(|(p, a, _)| format!("{p:?}: {a}")).collect();
+                    let items: Vec<String> =
+                        d.iter().map(|(p, a, _)| format!("{p:?}: {a}")).collect();
                     format!("{}.default().replace({{{}}})", $py_name, items.join(", "))
                 }
             }
@@ -196,7 +218,9 @@ macro_rules! setup_class {
             }
 
             /// Pickling (Dask, multiprocessing) goes through the dict form.
-            fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
+            fn __reduce__<'py>(
+                slf: &Bound<'py, Self>,
+            ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
                 let from_dict = slf.get_type().getattr("from_dict")?;
                 Ok((from_dict, (slf.get().to_dict(slf.py())?,)))
             }

@@ -35,10 +35,17 @@ impl Setup for CircuitSetup {
         include_str!("../../../../python/regendamp/experiments/circuit_test.toml");
 
     fn validate(&self) -> Result<()> {
+        self.rig
+            .motor
+            .validate()
+            .map_err(|e| within("rig.motor", e))?;
         self.rig.validate().map_err(|e| within("rig", e))?;
         let s = &self.sweep;
         if s.u.is_empty() || s.u.len() > MAX_COMMANDS {
-            return Err(config("sweep.u", &format!("must hold 1 to {MAX_COMMANDS} commands")));
+            return Err(config(
+                "sweep.u",
+                &format!("must hold 1 to {MAX_COMMANDS} commands"),
+            ));
         }
         for &u in &s.u {
             check("sweep.u", u, |v| (0.0..=1.0).contains(&v), "in [0, 1]")?;

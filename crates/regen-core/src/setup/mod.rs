@@ -24,13 +24,13 @@ use toml::{Table, Value};
 use crate::error::{RegenError, Result};
 
 pub use circuit::{CircuitSetup, CircuitSweep};
-pub use pendulum::{horizon_steps as pendulum_horizon_steps, 
+pub use pendulum::{
     PendulumBounds, PendulumCritical, PendulumDamper, PendulumInitial, PendulumSetup,
-    PendulumSweep, PendulumTask, PendulumWeights,
+    PendulumSweep, PendulumTask, PendulumWeights, horizon_steps as pendulum_horizon_steps,
 };
-pub use reach::{MAX_MOVEMENTS, 
-    DamperScheme, DamperSetup, ExecutionSetup, FixedCommands, PlantOverrides, ReachBounds,
-    ReachSetup, ReachTask, ReachWeights, TargetSetup,
+pub use reach::{
+    DamperScheme, DamperSetup, ExecutionSetup, FixedCommands, MAX_MOVEMENTS, PlantOverrides,
+    ReachBounds, ReachSetup, ReachTask, ReachWeights, TargetSetup,
 };
 
 /// Settling bands relative to a movement's peak |q̇| and |q̈| (docs/MODEL.md §5).
@@ -121,9 +121,9 @@ packaged_default!(ReachSetup, PendulumSetup, CircuitSetup);
 
 /// A user's TOML text laid over the packaged defaults, then checked.
 pub fn from_toml_str<S: Setup>(text: &str, origin: &str) -> Result<S> {
-    let user: Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| RegenError::Config(format!("{origin} is not valid TOML: {e}")))?;
+    let user: Table = text.parse().map_err(|e: toml::de::Error| {
+        RegenError::Config(format!("{origin} is not valid TOML: {e}"))
+    })?;
     from_table(user)
 }
 
@@ -180,7 +180,11 @@ pub fn differences<S: Setup>(setup: &S, base: &S) -> Vec<(String, Value, Value)>
         match (a, b) {
             (Value::Table(ta), Some(Value::Table(tb))) => {
                 for (k, va) in ta {
-                    let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    let p = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
                     walk(&p, va, tb.get(k), out);
                 }
             }
@@ -217,7 +221,10 @@ pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
     h.update(canonical_json(setup).as_bytes());
     h.update([0]);
     h.update(extra.as_bytes());
-    h.finalize()[..8].iter().map(|b| format!("{b:02x}")).collect()
+    h.finalize()[..8]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 fn decode<S: Setup>(table: Table) -> Result<S> {
@@ -239,7 +246,11 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
 /// base does not have are left to the decoder, which names them.
 fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
     for (k, v) in user {
-        let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
         match (base.get_mut(&k), v) {
             (Some(Value::Table(b)), Value::Table(u)) => overlay(b, u, &path)?,
             (_, v) => {
@@ -253,7 +264,9 @@ fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
 fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
     let parts: Vec<&str> = path.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(RegenError::Config(format!("`{path}` is not a dotted field path")));
+        return Err(RegenError::Config(format!(
+            "`{path}` is not a dotted field path"
+        )));
     }
     let (last, parents) = parts.split_last().expect("split gives at least one part");
     let mut node = table;
@@ -372,7 +385,11 @@ mod tests {
             ("plant", Value::Float(1.0), "plant"),
             ("plant.inertia.x", Value::Float(1.0), "plant.inertia"),
             ("damper.u_r", Value::Float(2.0), "damper.u_r"),
-            ("solver.smoothing", Value::Array(vec![Value::Float(0.1)]), "solver.smoothing"),
+            (
+                "solver.smoothing",
+                Value::Array(vec![Value::Float(0.1)]),
+                "solver.smoothing",
+            ),
         ] {
             let e = replace(&s, vec![(path.into(), value)]).unwrap_err();
             assert!(

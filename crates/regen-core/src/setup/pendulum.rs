@@ -138,12 +138,21 @@ impl Setup for PendulumSetup {
             .module(Scheme::Hybrid)
             .map_err(|e| within("damper", e))?;
         let t = &self.task;
-        for (name, v) in [("task.q0", t.q0), ("task.target", t.target), ("task.u1", t.u1)] {
+        for (name, v) in [
+            ("task.q0", t.q0),
+            ("task.target", t.target),
+            ("task.u1", t.u1),
+        ] {
             check(name, v, |_| true, "")?;
         }
         horizon_steps(t.tf, t.dt)?;
         check_count("task.substeps", t.substeps, 1, 1_000)?;
-        check("task.dt / task.substeps", t.dt / t.substeps as f64, |h| h >= 1e-9, ">= 1e-9 s")?;
+        check(
+            "task.dt / task.substeps",
+            t.dt / t.substeps as f64,
+            |h| h >= 1e-9,
+            ">= 1e-9 s",
+        )?;
         let w = &self.weights;
         for (name, v) in [
             ("weights.w1", w.w1),
@@ -166,16 +175,28 @@ impl Setup for PendulumSetup {
             check("initial.u3", u, |_| true, "")?;
         }
         let c = &self.critical;
-        check("critical.stiffness", c.stiffness, |v| v > 0.0 && v <= self.plant.k_max, &format!("in (0, plant.k_max = {}]", self.plant.k_max))?;
+        check(
+            "critical.stiffness",
+            c.stiffness,
+            |v| v > 0.0 && v <= self.plant.k_max,
+            &format!("in (0, plant.k_max = {}]", self.plant.k_max),
+        )?;
         let d_max = self.damper.module(Scheme::Hybrid)?.hybrid_max_damping();
-        check("critical.damping", c.damping, |v| (0.0..=d_max).contains(&v), &format!("in [0, {d_max}] (what the module can give)"))?;
+        check(
+            "critical.damping",
+            c.damping,
+            |v| (0.0..=d_max).contains(&v),
+            &format!("in [0, {d_max}] (what the module can give)"),
+        )?;
         self.metrics.validate()?;
         self.solver.validate()?;
         let s = &self.sweep;
         if s.w4.is_empty() || s.tf.is_empty() || s.w4.len() * s.tf.len() > MAX_SWEEP_POINTS {
             return Err(config(
                 "sweep",
-                &format!("w4 and tf must each hold at least one value and at most {MAX_SWEEP_POINTS} points together"),
+                &format!(
+                    "w4 and tf must each hold at least one value and at most {MAX_SWEEP_POINTS} points together"
+                ),
             ));
         }
         for &w4 in &s.w4 {

@@ -217,13 +217,17 @@ impl ReachSetup {
 
     /// The plant the movements run on.
     pub fn execution_plant(&self) -> MaccepaParams {
-        self.execution.plant.apply(&self.plant).unwrap_or(self.plant)
+        self.execution
+            .plant
+            .apply(&self.plant)
+            .unwrap_or(self.plant)
     }
 }
 
 impl Setup for ReachSetup {
     const NAME: &'static str = "reach";
-    const DEFAULTS: &'static str = include_str!("../../../../python/regendamp/experiments/reach.toml");
+    const DEFAULTS: &'static str =
+        include_str!("../../../../python/regendamp/experiments/reach.toml");
 
     fn validate(&self) -> Result<()> {
         self.plant.validate().map_err(|e| within("plant", e))?;
@@ -232,27 +236,61 @@ impl Setup for ReachSetup {
             .apply(&self.plant)
             .map_or(Ok(()), |p| p.validate())
             .map_err(|e| within("execution.plant", e))?;
+        self.damper
+            .circuit
+            .validate()
+            .map_err(|e| within("damper.circuit", e))?;
         self.damper.module().map_err(|e| within("damper", e))?;
         let t = &self.task;
         check("task.dt", t.dt, |v| v > 0.0 && v <= 10.0, "in (0, 10] s")?;
         check_count("task.substeps", t.substeps, 1, MAX_SUBSTEPS)?;
         check_count("task.steps", t.steps, 1, MAX_STEPS)?;
-        check("task.dt / task.substeps", t.dt / t.substeps as f64, |h| h >= 1e-9, ">= 1e-9 s")?;
+        check(
+            "task.dt / task.substeps",
+            t.dt / t.substeps as f64,
+            |h| h >= 1e-9,
+            ">= 1e-9 s",
+        )?;
         for (i, v) in t.x0.iter().enumerate() {
             check(&format!("task.x0[{i}]"), *v, |_| true, "")?;
         }
-        for (name, b) in [("bounds.u1", self.bounds.u1), ("bounds.u2", self.bounds.u2), ("bounds.u3", self.bounds.u3)] {
+        for (name, b) in [
+            ("bounds.u1", self.bounds.u1),
+            ("bounds.u2", self.bounds.u2),
+            ("bounds.u3", self.bounds.u3),
+        ] {
             check(name, b[0], |_| true, "")?;
             check(name, b[1], |_| true, "")?;
             if b[0] > b[1] {
-                return Err(config(name, &format!("[{}, {}] must have lo <= hi", b[0], b[1])));
+                return Err(config(
+                    name,
+                    &format!("[{}, {}] must have lo <= hi", b[0], b[1]),
+                ));
             }
         }
-        check("bounds.u3", self.bounds.u3[0], |v| v >= 0.0, ">= 0 (a duty cycle)")?;
-        check("bounds.u3", self.bounds.u3[1], |v| v <= 1.0, "<= 1 (a duty cycle)")?;
+        check(
+            "bounds.u3",
+            self.bounds.u3[0],
+            |v| v >= 0.0,
+            ">= 0 (a duty cycle)",
+        )?;
+        check(
+            "bounds.u3",
+            self.bounds.u3[1],
+            |v| v <= 1.0,
+            "<= 1 (a duty cycle)",
+        )?;
         let (lo, hi) = (self.bounds.lo(), self.bounds.hi());
-        for (name, v, i) in [("fixed.u2", self.fixed.u2, 1), ("fixed.u3", self.fixed.u3, 2)] {
-            check(name, v, |v| (lo[i]..=hi[i]).contains(&v), &format!("in [{}, {}]", lo[i], hi[i]))?;
+        for (name, v, i) in [
+            ("fixed.u2", self.fixed.u2, 1),
+            ("fixed.u3", self.fixed.u3, 2),
+        ] {
+            check(
+                name,
+                v,
+                |v| (lo[i]..=hi[i]).contains(&v),
+                &format!("in [{}, {}]", lo[i], hi[i]),
+            )?;
         }
         let w = &self.weights;
         for (name, v) in [
@@ -278,9 +316,21 @@ impl Setup for ReachSetup {
             ));
         }
         // A target outside the equilibrium command's range cannot be held at rest.
-        check("targets.lo", g.lo, |v| v >= lo[0], &format!(">= bounds.u1[0] = {}", lo[0]))?;
-        check("targets.hi", g.hi, |v| v <= hi[0] && v > g.lo, &format!("in (targets.lo, bounds.u1[1] = {}]", hi[0]))?;
-        g.spec(t.x0[0]).validate().map_err(|e| within("targets", e))?;
+        check(
+            "targets.lo",
+            g.lo,
+            |v| v >= lo[0],
+            &format!(">= bounds.u1[0] = {}", lo[0]),
+        )?;
+        check(
+            "targets.hi",
+            g.hi,
+            |v| v <= hi[0] && v > g.lo,
+            &format!("in (targets.lo, bounds.u1[1] = {}]", hi[0]),
+        )?;
+        g.spec(t.x0[0])
+            .validate()
+            .map_err(|e| within("targets", e))?;
         self.metrics.validate()?;
         self.solver.validate()
     }
