@@ -16,7 +16,11 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from . import __version__
+from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .errors import Cancelled, RegenError
+
+# The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
+_C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
 
 app = typer.Typer(
     name="regendamp",
@@ -118,16 +122,16 @@ def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
 @app.command("circuit-test")
 @_handle_errors
 def circuit_test(
-    reps: Annotated[int | None, typer.Option(min=1, help="Repetitions per command (config: 10).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the reading noise (config: 0).")] = None,
+    reps: Annotated[int | None, typer.Option(min=1, help=f"Repetitions per command (default {_C['sweep.reps']}).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the reading noise (default {_C['sweep.seed']}).")] = None,
     pwm_hz: Annotated[
-        float | None, typer.Option("--pwm-hz", callback=_positive_finite, help="PWM frequency, Hz (config: 490).")
+        float | None, typer.Option("--pwm-hz", callback=_positive_finite, help=f"PWM frequency, Hz (default {_C['rig.pwm_hz']:g}).")
     ] = None,
     inductance: Annotated[
-        float | None, typer.Option(callback=_positive_finite, help="Motor inductance, H (config: 1e-3, assumed).")
+        float | None, typer.Option(callback=_positive_finite, help=f"Motor inductance, H (default {_C['rig.inductance']:g}, assumed).")
     ] = None,
     noise_rel: Annotated[
-        float | None, typer.Option(callback=_non_negative_finite, help="Relative reading noise (config: 0.005).")
+        float | None, typer.Option(callback=_non_negative_finite, help=f"Relative reading noise (default {_C['rig.noise_rel']:g}).")
     ] = None,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
@@ -136,7 +140,7 @@ def circuit_test(
 
     Writes circuit_test.csv, circuit_test.png and circuit_test.json.
     """
-    from . import CircuitSetup, circuit_test
+    from . import circuit_test
     from .results import prepare_output_dir
 
     setup = _load(
@@ -159,10 +163,10 @@ def circuit_test(
 @_handle_errors
 def pendulum(
     tf: Annotated[
-        float | None, typer.Option("--tf", callback=_positive_finite, help="Horizon, s (config: 1.0).")
+        float | None, typer.Option("--tf", callback=_positive_finite, help=f"Horizon, s (default {_P['task.tf']:g}).")
     ] = None,
     w4: Annotated[
-        float | None, typer.Option("--w4", callback=_non_negative_finite, help="Weight of -P_rege (config: 0.01).")
+        float | None, typer.Option("--w4", callback=_non_negative_finite, help=f"Weight of -P_rege (default {_P['weights.w4']:g}).")
     ] = None,
     sweep_w4: Annotated[
         bool, typer.Option("--sweep-w4", help="Also sweep η of the hybrid case over w4 × t_f (grid in the config).")
@@ -176,7 +180,6 @@ def pendulum(
     Writes pendulum.csv, pendulum_traj.csv, pendulum.png, pendulum.json (and with
     --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png).
     """
-    from . import PendulumSetup
     from . import pendulum as run_pendulum
     from .results import prepare_output_dir
 
@@ -196,9 +199,9 @@ def reach(
     condition: Annotated[
         ConditionChoice, typer.Option("--condition", "-c", case_sensitive=False, help="Condition to run.")
     ] = ConditionChoice.all,
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials (config: 20).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (config: 25).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (config: 0).")] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help=f"Trials (default {_R['targets.trials']}).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")] = None,
     s_min: Annotated[
         float | None, typer.Option("--s-min", callback=_non_negative_finite, help="Minimum step between targets, rad.")
     ] = None,
@@ -210,7 +213,7 @@ def reach(
         bool | None,
         typer.Option(
             "--feedback/--open-loop",
-            help="Track plans with iLQR's feedback gains, or play them open loop as the paper (config: open loop).",
+            help="Track plans with iLQR's feedback gains, or play them open loop as the paper (the default).",
         ),
     ] = None,
     jobs: JobsOption = 0,
@@ -222,7 +225,6 @@ def reach(
     Writes targets.csv and, per condition C, reach_C_movements.csv, reach_C_trials.csv,
     reach_C_traj.parquet and reach_C.json. Ctrl-C stops cleanly; rerun to resume.
     """
-    from . import ReachSetup
     from . import reaching as rc
     from .results import prepare_output_dir
 
@@ -276,8 +278,6 @@ def show(
     config: ConfigOption = None,
 ) -> None:
     """Print a set-up in full (every field, as TOML): the packaged one, or --config's."""
-    from . import CircuitSetup, PendulumSetup, ReachSetup
-
     cls = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}[experiment.value]
     typer.echo(_load(cls, config, {}).to_toml(), nl=False)
 
@@ -286,15 +286,14 @@ def show(
 @_handle_errors
 def report(
     out: OutOption = Path("results"),
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials per condition (config: 20).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (config: 25).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (config: 0).")] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help=f"Trials per condition (default {_R['targets.trials']}).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")] = None,
     jobs: JobsOption = 0,
     force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
 ) -> None:
     """Run whatever is missing or was made with other settings (circuit test, pendulum,
     reach ×4), then write report.md."""
-    from . import ReachSetup
     from . import report as rep
     from .reaching import with_targets
     from .results import prepare_output_dir
