@@ -995,10 +995,7 @@ mod tests {
         );
         // Repetitions differ (fresh noise per repetition).
         assert_ne!(a[1].d_hat[0], a[1].d_hat[1]);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
+        let pool = crate::pipeline::pool(1).unwrap();
         let single = pool.install(|| run_circuit_test(&p, &u, 3, 42)).unwrap();
         assert_eq!(a, single);
         // A command's results do not depend on which other commands are run beside it at the same index.
