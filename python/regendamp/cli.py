@@ -19,6 +19,8 @@ from . import __version__
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .errors import Cancelled, RegenError
 
+#: Solver statuses of plans to trust (the rest are warned about).
+SUCCESS = ("converged", "nothing_to_optimise")
 # The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
 _C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
 
@@ -188,7 +190,7 @@ def pendulum(
     res = run_pendulum(setup, sweep=sweep_w4, jobs=jobs)
     for p in res.save(out):
         typer.echo(p)
-    bad = res.table[res.table["status"] != "converged"]
+    bad = res.table[~res.table["status"].isin(SUCCESS)]
     if len(bad):
         err.print(f"[yellow]warning:[/] solver did not converge for: {', '.join(bad['case'])}")
 
@@ -259,7 +261,7 @@ def reach(
         typer.echo(p)
     for cond, r in results.items():
         moves = r.movements
-        bad = moves[moves["status"] != "converged"]
+        bad = moves[~moves["status"].isin(SUCCESS)]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
             err.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")

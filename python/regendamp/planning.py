@@ -30,8 +30,9 @@ class Plan:
     Attributes
     ----------
     status : str
-        "converged", "iteration_limit", "line_search_failed", "non_finite",
-        "regularization_limit" or "stopped" (by the callback); `message` says more.
+        "converged", "nothing_to_optimise" (every control fixed by its bounds),
+        "iteration_limit", "line_search_failed", "non_finite", "regularization_limit"
+        or "stopped" (by the callback); `message` says more.
     cost : float
         The plan's cost `J`.
     iterations : int

@@ -95,7 +95,13 @@ fn pendulum_cases_obey_the_physics_and_ignore_thread_count() {
         let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
         assert_eq!(a.cost, b.cost);
         assert_eq!(a.trajectory.controls, b.trajectory.controls);
-        assert_eq!(a.status, Status::Converged, "{:?}", a.case);
+        // The critical case fixes every control: nothing to optimise, and it says so.
+        let expected = if a.case == PendulumCase::CriticallyDamped {
+            Status::NothingToOptimise
+        } else {
+            Status::Converged
+        };
+        assert_eq!(a.status, expected, "{:?}", a.case);
         // A movement that ends at rest regenerates at most alpha of the work.
         assert!(
             a.eta <= study.damper.alpha + 1e-3,
@@ -269,4 +275,16 @@ fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
         err(&open_heavy) > 10.0 * err(&open),
         "the mismatch must matter"
     );
+}
+
+#[test]
+fn a_plan_with_every_control_fixed_says_there_was_nothing_to_optimise() {
+    let s = setup();
+    let mut ws = regen_core::ilqr::Workspace::new(s.task.steps);
+    let fixed = s.plan(Condition::Fsfd, &s.x0(), 0.6, &mut ws).unwrap();
+    assert_eq!(fixed.solution.status, Status::NothingToOptimise);
+    assert_eq!(fixed.iterations, 0);
+    assert!(fixed.solution.status.is_success() && !fixed.solution.status.is_converged());
+    let free = s.plan(Condition::Fsvd, &s.x0(), 0.6, &mut ws).unwrap();
+    assert_eq!(free.solution.status, Status::Converged);
 }

@@ -109,17 +109,21 @@ pub enum Status {
     RegularizationLimit,
     /// The observer of [`solve_observed`](super::solve_observed) returned `false`.
     Stopped,
+    /// Every control is fixed by its bounds (`lo == hi`): the start is the only
+    /// admissible sequence, so there was nothing to optimise.
+    NothingToOptimise,
 }
 
 impl Status {
     /// Every status, in declaration order.
-    pub const ALL: [Status; 6] = [
+    pub const ALL: [Status; 7] = [
         Status::Converged,
         Status::IterationLimit,
         Status::LineSearchFailed,
         Status::NonFinite,
         Status::RegularizationLimit,
         Status::Stopped,
+        Status::NothingToOptimise,
     ];
 
     /// The status's name in result files (`converged`, `iteration_limit`, …).
@@ -131,6 +135,7 @@ impl Status {
             Status::NonFinite => "non_finite",
             Status::RegularizationLimit => "regularization_limit",
             Status::Stopped => "stopped",
+            Status::NothingToOptimise => "nothing_to_optimise",
         }
     }
 
@@ -146,11 +151,17 @@ impl Status {
             }
             Status::RegularizationLimit => "Quu stayed indefinite up to the maximum regularisation",
             Status::Stopped => "stopped by the caller's callback",
+            Status::NothingToOptimise => "every control is fixed by its bounds: nothing to optimise",
         }
     }
 
     pub fn is_converged(self) -> bool {
         self == Status::Converged
+    }
+
+    /// A plan to trust: converged, or the only admissible one.
+    pub fn is_success(self) -> bool {
+        matches!(self, Status::Converged | Status::NothingToOptimise)
     }
 }
 

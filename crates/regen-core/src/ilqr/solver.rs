@@ -580,7 +580,16 @@ where
 
         // Stop here, after the pass, so the gains belong to the returned trajectory.
         if cost_converged || grad_norm <= options.tol_grad {
-            break Status::Converged;
+            let fixed = iterations == 0
+                && (0..problem.horizon()).all(|k| {
+                    let (lo, hi) = problem.control_bounds(k);
+                    lo == hi
+                });
+            break if fixed {
+                Status::NothingToOptimise
+            } else {
+                Status::Converged
+            };
         }
         // An (almost) unregularised model that predicts no relative progress.
         if mu <= options.mu_min && -(dv[0] + dv[1]) <= options.tol_cost_rel * cost.abs() {
