@@ -9,7 +9,7 @@ from typing import Any
 
 import pandas as pd
 
-from . import _core
+from . import _core, columns
 from ._core import CircuitSetup
 from .results import metadata, now, transaction
 
@@ -42,8 +42,9 @@ class CircuitResult:
     def settings_key(self) -> str:
         return settings_key(self.setup)
 
-    def save(self, out: Path | str, command: str = "circuit-test") -> list[Path]:
-        """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none."""
+    def save(self, out: Path | str, command: str = "circuit-test", formats: tuple[str, ...] = ("png",)) -> list[Path]:
+        """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none;
+        the figure also in the other `formats` (pdf, svg)."""
         from . import plots
         from .results import prepare_output_dir
 
@@ -52,10 +53,12 @@ class CircuitResult:
         title = f"simulated rig: {rig['pwm_hz']:g} Hz PWM, L = {rig['inductance'] * 1e3:g} mH, {reps} reps"
         with transaction(out) as tx:
             tx.csv(self.table, "circuit_test.csv")
-            plots.circuit_figure(self.table, tx.path("circuit_test.png"), title)
+            plots.circuit_figure(self.table, {f: tx.path(f"circuit_test.{f}") for f in formats}, title)
             params = {"setup": self.setup.to_dict(), "settings_key": self.settings_key}
-            tx.json(metadata(command, params, self.setup["sweep.seed"], self.started), "circuit_test.json")
-        return [out / n for n in ("circuit_test.csv", "circuit_test.png", "circuit_test.json")]
+            meta = metadata(command, params, self.setup["sweep.seed"], self.started)
+            meta["units"] = {"circuit_test.csv": columns.units("circuit_test.csv")}
+            tx.json(meta, "circuit_test.json")
+        return [out / n for n in ("circuit_test.csv", *(f"circuit_test.{f}" for f in formats), "circuit_test.json")]
 
 
 def settings_key(setup: CircuitSetup) -> str:

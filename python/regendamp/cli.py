@@ -33,6 +33,8 @@ app = typer.Typer(
     "the experiments of Wu & Howard, simulated and planned by iLQR.",
 )
 err = Console(stderr=True, soft_wrap=True)
+#: Progress, notes and warnings: silenced by --quiet (errors never are).
+note = Console(stderr=True, soft_wrap=True)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -85,12 +87,39 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def main(
+def _root(
     version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version and exit.")
+        bool, typer.Option("--version", "-V", callback=_version, is_eager=True, help="Show the version and exit.")
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="No progress bars, notes or warnings; errors and paths only.")
     ] = False,
 ) -> None:
     """regendamp — simulate, plan and report."""
+    note.quiet = quiet
+
+
+# typer (0.29) vendors click; its usage-error classes are reached through its own exports.
+_UsageError = typer.BadParameter.__mro__[1]
+_ClickException = typer.BadParameter.__mro__[2]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The `regendamp` command: the app, with a usage error as one line and exit code 2."""
+    try:
+        code = app(args=argv, prog_name="regendamp", standalone_mode=False)
+    except _UsageError as exc:
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        sys.stderr.write(f"error: {exc.format_message()}{hint}\n")
+        return 2
+    except _ClickException as exc:
+        sys.stderr.write(f"error: {exc.format_message()}\n")
+        return exc.exit_code
+    except (typer.Abort, KeyboardInterrupt):
+        sys.stderr.write("interrupted\n")
+        return 130
+    return code if isinstance(code, int) else 0
 
 
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
@@ -108,8 +137,8 @@ def _progress(description: str) -> Progress:
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
-        console=err,
-        disable=not err.is_terminal,
+        console=note,
+        disable=note.quiet or not note.is_terminal,
         transient=False,
     )
 
@@ -192,7 +221,7 @@ def pendulum(
         typer.echo(p)
     bad = res.table[~res.table["status"].isin(SUCCESS)]
     if len(bad):
-        err.print(f"[yellow]warning:[/] solver did not converge for: {', '.join(bad['case'])}")
+        note.print(f"[yellow]warning:[/] solver did not converge for: {', '.join(bad['case'])}")
 
 
 @app.command()
@@ -264,7 +293,7 @@ def reach(
         bad = moves[~moves["status"].isin(SUCCESS)]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
-            err.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")
+            note.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")
 
 
 class Experiment(str, Enum):
@@ -284,6 +313,12 @@ def show(
     typer.echo(_load(cls, config, {}).to_toml(), nl=False)
 
 
+class FigureFormat(str, Enum):
+    png = "png"
+    pdf = "pdf"
+    svg = "svg"
+
+
 @app.command()
 @_handle_errors
 def report(
@@ -291,27 +326,45 @@ def report(
     trials: Annotated[int | None, typer.Option(min=1, help=f"Trials per condition (default {_R['targets.trials']}).")] = None,
     targets: Annotated[int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")] = None,
     seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            dir_okay=False,
+            help="Report file (TOML) with [reach], [pendulum] and [circuit_test] sections: each a table that "
+            "overrides the packaged set-up, or the name of an experiment file.",
+        ),
+    ] = None,
+    figure_format: Annotated[
+        list[FigureFormat] | None,
+        typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; default png)."),
+    ] = None,
     jobs: JobsOption = 0,
     force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
 ) -> None:
-    """Run whatever is missing or was made with other settings (circuit test, pendulum,
-    reach ×4), then write report.md."""
+    """Run whatever is missing, damaged or made with other settings (circuit test,
+    pendulum, reach ×4), then write report.md."""
     from . import report as rep
     from .reaching import with_targets
     from .results import prepare_output_dir
 
-    rs = with_targets(ReachSetup.default(), trials=trials, per_trial=targets, seed=seed)
+    rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
+    rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
+    formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
     out = prepare_output_dir(out)
     path = rep.build(
         out,
         reach_setup=rs,
+        pendulum_setup=ps,
+        circuit_setup=cs,
         jobs=jobs,
         force=force,
         progress=_progress,
-        log=lambda m: err.print(m, markup=False),
+        log=lambda m: note.print(m, markup=False),
+        formats=formats,
     )
     typer.echo(path)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(app())
+    sys.exit(main())

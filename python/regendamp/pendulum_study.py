@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import _core
+from . import _core, columns
 from ._core import PendulumSetup
 from .results import metadata, now, transaction
 
@@ -28,6 +28,7 @@ SUMMARY_COLUMNS = [
     "final_error",
     "peak_overshoot",
     "settling_time",
+    "settled",
     "iterations",
     "status",
 ]
@@ -47,9 +48,10 @@ class PendulumResult:
     sweep: pd.DataFrame | None = None
     started: Any = field(default_factory=now)
 
-    def save(self, out: Path | str, command: str = "pendulum") -> list[Path]:
+    def save(self, out: Path | str, command: str = "pendulum", formats: tuple[str, ...] = ("png",)) -> list[Path]:
         """`pendulum.csv`, `pendulum_traj.csv`, `pendulum.png`, `pendulum.json` (and the
-        sweep's `pendulum_sweep.csv` / `.png`), all or none."""
+        sweep's `pendulum_sweep.csv` / `.png`), all or none; figures also in the other
+        `formats` (pdf, svg)."""
         from . import plots
         from .results import prepare_output_dir
 
@@ -58,16 +60,21 @@ class PendulumResult:
         with transaction(out) as tx:
             tx.csv(self.table, "pendulum.csv")
             tx.csv(self.trajectories, "pendulum_traj.csv")
-            plots.pendulum_figure(self.trajectories, self.table, tx.path("pendulum.png"), self.setup["task.target"])
+            plots.pendulum_figure(
+                self.trajectories, self.table, {f: tx.path(f"pendulum.{f}") for f in formats}, self.setup["task.target"]
+            )
+            names += [f"pendulum.{f}" for f in formats if f != "png"]
             meta = metadata(command, {"setup": self.setup.to_dict(), "settings_key": self.settings_key}, None, self.started)
             meta["swept"] = self.sweep is not None
+            tables = ["pendulum.csv", "pendulum_traj.csv"] + (["pendulum_sweep.csv"] if self.sweep is not None else [])
+            meta["units"] = {f: columns.units(f) for f in tables}
             meta["cost_histories"] = {r["case"]: r["cost_history"] for r in self.raw}
             meta["projected_gradient"] = {r["case"]: r["projected_gradient"] for r in self.raw}
             tx.json(meta, "pendulum.json")
             if self.sweep is not None:
                 tx.csv(self.sweep, "pendulum_sweep.csv")
-                plots.sweep_figure(self.sweep, tx.path("pendulum_sweep.png"), PAPER_ETA_HYBRID)
-                names += ["pendulum_sweep.csv", "pendulum_sweep.png"]
+                plots.sweep_figure(self.sweep, {f: tx.path(f"pendulum_sweep.{f}") for f in formats}, PAPER_ETA_HYBRID)
+                names += ["pendulum_sweep.csv", *(f"pendulum_sweep.{f}" for f in formats)]
         return [out / n for n in names]
 
     @property

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import _core
+from . import _core, columns
 from ._core import ReachSetup
 from .errors import Cancelled, InvalidInput
 from .results import atomic_path, metadata, now, transaction
@@ -126,6 +126,7 @@ MOVEMENT_COLUMNS = [
     "target",
     "q_start",
     "settling_time",
+    "settled",
     "overshoot",
     "E_in",
     "E_in_pos",
@@ -136,7 +137,7 @@ MOVEMENT_COLUMNS = [
     "status",
     "solve_ms",
 ]
-TRIAL_COLUMNS = ["trial", "settling_time", "overshoot", "E_in", "E_in_pos", "E_rege"]
+TRIAL_COLUMNS = ["trial", "settling_time", "settled_share", "overshoot", "E_in", "E_in_pos", "E_rege"]
 TRAJ_COLUMNS = [
     "trial",
     "movement",
@@ -194,11 +195,14 @@ def _concat(parts: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
 
 
 def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
-    """Per trial: settling time and overshoot averaged over movements, energies summed."""
+    """Per trial: settling time (capped at the movement's duration when a movement never
+    settles), the share of movements that settled and overshoot averaged over movements;
+    energies summed."""
     g = moves.groupby("trial", sort=True)
     out = pd.DataFrame(
         {
             "settling_time": g["settling_time"].mean(),
+            "settled_share": g["settled"].mean(),
             "overshoot": g["overshoot"].mean(),
             "E_in": g["E_in"].sum(),
             "E_in_pos": g["E_in_pos"].sum(),
@@ -277,6 +281,10 @@ class ConditionResult:
             setup["targets.seed"],
             self.started or now(),
         )
+        meta["units"] = {
+            f: columns.units(f)
+            for f in (f"reach_{self.condition}_movements.csv", f"reach_{self.condition}_trials.csv", f"reach_{self.condition}_traj.parquet")
+        }
         meta["resumed_trials"] = self.resumed_trials
         meta["solver_status_counts"] = self.movements["status"].value_counts().to_dict()
         return meta
@@ -424,7 +432,9 @@ def write_targets(
         params: dict[str, Any] = {"source": source}
         if source == "drawn":
             params["targets"] = setup.to_dict()["targets"]
-        tx.json(metadata("targets", params, setup["targets.seed"] if source == "drawn" else None, started or now()), "targets.json")
+        meta = metadata("targets", params, setup["targets.seed"] if source == "drawn" else None, started or now())
+        meta["units"] = {"targets.csv": columns.units("targets.csv")}
+        tx.json(meta, "targets.json")
     return Path(out) / "targets.csv"
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,10 +21,11 @@ import pandas as pd
 
 import pyarrow.parquet as pq
 
-from . import __version__, circuit, plots
+from . import __version__, analysis, circuit, columns, plots
 from . import pendulum_study as pendulum
 from . import reaching as reach
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
+from .errors import ConfigError
 from .results import metadata, now, transaction
 
 PAPER_TABLE1 = pd.DataFrame(
@@ -35,13 +37,6 @@ PAPER_TABLE1 = pd.DataFrame(
     },
     index=list(reach.CONDITIONS),
 )
-#: Radar axes: (column, label, higher is better).
-AXES = [
-    ("settling_time", "settling γt", False),
-    ("overshoot", "overshoot γo", False),
-    ("E_in", "consumption γc", False),
-    ("E_rege", "regeneration γr", True),
-]
 
 Log = Callable[[str], None]
 
@@ -91,24 +86,29 @@ def _table(path: Path, columns: list[str], rows: int | None = None) -> pd.DataFr
     return df
 
 
-def ensure_circuit(out: Path, setup: CircuitSetup, force: bool, log: Log) -> pd.DataFrame:
+def ensure_circuit(
+    out: Path, setup: CircuitSetup, force: bool, log: Log, formats: tuple[str, ...] = ("png",)
+) -> pd.DataFrame:
     """The circuit-test table: reused when its manifest's settings key is this set-up's,
     else (re)computed."""
     path, meta = out / "circuit_test.csv", out / "circuit_test.json"
-    if not force and _fresh(meta, circuit.settings_key(setup), [path, out / "circuit_test.png"]):
+    if not force and _fresh(meta, circuit.settings_key(setup), [path, *(out / f"circuit_test.{f}" for f in formats)]):
         table = _table(path, circuit.COLUMNS, len(setup["sweep.u"]))
         if table is not None:
             return table
     log("running the circuit test …")
     res = circuit.circuit_test(setup)
-    res.save(out, command="report")
+    res.save(out, command="report", formats=formats)
     return res.table
 
 
-def ensure_pendulum(out: Path, setup: PendulumSetup, force: bool, jobs: int, log: Log) -> tuple[pd.DataFrame, pd.DataFrame]:
+def ensure_pendulum(
+    out: Path, setup: PendulumSetup, force: bool, jobs: int, log: Log, formats: tuple[str, ...] = ("png",)
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The pendulum summary and its w4 × t_f sweep: reused when the manifest's settings
     key is this set-up's (with the sweep), else (re)computed."""
-    names = ["pendulum.csv", "pendulum_traj.csv", "pendulum_sweep.csv", "pendulum.png", "pendulum_sweep.png"]
+    names = ["pendulum.csv", "pendulum_traj.csv", "pendulum_sweep.csv"]
+    names += [f"{stem}.{f}" for stem in ("pendulum", "pendulum_sweep") for f in formats]
     if not force and _fresh(out / "pendulum.json", pendulum.settings_key(setup, True), [out / n for n in names]):
         table = _table(out / "pendulum.csv", pendulum.SUMMARY_COLUMNS, len(pendulum.CASES))
         grid = len(setup["sweep.w4"]) * len(setup["sweep.tf"])
@@ -117,7 +117,7 @@ def ensure_pendulum(out: Path, setup: PendulumSetup, force: bool, jobs: int, log
             return table, sweep
     log("running the pendulum study and its w4 × t_f sweep …")
     res = pendulum.pendulum(setup, sweep=True, jobs=jobs)
-    res.save(out, command="report")
+    res.save(out, command="report", formats=formats)
     assert res.sweep is not None
     return res.table, res.sweep
 
@@ -168,46 +168,11 @@ def ensure_reach(
 
 
 def table1(out: Path) -> pd.DataFrame:
-    """Mean ± std over trials per condition (overshoot in 1e-2 rad² s)."""
-    rows = []
-    for cond in reach.CONDITIONS:
-        t = pd.read_csv(reach.output_files(out, cond)["trials"])
-        row: dict[str, Any] = {"condition": cond, "trials": len(t)}
-        for col in ("settling_time", "overshoot", "E_in", "E_in_pos", "E_rege"):
-            v = t[col] * (100.0 if col == "overshoot" else 1.0)
-            row[f"{col}_mean"] = v.mean()
-            row[f"{col}_std"] = v.std(ddof=1) if len(v) > 1 else 0.0
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def normalised_scores(t1: pd.DataFrame) -> pd.DataFrame:
-    """Per axis, min–max across the conditions: best = 1, worst = 0 (MODEL.md §5)."""
-    scores = {}
-    for col, label, higher in AXES:
-        v = t1.set_index("condition")[f"{col}_mean"]
-        span = v.max() - v.min()
-        s = (v - v.min()) / span if span > 0 else v * 0 + 1.0
-        scores[label] = s if higher else 1.0 - s
-    return pd.DataFrame(scores)
-
-
-def relative_improvement(t1: pd.DataFrame, best: str = "VSVD") -> pd.DataFrame:
-    """Scale-free comparison: for each metric, VSVD's relative gain over each condition
-    (lower-is-better metrics: (m_X − m_VSVD)/m_X; regeneration: (m_VSVD − m_X)/m_X),
-    and their mean over the four metrics."""
-    m = t1.set_index("condition")
-    rows = []
-    for cond in m.index:
-        if cond == best:
-            continue
-        gains = {}
-        for col, label, higher in AXES:
-            a, b = m.loc[best, f"{col}_mean"], m.loc[cond, f"{col}_mean"]
-            gains[label] = ((a - b) if higher else (b - a)) / abs(b) if b != 0 else float("nan")
-        gains["mean"] = float(np.nanmean(list(gains.values())))
-        rows.append({"vs": cond, **gains})
-    return pd.DataFrame(rows)
+    """Table I from the folder's per-condition tables (analysis.table1)."""
+    files = {c: reach.output_files(out, c) for c in reach.CONDITIONS}
+    trials = {c: pd.read_csv(f["trials"]) for c, f in files.items()}
+    moves = {c: pd.read_csv(f["movements"]) for c, f in files.items()}
+    return analysis.table1(trials, moves)
 
 
 @dataclass
@@ -222,8 +187,9 @@ class Finding:
 
 
 def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) -> list[Finding]:
-    m = t1.set_index("condition")
-    st, os_, ein, er = (m[f"{c}_mean"] for c in ("settling_time", "overshoot", "E_in", "E_rege"))
+    """The paper's claims about Table I, tested on the paper's (signed) accounting."""
+    st, ein, er = (t1[f"{c}_mean"] for c in ("settling_time", "E_in", "E_rege"))
+    os_ = 100.0 * t1["overshoot_mean"]  # as the paper prints it, 1e-2 rad²·s
     comb = scores.mean(axis=1)
     f = [
         Finding(
@@ -306,10 +272,13 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
     return f
 
 
-def circuit_findings(ct: pd.DataFrame) -> list[Finding]:
+def circuit_findings(ct: pd.DataFrame, setup: CircuitSetup) -> list[Finding]:
     rel = (ct["d_hat_mean"] - ct["d_theory"]).abs() / ct["d_theory"].where(ct["d_theory"] > 0)
     peak = float(ct.loc[ct["P0_hat_mean"].idxmax(), "u"])
-    reg = ct[(ct["u"] > 0) & (ct["u"] <= 0.5)]
+    u_r = setup["rig.u_r"]
+    if isinstance(u_r, str):  # "linear": u_r = d2_bar/d3_bar = R_m/(R_m + R_l)
+        u_r = setup["rig.motor.r_m"] / (setup["rig.motor.r_m"] + setup["rig.motor.r_l"])
+    reg = ct[(ct["u"] > 0) & (ct["u"] <= u_r)]
     lin_ratio = (reg["P0_hat_mean"] / reg["P0_theory"]).to_numpy()
     return [
         Finding(
@@ -318,15 +287,15 @@ def circuit_findings(ct: pd.DataFrame) -> list[Finding]:
             f"max |d̂ − d|/d = {100 * np.nanmax(rel):.1f} % over u > 0.",
         ),
         Finding(
-            "the regeneration coefficient peaks at u = 0.5",
-            bool(abs(peak - 0.5) < 1e-9),
-            f"P̂0 is largest at u = {peak:g}.",
+            "the regeneration coefficient peaks at the switch-over point u_r",
+            bool(abs(peak - u_r) <= 0.5 * np.diff(np.sort(ct["u"])).min()),
+            f"P̂0 is largest at u = {peak:g} (u_r = {u_r:g}; the commands are {ct['u'].min():g} … {ct['u'].max():g}).",
         ),
         Finding(
             "P̂0 is not linear in u within each region",
             bool(np.ptp(lin_ratio) > 0.1),
-            f"P̂0/P0 over u ∈ (0, 0.5] ranges {lin_ratio.min():.2f}–{lin_ratio.max():.2f}: the estimator squares a "
-            "time-averaged current, so under ideal switching it equals α·d2·D_r², not α·d2·D_r (MODEL.md §2).",
+            f"P̂0/P0 over u ∈ (0, {u_r:g}] ranges {lin_ratio.min():.2f}–{lin_ratio.max():.2f}: the estimator squares a "
+            "time-averaged current, so under ideal switching it equals α·d2·D_r², not α·d2·D_r (docs/MODEL.md §2).",
         ),
     ]
 
@@ -373,7 +342,9 @@ def pendulum_findings(p: pd.DataFrame) -> list[Finding]:
 # ------------------------------------------------------------------ figures and report
 
 
-def _multireach(out: Path, targets: pd.DataFrame, duration: float, path: Path, movements: int = 5) -> None:
+def _multireach(
+    out: Path, targets: pd.DataFrame, duration: float, path: dict[str, Path], movements: int = 5
+) -> None:
     trajs = {}
     for cond in reach.CONDITIONS:
         t = pd.read_parquet(reach.output_files(out, cond)["traj"], filters=[("trial", "==", 0)])
@@ -386,14 +357,48 @@ def _multireach(out: Path, targets: pd.DataFrame, duration: float, path: Path, m
     plots.multireach_figure(trajs, tg, duration, path)
 
 
-def _strategies(out: Path, targets: pd.DataFrame, path: Path) -> float:
+def _strategies(out: Path, targets: pd.DataFrame, path: dict[str, Path]) -> float:
     trajs = {}
-    for cond in ("FSVD", "VSFD", "VSVD"):
+    for cond in reach.CONDITIONS:
         t = pd.read_parquet(reach.output_files(out, cond)["traj"], filters=[("trial", "==", 0)])
         trajs[cond] = t[t["movement"] == 0]
     target = float(targets[(targets["trial"] == 0) & (targets["movement"] == 0)]["target"].iloc[0])
     plots.strategies_figure(trajs, target, path)
     return target
+
+
+#: The report file's sections, and the set-up class each holds.
+REPORT_SECTIONS = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit_test": CircuitSetup}
+
+
+def load_config(path: Path) -> tuple[ReachSetup, PendulumSetup, CircuitSetup]:
+    """The three set-ups of a report file. Each of `[reach]`, `[pendulum]` and
+    `[circuit_test]` is either a table that overrides the packaged set-up key by key (as
+    an experiment file would), or a string naming an experiment file (relative to the
+    report file); a missing section keeps the packaged set-up."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read report file {path}: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"report file {path} is not valid TOML: {exc}") from exc
+    unknown = sorted(set(data) - set(REPORT_SECTIONS))
+    if unknown:
+        raise ConfigError(f"report file {path}: unknown section(s) {', '.join(unknown)}; known: {', '.join(REPORT_SECTIONS)}")
+    setups = []
+    for name, cls in REPORT_SECTIONS.items():
+        value = data.get(name, {})
+        if isinstance(value, str):
+            setups.append(cls.from_toml(Path(path).parent / value))
+        elif isinstance(value, dict):
+            try:
+                setups.append(cls.from_dict(value))
+            except ConfigError as exc:
+                raise ConfigError(f"[{name}] {exc}") from None
+        else:
+            raise ConfigError(f"report file {path}: [{name}] must be a table or a file name")
+    rs, ps, cs = setups
+    return rs, ps, cs
 
 
 def build(
@@ -405,37 +410,167 @@ def build(
     force: bool = False,
     progress: Callable[[str], Any] | None = None,
     log: Log = lambda _m: None,
+    formats: tuple[str, ...] = ("png",),
 ) -> Path:
-    """Run into `out` whatever is missing or was made with other settings, then write
-    `report.md` (with its tables and figures). Set-ups default to the packaged ones."""
+    """Run into `out` whatever is missing, damaged or made with other settings, then
+    write `report.md` with its tables and figures. Set-ups default to the packaged ones;
+    `formats` are the figures' file formats (png, pdf, svg)."""
     started = now()
     rs = reach_setup or ReachSetup.default()
     ps = pendulum_setup or PendulumSetup.default()
     cs = circuit_setup or CircuitSetup.default()
-    ct = ensure_circuit(out, cs, force, log)
-    pend, sweep = ensure_pendulum(out, ps, force, jobs, log)
+    ct = ensure_circuit(out, cs, force, log, formats)
+    pend, sweep = ensure_pendulum(out, ps, force, jobs, log, formats)
     targets = ensure_reach(out, rs, force, jobs, progress, log)
     t1 = table1(out)
-    scores = normalised_scores(t1)
-    rel = relative_improvement(t1)
+    signed = analysis.scores(t1, analysis.SIGNED_AXES)
+    positive = analysis.scores(t1, analysis.POSITIVE_AXES)
+    rel = analysis.relative_gain(t1, analysis.SIGNED_AXES)
+    rel_pos = analysis.relative_gain(t1, analysis.POSITIVE_AXES)
     findings = {
-        "circuit": circuit_findings(ct),
+        "circuit": circuit_findings(ct, cs),
         "pendulum": pendulum_findings(pend),
-        "reach": reach_findings(t1, scores, rel),
+        "reach": reach_findings(t1, signed, rel),
     }
+    accounting = accounting_table(t1, signed, positive, rel, rel_pos)
     with transaction(out) as tx:
-        tx.csv(t1, "table1.csv")
-        tx.csv(scores.reset_index(names="condition"), "scores.csv")
-        plots.radar_figure(scores, tx.path("radar.png"))
-        _multireach(out, targets, rs["task.steps"] * rs["task.dt"], tx.path("multireach.png"))
-        strat_target = _strategies(out, targets, tx.path("strategies.png"))
-        text = render(rs, ps, ct, pend, sweep, t1, scores, rel, findings, strat_target)
+        tx.csv(analysis.table1_file(t1), "table1.csv")
+        tx.csv(analysis.scores_file(t1), "scores.csv")
+        labels = analysis.LABELS
+        plots.radar_figure(
+            signed.rename(columns=labels), _figure_paths(tx, "radar", formats), title="paper's accounting (signed E_in)"
+        )
+        plots.radar_figure(
+            positive.rename(columns=labels),
+            _figure_paths(tx, "radar_positive", formats),
+            title="positive servo work and net energy",
+        )
+        _multireach(out, targets, rs["task.steps"] * rs["task.dt"], _figure_paths(tx, "multireach", formats))
+        strat_target = _strategies(out, targets, _figure_paths(tx, "strategies", formats))
+        text = render(
+            rs, ps, cs, ct, pend, sweep, t1, signed, positive, rel, findings, accounting, strat_target, formats
+        )
         tx.text(text, "report.md")
         params = {"reach": rs.to_dict(), "pendulum": ps.to_dict(), "circuit_test": cs.to_dict()}
         meta = metadata("report", params, rs["targets.seed"], started)
+        meta["settings_keys"] = {
+            "reach": {c: reach.settings_key(rs, c, reach.targets_array(targets)) for c in reach.CONDITIONS},
+            "pendulum": pendulum.settings_key(ps, True),
+            "circuit_test": circuit.settings_key(cs),
+        }
+        meta["differences_from_defaults"] = _differences(rs, ps, cs)
         meta["findings"] = {k: [{"claim": f.claim, "reproduced": f.reproduced} for f in v] for k, v in findings.items()}
+        meta["accounting"] = accounting.to_dict(orient="records")
+        meta["units"] = {f: columns.units(f) for f in ("table1.csv", "scores.csv")}
         tx.json(meta, "report.json")
     return out / "report.md"
+
+
+def _figure_paths(tx: Any, stem: str, formats: tuple[str, ...]) -> dict[str, Path]:
+    return {fmt: tx.path(f"{stem}.{fmt}") for fmt in formats}
+
+
+def _differences(rs: ReachSetup, ps: PendulumSetup, cs: CircuitSetup) -> list[dict[str, Any]]:
+    return [
+        {"experiment": name, "field": path, "value": value, "default": default}
+        for name, setup in (("reach", rs), ("pendulum", ps), ("circuit-test", cs))
+        for path, value, default in setup.differences()
+    ]
+
+
+def accounting_table(
+    t1: pd.DataFrame, signed: pd.DataFrame, positive: pd.DataFrame, rel: pd.DataFrame, rel_pos: pd.DataFrame
+) -> pd.DataFrame:
+    """The paper's energy-dependent conclusions, tested under both accountings: the signed
+    servo work `E_in` (the paper's) and the positive work `E_in_pos` (what a servo that
+    cannot recover energy spends), with the net energy `E_in_pos − E_rege`."""
+    rows = []
+
+    def claim(text: str, signed_holds: bool, positive_holds: bool, evidence: str) -> None:
+        rows.append({"claim": text, "signed": bool(signed_holds), "positive": bool(positive_holds), "evidence": evidence})
+
+    ein, epos, enet = t1["E_in_mean"], t1["E_in_pos_mean"], t1["E_net_mean"]
+    claim(
+        "VSVD consumes the least energy",
+        ein.idxmin() == "VSVD",
+        epos.idxmin() == "VSVD",
+        f"least E_in: {ein.idxmin()} ({ein.min():.2f} J); least E_in_pos: {epos.idxmin()} ({epos.min():.2f} J)",
+    )
+    claim(
+        "FSVD's consumption is not clearly lower than FSFD's",
+        abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * ein["FSFD"],
+        abs(epos["FSVD"] - epos["FSFD"]) < 0.1 * epos["FSFD"],
+        f"FSVD/FSFD: E_in {ein['FSVD']:.2f}/{ein['FSFD']:.2f} J, E_in_pos {epos['FSVD']:.2f}/{epos['FSFD']:.2f} J",
+    )
+    claim(
+        "VSFD consumes less than FSVD",
+        ein["VSFD"] < ein["FSVD"],
+        epos["VSFD"] < epos["FSVD"],
+        f"VSFD/FSVD: E_in {ein['VSFD']:.2f}/{ein['FSVD']:.2f} J, E_in_pos {epos['VSFD']:.2f}/{epos['FSVD']:.2f} J",
+    )
+    claim(
+        "variable stiffness saves energy over fixed stiffness",
+        max(ein["VSFD"], ein["VSVD"]) < min(ein["FSFD"], ein["FSVD"]),
+        max(epos["VSFD"], epos["VSVD"]) < min(epos["FSFD"], epos["FSVD"]),
+        f"E_in_pos VSFD/VSVD {epos['VSFD']:.2f}/{epos['VSVD']:.2f} J vs FSFD/FSVD {epos['FSFD']:.2f}/{epos['FSVD']:.2f} J "
+        f"(×{min(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f}–{max(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f} of FSFD)",
+    )
+    sc, pc = signed.mean(axis=1), positive.mean(axis=1)
+    claim(
+        "VSVD has the best combined score",
+        sc.idxmax() == "VSVD",
+        pc.idxmax() == "VSVD",
+        f"best combined: {sc.idxmax()} ({sc.max():.2f}) signed, {pc.idxmax()} ({pc.max():.2f}) positive",
+    )
+    r, rp = rel.set_index("vs")["mean"], rel_pos.set_index("vs")["mean"]
+    fixed = [c for c in ("FSFD", "FSVD") if c in r.index]
+    claim(
+        "VSVD improves on the fixed-stiffness conditions by 25 % or more (the headline)",
+        min(r[c] for c in fixed) >= 0.25,
+        min(rp[c] for c in fixed) >= 0.25,
+        "mean relative gain over " + ", ".join(f"{c}: {100 * r[c]:+.0f} % / {100 * rp[c]:+.0f} %" for c in fixed),
+    )
+    claim(
+        "VSVD needs the least net energy (E_in_pos − E_rege)",
+        (ein - t1["E_rege_mean"]).idxmin() == "VSVD",
+        enet.idxmin() == "VSVD",
+        "E_in_pos − E_rege: " + ", ".join(f"{c} {enet[c]:.2f} J" for c in enet.index),
+    )
+    return pd.DataFrame(rows)
+
+
+def censoring_paragraph(t1: pd.DataFrame, duration: float) -> str:
+    """What the capped settling times hide, from the numbers."""
+    share = 1.0 - t1["settled_share"]
+    censored = share[share > 0.05].sort_values(ascending=False)
+    if censored.empty:
+        return (
+            f"**Settling.** Every condition settles within its {duration:g} s movements in at least 95 % of "
+            "movements, so the capped mean is a fair summary."
+        )
+    parts = ", ".join(f"{100 * v:.0f} % of {c}" for c, v in censored.items())
+    worst = censored.index[0]
+    return (
+        f"**Settling is censored.** {parts} movements never enter the settling band within their {duration:g} s, "
+        f"and count {duration:g} s. {worst}'s mean {t1.loc[worst, 'settling_time_mean']:.3f} s is thus mostly the cap: "
+        f"its median is {t1.loc[worst, 'settling_time_median']:.3f} s and the movements that did settle took "
+        f"{t1.loc[worst, 'settling_time_settled_mean']:.3f} s on average. Orderings of the capped means between "
+        "conditions that rarely settle say little; the settled share (Table I) is the fairer comparison there."
+    )
+
+
+def _settings_header(rs: ReachSetup, ps: PendulumSetup, cs: CircuitSetup) -> list[str]:
+    diffs = _differences(rs, ps, cs)
+    if not diffs:
+        return ["Set-ups: the packaged defaults (`regendamp show reach|pendulum|circuit-test` lists them)."]
+    rows = [f"| {d['experiment']} | `{d['field']}` | {d['value']} | {d['default']} |" for d in diffs]
+    return [
+        "**Set-ups: these settings differ from the packaged defaults** (every number below comes from them):",
+        "",
+        "| experiment | setting | value | default |",
+        "|---|---|---|---|",
+        *rows,
+    ]
 
 
 def eta_paragraph(eta: float, sweep: pd.DataFrame, setup: PendulumSetup) -> str:
@@ -462,69 +597,119 @@ def eta_paragraph(eta: float, sweep: pd.DataFrame, setup: PendulumSetup) -> str:
     )
     return (
         f"**On η.** Our hybrid case recovers η = {100 * eta:.1f} % of the actuator's work; the paper reports "
-        f"{100 * paper:.1f} %. A movement that ends at rest cannot exceed η = α = 50 % (`P_rege ≤ α·d·q̇²`), and "
+        f"{100 * paper:.1f} %. A movement that ends at rest cannot exceed η = α = {100 * setup['damper.alpha']:.0f} % "
+        "(`P_rege ≤ α·d·q̇²`), and "
         "the hybrid module sits at that bound whenever `u3 ≤ u_r`, so η measures how much of the braking the "
         "optimiser puts above `u_r`. Over the sweep below (t_f = "
         f"{tf0:g} s), η rises with the regeneration weight from {100 * lo:.1f} % to {100 * hi:.1f} %: "
-        f"{bracket}. {tf_effect} The weights, not the horizon, decide η."
+        f"{bracket}. {tf_effect}" + (
+            " The weights, not the horizon, decide η."
+            if len(spread) > 1 and (spread.max() - spread.min()) < 0.25 * (hi - lo)
+            else ""
+        )
     )
+
+
+def _with_units(df: pd.DataFrame, file: str, scale: dict[str, tuple[float, str]] | None = None) -> pd.DataFrame:
+    """`df` with each column headed `name (unit)` from the column dictionary; `scale`
+    rescales a column for display (factor, shown unit)."""
+    units = columns.units(file)
+    out = df.copy()
+    names = {}
+    for c in df.columns:
+        unit = units.get(c, "")
+        if scale and c in scale:
+            factor, unit = scale[c]
+            out[c] = out[c] * factor
+        names[c] = f"{c} ({unit})" if unit not in ("", "—", "1") else c
+    return out.rename(columns=names)
 
 
 def render(
     rs: ReachSetup,
     ps: PendulumSetup,
+    cs: CircuitSetup,
     ct: pd.DataFrame,
     pend: pd.DataFrame,
     sweep: pd.DataFrame,
     t1: pd.DataFrame,
-    scores: pd.DataFrame,
+    signed: pd.DataFrame,
+    positive: pd.DataFrame,
     rel: pd.DataFrame,
     findings: dict[str, list[Finding]],
+    accounting: pd.DataFrame,
     strat_target: float,
+    formats: tuple[str, ...] = ("png",),
 ) -> str:
     from . import BUILD_PROFILE
 
     tg = rs.to_dict()["targets"]
-    ours = pd.DataFrame({"condition": t1["condition"]})
-    for col, unit in (
-        ("settling_time", "s"),
-        ("overshoot", "1e-2 rad² s"),
-        ("E_in", "J"),
-        ("E_in_pos", "J"),
-        ("E_rege", "J"),
-    ):
-        ours[f"{col} ({unit})"] = [
-            f"{a:.3f} ± {b:.3f}" for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)
-        ]
+    duration = rs["task.steps"] * rs["task.dt"]
+
+    def pm(col: str, factor: float = 1.0, digits: int = 3) -> list[str]:
+        return [f"{factor * a:.{digits}f} ± {factor * b:.{digits}f}" for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)]
+
+    ours = pd.DataFrame(
+        {
+            "condition": t1.index,
+            "settling (s)": pm("settling_time"),
+            "settled (%)": [f"{100 * v:.0f}" for v in t1["settled_share"]],
+            "median settling (s)": [f"{v:.3f}" for v in t1["settling_time_median"]],
+            "settled-only mean (s)": [_fmt(v) for v in t1["settling_time_settled_mean"]],
+            "overshoot (1e-2 rad²·s)": pm("overshoot", 100.0),
+            "E_in (J)": pm("E_in"),
+            "E_in_pos (J)": pm("E_in_pos"),
+            "E_rege (J)": pm("E_rege"),
+            "E_in_pos − E_rege (J)": pm("E_net"),
+        }
+    )
     paper = pd.DataFrame({"condition": PAPER_TABLE1.index})
-    for col in PAPER_TABLE1.columns:
-        paper[col] = [f"{a:.3f} ± {b:.3f}" for a, b in PAPER_TABLE1[col]]
-    comb = scores.mean(axis=1)
-    sc = scores.copy()
-    sc["combined"] = comb
-    sc = sc.reset_index(names="condition")
+    for col, unit in (("settling_time", "s"), ("overshoot", "1e-2 rad²·s"), ("E_in", "J"), ("E_rege", "J")):
+        paper[f"{col} ({unit})"] = [f"{a:.3f} ± {b:.3f}" for a, b in PAPER_TABLE1[col]]
+    sc = analysis.scores_file(t1)
     relp = rel.copy()
     for c in relp.columns[1:]:
         relp[c] = [f"{100 * v:+.1f} %" for v in relp[c]]
+    acc = pd.DataFrame(
+        {
+            "paper's conclusion": accounting["claim"],
+            "signed E_in (paper)": ["holds" if v else "**fails**" for v in accounting["signed"]],
+            "positive work E_in_pos": ["holds" if v else "**fails**" for v in accounting["positive"]],
+            "numbers": accounting["evidence"],
+        }
+    )
+    survive = accounting[accounting["signed"] & accounting["positive"]]["claim"].tolist()
+    lost = accounting[accounting["signed"] & ~accounting["positive"]]["claim"].tolist()
+    epos = t1["E_in_pos_mean"]
     eta = float(pend.set_index("case").loc["hybrid", "eta"])
     sw = sweep.pivot(index="w4", columns="tf", values="eta").sort_index()
     sw.columns = [f"t_f = {c:g} s" for c in sw.columns]
     sw = sw.map(lambda v: f"{100 * v:.1f} %").reset_index()
     n_repro = sum(f.reproduced for v in findings.values() for f in v)
     n_all = sum(len(v) for v in findings.values())
+    vector = [f for f in formats if f != "png"]
     lines = [
         "# regendamp report",
         "",
         f"regendamp {__version__} ({BUILD_PROFILE} build), generated {now().isoformat(timespec='seconds')}. "
-        f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, s_min = {tg['s_min']:.4f} rad. "
-        "Every figure and table below is computed from the CSV/Parquet files in this folder; their JSON "
-        "files record the parameters, seeds and versions that made them.",
+        f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, s_min = {tg['s_min']:.4f} rad, "
+        f"{duration:g} s per movement. Every figure and table below is computed from the CSV/Parquet files in this "
+        "folder; their JSON manifests record the set-ups, settings keys, seeds, units and versions that made them. "
+        "The model is documented in the project's docs/MODEL.md; every column's unit in docs/columns.md."
+        + (f" Figures also as {', '.join(vector).upper()}." if vector else ""),
         "",
-        f"**{n_repro} of {n_all} findings of the paper reproduced** (details in each section).",
+        *_settings_header(rs, ps, cs),
+        "",
+        f"**{n_repro} of {n_all} findings of the paper reproduced** (details in each section), on the paper's "
+        "accounting of servo work; the section on energy accounting says which survive when only positive servo "
+        "work is counted.",
         "",
         "## Consecutive reaching (paper §V, Table I)",
         "",
-        "Ours (simulation, MACCEPA-VD model of MODEL.md §4, iLQR plans executed open loop):",
+        "Ours (simulation, MACCEPA-VD model, iLQR plans executed "
+        + ("with the plans' feedback gains" if rs["execution.feedback"] else "open loop")
+        + (" on a plant that differs from the planning model" if rs.to_dict()["execution"].get("plant") else "")
+        + "):",
         "",
         markdown_table(ours),
         "",
@@ -532,10 +717,11 @@ def render(
         "",
         markdown_table(paper),
         "",
-        "A simulation is not the robot: absolute values differ (no servo power model, no friction in the "
-        "gearing, no sensor noise); the orderings are what can be compared. A movement that has not settled "
-        "by its end counts its full duration as settling time. `E_in` is the signed integral "
-        "of `P_in1 + P_in2`, as the paper integrates `P_in`; `E_in_pos` counts only positive servo power.",
+        "A simulation is not the robot: absolute values differ (no servo power model, no losses in the "
+        "gearing or the converter, no sensor noise); the orderings are what can be compared. `E_in` is the signed "
+        "integral of `P_in1 + P_in2`, as the paper integrates `P_in`; `E_in_pos` counts only positive servo power.",
+        "",
+        censoring_paragraph(t1, duration),
         "",
         "### Scores and the headline claim",
         "",
@@ -552,6 +738,22 @@ def render(
         "",
         *[f.line() for f in findings["reach"]],
         "",
+        "### Energy accounting: signed against positive servo work",
+        "",
+        "The paper integrates the servos' signed power, which credits a servo with the negative work it does "
+        "when the spring drives it back. A hobby servo cannot return that energy, so the energy it actually "
+        f"spends is the positive work `E_in_pos`. Counted that way, the conditions spend "
+        + ", ".join(f"{c} {epos[c]:.2f} J" for c in epos.index)
+        + f" per trial (variable stiffness ×{min(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f}–"
+        f"{max(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f} of FSFD).",
+        "",
+        "![radar, positive work](radar_positive.png)",
+        "",
+        markdown_table(acc),
+        "",
+        "Survive both accountings: " + ("; ".join(survive) if survive else "none") + ". "
+        "Hold only on the signed accounting: " + ("; ".join(lost) if lost else "none") + ".",
+        "",
         "### Five consecutive movements (trial 0)",
         "",
         "![multireach](multireach.png)",
@@ -564,7 +766,7 @@ def render(
         "",
         "![circuit test](circuit_test.png)",
         "",
-        markdown_table(ct, fmt=lambda v: f"{v:.4g}"),
+        markdown_table(_with_units(ct, "circuit_test.csv"), fmt=lambda v: f"{v:.4g}"),
         "",
         *[f.line() for f in findings["circuit"]],
         "",
@@ -572,7 +774,7 @@ def render(
         "",
         "![pendulum](pendulum.png)",
         "",
-        markdown_table(pend, 4),
+        markdown_table(_with_units(pend, "pendulum.csv"), 4),
         "",
         *[f.line() for f in findings["pendulum"]],
         "",

@@ -204,7 +204,7 @@ impl PendulumSetup {
                 f64::NAN
             },
             peak_overshoot,
-            settled: settle.is_some(),
+            settled: settle.is_some_and(|k| k < n),
             settling_time: settle.map_or(t.tf, |k| k as f64 * t.dt),
             trajectory: traj,
         })

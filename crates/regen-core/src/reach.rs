@@ -234,7 +234,7 @@ pub struct Movement {
     pub target: f64,
     pub q_start: f64,
     pub settling_time: f64,
-    /// Whether the movement entered its settling band before the end (if not,
+    /// Whether the movement entered its settling band before its last sample (if not,
     /// `settling_time` is the movement's duration: a censored value).
     pub settled: bool,
     /// `Σ (q − q*)² dt` from first reaching the target until settling, rad²·s.
@@ -291,7 +291,8 @@ pub fn run_movement(
         target,
         q_start: x[0],
         settling_time: settle.map_or(setup.duration(), |k| k as f64 * setup.task.dt),
-        settled: settle.is_some(),
+        // Entering the band only at the last sample is no evidence that it stays there.
+        settled: settle.is_some_and(|k| k + 1 < q.len()),
         overshoot: overshoot(&q, target, settle_k, setup.task.dt),
         e_in: e[flow::P_IN1] + e[flow::P_IN2],
         e_in_pos: e[flow::P_IN_POS],

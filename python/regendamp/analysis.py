@@ -1,0 +1,121 @@
+"""Table I and the scores of the reaching experiment (paper §V-D), from the result tables.
+
+Two energy accountings are kept side by side (docs/MODEL.md §5): the paper's signed servo
+work `E_in` (which credits a servo with negative work it cannot give back) and the
+positive work `E_in_pos`, with the net energy `E_net = E_in_pos − E_rege`. Settling times
+are censored at the movement's duration: Table I gives the share that settled, the
+median and the settled-only mean beside the capped mean.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+#: Table I's metrics: per trial, mean ± std over trials.
+METRICS = ("settling_time", "overshoot", "E_in", "E_in_pos", "E_rege", "E_net")
+#: Units of the metrics in table1.csv (code-friendly spelling, docs/columns.md).
+UNITS = {
+    "settling_time": "s",
+    "overshoot": "rad2s",
+    "E_in": "J",
+    "E_in_pos": "J",
+    "E_rege": "J",
+    "E_net": "J",
+}
+
+#: Radar/score axes: (metric, score name, higher is better).
+SIGNED_AXES = (
+    ("settling_time", "settling", False),
+    ("overshoot", "overshoot", False),
+    ("E_in", "consumption", False),
+    ("E_rege", "regeneration", True),
+)
+POSITIVE_AXES = (
+    ("settling_time", "settling", False),
+    ("overshoot", "overshoot", False),
+    ("E_in_pos", "consumption_pos", False),
+    ("E_rege", "regeneration", True),
+    ("E_net", "net_energy", False),
+)
+#: How the report and the radar label each score.
+LABELS = {
+    "settling": "settling γt",
+    "overshoot": "overshoot γo",
+    "consumption": "consumption γc (signed E_in)",
+    "consumption_pos": "positive work E_in_pos",
+    "regeneration": "regeneration γr",
+    "net_energy": "net energy E_in_pos − E_rege",
+}
+
+
+def table1(trials: dict[str, pd.DataFrame], movements: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Per condition (index): trial means and standard deviations of every metric (SI:
+    s, rad²·s, J), and, over movements, the settled share, the median settling time and
+    the mean settling time of the movements that settled."""
+    rows = []
+    for cond, t in trials.items():
+        t = t.assign(E_net=t["E_in_pos"] - t["E_rege"])
+        m = movements[cond]
+        settled = m["settling_time"][m["settled"].astype(bool)]
+        row: dict[str, Any] = {"condition": cond, "trials": len(t), "movements": len(m)}
+        for col in METRICS:
+            row[f"{col}_mean"] = t[col].mean()
+            row[f"{col}_std"] = t[col].std(ddof=1) if len(t) > 1 else 0.0
+        row["settled_share"] = float(m["settled"].mean())
+        row["settling_time_median"] = float(m["settling_time"].median())
+        row["settling_time_settled_mean"] = float(settled.mean()) if len(settled) else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("condition")
+
+
+def table1_file(t1: pd.DataFrame) -> pd.DataFrame:
+    """Table I as written to table1.csv: every column named with its unit."""
+    names = {"trials": "trials", "movements": "movements", "settled_share": "settled_share"}
+    for col in METRICS:
+        for stat in ("mean", "std"):
+            names[f"{col}_{stat}"] = f"{col}_{stat}_{UNITS[col]}"
+    names["settling_time_median"] = "settling_time_median_s"
+    names["settling_time_settled_mean"] = "settling_time_settled_mean_s"
+    return t1[list(names)].rename(columns=names).reset_index()
+
+
+def scores(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...]) -> pd.DataFrame:
+    """Per axis, min–max across the conditions: best = 1, worst = 0 (docs/MODEL.md §5);
+    the columns are the axes' score names, in order."""
+    out = {}
+    for col, name, higher in axes:
+        v = t1[f"{col}_mean"]
+        span = v.max() - v.min()
+        s = (v - v.min()) / span if span > 0 else v * 0 + 1.0
+        out[name] = s if higher else 1.0 - s
+    return pd.DataFrame(out)
+
+
+def scores_file(t1: pd.DataFrame) -> pd.DataFrame:
+    """scores.csv: both accountings' normalised scores and their combined means."""
+    signed, positive = scores(t1, SIGNED_AXES), scores(t1, POSITIVE_AXES)
+    out = signed.assign(combined=signed.mean(axis=1))
+    out["consumption_pos"] = positive["consumption_pos"]
+    out["net_energy"] = positive["net_energy"]
+    out["combined_pos"] = positive.mean(axis=1)
+    return out.reset_index(names="condition")
+
+
+def relative_gain(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...], best: str = "VSVD") -> pd.DataFrame:
+    """Scale-free comparison: for each metric, `best`'s relative gain over each other
+    condition (lower-is-better: (m_X − m_best)/|m_X|; higher-is-better: (m_best − m_X)/|m_X|),
+    and their mean."""
+    rows = []
+    for cond in t1.index:
+        if cond == best:
+            continue
+        gains = {}
+        for col, name, higher in axes:
+            a, b = t1.loc[best, f"{col}_mean"], t1.loc[cond, f"{col}_mean"]
+            gains[name] = ((a - b) if higher else (b - a)) / abs(b) if b != 0 else float("nan")
+        gains["mean"] = float(np.nanmean(list(gains.values())))
+        rows.append({"vs": cond, **gains})
+    return pd.DataFrame(rows)
