@@ -7,15 +7,20 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+import regendamp as rd
 from regendamp import circuit
 from regendamp.cli import app
 
 runner = CliRunner()
+QUIET = {"rig.noise_rel": 0.0, "rig.noise_abs": 0.0}
 
 
 def test_fast_switching_limit_reproduces_the_ideal_averages():
-    cfg = circuit.CircuitConfig().with_overrides(pwm_hz=20000.0, inductance=1e-7, noise_rel=0.0, noise_abs=0.0, reps=2)
-    t = circuit.run(cfg).table
+    setup = rd.CircuitSetup.default().replace({"rig.pwm_hz": 20000.0, "rig.inductance": 1e-7, **QUIET, "sweep.reps": 2})
+    res = rd.circuit_test(setup)
+    t = res.table
+    assert list(t.columns) == circuit.COLUMNS and len(t) == len(setup["sweep.u"])
+    assert res.raw["d_hat"].shape == (len(t), 2)
     on = t["u"] > 0
     np.testing.assert_allclose(t.loc[on, "d_hat_mean"], t.loc[on, "d_theory"], rtol=2e-3)
     np.testing.assert_allclose(t["P0_true_mean"], t["P0_theory"], rtol=3e-3, atol=1e-9)
@@ -27,8 +32,9 @@ def test_fast_switching_limit_reproduces_the_ideal_averages():
 
 
 def test_large_inductance_moves_the_measurement_away_from_theory():
-    cfg = circuit.CircuitConfig().with_overrides(inductance=0.1, noise_rel=0.0, noise_abs=0.0, reps=1, u=(0.2,))
-    t = circuit.run(cfg).table
+    setup = rd.CircuitSetup.default().replace({"rig.inductance": 0.1, **QUIET, "sweep.u": [0.2]})
+    t = rd.circuit_test(setup, reps=1).table
+    assert list(t["u"]) == [0.2]
     assert t["d_hat_mean"].iloc[0] < 0.6 * t["d_theory"].iloc[0]
 
 
@@ -40,7 +46,10 @@ def test_command_end_to_end(out):
     assert len(df) == 11
     assert (out / "circuit_test.png").stat().st_size > 10_000
     meta = json.loads((out / "circuit_test.json").read_text())
-    assert meta["seed"] == 7 and meta["parameters"]["sweep"]["reps"] == 3
+    assert meta["seed"] == 7 and meta["parameters"]["setup"]["sweep"]["reps"] == 3
+    assert rd.CircuitSetup.from_dict(meta["parameters"]["setup"]) == rd.CircuitSetup.default().replace(
+        {"sweep.reps": 3, "sweep.seed": 7}
+    )
     assert meta["regendamp_version"] and meta["build_profile"] in ("release", "debug")
     # Same seed, same numbers; another seed, other noise.
     again = out.parent / "again"
@@ -49,6 +58,12 @@ def test_command_end_to_end(out):
     other = out.parent / "other"
     runner.invoke(app, ["circuit-test", "--reps", "3", "--seed", "8", "--out", str(other)])
     assert not df["d_hat_mean"].equals(pd.read_csv(other / "circuit_test.csv")["d_hat_mean"])
+    # The library call: the same table (up to the CSV's round trip), and the same files.
+    res = rd.circuit_test(rd.CircuitSetup.default(), reps=3, seed=7)
+    pd.testing.assert_frame_equal(res.table, df, check_exact=False, rtol=1e-15, atol=0)
+    lib = out.parent / "lib"
+    res.save(lib)
+    pd.testing.assert_frame_equal(df, pd.read_csv(lib / "circuit_test.csv"))
 
 
 @pytest.mark.parametrize(
@@ -59,6 +74,7 @@ def test_command_end_to_end(out):
         (["--pwm-hz", "nan"], 2, "finite"),
         (["--inductance", "inf"], 2, "finite"),
         (["--frobnicate"], 2, "No such option"),
+        (["--noise-rel", "-1"], 2, "noise-rel"),
     ],
 )
 def test_bad_input_gives_a_clear_message_and_no_files(out, args, code, message):
@@ -98,7 +114,14 @@ def test_config_file_flag(tmp_path, out):
     bad = tmp_path / "bad.toml"
     bad.write_text("[rig]\npwm = 3\n")
     r = runner.invoke(app, ["circuit-test", "--config", str(bad), "--out", str(out / "x")])
-    assert r.exit_code == 1 and "unknown key" in r.output
+    assert r.exit_code == 1 and "rig.pwm: unknown field" in r.output
+    assert not (out / "x").exists()
+    with pytest.raises(rd.ConfigError, match=r"^rig\.pwm: unknown field"):
+        rd.CircuitSetup.from_toml(bad)
+    assert rd.CircuitSetup.from_toml(cfgfile).differences() == [
+        ("sweep.reps", 2, 10),
+        ("sweep.u", [0.0, 0.5, 1.0], rd.CircuitSetup.default()["sweep.u"]),
+    ]
 
 
 def test_result_files_are_readable_by_others(out):

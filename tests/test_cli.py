@@ -1,6 +1,7 @@
 """The command layer: version, help on every command, the reference kept in step."""
 
 import importlib.util
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,9 @@ from regendamp.cli import app
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ["circuit-test", "pendulum", "reach", "report"]
+COMMANDS = ["circuit-test", "pendulum", "reach", "report", "show"]
+#: The commands that run an experiment and write result files.
+RUNNERS = ["circuit-test", "pendulum", "reach", "report"]
 
 
 def test_version():
@@ -27,7 +30,42 @@ def test_no_arguments_shows_help():
 @pytest.mark.parametrize("command", COMMANDS)
 def test_help_on_every_command(command):
     r = runner.invoke(app, [command, "--help"])
-    assert r.exit_code == 0 and "--out" in r.output
+    assert r.exit_code == 0 and "Usage" in r.output
+    assert ("--out" in r.output) == (command in RUNNERS)
+    if command != "report":
+        assert "--config" in r.output
+
+
+@pytest.mark.parametrize(
+    "experiment, cls",
+    [("reach", regendamp.ReachSetup), ("pendulum", regendamp.PendulumSetup), ("circuit-test", regendamp.CircuitSetup)],
+)
+def test_show_prints_the_full_setup(experiment, cls, tmp_path):
+    r = runner.invoke(app, ["show", experiment])
+    assert r.exit_code == 0, r.output
+    assert r.output == cls.default().to_toml()
+    shown = tmp_path / "shown.toml"
+    shown.write_text(r.output)
+    assert cls.from_toml(shown) == cls.default()
+    assert tomllib.loads(r.output) == cls.default().to_dict()
+
+
+def test_show_with_a_config_file(tmp_path):
+    cfg = tmp_path / "heavy.toml"
+    cfg.write_text("[plant]\ninertia = 0.0045\n[solver.ilqr]\nmax_iterations = 5\n")
+    r = runner.invoke(app, ["show", "reach", "--config", str(cfg)])
+    assert r.exit_code == 0, r.output
+    data = tomllib.loads(r.output)
+    assert data["plant"]["inertia"] == 0.0045 and data["solver"]["ilqr"]["max_iterations"] == 5
+    # Every other field is shown with its packaged value.
+    expected = regendamp.ReachSetup.default().replace({"plant.inertia": 0.0045, "solver.ilqr.max_iterations": 5})
+    assert r.output == expected.to_toml()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nmass = 1.0\n")
+    r = runner.invoke(app, ["show", "reach", "--config", str(bad)])
+    assert r.exit_code == 1 and "plant.mass" in r.output
+    assert runner.invoke(app, ["show", "frobnicate"]).exit_code == 2
+    assert runner.invoke(app, ["show"]).exit_code == 2
 
 
 def test_unknown_command_and_option():

@@ -3,6 +3,7 @@
 import tomllib
 from importlib.resources import files
 
+import numpy as np
 import pytest
 
 import regendamp as rd
@@ -60,3 +61,23 @@ def test_partial_file_keeps_defaults(tmp_path):
     assert rd.ReachSetup.from_dict(tomllib.loads(p.read_text())) == s
     assert s == rd.ReachSetup.default().replace({"targets.trials": 3})
     assert s.differences() == [("targets.trials", 3, 20)]
+
+
+def test_numpy_arrays_go_into_a_setup():
+    s = rd.PendulumSetup.default().replace({"sweep.tf": np.array([0.8, 1.0]), "task.tf": np.float64(0.8)})
+    assert s["sweep.tf"] == [0.8, 1.0] and s["task.tf"] == 0.8
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"targets.trials": np.int64(3)},
+        {"execution.feedback": np.bool_(True)},
+        {"solver.smoothing": np.array([0.0])},
+    ],
+    ids=["int64", "bool_", "one-element array"],
+)
+def test_numpy_scalars_and_short_arrays_go_into_a_setup(changes):
+    s = rd.ReachSetup.default().replace(changes)
+    ((path, value),) = changes.items()
+    assert s[path] == np.asarray(value).tolist()

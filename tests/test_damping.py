@@ -95,28 +95,24 @@ def test_fixed_schemes_regenerate_as_hybrid_at_that_damping():
 
 
 @pytest.mark.parametrize(
-    "setup, changes, section",
+    "setup, changes, field",
     [
         (PENDULUM, {"damper.d2_bar": -1.0}, "damper.d2_bar"),
         (PENDULUM, {"damper.alpha": float("nan")}, "damper.alpha"),
         (PENDULUM, {"damper.d2_bar": 60.0}, "damper.d2_bar"),
         (PENDULUM, {"damper.u_r": 1.5}, "damper.u_r"),
-        (REACH, {"damper.circuit.r_m": 0.0}, "damper."),
+        (REACH, {"damper.circuit.r_m": 0.0}, "damper.circuit.r_m"),
+        (REACH, {"damper.circuit.r_l": -1.0}, "damper.circuit.r_l"),
     ],
 )
-def test_bad_parameters_raise_config_error(setup, changes, section):
+def test_bad_parameters_raise_config_error(setup, changes, field):
     # The module's parameters are the set-up's: they are checked when the set-up is made.
     with pytest.raises(rd.ConfigError) as info:
         setup.replace(changes)
     assert isinstance(info.value, ValueError) and isinstance(info.value, rd.RegenError)
     assert "must" in str(info.value)
-    assert str(info.value).startswith(section), str(info.value)
-
-
-@pytest.mark.xfail(strict=True, reason="the circuit's errors are named damper.r_m, not damper.circuit.r_m")
-def test_bad_circuit_parameter_names_its_dotted_field():
-    with pytest.raises(rd.ConfigError, match=r"^damper\.circuit\.r_m"):
-        REACH.replace({"damper.circuit.r_m": 0.0})
+    # The message starts with the field's dotted path.
+    assert str(info.value).startswith(field), str(info.value)
 
 
 def test_unknown_scheme_is_a_value_error():

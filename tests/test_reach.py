@@ -8,90 +8,149 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from regendamp import reach
+import regendamp as rd
+from regendamp import reaching
 from regendamp.cli import app
 from regendamp.errors import Cancelled
 
 runner = CliRunner()
 SMALL = ["--trials", "2", "--targets", "3"]
+SETUP = rd.ReachSetup.default()
 
 
 def test_targets_range_minimum_step_and_determinism():
-    cfg = reach.ReachConfig()
-    t = reach.draw_targets(cfg)
-    assert len(t) == 20 * 25 and list(t.columns) == reach.TARGET_COLUMNS
+    t = reaching.draw_targets(SETUP)
+    assert len(t) == 20 * 25 and list(t.columns) == reaching.TARGET_COLUMNS
     assert t["target"].between(-math.pi / 3, math.pi / 3).all()
-    arr = reach.targets_array(t)
+    arr = reaching.targets_array(t)
     steps = np.abs(np.diff(np.column_stack([np.zeros(20), arr]), axis=1))
     assert (steps >= math.pi / 6).all()
-    pd.testing.assert_frame_equal(t, reach.draw_targets(cfg))
+    pd.testing.assert_frame_equal(t, reaching.draw_targets(SETUP))
     # A trial's targets do not depend on how many trials are drawn.
-    few = reach.targets_array(reach.draw_targets(cfg.with_targets(trials=3)))
+    few = reaching.targets_array(reaching.draw_targets(reaching.with_targets(SETUP, trials=3)))
     np.testing.assert_array_equal(few, arr[:3])
-    assert not np.array_equal(arr, reach.targets_array(reach.draw_targets(cfg.with_targets(seed=1))))
+    other = reaching.draw_targets(reaching.with_targets(SETUP, seed=1))
+    assert not np.array_equal(arr, reaching.targets_array(other))
+    # with_targets is replace() on the [targets] table.
+    assert reaching.with_targets(SETUP, trials=3, seed=1) == SETUP.replace({"targets.trials": 3, "targets.seed": 1})
+    assert reaching.with_targets(SETUP) == SETUP
 
 
 def test_the_papers_minimum_step_is_rejected():
-    with pytest.raises(ValueError, match="s_min"):
-        reach.draw_targets(reach.ReachConfig().with_targets(s_min=math.pi / 3))
+    with pytest.raises(ValueError, match="s_min") as info:
+        reaching.draw_targets(reaching.with_targets(SETUP, s_min=math.pi / 3))
+    assert isinstance(info.value, rd.ConfigError)
 
 
 def _frames(out, cond="VSVD"):
-    files = reach.output_files(out, cond)
-    m = pd.read_csv(files["movements"]).drop(columns=list(reach.TIMING_COLUMNS))
+    files = reaching.output_files(out, cond)
+    m = pd.read_csv(files["movements"]).drop(columns=list(reaching.TIMING_COLUMNS))
     return m, pd.read_csv(files["trials"]), pd.read_parquet(files["traj"])
 
 
 def test_identical_results_for_one_and_two_jobs(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    for d, j in ((a, "1"), (b, "2")):
-        r = runner.invoke(app, ["reach", "--condition", "VSVD", *SMALL, "--jobs", j, "--out", str(d)])
+    # The condition is case-insensitive.
+    for d, j, cond in ((a, "1", "VSVD"), (b, "2", "vsvd")):
+        r = runner.invoke(app, ["reach", "--condition", cond, *SMALL, "--jobs", j, "--out", str(d)])
         assert r.exit_code == 0, r.output
+        assert "warning" not in r.output
     for fa, fb in zip(_frames(a), _frames(b), strict=True):
         pd.testing.assert_frame_equal(fa, fb)
     m, t, traj = _frames(a)
-    assert list(pd.read_csv(reach.output_files(a, "VSVD")["movements"]).columns) == reach.MOVEMENT_COLUMNS
-    assert list(t.columns) == reach.TRIAL_COLUMNS
-    assert list(traj.columns) == reach.TRAJ_COLUMNS
+    files = reaching.output_files(a, "VSVD")
+    assert list(pd.read_csv(files["movements"]).columns) == reaching.MOVEMENT_COLUMNS
+    assert list(t.columns) == reaching.TRIAL_COLUMNS
+    assert list(traj.columns) == reaching.TRAJ_COLUMNS
     assert len(traj) == 2 * 3 * 75
     # Each movement starts where the previous one ended.
     for _, g in m.groupby("trial"):
         assert g["q_start"].iloc[0] == 0.0
     assert (m["status"] == "converged").all()
-    meta = json.loads(reach.output_files(a, "VSVD")["meta"].read_text())
+    meta = json.loads(files["meta"].read_text())
     assert meta["seed"] == 0 and meta["parameters"]["condition"] == "VSVD" and meta["regendamp_version"]
+    assert meta["parameters"]["setup"]["targets"]["trials"] == 2
+    assert rd.ReachSetup.from_dict(meta["parameters"]["setup"]) == reaching.with_targets(SETUP, trials=2, per_trial=3)
     pd.testing.assert_frame_equal(pd.read_csv(a / "targets.csv"), pd.read_csv(b / "targets.csv"))
     # The trial table aggregates the movements.
     g = m.groupby("trial")
     np.testing.assert_allclose(t["settling_time"], g["settling_time"].mean())
     np.testing.assert_allclose(t["E_rege"], g["E_rege"].sum())
+    # The library call gives the same tables in memory, and saves the same files.
+    res = rd.reach(SETUP, "VSVD", trials=2, targets=3, jobs=2)
+    mem = res["vsvd"]
+    pd.testing.assert_frame_equal(mem.movements.drop(columns=list(reaching.TIMING_COLUMNS)), m)
+    pd.testing.assert_frame_equal(res.trials, t)
+    pd.testing.assert_frame_equal(res.trajectories, traj)
+    c = tmp_path / "c"
+    res.save(c)
+    for fa, fc in zip(_frames(a), _frames(c), strict=True):
+        pd.testing.assert_frame_equal(fa, fc)
+    pd.testing.assert_frame_equal(pd.read_csv(a / "targets.csv"), pd.read_csv(c / "targets.csv"))
 
 
 def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
-    monkeypatch.setattr(reach, "POLL_SECONDS", 0.001)
-    cfg = reach.ReachConfig().with_targets(trials=5, per_trial=4)
-    targets = reach.draw_targets(cfg)
+    monkeypatch.setattr(reaching, "POLL_SECONDS", 0.001)
+    setup = reaching.with_targets(SETUP, trials=5, per_trial=4)
+    targets = reaching.draw_targets(setup)
     out = tmp_path / "run"
     out.mkdir()
 
-    def interrupt(done, total):
+    def interrupt(cond, done, total):
         if done >= 5:  # trial 0 finished, trial 1 under way
             raise KeyboardInterrupt
 
     with pytest.raises(Cancelled, match="resumes"):
-        reach.run_condition(cfg, "VSVD", targets, out, jobs=1, on_progress=interrupt)
+        reaching.run_into(out, setup, "VSVD", targets, jobs=1, progress=interrupt)
     # Nothing half-written: no result file, only the cache of finished trials.
-    assert not any(p.exists() for p in reach.output_files(out, "VSVD").values())
-    cached = list((out / ".reach-cache").rglob("*_movements.parquet"))
+    assert not any(p.exists() for p in reaching.output_files(out, "VSVD").values())
+    cached = list((out / reaching.CACHE_DIR).rglob("*_movements.parquet"))
     assert 1 <= len(cached) < 5
-    res = reach.run_condition(cfg, "VSVD", targets, out, jobs=1)
-    assert res.resumed_trials == len(cached)
-    assert not (out / ".reach-cache").exists()
+    _, results = reaching.run_into(out, setup, "VSVD", targets, jobs=1)
+    assert results["VSVD"].resumed_trials == len(cached)
+    assert not (out / reaching.CACHE_DIR).exists()
     fresh = tmp_path / "fresh"
     fresh.mkdir()
-    reach.run_condition(cfg, "VSVD", targets, fresh, jobs=2)
+    _, again = reaching.run_into(fresh, setup, "VSVD", targets, jobs=2)
+    assert again["VSVD"].resumed_trials == 0
     for fa, fb in zip(_frames(out, "VSVD"), _frames(fresh, "VSVD"), strict=True):
         pd.testing.assert_frame_equal(fa, fb)
+    meta = json.loads(reaching.output_files(out, "VSVD")["meta"].read_text())
+    assert meta["resumed_trials"] == len(cached)
+
+
+def test_resume_in_memory_and_interrupt_without_cache(tmp_path, monkeypatch):
+    monkeypatch.setattr(reaching, "POLL_SECONDS", 0.001)
+    setup = reaching.with_targets(SETUP, trials=4, per_trial=3)
+    targets = reaching.draw_targets(setup)
+
+    def interrupt(done, total):
+        if done >= 4:
+            raise KeyboardInterrupt
+
+    # Without a cache an interrupted run keeps nothing, and says so.
+    with pytest.raises(Cancelled, match="interrupted") as info:
+        reaching.run_condition(setup, "VSVD", targets, jobs=1, on_progress=interrupt)
+    assert "resumes" not in str(info.value)
+    cache = tmp_path / "cache"
+    with pytest.raises(Cancelled, match="resumes"):
+        reaching.run_condition(setup, "VSVD", targets, jobs=1, on_progress=interrupt, cache=cache)
+    cached = list(cache.rglob("*_movements.parquet"))
+    assert 1 <= len(cached) < 4
+    progress = []
+    res = reaching.run_condition(
+        setup, "VSVD", targets, jobs=1, on_progress=lambda d, n: progress.append((d, n)), cache=cache
+    )
+    assert res.resumed_trials == len(cached)
+    assert progress[-1] == (12, 12)
+    fresh = reaching.run_condition(setup, "VSVD", targets, jobs=2)
+    drop = list(reaching.TIMING_COLUMNS)
+    pd.testing.assert_frame_equal(res.movements.drop(columns=drop), fresh.movements.drop(columns=drop))
+    pd.testing.assert_frame_equal(res.trials, fresh.trials)
+    pd.testing.assert_frame_equal(res.trajectories, fresh.trajectories)
+    # Other settings do not resume from that cache.
+    other = reaching.run_condition(setup.replace({"weights.w4": 2e-6}), "VSVD", targets, jobs=2, cache=cache)
+    assert other.resumed_trials == 0
 
 
 def test_targets_file_replay(tmp_path):
@@ -104,10 +163,33 @@ def test_targets_file_replay(tmp_path):
     assert r.exit_code == 0, r.output
     m = pd.read_csv(out / "reach_FSFD_movements.csv")
     np.testing.assert_allclose(m["target"], [0.5, -0.4, -0.8, 0.1])
+    # FSFD fixes every command: nothing to optimise, and nothing to warn about.
+    assert (m["status"] == "nothing_to_optimise").all() and (m["iterations"] == 0).all()
+    assert "warning" not in r.output
+    json.loads((out / "targets.json").read_text())  # the replayed file's manifest
+    # The library reads the same file and replays it.
+    table = reaching.read_targets(tf, SETUP)
+    res = rd.reach(SETUP, "FSFD", target_table=table, jobs=1)
+    np.testing.assert_allclose(res.movements["target"], [0.5, -0.4, -0.8, 0.1])
+    with pytest.raises(rd.InvalidInput, match="not both"):
+        rd.reach(SETUP, "FSFD", target_table=table, trials=2)
     bad = tmp_path / "bad.csv"
     bad.write_text("trial,movement\n0,0\n")
     r = runner.invoke(app, ["reach", "-c", "FSFD", "--targets-file", str(bad), "--out", str(tmp_path / "o2")])
     assert r.exit_code == 1 and "lacks column" in r.output
+    # A target where the joint cannot rest is rejected before anything runs.
+    far = tmp_path / "far.csv"
+    far.write_text("trial,movement,target\n0,0,0.5\n0,1,1.5\n")
+    r = runner.invoke(app, ["reach", "-c", "FSFD", "--targets-file", str(far), "--out", str(tmp_path / "o3")])
+    assert r.exit_code == 1 and "bounds.u1" in r.output
+    assert not (tmp_path / "o3").exists()
+    with pytest.raises(rd.InvalidInput, match=r"bounds\.u1"):
+        reaching.read_targets(far, SETUP)
+    # Drawing options and a targets file do not go together.
+    for flag in (["--trials", "2"], ["--seed", "1"], ["--s-min", "0.3"], ["--targets", "2"]):
+        r = runner.invoke(app, ["reach", "-c", "FSFD", "--targets-file", str(tf), *flag, "--out", str(tmp_path / "o4")])
+        assert r.exit_code == 2, (flag, r.output)
+    assert not (tmp_path / "o4").exists()
 
 
 def test_bad_reach_input(tmp_path):
@@ -119,6 +201,9 @@ def test_bad_reach_input(tmp_path):
     assert r.exit_code == 2
     r = runner.invoke(app, ["reach", "--s-min", "1.2", *SMALL, "--out", str(tmp_path / "x")])
     assert r.exit_code == 1 and "s_min" in r.output
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(rd.InvalidInput, match="unknown condition"):
+        rd.reach(SETUP, "XXXX", trials=1, targets=1)
 
 
 def test_feedback_execution_on_a_mismatched_plant(tmp_path):
@@ -131,10 +216,25 @@ def test_feedback_execution_on_a_mismatched_plant(tmp_path):
         assert r.exit_code == 0, r.output
         finals[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")["final_error"].sum()
         meta = json.loads((out / "reach_VSVD.json").read_text())
-        assert meta["parameters"]["config"]["execution"]["plant"] == {"inertia": 0.0045}
-        assert meta["parameters"]["config"]["execution"]["feedback"] == (mode == "--feedback")
+        assert meta["parameters"]["setup"]["execution"]["plant"] == {"inertia": 0.0045}
+        assert meta["parameters"]["setup"]["execution"]["feedback"] == (mode == "--feedback")
     assert finals["--feedback"] < 0.2 * finals["--open-loop"]
+    # The same through the library.
+    heavy = rd.ReachSetup.from_toml(cfgfile)
+    assert heavy == SETUP.replace({"execution.plant.inertia": 0.0045, "targets.trials": 1, "targets.per_trial": 3})
+    lib = rd.reach(heavy.replace({"execution.feedback": True}), "VSVD", jobs=1)
+    np.testing.assert_allclose(lib.movements["final_error"].sum(), finals["--feedback"], rtol=1e-12)
     bad = tmp_path / "bad.toml"
     bad.write_text("[execution.plant]\nmass = 1.0\n")
     r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(bad), "--out", str(tmp_path / "bad")])
     assert r.exit_code == 1 and "execution.plant" in r.output
+
+
+def test_plans_that_did_not_converge_are_warned_about(tmp_path):
+    cfgfile = tmp_path / "short.toml"
+    cfgfile.write_text("[solver.ilqr]\nmax_iterations = 1\n[targets]\ntrials = 1\nper_trial = 2\n")
+    r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(cfgfile), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    assert "warning: VSVD: 2 of 2 plans did not converge (2 iteration_limit)" in r.output
+    m = pd.read_csv(tmp_path / "o" / "reach_VSVD_movements.csv")
+    assert (m["status"] == "iteration_limit").all()

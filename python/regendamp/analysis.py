@@ -89,8 +89,11 @@ def scores(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...]) -> pd.Data
     for col, name, higher in axes:
         v = t1[f"{col}_mean"]
         span = v.max() - v.min()
-        s = (v - v.min()) / span if span > 0 else v * 0 + 1.0
-        out[name] = s if higher else 1.0 - s
+        if span > 0:
+            s = (v - v.min()) / span
+            out[name] = s if higher else 1.0 - s
+        else:  # no spread: every condition is best
+            out[name] = v * 0 + 1.0
     return pd.DataFrame(out)
 
 

@@ -74,19 +74,20 @@ STYLE: dict[str, Any] = {
     "svg.hashsalt": "regendamp",  # reproducible element ids
 }
 
-# One style per reaching condition and per pendulum case: colour, line style and marker,
-# so that overlapping curves differ by more than colour.
+# One style per reaching condition and per pendulum case: colour, line style, marker and
+# marker fill (`mfc`; filled when absent), so that overlapping curves differ by more than
+# colour.
 CONDITION_STYLE: dict[str, dict[str, Any]] = {
     "FSFD": {"color": OKABE_ITO["blue"], "ls": "--", "marker": "s"},
-    "FSVD": {"color": OKABE_ITO["orange"], "ls": "-.", "marker": "^"},
+    "FSVD": {"color": OKABE_ITO["orange"], "ls": "-.", "marker": "^", "mfc": "white"},
     "VSFD": {"color": OKABE_ITO["green"], "ls": (0, (1.2, 1.2)), "marker": "o"},
-    "VSVD": {"color": OKABE_ITO["vermillion"], "ls": "-", "marker": "D"},
+    "VSVD": {"color": OKABE_ITO["vermillion"], "ls": "-", "marker": "D", "mfc": "white"},
 }
 CASE_STYLE: dict[str, dict[str, Any]] = {
     "hybrid": {"color": OKABE_ITO["vermillion"], "ls": "-", "marker": "D"},
-    "dynamic": {"color": OKABE_ITO["blue"], "ls": "--", "marker": "s"},
+    "dynamic": {"color": OKABE_ITO["blue"], "ls": "--", "marker": "s", "mfc": "white"},
     "regenerative": {"color": OKABE_ITO["green"], "ls": "-.", "marker": "^"},
-    "fixed": {"color": OKABE_ITO["purple"], "ls": (0, (1.2, 1.2)), "marker": "o"},
+    "fixed": {"color": OKABE_ITO["purple"], "ls": (0, (1.2, 1.2)), "marker": "o", "mfc": "white"},
     "critical": {"color": OKABE_ITO["black"], "ls": (0, (5, 1.5, 1, 1.5, 1, 1.5)), "marker": "x"},
 }
 # Anything else (a series without a fixed style), in order of appearance.
@@ -128,7 +129,7 @@ def _marked(st: dict[str, Any], i: int, n: int) -> dict[str, Any]:
     return {
         **st,
         "markevery": (_MARK_STEP * (i + 0.5) / max(n, 1), _MARK_STEP),
-        "mfc": "white" if i % 2 else st["color"],
+        "mfc": st.get("mfc", st["color"]),
         "mec": st["color"],
         # solid curves underneath, so that a dotted or dashed one on top stays visible
         "zorder": 2.0 if st["ls"] == "-" else 2.1 + 0.01 * i,
@@ -237,14 +238,16 @@ def circuit_figure(table: pd.DataFrame, path: PathArg, title: str = "") -> None:
     )
     b.set_xlabel("damping command $u$ (–)")
     b.set_ylabel("regeneration coeff. $P_0$ (mW·s²/rad²)")
-    b.set_ylim(bottom=min(0.0, float(np.nanmin(p_mean))), top=1.5 * float(np.nanmax(np.r_[1e3 * table["P0_theory"], p_mean + p_std, 1e3 * table["P0_true_mean"]])))
+    p_top = float(np.nanmax(np.r_[1e3 * table["P0_theory"], p_mean + p_std, 1e3 * table["P0_true_mean"]]))
+    b.set_ylim(bottom=min(0.0, float(np.nanmin(p_mean))), top=1.5 * p_top)
     b.legend(loc="upper left", fontsize=7)
     b.set_xlim(u.min() - 0.05 * np.ptp(u), u.max() + 0.05 * np.ptp(u))
     if title:
         fig.suptitle(title)
     _panel_letters((a, b))
     _error_bar_note(a, _hidden_error_bars(a, u, d_mean, d_std, ms), float(np.nanmax(d_std)), "mN·m·s/rad")
-    _error_bar_note(b, _hidden_error_bars(b, u, p_mean, p_std, ms), float(np.nanmax(p_std)), "mW·s²/rad²", "upper right")
+    p_hidden = _hidden_error_bars(b, u, p_mean, p_std, ms)
+    _error_bar_note(b, p_hidden, float(np.nanmax(p_std)), "mW·s²/rad²", "upper right")
     _finish(fig, path)
 
 
@@ -300,7 +303,14 @@ def pendulum_figure(traj: pd.DataFrame, summary: pd.DataFrame, path: PathArg, ta
     ae.grid(axis="x", visible=False)
     ae.set_ylabel("energy (J)")
     ae.set_ylim(0, 1.4 * float(np.nanmax(summary["E"])))
-    ae.legend(loc="upper left", ncol=2, fontsize=7, handlelength=1.8, title=r"above bars: $\eta = E_\mathrm{rege}/E$", title_fontsize=7)
+    ae.legend(
+        loc="upper left",
+        ncol=2,
+        fontsize=7,
+        handlelength=1.8,
+        title=r"above bars: $\eta = E_\mathrm{rege}/E$",
+        title_fontsize=7,
+    )
     fig.legend(*aq.get_legend_handles_labels(), loc="outside upper center", ncol=len(groups), title="case")
     _panel_letters(axes)
     _finish(fig, path)
@@ -387,7 +397,7 @@ def radar_figure(scores: pd.DataFrame, path: PathArg, title: str | None = None) 
         st = _style(CONDITION_STYLE, cond, i)
         vals = row.to_numpy(dtype=float)
         vals = np.r_[vals, vals[:1]]
-        ax.plot(closed, vals, label=str(cond), lw=1.6, ms=5, mfc="white" if i % 2 else st["color"], zorder=3 + i, **st)
+        ax.plot(closed, vals, label=str(cond), lw=1.6, ms=5, mec=st["color"], zorder=3 + i, **st)
         ax.fill(closed, vals, alpha=0.07, color=st["color"], zorder=2)
     ax.set_ylim(0, max(1.0, float(np.nanmax(scores.to_numpy(dtype=float), initial=1.0))))
     ax.set_rorigin(-0.18)  # type: ignore[attr-defined]  # a zero score is a small ring, not a point

@@ -252,6 +252,11 @@ def _run_pending(
             # the movements under way, and what finished is kept.
             interrupted = True
             control.cancel()
+        except BaseException:
+            # The progress hook failed: stop the core before the error propagates.
+            control.cancel()
+            finished.wait()
+            raise
     worker.join()
     if on_progress is not None and not interrupted:
         on_progress(control.movements_done(), total)

@@ -49,19 +49,12 @@ pub fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
         }
         return Ok(Value::Table(t));
     }
-    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() || v.hasattr("tolist")? {
-        let items: Vec<Bound<'_, PyAny>> = if v.hasattr("tolist")? {
-            v.call_method0("tolist")?.extract()?
-        } else {
-            v.extract()?
-        };
-        if let [one] = items.as_slice()
-            && !v.is_instance_of::<PyList>()
-            && !v.is_instance_of::<PyTuple>()
-        {
-            // A numpy scalar's tolist() is the scalar itself.
-            return to_toml(one, path);
-        }
+    // A numpy array or scalar: its `tolist()` is the nested lists (or the scalar) it holds.
+    if !v.is_instance_of::<PyList>() && !v.is_instance_of::<PyTuple>() && v.hasattr("tolist")? {
+        return to_toml(&v.call_method0("tolist")?, path);
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
         return items
             .iter()
             .map(|i| to_toml(i, path))

@@ -151,7 +151,9 @@ impl Status {
             }
             Status::RegularizationLimit => "Quu stayed indefinite up to the maximum regularisation",
             Status::Stopped => "stopped by the caller's callback",
-            Status::NothingToOptimise => "every control is fixed by its bounds: nothing to optimise",
+            Status::NothingToOptimise => {
+                "every control is fixed by its bounds: nothing to optimise"
+            }
         }
     }
 
