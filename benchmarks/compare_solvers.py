@@ -5,7 +5,7 @@ Run:  python benchmarks/compare_solvers.py [--repeats N] [--out FILE] [--with-ki
 
 Needs the `bench` extra (`pip install -e '.[bench]'`, i.e. casadi >= 3.6); without casadi
 the script says so and exits 2. It exits 1 if IPOPT fails on a problem (cold or warm
-start), 0 otherwise. The issue's targets are reported, never enforced:
+start), 0 otherwise. The project's goals are reported, never enforced:
 
   * regendamp's cost at most 1e-5 relative above IPOPT's, (J_regen − J_ipopt)/|J_ipopt|;
   * at most 1e-6 above the cost IPOPT reaches when started from regendamp's solution;
@@ -13,15 +13,15 @@ start), 0 otherwise. The issue's targets are reported, never enforced:
 
 Problems
 --------
-* The pendulum study (MODEL.md §3) from `PendulumConfig.load()`: the `hybrid`,
-  `dynamic` and `regenerative` cases. regendamp side: `_core.pendulum_run([cfg.study()],
+* The pendulum study (docs/MODEL.md §3) from `PendulumSetup.default()`: the `hybrid`,
+  `dynamic` and `regenerative` cases. regendamp side: `_core.pendulum_run([setup],
   [case], 1)`: one exact solve from each of the configured starts (u3 = 0.5, 0, 1; the
   best is kept), with the hybrid kink at u_r handled as a breakpoint by the solver; its
   reported J is the cost of the executed controls on the exact problem, and its time
   covers all the starts.
-* MACCEPA-VD reaching (MODEL.md §4) from `ReachConfig.load()`: from rest
+* MACCEPA-VD reaching (docs/MODEL.md §4) from `ReachSetup.default()`: from rest
   x0 = (0, 0, 0, π/6, 0, 0) to q* = π/3, π/6 and −π/4, for VSVD, FSVD and VSFD.
-  regendamp side: `regendamp.reach.plan_movements(cfg, condition, x0[None], [q*], 1)`.
+  regendamp side: `_core.reach_plan_many(setup, condition, x0[None], [q*], 1)`.
 
 regendamp runs single-threaded (`threads = 1`), one problem per call; its time is the wall
 time of that Python call (it includes the conversion of the set-up dict, a one-thread
@@ -38,7 +38,7 @@ The CasADi formulation (what a careful user would write)
   RK4 with the control held over the interval and `substeps` RK4 steps per interval
   (pendulum 4, MACCEPA 5, from the experiment files).
 * Cost J = Σ_{k<N} dt·l(X_k, U_k) + w_T (q_N − q*)², the running cost taken at the interval
-  start as in the core (MODEL.md §6); w_T = 0 in both experiment files.
+  start as in the core (docs/MODEL.md §6); w_T = 0 in both experiment files.
 * Control bounds as in the core; a fixed control component (pendulum: u1 = π/3; FSVD:
   u1 = q*, u2 = π/6; VSFD: u3 = 0.5) is eliminated (substituted as a constant) rather than
   passed as lo = hi. The w4·uᵀu term of the reaching cost still counts the fixed ones.
@@ -59,7 +59,7 @@ The CasADi formulation (what a careful user would write)
   `J_ipopt_warm_default`, and the detail lines): its first barrier iterations move the
   point, so it may leave regendamp's basin for another local minimum — on these
   non-convex problems that happens (pendulum hybrid, VSFD q* = −π/4).
-* The hybrid duty cycles (MODEL.md §1) are written exactly with `fmin`/`fmax`: the command
+* The hybrid duty cycles (docs/MODEL.md §1) are written exactly with `fmin`/`fmax`: the command
   saturated to [0, 1], ramp = fmax(u − u_r, 0), D_r = (u − ramp)/u_r, D_d = ramp/(1 − u_r),
   d = d2_bar·D_r + alpha·d3_bar·D_d, P0 = alpha·d2_bar·(D_r − D_d). When the two slopes of
   d agree (d2_bar/u_r = alpha·d3_bar/(1 − u_r), as for the pendulum: 50 = 50), d(u) is
@@ -152,7 +152,7 @@ class Problem:
 
 
 def hybrid_terms(ca: Any, u: Any, d2: float, d3: float, alpha: float, u_r: float) -> tuple[Any, Any]:
-    """d(u) and P0(u) of the hybrid module, exactly as MODEL.md §1 (u saturated to [0, 1])."""
+    """d(u) and P0(u) of the hybrid module, exactly as docs/MODEL.md §1 (u saturated to [0, 1])."""
     u = ca.fmin(ca.fmax(u, 0.0), 1.0)
     ramp = ca.fmax(u - u_r, 0.0)
     d_r = (u - ramp) / u_r
@@ -177,12 +177,21 @@ def damper_terms(ca: Any, scheme: str, u: Any, d2: float, d3: float, alpha: floa
     raise ValueError(f"unsupported scheme {scheme!r}")
 
 
-def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> list[Problem]:
-    from regendamp import _core
-    from regendamp.pendulum import PendulumConfig
+def _fields(setup: Any) -> Any:
+    """A set-up's fields as attributes (`cfg.plant.m`), from its dict."""
+    from types import SimpleNamespace
 
-    cfg = PendulumConfig.load()
-    study = cfg.study()
+    def ns(v: Any) -> Any:
+        return SimpleNamespace(**{k: ns(x) for k, x in v.items()}) if isinstance(v, dict) else v
+
+    return ns(setup.to_dict())
+
+
+def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> list[Problem]:
+    from regendamp import PendulumSetup, _core
+
+    study = PendulumSetup.default()
+    cfg = _fields(study)
     pl, dm, task, w = cfg.plant, cfg.damper, cfg.task, cfg.weights
     u_r = dm.d2_bar / dm.d3_bar if dm.u_r == "linear" else float(dm.u_r)
     n = round(task.tf / task.dt)
@@ -252,12 +261,13 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
 
 
 def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, ...]) -> list[Problem]:
-    from regendamp.reach import ReachConfig, plan_movements
+    from regendamp import ReachSetup, _core, damping
 
-    cfg = ReachConfig.load()
+    setup = ReachSetup.default()
+    cfg = _fields(setup)
     p, task, w, b = cfg.plant, cfg.task, cfg.weights, cfg.bounds
-    circ = cfg.damper.circuit
-    d2, d3, alpha = circ.d2_bar, circ.d1_bar, circ.alpha
+    module = damping(setup, [0.5])
+    d2, d3, alpha = module["d2_bar"], module["d3_bar"], module["alpha"]
     u_r = d2 / d3 if cfg.damper.u_r == "linear" else float(cfg.damper.u_r)
     scheme = cfg.damper.scheme
     x0 = np.array([0.0, 0.0, 0.0, math.pi / 6, 0.0, 0.0])
@@ -308,7 +318,7 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
                 return w.terminal * (x[0] - qs) ** 2
 
             def regen(cond: str = cond, qs: float = qs) -> dict[str, Any]:
-                return plan_movements(cfg, cond, x0[None, :], [qs], 1)[0]
+                return _core.reach_plan_many(setup, cond, x0[None, :], np.array([qs]), 1)[0]
 
             out.append(
                 Problem(

@@ -13,23 +13,21 @@ import time
 from pathlib import Path
 
 import regendamp
-from regendamp import reach
+from regendamp import reaching
 
 
 def one_run(jobs: int, trials: int, per_trial: int) -> tuple[float, float, int]:
-    cfg = reach.ReachConfig.load().with_targets(trials=trials, per_trial=per_trial)
+    """What `regendamp reach` does, timed: draw, run every condition, write the files."""
+    setup = reaching.with_targets(regendamp.ReachSetup.default(), trials=trials, per_trial=per_trial)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t0 = time.perf_counter()
-        targets = reach.draw_targets(cfg)
-        reach.write_targets(targets, out, cfg)
-        core = 0.0
-        iterations = 0
-        for cond in reach.CONDITIONS:
-            res = reach.run_condition(cfg, cond, targets, out, jobs=jobs)
-            core += res.core_seconds
-            iterations += int(res.movements["iterations"].sum())
-        return time.perf_counter() - t0, core, iterations
+        targets = reaching.draw_targets(setup)
+        _, results = reaching.run_into(out, setup, "all", targets, jobs=jobs)
+        wall = time.perf_counter() - t0
+        core = sum(r.core_seconds for r in results.values())
+        iterations = sum(int(r.movements["iterations"].sum()) for r in results.values())
+        return wall, core, iterations
 
 
 def main() -> None:

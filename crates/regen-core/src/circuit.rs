@@ -1,4 +1,4 @@
-//! The simulated circuit-test rig (MODEL.md §2, paper §III-D, Fig. `circuit_exp_result`).
+//! The simulated circuit-test rig (docs/MODEL.md §2, paper §III-D, Fig. `circuit_exp_result`).
 //!
 //! Two identical DC motors (`k_t`, `R_m`, gearheads `n_d`) are coupled 1:1 at their gearhead
 //! outputs. The driver is held at `V_bb`; the damper is wired to the hybrid damping module,
@@ -97,7 +97,7 @@ const W: usize = 2;
 /// | `rotor_inertia` | 4 g·cm² = 4e-7 kg·m² | **assumed**, typical A-max 22 rotor inertia (~4 g·cm²) |
 /// | `gear_inertia` | 0 | **assumed**: gearhead and coupling inertia neglected |
 /// | `friction` | 1e-4 Nms/rad at the output shaft | **assumed**, a few % of the damper's range (`d2_bar = 3.9e-3`) |
-/// | `pwm_hz` | 490 Hz | Arduino Mega 2560 default PWM frequency (MODEL.md §2) |
+/// | `pwm_hz` | 490 Hz | Arduino Mega 2560 default PWM frequency (docs/MODEL.md §2) |
 /// | `switch_over` | `u_r = 0.5` | paper (eq. D1D2) |
 /// | `diode_drop` | 1.0 V | **assumed**, IRF520 body-diode forward voltage (datasheet max 2.5 V) |
 /// | `blocking_voltage` | 100 V | **assumed**: IRF520 `V_(BR)DSS` = 100 V, the voltage the off MOSFET of a back-to-back pair holds before it conducts |

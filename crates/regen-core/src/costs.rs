@@ -7,7 +7,7 @@ use crate::ilqr::{RunningExpansion, TerminalExpansion};
 use crate::models::maccepa::{Maccepa, State};
 use crate::ocp::StageCost;
 
-/// Pendulum reaching (MODEL.md §3):
+/// Pendulum reaching (docs/MODEL.md §3):
 /// `l = w1 (q − q*)² + w2 (u1 − q*)² + w3 u2² − w4 P_rege(u3, q̇)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PendulumCost {
@@ -88,7 +88,7 @@ impl StageCost<2, 3> for PendulumCost {
     }
 }
 
-/// Consecutive reaching with MACCEPA-VD (MODEL.md §4, eq. j-consecutive-reaching):
+/// Consecutive reaching with MACCEPA-VD (docs/MODEL.md §4, eq. j-consecutive-reaching):
 /// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReachCost {

@@ -1,4 +1,4 @@
-//! The damping module (MODEL.md §1): a DC motor braked through a switched circuit.
+//! The damping module (docs/MODEL.md §1): a DC motor braked through a switched circuit.
 //!
 //! Four schemes share one interface: for a command `u ∈ [0, 1]` the module yields the
 //! damping coefficient `d(u)` and the regeneration coefficient `P0(u)`, so that the

@@ -1,7 +1,7 @@
 //! Classical RK4 over one control interval with the control held (zero-order hold),
 //! `substeps` RK4 steps per interval, exact discrete Jacobians by the chain rule through
 //! every stage, and energies integrated as quadrature states inside the same stages
-//! (MODEL.md §6: a rectangle rule on the control grid misplaces the servo transients).
+//! (docs/MODEL.md §6: a rectangle rule on the control grid misplaces the servo transients).
 //!
 //! One stage loop, [`Rk4::integrate`], serves every variant: the plain step, the step with
 //! energies and the forward-mode linearisation integrate different [`Rk4State`]s. This

@@ -1,4 +1,4 @@
-//! Movement metrics of the reaching experiment (MODEL.md §5), computed from an executed
+//! Movement metrics of the reaching experiment (docs/MODEL.md §5), computed from an executed
 //! trajectory sampled on the control grid.
 
 /// Settling time: the first sample time from which on both `|q̇| < ε1` and `|q̈| < ε2`

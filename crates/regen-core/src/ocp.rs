@@ -1,6 +1,6 @@
 //! Optimal control problems: a model discretised by RK4, a stage cost and box bounds,
 //! assembled into an [`ilqr::Problem`](crate::ilqr::Problem); and the smoothing homotopy
-//! that carries a solution across the hybrid damper's kink at `u_r` (MODEL.md §3).
+//! that carries a solution across the hybrid damper's kink at `u_r` (docs/MODEL.md §3).
 
 use nalgebra::{SMatrix, SVector};
 

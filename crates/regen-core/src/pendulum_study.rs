@@ -1,4 +1,4 @@
-//! The pendulum study (MODEL.md §3, paper §IV): reaching `q*` with an ideal VIA under
+//! The pendulum study (docs/MODEL.md §3, paper §IV): reaching `q*` with an ideal VIA under
 //! five damping cases, each planned by iLQR and executed open loop.
 
 use nalgebra::{Vector2, Vector3};

@@ -1,4 +1,4 @@
-//! The consecutive-reaching experiment (MODEL.md §5, paper §V): MACCEPA-VD reaches a
+//! The consecutive-reaching experiment (docs/MODEL.md §5, paper §V): MACCEPA-VD reaches a
 //! sequence of targets; each movement is planned by iLQR from where the previous one
 //! ended and executed open loop on the plant.
 

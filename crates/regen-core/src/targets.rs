@@ -1,4 +1,4 @@
-//! Reaching targets of the consecutive-reaching experiment (MODEL.md §5).
+//! Reaching targets of the consecutive-reaching experiment (docs/MODEL.md §5).
 //!
 //! Each trial draws from its own ChaCha8 stream (seed, stream = trial index), so a
 //! trial's targets do not depend on how many trials are drawn or on thread count.

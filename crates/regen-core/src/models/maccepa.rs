@@ -1,4 +1,4 @@
-//! MACCEPA with variable damping (MODEL.md §4, paper §V).
+//! MACCEPA with variable damping (docs/MODEL.md §4, paper §V).
 //!
 //! State `x = (q, q̇, θ1, θ2, θ̇1, θ̇2)`, control `u = (u1, u2, u3)`: equilibrium servo,
 //! pretension servo and damping command. The servos are critically damped second-order

@@ -1,4 +1,4 @@
-//! Pendulum driven by an ideal VIA (MODEL.md §3):
+//! Pendulum driven by an ideal VIA (docs/MODEL.md §3):
 //! `m l² q̈ + b q̇ = k(u2)·(u1 − q) − d(u3)·q̇`, `k(u2) = k_max·u2`.
 //! State `(q, q̇)`, control `(u1, u2, u3)`: equilibrium, stiffness and damping commands.
 
