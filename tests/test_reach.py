@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import reaching
+from regendamp import reaching, worker
 from regendamp.cli import app
 from regendamp.errors import Cancelled
 
@@ -90,7 +90,7 @@ def test_identical_results_for_one_and_two_jobs(tmp_path):
 
 
 def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
-    monkeypatch.setattr(reaching, "POLL_SECONDS", 0.001)
+    monkeypatch.setattr(worker, "POLL_SECONDS", 0.001)
     setup = reaching.with_targets(SETUP, trials=5, per_trial=4)
     targets = reaching.draw_targets(setup)
     out = tmp_path / "run"
@@ -120,7 +120,7 @@ def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
 
 
 def test_resume_in_memory_and_interrupt_without_cache(tmp_path, monkeypatch):
-    monkeypatch.setattr(reaching, "POLL_SECONDS", 0.001)
+    monkeypatch.setattr(worker, "POLL_SECONDS", 0.001)
     setup = reaching.with_targets(SETUP, trials=4, per_trial=3)
     targets = reaching.draw_targets(setup)
 

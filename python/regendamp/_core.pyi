@@ -98,11 +98,13 @@ def simulate(
 def draw_targets(setup: ReachSetup) -> _F64:
     """Targets `(trials, per_trial)`, one seeded stream per trial."""
 
-def circuit_test(setup: CircuitSetup) -> dict[str, Any]:
+def circuit_test(setup: CircuitSetup, control: RunControl | None = None) -> dict[str, Any]:
     """Theory per command (`u`, `d_r`, `d_d`, `d_theory`, `p0_theory`) and readings
     `(n, reps)`: `d_hat`, `p0_hat`, `p0_true`, `omega`, `omega_hat`, `i1`, `i2`, `i_r`."""
 
-def pendulum_run(setups: list[PendulumSetup], cases: list[str], threads: int = 0) -> list[dict[str, Any]]:
+def pendulum_run(
+    setups: list[PendulumSetup], cases: list[str], threads: int = 0, control: RunControl | None = None
+) -> list[dict[str, Any]]:
     """One result per (set-up, case): scalars (`J`, `E`, `E_rege`, `eta`, …, `status`) and
     arrays (`states`, `controls`, `energies`, `stiffness`, `damping`, `p_rege`, `qddot`)."""
 

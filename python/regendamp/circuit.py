@@ -11,7 +11,9 @@ import pandas as pd
 
 from . import _core, columns
 from ._core import CircuitSetup
-from .results import metadata, now, transaction
+from .errors import Cancelled
+from .results import metadata, now, stale_report, transaction
+from .worker import run_in_worker
 
 COLUMNS = [
     "u",
@@ -46,19 +48,20 @@ class CircuitResult:
         """`circuit_test.csv`, `circuit_test.png` and `circuit_test.json`, all or none;
         the figure also in the other `formats` (pdf, svg)."""
         from . import plots
-        from .results import prepare_output_dir
+        from .results import writing_into
 
-        out = prepare_output_dir(Path(out))
-        rig, reps = self.setup["rig"], self.setup["sweep.reps"]
-        title = f"simulated rig: {rig['pwm_hz']:g} Hz PWM, L = {rig['inductance'] * 1e3:g} mH, {reps} reps"
-        with transaction(out) as tx:
-            tx.csv(self.table, "circuit_test.csv")
-            plots.circuit_figure(self.table, {f: tx.path(f"circuit_test.{f}") for f in formats}, title)
-            params = {"setup": self.setup.to_dict(), "settings_key": self.settings_key}
-            meta = metadata(command, params, self.setup["sweep.seed"], self.started)
-            meta["units"] = {"circuit_test.csv": columns.units("circuit_test.csv")}
-            tx.json(meta, "circuit_test.json")
-        return [out / n for n in ("circuit_test.csv", *(f"circuit_test.{f}" for f in formats), "circuit_test.json")]
+        with writing_into(Path(out)) as out:
+            rig, reps = self.setup["rig"], self.setup["sweep.reps"]
+            title = f"simulated rig: {rig['pwm_hz']:g} Hz PWM, L = {rig['inductance'] * 1e3:g} mH, {reps} reps"
+            with transaction(out) as tx:
+                tx.remove(*stale_report(out, "circuit_test", self.settings_key))
+                tx.csv(self.table, "circuit_test.csv")
+                plots.circuit_figure(self.table, {f: tx.path(f"circuit_test.{f}") for f in formats}, title)
+                params = {"setup": self.setup.to_dict(), "settings_key": self.settings_key}
+                meta = metadata(command, params, self.setup["sweep.seed"], self.started)
+                meta["units"] = {"circuit_test.csv": columns.units("circuit_test.csv")}
+                tx.json(meta, "circuit_test.json")
+            return [out / n for n in ("circuit_test.csv", *(f"circuit_test.{f}" for f in formats), "circuit_test.json")]
 
 
 def settings_key(setup: CircuitSetup) -> str:
@@ -80,7 +83,9 @@ def circuit_test(setup: CircuitSetup, *, reps: int | None = None, seed: int | No
     changes = {k: v for k, v in (("sweep.reps", reps), ("sweep.seed", seed)) if v is not None}
     if changes:
         setup = setup.replace(changes)
-    raw = _core.circuit_test(setup)
+    raw, interrupted = run_in_worker("circuit-test", lambda c: _core.circuit_test(setup, c), len(setup["sweep.u"]))
+    if interrupted or raw is None:
+        raise Cancelled("circuit test: interrupted before it finished; nothing was written")
     reps_ = setup["sweep.reps"]
     ddof = 1 if reps_ > 1 else 0
     table = pd.DataFrame(

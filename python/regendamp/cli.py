@@ -127,7 +127,9 @@ ConfigOption = Annotated[
     Path | None,
     typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),
 ]
-JobsOption = Annotated[int, typer.Option("--jobs", "-j", min=0, help="Worker threads (0 = all cores).")]
+JobsOption = Annotated[
+    int, typer.Option("--jobs", "-j", min=0, max=256, help="Worker threads (0 = all cores; at most 256).")
+]
 
 
 def _progress(description: str) -> Progress:
@@ -172,7 +174,7 @@ def circuit_test(
     Writes circuit_test.csv, circuit_test.png and circuit_test.json.
     """
     from . import circuit_test
-    from .results import prepare_output_dir
+    from .results import writing_into
 
     setup = _load(
         CircuitSetup,
@@ -185,8 +187,9 @@ def circuit_test(
             "rig.noise_rel": noise_rel,
         },
     )
-    out = prepare_output_dir(out)
-    for p in circuit_test(setup).save(out):
+    with writing_into(out) as folder:
+        paths = circuit_test(setup).save(folder)
+    for p in paths:
         typer.echo(p)
 
 
@@ -212,12 +215,13 @@ def pendulum(
     --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png).
     """
     from . import pendulum as run_pendulum
-    from .results import prepare_output_dir
+    from .results import writing_into
 
     setup = _load(PendulumSetup, config, {"task.tf": tf, "weights.w4": w4})
-    out = prepare_output_dir(out)
-    res = run_pendulum(setup, sweep=sweep_w4, jobs=jobs)
-    for p in res.save(out):
+    with writing_into(out) as folder:
+        res = run_pendulum(setup, sweep=sweep_w4, jobs=jobs)
+        paths = res.save(folder)
+    for p in paths:
         typer.echo(p)
     bad = res.table[~res.table["status"].isin(SUCCESS)]
     if len(bad):
@@ -250,6 +254,9 @@ def reach(
     jobs: JobsOption = 0,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace reach results of other settings in --out (else refused).")
+    ] = False,
 ) -> None:
     """Consecutive reaching with MACCEPA-VD under FSFD, FSVD, VSFD and VSVD (paper §V).
 
@@ -257,7 +264,7 @@ def reach(
     reach_C_traj.parquet and reach_C.json. Ctrl-C stops cleanly; rerun to resume.
     """
     from . import reaching as rc
-    from .results import prepare_output_dir
+    from .results import writing_into
 
     if targets_file is not None and any(v is not None for v in (trials, targets, seed, s_min)):
         raise typer.BadParameter("--trials, --targets, --seed and --s-min draw targets; --targets-file replays them")
@@ -276,16 +283,15 @@ def reach(
         table, source = rc.read_targets(targets_file, setup), str(targets_file)
     else:
         table, source = rc.draw_targets(setup), "drawn"
-    out = prepare_output_dir(out)
     conditions = rc.conditions(condition.value)
-    with _progress("reach") as bar:
+    with writing_into(out) as folder, _progress("reach") as bar:
         tasks = {c: bar.add_task(f"reach {c}", total=table.shape[0], start=False) for c in conditions}
 
         def hook(cond: str, done: int, total: int) -> None:
             bar.start_task(tasks[cond])
             bar.update(tasks[cond], completed=done, total=total)
 
-        paths, results = rc.run_into(out, setup, conditions, table, source, jobs, hook)
+        paths, results = rc.run_into(folder, setup, conditions, table, source, jobs, hook, force=force)
     for p in paths:
         typer.echo(p)
     for cond, r in results.items():
@@ -346,23 +352,23 @@ def report(
     pendulum, reach ×4), then write report.md."""
     from . import report as rep
     from .reaching import with_targets
-    from .results import prepare_output_dir
+    from .results import writing_into
 
     rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
     rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
     formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
-    out = prepare_output_dir(out)
-    path = rep.build(
-        out,
-        reach_setup=rs,
-        pendulum_setup=ps,
-        circuit_setup=cs,
-        jobs=jobs,
-        force=force,
-        progress=_progress,
-        log=lambda m: note.print(m, markup=False),
-        formats=formats,
-    )
+    with writing_into(out) as folder:
+        path = rep.build(
+            folder,
+            reach_setup=rs,
+            pendulum_setup=ps,
+            circuit_setup=cs,
+            jobs=jobs,
+            force=force,
+            progress=_progress,
+            log=lambda m: note.print(m, markup=False),
+            formats=formats,
+        )
     typer.echo(path)
 
 

@@ -12,7 +12,9 @@ import pandas as pd
 
 from . import _core, columns
 from ._core import PendulumSetup
-from .results import metadata, now, transaction
+from .errors import Cancelled
+from .results import metadata, now, stale_report, transaction
+from .worker import run_in_worker
 
 #: The five cases, in the core's order.
 CASES: tuple[str, ...] = tuple(_core.PENDULUM_CASES)
@@ -53,29 +55,32 @@ class PendulumResult:
         sweep's `pendulum_sweep.csv` / `.png`), all or none; figures also in the other
         `formats` (pdf, svg)."""
         from . import plots
-        from .results import prepare_output_dir
+        from .results import writing_into
 
-        out = prepare_output_dir(Path(out))
-        names = ["pendulum.csv", "pendulum_traj.csv", "pendulum.png", "pendulum.json"]
-        with transaction(out) as tx:
-            tx.csv(self.table, "pendulum.csv")
-            tx.csv(self.trajectories, "pendulum_traj.csv")
-            plots.pendulum_figure(
-                self.trajectories, self.table, {f: tx.path(f"pendulum.{f}") for f in formats}, self.setup["task.target"]
-            )
-            names += [f"pendulum.{f}" for f in formats if f != "png"]
-            meta = metadata(command, {"setup": self.setup.to_dict(), "settings_key": self.settings_key}, None, self.started)
-            meta["swept"] = self.sweep is not None
-            tables = ["pendulum.csv", "pendulum_traj.csv"] + (["pendulum_sweep.csv"] if self.sweep is not None else [])
-            meta["units"] = {f: columns.units(f) for f in tables}
-            meta["cost_histories"] = {r["case"]: r["cost_history"] for r in self.raw}
-            meta["projected_gradient"] = {r["case"]: r["projected_gradient"] for r in self.raw}
-            tx.json(meta, "pendulum.json")
-            if self.sweep is not None:
-                tx.csv(self.sweep, "pendulum_sweep.csv")
-                plots.sweep_figure(self.sweep, {f: tx.path(f"pendulum_sweep.{f}") for f in formats}, PAPER_ETA_HYBRID)
-                names += ["pendulum_sweep.csv", *(f"pendulum_sweep.{f}" for f in formats)]
-        return [out / n for n in names]
+        with writing_into(Path(out)) as out:
+            names = ["pendulum.csv", "pendulum_traj.csv", "pendulum.png", "pendulum.json"]
+            with transaction(out) as tx:
+                tx.remove(*stale_report(out, "pendulum", self.settings_key))
+                if self.sweep is None:  # a sweep of earlier settings must not stay beside these
+                    tx.remove(*(p.name for p in out.glob("pendulum_sweep.*")))
+                tx.csv(self.table, "pendulum.csv")
+                tx.csv(self.trajectories, "pendulum_traj.csv")
+                plots.pendulum_figure(
+                    self.trajectories, self.table, {f: tx.path(f"pendulum.{f}") for f in formats}, self.setup["task.target"]
+                )
+                names += [f"pendulum.{f}" for f in formats if f != "png"]
+                meta = metadata(command, {"setup": self.setup.to_dict(), "settings_key": self.settings_key}, None, self.started)
+                meta["swept"] = self.sweep is not None
+                tables = ["pendulum.csv", "pendulum_traj.csv"] + (["pendulum_sweep.csv"] if self.sweep is not None else [])
+                meta["units"] = {f: columns.units(f) for f in tables}
+                meta["cost_histories"] = {r["case"]: r["cost_history"] for r in self.raw}
+                meta["projected_gradient"] = {r["case"]: r["projected_gradient"] for r in self.raw}
+                tx.json(meta, "pendulum.json")
+                if self.sweep is not None:
+                    tx.csv(self.sweep, "pendulum_sweep.csv")
+                    plots.sweep_figure(self.sweep, {f: tx.path(f"pendulum_sweep.{f}") for f in formats}, PAPER_ETA_HYBRID)
+                    names += ["pendulum_sweep.csv", *(f"pendulum_sweep.{f}" for f in formats)]
+            return [out / n for n in names]
 
     @property
     def settings_key(self) -> str:
@@ -102,7 +107,7 @@ def pendulum(setup: PendulumSetup, *, cases: tuple[str, ...] = CASES, sweep: boo
         Worker threads (0 = all cores); results do not depend on it.
     """
     started = now()
-    raw = _core.pendulum_run([setup] * len(cases), list(cases), jobs)
+    raw = _run([setup] * len(cases), list(cases), jobs, "pendulum")
     rows, traj = [], []
     dt = setup["task.dt"]
     for r in raw:
@@ -130,11 +135,19 @@ def pendulum(setup: PendulumSetup, *, cases: tuple[str, ...] = CASES, sweep: boo
     return PendulumResult(setup, table, pd.concat(traj, ignore_index=True), raw, swept, started)
 
 
+def _run(setups: list[PendulumSetup], cases: list[str], jobs: int, what: str) -> list[dict[str, Any]]:
+    """The core's pendulum runs, interruptible by Ctrl-C (then `Cancelled`, nothing kept)."""
+    raw, interrupted = run_in_worker("pendulum", lambda c: _core.pendulum_run(setups, cases, jobs, c), len(cases))
+    if interrupted or raw is None:
+        raise Cancelled(f"{what}: interrupted before it finished; nothing was written")
+    return raw
+
+
 def sweep_eta(setup: PendulumSetup, jobs: int = 0) -> pd.DataFrame:
     """η, E, E_rege and J of the hybrid case over `sweep.w4 × sweep.tf` (one parallel call)."""
     grid = [(w4, tf) for tf in setup["sweep.tf"] for w4 in setup["sweep.w4"]]
     setups = [setup.replace({"weights.w4": w4, "task.tf": tf}) for (w4, tf) in grid]
-    raw = _core.pendulum_run(setups, ["hybrid"] * len(grid), jobs)
+    raw = _run(setups, ["hybrid"] * len(grid), jobs, "the w4 × t_f sweep")
     return pd.DataFrame(
         [{"w4": w4, "tf": tf, **{k: r[k] for k in SWEEP_COLUMNS[2:]}} for (w4, tf), r in zip(grid, raw, strict=True)],
         columns=SWEEP_COLUMNS,

@@ -10,8 +10,8 @@ same settings resumes from them.
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -24,7 +24,8 @@ import pandas as pd
 from . import _core, columns
 from ._core import ReachSetup
 from .errors import Cancelled, InvalidInput
-from .results import atomic_path, metadata, now, transaction
+from .results import atomic_path, deferred_interrupts, metadata, now, stale_report, transaction
+from .worker import run_in_worker
 
 #: The four conditions (paper §V-C), in the core's order.
 CONDITIONS: tuple[str, ...] = tuple(_core.CONDITIONS)
@@ -172,6 +173,68 @@ def output_files(out: Path, condition: str) -> dict[str, Path]:
     }
 
 
+def run_key(setup: ReachSetup, targets: np.ndarray) -> str:
+    """What every file of one reach run shares: the set-up, the targets, the core's version.
+    A results folder holds the files of one run key at a time."""
+    digest = hashlib.sha256(np.ascontiguousarray(targets, dtype=float).tobytes()).hexdigest()
+    return setup.settings_key(f"run|{targets.shape}|{digest}|{_core.__version__}")
+
+
+def reach_files(out: Path) -> list[Path]:
+    """Every reach result file in `out` (targets and all conditions')."""
+    out = Path(out)
+    names = ["targets.csv", "targets.json"] + [p.name for c in CONDITIONS for p in output_files(out, c).values()]
+    return [out / n for n in names if (out / n).exists()]
+
+
+def foreign_reach_files(out: Path, key: str) -> list[Path]:
+    """The reach files in `out` that belong to another run than `key` (or to none known).
+    If any does, every reach file is foreign to a run of `key`."""
+    manifests = [p for p in reach_files(out) if p.suffix == ".json"]
+    tables = [p for p in reach_files(out) if p.suffix != ".json"]
+    mine = all(_manifest_run_key(m) == key for m in manifests)
+    # A table without its manifest cannot be vouched for.
+    orphan = any(not p.with_name(_manifest_name(p)).exists() for p in tables)
+    return [] if mine and not orphan else reach_files(out)
+
+
+def _manifest_name(table: Path) -> str:
+    if table.name.startswith("targets"):
+        return "targets.json"
+    return f"reach_{table.name.split('_')[1]}.json"
+
+
+def _manifest_run_key(path: Path) -> str | None:
+    try:
+        key = json.loads(path.read_text())["parameters"]["run_key"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return key if isinstance(key, str) else None
+
+
+def clear_reach_files(out: Path) -> None:
+    """Remove every reach result file and the resume cache (replacing another run)."""
+    with deferred_interrupts():
+        for p in reach_files(out):
+            p.unlink(missing_ok=True)
+        shutil.rmtree(Path(out) / CACHE_DIR, ignore_errors=True)
+
+
+def _claim(out: Path, key: str, force: bool) -> None:
+    """Make `out` a folder of run `key`: refuse another run's reach files, or (force)
+    remove them all first."""
+    foreign = foreign_reach_files(out, key)
+    if not foreign:
+        return
+    if not force:
+        names = ", ".join(p.name for p in foreign[:3]) + (" …" if len(foreign) > 3 else "")
+        raise InvalidInput(
+            f"{out} holds reach results of other settings or targets ({names}); "
+            "rerun with --force to replace them all, or use another --out"
+        )
+    clear_reach_files(out)
+
+
 def settings_key(setup: ReachSetup, condition: str, targets: np.ndarray) -> str:
     """A digest of everything that determines a condition's results: the set-up, the
     condition, the targets and the core's version."""
@@ -215,54 +278,20 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
 # ------------------------------------------------------------------ running
 
 ProgressHook = Callable[[int, int], None]
-#: How often the progress hook is polled while the core works, s.
-POLL_SECONDS = 0.1
 
 
 def _run_pending(
     setup: ReachSetup, condition: str, targets: np.ndarray, jobs: int, on_progress: ProgressHook | None
 ) -> tuple[list[dict[str, Any] | None], bool]:
-    """Run trials in a worker thread (the core releases the GIL); poll progress; on Ctrl-C
-    ask the core to stop after the current movements and return what finished."""
-    control = _core.RunControl()
-    box: dict[str, Any] = {}
-    finished = threading.Event()
-
-    def work() -> None:
-        try:
-            box["result"] = _core.reach_run(setup, condition, targets, jobs, control)
-        except BaseException as exc:
-            box["error"] = exc
-        finally:
-            finished.set()
-
-    # Wait on an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread
-    # reported as not alive while it still runs (CPython gh-90882).
-    worker = threading.Thread(target=work, name=f"reach-{condition}", daemon=True)
-    worker.start()
-    total = targets.size
-    interrupted = False
-    while not finished.is_set():
-        try:
-            finished.wait(timeout=POLL_SECONDS)
-            if on_progress is not None and not interrupted:
-                on_progress(control.movements_done(), total)
-        except KeyboardInterrupt:
-            # A second Ctrl-C lands here too and changes nothing: the core stops after
-            # the movements under way, and what finished is kept.
-            interrupted = True
-            control.cancel()
-        except BaseException:
-            # The progress hook failed: stop the core before the error propagates.
-            control.cancel()
-            finished.wait()
-            raise
-    worker.join()
-    if on_progress is not None and not interrupted:
-        on_progress(control.movements_done(), total)
-    if "error" in box:
-        raise box["error"]
-    return box["result"], interrupted
+    """Run trials in the core from a worker thread; on Ctrl-C the core stops after the
+    movements under way, and the trials that finished are returned (the rest None)."""
+    result, interrupted = run_in_worker(
+        f"reach-{condition}",
+        lambda control: _core.reach_run(setup, condition, targets, jobs, control),
+        targets.size,
+        on_progress,
+    )
+    return result if result is not None else [None] * targets.shape[0], interrupted
 
 
 @dataclass
@@ -274,6 +303,7 @@ class ConditionResult:
     trials: pd.DataFrame
     trajectories: pd.DataFrame
     settings_key: str
+    run_key: str = ""
     started: Any = None
     core_seconds: float = 0.0
     resumed_trials: int = 0
@@ -282,7 +312,13 @@ class ConditionResult:
     def manifest(self, setup: ReachSetup, command: str) -> dict[str, Any]:
         meta = metadata(
             command,
-            {"condition": self.condition, "setup": setup.to_dict(), "jobs": self.jobs, "settings_key": self.settings_key},
+            {
+                "condition": self.condition,
+                "setup": setup.to_dict(),
+                "jobs": self.jobs,
+                "settings_key": self.settings_key,
+                "run_key": self.run_key,
+            },
             setup["targets.seed"],
             self.started or now(),
         )
@@ -366,7 +402,7 @@ def run_condition(
     moves = _concat([frames[i][0] for i in order], MOVEMENT_COLUMNS)
     traj = _concat([frames[i][1] for i in order], TRAJ_COLUMNS)
     return ConditionResult(
-        condition, moves, summarise_trials(moves), traj, key, started, core_seconds, len(done), jobs
+        condition, moves, summarise_trials(moves), traj, key, run_key(setup, arr), started, core_seconds, len(done), jobs
     )
 
 
@@ -405,15 +441,17 @@ class ReachResult:
     def trajectories(self) -> pd.DataFrame:
         return self._table("trajectories")
 
-    def save(self, out: Path | str, command: str = "reach") -> list[Path]:
+    def save(self, out: Path | str, command: str = "reach", force: bool = False) -> list[Path]:
         """Write `targets.csv`, `targets.json` and, per condition, its movements, trials,
-        trajectories and manifest: exactly what `regendamp reach` writes."""
-        from .results import prepare_output_dir
+        trajectories and manifest: exactly what `regendamp reach` writes. A folder that
+        holds reach results of another run is refused, or with `force` cleared first."""
+        from .results import writing_into
 
-        out = prepare_output_dir(Path(out))
-        paths = [write_targets(self.targets, out, self.setup, self.targets_source, self.started)]
-        for cond, r in self.by_condition.items():
-            paths += write_condition(r, self.setup, out, command)
+        with writing_into(Path(out)) as folder:
+            _claim(folder, run_key(self.setup, targets_array(self.targets)), force)
+            paths = [write_targets(self.targets, folder, self.setup, self.targets_source, self.started)]
+            for r in self.by_condition.values():
+                paths += write_condition(r, self.setup, folder, command)
         return paths
 
 
@@ -421,11 +459,21 @@ def write_condition(r: ConditionResult, setup: ReachSetup, out: Path, command: s
     """A condition's four files, all or none."""
     files = output_files(out, r.condition)
     with transaction(out) as tx:
+        tx.remove(*stale_report(out, "reach", _report_key(out, setup, r)))
         tx.csv(r.movements, files["movements"].name)
         tx.csv(r.trials, files["trials"].name)
         r.trajectories.to_parquet(tx.path(files["traj"].name), index=False, compression="zstd")
         tx.json(r.manifest(setup, command), files["meta"].name)
     return list(files.values())
+
+
+def _report_key(out: Path, setup: ReachSetup, r: ConditionResult) -> Any:
+    """The reach settings keys a report over this folder would record, after `r`."""
+    try:
+        recorded = json.loads((Path(out) / "report.json").read_text())["settings_keys"]["reach"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return {**recorded, r.condition: r.settings_key} if isinstance(recorded, dict) else None
 
 
 def write_targets(
@@ -434,7 +482,7 @@ def write_targets(
     """`targets.csv` and `targets.json` (seed and sampler settings, or the replayed file)."""
     with transaction(out) as tx:
         tx.csv(targets, "targets.csv")
-        params: dict[str, Any] = {"source": source}
+        params: dict[str, Any] = {"source": source, "run_key": run_key(setup, targets_array(targets))}
         if source == "drawn":
             params["targets"] = setup.to_dict()["targets"]
         meta = metadata("targets", params, setup["targets.seed"] if source == "drawn" else None, started or now())
@@ -517,9 +565,14 @@ def run_into(
     jobs: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
     command: str = "reach",
+    force: bool = False,
 ) -> tuple[list[Path], dict[str, ConditionResult]]:
     """What `regendamp reach` does: write the targets, then run each condition (resuming
-    from `out/.reach-cache`) and write its files as soon as it is done."""
+    from `out/.reach-cache`) and write its files as soon as it is done.
+
+    A folder holds one run's reach files: if it holds another run's (other settings or
+    targets), this refuses, or with `force` removes them all first."""
+    _claim(out, run_key(setup, targets_array(table)), force)
     cache = Path(out) / CACHE_DIR
     paths = [write_targets(table, out, setup, source)]
     results: dict[str, ConditionResult] = {}

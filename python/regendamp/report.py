@@ -26,7 +26,7 @@ from . import pendulum_study as pendulum
 from . import reaching as reach
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .errors import ConfigError
-from .results import metadata, now, transaction
+from .results import metadata, now, output_lock, transaction
 
 PAPER_TABLE1 = pd.DataFrame(
     {
@@ -128,8 +128,11 @@ def ensure_reach(
     """The set-up's targets, and every condition's result files, rerunning those that are
     missing, damaged or made with other settings."""
     targets = reach.draw_targets(setup)
-    reach.write_targets(targets, out, setup, "drawn")
     arr = reach.targets_array(targets)
+    if reach.foreign_reach_files(out, reach.run_key(setup, arr)):
+        log("the reach results here were made with other settings: replacing them all …")
+        reach.clear_reach_files(out)
+    reach.write_targets(targets, out, setup, "drawn")
     cache = out / reach.CACHE_DIR
     for cond in reach.CONDITIONS:
         files = reach.output_files(out, cond)
@@ -415,6 +418,21 @@ def build(
     """Run into `out` whatever is missing, damaged or made with other settings, then
     write `report.md` with its tables and figures. Set-ups default to the packaged ones;
     `formats` are the figures' file formats (png, pdf, svg)."""
+    with output_lock(out):
+        return _build(out, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, log, formats)
+
+
+def _build(
+    out: Path,
+    reach_setup: ReachSetup | None,
+    pendulum_setup: PendulumSetup | None,
+    circuit_setup: CircuitSetup | None,
+    jobs: int,
+    force: bool,
+    progress: Callable[[str], Any] | None,
+    log: Log,
+    formats: tuple[str, ...],
+) -> Path:
     started = now()
     rs = reach_setup or ReachSetup.default()
     ps = pendulum_setup or PendulumSetup.default()

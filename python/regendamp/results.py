@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import fcntl
 import json
 import os
 import platform
+import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -70,6 +73,12 @@ class Transaction:
     def __init__(self, out: Path) -> None:
         self.out = Path(out)
         self._pending: list[tuple[Path, Path]] = []
+        self._removals: list[Path] = []
+
+    def remove(self, *names: str) -> None:
+        """Delete these files (if present) when the transaction commits: results that the
+        new files make stale."""
+        self._removals += [self.out / n for n in names]
 
     def path(self, name: str) -> Path:
         target = self.out / name
@@ -87,10 +96,31 @@ class Transaction:
         self.path(name).write_text(text)
 
     def commit(self) -> list[Path]:
-        done = []
-        for tmp, target in self._pending:
-            os.replace(tmp, target)
-            done.append(target)
+        """Rename every file onto its name, with Ctrl-C held back meanwhile. If a rename
+        fails (a folder in the way, a full disk), every file of the set is removed, new or
+        old, so the folder never mixes two runs' files; the error is raised."""
+        for _, target in self._pending:
+            if target.is_dir() or (target.exists() and not target.is_file()):
+                self.abort()
+                raise InvalidInput(f"cannot write {target}: something other than a file is in the way")
+        done: list[Path] = []
+        with deferred_interrupts():
+            try:
+                for path in self._removals:
+                    if path.is_file():
+                        path.unlink()
+                for tmp, target in self._pending:
+                    os.replace(tmp, target)
+                    done.append(target)
+            except OSError as exc:
+                for _, target in self._pending:
+                    if target.is_file():
+                        target.unlink(missing_ok=True)
+                self.abort()
+                raise InvalidInput(
+                    f"could not write the result files into {self.out} ({exc.strerror or exc}); "
+                    "none of this set was kept"
+                ) from exc
         self._pending.clear()
         return done
 
@@ -98,6 +128,7 @@ class Transaction:
         for tmp, _ in self._pending:
             tmp.unlink(missing_ok=True)
         self._pending.clear()
+        self._removals.clear()
 
 
 @contextlib.contextmanager
@@ -109,6 +140,96 @@ def transaction(out: Path) -> Iterator[Transaction]:
         tx.abort()
         raise
     tx.commit()
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold back Ctrl-C (SIGINT) for a few renames; one that came meanwhile is raised after.
+    Only the main thread can install signal handlers; elsewhere this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+#: Name of the lock file every command holds in its output folder while it writes.
+LOCK_NAME = ".regendamp.lock"
+_held: dict[Path, int] = {}
+
+
+@contextlib.contextmanager
+def output_lock(out: Path) -> Iterator[None]:
+    """Hold the folder's lock while writing into it, so that two runs cannot interleave;
+    on taking it, remove what a killed run left behind (hidden temporary files)."""
+    key = Path(out).resolve()
+    if key in _held:  # this process holds it already (a report running the experiments)
+        _held[key] += 1
+        try:
+            yield
+        finally:
+            _held[key] -= 1
+        return
+    fd = os.open(key / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise InvalidInput(
+            f"another regendamp run is writing into {out}; wait for it to finish or use another --out"
+        ) from None
+    _held[key] = 1
+    try:
+        clean_leftovers(key)
+        yield
+    finally:
+        del _held[key]
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def writing_into(out: Path) -> Iterator[Path]:
+    """Prepare `out` (a writable folder) and hold its lock while a command writes there."""
+    folder = prepare_output_dir(out)
+    with output_lock(folder):
+        yield folder
+
+
+def clean_leftovers(out: Path) -> list[Path]:
+    """Temporary files of a run that was killed before it could remove them."""
+    gone = []
+    for pattern in (".*.tmp", ".write-test-*", f"{'.reach-cache'}/*/.*.tmp"):
+        for p in Path(out).glob(pattern):
+            if p.is_file():
+                p.unlink(missing_ok=True)
+                gone.append(p)
+    return gone
+
+
+#: Files the report derives from the experiments' results (any figure format).
+REPORT_FILES = ("report.md", "report.json", "table1.csv", "scores.csv")
+REPORT_FIGURES = ("radar", "radar_positive", "multireach", "strategies")
+
+
+def stale_report(out: Path, experiment: str, key: str | dict[str, str]) -> list[str]:
+    """The report files in `out` that were built from other results of `experiment`
+    than those with settings key `key` (none if there is no report)."""
+    try:
+        meta = json.loads((Path(out) / "report.json").read_text())
+        recorded = meta["settings_keys"][experiment]
+    except (OSError, ValueError, KeyError, TypeError):
+        recorded = None
+    present = [p.name for p in Path(out).glob("*") if p.name in REPORT_FILES or p.stem in REPORT_FIGURES]
+    if not present or recorded == key:
+        return []
+    return present
 
 
 def _jsonable(value: Any) -> Any:

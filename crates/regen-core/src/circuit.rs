@@ -662,6 +662,19 @@ pub fn run_circuit_test(
     reps: usize,
     seed: u64,
 ) -> Result<Vec<CircuitReading>> {
+    run_circuit_test_controlled(params, commands, reps, seed, None)
+}
+
+/// [`run_circuit_test`] with progress (commands done) and a stop request, honoured
+/// between commands.
+pub fn run_circuit_test_controlled(
+    params: &RigParams,
+    commands: &[f64],
+    reps: usize,
+    seed: u64,
+    control: Option<&crate::pipeline::RunControl>,
+) -> Result<Vec<CircuitReading>> {
+    use crate::pipeline::RunControl;
     params.validate()?;
     if reps == 0 {
         return Err(RegenError::InvalidInput("reps must be at least 1".into()));
@@ -677,6 +690,7 @@ pub fn run_circuit_test(
         .par_iter()
         .enumerate()
         .map(|(ui, &u)| {
+            RunControl::check(control)?;
             let trace = simulate_rig(params, u, reps)?;
             let c = module.coefficients(u);
             let mut reading = CircuitReading {
@@ -717,6 +731,7 @@ pub fn run_circuit_test(
                         .map_err(|_| RegenError::NonFinite(format!("{name} at u = {u}")))?;
                 }
             }
+            RunControl::done(control);
             Ok(reading)
         })
         .collect()

@@ -11,7 +11,7 @@ use crate::ilqr::{Status, Workspace};
 use crate::integrator::Rk4;
 use crate::models::pendulum::{Pendulum, flow};
 use crate::ocp::{Bounds, Ocp};
-use crate::pipeline::{execute, observe, plan_best, pool};
+use crate::pipeline::{RunControl, execute, observe, plan_best, pool};
 use crate::setup::Setup;
 use crate::simulate::Trajectory;
 
@@ -217,10 +217,25 @@ pub fn run_many(
     items: &[(PendulumSetup, PendulumCase)],
     threads: usize,
 ) -> Result<Vec<Result<CaseOutcome>>> {
+    run_many_controlled(items, threads, None)
+}
+
+/// [`run_many`] with progress and a stop request: cases not yet started when a stop is
+/// asked for yield `Err(Cancelled)`.
+pub fn run_many_controlled(
+    items: &[(PendulumSetup, PendulumCase)],
+    threads: usize,
+    control: Option<&RunControl>,
+) -> Result<Vec<Result<CaseOutcome>>> {
     Ok(pool(threads)?.install(|| {
         items
             .par_iter()
-            .map(|(study, case)| study.run(*case))
+            .map(|(study, case)| {
+                RunControl::check(control)?;
+                let outcome = study.run(*case);
+                RunControl::done(control);
+                outcome
+            })
             .collect()
     }))
 }

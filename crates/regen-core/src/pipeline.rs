@@ -2,6 +2,8 @@
 //! smoothing homotopy) → execute on a plant (open loop or tracking the plan's gains) →
 //! observe every sample → settle. The experiments add only their own metrics.
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
 use nalgebra::SVector;
 
 use crate::error::{RegenError, Result};
@@ -102,6 +104,32 @@ where
         bands.settle_acceleration,
     );
     (obs, settle)
+}
+
+/// Shared between the caller and the workers of a long run: work items done, and a stop
+/// request the workers honour between items (a movement, a case, a command).
+#[derive(Debug, Default)]
+pub struct RunControl {
+    pub movements_done: AtomicUsize,
+    pub cancel: AtomicBool,
+}
+
+impl RunControl {
+    /// `Err(Cancelled)` once a stop was asked for.
+    pub fn check(control: Option<&RunControl>) -> Result<()> {
+        if control.is_some_and(|c| c.cancel.load(Ordering::Relaxed)) {
+            Err(RegenError::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Count one finished item.
+    pub fn done(control: Option<&RunControl>) {
+        if let Some(c) = control {
+            c.movements_done.fetch_add(1, Ordering::Relaxed);
+        }
+    }
 }
 
 /// A rayon pool of `threads` threads (0 = all cores), capped at [`MAX_THREADS`].

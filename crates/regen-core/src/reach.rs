@@ -2,7 +2,7 @@
 //! sequence of targets; each movement is planned by iLQR from where the previous one
 //! ended and executed open loop on the plant.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -15,6 +15,7 @@ use crate::integrator::Rk4;
 use crate::metrics::overshoot;
 use crate::models::maccepa::{Maccepa, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp};
+pub use crate::pipeline::RunControl;
 use crate::pipeline::{execute, observe, plan_best, pool};
 use crate::simulate::Trajectory;
 
@@ -309,13 +310,6 @@ pub fn run_movement(
         qddot: obs.iter().map(|o| o.qddot).collect(),
         trajectory: traj,
     })
-}
-
-/// Shared between the caller and the workers: movements done, and a stop request.
-#[derive(Debug, Default)]
-pub struct RunControl {
-    pub movements_done: AtomicUsize,
-    pub cancel: AtomicBool,
 }
 
 /// One trial: consecutive movements through `targets`, each starting where the last ended.

@@ -124,12 +124,14 @@ impl<T> IntoPyResult<T> for regen_core::Result<T> {
 }
 
 /// Run core work without the GIL; a panic in it becomes a `RegenError`, never a
-/// `PanicException` in Python.
+/// `PanicException` in Python. A Ctrl-C that arrived meanwhile is raised (as
+/// `KeyboardInterrupt`) before any result is converted, so it is neither lost nor met
+/// half-way through building arrays.
 pub fn detached<T: Send>(
     py: Python<'_>,
     f: impl FnOnce() -> regen_core::Result<T> + Send,
 ) -> PyResult<T> {
-    py.detach(|| {
+    let result = py.detach(|| {
         catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|panic| {
             let what = panic
                 .downcast_ref::<&str>()
@@ -140,6 +142,7 @@ pub fn detached<T: Send>(
                 "internal error in the core (please report): {what}"
             )))
         })
-    })
-    .py()
+    });
+    py.check_signals()?;
+    result.py()
 }

@@ -8,10 +8,10 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use regen_core::RegenError;
-use regen_core::circuit::run_circuit_test;
+use regen_core::circuit::run_circuit_test_controlled;
 use regen_core::ilqr::{IterationInfo, Solution, Workspace};
 use regen_core::models::maccepa::flow;
-use regen_core::pendulum_study::{CaseOutcome, PendulumCase, run_many};
+use regen_core::pendulum_study::{CaseOutcome, PendulumCase, run_many_controlled};
 use regen_core::reach::{Condition, Movement, PlanRequest, RunControl, run_trials};
 use regen_core::setup::MAX_MOVEMENTS;
 
@@ -33,10 +33,18 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 
 /// The simulated circuit test: per command, theory and per-repetition readings `(n, reps)`.
 #[pyfunction]
-fn circuit_test<'py>(py: Python<'py>, setup: PyCircuitSetup) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (setup, control = None))]
+fn circuit_test<'py>(
+    py: Python<'py>,
+    setup: PyCircuitSetup,
+    control: Option<&Bound<'py, PyRunControl>>,
+) -> PyResult<Bound<'py, PyDict>> {
     let s = setup.inner;
     let (rig, commands, reps, seed) = (s.rig, s.sweep.u, s.sweep.reps, s.sweep.seed);
-    let readings = detached(py, || run_circuit_test(&rig, &commands, reps, seed))?;
+    let control = control.map(|c| c.get().inner.clone());
+    let readings = detached(py, || {
+        run_circuit_test_controlled(&rig, &commands, reps, seed, control.as_deref())
+    })?;
     let out = PyDict::new(py);
     let col = |f: fn(&regen_core::circuit::CircuitReading) -> f64| {
         readings.iter().map(f).collect::<Vec<_>>()
@@ -97,12 +105,13 @@ fn case_dict<'py>(py: Python<'py>, o: &CaseOutcome) -> PyResult<Bound<'py, PyDic
 
 /// Run (set-up, case) pairs in parallel; one result dict per pair, in order.
 #[pyfunction]
-#[pyo3(signature = (setups, cases, threads = 0))]
+#[pyo3(signature = (setups, cases, threads = 0, control = None))]
 fn pendulum_run<'py>(
     py: Python<'py>,
     setups: Vec<PyPendulumSetup>,
     cases: Vec<String>,
     threads: usize,
+    control: Option<&Bound<'py, PyRunControl>>,
 ) -> PyResult<Bound<'py, PyList>> {
     if setups.len() != cases.len() {
         return Err(input_error(
@@ -114,7 +123,10 @@ fn pendulum_run<'py>(
         .zip(&cases)
         .map(|(s, c)| Ok((s.inner, PendulumCase::from_name(c).py()?)))
         .collect::<PyResult<Vec<_>>>()?;
-    let results = detached(py, || run_many(&items, threads))?;
+    let control = control.map(|c| c.get().inner.clone());
+    let results = detached(py, || {
+        run_many_controlled(&items, threads, control.as_deref())
+    })?;
     let out = PyList::empty(py);
     for r in results {
         out.append(case_dict(py, &r.py()?)?)?;
