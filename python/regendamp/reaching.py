@@ -220,6 +220,36 @@ def clear_reach_files(out: Path) -> None:
         shutil.rmtree(Path(out) / CACHE_DIR, ignore_errors=True)
 
 
+#: Memory one executed sample costs while a condition runs: the core's record (states,
+#: controls, energies, observations: ~170 B), its arrays in Python and the tables built from
+#: them (~2 × 130 B). Measured peak ≈ 28 kB per 76-sample movement; this rounds up.
+BYTES_PER_SAMPLE = 600
+
+
+def _available_memory() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_fits(setup: ReachSetup, movements: int) -> None:
+    """Refuse, before anything runs, a condition whose results would not fit in memory."""
+    samples = setup["task.steps"] + 1
+    need = movements * samples * BYTES_PER_SAMPLE
+    available = _available_memory()
+    if available is not None and need > 0.7 * available:
+        fit = int(0.7 * available / (samples * BYTES_PER_SAMPLE))
+        raise InvalidInput(
+            f"{movements} movements of {samples} samples need about {need / 1e9:.1f} GB per condition, "
+            f"and {available / 1e9:.1f} GB are available: run at most about {fit} movements at a time "
+            "(fewer trials or targets per trial), e.g. split the trials over seeds"
+        )
+
+
 def _claim(out: Path, key: str, force: bool) -> None:
     """Make `out` a folder of run `key`: refuse another run's reach files, or (force)
     remove them all first."""
@@ -343,6 +373,7 @@ def run_condition(
     by an interrupted run with the same settings, and keep finished ones on Ctrl-C."""
     condition = check_condition(condition)
     arr = targets_array(targets)
+    check_fits(setup, arr.size)
     ids = trial_ids(targets)
     key = settings_key(setup, condition, arr)
     started = now()
@@ -584,6 +615,8 @@ def run_into(
 
         r = results[cond] = run_condition(setup, cond, table, jobs, hook, cache)
         paths += write_condition(r, setup, out, command)
+        # Written: keep one condition's trajectories in memory at a time.
+        r.trajectories = r.trajectories.iloc[0:0]
         shutil.rmtree(cache / f"{cond}-{r.settings_key}", ignore_errors=True)
     prune_cache(cache)
     return paths, results
