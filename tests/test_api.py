@@ -60,8 +60,12 @@ def test_issue_example():
     both = rd.reach(s, "all", trials=1, targets=2)
     assert list(both.movements.columns) == ["condition", *reaching.MOVEMENT_COLUMNS]
     assert list(both.movements["condition"].unique()) == list(rd.CONDITIONS)
-    pd.testing.assert_frame_equal(both["vsfd"].movements.drop(columns="solve_ms"),
-                                  both.movements[both.movements.condition == "VSFD"].drop(columns=["condition", "solve_ms"]).reset_index(drop=True))
+    pd.testing.assert_frame_equal(
+        both["vsfd"].movements.drop(columns="solve_ms"),
+        both.movements[both.movements.condition == "VSFD"]
+        .drop(columns=["condition", "solve_ms"])
+        .reset_index(drop=True),
+    )
     pend = rd.pendulum(rd.PendulumSetup.default())
     assert list(pend.table["case"]) == list(_core.PENDULUM_CASES)
     assert "peak_overshoot" in pend.table.columns and "overshoot" not in pend.table.columns
@@ -85,7 +89,9 @@ def test_save_writes_what_the_command_writes(tmp_path):
     api, cli = tmp_path / "api", tmp_path / "cli"
     s = rd.ReachSetup.default()
     rd.reach(s, "all", trials=2, targets=3, seed=4).save(api)
-    r = CliRunner().invoke(app, ["reach", "-c", "all", "--trials", "2", "--targets", "3", "--seed", "4", "--out", str(cli)])
+    r = CliRunner().invoke(
+        app, ["reach", "-c", "all", "--trials", "2", "--targets", "3", "--seed", "4", "--out", str(cli)]
+    )
     assert r.exit_code == 0, r.output
     a, b = _files(api), _files(cli)
     assert a.keys() == b.keys() and len(a) == 1 + 3 * 4
@@ -145,7 +151,10 @@ def test_warm_start_from_a_plan_or_controls():
         (lambda: rd.damping(rd.ReachSetup.default(), [0.5], case="hybrid"), rd.InvalidInput),
         (lambda: rd.damping(rd.PendulumSetup.default(), [0.5], case="magic"), rd.InvalidInput),
         (lambda: rd.reach(rd.ReachSetup.default(), "VSVD", trials=10**9), rd.ConfigError),
-        (lambda: _core.reach_plan_many(rd.ReachSetup.default(), "VSVD", np.zeros((1, 6)), np.zeros(1), 10**6), rd.InvalidInput),
+        (
+            lambda: _core.reach_plan_many(rd.ReachSetup.default(), "VSVD", np.zeros((1, 6)), np.zeros(1), 10**6),
+            rd.InvalidInput,
+        ),
         (lambda: rd.ReachSetup.default().replace({"task.substeps": 2**63}), rd.ConfigError),
         (lambda: rd.ReachSetup.default().replace({"targets.seed": -1}), rd.ConfigError),
     ],

@@ -128,7 +128,9 @@ def test_a_bad_report_file_is_an_error_before_anything_runs(tmp_path, text, need
 def test_report_states_censoring_and_both_accountings(base):
     text = (base / "report.md").read_text()
     t1 = pd.read_csv(base / "table1.csv").set_index("condition")
-    assert {"settled_share", "settling_time_median_s", "settling_time_settled_mean_s", "overshoot_mean_rad2s"} <= set(t1.columns)
+    assert {"settled_share", "settling_time_median_s", "settling_time_settled_mean_s", "overshoot_mean_rad2s"} <= set(
+        t1.columns
+    )
     assert "E_net_mean_J" in t1.columns
     assert (t1["E_net_mean_J"] - (t1["E_in_pos_mean_J"] - t1["E_rege_mean_J"])).abs().max() < 1e-12
     assert "### Energy accounting" in text and "radar_positive.png" in text

@@ -19,7 +19,7 @@ from .circuit import CircuitResult, circuit_test
 from .errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
 from .pendulum_study import PendulumResult, pendulum
 from .planning import Plan, Trajectory, damping, plan, simulate
-from .reaching import CONDITIONS, ConditionResult, ReachResult, read_targets, reach
+from .reaching import CONDITIONS, ConditionResult, ReachResult, reach, read_targets
 
 __version__: str = _core.__version__
 BUILD_PROFILE: str = _core.BUILD_PROFILE

@@ -100,8 +100,8 @@ def _root(
 
 
 # typer (0.29) vendors click; its usage-error classes are reached through its own exports.
-_UsageError = typer.BadParameter.__mro__[1]
-_ClickException = typer.BadParameter.__mro__[2]
+_UsageError: type[Exception] = typer.BadParameter.__mro__[1]  # type: ignore[assignment]
+_ClickException: type[Exception] = typer.BadParameter.__mro__[2]  # type: ignore[assignment]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -111,11 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     except _UsageError as exc:
         ctx = getattr(exc, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        sys.stderr.write(f"error: {exc.format_message()}{hint}\n")
+        sys.stderr.write(f"error: {exc.format_message()}{hint}\n")  # type: ignore[attr-defined]
         return 2
     except _ClickException as exc:
-        sys.stderr.write(f"error: {exc.format_message()}\n")
-        return exc.exit_code
+        sys.stderr.write(f"error: {exc.format_message()}\n")  # type: ignore[attr-defined]
+        return int(exc.exit_code)  # type: ignore[attr-defined]
     except (typer.Abort, KeyboardInterrupt):
         sys.stderr.write("interrupted\n")
         return 130
@@ -155,16 +155,25 @@ def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
 @app.command("circuit-test")
 @_handle_errors
 def circuit_test(
-    reps: Annotated[int | None, typer.Option(min=1, help=f"Repetitions per command (default {_C['sweep.reps']}).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the reading noise (default {_C['sweep.seed']}).")] = None,
+    reps: Annotated[
+        int | None, typer.Option(min=1, help=f"Repetitions per command (default {_C['sweep.reps']}).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help=f"Seed of the reading noise (default {_C['sweep.seed']}).")
+    ] = None,
     pwm_hz: Annotated[
-        float | None, typer.Option("--pwm-hz", callback=_positive_finite, help=f"PWM frequency, Hz (default {_C['rig.pwm_hz']:g}).")
+        float | None,
+        typer.Option("--pwm-hz", callback=_positive_finite, help=f"PWM frequency, Hz (default {_C['rig.pwm_hz']:g})."),
     ] = None,
     inductance: Annotated[
-        float | None, typer.Option(callback=_positive_finite, help=f"Motor inductance, H (default {_C['rig.inductance']:g}, assumed).")
+        float | None,
+        typer.Option(
+            callback=_positive_finite, help=f"Motor inductance, H (default {_C['rig.inductance']:g}, assumed)."
+        ),
     ] = None,
     noise_rel: Annotated[
-        float | None, typer.Option(callback=_non_negative_finite, help=f"Relative reading noise (default {_C['rig.noise_rel']:g}).")
+        float | None,
+        typer.Option(callback=_non_negative_finite, help=f"Relative reading noise (default {_C['rig.noise_rel']:g})."),
     ] = None,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
@@ -200,7 +209,8 @@ def pendulum(
         float | None, typer.Option("--tf", callback=_positive_finite, help=f"Horizon, s (default {_P['task.tf']:g}).")
     ] = None,
     w4: Annotated[
-        float | None, typer.Option("--w4", callback=_non_negative_finite, help=f"Weight of -P_rege (default {_P['weights.w4']:g}).")
+        float | None,
+        typer.Option("--w4", callback=_non_negative_finite, help=f"Weight of -P_rege (default {_P['weights.w4']:g})."),
     ] = None,
     sweep_w4: Annotated[
         bool, typer.Option("--sweep-w4", help="Also sweep η of the hybrid case over w4 × t_f (grid in the config).")
@@ -235,8 +245,12 @@ def reach(
         ConditionChoice, typer.Option("--condition", "-c", case_sensitive=False, help="Condition to run.")
     ] = ConditionChoice.all,
     trials: Annotated[int | None, typer.Option(min=1, help=f"Trials (default {_R['targets.trials']}).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")] = None,
+    targets: Annotated[
+        int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")
+    ] = None,
     s_min: Annotated[
         float | None, typer.Option("--s-min", callback=_non_negative_finite, help="Minimum step between targets, rad.")
     ] = None,
@@ -329,9 +343,15 @@ class FigureFormat(str, Enum):
 @_handle_errors
 def report(
     out: OutOption = Path("results"),
-    trials: Annotated[int | None, typer.Option(min=1, help=f"Trials per condition (default {_R['targets.trials']}).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")] = None,
+    trials: Annotated[
+        int | None, typer.Option(min=1, help=f"Trials per condition (default {_R['targets.trials']}).")
+    ] = None,
+    targets: Annotated[
+        int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")
+    ] = None,
     config: Annotated[
         Path | None,
         typer.Option(

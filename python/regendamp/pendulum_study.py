@@ -66,19 +66,28 @@ class PendulumResult:
                 tx.csv(self.table, "pendulum.csv")
                 tx.csv(self.trajectories, "pendulum_traj.csv")
                 plots.pendulum_figure(
-                    self.trajectories, self.table, {f: tx.path(f"pendulum.{f}") for f in formats}, self.setup["task.target"]
+                    self.trajectories,
+                    self.table,
+                    {f: tx.path(f"pendulum.{f}") for f in formats},
+                    self.setup["task.target"],
                 )
                 names += [f"pendulum.{f}" for f in formats if f != "png"]
-                meta = metadata(command, {"setup": self.setup.to_dict(), "settings_key": self.settings_key}, None, self.started)
+                meta = metadata(
+                    command, {"setup": self.setup.to_dict(), "settings_key": self.settings_key}, None, self.started
+                )
                 meta["swept"] = self.sweep is not None
-                tables = ["pendulum.csv", "pendulum_traj.csv"] + (["pendulum_sweep.csv"] if self.sweep is not None else [])
+                tables = ["pendulum.csv", "pendulum_traj.csv"] + (
+                    ["pendulum_sweep.csv"] if self.sweep is not None else []
+                )
                 meta["units"] = {f: columns.units(f) for f in tables}
                 meta["cost_histories"] = {r["case"]: r["cost_history"] for r in self.raw}
                 meta["projected_gradient"] = {r["case"]: r["projected_gradient"] for r in self.raw}
                 tx.json(meta, "pendulum.json")
                 if self.sweep is not None:
                     tx.csv(self.sweep, "pendulum_sweep.csv")
-                    plots.sweep_figure(self.sweep, {f: tx.path(f"pendulum_sweep.{f}") for f in formats}, PAPER_ETA_HYBRID)
+                    plots.sweep_figure(
+                        self.sweep, {f: tx.path(f"pendulum_sweep.{f}") for f in formats}, PAPER_ETA_HYBRID
+                    )
                     names += ["pendulum_sweep.csv", *(f"pendulum_sweep.{f}" for f in formats)]
             return [out / n for n in names]
 
@@ -92,7 +101,9 @@ def settings_key(setup: PendulumSetup, swept: bool) -> str:
     return setup.settings_key(f"sweep={swept}|{_core.__version__}")
 
 
-def pendulum(setup: PendulumSetup, *, cases: tuple[str, ...] = CASES, sweep: bool = False, jobs: int = 0) -> PendulumResult:
+def pendulum(
+    setup: PendulumSetup, *, cases: tuple[str, ...] = CASES, sweep: bool = False, jobs: int = 0
+) -> PendulumResult:
     """Plan and execute the damping cases (in parallel in the core).
 
     Parameters

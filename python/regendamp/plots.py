@@ -112,7 +112,7 @@ def _styled(f: F) -> F:
 
     @functools.wraps(f)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with plt.rc_context(STYLE):
+        with plt.rc_context(STYLE):  # type: ignore[arg-type]
             return f(*args, **kwargs)
 
     return wrapper  # type: ignore[return-value]
@@ -440,8 +440,16 @@ def multireach_figure(trajs: dict[str, pd.DataFrame], targets: np.ndarray, durat
         av.plot(t, g["qdot"], **st)
         ae.plot(t, g["E_rege_total"], **st)
     for i, q in enumerate(targets):
-        aq.hlines(q, i * duration, (i + 1) * duration, color="#777777", lw=2.5, alpha=0.5, zorder=0,
-                  label="target $q^*$" if i == 0 else None)
+        aq.hlines(
+            q,
+            i * duration,
+            (i + 1) * duration,
+            color="#777777",
+            lw=2.5,
+            alpha=0.5,
+            zorder=0,
+            label="target $q^*$" if i == 0 else None,
+        )
     for ax in axes:
         for i in range(1, len(targets)):
             ax.axvline(i * duration, color="#999999", ls="--", lw=0.6, zorder=0)

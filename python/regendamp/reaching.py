@@ -46,7 +46,13 @@ def conditions(name: str | Sequence[str]) -> tuple[str, ...]:
     return tuple(check_condition(n) for n in name)
 
 
-def with_targets(setup: ReachSetup, trials: int | None = None, per_trial: int | None = None, seed: int | None = None, s_min: float | None = None) -> ReachSetup:
+def with_targets(
+    setup: ReachSetup,
+    trials: int | None = None,
+    per_trial: int | None = None,
+    seed: int | None = None,
+    s_min: float | None = None,
+) -> ReachSetup:
     """`setup` with the given `[targets]` fields changed (None keeps a field)."""
     changes = {
         f"targets.{k}": v
@@ -354,7 +360,11 @@ class ConditionResult:
         )
         meta["units"] = {
             f: columns.units(f)
-            for f in (f"reach_{self.condition}_movements.csv", f"reach_{self.condition}_trials.csv", f"reach_{self.condition}_traj.parquet")
+            for f in (
+                f"reach_{self.condition}_movements.csv",
+                f"reach_{self.condition}_trials.csv",
+                f"reach_{self.condition}_traj.parquet",
+            )
         }
         meta["resumed_trials"] = self.resumed_trials
         meta["solver_status_counts"] = self.movements["status"].value_counts().to_dict()
@@ -433,7 +443,16 @@ def run_condition(
     moves = _concat([frames[i][0] for i in order], MOVEMENT_COLUMNS)
     traj = _concat([frames[i][1] for i in order], TRAJ_COLUMNS)
     return ConditionResult(
-        condition, moves, summarise_trials(moves), traj, key, run_key(setup, arr), started, core_seconds, len(done), jobs
+        condition,
+        moves,
+        summarise_trials(moves),
+        traj,
+        key,
+        run_key(setup, arr),
+        started,
+        core_seconds,
+        len(done),
+        jobs,
     )
 
 

@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-
 import pyarrow.parquet as pq
 
 from . import __version__, analysis, circuit, columns, plots
@@ -345,9 +344,7 @@ def pendulum_findings(p: pd.DataFrame) -> list[Finding]:
 # ------------------------------------------------------------------ figures and report
 
 
-def _multireach(
-    out: Path, targets: pd.DataFrame, duration: float, path: dict[str, Path], movements: int = 5
-) -> None:
+def _multireach(out: Path, targets: pd.DataFrame, duration: float, path: dict[str, Path], movements: int = 5) -> None:
     trajs = {}
     for cond in reach.CONDITIONS:
         t = pd.read_parquet(reach.output_files(out, cond)["traj"], filters=[("trial", "==", 0)])
@@ -371,7 +368,7 @@ def _strategies(out: Path, targets: pd.DataFrame, path: dict[str, Path]) -> floa
 
 
 #: The report file's sections, and the set-up class each holds.
-REPORT_SECTIONS = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit_test": CircuitSetup}
+REPORT_SECTIONS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit_test": CircuitSetup}
 
 
 def load_config(path: Path) -> tuple[ReachSetup, PendulumSetup, CircuitSetup]:
@@ -387,7 +384,9 @@ def load_config(path: Path) -> tuple[ReachSetup, PendulumSetup, CircuitSetup]:
         raise ConfigError(f"report file {path} is not valid TOML: {exc}") from exc
     unknown = sorted(set(data) - set(REPORT_SECTIONS))
     if unknown:
-        raise ConfigError(f"report file {path}: unknown section(s) {', '.join(unknown)}; known: {', '.join(REPORT_SECTIONS)}")
+        raise ConfigError(
+            f"report file {path}: unknown section(s) {', '.join(unknown)}; known: {', '.join(REPORT_SECTIONS)}"
+        )
     setups = []
     for name, cls in REPORT_SECTIONS.items():
         value = data.get(name, {})
@@ -505,7 +504,9 @@ def accounting_table(
     rows = []
 
     def claim(text: str, signed_holds: bool, positive_holds: bool, evidence: str) -> None:
-        rows.append({"claim": text, "signed": bool(signed_holds), "positive": bool(positive_holds), "evidence": evidence})
+        rows.append(
+            {"claim": text, "signed": bool(signed_holds), "positive": bool(positive_holds), "evidence": evidence}
+        )
 
     ein, epos, enet = t1["E_in_mean"], t1["E_in_pos_mean"], t1["E_net_mean"]
     claim(
@@ -526,12 +527,13 @@ def accounting_table(
         epos["VSFD"] < epos["FSVD"],
         f"VSFD/FSVD: E_in {ein['VSFD']:.2f}/{ein['FSVD']:.2f} J, E_in_pos {epos['VSFD']:.2f}/{epos['FSVD']:.2f} J",
     )
+    vs, fs = epos[["VSFD", "VSVD"]], epos[["FSFD", "FSVD"]]
     claim(
         "variable stiffness saves energy over fixed stiffness",
         max(ein["VSFD"], ein["VSVD"]) < min(ein["FSFD"], ein["FSVD"]),
-        max(epos["VSFD"], epos["VSVD"]) < min(epos["FSFD"], epos["FSVD"]),
-        f"E_in_pos VSFD/VSVD {epos['VSFD']:.2f}/{epos['VSVD']:.2f} J vs FSFD/FSVD {epos['FSFD']:.2f}/{epos['FSVD']:.2f} J "
-        f"(×{min(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f}–{max(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f} of FSFD)",
+        vs.max() < fs.min(),
+        f"E_in_pos VSFD/VSVD {vs['VSFD']:.2f}/{vs['VSVD']:.2f} J vs FSFD/FSVD {fs['FSFD']:.2f}/{fs['FSVD']:.2f} J "
+        f"(×{vs.min() / epos['FSFD']:.2f}–{vs.max() / epos['FSFD']:.2f} of FSFD)",
     )
     sc, pc = signed.mean(axis=1), positive.mean(axis=1)
     claim(
@@ -620,7 +622,8 @@ def eta_paragraph(eta: float, sweep: pd.DataFrame, setup: PendulumSetup) -> str:
         "the hybrid module sits at that bound whenever `u3 ≤ u_r`, so η measures how much of the braking the "
         "optimiser puts above `u_r`. Over the sweep below (t_f = "
         f"{tf0:g} s), η rises with the regeneration weight from {100 * lo:.1f} % to {100 * hi:.1f} %: "
-        f"{bracket}. {tf_effect}" + (
+        f"{bracket}. {tf_effect}"
+        + (
             " The weights, not the horizon, decide η."
             if len(spread) > 1 and (spread.max() - spread.min()) < 0.25 * (hi - lo)
             else ""
@@ -665,7 +668,10 @@ def render(
     duration = rs["task.steps"] * rs["task.dt"]
 
     def pm(col: str, factor: float = 1.0, digits: int = 3) -> list[str]:
-        return [f"{factor * a:.{digits}f} ± {factor * b:.{digits}f}" for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)]
+        return [
+            f"{factor * a:.{digits}f} ± {factor * b:.{digits}f}"
+            for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)
+        ]
 
     ours = pd.DataFrame(
         {
@@ -710,7 +716,8 @@ def render(
         "# regendamp report",
         "",
         f"regendamp {__version__} ({BUILD_PROFILE} build), generated {now().isoformat(timespec='seconds')}. "
-        f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, s_min = {tg['s_min']:.4f} rad, "
+        f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, "
+        f"s_min = {tg['s_min']:.4f} rad, "
         f"{duration:g} s per movement. Every figure and table below is computed from the CSV/Parquet files in this "
         "folder; their JSON manifests record the set-ups, settings keys, seeds, units and versions that made them. "
         "The model is documented in the project's docs/MODEL.md; every column's unit in docs/columns.md."
@@ -760,7 +767,7 @@ def render(
         "",
         "The paper integrates the servos' signed power, which credits a servo with the negative work it does "
         "when the spring drives it back. A hobby servo cannot return that energy, so the energy it actually "
-        f"spends is the positive work `E_in_pos`. Counted that way, the conditions spend "
+        "spends is the positive work `E_in_pos`. Counted that way, the conditions spend "
         + ", ".join(f"{c} {epos[c]:.2f} J" for c in epos.index)
         + f" per trial (variable stiffness ×{min(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f}–"
         f"{max(epos['VSFD'], epos['VSVD']) / epos['FSFD']:.2f} of FSFD).",
