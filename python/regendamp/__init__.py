@@ -9,6 +9,7 @@ The public API (docs/api.md)::
     s = rd.ReachSetup.default().replace({"plant.inertia": 0.0045})
     p = rd.plan(s, "VSVD", target=1.0)
     res = rd.reach(s, "VSVD", trials=2, targets=5)
+    table = rd.sweep("damper_design", out="results/sweep")   # a design study
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from .errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonF
 from .pendulum_study import PendulumResult, pendulum
 from .planning import Plan, Trajectory, damping, plan, simulate
 from .reaching import CONDITIONS, ConditionResult, ReachResult, read_targets, reach
+from .sweep import SweepSpec, sweep
 
 __version__: str = _core.__version__
 BUILD_PROFILE: str = _core.BUILD_PROFILE
@@ -44,6 +46,7 @@ __all__ = [
     "ReachResult",
     "ReachSetup",
     "RegenError",
+    "SweepSpec",
     "Trajectory",
     "__version__",
     "circuit_test",
@@ -53,4 +56,5 @@ __all__ = [
     "reach",
     "read_targets",
     "simulate",
+    "sweep",
 ]

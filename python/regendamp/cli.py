@@ -366,5 +366,84 @@ def report(
     typer.echo(path)
 
 
+class ExecutorChoice(str, Enum):
+    local = "local"
+    dask = "dask"
+
+
+@app.command()
+@_handle_errors
+def sweep(
+    file: Annotated[
+        Path,
+        typer.Argument(
+            help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: damper_design, switch_over, weights.",
+            dir_okay=False,
+        ),
+    ],
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials per point (default: the sweep file's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the sweep file's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the sweep file's).")] = None,
+    conditions: Annotated[
+        str | None, typer.Option("--conditions", help="Comma-separated conditions, e.g. VSFD,VSVD (default: the sweep file's).")
+    ] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run points here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Dask: start a local cluster of this many worker processes (default: one per core).")
+    ] = None,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "-j", min=0, help="Core threads per point (0 = all cores locally, 1 per Dask worker).")
+    ] = 0,
+    figure_format: Annotated[
+        list[FigureFormat] | None,
+        typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; default png)."),
+    ] = None,
+    out: OutOption = Path("results/sweep"),
+) -> None:
+    """Rerun an experiment over a grid or a sampled design of set-up fields.
+
+    Writes sweep.parquet (one row per point × condition), sweep.json and figures; keeps
+    finished points in OUT/.sweep-cache, so Ctrl-C and a rerun resume (a finished sweep
+    reruns as a no-op).
+    """
+    from .sweep import SweepSpec
+    from .sweep import sweep as run_sweep
+
+    if executor is ExecutorChoice.local and (scheduler is not None or workers is not None):
+        raise typer.BadParameter("--scheduler and --workers need --executor dask")
+    if scheduler is not None and workers is not None:
+        raise typer.BadParameter("give --scheduler (a running cluster) or --workers (a local one), not both")
+    spec = SweepSpec.from_toml(file).with_overrides(
+        trials=trials,
+        targets=targets,
+        seed=seed,
+        conditions=[c.strip() for c in conditions.split(",") if c.strip()] if conditions else None,
+    )
+    formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
+    with _progress("sweep") as bar:
+        task = bar.add_task("sweep points", total=None)
+
+        def hook(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        table = run_sweep(
+            spec, executor.value, jobs=jobs, out=out, scheduler=scheduler, workers=workers, progress=hook, formats=formats
+        )
+    for p in sorted(out.glob("sweep*")):
+        typer.echo(p)
+    failed = table[table["error"].notna()]
+    if len(failed):
+        first = failed.iloc[0]
+        note.print(
+            f"[yellow]warning:[/] {len(failed)} of {len(table)} rows failed; e.g. point {first['point']} "
+            f"{first['condition']}: {escape(str(first['error']))}"
+        )
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

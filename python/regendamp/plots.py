@@ -492,3 +492,101 @@ def strategies_figure(trajs: dict[str, pd.DataFrame], target: float, path: PathA
     fig.legend(*aq.get_legend_handles_labels(), loc="outside upper center", ncol=n + 1)
     _panel_letters(axes)
     _finish(fig, path)
+
+
+# ------------------------------------------------------------------ design sweeps
+
+
+def _axis_values(s: pd.Series) -> tuple[np.ndarray, list[str] | None]:
+    """Numeric positions of a swept column, and tick labels when it holds text."""
+    if pd.api.types.is_numeric_dtype(s):
+        return s.to_numpy(dtype=float), None
+    levels = list(dict.fromkeys(s))
+    return s.map({v: i for i, v in enumerate(levels)}).to_numpy(dtype=float), [str(v) for v in levels]
+
+
+def _is_log(v: np.ndarray) -> bool:
+    """A positive axis spanning at least a decade reads better on a log scale."""
+    v = v[np.isfinite(v)]
+    return bool(len(v) > 2 and v.min() > 0 and v.max() / v.min() >= 10)
+
+
+@_styled
+def sweep_lines_figure(table: pd.DataFrame, field: str, metrics: tuple[str, ...], labels: Mapping[str, str], path: PathArg) -> None:
+    """A 1-D sweep: each metric against the swept value, one line per condition."""
+    n = len(metrics)
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.0 * ncol, 2.5 * nrow), layout="constrained", squeeze=False)
+    x_all, ticks = _axis_values(table[field])
+    conds = list(dict.fromkeys(table["condition"]))
+    for ax, m in zip(axes.ravel(), metrics, strict=False):
+        for i, cond in enumerate(conds):
+            sel = (table["condition"] == cond).to_numpy()
+            order = np.argsort(x_all[sel], kind="stable")
+            st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
+            ax.plot(x_all[sel][order], table[m].to_numpy(dtype=float)[sel][order], label=str(cond), mfc=st.pop("mfc", st["color"]), **st)
+        ax.set_ylabel(labels.get(m, m))
+        ax.set_xlabel(field)
+        if ticks is not None:
+            ax.set_xticks(range(len(ticks)), ticks)
+        elif _is_log(x_all):
+            ax.set_xscale("log")
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    _panel_letters(axes.ravel()[:n])
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncol=min(len(conds), 5), title="condition")
+    _finish(fig, path)
+
+
+@_styled
+def sweep_heatmap_figure(table: pd.DataFrame, x: str, y: str, metric: str, label: str, path: PathArg) -> None:
+    """A 2-D grid: `metric` over (`x`, `y`), one panel per condition on a shared colour scale."""
+    conds = list(dict.fromkeys(table["condition"]))
+    fig, axes = plt.subplots(1, len(conds), figsize=(3.4 * len(conds) + 0.8, 3.0), layout="constrained", squeeze=False)
+    vals = table[metric].to_numpy(dtype=float)
+    finite = vals[np.isfinite(vals)]
+    vmin, vmax = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
+    xs = list(dict.fromkeys(table[x]))
+    ys = list(dict.fromkeys(table[y]))
+    mesh = None
+    for ax, cond in zip(axes[0], conds, strict=True):
+        g = table[table["condition"] == cond]
+        grid = g.pivot_table(index=y, columns=x, values=metric, aggfunc="mean").reindex(index=ys, columns=xs)
+        mesh = ax.imshow(grid.to_numpy(dtype=float), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
+        ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys])
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title(str(cond))
+        ax.grid(False)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes[0].tolist(), label=label)
+    _finish(fig, path)
+
+
+@_styled
+def sweep_pareto_figure(table: pd.DataFrame, x: str, y: str, fields: list[str], labels: Mapping[str, str], path: PathArg) -> None:
+    """Every point × condition in (`x`, `y`), both minimised, with the Pareto front across
+    all of them; the front's points are labelled with their swept values when few."""
+    from .sweep import pareto_front
+
+    fig, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
+    conds = list(dict.fromkeys(table["condition"]))
+    for i, cond in enumerate(conds):
+        g = table[table["condition"] == cond]
+        st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
+        ax.plot(g[x], g[y], ls="none", marker=st["marker"], color=st["color"], mfc="none", alpha=0.6, label=str(cond))
+    front = pareto_front(table[x].to_numpy(), table[y].to_numpy())
+    f = table[front].sort_values(x)
+    ax.plot(f[x], f[y], "-", color="black", lw=1.0, drawstyle="steps-post", zorder=1, label="Pareto front")
+    ax.plot(f[x], f[y], "o", color="black", ms=3, zorder=4)
+    if 0 < len(f) <= 8:
+        for _, r in f.iterrows():
+            text = ", ".join(f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}" for p in fields)
+            ax.annotate(f"{r['condition']}: {text}", (r[x], r[y]), fontsize=6, xytext=(4, 4), textcoords="offset points")
+    ax.set_xlabel(labels.get(x, x))
+    ax.set_ylabel(labels.get(y, y))
+    ax.legend(loc="best")
+    _finish(fig, path)
