@@ -614,12 +614,17 @@ def frame(tasks: Sequence[PointTask], rows: dict[int, list[dict[str, Any]]], spe
                 df[c] = df[c].astype("int64" if all(isinstance(v, int) for v in vals) else "float64")
         elif c in INT_COLUMNS:
             df[c] = df[c].astype("int64")
-        elif c in TEXT_COLUMNS:
-            df[c] = df[c].astype(object).where(df[c].notna(), None)
-        elif c == "settled":
+        elif c not in TEXT_COLUMNS:
             df[c] = df[c].astype("float64")
-        else:
-            df[c] = df[c].astype("float64")
+    return _plain_text(df)
+
+
+def _plain_text(df: pd.DataFrame) -> pd.DataFrame:
+    """Text columns as Python objects with None for missing (the same whether the table was
+    just built or read back from parquet)."""
+    for c in df.columns:
+        if not pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c]):
+            df[c] = pd.Series([v if isinstance(v, str) else None for v in df[c]], index=df.index, dtype=object)
     return df
 
 
@@ -795,7 +800,7 @@ def _finished(out: Path, key: str) -> pd.DataFrame | None:
         meta = json.loads((out / "sweep.json").read_text())
         if meta.get("sweep_key") != key:
             return None
-        return pd.read_parquet(out / "sweep.parquet")
+        return _plain_text(pd.read_parquet(out / "sweep.parquet"))
     except Exception:
         return None
 
