@@ -69,7 +69,7 @@ fn main() {
     for cond in conds {
         let (mut it, mut cost, mut n, mut worst) = (0, 0.0, 0, 0usize);
         for (t, tr) in targets.iter().enumerate() {
-            let ms = run_trial(&setup, cond, tr, None).unwrap();
+            let ms = run_trial(&setup, cond, t, tr, None).unwrap();
             for (i, m) in ms.iter().enumerate() {
                 let x: Vec<f64> = if i == 0 {
                     setup.x0().iter().copied().collect()

@@ -82,6 +82,7 @@ fn main() {
                         cond,
                         &State::from_column_slice(&x),
                         f[4].parse().unwrap(),
+                        regen_core::mpc::MovementId::default(),
                         ws,
                     )
                     .unwrap();

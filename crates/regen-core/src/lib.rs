@@ -20,6 +20,7 @@ pub mod ilqr;
 pub mod integrator;
 pub mod metrics;
 pub mod models;
+pub mod mpc;
 pub mod ocp;
 pub mod pendulum_study;
 pub mod pipeline;

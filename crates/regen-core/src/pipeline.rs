@@ -63,12 +63,12 @@ pub fn execute<M, const NX: usize, const NU: usize, const NQ: usize>(
     x0: &SVector<f64, NX>,
     plan: &crate::ilqr::Solution<NX, NU>,
     bounds: &Bounds<NU>,
-    feedback: bool,
+    tracking: bool,
 ) -> Result<Trajectory<NX, NU, NQ>>
 where
     M: EnergyFlows<NX, NU, NQ>,
 {
-    if feedback {
+    if tracking {
         simulate_policy(plant, rk4, x0, plan.u.len(), |k, xk| {
             bounds.clamp(&(plan.u[k] + plan.gains[k] * (xk - plan.x[k])))
         })

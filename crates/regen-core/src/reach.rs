@@ -1,6 +1,6 @@
 //! The consecutive-reaching experiment (MODEL.md §5, paper §V): MACCEPA-VD reaches a
 //! sequence of targets; each movement is planned by iLQR from where the previous one
-//! ended and executed open loop on the plant.
+//! ended and executed on the plant (open loop as the paper, or closed loop: `mpc.rs`).
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
@@ -15,10 +15,11 @@ use crate::integrator::Rk4;
 use crate::metrics::overshoot;
 use crate::models::maccepa::{Maccepa, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp};
-use crate::pipeline::{execute, observe, plan_best, pool};
+use crate::mpc::{MovementId, execute_movement};
+use crate::pipeline::{observe, plan_best, pool};
 use crate::simulate::Trajectory;
 
-pub use crate::setup::ReachSetup;
+pub use crate::setup::{ExecutionMode, ReachSetup};
 use crate::setup::Setup;
 
 /// Which impedance channels the planner may vary (paper §V-C).
@@ -95,6 +96,23 @@ impl ReachSetup {
         target: f64,
         eps: f64,
     ) -> Result<Ocp<Maccepa, ReachCost, 3>> {
+        self.problem_steps(condition, target, eps, self.task.steps)
+    }
+
+    /// [`ReachSetup::problem`] over `steps` control intervals (a re-plan's horizon: the
+    /// rest of the movement, or a receding window), with the same cost and bounds.
+    pub fn problem_steps(
+        &self,
+        condition: Condition,
+        target: f64,
+        eps: f64,
+        steps: usize,
+    ) -> Result<Ocp<Maccepa, ReachCost, 3>> {
+        if steps == 0 {
+            return Err(RegenError::InvalidInput(
+                "a problem needs at least one step".into(),
+            ));
+        }
         let plant = Maccepa::new(self.plant, self.damper.module()?.smoothed(eps))?;
         Ok(Ocp {
             model: plant,
@@ -106,7 +124,7 @@ impl ReachSetup {
                 plant,
             },
             rk4: Rk4::new(self.task.dt, self.task.substeps)?,
-            horizon: self.task.steps,
+            horizon: steps,
             bounds: self.bounds(condition, target)?,
         })
     }
@@ -244,12 +262,22 @@ pub struct Movement {
     pub e_rege: f64,
     pub final_error: f64,
     /// The planning problem's cost of the executed states and controls (on the plant the
-    /// movement ran on, which is the planning model unless `Execution::plant` is set).
+    /// movement ran on, which is the planning model unless `[execution]` changes it).
     pub cost: f64,
+    /// Iterations and status of the movement's first (full, open-loop) plan.
     pub iterations: usize,
     pub status: Status,
-    /// Wall time of the planning, ms (the only field that is not deterministic).
+    /// Wall time of the first plan, ms (not deterministic, as the `replan_ms_*`).
     pub solve_ms: f64,
+    /// How the plan was executed.
+    pub mode: ExecutionMode,
+    /// Re-plans made (`mpc` only), their mean and worst wall time (ms), mean iterations,
+    /// and how many ended in a failure status (not counting the iteration cap).
+    pub replans: usize,
+    pub replan_ms_mean: f64,
+    pub replan_ms_max: f64,
+    pub replan_iterations_mean: f64,
+    pub replan_failures: usize,
     pub trajectory: Trajectory<6, 3, 7>,
     pub qddot: Vec<f64>,
     pub damping: Vec<f64>,
@@ -258,30 +286,24 @@ pub struct Movement {
     pub p_in2: Vec<f64>,
 }
 
-/// Plan and execute one movement from `x` to `target`.
+/// Plan and execute one movement from `x` to `target` (movement `id` of its run, which
+/// picks its noise and random pulses).
 pub fn run_movement(
     setup: &ReachSetup,
     condition: Condition,
     x: &State,
     target: f64,
+    id: MovementId,
     workspace: &mut Workspace<6, 3>,
 ) -> Result<Movement> {
     let started = Instant::now();
     let plan = setup.plan(condition, x, target, workspace)?;
     let solve_ms = started.elapsed().as_secs_f64() * 1e3;
     let exact = setup.problem(condition, target, 0.0)?;
-    let plant = match setup.execution.plant.apply(&setup.plant) {
-        Some(p) => Maccepa::new(p, exact.model.damper)?,
-        None => exact.model,
-    };
-    let traj = execute(
-        &plant,
-        &exact.rk4,
-        x,
-        &plan.solution,
-        &exact.bounds,
-        setup.execution.feedback,
-    )?;
+    let run = execute_movement(setup, condition, target, x, &plan.solution, id, workspace)?;
+    let (traj, rs) = (run.trajectory, run.replans);
+    // Observed on the plant the movement ran on (without its pulses).
+    let plant = crate::mpc::ExecutedPlant::new(setup, &exact.model, exact.rk4, id)?.model;
     let cost = exact.trajectory_cost(&traj);
     let (obs, settle) = observe(&plant, &traj, &setup.metrics);
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
@@ -302,6 +324,12 @@ pub fn run_movement(
         iterations: plan.iterations,
         status: plan.solution.status,
         solve_ms,
+        mode: setup.execution.mode,
+        replans: rs.replans,
+        replan_ms_mean: rs.ms_mean,
+        replan_ms_max: rs.ms_max,
+        replan_iterations_mean: rs.iterations_mean,
+        replan_failures: rs.failures,
         damping: obs.iter().map(|o| o.damping).collect(),
         p_rege: obs.iter().map(|o| o.p_rege).collect(),
         p_in1: obs.iter().map(|o| o.p_in1).collect(),
@@ -318,10 +346,12 @@ pub struct RunControl {
     pub cancel: AtomicBool,
 }
 
-/// One trial: consecutive movements through `targets`, each starting where the last ended.
+/// One trial (number `trial` of its run): consecutive movements through `targets`, each
+/// starting where the last ended.
 pub fn run_trial(
     setup: &ReachSetup,
     condition: Condition,
+    trial: usize,
     targets: &[f64],
     control: Option<&RunControl>,
 ) -> Result<Vec<Movement>> {
@@ -329,12 +359,13 @@ pub fn run_trial(
     let mut ws = Workspace::new(setup.task.steps);
     let mut x = State::from(setup.task.x0);
     let mut out = Vec::with_capacity(targets.len());
-    for &target in targets {
+    for (movement, &target) in targets.iter().enumerate() {
         check_target(setup, target)?;
         if control.is_some_and(|c| c.cancel.load(Ordering::Relaxed)) {
             return Err(RegenError::Cancelled);
         }
-        let m = run_movement(setup, condition, &x, target, &mut ws)?;
+        let id = MovementId { trial, movement };
+        let m = run_movement(setup, condition, &x, target, id, &mut ws)?;
         x = m.trajectory.final_state();
         out.push(m);
         if let Some(c) = control {
@@ -363,7 +394,8 @@ pub fn run_trials(
     Ok(pool(threads)?.install(|| {
         targets
             .par_iter()
-            .map(|t| run_trial(setup, condition, t, control))
+            .enumerate()
+            .map(|(i, t)| run_trial(setup, condition, i, t, control))
             .collect()
     }))
 }

@@ -225,29 +225,22 @@ fn reaching_problem_declares_the_kink_with_one_sided_jacobians() {
 }
 
 #[test]
-fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
-    use regen_core::setup::{ExecutionSetup, PlantOverrides};
+fn gains_execution_tracks_the_plan_on_a_mismatched_plant() {
+    use regen_core::setup::{ExecutionMode, PlantOverrides};
     let targets = vec![vec![0.9, -0.6, 0.3]];
-    let run = |execution: ExecutionSetup| {
-        let s = ReachSetup {
-            execution,
-            ..setup()
-        };
+    let run = |mode: ExecutionMode, plant: PlantOverrides| {
+        let mut s = setup();
+        s.execution.mode = mode;
+        s.execution.plant = plant;
         run_trials(&s, Condition::Vsvd, &targets, 1, None)
             .unwrap()
             .remove(0)
             .unwrap()
     };
     let nominal = PlantOverrides::default();
-    let open = run(ExecutionSetup {
-        plant: nominal,
-        feedback: false,
-    });
-    // On the planning model itself, feedback changes nothing (x = x* along the plan).
-    let same = run(ExecutionSetup {
-        plant: nominal,
-        feedback: true,
-    });
+    let open = run(ExecutionMode::Open, nominal);
+    // On the planning model itself, the gains change nothing (x = x* along the plan).
+    let same = run(ExecutionMode::Gains, nominal);
     for (a, b) in open.iter().zip(&same) {
         assert_eq!(a.trajectory.states, b.trajectory.states);
     }
@@ -256,14 +249,8 @@ fn feedback_execution_tracks_the_plan_on_a_mismatched_plant() {
         inertia: Some(0.0045),
         ..PlantOverrides::default()
     };
-    let open_heavy = run(ExecutionSetup {
-        plant: heavy,
-        feedback: false,
-    });
-    let fb_heavy = run(ExecutionSetup {
-        plant: heavy,
-        feedback: true,
-    });
+    let open_heavy = run(ExecutionMode::Open, heavy);
+    let fb_heavy = run(ExecutionMode::Gains, heavy);
     let err = |m: &[regen_core::reach::Movement]| m.iter().map(|m| m.final_error).sum::<f64>();
     assert!(
         err(&fb_heavy) < 0.2 * err(&open_heavy),

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{SettlingBands, Setup, SolverSetup, check, check_count, config, within};
+
 use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use crate::error::Result;
 use crate::models::maccepa::MaccepaParams;
@@ -148,17 +149,103 @@ impl TargetSetup {
 }
 
 /// How plans are executed. The paper: open loop on the planning model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExecutionSetup {
-    /// Track each plan with iLQR's gains, `u = clamp(u* + K (x − x*))`.
-    pub feedback: bool,
+    /// `open`: play the plan; `gains`: `u = clamp(u* + K (x̂ − x*))`; `mpc`: re-plan.
+    pub mode: ExecutionMode,
+    /// Seed of the measurement noise and of random disturbance pulses (one ChaCha8
+    /// stream per trial, movement and purpose).
+    pub seed: u64,
+    /// Standard deviation of the noise on the measured `q`, rad (what the controller sees).
+    pub noise_q: f64,
+    /// Standard deviation of the noise on the measured `q̇`, rad/s.
+    pub noise_qdot: f64,
+    /// The controller sees the measurement one control step late.
+    pub delay: bool,
+    pub mpc: MpcSetup,
+    pub disturbance: DisturbanceSetup,
     /// Fields of `[plant]` that differ on the plant the movements run on (model error).
     #[serde(default, skip_serializing_if = "PlantOverrides::is_empty")]
     pub plant: PlantOverrides,
+    /// Factors on fields of `[plant]` for the executed plant (`inertia = 1.25`).
+    #[serde(default, skip_serializing_if = "PlantOverrides::is_empty")]
+    pub plant_scale: PlantOverrides,
+    /// Fields of `[damper.circuit]` that differ on the executed plant.
+    #[serde(default, skip_serializing_if = "CircuitOverrides::is_empty")]
+    pub damper: CircuitOverrides,
+    /// Factors on fields of `[damper.circuit]` for the executed plant (`k_t = 0.85`).
+    #[serde(default, skip_serializing_if = "CircuitOverrides::is_empty")]
+    pub damper_scale: CircuitOverrides,
 }
 
-/// Plant fields that differ from the planning model's; unset ones keep its values.
+/// How a movement's plan is executed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExecutionMode {
+    /// The plan's controls, open loop (the paper).
+    Open,
+    /// Tracking the plan with iLQR's gains.
+    Gains,
+    /// Model-predictive control: re-planning from the measured state.
+    Mpc,
+}
+
+impl ExecutionMode {
+    pub const ALL: [ExecutionMode; 3] = [Self::Open, Self::Gains, Self::Mpc];
+
+    /// The mode's name in set-ups and result files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Open => "open",
+            Self::Gains => "gains",
+            Self::Mpc => "mpc",
+        }
+    }
+}
+
+/// Re-planning settings of `mode = "mpc"`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcSetup {
+    /// Re-plan every this many control steps (the controls in between are the plan's).
+    pub replan_every: usize,
+    /// Steps of a receding window; 0: the movement's remaining steps (a shrinking horizon).
+    pub horizon_steps: usize,
+    /// iLQR iterations per re-plan (real-time iteration: a few, warm-started).
+    pub max_iterations: usize,
+}
+
+/// External torque pulses on the executed plant (through its `tau_ext`; the planner never
+/// knows of them). Times are within each movement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSetup {
+    /// Pulses in every movement.
+    pub pulses: Vec<Pulse>,
+    /// Further pulses per movement, drawn from the `[execution] seed`: duration
+    /// `~ U[random_duration]`, start `~ U[0, T − duration]`, torque `± U[random_torque]`.
+    pub random_pulses: usize,
+    /// Range of the random pulses' |torque|, N·m.
+    pub random_torque: [f64; 2],
+    /// Range of the random pulses' duration, s.
+    pub random_duration: [f64; 2],
+}
+
+/// A torque `torque` (N·m, added to `tau_ext`) from `start` for `duration` (s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pulse {
+    pub start: f64,
+    pub duration: f64,
+    pub torque: f64,
+}
+
+/// The most random pulses per movement.
+pub const MAX_RANDOM_PULSES: usize = 1_000;
+
+/// Plant fields that differ from the planning model's (values, or factors in
+/// `plant_scale`); unset ones keep its values.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantOverrides {
@@ -185,22 +272,192 @@ impl PlantOverrides {
         *self == Self::default()
     }
 
+    /// The fields with their names.
+    pub fn fields(&self) -> [(&'static str, Option<f64>); 8] {
+        [
+            ("b_lever", self.b_lever),
+            ("c_lever", self.c_lever),
+            ("r_drum", self.r_drum),
+            ("kappa", self.kappa),
+            ("inertia", self.inertia),
+            ("friction", self.friction),
+            ("beta", self.beta),
+            ("tau_ext", self.tau_ext),
+        ]
+    }
+
     /// `model` with these fields replaced; `None` when nothing differs.
     pub fn apply(&self, model: &MaccepaParams) -> Option<MaccepaParams> {
+        self.combine(model, |_, v| v)
+    }
+
+    /// `model` with these fields as factors on its values; `None` when nothing differs.
+    pub fn scale(&self, model: &MaccepaParams) -> Option<MaccepaParams> {
+        self.combine(model, |m, f| m * f)
+    }
+
+    fn combine(&self, model: &MaccepaParams, op: impl Fn(f64, f64) -> f64) -> Option<MaccepaParams> {
         if self.is_empty() {
             return None;
         }
         let m = *model;
+        let set = |o: Option<f64>, v: f64| o.map_or(v, |o| op(v, o));
         Some(MaccepaParams {
-            b_lever: self.b_lever.unwrap_or(m.b_lever),
-            c_lever: self.c_lever.unwrap_or(m.c_lever),
-            r_drum: self.r_drum.unwrap_or(m.r_drum),
-            kappa: self.kappa.unwrap_or(m.kappa),
-            inertia: self.inertia.unwrap_or(m.inertia),
-            friction: self.friction.unwrap_or(m.friction),
-            beta: self.beta.unwrap_or(m.beta),
-            tau_ext: self.tau_ext.unwrap_or(m.tau_ext),
+            b_lever: set(self.b_lever, m.b_lever),
+            c_lever: set(self.c_lever, m.c_lever),
+            r_drum: set(self.r_drum, m.r_drum),
+            kappa: set(self.kappa, m.kappa),
+            inertia: set(self.inertia, m.inertia),
+            friction: set(self.friction, m.friction),
+            beta: set(self.beta, m.beta),
+            tau_ext: set(self.tau_ext, m.tau_ext),
         })
+    }
+}
+
+/// Motor-circuit fields that differ from the planning model's damper (values, or factors
+/// in `damper_scale`); unset ones keep its values.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CircuitOverrides {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_t: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_l: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_d: Option<f64>,
+}
+
+impl CircuitOverrides {
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The fields with their names.
+    pub fn fields(&self) -> [(&'static str, Option<f64>); 4] {
+        [
+            ("k_t", self.k_t),
+            ("r_m", self.r_m),
+            ("r_l", self.r_l),
+            ("n_d", self.n_d),
+        ]
+    }
+
+    fn combine(&self, c: &MotorCircuit, op: impl Fn(f64, f64) -> f64) -> MotorCircuit {
+        let set = |o: Option<f64>, v: f64| o.map_or(v, |o| op(v, o));
+        MotorCircuit {
+            k_t: set(self.k_t, c.k_t),
+            r_m: set(self.r_m, c.r_m),
+            r_l: set(self.r_l, c.r_l),
+            n_d: set(self.n_d, c.n_d),
+        }
+    }
+}
+
+impl ExecutionSetup {
+    /// The executed plant's parameters: `plant` then `plant_scale` applied to `model`;
+    /// `None` when neither changes anything.
+    pub fn plant_params(&self, model: &MaccepaParams) -> Option<MaccepaParams> {
+        if self.plant.is_empty() && self.plant_scale.is_empty() {
+            return None;
+        }
+        let p = self.plant.apply(model).unwrap_or(*model);
+        Some(self.plant_scale.scale(&p).unwrap_or(p))
+    }
+
+    /// The executed damper's circuit: `damper` then `damper_scale` applied to `model`;
+    /// `None` when neither changes anything.
+    pub fn circuit(&self, model: &MotorCircuit) -> Option<MotorCircuit> {
+        if self.damper.is_empty() && self.damper_scale.is_empty() {
+            return None;
+        }
+        let c = self.damper.combine(model, |_, v| v);
+        Some(self.damper_scale.combine(&c, |m, f| m * f))
+    }
+
+    fn validate(&self, setup: &ReachSetup) -> Result<()> {
+        for (name, v) in [
+            ("execution.noise_q", self.noise_q),
+            ("execution.noise_qdot", self.noise_qdot),
+        ] {
+            check(name, v, |v| v >= 0.0, ">= 0 (a standard deviation)")?;
+        }
+        let m = &self.mpc;
+        check_count("execution.mpc.replan_every", m.replan_every, 1, MAX_STEPS)?;
+        check_count("execution.mpc.horizon_steps", m.horizon_steps, 0, MAX_STEPS)?;
+        check_count("execution.mpc.max_iterations", m.max_iterations, 1, 100_000)?;
+        for (name, a, b) in [
+            ("plant", self.plant.fields(), self.plant_scale.fields()),
+        ] {
+            for ((field, x), (_, y)) in a.iter().zip(b.iter()) {
+                if x.is_some() && y.is_some() {
+                    return Err(config(
+                        &format!("execution.{name}_scale.{field}"),
+                        &format!("execution.{name}.{field} is set too; give a value or a factor, not both"),
+                    ));
+                }
+            }
+        }
+        for ((field, x), (_, y)) in self.damper.fields().iter().zip(self.damper_scale.fields().iter()) {
+            if x.is_some() && y.is_some() {
+                return Err(config(
+                    &format!("execution.damper_scale.{field}"),
+                    &format!("execution.damper.{field} is set too; give a value or a factor, not both"),
+                ));
+            }
+        }
+        for (field, f) in self.plant_scale.fields() {
+            if let Some(f) = f {
+                check(&format!("execution.plant_scale.{field}"), f, |v| v > 0.0, "> 0 (a factor)")?;
+            }
+        }
+        for (field, f) in self.damper_scale.fields() {
+            if let Some(f) = f {
+                check(&format!("execution.damper_scale.{field}"), f, |v| v > 0.0, "> 0 (a factor)")?;
+            }
+        }
+        let section = if self.plant_scale.is_empty() { "execution.plant" } else { "execution.plant_scale" };
+        self.plant_params(&setup.plant)
+            .map_or(Ok(()), |p| p.validate())
+            .map_err(|e| within(section, e))?;
+        let section = if self.damper_scale.is_empty() { "execution.damper" } else { "execution.damper_scale" };
+        if let Some(c) = self.circuit(&setup.damper.circuit) {
+            c.validate().map_err(|e| within(section, e))?;
+            DamperSetup { circuit: c, ..setup.damper }
+                .module()
+                .map_err(|e| within(section, e))?;
+        }
+        let d = &self.disturbance;
+        let duration = setup.duration();
+        for (i, p) in d.pulses.iter().enumerate() {
+            let f = |n: &str| format!("execution.disturbance.pulses[{i}].{n}");
+            check(&f("start"), p.start, |v| v >= 0.0, ">= 0 s")?;
+            check(&f("duration"), p.duration, |v| v > 0.0, "> 0 s")?;
+            check(&f("torque"), p.torque, |_| true, "")?;
+        }
+        check_count("execution.disturbance.random_pulses", d.random_pulses, 0, MAX_RANDOM_PULSES)?;
+        for (name, r, ok, what) in [
+            ("execution.disturbance.random_torque", d.random_torque, 0.0, ">= 0 N·m"),
+            ("execution.disturbance.random_duration", d.random_duration, f64::MIN_POSITIVE, "> 0 s"),
+        ] {
+            for v in r {
+                check(name, v, |v| v >= ok, what)?;
+            }
+            if r[0] > r[1] {
+                return Err(config(name, &format!("[{}, {}] must have lo <= hi", r[0], r[1])));
+            }
+        }
+        if d.random_pulses > 0 {
+            check(
+                "execution.disturbance.random_duration",
+                d.random_duration[1],
+                |v| v <= duration,
+                &format!("<= the movement's duration, {duration} s"),
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -215,12 +472,16 @@ impl ReachSetup {
         self.task.x0.into()
     }
 
-    /// The plant the movements run on.
+    /// The plant parameters the movements run on.
     pub fn execution_plant(&self) -> MaccepaParams {
+        self.execution.plant_params(&self.plant).unwrap_or(self.plant)
+    }
+
+    /// The damper circuit of the plant the movements run on.
+    pub fn execution_circuit(&self) -> MotorCircuit {
         self.execution
-            .plant
-            .apply(&self.plant)
-            .unwrap_or(self.plant)
+            .circuit(&self.damper.circuit)
+            .unwrap_or(self.damper.circuit)
     }
 }
 
@@ -231,11 +492,6 @@ impl Setup for ReachSetup {
 
     fn validate(&self) -> Result<()> {
         self.plant.validate().map_err(|e| within("plant", e))?;
-        self.execution
-            .plant
-            .apply(&self.plant)
-            .map_or(Ok(()), |p| p.validate())
-            .map_err(|e| within("execution.plant", e))?;
         self.damper
             .circuit
             .validate()
@@ -332,6 +588,7 @@ impl Setup for ReachSetup {
             .validate()
             .map_err(|e| within("targets", e))?;
         self.metrics.validate()?;
-        self.solver.validate()
+        self.solver.validate()?;
+        self.execution.validate(self)
     }
 }

@@ -1,0 +1,341 @@
+//! Executing a reaching movement on the plant (MODEL.md §7.3): its plan open loop, tracked
+//! with iLQR's gains, or by model-predictive control that re-plans from the measured state
+//! every few steps (warm-started, a few iterations each: real-time iteration). The executed
+//! plant may differ from the planning model (`[execution.plant]`, `plant_scale`, `damper`,
+//! `damper_scale`) and feel external torque pulses (`[execution.disturbance]`); the
+//! controller sees the state through a sensor with seeded noise and an optional one-step
+//! delay. The planner never knows of any of these.
+
+use std::time::Instant;
+
+use nalgebra::{SVector, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use crate::error::{RegenError, Result};
+use crate::ilqr::{self, Solution, Status, Workspace};
+use crate::integrator::Rk4;
+use crate::models::maccepa::{Maccepa, State};
+use crate::reach::Condition;
+use crate::setup::{DamperSetup, ExecutionMode, Pulse, ReachSetup};
+use crate::simulate::Trajectory;
+
+/// Where a movement sits in a run: its seeded streams depend on this alone, not on the
+/// number of threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MovementId {
+    pub trial: usize,
+    pub movement: usize,
+}
+
+/// What a stream of a movement is for.
+#[derive(Debug, Clone, Copy)]
+enum Purpose {
+    Noise = 0,
+    Pulses = 1,
+}
+
+/// The movement's ChaCha8 stream for `purpose`, from `[execution] seed`.
+fn stream(seed: u64, id: MovementId, purpose: Purpose) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // 31 bits of trial, 31 of movement, 2 of purpose (both far above MAX_MOVEMENTS).
+    rng.set_stream(((id.trial as u64) << 33) | ((id.movement as u64) << 2) | purpose as u64);
+    rng
+}
+
+/// Re-planning work of one movement (all zero unless `mode = "mpc"`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ReplanStats {
+    pub replans: usize,
+    /// Mean and worst wall time of a re-plan, ms.
+    pub ms_mean: f64,
+    pub ms_max: f64,
+    pub iterations_mean: f64,
+    /// Re-plans that ended in a failure (line search or regularisation limit, non-finite);
+    /// stopping at `[execution.mpc] max_iterations` is the design, not a failure.
+    pub failures: usize,
+}
+
+/// The plant a movement runs on: the executed model and this movement's torque pulses.
+#[derive(Debug, Clone)]
+pub struct ExecutedPlant {
+    pub model: Maccepa,
+    pub rk4: Rk4,
+    /// Pulses within the movement (given and drawn), times in s from its start.
+    pub pulses: Vec<Pulse>,
+}
+
+impl ExecutedPlant {
+    /// The executed plant of movement `id`: `planning` (the exact planning model) with the
+    /// `[execution]` changes, and the movement's pulses.
+    pub fn new(setup: &ReachSetup, planning: &Maccepa, rk4: Rk4, id: MovementId) -> Result<Self> {
+        let e = &setup.execution;
+        let mut model = *planning;
+        if let Some(p) = e.plant_params(&setup.plant) {
+            model = Maccepa::new(p, model.damper)?;
+        }
+        if let Some(c) = e.circuit(&setup.damper.circuit) {
+            let damper = DamperSetup {
+                circuit: c,
+                ..setup.damper
+            };
+            model.damper = damper.module()?.smoothed(0.0);
+        }
+        Ok(Self {
+            model,
+            rk4,
+            pulses: movement_pulses(setup, id),
+        })
+    }
+
+    /// The mean pulse torque over `[t0, t1]`, N·m.
+    fn mean_torque(&self, t0: f64, t1: f64) -> f64 {
+        self.pulses
+            .iter()
+            .map(|p| {
+                let overlap = (t1.min(p.start + p.duration) - t0.max(p.start)).max(0.0);
+                p.torque * overlap
+            })
+            .sum::<f64>()
+            / (t1 - t0)
+    }
+
+    fn touches(&self, t0: f64, t1: f64) -> bool {
+        self.pulses
+            .iter()
+            .any(|p| p.torque != 0.0 && p.start < t1 && p.start + p.duration > t0)
+    }
+
+    /// One control interval `k` from `x` under `u`: the state and the energies. An interval
+    /// a pulse touches is integrated sub-step by sub-step, each with the pulse's mean
+    /// torque over it (so a pulse's impulse is exact whatever its timing); the others are
+    /// the planner's RK4 step.
+    pub fn step(&self, k: usize, x: &State, u: &Vector3<f64>) -> (State, SVector<f64, 7>) {
+        let dt = self.rk4.dt;
+        let t0 = k as f64 * dt;
+        if !self.touches(t0, t0 + dt) {
+            return self.rk4.step_with_energy(&self.model, x, u);
+        }
+        let h = self.rk4.h();
+        let one = Rk4 { dt: h, substeps: 1 };
+        let (mut x, mut e) = (*x, SVector::<f64, 7>::zeros());
+        for s in 0..self.rk4.substeps {
+            let ts = t0 + s as f64 * h;
+            let mut m = self.model;
+            m.params.tau_ext += self.mean_torque(ts, ts + h);
+            let (xn, de) = one.step_with_energy(&m, &x, u);
+            x = xn;
+            e += de;
+        }
+        (x, e)
+    }
+}
+
+/// Movement `id`'s pulses: the given ones, then `random_pulses` drawn from its stream.
+pub fn movement_pulses(setup: &ReachSetup, id: MovementId) -> Vec<Pulse> {
+    let d = &setup.execution.disturbance;
+    let mut out = d.pulses.clone();
+    if d.random_pulses > 0 {
+        let mut rng = stream(setup.execution.seed, id, Purpose::Pulses);
+        let t = setup.duration();
+        for _ in 0..d.random_pulses {
+            let duration = rng.random_range(d.random_duration[0]..=d.random_duration[1]);
+            let start = rng.random_range(0.0..=(t - duration).max(0.0));
+            let magnitude = rng.random_range(d.random_torque[0]..=d.random_torque[1]);
+            let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            out.push(Pulse {
+                start,
+                duration,
+                torque: sign * magnitude,
+            });
+        }
+    }
+    out
+}
+
+/// What the controller sees: `q`, `q̇` with seeded Gaussian noise, and, with `delay`, the
+/// previous step's measurement carried one step forward by the planning model under the
+/// control applied since (a one-step predictor; exact on the planning model without noise).
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    rng: ChaCha8Rng,
+    noise: [f64; 2],
+    delay: bool,
+    previous: Option<State>,
+}
+
+impl Sensor {
+    pub fn new(setup: &ReachSetup, id: MovementId) -> Self {
+        let e = &setup.execution;
+        Self {
+            rng: stream(e.seed, id, Purpose::Noise),
+            noise: [e.noise_q, e.noise_qdot],
+            delay: e.delay,
+            previous: None,
+        }
+    }
+
+    /// Measure `x` now (one noise draw per channel and step, whether or not it is used).
+    fn measure(&mut self, x: &State) -> State {
+        let mut y = *x;
+        for (i, s) in self.noise.iter().enumerate() {
+            let z: f64 = self.rng.sample(StandardNormal);
+            if *s > 0.0 {
+                y[i] += s * z;
+            }
+        }
+        y
+    }
+
+    /// The controller's estimate of the state at step `k` (`x` is the true one,
+    /// `u_prev` the control applied over the previous interval).
+    pub fn estimate(
+        &mut self,
+        x: &State,
+        u_prev: Option<&Vector3<f64>>,
+        model: &Maccepa,
+        rk4: &Rk4,
+    ) -> State {
+        let y = self.measure(x);
+        if !self.delay {
+            return y;
+        }
+        let seen = self.previous.replace(y);
+        match (seen, u_prev) {
+            (Some(old), Some(u)) => rk4.step(model, &old, u),
+            // At the movement's start no older measurement exists: the current one.
+            _ => y,
+        }
+    }
+}
+
+/// What executing a movement gave.
+#[derive(Debug, Clone)]
+pub struct Execution {
+    pub trajectory: Trajectory<6, 3, 7>,
+    pub replans: ReplanStats,
+}
+
+/// Execute movement `id` from `x0` to `target`, whose plan (on the planning model, from
+/// `x0`) is `plan`, in `[execution] mode`. `workspace` serves the re-plans.
+pub fn execute_movement(
+    setup: &ReachSetup,
+    condition: Condition,
+    target: f64,
+    x0: &State,
+    plan: &Solution<6, 3>,
+    id: MovementId,
+    workspace: &mut Workspace<6, 3>,
+) -> Result<Execution> {
+    let e = &setup.execution;
+    let exact = setup.problem(condition, target, 0.0)?;
+    let plant = ExecutedPlant::new(setup, &exact.model, exact.rk4, id)?;
+    let mut sensor = Sensor::new(setup, id);
+    let n = plan.u.len();
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(RegenError::NonFinite("initial state".into()));
+    }
+    if let Some(k) = plan.u.iter().position(|u| u.iter().any(|v| !v.is_finite())) {
+        return Err(RegenError::NonFinite(format!("control at step {k}")));
+    }
+    let mut options = setup.solver.ilqr.clone();
+    options.max_iterations = e.mpc.max_iterations;
+    // The controls still to come of the latest (re-)plan: `pending[next..]`.
+    let mut pending = plan.u.clone();
+    let mut next = 0;
+    let mut times = Vec::new();
+    let mut iterations = Vec::new();
+    let mut failures = 0;
+
+    let mut states = Vec::with_capacity(n + 1);
+    let mut controls: Vec<Vector3<f64>> = Vec::with_capacity(n);
+    let mut energies = Vec::with_capacity(n + 1);
+    states.push(*x0);
+    energies.push(SVector::<f64, 7>::zeros());
+    let (mut x, mut energy) = (*x0, SVector::<f64, 7>::zeros());
+    for k in 0..n {
+        let u = match e.mode {
+            ExecutionMode::Open => plan.u[k],
+            ExecutionMode::Gains => {
+                let xh = sensor.estimate(&x, controls.last(), &exact.model, &exact.rk4);
+                exact
+                    .bounds
+                    .clamp(&(plan.u[k] + plan.gains[k] * (xh - plan.x[k])))
+            }
+            ExecutionMode::Mpc => {
+                let xh = sensor.estimate(&x, controls.last(), &exact.model, &exact.rk4);
+                if k > 0 && k % e.mpc.replan_every == 0 {
+                    let window = if e.mpc.horizon_steps == 0 {
+                        n - k
+                    } else {
+                        e.mpc.horizon_steps
+                    };
+                    // The shifted previous solution, its last control repeated to fill a
+                    // receding window.
+                    let last = *pending.last().expect("a plan has a control");
+                    let warm: Vec<Vector3<f64>> = pending[next.min(pending.len())..]
+                        .iter()
+                        .copied()
+                        .chain(std::iter::repeat(last))
+                        .take(window)
+                        .collect();
+                    let problem = setup.problem_steps(condition, target, 0.0, window)?;
+                    let started = Instant::now();
+                    let sol = ilqr::solve_observed(
+                        &problem,
+                        &xh,
+                        &warm,
+                        &options,
+                        workspace,
+                        &mut |_| true,
+                    )?;
+                    times.push(started.elapsed().as_secs_f64() * 1e3);
+                    iterations.push(sol.iterations as f64);
+                    let failed = !(sol.status.is_success() || sol.status == Status::IterationLimit);
+                    failures += usize::from(failed);
+                    if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
+                        pending = sol.u;
+                    } else {
+                        pending = warm;
+                    }
+                    next = 0;
+                }
+                let u = pending[next.min(pending.len() - 1)];
+                next += 1;
+                u
+            }
+        };
+        let (xn, de) = plant.step(k, &x, &u);
+        if u.iter().chain(xn.iter()).chain(de.iter()).any(|v| !v.is_finite()) {
+            return Err(RegenError::NonFinite(format!("state after step {k}")));
+        }
+        x = xn;
+        energy += de;
+        states.push(x);
+        controls.push(u);
+        energies.push(energy);
+    }
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
+    Ok(Execution {
+        trajectory: Trajectory {
+            states,
+            controls,
+            energies,
+            dt: exact.rk4.dt,
+        },
+        replans: ReplanStats {
+            replans: times.len(),
+            ms_mean: mean(&times),
+            ms_max: times.iter().copied().fold(0.0, f64::max),
+            iterations_mean: mean(&iterations),
+            failures,
+        },
+    })
+}
