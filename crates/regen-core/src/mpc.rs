@@ -307,7 +307,11 @@ pub fn execute_movement(
             }
         };
         let (xn, de) = plant.step(k, &x, &u);
-        if u.iter().chain(xn.iter()).chain(de.iter()).any(|v| !v.is_finite()) {
+        if u.iter()
+            .chain(xn.iter())
+            .chain(de.iter())
+            .any(|v| !v.is_finite())
+        {
             return Err(RegenError::NonFinite(format!("state after step {k}")));
         }
         x = xn;

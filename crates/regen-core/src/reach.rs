@@ -14,13 +14,13 @@ use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::overshoot;
 use crate::models::maccepa::{Maccepa, State, flow};
-use crate::ocp::{Bounds, HomotopySolution, Ocp};
 use crate::mpc::{MovementId, execute_movement};
+use crate::ocp::{Bounds, HomotopySolution, Ocp};
 use crate::pipeline::{observe, plan_best, pool};
 use crate::simulate::Trajectory;
 
-pub use crate::setup::{ExecutionMode, ReachSetup};
 use crate::setup::Setup;
+pub use crate::setup::{ExecutionMode, ReachSetup};
 
 /// Which impedance channels the planner may vary (paper §V-C).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

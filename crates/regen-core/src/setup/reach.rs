@@ -296,7 +296,11 @@ impl PlantOverrides {
         self.combine(model, |m, f| m * f)
     }
 
-    fn combine(&self, model: &MaccepaParams, op: impl Fn(f64, f64) -> f64) -> Option<MaccepaParams> {
+    fn combine(
+        &self,
+        model: &MaccepaParams,
+        op: impl Fn(f64, f64) -> f64,
+    ) -> Option<MaccepaParams> {
         if self.is_empty() {
             return None;
         }
@@ -388,46 +392,74 @@ impl ExecutionSetup {
         check_count("execution.mpc.replan_every", m.replan_every, 1, MAX_STEPS)?;
         check_count("execution.mpc.horizon_steps", m.horizon_steps, 0, MAX_STEPS)?;
         check_count("execution.mpc.max_iterations", m.max_iterations, 1, 100_000)?;
-        for (name, a, b) in [
-            ("plant", self.plant.fields(), self.plant_scale.fields()),
-        ] {
+        for (name, a, b) in [("plant", self.plant.fields(), self.plant_scale.fields())] {
             for ((field, x), (_, y)) in a.iter().zip(b.iter()) {
                 if x.is_some() && y.is_some() {
                     return Err(config(
                         &format!("execution.{name}_scale.{field}"),
-                        &format!("execution.{name}.{field} is set too; give a value or a factor, not both"),
+                        &format!(
+                            "execution.{name}.{field} is set too; give a value or a factor, not both"
+                        ),
                     ));
                 }
             }
         }
-        for ((field, x), (_, y)) in self.damper.fields().iter().zip(self.damper_scale.fields().iter()) {
+        for ((field, x), (_, y)) in self
+            .damper
+            .fields()
+            .iter()
+            .zip(self.damper_scale.fields().iter())
+        {
             if x.is_some() && y.is_some() {
                 return Err(config(
                     &format!("execution.damper_scale.{field}"),
-                    &format!("execution.damper.{field} is set too; give a value or a factor, not both"),
+                    &format!(
+                        "execution.damper.{field} is set too; give a value or a factor, not both"
+                    ),
                 ));
             }
         }
         for (field, f) in self.plant_scale.fields() {
             if let Some(f) = f {
-                check(&format!("execution.plant_scale.{field}"), f, |v| v > 0.0, "> 0 (a factor)")?;
+                check(
+                    &format!("execution.plant_scale.{field}"),
+                    f,
+                    |v| v > 0.0,
+                    "> 0 (a factor)",
+                )?;
             }
         }
         for (field, f) in self.damper_scale.fields() {
             if let Some(f) = f {
-                check(&format!("execution.damper_scale.{field}"), f, |v| v > 0.0, "> 0 (a factor)")?;
+                check(
+                    &format!("execution.damper_scale.{field}"),
+                    f,
+                    |v| v > 0.0,
+                    "> 0 (a factor)",
+                )?;
             }
         }
-        let section = if self.plant_scale.is_empty() { "execution.plant" } else { "execution.plant_scale" };
+        let section = if self.plant_scale.is_empty() {
+            "execution.plant"
+        } else {
+            "execution.plant_scale"
+        };
         self.plant_params(&setup.plant)
             .map_or(Ok(()), |p| p.validate())
             .map_err(|e| within(section, e))?;
-        let section = if self.damper_scale.is_empty() { "execution.damper" } else { "execution.damper_scale" };
+        let section = if self.damper_scale.is_empty() {
+            "execution.damper"
+        } else {
+            "execution.damper_scale"
+        };
         if let Some(c) = self.circuit(&setup.damper.circuit) {
             c.validate().map_err(|e| within(section, e))?;
-            DamperSetup { circuit: c, ..setup.damper }
-                .module()
-                .map_err(|e| within(section, e))?;
+            DamperSetup {
+                circuit: c,
+                ..setup.damper
+            }
+            .module()
+            .map_err(|e| within(section, e))?;
         }
         let d = &self.disturbance;
         let duration = setup.duration();
@@ -437,16 +469,34 @@ impl ExecutionSetup {
             check(&f("duration"), p.duration, |v| v > 0.0, "> 0 s")?;
             check(&f("torque"), p.torque, |_| true, "")?;
         }
-        check_count("execution.disturbance.random_pulses", d.random_pulses, 0, MAX_RANDOM_PULSES)?;
+        check_count(
+            "execution.disturbance.random_pulses",
+            d.random_pulses,
+            0,
+            MAX_RANDOM_PULSES,
+        )?;
         for (name, r, ok, what) in [
-            ("execution.disturbance.random_torque", d.random_torque, 0.0, ">= 0 N·m"),
-            ("execution.disturbance.random_duration", d.random_duration, f64::MIN_POSITIVE, "> 0 s"),
+            (
+                "execution.disturbance.random_torque",
+                d.random_torque,
+                0.0,
+                ">= 0 N·m",
+            ),
+            (
+                "execution.disturbance.random_duration",
+                d.random_duration,
+                f64::MIN_POSITIVE,
+                "> 0 s",
+            ),
         ] {
             for v in r {
                 check(name, v, |v| v >= ok, what)?;
             }
             if r[0] > r[1] {
-                return Err(config(name, &format!("[{}, {}] must have lo <= hi", r[0], r[1])));
+                return Err(config(
+                    name,
+                    &format!("[{}, {}] must have lo <= hi", r[0], r[1]),
+                ));
             }
         }
         if d.random_pulses > 0 {
@@ -474,7 +524,9 @@ impl ReachSetup {
 
     /// The plant parameters the movements run on.
     pub fn execution_plant(&self) -> MaccepaParams {
-        self.execution.plant_params(&self.plant).unwrap_or(self.plant)
+        self.execution
+            .plant_params(&self.plant)
+            .unwrap_or(self.plant)
     }
 
     /// The damper circuit of the plant the movements run on.
