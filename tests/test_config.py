@@ -72,7 +72,7 @@ def test_numpy_arrays_go_into_a_setup():
     "changes",
     [
         {"targets.trials": np.int64(3)},
-        {"execution.feedback": np.bool_(True)},
+        {"execution.delay": np.bool_(True)},
         {"solver.smoothing": np.array([0.0])},
     ],
     ids=["int64", "bool_", "one-element array"],

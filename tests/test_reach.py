@@ -206,28 +206,36 @@ def test_bad_reach_input(tmp_path):
         rd.reach(SETUP, "XXXX", trials=1, targets=1)
 
 
-def test_feedback_execution_on_a_mismatched_plant(tmp_path):
+def test_execution_modes_on_a_mismatched_plant(tmp_path):
     cfgfile = tmp_path / "heavy.toml"
     cfgfile.write_text("[execution.plant]\ninertia = 0.0045\n[targets]\ntrials = 1\nper_trial = 3\n")
-    finals = {}
-    for mode in ("--open-loop", "--feedback"):
-        out = tmp_path / mode.strip("-")
-        r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(cfgfile), mode, "--out", str(out)])
+    finals, moves = {}, {}
+    for mode in ("open", "gains", "mpc"):
+        out = tmp_path / mode
+        r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(cfgfile), "--execution", mode, "--out", str(out)])
         assert r.exit_code == 0, r.output
-        finals[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")["final_error"].sum()
+        moves[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")
+        finals[mode] = moves[mode]["final_error"].sum()
         meta = json.loads((out / "reach_VSVD.json").read_text())
         assert meta["parameters"]["setup"]["execution"]["plant"] == {"inertia": 0.0045}
-        assert meta["parameters"]["setup"]["execution"]["feedback"] == (mode == "--feedback")
-    assert finals["--feedback"] < 0.2 * finals["--open-loop"]
+        assert meta["parameters"]["setup"]["execution"]["mode"] == mode
+        assert (moves[mode]["mode"] == mode).all()
+    assert finals["gains"] < 0.2 * finals["open"]
+    assert finals["mpc"] < 0.2 * finals["open"]
+    assert (moves["open"]["replans"] == 0).all() and (moves["mpc"]["replans"] == 74).all()
+    assert (moves["mpc"]["replan_ms_max"] >= moves["mpc"]["replan_ms_mean"]).all()
+    assert (moves["mpc"]["replan_iterations_mean"] <= 3).all()
     # The same through the library.
     heavy = rd.ReachSetup.from_toml(cfgfile)
     assert heavy == SETUP.replace({"execution.plant.inertia": 0.0045, "targets.trials": 1, "targets.per_trial": 3})
-    lib = rd.reach(heavy.replace({"execution.feedback": True}), "VSVD", jobs=1)
-    np.testing.assert_allclose(lib.movements["final_error"].sum(), finals["--feedback"], rtol=1e-12)
+    lib = rd.reach(heavy.replace({"execution.mode": "gains"}), "VSVD", jobs=1)
+    np.testing.assert_allclose(lib.movements["final_error"].sum(), finals["gains"], rtol=1e-12)
     bad = tmp_path / "bad.toml"
     bad.write_text("[execution.plant]\nmass = 1.0\n")
     r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(bad), "--out", str(tmp_path / "bad")])
     assert r.exit_code == 1 and "execution.plant" in r.output
+    r = runner.invoke(app, ["reach", "--execution", "closed", "--out", str(tmp_path / "bad2")])
+    assert r.exit_code == 2
 
 
 def test_plans_that_did_not_converge_are_warned_about(tmp_path):

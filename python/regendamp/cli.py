@@ -46,6 +46,12 @@ class ConditionChoice(str, Enum):
     all = "all"
 
 
+class ExecutionChoice(str, Enum):
+    open = "open"
+    gains = "gains"
+    mpc = "mpc"
+
+
 def _positive_finite(value: float | None) -> float | None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise typer.BadParameter(f"must be a finite number > 0, got {value}")
@@ -240,11 +246,13 @@ def reach(
         Path | None,
         typer.Option("--targets-file", exists=True, dir_okay=False, help="Replay targets (trial, movement, target)."),
     ] = None,
-    feedback: Annotated[
-        bool | None,
+    execution: Annotated[
+        ExecutionChoice | None,
         typer.Option(
-            "--feedback/--open-loop",
-            help="Track plans with iLQR's feedback gains, or play them open loop as the paper (the default).",
+            "--execution",
+            case_sensitive=False,
+            help=f"How plans run: open loop as the paper, tracking iLQR's gains, or MPC re-planning "
+            f"(default {_R['execution.mode']}).",
         ),
     ] = None,
     jobs: JobsOption = 0,
@@ -269,7 +277,7 @@ def reach(
             "targets.per_trial": targets,
             "targets.seed": seed,
             "targets.s_min": s_min,
-            "execution.feedback": feedback,
+            "execution.mode": None if execution is None else execution.value,
         },
     )
     if targets_file is not None:

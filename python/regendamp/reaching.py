@@ -136,6 +136,12 @@ MOVEMENT_COLUMNS = [
     "iterations",
     "status",
     "solve_ms",
+    "mode",
+    "replans",
+    "replan_ms_mean",
+    "replan_ms_max",
+    "replan_iterations_mean",
+    "replan_failures",
 ]
 TRIAL_COLUMNS = ["trial", "settling_time", "settled_share", "overshoot", "E_in", "E_in_pos", "E_rege"]
 TRAJ_COLUMNS = [
@@ -159,7 +165,7 @@ TRAJ_COLUMNS = [
 # `t` is the time within the movement; `E_rege_acc` the regenerated energy accumulated
 # within the movement up to `t` (from the integrator's quadrature, not a grid sum).
 #: Columns that depend on the machine's speed, not on the inputs.
-TIMING_COLUMNS = ("solve_ms",)
+TIMING_COLUMNS = ("solve_ms", "replan_ms_mean", "replan_ms_max")
 
 
 def output_files(out: Path, condition: str) -> dict[str, Path]:

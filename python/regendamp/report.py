@@ -707,8 +707,15 @@ def render(
         "## Consecutive reaching (paper §V, Table I)",
         "",
         "Ours (simulation, MACCEPA-VD model, iLQR plans executed "
-        + ("with the plans' feedback gains" if rs["execution.feedback"] else "open loop")
-        + (" on a plant that differs from the planning model" if rs.to_dict()["execution"].get("plant") else "")
+        + {"open": "open loop", "gains": "with the plans' iLQR gains", "mpc": "by MPC (re-planning from the measured state)"}[
+            rs["execution.mode"]
+        ]
+        + (
+            " on a plant that differs from the planning model"
+            if any(rs.to_dict()["execution"].get(k) for k in ("plant", "plant_scale", "damper", "damper_scale"))
+            else ""
+        )
+        + (" with external torque pulses" if rs["execution.disturbance.pulses"] or rs["execution.disturbance.random_pulses"] else "")
         + "):",
         "",
         markdown_table(ours),

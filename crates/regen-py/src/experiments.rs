@@ -305,6 +305,24 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("J", scalar(|m| m.cost))?;
     out.set_item("solve_ms", scalar(|m| m.solve_ms))?;
     out.set_item(
+        "mode",
+        moves.iter().map(|m| m.mode.name()).collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "replans",
+        moves.iter().map(|m| m.replans).collect::<Vec<_>>(),
+    )?;
+    out.set_item("replan_ms_mean", scalar(|m| m.replan_ms_mean))?;
+    out.set_item("replan_ms_max", scalar(|m| m.replan_ms_max))?;
+    out.set_item(
+        "replan_iterations_mean",
+        scalar(|m| m.replan_iterations_mean),
+    )?;
+    out.set_item(
+        "replan_failures",
+        moves.iter().map(|m| m.replan_failures).collect::<Vec<_>>(),
+    )?;
+    out.set_item(
         "iterations",
         moves.iter().map(|m| m.iterations).collect::<Vec<_>>(),
     )?;
