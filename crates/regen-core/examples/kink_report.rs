@@ -114,7 +114,15 @@ fn main() {
                 .collect();
             let x = regen_core::models::maccepa::State::from_column_slice(&x);
             let mut ws = Workspace::new(setup.task.steps);
-            let m = regen_core::reach::run_movement(&setup, cond, &x, target, &mut ws).unwrap();
+            let m = regen_core::reach::run_movement(
+                &setup,
+                cond,
+                &x,
+                target,
+                regen_core::mpc::MovementId::default(),
+                &mut ws,
+            )
+            .unwrap();
             let e = sums
                 .entry(f[0].to_string())
                 .or_insert((0usize, 0.0f64, 0usize));
