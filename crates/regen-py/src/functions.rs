@@ -30,6 +30,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 const MAX_SAMPLES: usize = 10_000_000;
 
 /// Either experiment's set-up, as the functions below accept.
+// Extracted once per call and never stored, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(FromPyObject)]
 pub enum AnySetup {
     Reach(PyReachSetup),
