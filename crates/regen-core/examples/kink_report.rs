@@ -69,7 +69,7 @@ fn main() {
     for cond in conds {
         let (mut it, mut cost, mut n, mut worst) = (0, 0.0, 0, 0usize);
         for (t, tr) in targets.iter().enumerate() {
-            let ms = run_trial(&setup, cond, tr, None).unwrap();
+            let ms = run_trial(&setup, cond, t, tr, None).unwrap();
             for (i, m) in ms.iter().enumerate() {
                 let x: Vec<f64> = if i == 0 {
                     setup.x0().iter().copied().collect()
@@ -114,7 +114,15 @@ fn main() {
                 .collect();
             let x = regen_core::models::maccepa::State::from_column_slice(&x);
             let mut ws = Workspace::new(setup.task.steps);
-            let m = regen_core::reach::run_movement(&setup, cond, &x, target, &mut ws).unwrap();
+            let m = regen_core::reach::run_movement(
+                &setup,
+                cond,
+                &x,
+                target,
+                regen_core::mpc::MovementId::default(),
+                &mut ws,
+            )
+            .unwrap();
             let e = sums
                 .entry(f[0].to_string())
                 .or_insert((0usize, 0.0f64, 0usize));
