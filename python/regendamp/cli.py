@@ -341,6 +341,44 @@ def show(
     typer.echo(_load(cls, config, {}).to_toml(), nl=False)
 
 
+@app.command()
+@_handle_errors
+def robustness(
+    study: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Robustness study (TOML); default the packaged experiments/robustness.toml.", dir_okay=False
+        ),
+    ] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
+    jobs: JobsOption = 0,
+    out: OutOption = Path("results"),
+) -> None:
+    """Every condition under open loop, iLQR-gain tracking and MPC, on perturbed plants
+    (heavier link, weaker spring, warm motor, a push, all together).
+
+    Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json and
+    robustness.png. Ctrl-C stops cleanly; rerun to resume.
+    """
+    from . import robustness as rb
+    from .results import writing_into
+
+    spec = (rb.RobustnessSpec.packaged() if study is None else rb.RobustnessSpec.from_toml(study)).with_sizes(
+        trials=trials, targets=targets, seed=seed
+    )
+    total = len(spec.points()) * len(spec.conditions)
+    with writing_into(out) as folder, _progress("robustness") as bar:
+        task = bar.add_task("robustness", total=total)
+        result = rb.run_into(folder, spec, jobs, lambda done, n: bar.update(task, completed=done, total=n))
+    for line in rb.findings_text(result.summary):
+        if line.startswith("- *"):
+            note.print(line, markup=False)
+    for name in ("robustness.parquet", "robustness_movements.parquet", "robustness.json", "robustness.png"):
+        typer.echo(out / name)
+
+
 class FigureFormat(str, Enum):
     png = "png"
     pdf = "pdf"
@@ -373,6 +411,13 @@ def report(
         list[FigureFormat] | None,
         typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; default png)."),
     ] = None,
+    with_robustness: Annotated[
+        bool,
+        typer.Option(
+            "--with-robustness",
+            help="Also run (or reuse) the packaged robustness study, at the report's --trials/--targets, and add its section.",
+        ),
+    ] = False,
     jobs: JobsOption = 0,
     force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
 ) -> None:
@@ -384,6 +429,11 @@ def report(
 
     rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
     rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
+    study = None
+    if with_robustness:
+        from .robustness import RobustnessSpec
+
+        study = RobustnessSpec.packaged().with_sizes(trials=trials, targets=targets, seed=seed)
     formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
     with writing_into(out) as folder:
         path = rep.build(
@@ -396,6 +446,7 @@ def report(
             progress=_progress,
             log=lambda m: note.print(m, markup=False),
             formats=formats,
+            robustness=study,
         )
     typer.echo(path)
 
@@ -419,7 +470,8 @@ def sweep(
     targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the sweep file's).")] = None,
     seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the sweep file's).")] = None,
     conditions: Annotated[
-        str | None, typer.Option("--conditions", help="Comma-separated conditions, e.g. VSFD,VSVD (default: the sweep file's).")
+        str | None,
+        typer.Option("--conditions", help="Comma-separated conditions, e.g. VSFD,VSVD (default: the sweep file's)."),
     ] = None,
     executor: Annotated[
         ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run points here, or on a Dask cluster.")
@@ -428,10 +480,16 @@ def sweep(
         str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
     ] = None,
     workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="Dask: start a local cluster of this many worker processes (default: one per core).")
+        int | None,
+        typer.Option(
+            "--workers",
+            min=1,
+            help="Dask: start a local cluster of this many worker processes (default: one per core).",
+        ),
     ] = None,
     jobs: Annotated[
-        int, typer.Option("--jobs", "-j", min=0, help="Core threads per point (0 = all cores locally, 1 per Dask worker).")
+        int,
+        typer.Option("--jobs", "-j", min=0, help="Core threads per point (0 = all cores locally, 1 per Dask worker)."),
     ] = 0,
     figure_format: Annotated[
         list[FigureFormat] | None,
@@ -466,7 +524,14 @@ def sweep(
             bar.update(task, completed=done, total=total)
 
         table = run_sweep(
-            spec, executor.value, jobs=jobs, out=out, scheduler=scheduler, workers=workers, progress=hook, formats=formats
+            spec,
+            executor.value,
+            jobs=jobs,
+            out=out,
+            scheduler=scheduler,
+            workers=workers,
+            progress=hook,
+            formats=formats,
         )
     for p in sorted(out.glob("sweep*")):
         typer.echo(p)

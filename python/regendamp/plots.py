@@ -520,7 +520,9 @@ def _is_log(v: np.ndarray) -> bool:
 
 
 @_styled
-def sweep_lines_figure(table: pd.DataFrame, field: str, metrics: tuple[str, ...], labels: Mapping[str, str], path: PathArg) -> None:
+def sweep_lines_figure(
+    table: pd.DataFrame, field: str, metrics: tuple[str, ...], labels: Mapping[str, str], path: PathArg
+) -> None:
     """A 1-D sweep: each metric against the swept value, one line per condition."""
     n = len(metrics)
     ncol = min(n, 3)
@@ -533,7 +535,13 @@ def sweep_lines_figure(table: pd.DataFrame, field: str, metrics: tuple[str, ...]
             sel = (table["condition"] == cond).to_numpy()
             order = np.argsort(x_all[sel], kind="stable")
             st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
-            ax.plot(x_all[sel][order], table[m].to_numpy(dtype=float)[sel][order], label=str(cond), mfc=st.pop("mfc", st["color"]), **st)
+            ax.plot(
+                x_all[sel][order],
+                table[m].to_numpy(dtype=float)[sel][order],
+                label=str(cond),
+                mfc=st.pop("mfc", st["color"]),
+                **st,
+            )
         ax.set_ylabel(labels.get(m, m))
         ax.set_xlabel(field)
         if ticks is not None:
@@ -562,7 +570,9 @@ def sweep_heatmap_figure(table: pd.DataFrame, x: str, y: str, metric: str, label
     for ax, cond in zip(axes[0], conds, strict=True):
         g = table[table["condition"] == cond]
         grid = g.pivot_table(index=y, columns=x, values=metric, aggfunc="mean").reindex(index=ys, columns=xs)
-        mesh = ax.imshow(grid.to_numpy(dtype=float), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        mesh = ax.imshow(
+            grid.to_numpy(dtype=float), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis"
+        )
         ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
         ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys])
         ax.set_xlabel(x)
@@ -575,7 +585,9 @@ def sweep_heatmap_figure(table: pd.DataFrame, x: str, y: str, metric: str, label
 
 
 @_styled
-def sweep_pareto_figure(table: pd.DataFrame, x: str, y: str, fields: list[str], labels: Mapping[str, str], path: PathArg) -> None:
+def sweep_pareto_figure(
+    table: pd.DataFrame, x: str, y: str, fields: list[str], labels: Mapping[str, str], path: PathArg
+) -> None:
     """Every point × condition in (`x`, `y`), both minimised, with the Pareto front across
     all of them; the front's points are labelled with their swept values when few."""
     from .sweep import pareto_front
@@ -592,9 +604,74 @@ def sweep_pareto_figure(table: pd.DataFrame, x: str, y: str, fields: list[str], 
     ax.plot(f[x], f[y], "o", color="black", ms=3, zorder=4)
     if 0 < len(f) <= 8:
         for _, r in f.iterrows():
-            text = ", ".join(f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}" for p in fields)
-            ax.annotate(f"{r['condition']}: {text}", (r[x], r[y]), fontsize=6, xytext=(4, 4), textcoords="offset points")
+            text = ", ".join(
+                f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}"
+                for p in fields
+            )
+            ax.annotate(
+                f"{r['condition']}: {text}", (r[x], r[y]), fontsize=6, xytext=(4, 4), textcoords="offset points"
+            )
     ax.set_xlabel(labels.get(x, x))
     ax.set_ylabel(labels.get(y, y))
     ax.legend(loc="best")
+    _finish(fig, path)
+
+
+#: The robustness figure's rows: (summary column, axis label, scale for display).
+ROBUSTNESS_METRICS = (
+    ("final_error_mean", "final error (mrad)", 1e3),
+    ("settling_time_mean", "settling time (s)", 1.0),
+    ("overshoot_mean", "overshoot (1e-2 rad²·s)", 100.0),
+    ("E_in_mean", "E_in, signed (J)", 1.0),
+    ("E_in_pos_mean", "E_in_pos (J)", 1.0),
+    ("E_rege_mean", "E_rege (J)", 1.0),
+)
+
+
+@_styled
+def robustness_figure(summary: pd.DataFrame, path: PathArg) -> None:
+    """For each metric (rows) and execution mode (columns): the conditions side by side
+    (bars, hatched per condition, ± one s.d. over trials) for every perturbation."""
+    modes = list(dict.fromkeys(summary["mode"]))
+    perts = list(dict.fromkeys(summary["perturbation"]))
+    conds = [c for c in CONDITION_STYLE if c in set(summary["condition"])]
+    hatches = {"FSFD": "//", "FSVD": "..", "VSFD": "xx", "VSVD": ""}
+    fig, axes = plt.subplots(
+        len(ROBUSTNESS_METRICS),
+        len(modes),
+        figsize=(3.2 * len(modes) + 0.6, 1.9 * len(ROBUSTNESS_METRICS)),
+        sharex=True,
+        squeeze=False,
+        sharey="row",
+    )
+    width = 0.8 / max(len(conds), 1)
+    x = np.arange(len(perts))
+    for j, mode in enumerate(modes):
+        for i, (col, label, scale) in enumerate(ROBUSTNESS_METRICS):
+            ax = axes[i, j]
+            for k, cond in enumerate(conds):
+                rows = summary[(summary["mode"] == mode) & (summary["condition"] == cond)].set_index("perturbation")
+                rows = rows.reindex(perts)
+                std = rows[col.replace("_mean", "_std")] * scale if col.replace("_mean", "_std") in rows else None
+                ax.bar(
+                    x + (k - (len(conds) - 1) / 2) * width,
+                    rows[col] * scale,
+                    width,
+                    yerr=std,
+                    color=CONDITION_STYLE[cond]["color"],
+                    hatch=hatches.get(cond, ""),
+                    edgecolor="black",
+                    linewidth=0.4,
+                    error_kw={"elinewidth": 0.6, "capsize": 1.5},
+                    label=cond,
+                )
+            if j == 0:
+                ax.set_ylabel(label)
+            ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+    _panel_letters(axes)
+    for j, mode in enumerate(modes):  # panel letters sit left; the mode goes right
+        axes[0, j].set_title(f"mode: {mode}", loc="right", fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(conds), frameon=True, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     _finish(fig, path)

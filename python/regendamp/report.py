@@ -413,12 +413,14 @@ def build(
     progress: Callable[[str], Any] | None = None,
     log: Log = lambda _m: None,
     formats: tuple[str, ...] = ("png",),
+    robustness: Any = None,
 ) -> Path:
     """Run into `out` whatever is missing, damaged or made with other settings, then
     write `report.md` with its tables and figures. Set-ups default to the packaged ones;
-    `formats` are the figures' file formats (png, pdf, svg)."""
+    `formats` are the figures' file formats (png, pdf, svg); with a `robustness` study
+    (`regendamp.robustness.RobustnessSpec`) it is run or reused and gets its section."""
     with output_lock(out):
-        return _build(out, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, log, formats)
+        return _build(out, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, log, formats, robustness)
 
 
 def _build(
@@ -431,6 +433,7 @@ def _build(
     progress: Callable[[str], Any] | None,
     log: Log,
     formats: tuple[str, ...],
+    study: Any = None,
 ) -> Path:
     started = now()
     rs = reach_setup or ReachSetup.default()
@@ -439,6 +442,13 @@ def _build(
     ct = ensure_circuit(out, cs, force, log, formats)
     pend, sweep = ensure_pendulum(out, ps, force, jobs, log, formats)
     targets = ensure_reach(out, rs, force, jobs, progress, log)
+    robust = None
+    if study is not None:
+        from . import robustness as rb
+
+        if force or rb.finished(out, study) is None:
+            log("running the robustness study …")
+        robust = rb.run_into(out, study, jobs, formats=formats) if not force else _rerun(out, study, jobs, formats)
     t1 = table1(out)
     signed = analysis.scores(t1, analysis.SIGNED_AXES)
     positive = analysis.scores(t1, analysis.POSITIVE_AXES)
@@ -467,6 +477,8 @@ def _build(
         text = render(
             rs, ps, cs, ct, pend, sweep, t1, signed, positive, rel, findings, accounting, strat_target, formats
         )
+        if robust is not None:
+            text += robustness_section(robust)
         tx.text(text, "report.md")
         params = {"reach": rs.to_dict(), "pendulum": ps.to_dict(), "circuit_test": cs.to_dict()}
         meta = metadata("report", params, rs["targets.seed"], started)
@@ -481,6 +493,40 @@ def _build(
         meta["units"] = {f: columns.units(f) for f in ("table1.csv", "scores.csv")}
         tx.json(meta, "report.json")
     return out / "report.md"
+
+
+def _rerun(out: Path, study: Any, jobs: int, formats: tuple[str, ...]) -> Any:
+    from . import robustness as rb
+
+    result = rb.robustness(study, jobs=jobs, cache=out / rb.CACHE_DIR)
+    result.save(out, formats)
+    shutil.rmtree(out / rb.CACHE_DIR, ignore_errors=True)
+    return result
+
+
+def robustness_section(result: Any) -> str:
+    """The report's closed-loop section, from the study's numbers."""
+    from . import robustness as rb
+
+    spec = result.spec
+    return "\n".join(
+        [
+            "",
+            "## Closed loop under model error (beyond the paper)",
+            "",
+            f"Every condition under {', '.join(spec.modes)} execution, on {len(spec.perturbations)} plants "
+            f"({', '.join(spec.perturbations)}), {spec.trials} trials × {spec.targets} targets (seed {spec.seed}), "
+            "the same targets throughout; the planner always uses the nominal model "
+            "(robustness.parquet, robustness_movements.parquet).",
+            "",
+            "![robustness](robustness.png)",
+            "",
+            "Which of the paper's orderings survive each perturbation and execution mode:",
+            "",
+            *rb.findings_text(result.summary),
+            "",
+        ]
+    )
 
 
 def _figure_paths(tx: Any, stem: str, formats: tuple[str, ...]) -> dict[str, Path]:
@@ -732,15 +778,21 @@ def render(
         "## Consecutive reaching (paper §V, Table I)",
         "",
         "Ours (simulation, MACCEPA-VD model, iLQR plans executed "
-        + {"open": "open loop", "gains": "with the plans' iLQR gains", "mpc": "by MPC (re-planning from the measured state)"}[
-            rs["execution.mode"]
-        ]
+        + {
+            "open": "open loop",
+            "gains": "with the plans' iLQR gains",
+            "mpc": "by MPC (re-planning from the measured state)",
+        }[rs["execution.mode"]]
         + (
             " on a plant that differs from the planning model"
             if any(rs.to_dict()["execution"].get(k) for k in ("plant", "plant_scale", "damper", "damper_scale"))
             else ""
         )
-        + (" with external torque pulses" if rs["execution.disturbance.pulses"] or rs["execution.disturbance.random_pulses"] else "")
+        + (
+            " with external torque pulses"
+            if rs["execution.disturbance.pulses"] or rs["execution.disturbance.random_pulses"]
+            else ""
+        )
         + "):",
         "",
         markdown_table(ours),

@@ -68,7 +68,19 @@ REACH_METRICS = (
     "E_net_std",
 )
 STATUS_COLUMNS = tuple(f"status_{s}" for s in _core.STATUSES)
-PENDULUM_METRICS = ("J", "E", "E_rege", "E_net", "eta", "final_error", "peak_overshoot", "settling_time", "settled", "iterations", "status")
+PENDULUM_METRICS = (
+    "J",
+    "E",
+    "E_rege",
+    "E_net",
+    "eta",
+    "final_error",
+    "peak_overshoot",
+    "settling_time",
+    "settled",
+    "iterations",
+    "status",
+)
 CIRCUIT_METRICS = ("d_hat_rel_err", "P0_hat_rel_err", "P0_true_rel_err")
 METRICS = {"reach": REACH_METRICS + STATUS_COLUMNS, "pendulum": PENDULUM_METRICS, "circuit-test": CIRCUIT_METRICS}
 #: What the figures show, per experiment; and the Pareto pair (time, energy), both minimised.
@@ -232,7 +244,9 @@ class SweepSpec:
         conditions: Sequence[str] | None = None,
     ) -> SweepSpec:
         """The spec with the given settings changed (None keeps one): the CLI's flags."""
-        changes: dict[str, Any] = {k: v for k, v in (("trials", trials), ("targets", targets), ("seed", seed)) if v is not None}
+        changes: dict[str, Any] = {
+            k: v for k, v in (("trials", trials), ("targets", targets), ("seed", seed)) if v is not None
+        }
         if conditions:
             changes["conditions"] = tuple(conditions)
         return dataclasses.replace(self, **changes).checked() if changes else self
@@ -299,7 +313,10 @@ class SweepSpec:
         lo = np.array([f.range[0] for f in self.fields])  # type: ignore[index]
         hi = np.array([f.range[1] for f in self.fields])  # type: ignore[index]
         x = lo + u * (hi - lo)
-        return [{f.path: _coerce(base, f.path, v, rounding=True) for f, v in zip(self.fields, row, strict=True)} for row in x]
+        return [
+            {f.path: _coerce(base, f.path, v, rounding=True) for f, v in zip(self.fields, row, strict=True)}
+            for row in x
+        ]
 
 
 def resolve(path: str | os.PathLike[str]) -> Path:
@@ -340,7 +357,11 @@ def _count(value: Any, name: str, least: int = 1) -> int | None:
 
 
 def _numbers(value: Any, n: int, name: str) -> list[float]:
-    ok = isinstance(value, list) and len(value) == n and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ok = (
+        isinstance(value, list)
+        and len(value) == n
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    )
     if not ok or not all(math.isfinite(v) for v in value):
         raise ConfigError(f"{name} = {value!r}: must be {n} finite numbers")
     return [float(v) for v in value]
@@ -354,7 +375,7 @@ def _field(entry: Any, i: int, design: str) -> SweepField:
     _known(entry, FIELD_KEYS, where)
     path = entry.get("path")
     if not isinstance(path, str) or not path:
-        raise ConfigError(f"{where}: path must name a set-up field, e.g. path = \"damper.circuit.n_d\"")
+        raise ConfigError(f'{where}: path must name a set-up field, e.g. path = "damper.circuit.n_d"')
     given = [k for k in ("values", "linspace", "logspace", "range") if k in entry]
     if design == "grid":
         if len(given) != 1 or given[0] == "range":
@@ -369,7 +390,9 @@ def _field(entry: Any, i: int, design: str) -> SweepField:
         if n < 1 or not float(n).is_integer():
             raise ConfigError(f"{where}: {kind} = [lo, hi, n] needs an integer n >= 1")
         if kind == "logspace" and not (lo > 0 and hi > 0):
-            raise ConfigError(f"{where}: logspace = [lo, hi, n] needs lo, hi > 0 (the values themselves, not exponents)")
+            raise ConfigError(
+                f"{where}: logspace = [lo, hi, n] needs lo, hi > 0 (the values themselves, not exponents)"
+            )
         grid = np.linspace(lo, hi, int(n)) if kind == "linspace" else np.geomspace(lo, hi, int(n))
         return SweepField(path, tuple(float(v) for v in grid))
     if given != ["range"]:
@@ -502,7 +525,12 @@ def _pendulum_rows(setup: PendulumSetup, task: PointTask, jobs: int) -> list[dic
         for case in task.conditions:
             r = table.loc[case]
             row = _empty_row("pendulum", case, task.key)
-            row.update({c: (r[c] if c in TEXT_COLUMNS else int(r[c]) if c in INT_COLUMNS else float(r[c])) for c in PENDULUM_METRICS})
+            row.update(
+                {
+                    c: (r[c] if c in TEXT_COLUMNS else int(r[c]) if c in INT_COLUMNS else float(r[c]))
+                    for c in PENDULUM_METRICS
+                }
+            )
             rows.append(row)
     wall = time.perf_counter() - t0
     return [r | {"wall_s": wall} for r in rows]
@@ -589,7 +617,12 @@ def run_dask(
         except BaseException:
             client.cancel(futures)
             raise
-        return {"scheduler": client.scheduler.address, "workers": n_workers, "chunk_points": size, "chunks": len(chunks)}
+        return {
+            "scheduler": client.scheduler.address,
+            "workers": n_workers,
+            "chunk_points": size,
+            "chunks": len(chunks),
+        }
     finally:
         for thing in owned:
             thing.close()
@@ -644,7 +677,11 @@ def units(spec: SweepSpec) -> dict[str, str]:
 
 def sweep_key(spec: SweepSpec, tasks: Sequence[PointTask]) -> str:
     """A digest of the whole sweep: its settings and every point's settings key."""
-    text = json.dumps({"spec": spec.to_dict(), "keys": [t.key for t in tasks], "fields": [t.values for t in tasks]}, sort_keys=True, default=str)
+    text = json.dumps(
+        {"spec": spec.to_dict(), "keys": [t.key for t in tasks], "fields": [t.values for t in tasks]},
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
@@ -780,7 +817,11 @@ def sweep(
         else:
             ran.update(run_dask(pending, jobs, finished, client, scheduler, workers, chunk))
     except (KeyboardInterrupt, Cancelled):
-        where = f"they are kept in {cache.folder} and a rerun resumes from there" if out is not None else "nothing was kept (no output folder)"
+        where = (
+            f"they are kept in {cache.folder} and a rerun resumes from there"
+            if out is not None
+            else "nothing was kept (no output folder)"
+        )
         raise Cancelled(f"sweep interrupted: {len(rows)} of {len(tasks)} points had finished; {where}") from None
     table = frame(tasks, rows, spec)
     if out is not None:
@@ -805,7 +846,9 @@ def _finished(out: Path, key: str) -> pd.DataFrame | None:
         return None
 
 
-def write(out: Path, table: pd.DataFrame, spec: SweepSpec, meta: dict[str, Any], formats: tuple[str, ...] = ("png",)) -> list[Path]:
+def write(
+    out: Path, table: pd.DataFrame, spec: SweepSpec, meta: dict[str, Any], formats: tuple[str, ...] = ("png",)
+) -> list[Path]:
     """sweep.parquet, the figures and sweep.json (written last: it marks the sweep done)."""
     from . import plots
     from .results import transaction
@@ -822,7 +865,9 @@ def write(out: Path, table: pd.DataFrame, spec: SweepSpec, meta: dict[str, Any],
             names += [f"sweep_metrics.{f}" for f in formats]
         elif len(paths) == 2 and spec.design == "grid":
             for m in metrics:
-                plots.sweep_heatmap_figure(ok, paths[0], paths[1], m, labels[m], {f: tx.path(f"sweep_heatmap_{m}.{f}") for f in formats})
+                plots.sweep_heatmap_figure(
+                    ok, paths[0], paths[1], m, labels[m], {f: tx.path(f"sweep_heatmap_{m}.{f}") for f in formats}
+                )
                 names += [f"sweep_heatmap_{m}.{f}" for f in formats]
         if spec.experiment in PARETO:
             x, y = PARETO[spec.experiment]

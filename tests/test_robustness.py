@@ -1,0 +1,128 @@
+"""The robustness study: modes × perturbations on shared targets, resumable, reported."""
+
+import json
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+import regendamp as rd
+from regendamp import robustness as rb
+from regendamp.cli import app
+
+runner = CliRunner()
+PUSH = [{"start": 0.7, "duration": 0.05, "torque": 0.05}]
+
+
+def _spec(**kw):
+    data = {
+        "conditions": ["FSVD", "VSVD"],
+        "modes": ["open", "gains", "mpc"],
+        "trials": 1,
+        "targets": 2,
+        "perturbations": {"nominal": {}, "push": {"execution.disturbance.pulses": PUSH}},
+    }
+    data.update(kw)
+    return rb.RobustnessSpec.from_dict(data)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return rb.robustness(_spec())
+
+
+def test_the_packaged_study_is_valid():
+    spec = rb.RobustnessSpec.packaged()
+    assert list(spec.perturbations) == ["nominal", "heavy_link", "weak_spring", "warm_motor", "push", "all"]
+    assert spec.modes == ("open", "gains", "mpc") and len(spec.points()) == 18
+    assert spec.perturbations["warm_motor"] == {"execution.damper_scale.k_t": 0.85}
+
+
+def test_nominal_closed_loop_reproduces_open_loop_and_mpc_rejects_the_push(small):
+    s = small.summary.set_index(["perturbation", "mode", "condition"])
+    for cond in ("FSVD", "VSVD"):
+        open_, gains, mpc = (s.loc[("nominal", m, cond)] for m in ("open", "gains", "mpc"))
+        assert gains["final_error_mean"] == open_["final_error_mean"]  # exact: x = x* along the plan
+        assert mpc["E_in_pos_mean"] == pytest.approx(open_["E_in_pos_mean"], rel=1e-3)
+        assert abs(mpc["final_error_mean"] - open_["final_error_mean"]) < 1e-4
+    pushed = {m: s.loc[("push", m, "VSVD"), "final_error_mean"] for m in ("open", "gains", "mpc")}
+    assert pushed["mpc"] < 0.1 * pushed["open"] and pushed["gains"] < pushed["open"]
+    assert s.loc[("push", "mpc", "VSVD"), "replans_mean"] == 74
+    assert s.loc[("push", "open", "VSVD"), "replans_mean"] == 0
+
+
+def test_every_point_replays_the_same_targets(small):
+    m = small.movements
+    per_point = m.groupby(["perturbation", "mode", "condition"])["target"].apply(tuple)
+    assert per_point.nunique() == 1
+    assert list(m.columns[:3]) == ["perturbation", "mode", "condition"]
+
+
+def test_orderings_and_costs_follow_the_numbers(small):
+    full = pd.concat([small.summary.assign(condition=c) for c in rd.CONDITIONS]).reset_index(drop=True)
+    # Only complete condition sets are judged.
+    assert rb.orderings(small.summary).empty and len(rb.orderings(full)) == 6
+    c = rb.closed_loop_cost(small.summary)
+    assert {"E_in_pos_mpc_vs_open", "final_error_mpc"} <= set(c.columns) and len(c) == 4
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"modes": ["closed"]}, "modes"),
+        ({"perturbations": {"bad": {"execution.plant_scale.inertia": -1.0}}}, "perturbation 'bad'"),
+        ({"perturbations": {"bad": {"execution.plant_scale.mass": 2.0}}}, "mass"),
+        ({"trials": 0}, "trials"),
+        ({"typo": 1}, "typo"),
+        ({"conditions": ["XX"]}, "XX"),
+    ],
+)
+def test_a_bad_study_is_refused_before_it_runs(data, needle):
+    with pytest.raises(rd.RegenError, match=needle):
+        _spec(**data)
+
+
+def test_the_command_resumes_and_reuses(tmp_path, monkeypatch):
+    study = tmp_path / "study.toml"
+    study.write_text(
+        'conditions = ["VSVD"]\nmodes = ["open", "mpc"]\ntrials = 1\ntargets = 2\n'
+        '[perturbations.nominal]\n[perturbations.heavy]\n"execution.plant_scale.inertia" = 1.25\n'
+    )
+    out = tmp_path / "o"
+    calls = []
+    real = rb.run_condition
+
+    def interrupt_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise rd.Cancelled("stop")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rb, "run_condition", interrupt_third)
+    r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
+    assert r.exit_code == 130
+    assert len(list((out / rb.CACHE_DIR).glob("*.parquet"))) == 2  # the finished runs are kept
+    monkeypatch.setattr(rb, "run_condition", real)
+    calls.clear()
+    r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert not (out / rb.CACHE_DIR).exists()
+    summary = pd.read_parquet(out / "robustness.parquet")
+    assert len(summary) == 4 and (out / "robustness.png").stat().st_size > 10_000
+    meta = json.loads((out / "robustness.json").read_text())
+    assert meta["units"]["robustness.parquet"]["final_error_mean"] == "rad"
+    # A finished study is reused, not rerun.
+    monkeypatch.setattr(rb, "run_condition", lambda *a, **k: pytest.fail("reran a finished study"))
+    r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+
+
+def test_the_report_gains_a_section(tmp_path, monkeypatch):
+    small = _spec(conditions=list(rd.CONDITIONS), modes=["open", "mpc"])
+    monkeypatch.setattr(rb.RobustnessSpec, "packaged", classmethod(lambda cls: small))
+    out = tmp_path / "r"
+    r = runner.invoke(app, ["report", "--trials", "1", "--targets", "2", "--with-robustness", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    text = (out / "report.md").read_text()
+    assert "## Closed loop under model error" in text and "robustness.png" in text
+    assert "VSVD settles fastest" in text and "What the closed loop costs" in text
