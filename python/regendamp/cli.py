@@ -415,7 +415,8 @@ def report(
         bool,
         typer.Option(
             "--with-robustness",
-            help="Also run (or reuse) the packaged robustness study, at the report's --trials/--targets, and add its section.",
+            help="Also run (or reuse) the packaged robustness study, at the report's --trials/--targets, "
+            "and add its section.",
         ),
     ] = False,
     jobs: JobsOption = 0,
@@ -462,7 +463,8 @@ def sweep(
     file: Annotated[
         Path,
         typer.Argument(
-            help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: damper_design, switch_over, weights.",
+            help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
+            "damper_design, switch_over, weights.",
             dir_okay=False,
         ),
     ],

@@ -117,7 +117,9 @@ class RobustnessSpec:
     ) -> RobustnessSpec:
         from dataclasses import replace
 
-        changes = {k: v for k, v in (("trials", trials), ("targets", targets), ("seed", seed)) if v is not None}
+        changes: dict[str, Any] = {
+            k: v for k, v in (("trials", trials), ("targets", targets), ("seed", seed)) if v is not None
+        }
         return replace(self, **changes) if changes else self
 
     def targets_setup(self) -> ReachSetup:
@@ -372,15 +374,9 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
         lines += [_markdown(table), ""]
         for n in names:
             held = o[o[n]]
-            lines.append(
-                f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs"
-                + (
-                    f"; fails under {', '.join(f'{p}/{m}' for p, m in o.loc[~o[n], ['perturbation', 'mode']].itertuples(index=False))}"
-                    if len(held) < len(o)
-                    else ""
-                )
-                + "."
-            )
+            failed = ", ".join(f"{p}/{m}" for p, m in o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False))
+            tail = f"; fails under {failed}" if len(held) < len(o) else ""
+            lines.append(f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs{tail}.")
     c = closed_loop_cost(summary)
     if len(c) and "E_in_pos_mpc_vs_open" in c:
         lines += [

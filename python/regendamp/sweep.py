@@ -34,7 +34,7 @@ from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .errors import Cancelled, ConfigError, InvalidInput
 
 #: The experiments a sweep can rerun, and their set-up classes.
-EXPERIMENTS: dict[str, type] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}
+EXPERIMENTS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}
 DESIGNS = ("grid", "random", "latin_hypercube")
 TOP_KEYS = ("experiment", "description", "base", "fields", "design", "conditions", "trials", "targets", "seed")
 FIELD_KEYS = ("path", "values", "linspace", "logspace", "range")
@@ -192,8 +192,8 @@ class SweepSpec:
             fields=fields,
             base=_typed(data.get("base", "packaged"), str, "base"),
             design=design,
-            n=_count(design_table.get("n"), "design.n") if design != "grid" else 0,
-            design_seed=_count(design_table.get("seed", 0), "design.seed", 0),
+            n=(_count(design_table.get("n"), "design.n") or 0) if design != "grid" else 0,
+            design_seed=_count(design_table.get("seed", 0), "design.seed", 0) or 0,
             conditions=tuple(str(c) for c in conds),
             trials=_count(data.get("trials"), "trials"),
             targets=_count(data.get("targets"), "targets"),
@@ -413,7 +413,7 @@ def _coerce(base: Any, path: str, value: Any, rounding: bool = False) -> Any:
         except (KeyError, ValueError, TypeError):  # an unknown path: replace() names it
             return value
         if isinstance(current, int) and not isinstance(current, bool) and (rounding or value.is_integer()):
-            return int(round(value))
+            return round(value)
     return value
 
 
@@ -465,7 +465,7 @@ def run_point(task: PointTask, jobs: int = 0) -> list[dict[str, Any]]:
     """One point's rows (one per condition): metrics, wall time, and `error` (None, or
     the message of the failure, which does not stop the sweep)."""
     setup = EXPERIMENTS[task.experiment].from_dict(task.setup)
-    run = {"reach": _reach_rows, "pendulum": _pendulum_rows, "circuit-test": _circuit_rows}[task.experiment]
+    run: Any = {"reach": _reach_rows, "pendulum": _pendulum_rows, "circuit-test": _circuit_rows}[task.experiment]
     return run(setup, task, jobs)
 
 
