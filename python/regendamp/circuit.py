@@ -79,6 +79,9 @@ def circuit_test(setup: CircuitSetup, *, reps: int | None = None, seed: int | No
     reps, seed
         Override `sweep.reps` and `sweep.seed`.
     """
+    from .reaching import check_setup
+
+    check_setup(setup, CircuitSetup)
     started = now()
     changes = {k: v for k, v in (("sweep.reps", reps), ("sweep.seed", seed)) if v is not None}
     if changes:

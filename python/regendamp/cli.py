@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
@@ -112,20 +115,52 @@ _ClickException: type[Exception] = typer.BadParameter.__mro__[2]  # type: ignore
 
 def main(argv: list[str] | None = None) -> int:
     """The `regendamp` command: the app, with a usage error as one line and exit code 2."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _first_interrupt)
     try:
         code = app(args=argv, prog_name="regendamp", standalone_mode=False)
     except _UsageError as exc:
+        _quiet_exit()
+        message = exc.format_message()  # type: ignore[attr-defined]
+        if not message:  # no arguments: the help was printed
+            return 0
         ctx = getattr(exc, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        sys.stderr.write(f"error: {exc.format_message()}{hint}\n")  # type: ignore[attr-defined]
+        sys.stderr.write(f"error: {message}{hint}\n")
         return 2
     except _ClickException as exc:
+        _quiet_exit()
         sys.stderr.write(f"error: {exc.format_message()}\n")  # type: ignore[attr-defined]
         return int(exc.exit_code)  # type: ignore[attr-defined]
     except (typer.Abort, KeyboardInterrupt):
+        _quiet_exit()
         sys.stderr.write("interrupted\n")
         return 130
+    _quiet_exit()
     return code if isinstance(code, int) else 0
+
+
+def entry() -> None:
+    """The console script: `main()`, then an exit that skips the interpreter's teardown
+    (which restores the default Ctrl-C handler, so a late Ctrl-C would kill the process
+    with -2 instead of the exit code). Every file is closed and every run finished by then."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _first_interrupt(signum: int, frame: Any) -> None:
+    """Ctrl-C: the first stops the run (finished work is kept); later ones are ignored, so
+    that a burst of them cannot break the clean stop or the exit code (Ctrl-\\ still kills)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def _quiet_exit() -> None:
+    """The work is over: a further Ctrl-C must not turn the exit into a traceback."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
@@ -547,4 +582,4 @@ def sweep(
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -12,7 +12,7 @@ import pandas as pd
 
 from . import _core, columns
 from ._core import PendulumSetup
-from .errors import Cancelled
+from .errors import Cancelled, InvalidInput
 from .results import metadata, now, stale_report, transaction
 from .worker import run_in_worker
 
@@ -117,6 +117,13 @@ def pendulum(
     jobs
         Worker threads (0 = all cores); results do not depend on it.
     """
+    from .reaching import check_jobs, check_setup
+
+    check_setup(setup, PendulumSetup)
+    check_jobs(jobs)
+    bad = [c for c in cases if c not in CASES]
+    if bad or not cases:
+        raise InvalidInput(f"unknown or no pendulum case(s) {bad}; choose from {', '.join(CASES)}")
     started = now()
     raw = _run([setup] * len(cases), list(cases), jobs, "pendulum")
     rows, traj = [], []

@@ -17,7 +17,7 @@ import pandas as pd
 from . import _core
 from ._core import PendulumSetup, ReachSetup
 from .errors import InvalidInput
-from .reaching import check_condition
+from .reaching import check_condition, check_setup
 
 STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
 CONTROL_NAMES = ("u1", "u2", "u3")
@@ -130,18 +130,31 @@ def plan(
     -------
     Plan
     """
+    check_setup(setup, ReachSetup)
     cond = check_condition(condition)
-    x = np.ascontiguousarray(setup["task.x0"] if x0 is None else x0, dtype=float)
+    x = _floats(setup["task.x0"] if x0 is None else x0, "x0", 1)
     if isinstance(warm_start, Plan):
         warm = np.ascontiguousarray(warm_start.controls, dtype=float)
     elif warm_start is not None:
-        warm = np.ascontiguousarray(warm_start, dtype=float)
-        if warm.ndim != 2:
-            raise InvalidInput(f"warm_start must have shape (N, 3), got {warm.shape}")
+        warm = _floats(warm_start, "warm_start", 2)
     else:
         warm = None
-    raw = _core.reach_plan(setup, cond, x, float(target), warm, callback)
-    return _plan(raw, setup["task.dt"], cond, float(target))
+    if callback is not None and not callable(callback):
+        raise InvalidInput(f"callback must be callable, got {type(callback).__name__}")
+    t = float(_floats(target, "target", 0))
+    raw = _core.reach_plan(setup, cond, x, t, warm, callback)
+    return _plan(raw, setup["task.dt"], cond, t)
+
+
+def _floats(value: Any, name: str, ndim: int) -> npt.NDArray[np.float64]:
+    """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it."""
+    try:
+        a = np.ascontiguousarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be numbers: {exc}") from None
+    if a.ndim != ndim:
+        raise InvalidInput(f"{name} must have {ndim} dimension(s), got shape {a.shape}")
+    return a
 
 
 @dataclass(frozen=True)
@@ -209,10 +222,11 @@ def simulate(
         For a pendulum: the damping case ("hybrid" by default, "dynamic",
         "regenerative", "fixed", "critical").
     """
-    u = np.ascontiguousarray(controls, dtype=float)
-    if u.ndim != 2 or u.shape[1] != 3:
+    check_setup(setup, (ReachSetup, PendulumSetup))
+    u = _floats(controls, "controls", 2)
+    if u.shape[1] != 3:
         raise InvalidInput(f"controls must have shape (N, 3), got {u.shape}")
-    x = None if x0 is None else np.ascontiguousarray(x0, dtype=float)
+    x = None if x0 is None else _floats(x0, "x0", 1)
     raw = _core.simulate(setup, u, x, case)
     skip = {"states", "controls", "energies", "energy_names", "dt"}
     return Trajectory(
@@ -232,4 +246,9 @@ def damping(setup: ReachSetup | PendulumSetup, u: npt.ArrayLike, *, case: str | 
     The module is the set-up's: the reaching damper from its motor circuit, or the
     pendulum's from its bounds, under `case`'s scheme.
     """
-    return _core.damping_coefficients(setup, np.ascontiguousarray(u, dtype=float).ravel(), case)
+    check_setup(setup, (ReachSetup, PendulumSetup))
+    try:
+        commands = np.ascontiguousarray(u, dtype=float).ravel()
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"u must be numbers: {exc}") from None
+    return _core.damping_coefficients(setup, commands, case)

@@ -31,6 +31,20 @@ from .worker import run_in_worker
 CONDITIONS: tuple[str, ...] = tuple(_core.CONDITIONS)
 
 
+def check_setup(setup: Any, kind: type | tuple[type, ...]) -> None:
+    """`InvalidInput` unless `setup` is a `kind` (a ReachSetup, PendulumSetup, …)."""
+    if not isinstance(setup, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        raise InvalidInput(f"expected a {' or '.join(k.__name__ for k in kinds)}, got {type(setup).__name__}")
+
+
+def check_jobs(jobs: Any) -> int:
+    """Worker threads: an integer in [0, the core's maximum] (0 = all cores)."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or not 0 <= jobs <= _core.MAX_THREADS:
+        raise InvalidInput(f"jobs must be an integer in [0, {_core.MAX_THREADS}] (0 = all cores), got {jobs!r}")
+    return int(jobs)
+
+
 def check_condition(name: str) -> str:
     """The condition's canonical name (case-insensitive), or `InvalidInput`."""
     c = str(name).upper()
@@ -43,7 +57,10 @@ def conditions(name: str | Sequence[str]) -> tuple[str, ...]:
     """`"all"`, one name, or several, as canonical names."""
     if isinstance(name, str):
         return CONDITIONS if name.lower() == "all" else (check_condition(name),)
-    return tuple(check_condition(n) for n in name)
+    chosen = tuple(check_condition(n) for n in name)
+    if not chosen:
+        raise InvalidInput(f"no condition given; choose from {', '.join(CONDITIONS)} or all")
+    return chosen
 
 
 def with_targets(
@@ -225,7 +242,11 @@ def _manifest_run_key(path: Path) -> str | None:
 
 
 def clear_reach_files(out: Path) -> None:
-    """Remove every reach result file and the resume cache (replacing another run)."""
+    """Remove every reach result file and the resume cache (replacing another run). If
+    anything but a file stands at one of their names, nothing is removed."""
+    blocked = [p for p in reach_files(out) if not p.is_file()]
+    if blocked:
+        raise InvalidInput(f"cannot replace {blocked[0]}: it is not a file; move it away first")
     with deferred_interrupts():
         for p in reach_files(out):
             p.unlink(missing_ok=True)
@@ -586,6 +607,8 @@ def reach(
         `["VSVD"]` per condition, and `.save(folder)`.
     """
     started = now()
+    check_setup(setup, ReachSetup)
+    check_jobs(jobs)
     if target_table is not None:
         if any(v is not None for v in (trials, targets, seed)):
             raise InvalidInput("trials, targets and seed describe drawn targets; give them or a target table, not both")

@@ -8,6 +8,7 @@ import fcntl
 import json
 import os
 import platform
+import shutil
 import signal
 import sys
 import tempfile
@@ -197,9 +198,16 @@ def output_lock(out: Path) -> Iterator[None]:
 @contextlib.contextmanager
 def writing_into(out: Path) -> Iterator[Path]:
     """Prepare `out` (a writable folder) and hold its lock while a command writes there."""
+    created = not Path(out).exists()
     folder = prepare_output_dir(out)
-    with output_lock(folder):
-        yield folder
+    try:
+        with output_lock(folder):
+            yield folder
+    except BaseException:
+        # A run that failed before writing anything leaves no folder it made.
+        if created and {p.name for p in folder.iterdir()} <= {LOCK_NAME}:
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
 
 
 def clean_leftovers(out: Path) -> list[Path]:

@@ -163,6 +163,16 @@ impl RigParams {
         check_positive("average_time", self.average_time)?;
         check_non_negative("noise_rel", self.noise_rel)?;
         check_non_negative("noise_abs", self.noise_abs)?;
+        // Ranges in which the rig is a rig: beyond them the switched circuit's time
+        // constants leave what double precision and a finite run can resolve.
+        check_range("pwm_hz", self.pwm_hz, 1.0, 1.0e6)?;
+        check_range("inductance", self.inductance, 1.0e-9, 10.0)?;
+        check_range("rotor_inertia", self.rotor_inertia, 1.0e-12, 1.0)?;
+        check_range("settle_time", self.settle_time, 0.0, 100.0)?;
+        check_range("average_time", self.average_time, 1.0e-6, 100.0)?;
+        check_range("noise_rel", self.noise_rel, 0.0, 1.0)?;
+        check_range("noise_abs", self.noise_abs, 0.0, 1.0)?;
+        check_range("v_bb", self.v_bb, 1.0e-3, 1.0e3)?;
         // Guard against runs that would never finish (more than 1e9 PWM periods).
         let periods = (self.settle_time + self.average_time) * self.pwm_hz;
         if periods.is_nan() || periods > 1.0e9 {

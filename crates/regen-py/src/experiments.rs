@@ -19,6 +19,24 @@ use crate::convert::{array, matrix, rows, vector};
 use crate::errors::{IntoPyResult, detached, input_error, to_pyerr};
 use crate::setups::{PyCircuitSetup, PyPendulumSetup, PyReachSetup};
 
+/// A thread count: an integer in [0, MAX_THREADS] (0 = all cores); anything else is an
+/// `InvalidInput`, not an `OverflowError`.
+pub struct Threads(usize);
+
+impl<'py> FromPyObject<'_, 'py> for Threads {
+    type Error = PyErr;
+    fn extract(ob: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let max = regen_core::pipeline::MAX_THREADS;
+        match ob.extract::<i64>() {
+            Ok(n) if (0..=max as i64).contains(&n) => Ok(Threads(n as usize)),
+            _ => Err(input_error(format!(
+                "threads must be an integer in [0, {max}] (0 = all cores), got {}",
+                ob.repr().map(|r| r.to_string()).unwrap_or_default()
+            ))),
+        }
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRunControl>()?;
     m.add_function(wrap_pyfunction!(circuit_test, m)?)?;
@@ -105,12 +123,12 @@ fn case_dict<'py>(py: Python<'py>, o: &CaseOutcome) -> PyResult<Bound<'py, PyDic
 
 /// Run (set-up, case) pairs in parallel; one result dict per pair, in order.
 #[pyfunction]
-#[pyo3(signature = (setups, cases, threads = 0, control = None))]
+#[pyo3(signature = (setups, cases, threads = Threads(0), control = None))]
 fn pendulum_run<'py>(
     py: Python<'py>,
     setups: Vec<PyPendulumSetup>,
     cases: Vec<String>,
-    threads: usize,
+    threads: Threads,
     control: Option<&Bound<'py, PyRunControl>>,
 ) -> PyResult<Bound<'py, PyList>> {
     if setups.len() != cases.len() {
@@ -125,7 +143,7 @@ fn pendulum_run<'py>(
         .collect::<PyResult<Vec<_>>>()?;
     let control = control.map(|c| c.get().inner.clone());
     let results = detached(py, || {
-        run_many_controlled(&items, threads, control.as_deref())
+        run_many_controlled(&items, threads.0, control.as_deref())
     })?;
     let out = PyList::empty(py);
     for r in results {
@@ -229,14 +247,14 @@ fn reach_plan<'py>(
 
 /// Plan movements (one per row of `x0s` / entry of `targets`) in parallel in the core.
 #[pyfunction]
-#[pyo3(signature = (setup, condition, x0s, targets, threads = 0))]
+#[pyo3(signature = (setup, condition, x0s, targets, threads = Threads(0)))]
 fn reach_plan_many<'py>(
     py: Python<'py>,
     setup: PyReachSetup,
     condition: &str,
     x0s: PyReadonlyArray2<'py, f64>,
     targets: PyReadonlyArray1<'py, f64>,
-    threads: usize,
+    threads: Threads,
 ) -> PyResult<Bound<'py, PyList>> {
     let setup = setup.inner;
     let condition = Condition::from_name(condition).py()?;
@@ -256,7 +274,7 @@ fn reach_plan_many<'py>(
             warm_start: None,
         })
         .collect();
-    let results = detached(py, || setup.plan_many(condition, &requests, threads))?;
+    let results = detached(py, || setup.plan_many(condition, &requests, threads.0))?;
     let out = PyList::empty(py);
     for r in results {
         let h = r.py()?;
@@ -377,13 +395,13 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
 /// Run trials (rows of `targets`) in parallel. Returns one entry per trial: a dict, or
 /// `None` if the run was cancelled before the trial finished.
 #[pyfunction]
-#[pyo3(signature = (setup, condition, targets, threads = 0, control = None))]
+#[pyo3(signature = (setup, condition, targets, threads = Threads(0), control = None))]
 fn reach_run<'py>(
     py: Python<'py>,
     setup: PyReachSetup,
     condition: &str,
     targets: PyReadonlyArray2<'py, f64>,
-    threads: usize,
+    threads: Threads,
     control: Option<&Bound<'py, PyRunControl>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let setup = setup.inner;
@@ -398,7 +416,7 @@ fn reach_run<'py>(
     let targets: Vec<Vec<f64>> = view.rows().into_iter().map(|r| r.to_vec()).collect();
     let control = control.map(|c| c.get().inner.clone());
     let results = detached(py, || {
-        run_trials(&setup, condition, &targets, threads, control.as_deref())
+        run_trials(&setup, condition, &targets, threads.0, control.as_deref())
     })?;
     let out = PyList::empty(py);
     for r in results {

@@ -137,7 +137,10 @@ macro_rules! setup_class {
 
             /// A set-up from a (possibly partial, nested) dict, as `to_dict()` gives.
             #[staticmethod]
-            fn from_dict(data: &Bound<'_, PyDict>) -> PyResult<Self> {
+            fn from_dict(data: &Bound<'_, PyAny>) -> PyResult<Self> {
+                let data = data.cast::<PyDict>().map_err(|_| {
+                    config_error("from_dict() takes a dict, as to_dict() gives".into())
+                })?;
                 let Value::Table(t) = to_toml(data.as_any(), "")? else {
                     unreachable!()
                 };
@@ -157,7 +160,10 @@ macro_rules! setup_class {
             }
 
             /// A copy with fields changed, by dotted path: `{"plant.inertia": 0.0045}`.
-            fn replace(&self, changes: &Bound<'_, PyDict>) -> PyResult<Self> {
+            fn replace(&self, changes: &Bound<'_, PyAny>) -> PyResult<Self> {
+                let changes = changes.cast::<PyDict>().map_err(|_| {
+                    config_error("replace() takes a dict {\"dotted.path\": value}".into())
+                })?;
                 let changes = self::changes(changes)?;
                 Ok(Self {
                     inner: setup::replace(&self.inner, changes).py()?,

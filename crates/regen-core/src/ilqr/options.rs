@@ -3,7 +3,9 @@
 use std::fmt;
 
 use super::boxqp::BoxQpOptions;
-use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
+use crate::error::{
+    RegenError, Result, check_finite, check_non_negative, check_positive, check_range,
+};
 
 /// Options of [`solve`](super::solve); the defaults follow `iLQG.m` except where noted.
 /// This `Default` is the one place of the solver's defaults (set-up files name only what
@@ -75,10 +77,19 @@ impl IlqrOptions {
                 reason: "must be finite and > 1".into(),
             });
         }
-        if self.line_search_steps.is_empty() {
-            return Err(RegenError::InvalidInput(
-                "line_search_steps must not be empty".into(),
-            ));
+        // Bounds that keep one solve's time and memory finite (the workspace holds
+        // `max_iterations + 1` costs; each iteration tries every line-search step).
+        if self.max_iterations > MAX_ITERATIONS {
+            return Err(RegenError::InvalidParameter {
+                name: "max_iterations".into(),
+                value: self.max_iterations as f64,
+                reason: format!("must be at most {MAX_ITERATIONS}"),
+            });
+        }
+        if self.line_search_steps.is_empty() || self.line_search_steps.len() > MAX_LINE_SEARCH_STEPS {
+            return Err(RegenError::InvalidInput(format!(
+                "line_search_steps must hold 1 to {MAX_LINE_SEARCH_STEPS} steps"
+            )));
         }
         for &a in &self.line_search_steps {
             if !(a > 0.0 && a <= 1.0) {
@@ -89,9 +100,36 @@ impl IlqrOptions {
                 });
             }
         }
-        check_finite("min_reduction_ratio", self.min_reduction_ratio)
+        check_range("min_reduction_ratio", self.min_reduction_ratio, 0.0, 1.0)?;
+        let q = &self.box_qp;
+        if q.max_iterations == 0 || q.max_iterations > MAX_BOX_QP_ITERATIONS {
+            return Err(RegenError::InvalidParameter {
+                name: "box_qp.max_iterations".into(),
+                value: q.max_iterations as f64,
+                reason: format!("must lie in [1, {MAX_BOX_QP_ITERATIONS}]"),
+            });
+        }
+        check_non_negative("box_qp.min_grad", q.min_grad)?;
+        check_non_negative("box_qp.min_rel_improve", q.min_rel_improve)?;
+        check_range("box_qp.armijo", q.armijo, 0.0, 1.0)?;
+        check_positive("box_qp.min_step", q.min_step)?;
+        if !(q.step_dec > 0.0 && q.step_dec < 1.0) || q.min_step >= 1.0 {
+            return Err(RegenError::InvalidParameter {
+                name: "box_qp.step_dec".into(),
+                value: q.step_dec,
+                reason: "must lie in (0, 1), with box_qp.min_step < 1".into(),
+            });
+        }
+        Ok(())
     }
 }
+
+/// The most iLQR iterations one solve may be given.
+pub const MAX_ITERATIONS: usize = 100_000;
+/// The most step sizes the line search may try per iteration.
+pub const MAX_LINE_SEARCH_STEPS: usize = 64;
+/// The most projected-Newton iterations per box QP.
+pub const MAX_BOX_QP_ITERATIONS: usize = 10_000;
 
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -123,7 +123,17 @@ packaged_default!(ReachSetup, PendulumSetup, CircuitSetup);
 /// A user's TOML text laid over the packaged defaults, then checked.
 pub fn from_toml_str<S: Setup>(text: &str, origin: &str) -> Result<S> {
     let user: Table = text.parse().map_err(|e: toml::de::Error| {
-        RegenError::Config(format!("{origin} is not valid TOML: {e}"))
+        let at = e
+            .span()
+            .map(|s| {
+                let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+                format!(" (line {line})")
+            })
+            .unwrap_or_default();
+        RegenError::Config(format!(
+            "{origin} is not valid TOML{at}: {}",
+            one_line(e.message())
+        ))
     })?;
     from_table(user)
 }
@@ -231,8 +241,8 @@ pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
 fn decode<S: Setup>(table: Table) -> Result<S> {
     let setup: S = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
         let path = e.path().to_string();
-        let inner = e.into_inner().to_string();
-        let inner = inner.trim_end();
+        let inner = one_line(&e.into_inner().to_string());
+        let inner = inner.as_str();
         if path == "." {
             RegenError::Config(format!("{} set-up: {inner}", S::NAME))
         } else {
@@ -301,6 +311,16 @@ fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
 
 fn unknown_path<S: Setup>(path: &str) -> RegenError {
     RegenError::Config(format!("{} set-up has no field `{path}`", S::NAME))
+}
+
+/// A message on one line: the first line of serde's or toml's text, without the
+/// ` in `path`` tail it repeats (the path leads the message already).
+fn one_line(message: &str) -> String {
+    let first = message.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("");
+    match first.rfind("\nin `").or_else(|| first.rfind(" in `")) {
+        Some(i) if first.ends_with('`') => first[..i].to_string(),
+        _ => first.to_string(),
+    }
 }
 
 /// A config error naming `field`.

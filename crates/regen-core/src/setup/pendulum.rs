@@ -145,8 +145,15 @@ impl Setup for PendulumSetup {
         ] {
             check(name, v, |_| true, "")?;
         }
-        horizon_steps(t.tf, t.dt)?;
+        let n = horizon_steps(t.tf, t.dt)?;
         check_count("task.substeps", t.substeps, 1, 1_000)?;
+        let max = super::reach::MAX_INTEGRATION_STEPS;
+        if n.saturating_mul(t.substeps) > max {
+            return Err(config(
+                "task.tf × task.substeps",
+                &format!("{} integration steps per case; at most {max}", n * t.substeps),
+            ));
+        }
         check(
             "task.dt / task.substeps",
             t.dt / t.substeps as f64,

@@ -13,6 +13,8 @@ use crate::targets::TargetSpec;
 pub const MAX_STEPS: usize = 100_000;
 /// The most RK4 sub-steps per control interval.
 pub const MAX_SUBSTEPS: usize = 1_000;
+/// The most RK4 steps per movement (steps × substeps), which bounds one plan's time.
+pub const MAX_INTEGRATION_STEPS: usize = 1_000_000;
 /// The most movements of one run (trials × targets per trial); a run keeps ~30 kB per
 /// movement of 75 steps in memory, so this bounds a run to a few GB.
 pub const MAX_MOVEMENTS: usize = 100_000;
@@ -553,6 +555,12 @@ impl Setup for ReachSetup {
         check("task.dt", t.dt, |v| v > 0.0 && v <= 10.0, "in (0, 10] s")?;
         check_count("task.substeps", t.substeps, 1, MAX_SUBSTEPS)?;
         check_count("task.steps", t.steps, 1, MAX_STEPS)?;
+        if t.steps.saturating_mul(t.substeps) > MAX_INTEGRATION_STEPS {
+            return Err(config(
+                "task.steps × task.substeps",
+                &format!("{} integration steps per movement; at most {MAX_INTEGRATION_STEPS}", t.steps * t.substeps),
+            ));
+        }
         check(
             "task.dt / task.substeps",
             t.dt / t.substeps as f64,

@@ -1,0 +1,198 @@
+"""Ctrl-C and kill -9 at random moments: the results of the reruns are an uninterrupted run's.
+
+20 SIGINTs and 10 SIGKILLs, one per run, at seeded random moments, to
+`regendamp reach -c all --trials 3 --targets 4 --out D` and
+`regendamp report --trials 2 --targets 3 --out D2`, each run continuing in the same folder;
+then one uninterrupted rerun. Every table (CSV, Parquet) must equal an uninterrupted run's
+(timing columns dropped), with no `.tmp` file and no `.reach-cache` left.
+
+The moments are drawn after the child has finished importing (it holds its output folder's
+lock file open): a Ctrl-C during the imports is test_ctrl_c_during_startup (a known bug).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from regendamp.results import LOCK_NAME
+
+SCRIPT = Path(sys.executable).with_name("regendamp")
+COMMAND = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "regendamp.cli"]
+REACH = ["-q", "reach", "-c", "all", "--trials", "3", "--targets", "4"]
+REPORT = ["-q", "report", "--trials", "2", "--targets", "3"]
+SEED = 20240517
+
+
+def _start(argv: list[str], out: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [*COMMAND, *argv, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def _holds_lock_file(pid: int, out: Path) -> bool:
+    """Whether process `pid` has the folder's lock file open (it is past its imports)."""
+    lock = str((out / LOCK_NAME).resolve())
+    try:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                if os.readlink(f"/proc/{pid}/fd/{fd}") == lock:
+                    return True
+            except OSError:
+                continue
+    except OSError:
+        return False
+    return False
+
+
+def _wait_ready(proc: subprocess.Popen, out: Path, timeout: float = 60) -> float:
+    t0 = time.monotonic()
+    while proc.poll() is None and time.monotonic() - t0 < timeout:
+        if _holds_lock_file(proc.pid, out):
+            break
+        time.sleep(0.005)
+    return time.monotonic()
+
+
+def _run(argv: list[str], out: Path, timeout: float = 300) -> tuple[int, str, float]:
+    """An uninterrupted run; (exit code, stderr, seconds from readiness to exit)."""
+    proc = _start(argv, out)
+    ready = _wait_ready(proc, out)
+    _, err = proc.communicate(timeout=timeout)
+    return proc.returncode, err, time.monotonic() - ready
+
+
+def _tables(folder: Path) -> dict[str, pd.DataFrame]:
+    tables = {}
+    for p in sorted(folder.iterdir()):
+        if p.suffix == ".csv":
+            df = pd.read_csv(p)
+        elif p.suffix == ".parquet":
+            df = pd.read_parquet(p)
+        else:
+            continue
+        timing = [c for c in df.columns if c == "solve_ms" or c.startswith("replan_ms_")]
+        tables[p.name] = df.drop(columns=timing)
+    return tables
+
+
+def _leftovers(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if p.name.endswith(".tmp") or p.name.startswith(".write-test-")]
+
+
+def _interrupt_series(
+    argv: list[str], folder: Path, reference: Path, sigs: list[int], rng: random.Random, log: list[str]
+) -> None:
+    code, err, span = _run(argv, reference)
+    assert code == 0, err
+    for i, sig in enumerate(sigs):
+        proc = _start(argv, folder)
+        ready = _wait_ready(proc, folder)
+        delay = rng.uniform(0.0, 1.1 * span)
+        while proc.poll() is None and time.monotonic() - ready < delay:
+            time.sleep(0.002)
+        sent = proc.poll() is None
+        if sent:
+            proc.send_signal(sig)
+        _, err = proc.communicate(timeout=300)
+        name = signal.Signals(sig).name
+        log.append(f"{argv[1]} #{i} {name} after {delay:.2f} s: exit {proc.returncode}")
+        assert "panicked" not in err and "Traceback" not in err, (name, delay, err)
+        if sig == signal.SIGINT:
+            assert proc.returncode in (130, 0), (delay, proc.returncode, err)
+            if proc.returncode == 130:
+                lines = [ln for ln in err.splitlines() if ln.strip()]
+                assert len(lines) == 1 and "interrupted" in lines[0], err
+        else:
+            assert proc.returncode in (-signal.SIGKILL, 0), (delay, proc.returncode, err)
+    code, err, _ = _run(argv, folder)
+    assert code == 0, err
+    ref, got = _tables(reference), _tables(folder)
+    assert sorted(got) == sorted(ref)
+    for name in ref:
+        pd.testing.assert_frame_equal(got[name], ref[name], check_exact=True, obj=name)
+    assert not _leftovers(folder), _leftovers(folder)
+    assert not (folder / ".reach-cache").exists()
+
+
+def test_interrupted_and_killed_runs_resume_to_the_same_tables(tmp_path):
+    rng = random.Random(SEED)
+    reach_sigs = [signal.SIGINT] * 12 + [signal.SIGKILL] * 6
+    report_sigs = [signal.SIGINT] * 8 + [signal.SIGKILL] * 4
+    rng.shuffle(reach_sigs)
+    rng.shuffle(report_sigs)
+    log: list[str] = []
+    try:
+        _interrupt_series(REACH, tmp_path / "D", tmp_path / "ref", reach_sigs, rng, log)
+        _interrupt_series(REPORT, tmp_path / "D2", tmp_path / "ref2", report_sigs, rng, log)
+    finally:
+        print("\n".join(log))
+    assert len(log) == 30
+
+
+def test_second_ctrl_c_keeps_the_first_ones_work(tmp_path):
+    """Two Ctrl-Cs in a row: exit 130, one line, and the rerun gives an uninterrupted run's tables."""
+    argv = ["-q", "reach", "-c", "VSVD", "--trials", "4", "--targets", "4"]
+    code, err, span = _run(argv, tmp_path / "ref")
+    assert code == 0, err
+    folder = tmp_path / "D"
+    proc = _start(argv, folder)
+    ready = _wait_ready(proc, folder)
+    while proc.poll() is None and time.monotonic() - ready < 0.5 * span:
+        time.sleep(0.002)
+    for _ in range(2):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.02)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode in (130, 0), err
+    assert "panicked" not in err, err
+    code, err, _ = _run(argv, folder)
+    assert code == 0, err
+    ref, got = _tables(tmp_path / "ref"), _tables(folder)
+    assert sorted(got) == sorted(ref)
+    for name in ref:
+        pd.testing.assert_frame_equal(got[name], ref[name], check_exact=True, obj=name)
+    assert not (folder / ".reach-cache").exists()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a Ctrl-C while `regendamp` still imports (numpy, pandas, pyarrow: the first ~1 s) ends with a "
+    "KeyboardInterrupt traceback and exit -2, not one line and 130: the console script imports "
+    "regendamp/__init__.py (everything) before main() can handle it",
+)
+def test_ctrl_c_during_startup(tmp_path):
+    proc = subprocess.Popen(
+        [*COMMAND, "-q", "reach", "-c", "VSVD", "--trials", "1", "--targets", "1", "--out", str(tmp_path / "D")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err[-300:])
+    assert "Traceback" not in err
+
+
+def test_ctrl_c_burst_exits_130(tmp_path):
+    codes = []
+    for k in range(3):
+        out = tmp_path / f"D{k}"
+        proc = _start(["-q", "reach", "-c", "VSVD", "--trials", "2", "--targets", "2"], out)
+        _wait_ready(proc, out)
+        while proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.005)
+        _, err = proc.communicate(timeout=60)
+        codes.append((proc.returncode, err.strip()[-200:]))
+    assert all(code == 130 for code, _ in codes), codes
