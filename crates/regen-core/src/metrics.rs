@@ -110,4 +110,54 @@ mod tests {
         // Settling before the target is reached counts nothing.
         assert_eq!(overshoot(&q, 1.0, 2, dt), 0.0);
     }
+
+    // ------------------------------------------------ tests written against mutants
+
+    #[test]
+    fn settling_thresholds_are_strict_and_per_channel() {
+        let still = [0.0; 4];
+        // |q̇| must fall strictly below ε1 = 0.01·max|q̇| = 0.01: the sample at 0.01 moves.
+        let v = [1.0, 0.5, 0.01, 0.0];
+        assert_eq!(settling_index(&v, &still, 0.01, 0.015), Some(3));
+        assert_eq!(settling_index(&v, &still, 0.0101, 0.015), Some(2));
+        // A velocity that never moves imposes nothing; the acceleration decides.
+        let a = [2.0, 1.0, 0.0, 0.0];
+        assert_eq!(settling_index(&still, &a, 0.01, 0.015), Some(2));
+        // Both must be quiet: quiet velocity with a moving acceleration has not settled.
+        let v2 = [1.0, 0.5, 0.0, 0.0];
+        let a2 = [0.0, 0.0, 2.0, 0.0];
+        assert_eq!(settling_index(&v2, &a2, 0.01, 0.015), Some(3));
+        let a3 = [0.0, 0.0, 0.0, 2.0];
+        assert_eq!(settling_index(&v2, &a3, 0.01, 0.015), None);
+        // And the other way round.
+        assert_eq!(settling_index(&a3, &v2, 0.01, 0.015), None);
+        // The thresholds scale with each channel's own maximum.
+        let v4 = [100.0, 0.5, 0.5, 0.5];
+        let a4 = [0.001, 0.001, 0.0, 0.0];
+        assert_eq!(settling_index(&v4, &a4, 0.01, 0.015), Some(2));
+        // Thresholds above the maxima: quiet from the first sample.
+        assert_eq!(settling_index(&v, &a, 2.0, 2.0), Some(0));
+    }
+
+    #[test]
+    fn overshoot_counts_from_the_first_touch_of_the_target() {
+        let dt = 0.5;
+        // Touches 1.0 at index 1, falls back, crosses at 3: the dip counts as overshoot.
+        let q = [0.0, 1.0, 0.8, 1.3, 1.0];
+        let expected = (0.0 + 0.04 + 0.09 + 0.0) * dt;
+        assert!((overshoot(&q, 1.0, 5, dt) - expected).abs() < 1e-15);
+        // A settling index past the end is the end.
+        assert!((overshoot(&q, 1.0, 99, dt) - expected).abs() < 1e-15);
+        // Up to (not including) the settling index.
+        assert!((overshoot(&q, 1.0, 3, dt) - 0.04 * dt).abs() < 1e-15);
+        // Starting on the target: from index 0.
+        let on = [2.0, 2.5, 1.5];
+        assert!((overshoot(&on, 2.0, 3, 1.0) - 0.5).abs() < 1e-15);
+        assert_eq!(overshoot(&[], 1.0, 3, dt), 0.0);
+        // Overshoot is in (rad)²·s: it scales with dt.
+        assert!((overshoot(&q, 1.0, 5, 2.0 * dt) - 2.0 * expected).abs() < 1e-15);
+        // From above, with a target of −0.5.
+        let down = [1.0, 0.0, -0.7, -0.5];
+        assert!((overshoot(&down, -0.5, 4, 1.0) - 0.04).abs() < 1e-15);
+    }
 }
