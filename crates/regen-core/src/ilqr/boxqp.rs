@@ -594,6 +594,9 @@ mod tests {
     fn strict_cholesky_rejects_bad_pivots_and_zeroes_the_upper_triangle() {
         let mut neg = Matrix2::new(1.0, 0.0, 0.0, -1.0);
         assert!(!cholesky_in_place(&mut neg));
+        // A zero pivot in the last column (nothing after it to turn NaN).
+        let mut zero = Matrix2::new(1.0, 0.0, 0.0, 0.0);
+        assert!(!cholesky_in_place(&mut zero));
         let mut inf = Matrix2::new(f64::INFINITY, 0.0, 0.0, 1.0);
         assert!(!cholesky_in_place(&mut inf));
         let mut nan = Matrix2::new(1.0, 0.0, f64::NAN, 1.0);
