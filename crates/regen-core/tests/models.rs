@@ -1,0 +1,239 @@
+//! The plant models through their public API: parameter validation, observations and
+//! powers against their defining formulas, and the one-sided linearisation at the damper's
+//! kink against one-sided finite differences. Written against surviving mutants (see
+//! docs/CONTRIBUTING.md).
+
+use nalgebra::{SVector, Vector2, Vector3};
+use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
+use regen_core::integrator::Rk4;
+use regen_core::models::maccepa::{Maccepa, MaccepaParams, flow};
+use regen_core::models::pendulum::{Pendulum, PendulumParams, flow as pflow};
+use regen_core::models::{Dynamics, EnergyFlows};
+
+fn hybrid_hardware() -> DampingModule {
+    DampingModule::from_circuit(
+        &MotorCircuit::paper_hardware(40.0),
+        Scheme::Hybrid,
+        SwitchOver::At(0.5),
+    )
+    .unwrap()
+}
+
+/// Bounds (0.02, 0.05, 0.6) with u_r = 0.3: slopes 0.0667 and 0.0429 at the kink.
+fn lopsided() -> DampingModule {
+    DampingModule::from_bounds(0.02, 0.05, 0.6, Scheme::Hybrid, SwitchOver::At(0.3)).unwrap()
+}
+
+fn maccepa() -> Maccepa {
+    Maccepa::new(MaccepaParams::default(), hybrid_hardware()).unwrap()
+}
+
+fn pendulum(damper: DampingModule) -> Pendulum {
+    let params = PendulumParams {
+        m: 1.3,
+        l: 0.7,
+        b: 0.02,
+        k_max: 150.0,
+    };
+    Pendulum::new(params, damper).unwrap()
+}
+
+#[test]
+fn parameters_are_validated_field_by_field() {
+    let p = PendulumParams::default();
+    assert!(p.validate().is_ok());
+    for bad in [
+        PendulumParams { m: 0.0, ..p },
+        PendulumParams { l: -1.0, ..p },
+        PendulumParams { b: -0.1, ..p },
+        PendulumParams { k_max: 0.0, ..p },
+    ] {
+        assert!(bad.validate().is_err(), "{bad:?}");
+        assert!(Pendulum::new(bad, hybrid_hardware()).is_err());
+    }
+    assert!(PendulumParams { b: 0.0, ..p }.validate().is_ok());
+    let q = MaccepaParams::default();
+    assert!(q.validate().is_ok());
+    for bad in [
+        MaccepaParams { b_lever: 0.0, ..q },
+        MaccepaParams { c_lever: -0.1, ..q },
+        MaccepaParams { r_drum: 0.0, ..q },
+        MaccepaParams { kappa: 0.0, ..q },
+        MaccepaParams { inertia: 0.0, ..q },
+        MaccepaParams {
+            friction: -1e-3,
+            ..q
+        },
+        MaccepaParams { beta: 0.0, ..q },
+        MaccepaParams {
+            tau_ext: f64::NAN,
+            ..q
+        },
+        MaccepaParams {
+            b_lever: q.c_lever,
+            ..q
+        },
+    ] {
+        assert!(bad.validate().is_err(), "{bad:?}");
+        assert!(Maccepa::new(bad, hybrid_hardware()).is_err());
+    }
+    assert!(
+        MaccepaParams {
+            friction: 0.0,
+            tau_ext: -0.3,
+            ..q
+        }
+        .validate()
+        .is_ok()
+    );
+}
+
+#[test]
+fn pendulum_quantities_follow_their_formulas() {
+    let p = pendulum(lopsided());
+    let (x, u) = (Vector2::new(0.3, -1.7), Vector3::new(0.9, 0.4, 0.62));
+    assert!((p.inertia() - 1.3 * 0.49).abs() < 1e-15);
+    assert_eq!(p.stiffness(&u), 150.0 * 0.4);
+    assert!((p.spring_torque(&x, &u) - 60.0 * 0.6).abs() < 1e-12);
+    let c = p.damper.coefficients(0.62);
+    // m l² q̈ = k (u1 − q) − (b + d) q̇.
+    let qddot = (60.0 * 0.6 + (0.02 + c.d) * 1.7) / (1.3 * 0.49);
+    let f = p.derivative(&x, &u);
+    assert_eq!(f[0], -1.7);
+    assert!((f[1] - qddot).abs() < 1e-12);
+    let o = p.observe(&x, &u);
+    assert!((o.qddot - qddot).abs() < 1e-12);
+    assert_eq!((o.stiffness, o.damping), (60.0, c.d));
+    assert!((o.p_rege - c.p0 * 1.7 * 1.7).abs() < 1e-15);
+    assert!((o.p_actuator - 36.0 * -1.7).abs() < 1e-12);
+    let w = p.powers(&x, &u);
+    assert!((w[pflow::ACTUATOR] - o.p_actuator).abs() < 1e-12);
+    assert!((w[pflow::REGE] - o.p_rege).abs() < 1e-15);
+    assert!((w[pflow::DAMPER] - c.d * 1.7 * 1.7).abs() < 1e-15);
+    assert!((w[pflow::FRICTION] - 0.02 * 1.7 * 1.7).abs() < 1e-15);
+    // linearize returns derivative's f.
+    assert_eq!(p.linearize(&x, &u).0, f);
+}
+
+#[test]
+fn maccepa_powers_and_observation_follow_their_formulas() {
+    let m = maccepa();
+    let x = SVector::<f64, 6>::from([0.2, -1.1, 0.5, 0.7, 2.0, -3.0]);
+    let u = Vector3::new(0.4, 0.9, 0.8);
+    let sp = m.spring_at(&x);
+    let c = m.damper.coefficients(0.8);
+    let p = m.powers(&x, &u);
+    let p_in1 = sp.torque * 2.0;
+    let p_in2 = sp.force * m.params.r_drum * -3.0;
+    assert!((p[flow::P_IN1] - p_in1).abs() < 1e-15);
+    assert!((p[flow::P_IN2] - p_in2).abs() < 1e-15);
+    assert!((p[flow::P_IN_POS] - (p_in1.max(0.0) + p_in2.max(0.0))).abs() < 1e-15);
+    assert!(
+        p_in1 > 0.0 && p_in2 < 0.0,
+        "one input positive, one negative here"
+    );
+    assert!((p[flow::P_OUT] - sp.torque * -1.1).abs() < 1e-15);
+    assert!((p[flow::P_REGE] - c.p0 * 1.21).abs() < 1e-15);
+    assert!((p[flow::P_DAMPER] - c.d * 1.21).abs() < 1e-15);
+    assert!((p[flow::P_FRICTION] - m.params.friction * 1.21).abs() < 1e-15);
+    let o = m.observe(&x, &u);
+    assert_eq!(o.qddot, m.joint_acceleration(&x, &u));
+    assert_eq!(o.qddot, m.derivative(&x, &u)[1]);
+    assert_eq!((o.spring_torque, o.spring_force), (sp.torque, sp.force));
+    assert_eq!((o.stiffness, o.spring_energy), (sp.stiffness, sp.energy));
+    assert_eq!((o.damping, o.p_rege), (c.d, p[flow::P_REGE]));
+    assert_eq!((o.p_in1, o.p_in2, o.p_out), (p_in1, p_in2, p[flow::P_OUT]));
+    // The servos: critically damped, β² (u − θ) − 2β θ̇.
+    let f = m.derivative(&x, &u);
+    assert!((f[4] - (625.0 * (0.4 - 0.5) - 50.0 * 2.0)).abs() < 1e-12);
+    assert!((f[5] - (625.0 * (0.9 - 0.7) - 50.0 * -3.0)).abs() < 1e-12);
+    // The joint with an external torque: τ_s − (d + b) q̇ − τ_ext over the inertia.
+    let ext = Maccepa::new(
+        MaccepaParams {
+            tau_ext: 0.05,
+            ..MaccepaParams::default()
+        },
+        hybrid_hardware(),
+    )
+    .unwrap();
+    let acc = (sp.torque + (c.d + m.params.friction) * 1.1 - 0.05) / m.params.inertia;
+    assert!((ext.derivative(&x, &u)[1] - acc).abs() < 1e-9 * acc.abs());
+}
+
+/// The right-sided `∂x⁺/∂u3` at the kink, by a one-sided finite difference.
+fn right_fd<M: Dynamics<NX, 3>, const NX: usize>(
+    model: &M,
+    rk4: &Rk4,
+    x: &SVector<f64, NX>,
+    u: &Vector3<f64>,
+) -> SVector<f64, NX> {
+    let h = 1e-7;
+    let up = Vector3::new(u[0], u[1], u[2] + h);
+    (rk4.step(model, x, &up) - rk4.step(model, x, u)) / h
+}
+
+#[test]
+fn the_right_sided_damper_column_at_the_kink() {
+    let rk4 = Rk4::new(0.02, 3).unwrap();
+    // Pendulum with a damper whose d(u) has a kink at 0.3.
+    let p = pendulum(lopsided());
+    assert_eq!(p.control_breakpoints(), [None, None, Some(0.3)]);
+    // The paper's (25, 50, 0.5) has equal slopes: no kink in d.
+    let paper =
+        DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
+    assert_eq!(pendulum(paper).control_breakpoints(), [None; 3]);
+    let (x, u) = (Vector2::new(0.3, -1.7), Vector3::new(0.9, 0.4, 0.3));
+    let (_, _, fu) = p.rk4_step_linearized(&rk4, &x, &u);
+    let right = p.rk4_jacobian_u_side(&rk4, &x, &u, [false, false, true], &fu);
+    let full = p
+        .rk4_step_linearized_side(&rk4, &x, &u, [false, false, true])
+        .2;
+    let fd = right_fd(&p, &rk4, &x, &u);
+    assert!(
+        (right.column(2) - fd).amax() < 1e-6 * fd.amax(),
+        "{right} vs {fd}"
+    );
+    assert!((right - full).amax() < 1e-12 * full.amax());
+    // The other columns are untouched, and the left column is the left slope's.
+    assert_eq!(right.column(0), fu.column(0));
+    assert!((right.column(2) - fu.column(2)).amax() > 0.1 * fu.column(2).amax());
+    let r = p.damper.kink_slope_ratio(0.3).unwrap();
+    assert!((right.column(2) - fu.column(2) * r).amax() < 1e-15);
+    // Without right[2] nothing changes.
+    assert_eq!(
+        p.rk4_jacobian_u_side(&rk4, &x, &u, [true, true, false], &fu),
+        fu
+    );
+    assert_eq!(p.rk4_step_linearized_side(&rk4, &x, &u, [false; 3]).2, fu);
+
+    // MACCEPA with the hardware's kink at 0.5.
+    let m = maccepa();
+    assert_eq!(m.control_breakpoints(), [None, None, Some(0.5)]);
+    let x = SVector::<f64, 6>::from([0.2, -1.1, 0.5, 0.7, 2.0, -3.0]);
+    let u = Vector3::new(0.4, 0.9, 0.5);
+    let (_, _, fu) = m.rk4_step_linearized(&rk4, &x, &u);
+    let right = m.rk4_jacobian_u_side(&rk4, &x, &u, [false, false, true], &fu);
+    let full = m
+        .rk4_step_linearized_side(&rk4, &x, &u, [false, false, true])
+        .2;
+    let fd = right_fd(&m, &rk4, &x, &u);
+    assert!(
+        (right.column(2) - fd).amax() < 1e-5 * fd.amax(),
+        "{right} vs {fd}"
+    );
+    assert!((right - full).amax() < 1e-12 * full.amax());
+    assert!((right.column(2) - fu.column(2)).amax() > 1e-3 * fu.column(2).amax());
+    assert_eq!(
+        m.rk4_jacobian_u_side(&rk4, &x, &u, [true, false, false], &fu),
+        fu
+    );
+    assert_eq!(m.rk4_step_linearized_side(&rk4, &x, &u, [false; 3]).2, fu);
+    // A damper that is flat at the command (saturated) has no ratio: the side step is
+    // linearised again, and equals the plain one there.
+    let sat = Vector3::new(0.4, 0.9, 1.2);
+    let (_, _, fu) = m.rk4_step_linearized(&rk4, &x, &sat);
+    assert_eq!(
+        m.rk4_jacobian_u_side(&rk4, &x, &sat, [false, false, true], &fu),
+        fu
+    );
+}
