@@ -720,6 +720,15 @@ mod tests {
         let s = run2(g, [-1.0; 2], [1.0; 2], [0.0, 0.0], &strict);
         assert_eq!((s.status, s.iterations), (BoxQpStatus::IterationLimit, 1));
         assert!((s.x + g * steps[4]).amax() < 1e-15, "{}", s.x);
+        // The test is "ratio ≥ armijo": the full step's ratio is exactly ½, so armijo = ½
+        // accepts it.
+        let half = BoxQpOptions {
+            armijo: 0.5,
+            max_iterations: 1,
+            ..d
+        };
+        let s = run2(g, [-1.0; 2], [1.0; 2], [0.0, 0.0], &half);
+        assert_eq!(s.x, -g);
         // Giving up below 0.3: the last step tried, 0.216, is kept.
         let limited = BoxQpOptions {
             min_step: 0.3,
@@ -790,6 +799,16 @@ mod tests {
         assert_eq!(s.x, Vector2::new(0.0, 1.0));
         assert_eq!(s.free, [true, true]);
         check_factor(&Matrix2::identity(), &s);
+        // The same on an upper bound.
+        let s = run2(
+            Vector2::new(0.0, -1.0),
+            [-1.0, -2.0],
+            [0.0, 2.0],
+            [0.0, 0.0],
+            &d,
+        );
+        assert_eq!(s.x, Vector2::new(0.0, 1.0));
+        assert_eq!(s.free, [true, true]);
     }
 
     #[test]
