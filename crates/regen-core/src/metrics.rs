@@ -120,6 +120,9 @@ mod tests {
         let v = [1.0, 0.5, 0.01, 0.0];
         assert_eq!(settling_index(&v, &still, 0.01, 0.015), Some(3));
         assert_eq!(settling_index(&v, &still, 0.0101, 0.015), Some(2));
+        // Likewise |q̈| < ε2 = 0.015·max|q̈|.
+        let a0 = [1.0, 0.5, 0.015, 0.0];
+        assert_eq!(settling_index(&still, &a0, 0.01, 0.015), Some(3));
         // A velocity that never moves imposes nothing; the acceleration decides.
         let a = [2.0, 1.0, 0.0, 0.0];
         assert_eq!(settling_index(&still, &a, 0.01, 0.015), Some(2));
