@@ -6,7 +6,7 @@
 //! Every problem here is tiny (horizon ≤ 10, one state, one control), so the whole file
 //! runs in milliseconds.
 
-use nalgebra::{SMatrix, Vector1};
+use nalgebra::{SMatrix, Vector1, Vector2};
 use regen_core::RegenError;
 use regen_core::ilqr::{
     IlqrOptions, Problem, RunningExpansion, Solution, Status, TerminalExpansion, cost_gradient,
@@ -120,9 +120,16 @@ impl Problem<1, 1> for Toy {
         }
     }
     fn terminal_cost(&self, x: &V) -> f64 {
+        // w = 0: no terminal cost at all (not 0·NaN after a blow-up).
+        if self.w == 0.0 {
+            return 0.0;
+        }
         0.5 * self.w * (x[0] - self.t).powi(2)
     }
     fn terminal_expansion(&self, x: &V) -> TerminalExpansion<1> {
+        if self.w == 0.0 {
+            return TerminalExpansion::zeros();
+        }
         TerminalExpansion {
             l: self.terminal_cost(x),
             lx: V::new(self.w * (x[0] - self.t)),
@@ -743,4 +750,210 @@ fn kinks_decide_the_outcome_of_toy_problems() {
         (Status::LineSearchFailed, 74, 32, 13349918974.505796),
     );
     assert!(s.u.iter().any(|u| u[0] != 0.5));
+}
+
+#[test]
+fn blow_ups_are_detected_by_the_state_not_only_by_the_cost() {
+    // No terminal cost and a running cost in u only: a NaN state leaves the cost finite.
+    // l = ½(u − 1)² pulls every u_k to 1, and the step returns NaN from x > 1.5.
+    let p = Toy {
+        a: 1.0,
+        w: 0.0,
+        cliff: 1.5,
+        ..Toy::lq(3)
+    };
+    // The warm start u = 1 reaches x = 2 at k = 2, whose step blows up.
+    let s = run(&p, 1.0, &opts());
+    assert_eq!(path(&s), (Status::NonFinite, 0, 1, 0.0));
+    assert_eq!((s.x[0][0], s.x[1][0], s.x[2][0]), (0.0, 1.0, 2.0));
+    assert!(s.x[3][0].is_nan(), "the states after the blow-up are NaN");
+    assert!(s.gains.iter().all(|g| g[(0, 0)] == 0.0));
+    assert!(matches!(
+        cost_gradient(&p, &V::zeros(), &[V::new(1.0); 3]),
+        Err(RegenError::NonFinite(_))
+    ));
+    // From u = 0 the full step to u = 1 blows up and must be rejected; the solve ends on
+    // a finite trajectory that keeps x ≤ 1.5 before the last step.
+    let s = run(&p, 0.0, &opts());
+    assert!(s.x.iter().all(|x| x[0].is_finite()), "{s:?}");
+    assert!(s.x[..3].iter().all(|x| x[0] <= 1.5));
+    assert!(s.cost < s.cost_history[0]);
+    pin(
+        "cliff, no terminal cost",
+        &s,
+        (Status::LineSearchFailed, 57, 20, 54681268119.57571),
+    );
+}
+
+#[test]
+fn kinks_coupled_through_the_dynamics() {
+    // With a terminal cost ½w(Σu − t)² the right-sided Q terms include Vx, Vxx:
+    // per step (u − a) + w(3u − t) ± s = 0. With a = 0, w = 4, t = 3:
+    // s = 0.3 → u* = 11.7/13 = 0.9 beyond the kink at 0.5;
+    // s = 6 → left slope 0.5 − 6 − 6 < 0 < right slope 0.5 − 6 + 6: u* = 0.5 on it.
+    let coupled = |s: f64| Toy {
+        w: 4.0,
+        t: 3.0,
+        lo: -2.0,
+        hi: 2.0,
+        kink: Some((0.5, s)),
+        declared: true,
+        ..Toy::lq(3)
+    };
+    // The paths (iterations, accepted steps) are pinned; from below the first step stops
+    // on the kink, a truncated step after which the cost test is not applied.
+    for (u0, across, on) in [(0.0, 2, 1), (0.5, 1, 0), (1.5, 2, 1)] {
+        let s = run(&coupled(0.3), u0, &opts());
+        pin(
+            &format!("across from {u0}"),
+            &s,
+            (Status::Converged, across, across + 1, 0.0),
+        );
+        assert!(s.u.iter().all(|u| (u[0] - 0.9).abs() < 1e-12), "{:?}", s.u);
+        assert!(s.projected_gradient_norm < 1e-12);
+        let s = run(&coupled(6.0), u0, &opts());
+        pin(
+            &format!("on from {u0}"),
+            &s,
+            (Status::Converged, on, on + 1, 0.0),
+        );
+        assert!(s.u.iter().all(|u| u[0] == 0.5), "{:?}", s.u);
+        assert_eq!(s.projected_gradient_norm, 0.0);
+    }
+}
+
+#[test]
+fn the_projected_gradient_on_a_kink() {
+    let at_start = IlqrOptions {
+        max_iterations: 0,
+        ..opts()
+    };
+    // Concave kink, left slope 0.3 + 0.1 > 0 (descends leftwards), right slope 0.2 > 0:
+    // the norm is the left slope.
+    let s = run(&kink(0.2, 0.5, -0.1), 0.5, &at_start);
+    assert!((s.projected_gradient_norm - 0.4).abs() < 1e-15, "{s:?}");
+    // Mirrored: right slope −0.4 < 0 (descends rightwards), left −0.2.
+    let s = run(&kink(0.8, 0.5, -0.1), 0.5, &at_start);
+    assert!((s.projected_gradient_norm - 0.4).abs() < 1e-15, "{s:?}");
+    // Convex kink: neither side descends.
+    let s = run(&kink(0.8, 0.5, 0.5), 0.5, &at_start);
+    assert_eq!(s.projected_gradient_norm, 0.0);
+    // A kink on the lower bound whose left slope 1 − 0.1 > 0 cannot be followed (the
+    // bound), and whose right slope 1.1 > 0 ascends: blocked, converged where it stands.
+    let s = run(&kink(-3.0, -2.0, 0.1), -2.0, &opts());
+    pin("kink on lo, blocked", &s, (Status::Converged, 0, 1, 0.0));
+    assert_eq!(s.projected_gradient_norm, 0.0);
+}
+
+// ------------------------------------------------------------------ two kinked controls
+
+/// `x⁺ = x + u₁ + u₂`, `l = Σᵢ ½(uᵢ − aᵢ)² + sᵢ|uᵢ − bᵢ|`, bounds `[−2, 2]²`, no
+/// terminal cost: the components decouple, each optimum is known.
+struct TwoKinks {
+    n: usize,
+    a: [f64; 2],
+    b: [f64; 2],
+    s: [f64; 2],
+}
+
+type V2 = Vector2<f64>;
+
+impl TwoKinks {
+    fn slope(&self, i: usize, u: f64, right: bool) -> f64 {
+        let side = if u > self.b[i] || (u == self.b[i] && right) {
+            1.0
+        } else {
+            -1.0
+        };
+        (u - self.a[i]) + self.s[i] * side
+    }
+}
+
+impl Problem<1, 2> for TwoKinks {
+    fn horizon(&self) -> usize {
+        self.n
+    }
+    fn step(&self, _k: usize, x: &V, u: &V2) -> V {
+        V::new(x[0] + u[0] + u[1])
+    }
+    fn step_linearized(&self, k: usize, x: &V, u: &V2) -> (V, M, SMatrix<f64, 1, 2>) {
+        (
+            self.step(k, x, u),
+            m(1.0),
+            SMatrix::<f64, 1, 2>::new(1.0, 1.0),
+        )
+    }
+    fn running_cost(&self, _k: usize, _x: &V, u: &V2) -> f64 {
+        (0..2)
+            .map(|i| 0.5 * (u[i] - self.a[i]).powi(2) + self.s[i] * (u[i] - self.b[i]).abs())
+            .sum()
+    }
+    fn running_expansion(&self, k: usize, x: &V, u: &V2) -> RunningExpansion<1, 2> {
+        self.running_expansion_side(k, x, u, [false; 2])
+    }
+    fn running_expansion_side(
+        &self,
+        k: usize,
+        x: &V,
+        u: &V2,
+        right: [bool; 2],
+    ) -> RunningExpansion<1, 2> {
+        RunningExpansion {
+            l: self.running_cost(k, x, u),
+            lx: V::zeros(),
+            lu: V2::new(self.slope(0, u[0], right[0]), self.slope(1, u[1], right[1])),
+            lxx: M::zeros(),
+            luu: SMatrix::<f64, 2, 2>::identity(),
+            lux: SMatrix::<f64, 2, 1>::zeros(),
+        }
+    }
+    fn terminal_cost(&self, _x: &V) -> f64 {
+        0.0
+    }
+    fn terminal_expansion(&self, _x: &V) -> TerminalExpansion<1> {
+        TerminalExpansion::zeros()
+    }
+    fn control_bounds(&self, _k: usize) -> (V2, V2) {
+        (V2::repeat(-2.0), V2::repeat(2.0))
+    }
+    fn control_breakpoints(&self, _k: usize) -> [Option<f64>; 2] {
+        [Some(self.b[0]), Some(self.b[1])]
+    }
+}
+
+#[test]
+fn every_combination_of_sides_is_tried_on_two_kinks() {
+    // Both controls start on concave kinks at 0.5; the better sides are
+    // u₁ → right (a₁ = 0.8: u₁* = 0.9) and u₂ → left (a₂ = 0.2: u₂* = 0.1), so the first
+    // backward pass must try the combination (right, left).
+    let mut p = TwoKinks {
+        n: 2,
+        a: [0.8, 0.2],
+        b: [0.5, 0.5],
+        s: [-0.1, -0.1],
+    };
+    let check = |p: &TwoKinks, want: [f64; 2]| {
+        let s = solve_allocating(p, &V::zeros(), &vec![V2::repeat(0.5); p.n], &opts()).unwrap();
+        println!(
+            "{want:?}: {:?} {} {}",
+            s.status,
+            s.iterations,
+            s.cost_history.len()
+        );
+        assert_eq!(s.status, Status::Converged);
+        assert_eq!((s.iterations, s.cost_history.len()), (1, 2), "{s:?}");
+        for u in &s.u {
+            assert!((u - V2::from(want)).amax() < 1e-12, "{:?}", s.u);
+        }
+    };
+    check(&p, [0.9, 0.1]);
+    // (left, right) and (right, right).
+    p.a = [0.2, 0.8];
+    check(&p, [0.1, 0.9]);
+    p.a = [0.8, 0.8];
+    check(&p, [0.9, 0.9]);
+    // One concave kink (u₂ → right) beside a convex one that holds u₁ on its kink.
+    p.a = [0.8, 0.8];
+    p.s = [0.5, -0.1];
+    check(&p, [0.5, 0.9]);
 }
