@@ -957,3 +957,116 @@ fn every_combination_of_sides_is_tried_on_two_kinks() {
     p.s = [0.5, -0.1];
     check(&p, [0.5, 0.9]);
 }
+
+#[test]
+fn a_step_that_stops_on_a_kink_is_no_evidence_of_convergence() {
+    // Started 1e-10 below the kink with u* = 0.7 beyond it: the first step can only reach
+    // the kink, improving the cost by ~1e-10 relative. That must not pass for convergence.
+    // (With μ > μ_min the predicted-reduction stop is off; see the ignored test below.)
+    let p = kink(0.8, 0.5, 0.1);
+    let slow = IlqrOptions {
+        mu_init: 1.0,
+        ..opts()
+    };
+    let s = run(&p, 0.5 - 1e-10, &slow);
+    assert!(s.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-6), "{s:?}");
+    assert_eq!(s.status, Status::Converged);
+    // Convergence by the cost test alone (no gradient test, μ > μ_min): the path is pinned.
+    let cost_only = IlqrOptions {
+        tol_grad: 0.0,
+        mu_init: 1.0,
+        ..opts()
+    };
+    let s = run(&p, 0.0, &cost_only);
+    pin(
+        "across, cost test only",
+        &s,
+        (Status::Converged, 7, 8, 1.9259299443872358e-6),
+    );
+    assert!(s.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-9), "{:?}", s.u);
+    let s = run(&kink(0.8, 0.5, 0.5), 0.0, &cost_only);
+    pin("on, cost test only", &s, (Status::Converged, 1, 2, 0.625));
+}
+
+#[test]
+#[ignore = "known bug: the predicted-reduction stop fires on a backward pass whose steps are \
+            truncated at a kink (u = b − 1e-10 converges there with |g| = 0.4)"]
+fn the_predicted_reduction_of_a_truncated_step_is_no_evidence_of_convergence() {
+    let s = run(&kink(0.8, 0.5, 0.1), 0.5 - 1e-10, &opts());
+    assert!(s.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-9), "{s:?}");
+}
+
+#[test]
+fn side_choice_on_concave_kinks_and_with_regularisation() {
+    // Both sides descend from the kink at 0.5 (a = 0.45, s = −0.3): left slope 0.35, right
+    // −0.25. The left model predicts −0.35²/2, the right −0.25²/2, so the left side is
+    // taken: its local minimum a + s = 0.15 (l = −0.06) beats the right one a − s = 0.75
+    // (l = −0.03).
+    let s = run(&kink(0.45, 0.5, -0.3), 0.5, &opts());
+    pin("concave, asymmetric", &s, (Status::Converged, 1, 2, 0.0));
+    assert!(s.u.iter().all(|u| (u[0] - 0.15).abs() < 1e-12), "{:?}", s.u);
+    // A tie (a = b): both models predict the same; the all-left choice is kept.
+    let s = run(&kink(0.5, 0.5, -0.3), 0.5, &opts());
+    pin("concave, tie", &s, (Status::Converged, 1, 2, 0.0));
+    assert!(s.u.iter().all(|u| (u[0] - 0.2).abs() < 1e-12), "{:?}", s.u);
+    // Regularised from the start: μ enters both sides' QPs alike.
+    let mu1 = IlqrOptions {
+        mu_init: 1.0,
+        ..opts()
+    };
+    let s = run(&kink(0.8, 0.5, -0.1), 0.5, &mu1);
+    pin(
+        "concave, μ = 1",
+        &s,
+        (Status::Converged, 6, 7, 5.169878828456423e-5),
+    );
+    assert!(s.u.iter().all(|u| (u[0] - 0.9).abs() < 1e-7), "{:?}", s.u);
+    let s = run(&kink(0.45, 0.5, -0.3), 0.5, &mu1);
+    pin(
+        "concave asymmetric, μ = 1",
+        &s,
+        (Status::Converged, 6, 7, 5.169878828456423e-5),
+    );
+    assert!(s.u.iter().all(|u| (u[0] - 0.15).abs() < 1e-7), "{:?}", s.u);
+}
+
+#[test]
+fn schedule_edges() {
+    // μ = μ_min counts as "small": a decrease from it goes to 0, not to 0.625·μ_min.
+    let s = run(
+        &Toy::lq(3),
+        0.0,
+        &IlqrOptions {
+            mu_init: 1e-6,
+            ..opts()
+        },
+    );
+    pin("from μ_min", &s, (Status::Converged, 1, 2, 0.0));
+    // The cap is "μ > μ_max": a raise that lands exactly on μ_max is still tried, the next
+    // one (0.3245) ends the solve.
+    let cap = IlqrOptions {
+        mu_max: 0.01208925819614631,
+        ..opts()
+    };
+    let s = run(&well(), 0.05, &cap);
+    pin(
+        "cap on the schedule",
+        &s,
+        (Status::RegularizationLimit, 0, 1, 0.32451855365842736),
+    );
+    // A demanding acceptance ratio on the non-quadratic double well rejects some steps.
+    let s = run(
+        &well(),
+        0.05,
+        &IlqrOptions {
+            min_reduction_ratio: 0.9,
+            ..opts()
+        },
+    );
+    pin(
+        "ratio 0.9",
+        &s,
+        (Status::Converged, 10, 11, 2.684354560000007e-5),
+    );
+    assert!((s.u[0][0] - 0.79f64.sqrt()).abs() < 1e-6);
+}
