@@ -1070,3 +1070,41 @@ fn schedule_edges() {
     );
     assert!((s.u[0][0] - 0.79f64.sqrt()).abs() < 1e-6);
 }
+
+#[test]
+fn line_search_edges() {
+    // The liar's μ after 12 rejections is 5.2148e9; with exactly that as μ_max the solve
+    // goes on ("μ > μ_max" ends it), and the 13th rejection ends it.
+    let liar = Liar(Toy::lq(3));
+    let twelve = IlqrOptions {
+        max_iterations: 12,
+        ..opts()
+    };
+    let s = solve_allocating(&liar, &V::zeros(), &[V::zeros(); 3], &twelve).unwrap();
+    pin(
+        "liar, 12 iterations",
+        &s,
+        (Status::IterationLimit, 12, 1, 5214812099.416308),
+    );
+    let cap = IlqrOptions {
+        mu_max: 5214812099.416308,
+        ..opts()
+    };
+    let s = solve_allocating(&liar, &V::zeros(), &[V::zeros(); 3], &cap).unwrap();
+    pin(
+        "liar, cap on the schedule",
+        &s,
+        (Status::LineSearchFailed, 13, 1, 2348542582773.8457),
+    );
+    // Acceptance is "actual/expected > ratio": on a linear-quadratic problem the ratio is 1
+    // up to round-off, so asking for exactly 1 accepts some steps and rejects others.
+    let s = run(
+        &Toy::lq(3),
+        0.0,
+        &IlqrOptions {
+            min_reduction_ratio: 1.0,
+            ..opts()
+        },
+    );
+    pin("ratio 1", &s, (Status::Converged, 18, 17, 0.0));
+}
