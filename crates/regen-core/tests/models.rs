@@ -237,3 +237,29 @@ fn the_right_sided_damper_column_at_the_kink() {
         fu
     );
 }
+
+#[test]
+fn pendulum_with_a_non_unit_inertia() {
+    // The physics tests use m = l = 1, where dividing by the inertia and multiplying by it
+    // agree; here m l² = 0.637.
+    let p = pendulum(lopsided());
+    let rk4 = Rk4::new(0.02, 3).unwrap();
+    let (x, u) = (Vector2::new(0.3, -1.7), Vector3::new(0.9, 0.4, 0.62));
+    assert_eq!(rk4.step(&p, &x, &u), rk4.step_generic(&p, &x, &u));
+    // Jacobians of f against central differences.
+    let (f, a, b) = p.linearize(&x, &u);
+    let h = 1e-6;
+    for j in 0..2 {
+        let mut e = Vector2::zeros();
+        e[j] = h;
+        let fd = (p.derivative(&(x + e), &u) - p.derivative(&(x - e), &u)) / (2.0 * h);
+        assert!((a.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()), "{a} vs {fd}");
+    }
+    for j in 0..3 {
+        let mut e = Vector3::zeros();
+        e[j] = h;
+        let fd = (p.derivative(&x, &(u + e)) - p.derivative(&x, &(u - e))) / (2.0 * h);
+        assert!((b.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()), "{b} vs {fd}");
+    }
+    assert_eq!(f, p.derivative(&x, &u));
+}
