@@ -648,7 +648,8 @@ fn bounds_block_the_projected_gradient() {
         ..Toy::lq(3)
     };
     let s = run(&fixed, 0.0, &opts());
-    pin("fixed", &s, (Status::Converged, 0, 1, 0.0));
+    // Every control fixed: nothing to optimise, and the status says so.
+    pin("fixed", &s, (Status::NothingToOptimise, 0, 1, 0.0));
     assert_eq!(s.projected_gradient_norm, 0.0);
     // From the interior side of a bound the gradient counts: not converged at once.
     let s = run(

@@ -100,7 +100,7 @@ impl IlqrOptions {
                 });
             }
         }
-        check_range("min_reduction_ratio", self.min_reduction_ratio, 0.0, 1.0)?;
+        check_non_negative("min_reduction_ratio", self.min_reduction_ratio)?;
         let q = &self.box_qp;
         if q.max_iterations == 0 || q.max_iterations > MAX_BOX_QP_ITERATIONS {
             return Err(RegenError::InvalidParameter {
