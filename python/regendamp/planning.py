@@ -149,12 +149,12 @@ def plan(
 def _floats(value: Any, name: str, ndim: int) -> npt.NDArray[np.float64]:
     """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it."""
     try:
-        a = np.ascontiguousarray(value, dtype=float)
+        a = np.asarray(value, dtype=float)  # (ascontiguousarray would make a scalar 1-D)
     except (TypeError, ValueError) as exc:
         raise InvalidInput(f"{name} must be numbers: {exc}") from None
     if a.ndim != ndim:
         raise InvalidInput(f"{name} must have {ndim} dimension(s), got shape {a.shape}")
-    return a
+    return np.ascontiguousarray(a) if ndim else a
 
 
 @dataclass(frozen=True)
