@@ -16,7 +16,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "python" / "regendamp"
-TESTS = ["tests/test_report.py", "tests/test_report_trust.py", "tests/test_reach.py", "tests/test_api.py"]
+TESTS = [
+    "tests/test_analysis.py",
+    "tests/test_hostile.py::test_other_settings_refused_then_forced",
+    "tests/test_report.py",
+    "tests/test_report_trust.py",
+    "tests/test_reach.py",
+    "tests/test_api.py",
+]
 
 #: (file, original text, mutated text, what it breaks)
 MUTATIONS = [
@@ -93,11 +100,13 @@ MUTATIONS = [
         "overshoot printed in the wrong unit",
     ),
     (
-        "report.py",
-        '        if not force and _fresh(files["meta"], key, list(files.values())):',
-        '        if _fresh(files["meta"], key, list(files.values())) or True:',
-        "reach results reused whatever their key",
+        "reaching.py",
+        "    return [] if mine and not orphan else reach_files(out)",
+        "    return []",
+        "another run's reach files taken as this run's",
     ),
+    # (The per-condition key check in report.ensure_reach is not mutated: the run-key check
+    # before it clears any folder of other settings, so that mutant is equivalent.)
     (
         "report.py",
         "    if list(df.columns) != columns or (rows is not None and len(df) != rows):",

@@ -455,8 +455,6 @@ def test_empty_condition_list_is_refused(tmp_path):
         res.movements  # noqa: B018
 
 
-
-
 # ------------------------------------------------------------------ group 3: sizes and exceptions
 
 S = rd.ReachSetup.default()

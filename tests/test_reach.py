@@ -212,7 +212,9 @@ def test_execution_modes_on_a_mismatched_plant(tmp_path):
     finals, moves = {}, {}
     for mode in ("open", "gains", "mpc"):
         out = tmp_path / mode
-        r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(cfgfile), "--execution", mode, "--out", str(out)])
+        r = runner.invoke(
+            app, ["reach", "-c", "VSVD", "--config", str(cfgfile), "--execution", mode, "--out", str(out)]
+        )
         assert r.exit_code == 0, r.output
         moves[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")
         finals[mode] = moves[mode]["final_error"].sum()

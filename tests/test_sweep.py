@@ -59,7 +59,10 @@ def test_spec_from_toml_with_grids_and_overrides(tmp_path):
 
 @pytest.mark.parametrize("kind", ["random", "latin_hypercube"])
 def test_sampled_designs_stay_in_range_and_repeat(kind):
-    d = tiny(design={"kind": kind, "n": 8, "seed": 1}, fields=[{"path": "plant.inertia", "range": [0.003, 0.005]}, {"path": "task.steps", "range": [60, 90]}])
+    d = tiny(
+        design={"kind": kind, "n": 8, "seed": 1},
+        fields=[{"path": "plant.inertia", "range": [0.003, 0.005]}, {"path": "task.steps", "range": [60, 90]}],
+    )
     pts = rd.SweepSpec.from_dict(d).points()
     assert pts == rd.SweepSpec.from_dict(d).points() and len(pts) == 8
     x = np.array([p["plant.inertia"] for p in pts])
@@ -120,12 +123,22 @@ def test_tiny_sweep_equals_reach_point_by_point(out):
         t1 = table1({c: res[c].trials for c in ("VSFD", "VSVD")}, {c: res[c].movements for c in ("VSFD", "VSVD")})
         for _, row in g.iterrows():
             want = t1.loc[row["condition"]]
-            for col in ("settling_time_mean", "E_in_mean", "E_in_pos_mean", "E_rege_mean", "E_net_mean", "settled_share"):
+            for col in (
+                "settling_time_mean",
+                "E_in_mean",
+                "E_in_pos_mean",
+                "E_rege_mean",
+                "E_net_mean",
+                "settled_share",
+            ):
                 assert row[col] == want[col], (n_d, r_l, row["condition"], col)
             assert row["status_converged"] == (res[row["condition"]].movements["status"] == "converged").sum()
     # the files: the table, its manifest (units from the column dictionary), the figures
     assert sorted(p.name for p in out.glob("sweep*")) == [
-        "sweep.json", "sweep.parquet", *sorted(f"sweep_heatmap_{m}.png" for m in sw.FIGURE_METRICS["reach"]), "sweep_pareto.png"
+        "sweep.json",
+        "sweep.parquet",
+        *sorted(f"sweep_heatmap_{m}.png" for m in sw.FIGURE_METRICS["reach"]),
+        "sweep_pareto.png",
     ]
     same(sw._plain_text(pd.read_parquet(out / "sweep.parquet")), table)
     meta = pd.read_json(out / "sweep.json", typ="series")
@@ -178,11 +191,23 @@ def test_a_failing_point_is_recorded_and_the_others_finish(out):
 
 
 def test_other_experiments_sweep_too():
-    p = rd.sweep({"experiment": "pendulum", "conditions": ["hybrid", "fixed"], "fields": [{"path": "weights.w4", "values": [0.0, 0.01]}]})
+    p = rd.sweep(
+        {
+            "experiment": "pendulum",
+            "conditions": ["hybrid", "fixed"],
+            "fields": [{"path": "weights.w4", "values": [0.0, 0.01]}],
+        }
+    )
     assert p["condition"].tolist() == ["hybrid", "fixed"] * 2 and p["error"].isna().all()
     want = rd.pendulum(rd.PendulumSetup.default().replace({"weights.w4": 0.01}), cases=("hybrid",)).table
     assert p.loc[2, "E_rege"] == want.loc[0, "E_rege"]
-    c = rd.sweep({"experiment": "circuit-test", "seed": 1, "fields": [{"path": "sweep.reps", "values": [2]}, {"path": "rig.pwm_hz", "values": [490.0]}]})
+    c = rd.sweep(
+        {
+            "experiment": "circuit-test",
+            "seed": 1,
+            "fields": [{"path": "sweep.reps", "values": [2]}, {"path": "rig.pwm_hz", "values": [490.0]}],
+        }
+    )
     assert c["condition"].tolist() == ["rig"] and c["d_hat_rel_err"].between(0, 1).all()
 
 
@@ -192,9 +217,13 @@ def test_cli_sweep(tmp_path):
     from regendamp.cli import app
 
     f = tmp_path / "s.toml"
-    f.write_text('experiment = "reach"\nconditions = ["VSVD", "FSFD"]\ntrials = 3\ntargets = 5\n[[fields]]\npath = "weights.w3"\nvalues = [50.0, 500.0]\n')
+    f.write_text(
+        'experiment = "reach"\nconditions = ["VSVD", "FSFD"]\ntrials = 3\ntargets = 5\n[[fields]]\npath = "weights.w3"\nvalues = [50.0, 500.0]\n'
+    )
     out = tmp_path / "o"
-    r = CliRunner().invoke(app, ["sweep", str(f), "--trials", "1", "--targets", "2", "--conditions", "VSVD", "--out", str(out)])
+    r = CliRunner().invoke(
+        app, ["sweep", str(f), "--trials", "1", "--targets", "2", "--conditions", "VSVD", "--out", str(out)]
+    )
     assert r.exit_code == 0, r.output
     t = pd.read_parquet(out / "sweep.parquet")
     assert t["condition"].tolist() == ["VSVD", "VSVD"] and (t["movements"] == 2).all()

@@ -1,0 +1,92 @@
+"""The numbers the report states, on small tables whose answers are known by hand."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from regendamp import analysis, report
+from regendamp.reaching import summarise_trials
+
+
+def _moves(cond_shift=0.0):
+    """Two trials of three movements, each settling twice."""
+    return pd.DataFrame(
+        {
+            "trial": [0, 0, 0, 1, 1, 1],
+            "settling_time": [0.5, 0.7, 1.5, 0.6, 0.8, 1.5],
+            "settled": [True, True, False, True, True, False],
+            "overshoot": [0.01, 0.02, 0.03, 0.0, 0.06, 0.0],
+            "E_in": [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
+            "E_in_pos": [2.0, 2.0, 4.0 + cond_shift, 1.0, 1.0, 2.0],
+            "E_rege": [0.5, 0.5, 0.5, 0.2, 0.2, 0.2],
+        }
+    )
+
+
+def test_trial_summary_sums_energies_and_averages_the_rest():
+    t = summarise_trials(_moves())
+    assert list(t["settled_share"]) == pytest.approx([2 / 3, 2 / 3])
+    assert list(t["settling_time"]) == pytest.approx([0.9, 2.9 / 3])
+    assert list(t["E_in_pos"]) == [8.0, 4.0]
+    assert list(t["E_rege"]) == pytest.approx([1.5, 0.6])
+    assert list(t["overshoot"]) == pytest.approx([0.02, 0.02])
+
+
+def test_table1_statistics():
+    m = _moves()
+    t1 = analysis.table1({"X": summarise_trials(m)}, {"X": m}).loc["X"]
+    assert t1["trials"] == 2 and t1["movements"] == 6
+    assert t1["settled_share"] == pytest.approx(2 / 3)
+    assert t1["settling_time_median"] == pytest.approx(0.75)  # of 0.5 0.6 0.7 0.8 1.5 1.5
+    assert t1["settling_time_settled_mean"] == pytest.approx(0.65)
+    assert t1["E_in_pos_mean"] == pytest.approx(6.0)
+    assert t1["E_in_pos_std"] == pytest.approx(np.std([8.0, 4.0], ddof=1))
+    assert t1["E_net_mean"] == pytest.approx(6.0 - 1.05)
+    f = analysis.table1_file(analysis.table1({"X": summarise_trials(m)}, {"X": m}))
+    assert f.loc[0, "overshoot_mean_rad2s"] == pytest.approx(0.02)
+
+
+def _t1(ein, epos, erege, settling=(1.47, 1.46, 0.55, 0.546), overshoot=(0.021, 0.008, 9e-5, 1e-4)):
+    return pd.DataFrame(
+        {
+            "settling_time_mean": settling,
+            "overshoot_mean": overshoot,
+            "E_in_mean": ein,
+            "E_in_pos_mean": epos,
+            "E_rege_mean": erege,
+            "E_net_mean": [p - r for p, r in zip(epos, erege, strict=True)],
+        },
+        index=["FSFD", "FSVD", "VSFD", "VSVD"],
+    )
+
+
+def test_the_two_accountings_can_disagree_and_are_told_apart():
+    # Signed: VSVD least; positive: FSVD least.
+    t1 = _t1(ein=[3.7, 3.6, 3.4, 3.2], epos=[3.7, 3.6, 7.6, 7.4], erege=[1.3, 0.6, 1.2, 1.0])
+    signed, positive = analysis.scores(t1, analysis.SIGNED_AXES), analysis.scores(t1, analysis.POSITIVE_AXES)
+    rel = analysis.relative_gain(t1, analysis.SIGNED_AXES)
+    rel_pos = analysis.relative_gain(t1, analysis.POSITIVE_AXES)
+    acc = report.accounting_table(t1, signed, positive, rel, rel_pos).set_index("claim")
+    least = acc.loc["VSVD consumes the least energy"]
+    assert bool(least["signed"]) and not bool(least["positive"])
+    vs = acc.loc["variable stiffness saves energy over fixed stiffness"]
+    assert bool(vs["signed"]) and not bool(vs["positive"])
+    # When both agree, both say so.
+    same = _t1(ein=[3.7, 3.6, 3.4, 3.2], epos=[3.7, 3.6, 3.5, 3.3], erege=[1.3, 0.6, 1.2, 1.0])
+    acc = report.accounting_table(
+        same,
+        analysis.scores(same, analysis.SIGNED_AXES),
+        analysis.scores(same, analysis.POSITIVE_AXES),
+        analysis.relative_gain(same, analysis.SIGNED_AXES),
+        analysis.relative_gain(same, analysis.POSITIVE_AXES),
+    ).set_index("claim")
+    assert bool(acc.loc["VSVD consumes the least energy", "positive"])
+
+
+def test_findings_print_overshoot_as_the_paper_does():
+    t1 = _t1(ein=[3.7, 3.6, 3.4, 3.2], epos=[3.7, 3.6, 7.6, 7.4], erege=[1.3, 0.6, 1.2, 1.0])
+    f = report.reach_findings(
+        t1, analysis.scores(t1, analysis.SIGNED_AXES), analysis.relative_gain(t1, analysis.SIGNED_AXES)
+    )
+    worst = next(x for x in f if x.claim.startswith("FSFD is worst"))
+    assert "(2.100e-2 rad² s)" in worst.evidence
