@@ -218,7 +218,8 @@ def test_cli_sweep(tmp_path):
 
     f = tmp_path / "s.toml"
     f.write_text(
-        'experiment = "reach"\nconditions = ["VSVD", "FSFD"]\ntrials = 3\ntargets = 5\n[[fields]]\npath = "weights.w3"\nvalues = [50.0, 500.0]\n'
+        'experiment = "reach"\nconditions = ["VSVD", "FSFD"]\ntrials = 3\ntargets = 5\n'
+        '[[fields]]\npath = "weights.w3"\nvalues = [50.0, 500.0]\n'
     )
     out = tmp_path / "o"
     r = CliRunner().invoke(
