@@ -32,6 +32,7 @@ import pandas as pd
 from . import _core, columns
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
 from .errors import Cancelled, ConfigError, InvalidInput
+from .pendulum_study import SUMMARY_COLUMNS
 
 #: The experiments a sweep can rerun, and their set-up classes.
 EXPERIMENTS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}
@@ -68,19 +69,8 @@ REACH_METRICS = (
     "E_net_std",
 )
 STATUS_COLUMNS = tuple(f"status_{s}" for s in _core.STATUSES)
-PENDULUM_METRICS = (
-    "J",
-    "E",
-    "E_rege",
-    "E_net",
-    "eta",
-    "final_error",
-    "peak_overshoot",
-    "settling_time",
-    "settled",
-    "iterations",
-    "status",
-)
+#: pendulum.csv's columns but the case (the sweep's condition column holds it).
+PENDULUM_METRICS = tuple(c for c in SUMMARY_COLUMNS if c != "case")
 CIRCUIT_METRICS = ("d_hat_rel_err", "P0_hat_rel_err", "P0_true_rel_err")
 METRICS = {"reach": REACH_METRICS + STATUS_COLUMNS, "pendulum": PENDULUM_METRICS, "circuit-test": CIRCUIT_METRICS}
 #: What the figures show, per experiment; and the Pareto pair (time, energy), both minimised.

@@ -253,13 +253,19 @@ fn pendulum_with_a_non_unit_inertia() {
         let mut e = Vector2::zeros();
         e[j] = h;
         let fd = (p.derivative(&(x + e), &u) - p.derivative(&(x - e), &u)) / (2.0 * h);
-        assert!((a.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()), "{a} vs {fd}");
+        assert!(
+            (a.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()),
+            "{a} vs {fd}"
+        );
     }
     for j in 0..3 {
         let mut e = Vector3::zeros();
         e[j] = h;
         let fd = (p.derivative(&x, &(u + e)) - p.derivative(&x, &(u - e))) / (2.0 * h);
-        assert!((b.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()), "{b} vs {fd}");
+        assert!(
+            (b.column(j) - fd).amax() < 1e-6 * (1.0 + fd.amax()),
+            "{b} vs {fd}"
+        );
     }
     assert_eq!(f, p.derivative(&x, &u));
 }

@@ -86,7 +86,8 @@ impl IlqrOptions {
                 reason: format!("must be at most {MAX_ITERATIONS}"),
             });
         }
-        if self.line_search_steps.is_empty() || self.line_search_steps.len() > MAX_LINE_SEARCH_STEPS {
+        if self.line_search_steps.is_empty() || self.line_search_steps.len() > MAX_LINE_SEARCH_STEPS
+        {
             return Err(RegenError::InvalidInput(format!(
                 "line_search_steps must hold 1 to {MAX_LINE_SEARCH_STEPS} steps"
             )));

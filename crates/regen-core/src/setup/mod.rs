@@ -316,7 +316,11 @@ fn unknown_path<S: Setup>(path: &str) -> RegenError {
 /// A message on one line: the first line of serde's or toml's text, without the
 /// ` in `path`` tail it repeats (the path leads the message already).
 fn one_line(message: &str) -> String {
-    let first = message.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("");
+    let first = message
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or("");
     match first.rfind("\nin `").or_else(|| first.rfind(" in `")) {
         Some(i) if first.ends_with('`') => first[..i].to_string(),
         _ => first.to_string(),
@@ -337,6 +341,15 @@ pub(crate) fn check(field: &str, value: f64, ok: impl Fn(f64) -> bool, what: &st
             "{field} = {value}: must be a finite number {what}"
         )))
     }
+}
+
+/// Cost weights `w1 … w4` and the terminal weight: finite and `>= 0`.
+pub(crate) fn check_weights(running: [f64; 4], terminal: f64) -> Result<()> {
+    let names = ["weights.w1", "weights.w2", "weights.w3", "weights.w4"];
+    for (name, v) in names.iter().zip(running) {
+        check(name, v, |v| v >= 0.0, ">= 0")?;
+    }
+    check("weights.terminal", terminal, |v| v >= 0.0, ">= 0")
 }
 
 /// Check a count: within `lo..=hi`.

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{SettlingBands, Setup, SolverSetup, check, check_count, config, within};
+use super::{SettlingBands, Setup, SolverSetup, check, check_count, check_weights, config, within};
 use crate::damping::{DampingModule, Scheme, SwitchOver};
 use crate::error::Result;
 use crate::models::pendulum::PendulumParams;
@@ -151,7 +151,10 @@ impl Setup for PendulumSetup {
         if n.saturating_mul(t.substeps) > max {
             return Err(config(
                 "task.tf × task.substeps",
-                &format!("{} integration steps per case; at most {max}", n * t.substeps),
+                &format!(
+                    "{} integration steps per case; at most {max}",
+                    n * t.substeps
+                ),
             ));
         }
         check(
@@ -161,15 +164,7 @@ impl Setup for PendulumSetup {
             ">= 1e-9 s",
         )?;
         let w = &self.weights;
-        for (name, v) in [
-            ("weights.w1", w.w1),
-            ("weights.w2", w.w2),
-            ("weights.w3", w.w3),
-            ("weights.w4", w.w4),
-            ("weights.terminal", w.terminal),
-        ] {
-            check(name, v, |v| v >= 0.0, ">= 0")?;
-        }
+        check_weights(w.running(), w.terminal)?;
         for (name, b) in [("bounds.u2", self.bounds.u2), ("bounds.u3", self.bounds.u3)] {
             check(name, b[0], |v| v >= 0.0, ">= 0")?;
             check(name, b[1], |v| v <= 1.0 && v >= b[0], "<= 1, with lo <= hi")?;

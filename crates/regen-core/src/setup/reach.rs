@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{SettlingBands, Setup, SolverSetup, check, check_count, config, within};
+use super::{SettlingBands, Setup, SolverSetup, check, check_count, check_weights, config, within};
 
 use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use crate::error::Result;
@@ -558,7 +558,10 @@ impl Setup for ReachSetup {
         if t.steps.saturating_mul(t.substeps) > MAX_INTEGRATION_STEPS {
             return Err(config(
                 "task.steps × task.substeps",
-                &format!("{} integration steps per movement; at most {MAX_INTEGRATION_STEPS}", t.steps * t.substeps),
+                &format!(
+                    "{} integration steps per movement; at most {MAX_INTEGRATION_STEPS}",
+                    t.steps * t.substeps
+                ),
             ));
         }
         check(
@@ -609,15 +612,7 @@ impl Setup for ReachSetup {
             )?;
         }
         let w = &self.weights;
-        for (name, v) in [
-            ("weights.w1", w.w1),
-            ("weights.w2", w.w2),
-            ("weights.w3", w.w3),
-            ("weights.w4", w.w4),
-            ("weights.terminal", w.terminal),
-        ] {
-            check(name, v, |v| v >= 0.0, ">= 0")?;
-        }
+        check_weights(w.running(), w.terminal)?;
         check("weights.u3_ref", w.u3_ref, |_| true, "")?;
         let g = &self.targets;
         check_count("targets.trials", g.trials, 1, MAX_MOVEMENTS)?;
