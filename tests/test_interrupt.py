@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import pandas as pd
-import pytest
 
 from regendamp.results import LOCK_NAME
 
@@ -164,12 +163,6 @@ def test_second_ctrl_c_keeps_the_first_ones_work(tmp_path):
     assert not (folder / ".reach-cache").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a Ctrl-C while `regendamp` still imports (numpy, pandas, pyarrow: the first ~1 s) ends with a "
-    "KeyboardInterrupt traceback and exit -2, not one line and 130: the console script imports "
-    "regendamp/__init__.py (everything) before main() can handle it",
-)
 def test_ctrl_c_during_startup(tmp_path):
     proc = subprocess.Popen(
         [*COMMAND, "-q", "reach", "-c", "VSVD", "--trials", "1", "--targets", "1", "--out", str(tmp_path / "D")],

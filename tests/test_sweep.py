@@ -14,7 +14,7 @@ import regendamp as rd
 from regendamp.analysis import table1
 
 # `rd.sweep` is the function; the module is reached through the import system.
-sw = importlib.import_module("regendamp.sweep")
+sw = importlib.import_module("regendamp.sweeping")
 
 TINY = {
     "experiment": "reach",

@@ -14,19 +14,52 @@ The public API (docs/api.md)::
 
 from __future__ import annotations
 
+from importlib import import_module
+from typing import Any
+
 from . import _core
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .circuit import CircuitResult, circuit_test
 from .errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
-from .pendulum_study import PendulumResult, pendulum
-from .planning import Plan, Trajectory, damping, plan, simulate
-from .reaching import CONDITIONS, ConditionResult, ReachResult, reach, read_targets
-from .sweep import SweepSpec, sweep
 
 __version__: str = _core.__version__
 BUILD_PROFILE: str = _core.BUILD_PROFILE
+#: The four conditions (paper §V-C), in the core's order.
+CONDITIONS: tuple[str, ...] = tuple(_core.CONDITIONS)
 #: Solver statuses, as the result files name them.
 STATUSES: tuple[str, ...] = tuple(_core.STATUSES)
+
+# The rest loads on first use (numpy, pandas, pyarrow and matplotlib take a while), so that
+# `import regendamp` and the command start at once.
+_LAZY = {
+    "CircuitResult": ".circuit",
+    "circuit_test": ".circuit",
+    "PendulumResult": ".pendulum_study",
+    "pendulum": ".pendulum_study",
+    "Plan": ".planning",
+    "Trajectory": ".planning",
+    "damping": ".planning",
+    "plan": ".planning",
+    "simulate": ".planning",
+    "ConditionResult": ".reaching",
+    "ReachResult": ".reaching",
+    "reach": ".reaching",
+    "read_targets": ".reaching",
+    "SweepSpec": ".sweeping",
+    "sweep": ".sweeping",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'regendamp' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "BUILD_PROFILE",

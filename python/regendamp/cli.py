@@ -13,14 +13,33 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
-import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from . import __version__
-from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .errors import Cancelled, RegenError
+def _interrupted_at_startup(signum: int, frame: Any) -> None:
+    """Ctrl-C before the command has started: nothing was done, so stop at once."""
+    os.write(2, b"interrupted\n")
+    os._exit(130)
+
+
+# Run as the `regendamp` command (not imported by a test or a notebook): a Ctrl-C while the
+# libraries below still load ends with one line and 130, not an import traceback.
+if Path(sys.argv[0]).name == "regendamp" and threading.current_thread() is threading.main_thread():
+    signal.signal(signal.SIGINT, _interrupted_at_startup)
+
+import typer  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.markup import escape  # noqa: E402
+from rich.progress import (  # noqa: E402
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from . import __version__  # noqa: E402
+from ._core import CircuitSetup, PendulumSetup, ReachSetup  # noqa: E402
+from .errors import Cancelled, RegenError  # noqa: E402
 
 #: Solver statuses of plans to trust (the rest are warned about).
 SUCCESS = ("converged", "nothing_to_optimise")
@@ -114,7 +133,18 @@ _ClickException: type[Exception] = typer.BadParameter.__mro__[2]  # type: ignore
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The `regendamp` command: the app, with a usage error as one line and exit code 2."""
+    """The `regendamp` command, callable in-process: the app, with a usage error as one
+    line and exit code 2, and the caller's Ctrl-C handling restored afterwards."""
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.getsignal(signal.SIGINT) if main_thread else None
+    try:
+        return _run(argv)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _run(argv: list[str] | None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, _first_interrupt)
     try:
@@ -144,7 +174,7 @@ def entry() -> None:
     """The console script: `main()`, then an exit that skips the interpreter's teardown
     (which restores the default Ctrl-C handler, so a late Ctrl-C would kill the process
     with -2 instead of the exit code). Every file is closed and every run finished by then."""
-    code = main()
+    code = _run(None)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
@@ -540,8 +570,8 @@ def sweep(
     finished points in OUT/.sweep-cache, so Ctrl-C and a rerun resume (a finished sweep
     reruns as a no-op).
     """
-    from .sweep import SweepSpec
-    from .sweep import sweep as run_sweep
+    from .sweeping import SweepSpec
+    from .sweeping import sweep as run_sweep
 
     if executor is ExecutorChoice.local and (scheduler is not None or workers is not None):
         raise typer.BadParameter("--scheduler and --workers need --executor dask")

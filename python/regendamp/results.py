@@ -157,7 +157,11 @@ def deferred_interrupts() -> Iterator[None]:
     finally:
         signal.signal(signal.SIGINT, previous)
     if caught:
-        raise KeyboardInterrupt
+        # Deliver it as the handler in force would have (it may also mute later ones).
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        elif previous != signal.SIG_IGN:
+            raise KeyboardInterrupt
 
 
 #: Name of the lock file every command holds in its output folder while it writes.
