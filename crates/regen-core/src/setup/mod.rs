@@ -321,7 +321,7 @@ fn one_line(message: &str) -> String {
         .map(str::trim)
         .find(|l| !l.is_empty())
         .unwrap_or("");
-    match first.rfind("\nin `").or_else(|| first.rfind(" in `")) {
+    match first.rfind(" in `") {
         Some(i) if first.ends_with('`') => first[..i].to_string(),
         _ => first.to_string(),
     }
@@ -442,6 +442,12 @@ mod tests {
         assert!(e.to_string().contains("kapa"), "{e}");
         let e = from_toml_str::<PendulumSetup>("[task]\ntf = nan\n", "test").unwrap_err();
         assert!(e.to_string().contains("task.tf"), "{e}");
+        let e = from_toml_str::<ReachSetup>("[plant]\nkappa = 1.0\n[task\n", "f").unwrap_err();
+        assert!(
+            e.to_string().contains("f is not valid TOML (line 3)"),
+            "{e}"
+        );
+        assert!(!e.to_string().contains('\n'), "one line: {e}");
         let e = from_toml_str::<CircuitSetup>("[sweep]\nreps = 0\n", "test").unwrap_err();
         assert!(e.to_string().contains("sweep.reps"), "{e}");
     }
@@ -453,5 +459,156 @@ mod tests {
         assert_eq!(k.len(), 16);
         assert!(k.chars().all(|c| c.is_ascii_hexdigit()));
         assert_ne!(k, settings_key(&ReachSetup::packaged(), "VSFD"));
+    }
+
+    /// Every check of every set-up, each broken alone: a config error naming the field,
+    /// and the value just inside each edge still accepted.
+    #[test]
+    fn each_bad_value_is_refused_naming_its_field() {
+        fn refused<S: Setup>(path: &str, value: Value, needle: &str) {
+            let e = replace(&S::packaged(), vec![(path.into(), value.clone())])
+                .expect_err(&format!("{path} = {value} was accepted"));
+            assert!(
+                matches!(&e, RegenError::Config(m) if m.contains(needle)),
+                "{path} = {value}: {e}"
+            );
+        }
+        fn accepted<S: Setup>(path: &str, value: Value) {
+            replace(&S::packaged(), vec![(path.into(), value.clone())])
+                .unwrap_or_else(|e| panic!("{path} = {value} refused: {e}"));
+        }
+        let f = Value::Float;
+        let i = Value::Integer;
+        let arr = |v: &[f64]| Value::Array(v.iter().map(|&x| Value::Float(x)).collect());
+        for (path, v, needle) in [
+            ("metrics.settle_velocity", f(0.0), "metrics.settle_velocity"),
+            ("metrics.settle_velocity", f(1.0), "metrics.settle_velocity"),
+            (
+                "metrics.settle_acceleration",
+                f(0.0),
+                "metrics.settle_acceleration",
+            ),
+            (
+                "metrics.settle_acceleration",
+                f(1.0),
+                "metrics.settle_acceleration",
+            ),
+            ("solver.smoothing", Value::Array(vec![]), "solver.smoothing"),
+            ("solver.smoothing", arr(&[-0.1, 0.0]), "solver.smoothing"),
+            ("solver.smoothing", arr(&[0.0; 65]), "solver.smoothing"),
+            ("solver.ilqr.mu_factor", f(1.0), "solver.ilqr.mu_factor"),
+            ("weights.w1", f(-1e-9), "weights.w1"),
+            ("weights.w4", f(-1.0), "weights.w4"),
+            ("weights.terminal", f(-1.0), "weights.terminal"),
+            ("task.dt", f(0.0), "task.dt"),
+            ("task.dt", f(10.5), "task.dt"),
+            ("task.substeps", i(0), "task.substeps"),
+            ("task.substeps", i(1001), "task.substeps"),
+            ("task.steps", i(0), "task.steps"),
+            ("task.steps", i(100_001), "task.steps"),
+            ("bounds.u3", arr(&[0.6, 0.4]), "bounds.u3"),
+            ("bounds.u3", arr(&[-0.1, 1.0]), "bounds.u3"),
+            ("bounds.u1", arr(&[0.5, -0.5]), "bounds.u1"),
+            ("fixed.u2", f(2.0), "fixed.u2"),
+            ("fixed.u3", f(1.5), "fixed.u3"),
+            ("targets.trials", i(0), "targets.trials"),
+            ("targets.per_trial", i(100_001), "targets.per_trial"),
+            ("targets.trials", i(50_000), "targets"),
+            ("targets.lo", f(-2.0), "targets.lo"),
+            ("targets.hi", f(2.0), "targets.hi"),
+            ("targets.s_min", f(1.1), "targets.s_min"),
+        ] {
+            refused::<ReachSetup>(path, v, needle);
+        }
+        // Steps × substeps: each within its own bound, the product is not.
+        let e = replace(
+            &ReachSetup::packaged(),
+            vec![
+                ("task.steps".into(), i(100_000)),
+                ("task.substeps".into(), i(20)),
+            ],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("task.steps × task.substeps"), "{e}");
+        let mut widths = vec![0.1; 63];
+        widths.push(0.0);
+        for (path, v) in [
+            ("solver.smoothing", arr(&widths)),
+            ("metrics.settle_velocity", f(0.999)),
+            ("solver.smoothing", arr(&[0.1, 0.0])),
+            ("weights.w1", f(0.0)),
+            ("task.dt", f(10.0)),
+            ("task.substeps", i(1000)),
+            ("task.steps", i(1000)),
+            ("bounds.u3", arr(&[0.5, 0.5])),
+            ("targets.trials", i(1)),
+        ] {
+            accepted::<ReachSetup>(path, v);
+        }
+        for (path, v, needle) in [
+            ("task.tf", f(0.0), "task.tf"),
+            ("task.tf", f(1e9), "task.tf"),
+            ("task.substeps", i(0), "task.substeps"),
+            ("weights.w2", f(-1.0), "weights.w2"),
+            ("bounds.u2", arr(&[0.0, 1.5]), "bounds.u2"),
+            ("bounds.u3", arr(&[-0.5, 1.0]), "bounds.u3"),
+            ("initial.u3", Value::Array(vec![]), "initial.u3"),
+            ("critical.stiffness", f(0.0), "critical.stiffness"),
+            ("critical.damping", f(1e6), "critical.damping"),
+            ("sweep.w4", Value::Array(vec![]), "sweep"),
+            ("sweep.w4", arr(&[-1.0]), "sweep.w4"),
+        ] {
+            refused::<PendulumSetup>(path, v, needle);
+        }
+        for (path, v, needle) in [
+            ("sweep.u", Value::Array(vec![]), "sweep.u"),
+            ("sweep.u", arr(&[1.5]), "sweep.u"),
+            ("sweep.reps", i(0), "sweep.reps"),
+            ("sweep.reps", i(10_001), "sweep.reps"),
+            ("rig.motor.r_m", f(0.0), "rig.motor.r_m"),
+            ("rig.pwm_hz", f(0.5), "rig.pwm_hz"),
+        ] {
+            refused::<CircuitSetup>(path, v, needle);
+        }
+        accepted::<CircuitSetup>("sweep.reps", i(10_000));
+    }
+
+    #[test]
+    fn differences_and_get_path_see_every_leaf() {
+        let s = ReachSetup::packaged();
+        let t = replace(
+            &s,
+            vec![
+                ("execution.plant.inertia".into(), Value::Float(0.005)),
+                ("weights.w3".into(), Value::Float(10.0)),
+            ],
+        )
+        .unwrap();
+        let d = differences(&t, &s);
+        let paths: Vec<&str> = d.iter().map(|(p, _, _)| p.as_str()).collect();
+        // A section the other set-up lacks is one difference (tables iterate sorted).
+        assert_eq!(paths, ["execution.plant", "weights.w3"]);
+        assert_eq!(d[0].2, Value::String("(unset)".into()));
+        assert_eq!(get_path(&t, "weights.w3").unwrap(), Value::Float(10.0));
+        assert!(get_path(&t, "weights.w9").is_err());
+        assert!(get_path(&t, "weights.w3.x").is_err());
+        assert_eq!(canonical_json(&t), canonical_json(&t.clone()));
+        assert_ne!(canonical_json(&t), canonical_json(&s));
+        // one_line keeps the first line and drops a repeated path.
+        assert_eq!(one_line("bad value\nin `a.b`"), "bad value");
+        assert_eq!(one_line("  \nfirst\nsecond"), "first");
+        assert_eq!(one_line("plain"), "plain");
+        assert_eq!(
+            one_line("invalid type: string, expected f64 in `plant.kappa`"),
+            "invalid type: string, expected f64"
+        );
+        assert_eq!(
+            one_line("a value in `x` and more"),
+            "a value in `x` and more"
+        );
+        // A section may be set whole from a table, not from a number.
+        let whole = to_table(&s)["weights"].clone();
+        assert!(replace(&s, vec![("weights".into(), whole)]).is_ok());
+        assert!(replace(&s, vec![("weights".into(), Value::Float(1.0))]).is_err());
     }
 }
