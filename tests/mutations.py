@@ -101,7 +101,7 @@ MUTATIONS = [
     ),
     (
         "reaching.py",
-        "    return [] if mine and not orphan else reach_files(out)",
+        "    return [] if mine and not orphan else files",
         "    return []",
         "another run's reach files taken as this run's",
     ),

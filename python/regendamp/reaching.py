@@ -219,12 +219,11 @@ def reach_files(out: Path) -> list[Path]:
 def foreign_reach_files(out: Path, key: str) -> list[Path]:
     """The reach files in `out` that belong to another run than `key` (or to none known).
     If any does, every reach file is foreign to a run of `key`."""
-    manifests = [p for p in reach_files(out) if p.suffix == ".json"]
-    tables = [p for p in reach_files(out) if p.suffix != ".json"]
-    mine = all(_manifest_run_key(m) == key for m in manifests)
+    files = reach_files(out)
+    mine = all(_manifest_run_key(p) == key for p in files if p.suffix == ".json")
     # A table without its manifest cannot be vouched for.
-    orphan = any(not p.with_name(_manifest_name(p)).exists() for p in tables)
-    return [] if mine and not orphan else reach_files(out)
+    orphan = any(not p.with_name(_manifest_name(p)).exists() for p in files if p.suffix != ".json")
+    return [] if mine and not orphan else files
 
 
 def _manifest_name(table: Path) -> str:
