@@ -963,7 +963,7 @@ fn every_combination_of_sides_is_tried_on_two_kinks() {
 fn a_step_that_stops_on_a_kink_is_no_evidence_of_convergence() {
     // Started 1e-10 below the kink with u* = 0.7 beyond it: the first step can only reach
     // the kink, improving the cost by ~1e-10 relative. That must not pass for convergence.
-    // (With μ > μ_min the predicted-reduction stop is off; see the ignored test below.)
+    // (With μ > μ_min the predicted-reduction stop is off; see the next test for μ = 0.)
     let p = kink(0.8, 0.5, 0.1);
     let slow = IlqrOptions {
         mu_init: 1.0,
@@ -990,11 +990,16 @@ fn a_step_that_stops_on_a_kink_is_no_evidence_of_convergence() {
 }
 
 #[test]
-#[ignore = "known bug: the predicted-reduction stop fires on a backward pass whose steps are \
-            truncated at a kink (u = b − 1e-10 converges there with |g| = 0.4)"]
 fn the_predicted_reduction_of_a_truncated_step_is_no_evidence_of_convergence() {
+    // Unregularised from the start (μ = μ_min = 0), 1e-10 below the kink: the first
+    // backward pass predicts ~0.4·1e-10, below tol_cost_rel·J, because the kink cuts the
+    // step short. The predicted-reduction stop must not fire on it (it used to, leaving
+    // u at the start with |g| = 0.4); the solve crosses the kink and converges at 0.7.
     let s = run(&kink(0.8, 0.5, 0.1), 0.5 - 1e-10, &opts());
     assert!(s.u.iter().all(|u| (u[0] - 0.7).abs() < 1e-9), "{s:?}");
+    assert_eq!(s.status, Status::Converged);
+    assert!(s.projected_gradient_norm < 1e-9, "{s:?}");
+    assert!(s.iterations >= 2, "{s:?}");
 }
 
 #[test]

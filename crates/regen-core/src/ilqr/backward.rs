@@ -58,6 +58,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         let mut vxx = symmetrize(&self.terminal.lxx);
         let mut dv = [0.0; 2];
         let eye = SMatrix::<f64, NU, NU>::identity();
+        self.step_meets_kink = false;
         for k in (0..self.u.len()).rev() {
             let (fx, fu, e) = (&self.fx[k], &self.fu[k], &self.running[k]);
             let (step_lo, step_hi) = self.narrowed_box(k);
@@ -97,6 +98,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                 quu,
             } = q;
             let kk = qp.x;
+            if self.any_breakpoint && !self.step_meets_kink {
+                self.step_meets_kink = self.step_meets_kink_at(k, &qp);
+            }
             let gain = -qp.solve_free(&qux);
 
             dv[0] += kk.dot(&qu);

@@ -65,6 +65,25 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             })
     }
 
+    /// Whether step `k`'s feed-forward step `qp.x` (in the box of the last backward pass)
+    /// is clamped at a breakpoint strictly inside the bounds that `u_k` is not on.
+    pub(super) fn step_meets_kink_at(&self, k: usize, qp: &BoxQpSolution<NU>) -> bool {
+        (0..NU).any(|i| {
+            let (u, lo, hi) = (self.u[k][i], self.lo[k][i], self.hi[k][i]);
+            match self.breakpoints[k][i] {
+                Some(b) if !qp.free[i] && lo < b && b < hi && u != b => {
+                    let end = if u < b {
+                        self.step_hi[k][i]
+                    } else {
+                        self.step_lo[k][i]
+                    };
+                    qp.x[i] == end - u
+                }
+                _ => false,
+            }
+        })
+    }
+
     /// Find the components on their kinks and add the right-sided derivatives there.
     pub(super) fn linearize_kinks<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
         if !self.any_breakpoint {

@@ -101,6 +101,10 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     /// would cross a kink stops on it.
     pub(super) step_lo: Vec<SVector<f64, NU>>,
     pub(super) step_hi: Vec<SVector<f64, NU>>,
+    /// Whether the last backward pass's step stops a component on an interior breakpoint
+    /// that it is not on: the step is cut short there, so its predicted reduction is no
+    /// evidence of convergence.
+    pub(super) step_meets_kink: bool,
 }
 
 /// Clamp into the box, and put a control that lies within round-off of a bound onto it.
@@ -158,6 +162,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             grad_right: Vec::new(),
             step_lo: Vec::new(),
             step_hi: Vec::new(),
+            step_meets_kink: false,
         };
         ws.resize(horizon);
         ws
@@ -591,8 +596,12 @@ where
                 Status::Converged
             };
         }
-        // An (almost) unregularised model that predicts no relative progress.
-        if mu <= options.mu_min && -(dv[0] + dv[1]) <= options.tol_cost_rel * cost.abs() {
+        // An (almost) unregularised model that predicts no relative progress, unless a
+        // kink cuts its step short (a later step, from the kink, may make progress).
+        if mu <= options.mu_min
+            && !ws.step_meets_kink
+            && -(dv[0] + dv[1]) <= options.tol_cost_rel * cost.abs()
+        {
             break Status::Converged;
         }
         // After the convergence tests: a solve that ends here anyway keeps its status.
