@@ -11,9 +11,9 @@ use crate::ilqr::{Status, Workspace};
 use crate::integrator::Rk4;
 use crate::models::pendulum::{Pendulum, flow};
 use crate::ocp::{Bounds, Ocp};
-use crate::pipeline::{RunControl, execute, observe, plan_best, pool};
+use crate::pipeline::{RunControl, observe, plan_best, pool};
 use crate::setup::Setup;
-use crate::simulate::Trajectory;
+use crate::simulate::{Trajectory, simulate};
 
 /// The five cases of the study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -172,7 +172,7 @@ impl PendulumSetup {
         )?;
         let iterations = hs.iterations;
         let sol = hs.solution;
-        let traj = execute(&exact.model, &exact.rk4, &x0, &sol, &bounds, false)?;
+        let traj = simulate(&exact.model, &exact.rk4, &x0, &sol.u)?;
         let cost = exact.trajectory_cost(&traj);
         let (obs, settle) = observe(&exact.model, &traj, &self.metrics);
         let side = (t.target - t.q0).signum();

@@ -3,7 +3,7 @@
 //! kink against one-sided finite differences. Written against surviving mutants (see
 //! docs/CONTRIBUTING.md).
 
-use nalgebra::{SVector, Vector2, Vector3};
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::{Maccepa, MaccepaParams, flow};
@@ -132,6 +132,11 @@ fn maccepa_powers_and_observation_follow_their_formulas() {
         p_in1 > 0.0 && p_in2 < 0.0,
         "one input positive, one negative here"
     );
+    // Both servos delivering power: the positive work is their sum.
+    let both = SVector::<f64, 6>::from([0.2, -1.1, 0.5, 0.7, 2.0, 3.0]);
+    let pb = m.powers(&both, &u);
+    assert!(pb[flow::P_IN1] > 0.0 && pb[flow::P_IN2] > 0.0);
+    assert_eq!(pb[flow::P_IN_POS], pb[flow::P_IN1] + pb[flow::P_IN2]);
     assert!((p[flow::P_OUT] - sp.torque * -1.1).abs() < 1e-15);
     assert!((p[flow::P_REGE] - c.p0 * 1.21).abs() < 1e-15);
     assert!((p[flow::P_DAMPER] - c.d * 1.21).abs() < 1e-15);
@@ -268,4 +273,105 @@ fn pendulum_with_a_non_unit_inertia() {
         );
     }
     assert_eq!(f, p.derivative(&x, &u));
+}
+
+#[test]
+fn the_maccepa_spring_follows_its_geometry() {
+    // A(φ) = √(B² + C² − 2BC cos φ), the stretch A − |C − B| + r θ2, F = κ·stretch.
+    let m = maccepa();
+    let p = m.params;
+    let (b, c) = (p.b_lever, p.c_lever);
+    assert!(b != c && b * b != b + b, "a lever that tells B² from 2B");
+    // At rest (φ = 0, no pretension) the spring is slack: no force, torque or energy.
+    let rest = m.spring(0.3, 0.3, 0.0);
+    assert!((rest.a - (c - b).abs()).abs() < 1e-15, "{rest:?}");
+    assert!(rest.force.abs() < 1e-12 && rest.energy.abs() < 1e-15 && rest.torque == 0.0);
+    for (phi, theta2) in [(0.4, 0.0), (std::f64::consts::FRAC_PI_2, 0.6), (-2.0, 1.1)] {
+        let s = m.spring(0.1, 0.1 + phi, theta2);
+        let a = (b * b + c * c - 2.0 * b * c * phi.cos()).sqrt();
+        let stretch = a - (c - b).abs() + p.r_drum * theta2;
+        assert!((s.phi - phi).abs() < 1e-15);
+        assert!((s.a - a).abs() < 1e-15, "A at φ = {phi}");
+        assert!(
+            (s.force - p.kappa * stretch).abs() < 1e-12 * p.kappa,
+            "F at φ = {phi}"
+        );
+        assert!((s.energy - 0.5 * p.kappa * stretch * stretch).abs() < 1e-12 * p.kappa);
+        // The torque on the link is ∂E/∂φ, the stiffness ∂τ/∂φ, and ∂A/∂φ, ∂²A/∂φ²,
+        // ∂τ/∂θ2 are what they name (central differences).
+        let h = 1e-6;
+        let (sp, sm) = (
+            m.spring(0.1, 0.1 + phi + h, theta2),
+            m.spring(0.1, 0.1 + phi - h, theta2),
+        );
+        let d = |f: fn(&regen_core::models::maccepa::Spring) -> f64| (f(&sp) - f(&sm)) / (2.0 * h);
+        assert!((s.torque - d(|s| s.energy)).abs() < 1e-6 * s.torque.abs().max(1e-3));
+        assert!((s.stiffness - d(|s| s.torque)).abs() < 1e-6 * s.stiffness.abs().max(1e-3));
+        assert!((s.a_phi - d(|s| s.a)).abs() < 1e-8);
+        assert!((s.a_phiphi - d(|s| s.a_phi)).abs() < 1e-7);
+        let (tp, tm) = (
+            m.spring(0.1, 0.1 + phi, theta2 + h),
+            m.spring(0.1, 0.1 + phi, theta2 - h),
+        );
+        let t2 = (tp.torque - tm.torque) / (2.0 * h);
+        assert!((s.torque_theta2 - t2).abs() < 1e-6 * t2.abs().max(1e-3));
+    }
+}
+
+/// `ẋ = A x + B u`, a model that keeps every default of [`Dynamics`].
+struct Linear;
+
+impl Dynamics<2, 1> for Linear {
+    fn derivative(&self, x: &Vector2<f64>, u: &SVector<f64, 1>) -> Vector2<f64> {
+        let (a, b) = Self::ab();
+        a * x + b * u
+    }
+    fn linearize(
+        &self,
+        x: &Vector2<f64>,
+        u: &SVector<f64, 1>,
+    ) -> (Vector2<f64>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>) {
+        let (a, b) = Self::ab();
+        (self.derivative(x, u), a, b)
+    }
+}
+
+impl Linear {
+    fn ab() -> (SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>) {
+        (
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.6),
+            SMatrix::<f64, 2, 1>::new(0.0, 2.0),
+        )
+    }
+}
+
+#[test]
+fn the_default_model_hooks_linearise_the_generic_rk4_step() {
+    let m = Linear;
+    let rk4 = Rk4::new(0.05, 3).unwrap();
+    let (x, u) = (Vector2::new(0.3, -0.8), SVector::<f64, 1>::new(0.7));
+    assert_eq!(
+        m.control_breakpoints(),
+        [None],
+        "no kinks unless a model declares them"
+    );
+    // The default tangent: (f, A·sx, A·su + B).
+    let sx = SMatrix::<f64, 2, 2>::new(1.0, 2.0, -0.5, 3.0);
+    let su = SMatrix::<f64, 2, 1>::new(0.4, -1.5);
+    let (f, tx, tu) = m.tangent(&x, &u, &sx, &su);
+    let (a, b) = Linear::ab();
+    assert_eq!((f, tx, tu), (m.derivative(&x, &u), a * sx, a * su + b));
+    // For a linear model the RK4 step is linear, so its Jacobians are exact differences.
+    let (x1, fx, fu) = rk4.step_linearized(&m, &x, &u);
+    assert_eq!(x1, rk4.step(&m, &x, &u));
+    for i in 0..2 {
+        let mut e = Vector2::zeros();
+        e[i] = 1.0;
+        let col = rk4.step(&m, &(x + e), &u) - x1;
+        assert!((fx.column(i) - col).norm() < 1e-12, "∂x⁺/∂x{i}");
+    }
+    let col = rk4.step(&m, &x, &(u + SVector::<f64, 1>::new(1.0))) - x1;
+    assert!((fu.column(0) - col).norm() < 1e-12);
+    // The side hooks fall back to the plain linearisation.
+    assert_eq!(rk4.step_linearized_side(&m, &x, &u, [true]), (x1, fx, fu));
 }

@@ -158,9 +158,11 @@ fn maccepa_rk4_overrides_reproduce_the_generic_recursion_bit_for_bit() {
         points.push((points[0].0, Vector3::new(0.3, 0.6, u3)));
     }
     for scheme in [Scheme::Hybrid, Scheme::Dynamic, Scheme::Regenerative] {
-        for eps in [0.0, 0.03] {
+        // An external torque enters the overrides' own copies of the joint equation.
+        for (eps, tau_ext) in [(0.0, 0.0), (0.03, 0.0), (0.0, 0.05)] {
             let mut m = maccepa(scheme);
             m.damper = m.damper.smoothed(eps);
+            m.params.tau_ext = tau_ext;
             for (dt, substeps) in [(0.02, 5), (0.02, 1), (0.013, 3)] {
                 let rk4 = Rk4::new(dt, substeps).unwrap();
                 for (x, u) in &points {
