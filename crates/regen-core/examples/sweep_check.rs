@@ -94,9 +94,15 @@ fn main() {
         for (f, (it, cost)) in rows.iter().zip(&redo) {
             let c_ref: f64 = f[3].parse().unwrap();
             worst = worst.max((c_ref - cost).abs() / c_ref.abs().max(f64::MIN_POSITIVE));
-            if f[2].parse::<usize>().unwrap() != *it {
-                it_diff += 1;
-                println!("  iterations differ at {} {}: {} vs {it}", f[0], f[1], f[2]);
+            if f[2].parse::<usize>().unwrap() != *it || c_ref != *cost {
+                it_diff += usize::from(f[2].parse::<usize>().unwrap() != *it);
+                println!(
+                    "  differs at {} {}: iterations {} vs {it}, cost {c_ref:.17e} vs {cost:.17e} ({:+.3e} relative)",
+                    f[0],
+                    f[1],
+                    f[2],
+                    (cost - c_ref) / c_ref.abs()
+                );
             }
         }
         println!(

@@ -19,7 +19,7 @@ use crate::integrator::Rk4;
 use crate::models::maccepa::{Maccepa, State};
 use crate::reach::Condition;
 use crate::setup::{DamperSetup, ExecutionMode, Pulse, ReachSetup};
-use crate::simulate::Trajectory;
+use crate::simulate::{Trajectory, simulate_policy};
 
 /// Where a movement sits in a run: its seeded streams depend on this alone, not on the
 /// number of threads.
@@ -233,9 +233,6 @@ pub fn execute_movement(
     let plant = ExecutedPlant::new(setup, &exact.model, exact.rk4, id)?;
     let mut sensor = Sensor::new(setup, id);
     let n = plan.u.len();
-    if x0.iter().any(|v| !v.is_finite()) {
-        return Err(RegenError::NonFinite("initial state".into()));
-    }
     if let Some(k) = plan.u.iter().position(|u| u.iter().any(|v| !v.is_finite())) {
         return Err(RegenError::NonFinite(format!("control at step {k}")));
     }
@@ -248,78 +245,66 @@ pub fn execute_movement(
     let mut iterations = Vec::new();
     let mut failures = 0;
 
-    let mut states = Vec::with_capacity(n + 1);
-    let mut controls: Vec<Vector3<f64>> = Vec::with_capacity(n);
-    let mut energies = Vec::with_capacity(n + 1);
-    states.push(*x0);
-    energies.push(SVector::<f64, 7>::zeros());
-    let (mut x, mut energy) = (*x0, SVector::<f64, 7>::zeros());
-    for k in 0..n {
-        let u = match e.mode {
-            ExecutionMode::Open => plan.u[k],
-            ExecutionMode::Gains => {
-                let xh = sensor.estimate(&x, controls.last(), &exact.model, &exact.rk4);
-                exact
-                    .bounds
-                    .clamp(&(plan.u[k] + plan.gains[k] * (xh - plan.x[k])))
-            }
-            ExecutionMode::Mpc => {
-                let xh = sensor.estimate(&x, controls.last(), &exact.model, &exact.rk4);
-                if k > 0 && k % e.mpc.replan_every == 0 {
-                    let window = if e.mpc.horizon_steps == 0 {
-                        n - k
-                    } else {
-                        e.mpc.horizon_steps
-                    };
-                    // The shifted previous solution, its last control repeated to fill a
-                    // receding window.
-                    let last = *pending.last().expect("a plan has a control");
-                    let warm: Vec<Vector3<f64>> = pending[next.min(pending.len())..]
-                        .iter()
-                        .copied()
-                        .chain(std::iter::repeat(last))
-                        .take(window)
-                        .collect();
-                    let problem = setup.problem_steps(condition, target, 0.0, window)?;
-                    let started = Instant::now();
-                    let sol = ilqr::solve_observed(
-                        &problem,
-                        &xh,
-                        &warm,
-                        &options,
-                        workspace,
-                        &mut |_| true,
-                    )?;
-                    times.push(started.elapsed().as_secs_f64() * 1e3);
-                    iterations.push(sol.iterations as f64);
-                    let failed = !(sol.status.is_success() || sol.status == Status::IterationLimit);
-                    failures += usize::from(failed);
-                    if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
-                        pending = sol.u;
-                    } else {
-                        pending = warm;
-                    }
-                    next = 0;
+    let trajectory = simulate_policy(
+        x0,
+        n,
+        exact.rk4.dt,
+        |k, x, previous| {
+            Ok(match e.mode {
+                ExecutionMode::Open => plan.u[k],
+                ExecutionMode::Gains => {
+                    let xh = sensor.estimate(x, previous, &exact.model, &exact.rk4);
+                    exact
+                        .bounds
+                        .clamp(&(plan.u[k] + plan.gains[k] * (xh - plan.x[k])))
                 }
-                let u = pending[next.min(pending.len() - 1)];
-                next += 1;
-                u
-            }
-        };
-        let (xn, de) = plant.step(k, &x, &u);
-        if u.iter()
-            .chain(xn.iter())
-            .chain(de.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(RegenError::NonFinite(format!("state after step {k}")));
-        }
-        x = xn;
-        energy += de;
-        states.push(x);
-        controls.push(u);
-        energies.push(energy);
-    }
+                ExecutionMode::Mpc => {
+                    let xh = sensor.estimate(x, previous, &exact.model, &exact.rk4);
+                    if k > 0 && k % e.mpc.replan_every == 0 {
+                        let window = if e.mpc.horizon_steps == 0 {
+                            n - k
+                        } else {
+                            e.mpc.horizon_steps
+                        };
+                        // The shifted previous solution, its last control repeated to fill a
+                        // receding window.
+                        let last = *pending.last().expect("a plan has a control");
+                        let warm: Vec<Vector3<f64>> = pending[next.min(pending.len())..]
+                            .iter()
+                            .copied()
+                            .chain(std::iter::repeat(last))
+                            .take(window)
+                            .collect();
+                        let problem = setup.problem_steps(condition, target, 0.0, window)?;
+                        let started = Instant::now();
+                        let sol = ilqr::solve_observed(
+                            &problem,
+                            &xh,
+                            &warm,
+                            &options,
+                            workspace,
+                            &mut |_| true,
+                        )?;
+                        times.push(started.elapsed().as_secs_f64() * 1e3);
+                        iterations.push(sol.iterations as f64);
+                        let failed =
+                            !(sol.status.is_success() || sol.status == Status::IterationLimit);
+                        failures += usize::from(failed);
+                        if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
+                            pending = sol.u;
+                        } else {
+                            pending = warm;
+                        }
+                        next = 0;
+                    }
+                    let u = pending[next.min(pending.len() - 1)];
+                    next += 1;
+                    u
+                }
+            })
+        },
+        |k, x, u| plant.step(k, x, u),
+    )?;
     let mean = |v: &[f64]| {
         if v.is_empty() {
             0.0
@@ -328,12 +313,7 @@ pub fn execute_movement(
         }
     };
     Ok(Execution {
-        trajectory: Trajectory {
-            states,
-            controls,
-            energies,
-            dt: exact.rk4.dt,
-        },
+        trajectory,
         replans: ReplanStats {
             replans: times.len(),
             ms_mean: mean(&times),

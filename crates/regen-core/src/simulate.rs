@@ -1,5 +1,5 @@
-//! Open-loop simulation of a control sequence: the states on the control grid and the
-//! energies accumulated by the integrator's quadrature.
+//! Simulation on the control grid: the states and the energies accumulated by the
+//! integrator's quadrature, for a control sequence (open loop) or a policy (closed loop).
 
 use nalgebra::SVector;
 
@@ -55,64 +55,55 @@ pub fn simulate<M, const NX: usize, const NU: usize, const NQ: usize>(
 where
     M: EnergyFlows<NX, NU, NQ>,
 {
-    if x0.iter().any(|v| !v.is_finite()) {
-        return Err(RegenError::NonFinite("initial state".into()));
-    }
-    if let Some(k) = controls
-        .iter()
-        .position(|u| u.iter().any(|v| !v.is_finite()))
-    {
-        return Err(RegenError::NonFinite(format!("control at step {k}")));
-    }
-    let mut states = Vec::with_capacity(controls.len() + 1);
-    let mut energies = Vec::with_capacity(controls.len() + 1);
-    states.push(*x0);
-    energies.push(SVector::<f64, NQ>::zeros());
-    let mut x = *x0;
-    let mut e = SVector::<f64, NQ>::zeros();
-    for (k, u) in controls.iter().enumerate() {
-        let (xn, de) = rk4.step_with_energy(model, &x, u);
-        if xn.iter().chain(de.iter()).any(|v| !v.is_finite()) {
-            return Err(RegenError::NonFinite(format!("state after step {k}")));
-        }
-        x = xn;
-        e += de;
-        states.push(x);
-        energies.push(e);
-    }
-    Ok(Trajectory {
-        states,
-        controls: controls.to_vec(),
-        energies,
-        dt: rk4.dt,
-    })
+    simulate_policy(
+        x0,
+        controls.len(),
+        rk4.dt,
+        |k, _, _| {
+            let u = controls[k];
+            if u.iter().all(|v| v.is_finite()) {
+                Ok(u)
+            } else {
+                Err(RegenError::NonFinite(format!("control at step {k}")))
+            }
+        },
+        |_, x, u| rk4.step_with_energy(model, x, u),
+    )
 }
 
-/// Simulate `steps` intervals from `x0` under a policy `u_k = policy(k, x_k)` (feedback
-/// execution); the controls actually applied are recorded in the trajectory.
-pub fn simulate_policy<M, const NX: usize, const NU: usize, const NQ: usize>(
-    model: &M,
-    rk4: &Rk4,
+/// The one simulation loop: `steps` intervals from `x0`, the control of interval `k`
+/// chosen by `policy(k, x_k, u_{k−1})` (which may fail, e.g. a re-plan) and applied by
+/// `plant(k, x_k, u_k) = (x_{k+1}, ∫ P dt)` (which may vary with `k`, e.g. a push). The
+/// controls actually applied are recorded. Fails with `NonFinite` if a control, state or
+/// energy leaves the finite numbers.
+pub fn simulate_policy<const NX: usize, const NU: usize, const NQ: usize>(
     x0: &SVector<f64, NX>,
     steps: usize,
-    mut policy: impl FnMut(usize, &SVector<f64, NX>) -> SVector<f64, NU>,
-) -> Result<Trajectory<NX, NU, NQ>>
-where
-    M: EnergyFlows<NX, NU, NQ>,
-{
+    dt: f64,
+    mut policy: impl FnMut(
+        usize,
+        &SVector<f64, NX>,
+        Option<&SVector<f64, NU>>,
+    ) -> Result<SVector<f64, NU>>,
+    mut plant: impl FnMut(
+        usize,
+        &SVector<f64, NX>,
+        &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SVector<f64, NQ>),
+) -> Result<Trajectory<NX, NU, NQ>> {
     if x0.iter().any(|v| !v.is_finite()) {
         return Err(RegenError::NonFinite("initial state".into()));
     }
     let mut states = Vec::with_capacity(steps + 1);
-    let mut controls = Vec::with_capacity(steps);
+    let mut controls: Vec<SVector<f64, NU>> = Vec::with_capacity(steps);
     let mut energies = Vec::with_capacity(steps + 1);
     states.push(*x0);
     energies.push(SVector::<f64, NQ>::zeros());
     let mut x = *x0;
     let mut e = SVector::<f64, NQ>::zeros();
     for k in 0..steps {
-        let u = policy(k, &x);
-        let (xn, de) = rk4.step_with_energy(model, &x, &u);
+        let u = policy(k, &x, controls.last())?;
+        let (xn, de) = plant(k, &x, &u);
         if u.iter()
             .chain(xn.iter())
             .chain(de.iter())
@@ -130,7 +121,7 @@ where
         states,
         controls,
         energies,
-        dt: rk4.dt,
+        dt,
     })
 }
 
