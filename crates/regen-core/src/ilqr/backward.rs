@@ -98,8 +98,8 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
                 quu,
             } = q;
             let kk = qp.x;
-            if self.any_breakpoint && !self.step_meets_kink {
-                self.step_meets_kink = self.step_meets_kink_at(k, &qp);
+            if self.any_breakpoint {
+                self.step_meets_kink |= self.step_meets_kink_at(k, &qp);
             }
             let gain = -qp.solve_free(&qux);
 
