@@ -202,7 +202,18 @@ fn mpc_rejects_a_push_that_open_loop_does_not() {
     );
     let mut s = push();
     s.execution.mode = ExecutionMode::Mpc;
+    let started = std::time::Instant::now();
     let mpc = trial(&s, &targets);
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    // Re-plan times are in ms: together within the trial's wall time, each over 1 µs.
+    let m = &mpc[0];
+    assert!(m.replans > 10, "{}", m.replans);
+    assert!(
+        m.replan_ms_mean * m.replans as f64 <= wall_ms,
+        "{} ms of {wall_ms}",
+        m.replan_ms_mean
+    );
+    assert!(m.replan_ms_max >= m.replan_ms_mean && m.replan_ms_mean > 1e-3);
     let nominal = trial(&ReachSetup::default(), &targets);
     let (eo, eg, em, en) = (
         open[0].final_error,
@@ -214,6 +225,8 @@ fn mpc_rejects_a_push_that_open_loop_does_not() {
         "final error after a 0.05 N·m, 50 ms push at 0.7 s: open {eo:.2e}, gains {eg:.2e}, mpc {em:.2e} (undisturbed {en:.2e}) rad"
     );
     assert!(eo > 0.02, "the push must matter open loop: {eo}");
+    // Tracking the plan with its gains corrects much of it (u* + K (x − x*), not − K).
+    assert!(eg < 0.3 * eo, "gains {eg} vs open {eo}");
     assert!(em < 0.1 * eo, "mpc {em} vs open {eo}");
     assert!(mpc[0].cost < open[0].cost);
     // The same with the measurement a step late: the predictor keeps MPC on target.
@@ -285,6 +298,37 @@ fn a_receding_window_and_sparse_replanning() {
         m[0].final_error,
         open[0].final_error
     );
+    // A window shorter than the re-plan interval: its last control is held until the next
+    // re-plan.
+    s.execution.mpc.horizon_steps = 2;
+    s.execution.mpc.replan_every = 4;
+    let short = &trial(&s, &[0.6])[0];
+    assert_eq!(short.replans, 18, "k = 4, 8, …, 72");
+    let u = &short.trajectory.controls;
+    for k in [4, 8, 40] {
+        assert_eq!(u[k + 2], u[k + 1], "held at k = {}", k + 2);
+        assert_eq!(u[k + 3], u[k + 1], "held at k = {}", k + 3);
+    }
+}
+
+#[test]
+fn failed_replans_are_counted() {
+    // A line search that accepts only near-perfect model predictions, with little room
+    // to regularise: re-plans after the push end in line_search_failed / the μ limit.
+    let mut s = push();
+    s.execution.mode = ExecutionMode::Mpc;
+    s.solver.ilqr.min_reduction_ratio = 0.999;
+    s.solver.ilqr.mu_max = 1e-5;
+    let m = &trial(&s, &[0.6])[0];
+    assert!(
+        m.replan_failures > 0 && m.replan_failures <= m.replans,
+        "{} of {}",
+        m.replan_failures,
+        m.replans
+    );
+    // With the default options none fails.
+    s.solver = ReachSetup::default().solver;
+    assert_eq!(trial(&s, &[0.6])[0].replan_failures, 0);
 }
 
 #[test]
