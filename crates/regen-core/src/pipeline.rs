@@ -158,8 +158,9 @@ mod tests {
     use crate::models::pendulum::{Pendulum, PendulumParams};
 
     /// One step `x⁺ = x + u` with the running cost `¼(u² − 1)² + s·u`: two minima near
-    /// u = ±1, the left one lower for `s > 0`, equal for `s = 0` (exactly: the cost and
-    /// the solver's arithmetic are odd-symmetric). The step is NaN for |u| > 5.
+    /// u = ±1, the left one lower for `s > 0`, equal for `s = 0` (exactly: the cost is then
+    /// even in u, and the solve from −1 mirrors the one from +1 bit for bit). The step is
+    /// NaN for |u| > 5.
     struct DoubleWell {
         s: f64,
     }

@@ -1,6 +1,7 @@
-//! The plant models through their public API: parameter validation, observations and
-//! powers against their defining formulas, and the one-sided linearisation at the damper's
-//! kink against one-sided finite differences. Written against surviving mutants (see
+//! The plant models through their public API: parameter validation, observations, powers
+//! and the MACCEPA spring against their defining formulas, the one-sided linearisation at
+//! the damper's kink against one-sided finite differences, and the `Dynamics` defaults on
+//! a linear model. Written against surviving mutants (see
 //! docs/CONTRIBUTING.md).
 
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
