@@ -53,6 +53,24 @@ def test_invalid_toml_and_missing_file(tmp_path):
         rd.ReachSetup.from_toml(tmp_path / "missing.toml")
 
 
+@pytest.mark.parametrize("kind", ["sweep file", "robustness file", "report file"])
+def test_study_files_that_cannot_be_read_or_parsed(kind, tmp_path):
+    from regendamp.report import load_config
+    from regendamp.robustness import RobustnessSpec
+    from regendamp.sweeping import SweepSpec
+
+    read = {"sweep file": SweepSpec.from_toml, "robustness file": RobustnessSpec.from_toml, "report file": load_config}
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[task\n")
+    with pytest.raises(ConfigError, match=f"{kind} .*bad.toml is not valid TOML"):
+        read[kind](bad)
+    bad.write_bytes(b"\xff\xfe")
+    with pytest.raises(ConfigError, match="is not valid TOML"):
+        read[kind](bad)
+    with pytest.raises(ConfigError, match=f"{kind} .*missing.toml"):  # "cannot read …", "no sweep file …"
+        read[kind](tmp_path / "missing.toml")
+
+
 def test_partial_file_keeps_defaults(tmp_path):
     p = tmp_path / "partial.toml"
     p.write_text("[targets]\ntrials = 3\n")

@@ -13,6 +13,22 @@ derive from `ValueError`, so generic handlers still work.
 
 from __future__ import annotations
 
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
 from ._core import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
 
 __all__ = ["Cancelled", "ConfigError", "InvalidInput", "InvalidParameter", "NonFiniteError", "RegenError"]
+
+
+def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
+    """The table of the TOML file `path`; a file that cannot be read or parsed is a
+    `ConfigError` naming it as `what` (e.g. "sweep file")."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from exc

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ from . import __version__, analysis, circuit, columns, plots
 from . import pendulum_study as pendulum
 from . import reaching as reach
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .errors import ConfigError
+from .errors import ConfigError, read_toml
 from .results import metadata, now, output_lock, transaction
 
 PAPER_TABLE1 = pd.DataFrame(
@@ -376,12 +375,7 @@ def load_config(path: Path) -> tuple[ReachSetup, PendulumSetup, CircuitSetup]:
     `[circuit_test]` is either a table that overrides the packaged set-up key by key (as
     an experiment file would), or a string naming an experiment file (relative to the
     report file); a missing section keeps the packaged set-up."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read report file {path}: {exc.strerror or exc}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"report file {path} is not valid TOML: {exc}") from exc
+    data = read_toml(path, "report file")
     unknown = sorted(set(data) - set(REPORT_SECTIONS))
     if unknown:
         raise ConfigError(

@@ -12,7 +12,6 @@ runs are cached by settings key, so Ctrl-C and a rerun resume.
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -22,7 +21,7 @@ import pandas as pd
 
 from . import _core, columns
 from ._core import ReachSetup
-from .errors import Cancelled, ConfigError
+from .errors import Cancelled, ConfigError, read_toml
 from .reaching import check_condition, draw_targets, run_condition, settings_key, targets_array
 from .results import atomic_path, metadata, now, transaction
 
@@ -75,12 +74,7 @@ class RobustnessSpec:
 
     @classmethod
     def from_toml(cls, path: Path | str) -> RobustnessSpec:
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except OSError as exc:
-            raise ConfigError(f"cannot read robustness file {path}: {exc.strerror or exc}") from exc
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"robustness file {path} is not valid TOML: {exc}") from exc
+        data = read_toml(path, "robustness file")
         return cls.from_dict(data, Path(path).parent)
 
     @classmethod

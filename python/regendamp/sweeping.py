@@ -19,7 +19,6 @@ import json
 import math
 import os
 import time
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -31,7 +30,7 @@ import pandas as pd
 
 from . import _core, columns
 from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .errors import Cancelled, ConfigError, InvalidInput
+from .errors import Cancelled, ConfigError, InvalidInput, read_toml
 from .pendulum_study import SUMMARY_COLUMNS
 
 #: The experiments a sweep can rerun, and their set-up classes.
@@ -143,12 +142,7 @@ class SweepSpec:
         """Read a sweep file; a name that is no file but a packaged study
         (`damper_design`, `switch_over`, `weights`) reads the packaged one."""
         path = resolve(path)
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"cannot read sweep file {path}: {exc}") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"sweep file {path}: {exc}") from exc
+        data = read_toml(path, "sweep file")
         return cls.from_dict(data, root=Path(path).parent)
 
     @classmethod
