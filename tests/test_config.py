@@ -1,7 +1,7 @@
 """Experiment files: the packaged TOMLs equal the set-ups' defaults; typos are errors."""
 
 import tomllib
-from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +18,7 @@ PACKAGED = {
 
 @pytest.mark.parametrize("cls", list(PACKAGED), ids=lambda c: c.__name__)
 def test_packaged_file_equals_defaults(cls, tmp_path):
-    path = files("regendamp") / "experiments" / PACKAGED[cls]
+    path = Path(__file__).parents[1] / "experiments" / PACKAGED[cls]
     s = cls.from_toml(path)
     assert s == cls.default()
     assert s.differences() == []

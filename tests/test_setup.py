@@ -3,7 +3,6 @@
 import math
 import pickle
 import tomllib
-from importlib import resources
 
 import pytest
 
@@ -13,7 +12,7 @@ SETUPS = [(rd.ReachSetup, "reach"), (rd.PendulumSetup, "pendulum"), (rd.CircuitS
 
 
 def _packaged(name):
-    return tomllib.loads((resources.files("regendamp") / "experiments" / f"{name}.toml").read_text())
+    return tomllib.loads(rd._core.PACKAGED[name])
 
 
 def _leaves(d, prefix=""):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from importlib import resources
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -70,7 +70,7 @@ class RobustnessSpec:
     @classmethod
     def packaged(cls) -> RobustnessSpec:
         """The packaged study (`experiments/robustness.toml`)."""
-        return cls.from_toml(Path(str(resources.files("regendamp") / "experiments" / "robustness.toml")))
+        return cls.from_dict(tomllib.loads(_core.PACKAGED["robustness"]))
 
     @classmethod
     def from_toml(cls, path: Path | str) -> RobustnessSpec:

@@ -21,7 +21,6 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -142,6 +141,10 @@ class SweepSpec:
         """Read a sweep file; a name that is no file but a packaged study
         (`damper_design`, `switch_over`, `weights`) reads the packaged one."""
         path = resolve(path)
+        if isinstance(path, str):  # a packaged study
+            import tomllib
+
+            return cls.from_dict(tomllib.loads(_core.PACKAGED[f"sweeps/{path}"]))
         data = read_toml(path, "sweep file")
         return cls.from_dict(data, root=Path(path).parent)
 
@@ -308,16 +311,14 @@ def resolve(path: str | os.PathLike[str]) -> Path:
     p = Path(path)
     if p.exists():
         return p
-    packaged = resources.files("regendamp") / "experiments" / "sweeps" / (p.stem + ".toml")
-    if p.parent == Path(".") and packaged.is_file():
-        return Path(str(packaged))
+    if p.parent == Path(".") and f"sweeps/{p.stem}" in _core.PACKAGED:
+        return p.stem  # type: ignore[return-value]
     raise ConfigError(f"no sweep file {path}")
 
 
 def packaged_studies() -> list[str]:
     """Names of the packaged sweep files (experiments/sweeps/)."""
-    folder = resources.files("regendamp") / "experiments" / "sweeps"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(n.split("/", 1)[1] for n in _core.PACKAGED if n.startswith("sweeps/"))
 
 
 def _known(table: dict[str, Any], keys: Sequence[str], where: str) -> None:

@@ -9,11 +9,12 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
+use regen_core::condition::Condition;
 use regen_core::ilqr::{self, IlqrOptions, Workspace};
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::State;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
-use regen_core::reach::{Condition, ReachSetup};
+use regen_core::reach::ReachSetup;
 
 fn reach(c: &mut Criterion) {
     let setup = ReachSetup::default();

@@ -12,9 +12,10 @@
 use std::f64::consts::{FRAC_PI_3, FRAC_PI_4, FRAC_PI_6};
 use std::fmt::Write as _;
 
+use regen_core::condition::Condition;
 use regen_core::ilqr::Workspace;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
-use regen_core::reach::{Condition, ReachSetup, run_trial};
+use regen_core::reach::{ReachSetup, run_trial};
 use regen_core::targets::{TargetSpec, draw_targets};
 
 fn main() {
@@ -119,7 +120,7 @@ fn main() {
                 cond,
                 &x,
                 target,
-                regen_core::mpc::MovementId::default(),
+                regen_core::execution::MovementId::default(),
                 &mut ws,
             )
             .unwrap();

@@ -9,9 +9,10 @@
 
 use std::time::Instant;
 
+use regen_core::condition::Condition;
+use regen_core::execution::MovementId;
 use regen_core::ilqr::{self, Workspace};
-use regen_core::mpc::MovementId;
-use regen_core::reach::{Condition, ExecutionMode, ReachSetup, run_movement};
+use regen_core::reach::{ExecutionMode, ReachSetup, run_movement};
 use regen_core::setup::Pulse;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64) {

@@ -5,9 +5,10 @@
 
 use std::f64::consts::FRAC_PI_3;
 
+use regen_core::condition::Condition;
 use regen_core::ilqr::Workspace;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
-use regen_core::reach::{Condition, ReachSetup};
+use regen_core::reach::ReachSetup;
 
 fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "VSVD".into());

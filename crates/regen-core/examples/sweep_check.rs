@@ -15,9 +15,10 @@ use std::f64::consts::{FRAC_PI_3, FRAC_PI_6};
 use std::fmt::Write as _;
 
 use rayon::prelude::*;
+use regen_core::condition::Condition;
 use regen_core::ilqr::Workspace;
 use regen_core::models::maccepa::State;
-use regen_core::reach::{Condition, ReachSetup, run_movement, run_trials};
+use regen_core::reach::{ReachSetup, run_movement, run_trials};
 use regen_core::targets::{TargetSpec, draw_targets};
 
 fn main() {
@@ -82,7 +83,7 @@ fn main() {
                         cond,
                         &State::from_column_slice(&x),
                         f[4].parse().unwrap(),
-                        regen_core::mpc::MovementId::default(),
+                        regen_core::execution::MovementId::default(),
                         ws,
                     )
                     .unwrap();

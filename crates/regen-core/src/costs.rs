@@ -5,7 +5,7 @@ use nalgebra::{SMatrix, Vector2, Vector3};
 use crate::damping::DampingModule;
 use crate::ilqr::{RunningExpansion, TerminalExpansion};
 use crate::models::maccepa::{Maccepa, State};
-use crate::ocp::StageCost;
+use crate::ocp::{Ocp, StageCost};
 
 /// Pendulum reaching (docs/MODEL.md §3):
 /// `l = w1 (q − q*)² + w2 (u1 − q*)² + w3 u2² − w4 P_rege(u3, q̇)`.
@@ -88,6 +88,9 @@ impl StageCost<2, 3> for PendulumCost {
     }
 }
 
+/// A reaching movement's optimal control problem: MACCEPA-VD, the reaching cost, its bounds.
+pub type ReachProblem = Ocp<Maccepa, ReachCost, 3>;
+
 /// Consecutive reaching with MACCEPA-VD (docs/MODEL.md §4, eq. j-consecutive-reaching):
 /// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,8 +169,8 @@ impl StageCost<6, 3> for ReachCost {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::damping::{MotorCircuit, Scheme, SwitchOver};
-    use crate::models::maccepa::MaccepaParams;
+    use crate::damping::{Scheme, SwitchOver};
+    use crate::setup::{ReachSetup, Setup};
     use nalgebra::SVector;
 
     fn check_expansion<C: StageCost<NX, NU>, const NX: usize, const NU: usize>(
@@ -246,12 +249,12 @@ mod tests {
     #[test]
     fn reach_cost_derivatives_match_finite_differences() {
         let damper = DampingModule::from_circuit(
-            &MotorCircuit::paper_hardware(40.0),
+            &ReachSetup::packaged().damper.circuit,
             Scheme::Hybrid,
             SwitchOver::At(0.5),
         )
         .unwrap();
-        let plant = Maccepa::new(MaccepaParams::default(), damper).unwrap();
+        let plant = Maccepa::new(ReachSetup::packaged().plant, damper).unwrap();
         let c = ReachCost {
             target: 0.7,
             weights: [1000.0, 1.0, 500.0, 1e-6],

@@ -8,19 +8,23 @@
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
 //! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
-//! - [`setup`]: the experiments' typed set-ups, whose defaults are the packaged TOML files.
+//! - [`setup`]: the experiments' typed set-ups, whose defaults are the packaged TOML files
+//!   (`experiments/`, compiled in: [`setup::packaged`]).
 //! - [`pipeline`]: plan → execute → observe, shared by the experiments.
-//! - [`pendulum_study`], [`reach`], [`targets`], [`metrics`]: the paper's experiments.
+//! - [`pendulum_study`], [`reach`], [`targets`], [`metrics`]: the paper's experiments;
+//!   [`condition`]: the reaching conditions; [`execution`]: how a plan meets the plant (open
+//!   loop, gains, MPC).
 
 pub mod circuit;
+pub mod condition;
 pub mod costs;
 pub mod damping;
 pub mod error;
+pub mod execution;
 pub mod ilqr;
 pub mod integrator;
 pub mod metrics;
 pub mod models;
-pub mod mpc;
 pub mod ocp;
 pub mod pendulum_study;
 pub mod pipeline;

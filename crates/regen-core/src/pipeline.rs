@@ -1,6 +1,6 @@
 //! The one pipeline both experiments run: plan (from one or more starts, through the
 //! smoothing homotopy) → execute on a plant (the pendulum open loop with `simulate`, a
-//! reaching movement in any execution mode with `mpc::execute_movement`) → observe every
+//! reaching movement in any execution mode with `execution::execute_movement`) → observe every
 //! sample → settle. The experiments add only their own metrics.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -154,8 +154,9 @@ mod tests {
     use crate::damping::{DampingModule, Scheme, SwitchOver};
     use crate::ilqr::{RunningExpansion, Status, TerminalExpansion};
     use crate::models::Dynamics;
-    use crate::models::maccepa::{Maccepa, MaccepaParams};
-    use crate::models::pendulum::{Pendulum, PendulumParams};
+    use crate::models::maccepa::Maccepa;
+    use crate::models::pendulum::Pendulum;
+    use crate::setup::{PendulumSetup, ReachSetup, Setup};
 
     /// One step `x⁺ = x + u` with the running cost `¼(u² − 1)² + s·u`: two minima near
     /// u = ±1, the left one lower for `s > 0`, equal for `s = 0` (exactly: the cost is then
@@ -273,7 +274,7 @@ mod tests {
         let damper =
             DampingModule::from_bounds(0.02, 0.05, 0.6, Scheme::Hybrid, SwitchOver::At(0.3))
                 .unwrap();
-        Pendulum::new(PendulumParams::default(), damper).unwrap()
+        Pendulum::new(PendulumSetup::packaged().plant, damper).unwrap()
     }
 
     #[test]
@@ -283,7 +284,7 @@ mod tests {
         let o = p.observation(&x, &u);
         assert_eq!(Pendulum::qddot(&o), p.derivative(&x, &u)[1]);
         assert!(Pendulum::qddot(&o).abs() > 1.0);
-        let m = Maccepa::new(MaccepaParams::default(), pendulum().damper).unwrap();
+        let m = Maccepa::new(ReachSetup::packaged().plant, pendulum().damper).unwrap();
         let (x, u) = (
             Vector6::new(0.1, 0.5, 0.6, 0.2, 0.0, 0.0),
             Vector3::new(0.6, 0.2, 0.5),

@@ -1,6 +1,6 @@
 //! The consecutive-reaching experiment (docs/MODEL.md §5, paper §V): MACCEPA-VD reaches a
 //! sequence of targets; each movement is planned by iLQR from where the previous one
-//! ended and executed on the plant (open loop as the paper, or closed loop: `mpc.rs`).
+//! ended and executed on the plant (open loop as the paper, or closed loop: `execution.rs`).
 
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -8,13 +8,14 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::costs::ReachCost;
+use crate::condition::Condition;
+use crate::costs::{ReachCost, ReachProblem};
 use crate::error::{RegenError, Result};
+use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
 use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::overshoot;
 use crate::models::maccepa::{Maccepa, State, flow};
-use crate::mpc::{MovementId, execute_movement};
 use crate::ocp::{Bounds, HomotopySolution, Ocp};
 pub use crate::pipeline::RunControl;
 use crate::pipeline::{observe, plan_best, pool};
@@ -22,51 +23,6 @@ use crate::simulate::Trajectory;
 
 use crate::setup::Setup;
 pub use crate::setup::{ExecutionMode, ReachSetup};
-
-/// Which impedance channels the planner may vary (paper §V-C).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Condition {
-    /// Fixed stiffness, fixed damping: `u1 = q*` stepped at onset, `u2`, `u3` constant.
-    Fsfd,
-    /// Fixed stiffness, variable damping: only `u3` optimised.
-    Fsvd,
-    /// Variable stiffness, fixed damping: `u1`, `u2` optimised.
-    Vsfd,
-    /// Variable stiffness and damping: all three optimised.
-    Vsvd,
-}
-
-impl Condition {
-    pub const ALL: [Condition; 4] = [Self::Fsfd, Self::Fsvd, Self::Vsfd, Self::Vsvd];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Fsfd => "FSFD",
-            Self::Fsvd => "FSVD",
-            Self::Vsfd => "VSFD",
-            Self::Vsvd => "VSVD",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|c| c.name().eq_ignore_ascii_case(name))
-            .ok_or_else(|| {
-                RegenError::InvalidInput(format!(
-                    "unknown condition `{name}` (FSFD, FSVD, VSFD, VSVD)"
-                ))
-            })
-    }
-
-    pub fn varies_stiffness(&self) -> bool {
-        matches!(self, Self::Vsfd | Self::Vsvd)
-    }
-
-    pub fn varies_damping(&self) -> bool {
-        matches!(self, Self::Fsvd | Self::Vsvd)
-    }
-}
 
 /// A start state, a target and, optionally, the controls to start the planner from.
 #[derive(Debug, Clone)]
@@ -167,13 +123,25 @@ impl ReachSetup {
         workspace: &mut Workspace<6, 3>,
         observer: &mut dyn FnMut(&IterationInfo) -> bool,
     ) -> Result<HomotopySolution<6, 3>> {
+        check_target(self, request.target)?;
+        let exact = self.problem(condition, request.target, 0.0)?;
+        self.plan_on(condition, &exact, request, workspace, observer)
+    }
+
+    /// Plan one movement whose exact problem (`problem(condition, target, 0)`) is `exact`;
+    /// only the smoothing stages of the homotopy (if any) build problems of their own.
+    fn plan_on(
+        &self,
+        condition: Condition,
+        exact: &ReachProblem,
+        request: &PlanRequest,
+        workspace: &mut Workspace<6, 3>,
+        observer: &mut dyn FnMut(&IterationInfo) -> bool,
+    ) -> Result<HomotopySolution<6, 3>> {
         let (x, target) = (&request.x0, request.target);
-        check_target(self, target)?;
         if x.iter().any(|v| !v.is_finite()) {
             return Err(RegenError::NonFinite("start state x0".into()));
         }
-        // Building the exact problem validates the set-up, so the smoothed ones below build too.
-        let exact = self.problem(condition, target, 0.0)?;
         let u_init = match &request.warm_start {
             None => self.initial_controls(condition, target)?,
             Some(u) => {
@@ -198,8 +166,12 @@ impl ReachSetup {
         };
         plan_best(
             |eps| {
-                self.problem(condition, target, eps)
-                    .expect("the exact problem built, so this one does")
+                if eps == 0.0 {
+                    exact.clone()
+                } else {
+                    self.problem(condition, target, eps)
+                        .expect("the exact problem built, so this one does")
+                }
             },
             schedule,
             x,
@@ -297,16 +269,24 @@ pub fn run_movement(
     id: MovementId,
     workspace: &mut Workspace<6, 3>,
 ) -> Result<Movement> {
-    let started = Instant::now();
-    let plan = setup.plan(condition, x, target, workspace)?;
-    let solve_ms = started.elapsed().as_secs_f64() * 1e3;
+    check_target(setup, target)?;
+    // The movement's exact problem and the plant it runs on, built once.
     let exact = setup.problem(condition, target, 0.0)?;
-    let run = execute_movement(setup, condition, target, x, &plan.solution, id, workspace)?;
+    let plant = ExecutedPlant::new(setup, &exact, id)?;
+    let request = PlanRequest {
+        x0: *x,
+        target,
+        warm_start: None,
+    };
+    let started = Instant::now();
+    let plan = setup.plan_on(condition, &exact, &request, workspace, &mut |_| true)?;
+    let solve_ms = started.elapsed().as_secs_f64() * 1e3;
+    let sensor = Sensor::new(setup, id);
+    let run = execute_movement(setup, &exact, &plant, sensor, x, &plan.solution, workspace)?;
     let (traj, rs) = (run.trajectory, run.replans);
-    // Observed on the plant the movement ran on (without its pulses).
-    let plant = crate::mpc::ExecutedPlant::new(setup, &exact.model, exact.rk4, id)?.model;
     let cost = exact.trajectory_cost(&traj);
-    let (obs, settle) = observe(&plant, &traj, &setup.metrics);
+    // Observed on the plant the movement ran on (without its pulses).
+    let (obs, settle) = observe(&plant.model, &traj, &setup.metrics);
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
     let settle_k = settle.unwrap_or(q.len());
     let e = traj.total_energy();

@@ -5,10 +5,11 @@ use std::sync::atomic::Ordering;
 
 use nalgebra::Vector3;
 use regen_core::RegenError;
+use regen_core::condition::Condition;
 use regen_core::damping::SwitchOver;
 use regen_core::ilqr::{Problem, Status, cost_gradient, solve_allocating};
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup, run_many};
-use regen_core::reach::{Condition, ReachSetup, RunControl, run_trials};
+use regen_core::reach::{ReachSetup, RunControl, run_trials};
 use regen_core::setup::Setup;
 
 fn setup() -> ReachSetup {

@@ -10,14 +10,28 @@ use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::{Maccepa, MaccepaParams, flow};
 use regen_core::models::pendulum::{Pendulum, PendulumParams, flow as pflow};
 use regen_core::models::{Dynamics, EnergyFlows};
+use regen_core::setup::{PendulumSetup, ReachSetup, Setup};
+
+/// The paper's MACCEPA-VD (the packaged reaching set-up's plant).
+fn reach_plant() -> MaccepaParams {
+    ReachSetup::packaged().plant
+}
+
+/// The paper's §IV pendulum (the packaged pendulum set-up's plant).
+fn pendulum_plant() -> PendulumParams {
+    PendulumSetup::packaged().plant
+}
+
+/// The paper's damper circuit (the packaged reaching set-up's) with gear ratio `n_d`.
+fn hardware(n_d: f64) -> MotorCircuit {
+    MotorCircuit {
+        n_d,
+        ..ReachSetup::packaged().damper.circuit
+    }
+}
 
 fn hybrid_hardware() -> DampingModule {
-    DampingModule::from_circuit(
-        &MotorCircuit::paper_hardware(40.0),
-        Scheme::Hybrid,
-        SwitchOver::At(0.5),
-    )
-    .unwrap()
+    DampingModule::from_circuit(&hardware(40.0), Scheme::Hybrid, SwitchOver::At(0.5)).unwrap()
 }
 
 /// Bounds (0.02, 0.05, 0.6) with u_r = 0.3: slopes 0.0667 and 0.0429 at the kink.
@@ -26,7 +40,7 @@ fn lopsided() -> DampingModule {
 }
 
 fn maccepa() -> Maccepa {
-    Maccepa::new(MaccepaParams::default(), hybrid_hardware()).unwrap()
+    Maccepa::new(reach_plant(), hybrid_hardware()).unwrap()
 }
 
 fn pendulum(damper: DampingModule) -> Pendulum {
@@ -41,7 +55,7 @@ fn pendulum(damper: DampingModule) -> Pendulum {
 
 #[test]
 fn parameters_are_validated_field_by_field() {
-    let p = PendulumParams::default();
+    let p = pendulum_plant();
     assert!(p.validate().is_ok());
     for bad in [
         PendulumParams { m: 0.0, ..p },
@@ -53,7 +67,7 @@ fn parameters_are_validated_field_by_field() {
         assert!(Pendulum::new(bad, hybrid_hardware()).is_err());
     }
     assert!(PendulumParams { b: 0.0, ..p }.validate().is_ok());
-    let q = MaccepaParams::default();
+    let q = reach_plant();
     assert!(q.validate().is_ok());
     for bad in [
         MaccepaParams { b_lever: 0.0, ..q },
@@ -157,7 +171,7 @@ fn maccepa_powers_and_observation_follow_their_formulas() {
     let ext = Maccepa::new(
         MaccepaParams {
             tau_ext: 0.05,
-            ..MaccepaParams::default()
+            ..reach_plant()
         },
         hybrid_hardware(),
     )

@@ -2,9 +2,10 @@
 //! and MPC, under model error, disturbance pulses, measurement noise and delay.
 
 use regen_core::RegenError;
+use regen_core::condition::Condition;
+use regen_core::execution::MovementId;
 use regen_core::ilqr::Workspace;
-use regen_core::mpc::MovementId;
-use regen_core::reach::{Condition, Movement, ReachSetup, run_movement, run_trials};
+use regen_core::reach::{Movement, ReachSetup, run_movement, run_trials};
 use regen_core::setup::{self, ExecutionMode, Pulse, Setup};
 
 const TARGETS: [f64; 3] = [0.9, -0.6, 0.3];

@@ -1,27 +1,43 @@
 //! Physical and numerical properties of the models and the integrator.
 
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
-use regen_core::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
+use regen_core::damping::{DampingModule, Scheme, SwitchOver};
 use regen_core::integrator::Rk4;
-use regen_core::models::maccepa::{Maccepa, MaccepaParams, flow};
-use regen_core::models::pendulum::{Pendulum, PendulumParams, flow as pflow};
+use regen_core::models::maccepa::{Maccepa, flow};
+use regen_core::models::pendulum::{Pendulum, flow as pflow};
 use regen_core::models::{Dynamics, EnergyFlows};
 use regen_core::simulate::simulate;
 
+/// The paper's damper circuit (the packaged reaching set-up's) with gear ratio `n_d`.
+fn hardware(n_d: f64) -> regen_core::damping::MotorCircuit {
+    use regen_core::setup::{ReachSetup, Setup};
+    regen_core::damping::MotorCircuit {
+        n_d,
+        ..ReachSetup::packaged().damper.circuit
+    }
+}
+
+/// The paper's MACCEPA-VD (the packaged reaching set-up's plant).
+fn reach_plant() -> regen_core::models::maccepa::MaccepaParams {
+    use regen_core::setup::{ReachSetup, Setup};
+    ReachSetup::packaged().plant
+}
+
+/// The paper's §IV pendulum (the packaged pendulum set-up's plant).
+fn pendulum_plant() -> regen_core::models::pendulum::PendulumParams {
+    use regen_core::setup::{PendulumSetup, Setup};
+    PendulumSetup::packaged().plant
+}
+
 fn maccepa(scheme: Scheme) -> Maccepa {
-    let damper = DampingModule::from_circuit(
-        &MotorCircuit::paper_hardware(40.0),
-        scheme,
-        SwitchOver::At(0.5),
-    )
-    .unwrap();
-    Maccepa::new(MaccepaParams::default(), damper).unwrap()
+    let damper = DampingModule::from_circuit(&hardware(40.0), scheme, SwitchOver::At(0.5)).unwrap();
+    Maccepa::new(reach_plant(), damper).unwrap()
 }
 
 fn pendulum() -> Pendulum {
     let damper =
         DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.5)).unwrap();
-    Pendulum::new(PendulumParams::default(), damper).unwrap()
+    Pendulum::new(pendulum_plant(), damper).unwrap()
 }
 
 /// Deterministic sample points (a tiny LCG keeps the test free of RNG crates).
@@ -221,7 +237,7 @@ fn stiffness_is_the_derivative_of_the_spring_torque() {
             s.stiffness
         );
         // τ_s = F_s·B C sin φ / A and τ_s = ∂E_s/∂θ1, F_s r = ∂E_s/∂θ2.
-        let p = MaccepaParams::default();
+        let p = reach_plant();
         let tau = s.force * p.b_lever * p.c_lever * s.phi.sin() / s.a;
         assert!((s.torque - tau).abs() < 1e-12);
         let de1 = (m.spring(q, t1 + h, t2).energy - m.spring(q, t1 - h, t2).energy) / (2.0 * h);

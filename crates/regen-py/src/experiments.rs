@@ -9,10 +9,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use regen_core::RegenError;
 use regen_core::circuit::run_circuit_test_controlled;
+use regen_core::condition::Condition;
 use regen_core::ilqr::{IterationInfo, Solution, Workspace};
 use regen_core::models::maccepa::flow;
 use regen_core::pendulum_study::{CaseOutcome, PendulumCase, run_many_controlled};
-use regen_core::reach::{Condition, Movement, PlanRequest, RunControl, run_trials};
+use regen_core::reach::{Movement, PlanRequest, RunControl, run_trials};
 use regen_core::setup::MAX_MOVEMENTS;
 
 use crate::convert::{array, matrix, rows, vector};

@@ -29,7 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     };
     m.add("GIT_DIRTY", dirty)?;
     // The one list of each kind of name, in the core's order.
-    use regen_core::{ilqr::Status, pendulum_study::PendulumCase, reach::Condition};
+    use regen_core::{condition::Condition, ilqr::Status, pendulum_study::PendulumCase};
     m.add("CONDITIONS", Condition::ALL.map(|c| c.name()).to_vec())?;
     m.add(
         "PENDULUM_CASES",
@@ -38,6 +38,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("STATUSES", Status::ALL.map(|s| s.name()).to_vec())?;
     m.add("MAX_MOVEMENTS", regen_core::setup::MAX_MOVEMENTS)?;
     m.add("MAX_THREADS", regen_core::pipeline::MAX_THREADS)?;
+    // The packaged experiment and study files, name → TOML text (`reach`, `sweeps/weights`).
+    let packaged = pyo3::types::PyDict::new(m.py());
+    for (name, text) in regen_core::setup::packaged::FILES {
+        packaged.set_item(*name, *text)?;
+    }
+    m.add("PACKAGED", packaged)?;
     errors::register(m)?;
     setups::register(m)?;
     functions::register(m)?;

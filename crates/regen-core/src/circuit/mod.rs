@@ -140,14 +140,6 @@ pub struct RigParams {
     pub noise_abs: f64,
 }
 
-impl Default for RigParams {
-    /// The paper's rig: the packaged circuit-test set-up's.
-    fn default() -> Self {
-        use crate::setup::Setup;
-        crate::setup::CircuitSetup::packaged().rig
-    }
-}
-
 impl RigParams {
     pub fn validate(&self) -> Result<()> {
         self.motor.validate()?;

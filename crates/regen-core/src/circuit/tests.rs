@@ -3,6 +3,12 @@
 
 use super::*;
 
+/// The packaged rig (`experiments/circuit_test.toml`).
+fn rig() -> RigParams {
+    use crate::setup::{CircuitSetup, Setup};
+    CircuitSetup::packaged().rig
+}
+
 fn quiet(params: RigParams) -> RigParams {
     RigParams {
         noise_rel: 0.0,
@@ -18,13 +24,13 @@ fn ideal() -> RigParams {
         inductance: 1.0e-7,
         settle_time: 0.15,
         average_time: 0.05,
-        ..Default::default()
+        ..rig()
     })
 }
 
 #[test]
 fn defaults_validate_and_match_the_paper() {
-    let p = RigParams::default();
+    let p = rig();
     p.validate().unwrap();
     assert_eq!(
         (p.motor.k_t, p.motor.r_m, p.motor.r_l, p.motor.n_d),
@@ -96,7 +102,7 @@ fn extremely_stiff_circuit_is_stable() {
         inductance: 1.0e-9,
         settle_time: 0.2,
         average_time: 0.05,
-        ..Default::default()
+        ..rig()
     });
     for r in run_circuit_test(&p, &[0.1, 0.5, 0.8], 1, 0).unwrap() {
         assert!(
@@ -119,10 +125,10 @@ fn extremely_stiff_circuit_is_stable() {
 #[test]
 fn power_balance_closes() {
     for params in [
-        RigParams::default(),
+        rig(),
         quiet(RigParams {
             inductance: 0.05,
-            ..Default::default()
+            ..rig()
         }),
         ideal(),
     ] {
@@ -168,7 +174,7 @@ fn commutation_path_is_modelled() {
         inductance: 0.02,
         blocking_voltage: 0.0,
         diode_drop: 5.0,
-        ..Default::default()
+        ..rig()
     });
     let w = simulate_rig(&p, 0.25, 1).unwrap().windows[0];
     assert!(w.commutation_loss > 0.0);
@@ -179,7 +185,7 @@ fn commutation_path_is_modelled() {
     // With the default blocking voltage the commutation is fast and its loss small.
     let q = quiet(RigParams {
         inductance: 0.02,
-        ..Default::default()
+        ..rig()
     });
     let v = simulate_rig(&q, 0.25, 1).unwrap().windows[0];
     assert!(v.commutation_loss > 0.0 && v.commutation_loss < w.commutation_loss);
@@ -187,7 +193,7 @@ fn commutation_path_is_modelled() {
     // decays, so the load switch cannot interrupt it and d loses its modulation.
     let plain = quiet(RigParams {
         blocking_voltage: 0.0,
-        ..Default::default()
+        ..rig()
     });
     let out = run_circuit_test(&plain, &[0.1, 0.3], 1, 0).unwrap();
     let d2 = plain.module().unwrap().d2_bar;
@@ -206,7 +212,7 @@ fn large_inductance_moves_the_curves_away_from_theory() {
     // L/(R_m + R_l) = 2.2 ms, about one PWM period at 490 Hz.
     let p = quiet(RigParams {
         inductance: 0.1,
-        ..Default::default()
+        ..rig()
     });
     let out = run_circuit_test(&p, &[0.2, 0.5, 0.75], 1, 1).unwrap();
     // Regenerative region: the current never reaches its load value within D_r·T.
@@ -235,7 +241,7 @@ fn large_inductance_moves_the_curves_away_from_theory() {
         h.d_hat[0]
     );
     // The default inductance (1 mH) stays close to the ideal limit.
-    let q = quiet(RigParams::default());
+    let q = quiet(rig());
     let near = run_circuit_test(&q, &[0.2, 0.75], 1, 1).unwrap();
     for r in &near {
         assert!(
@@ -253,7 +259,7 @@ fn deterministic_and_seeded() {
     let p = RigParams {
         settle_time: 0.1,
         average_time: 0.05,
-        ..Default::default()
+        ..rig()
     };
     let u = [0.0, 0.3, 0.6, 1.0];
     let a = run_circuit_test(&p, &u, 3, 42).unwrap();
@@ -280,7 +286,7 @@ fn noise_has_the_stated_size() {
     let p = RigParams {
         settle_time: 0.1,
         average_time: 0.01,
-        ..Default::default()
+        ..rig()
     };
     let out = run_circuit_test(&p, &[0.5], 400, 3).unwrap();
     let tr = simulate_rig(&p, 0.5, 400).unwrap();
@@ -298,7 +304,7 @@ fn noise_has_the_stated_size() {
 
 #[test]
 fn paper_sweep_runs_fast_and_peaks_at_switch_over() {
-    let p = RigParams::default();
+    let p = rig();
     let t0 = std::time::Instant::now();
     let out = run_circuit_test(&p, &paper_commands(), 10, 2024).unwrap();
     let dt = t0.elapsed();
@@ -327,7 +333,7 @@ fn paper_sweep_runs_fast_and_peaks_at_switch_over() {
 
 #[test]
 fn rejects_bad_input() {
-    let p = RigParams::default();
+    let p = rig();
     assert!(matches!(
         run_circuit_test(&p, &[0.5], 0, 0),
         Err(RegenError::InvalidInput(_))
@@ -417,26 +423,26 @@ fn rejects_bad_input() {
 #[ignore = "prints tables for reports"]
 fn print_sweeps() {
     let cases = [
-        ("default (L = 1 mH, 490 Hz)", RigParams::default()),
+        ("default (L = 1 mH, 490 Hz)", rig()),
         (
             "L = 10 mH",
             RigParams {
                 inductance: 0.01,
-                ..Default::default()
+                ..rig()
             },
         ),
         (
             "L = 0.1 H",
             RigParams {
                 inductance: 0.1,
-                ..Default::default()
+                ..rig()
             },
         ),
         (
             "plain body diode (blocking_voltage = 0)",
             RigParams {
                 blocking_voltage: 0.0,
-                ..Default::default()
+                ..rig()
             },
         ),
     ];

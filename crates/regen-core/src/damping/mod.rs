@@ -22,16 +22,6 @@ pub struct MotorCircuit {
 }
 
 impl MotorCircuit {
-    /// Maxon A-max 22/110125 and the 25.3 Ω load resistor of the paper (the packaged
-    /// reaching set-up's circuit), with gear ratio `n_d`.
-    pub fn paper_hardware(n_d: f64) -> Self {
-        use crate::setup::Setup;
-        Self {
-            n_d,
-            ..crate::setup::ReachSetup::packaged().damper.circuit
-        }
-    }
-
     pub fn validate(&self) -> Result<()> {
         check_positive("k_t", self.k_t)?;
         check_positive("r_m", self.r_m)?;

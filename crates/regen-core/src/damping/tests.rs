@@ -3,18 +3,22 @@
 
 use super::*;
 
+/// The paper's damper circuit (the packaged reaching set-up's) with gear ratio `n_d`.
+fn circuit(n_d: f64) -> MotorCircuit {
+    use crate::setup::{ReachSetup, Setup};
+    MotorCircuit {
+        n_d,
+        ..ReachSetup::packaged().damper.circuit
+    }
+}
+
 fn hardware(scheme: Scheme) -> DampingModule {
-    DampingModule::from_circuit(
-        &MotorCircuit::paper_hardware(40.0),
-        scheme,
-        SwitchOver::At(0.5),
-    )
-    .unwrap()
+    DampingModule::from_circuit(&circuit(40.0), scheme, SwitchOver::At(0.5)).unwrap()
 }
 
 #[test]
 fn hardware_bounds_match_the_spec() {
-    let c = MotorCircuit::paper_hardware(40.0);
+    let c = circuit(40.0);
     assert!((c.d1_bar() - 0.03392).abs() < 1e-5, "{}", c.d1_bar());
     assert!((c.d2_bar() - 0.015465).abs() < 1e-6, "{}", c.d2_bar());
     assert!((c.alpha() - 0.5441).abs() < 1e-4, "{}", c.alpha());
@@ -22,7 +26,7 @@ fn hardware_bounds_match_the_spec() {
 
 #[test]
 fn scheme_formulas() {
-    let c = MotorCircuit::paper_hardware(40.0);
+    let c = circuit(40.0);
     let (d1, d2, a) = (c.d1_bar(), c.d2_bar(), c.alpha());
     for &u in &[0.0, 0.13, 0.5, 0.77, 1.0] {
         let dynm = hardware(Scheme::Dynamic).coefficients(u);
@@ -147,12 +151,8 @@ fn one_sided_derivatives_at_the_kink() {
     assert_eq!(m.smoothed(0.01).damping_kink(), None);
     assert_eq!(hardware(Scheme::Dynamic).rege_kink(), None);
     // With the linear switch-over d(u) has no kink, P0(u) still has.
-    let lin = DampingModule::from_circuit(
-        &MotorCircuit::paper_hardware(40.0),
-        Scheme::Hybrid,
-        SwitchOver::Linear,
-    )
-    .unwrap();
+    let lin =
+        DampingModule::from_circuit(&circuit(40.0), Scheme::Hybrid, SwitchOver::Linear).unwrap();
     assert_eq!((lin.damping_kink(), lin.rege_kink()), (None, Some(lin.u_r)));
     let (left, right) = (
         m.coefficients(0.5),
@@ -219,7 +219,7 @@ fn rejects_bad_parameters() {
     );
     let bad = MotorCircuit {
         r_m: 0.0,
-        ..MotorCircuit::paper_hardware(20.0)
+        ..circuit(20.0)
     };
     assert!(DampingModule::from_circuit(&bad, Scheme::Hybrid, SwitchOver::At(0.5)).is_err());
 }
@@ -234,7 +234,7 @@ fn lopsided(scheme: Scheme) -> DampingModule {
 
 #[test]
 fn circuit_validation_rejects_each_non_positive_parameter() {
-    let good = MotorCircuit::paper_hardware(40.0);
+    let good = circuit(40.0);
     assert!(good.validate().is_ok());
     for bad in [
         MotorCircuit { k_t: 0.0, ..good },
@@ -251,7 +251,7 @@ fn circuit_validation_rejects_each_non_positive_parameter() {
 
 #[test]
 fn module_bounds_are_the_circuits() {
-    let c = MotorCircuit::paper_hardware(40.0);
+    let c = circuit(40.0);
     let m = hardware(Scheme::Hybrid);
     // d1 = d3 is the dynamic-braking bound, n²k²/R_m.
     assert_eq!(m.d1_bar(), c.d1_bar());

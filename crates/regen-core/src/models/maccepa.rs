@@ -35,14 +35,6 @@ pub struct MaccepaParams {
     pub tau_ext: f64,
 }
 
-impl Default for MaccepaParams {
-    /// The paper's hardware (Fig. maccepavd): the packaged reaching set-up's plant.
-    fn default() -> Self {
-        use crate::setup::Setup;
-        crate::setup::ReachSetup::packaged().plant
-    }
-}
-
 impl MaccepaParams {
     pub fn validate(&self) -> Result<()> {
         check_positive("B", self.b_lever)?;

@@ -22,14 +22,6 @@ pub struct PendulumParams {
     pub k_max: f64,
 }
 
-impl Default for PendulumParams {
-    /// The paper's §IV values: the packaged pendulum set-up's plant.
-    fn default() -> Self {
-        use crate::setup::Setup;
-        crate::setup::PendulumSetup::packaged().plant
-    }
-}
-
 impl PendulumParams {
     pub fn validate(&self) -> Result<()> {
         check_positive("m", self.m)?;

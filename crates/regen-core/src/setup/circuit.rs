@@ -31,8 +31,7 @@ pub struct CircuitSweep {
 
 impl Setup for CircuitSetup {
     const NAME: &'static str = "circuit-test";
-    const DEFAULTS: &'static str =
-        include_str!("../../../../python/regendamp/experiments/circuit_test.toml");
+    const DEFAULTS: &'static str = super::packaged::CIRCUIT_TEST;
 
     fn validate(&self) -> Result<()> {
         self.rig

@@ -2,14 +2,15 @@
 //!
 //! Each experiment has one set-up type ([`ReachSetup`], [`PendulumSetup`],
 //! [`CircuitSetup`]) whose shape is the packaged TOML file's
-//! (`python/regendamp/experiments/*.toml`) and whose defaults *are* that file, compiled in
-//! with `include_str!`. A user's file is laid over the defaults key by key, so it names only
+//! (`crates/regen-core/experiments/*.toml`, see [`packaged`]) and whose defaults *are* that
+//! file, compiled in with `include_str!`. A user's file is laid over the defaults key by key, so it names only
 //! what it changes; unknown keys, wrong types and out-of-range values are
 //! [`RegenError::Config`] errors naming the field by its dotted path
 //! (`plant.inertia`). The Python front end, the CLI, the Rust tests, benches and examples
 //! all go through here, so there is no second copy of any default.
 
 mod circuit;
+pub mod packaged;
 mod pendulum;
 mod reach;
 

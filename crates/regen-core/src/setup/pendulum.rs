@@ -129,8 +129,7 @@ pub fn horizon_steps(tf: f64, dt: f64) -> Result<usize> {
 
 impl Setup for PendulumSetup {
     const NAME: &'static str = "pendulum";
-    const DEFAULTS: &'static str =
-        include_str!("../../../../python/regendamp/experiments/pendulum.toml");
+    const DEFAULTS: &'static str = super::packaged::PENDULUM;
 
     fn validate(&self) -> Result<()> {
         self.plant.validate().map_err(|e| within("plant", e))?;

@@ -541,8 +541,7 @@ impl ReachSetup {
 
 impl Setup for ReachSetup {
     const NAME: &'static str = "reach";
-    const DEFAULTS: &'static str =
-        include_str!("../../../../python/regendamp/experiments/reach.toml");
+    const DEFAULTS: &'static str = super::packaged::REACH;
 
     fn validate(&self) -> Result<()> {
         self.plant.validate().map_err(|e| within("plant", e))?;

@@ -1,6 +1,7 @@
-//! Executing a reaching movement on the plant (MODEL.md §7.3): its plan open loop, tracked
-//! with iLQR's gains, or by model-predictive control that re-plans from the measured state
-//! every few steps (warm-started, a few iterations each: real-time iteration). The executed
+//! The execution modes (MODEL.md §7.3): how a reaching movement's plan meets the plant.
+//! Open loop (the paper), tracked with iLQR's gains, or by model-predictive control that
+//! re-plans from the measured state every few steps (warm-started, a few iterations each:
+//! real-time iteration). The executed
 //! plant may differ from the planning model (`[execution.plant]`, `plant_scale`, `damper`,
 //! `damper_scale`) and feel external torque pulses (`[execution.disturbance]`); the
 //! controller sees the state through a sensor with seeded noise and an optional one-step
@@ -13,11 +14,12 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+use crate::costs::ReachProblem;
 use crate::error::{RegenError, Result};
 use crate::ilqr::{self, Solution, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::models::maccepa::{Maccepa, State};
-use crate::reach::Condition;
+use crate::ocp::Ocp;
 use crate::setup::{DamperSetup, ExecutionMode, Pulse, ReachSetup};
 use crate::simulate::{Trajectory, simulate_policy};
 
@@ -67,11 +69,11 @@ pub struct ExecutedPlant {
 }
 
 impl ExecutedPlant {
-    /// The executed plant of movement `id`: `planning` (the exact planning model) with the
-    /// `[execution]` changes, and the movement's pulses.
-    pub fn new(setup: &ReachSetup, planning: &Maccepa, rk4: Rk4, id: MovementId) -> Result<Self> {
+    /// The executed plant of movement `id`: the planning problem's exact model with the
+    /// `[execution]` changes, its integrator, and the movement's pulses.
+    pub fn new(setup: &ReachSetup, exact: &ReachProblem, id: MovementId) -> Result<Self> {
         let e = &setup.execution;
-        let mut model = *planning;
+        let mut model = exact.model;
         if let Some(p) = e.plant_params(&setup.plant) {
             model = Maccepa::new(p, model.damper)?;
         }
@@ -84,7 +86,7 @@ impl ExecutedPlant {
         }
         Ok(Self {
             model,
-            rk4,
+            rk4: exact.rk4,
             pulses: movement_pulses(setup, id),
         })
     }
@@ -217,109 +219,193 @@ pub struct Execution {
     pub replans: ReplanStats,
 }
 
-/// Execute movement `id` from `x0` to `target`, whose plan (on the planning model, from
-/// `x0`) is `plan`, in `[execution] mode`. `workspace` serves the re-plans.
+/// Execute a movement from `x0` on `plant`, whose plan on `exact` (from `x0`) is `plan`,
+/// in `[execution] mode`; `sensor` is the movement's, `workspace` serves MPC's re-plans.
 pub fn execute_movement(
     setup: &ReachSetup,
-    condition: Condition,
-    target: f64,
+    exact: &ReachProblem,
+    plant: &ExecutedPlant,
+    sensor: Sensor,
     x0: &State,
     plan: &Solution<6, 3>,
-    id: MovementId,
     workspace: &mut Workspace<6, 3>,
 ) -> Result<Execution> {
-    let e = &setup.execution;
-    let exact = setup.problem(condition, target, 0.0)?;
-    let plant = ExecutedPlant::new(setup, &exact.model, exact.rk4, id)?;
-    let mut sensor = Sensor::new(setup, id);
-    let n = plan.u.len();
     if let Some(k) = plan.u.iter().position(|u| u.iter().any(|v| !v.is_finite())) {
         return Err(RegenError::NonFinite(format!("control at step {k}")));
     }
-    let mut options = setup.solver.ilqr.clone();
-    options.max_iterations = e.mpc.max_iterations;
-    // The controls still to come of the latest (re-)plan: `pending[next..]`.
-    let mut pending = plan.u.clone();
-    let mut next = 0;
-    let mut times = Vec::new();
-    let mut iterations = Vec::new();
-    let mut failures = 0;
-
-    let trajectory = simulate_policy(
-        x0,
-        n,
-        exact.rk4.dt,
-        |k, x, previous| {
-            Ok(match e.mode {
-                ExecutionMode::Open => plan.u[k],
-                ExecutionMode::Gains => {
-                    let xh = sensor.estimate(x, previous, &exact.model, &exact.rk4);
-                    exact
-                        .bounds
-                        .clamp(&(plan.u[k] + plan.gains[k] * (xh - plan.x[k])))
-                }
-                ExecutionMode::Mpc => {
-                    let xh = sensor.estimate(x, previous, &exact.model, &exact.rk4);
-                    if k > 0 && k % e.mpc.replan_every == 0 {
-                        let window = if e.mpc.horizon_steps == 0 {
-                            n - k
-                        } else {
-                            e.mpc.horizon_steps
-                        };
-                        // The shifted previous solution, its last control repeated to fill a
-                        // receding window.
-                        let last = *pending.last().expect("a plan has a control");
-                        let warm: Vec<Vector3<f64>> = pending[next.min(pending.len())..]
-                            .iter()
-                            .copied()
-                            .chain(std::iter::repeat(last))
-                            .take(window)
-                            .collect();
-                        let problem = setup.problem_steps(condition, target, 0.0, window)?;
-                        let started = Instant::now();
-                        let sol = ilqr::solve_observed(
-                            &problem,
-                            &xh,
-                            &warm,
-                            &options,
-                            workspace,
-                            &mut |_| true,
-                        )?;
-                        times.push(started.elapsed().as_secs_f64() * 1e3);
-                        iterations.push(sol.iterations as f64);
-                        let failed =
-                            !(sol.status.is_success() || sol.status == Status::IterationLimit);
-                        failures += usize::from(failed);
-                        if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
-                            pending = sol.u;
-                        } else {
-                            pending = warm;
-                        }
-                        next = 0;
-                    }
-                    let u = pending[next.min(pending.len() - 1)];
-                    next += 1;
-                    u
-                }
-            })
-        },
-        |k, x, u| plant.step(k, x, u),
-    )?;
-    let mean = |v: &[f64]| {
-        if v.is_empty() {
-            0.0
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
+    let n = plan.u.len();
+    let step = |k: usize, x: &State, u: &Vector3<f64>| plant.step(k, x, u);
+    let (trajectory, replans) = match setup.execution.mode {
+        ExecutionMode::Open => (
+            simulate_policy(x0, n, exact.rk4.dt, |k, _, _| Ok(plan.u[k]), step)?,
+            ReplanStats::default(),
+        ),
+        ExecutionMode::Gains => {
+            let mut tracking = GainTracking {
+                exact,
+                plan,
+                sensor,
+            };
+            let traj = simulate_policy(
+                x0,
+                n,
+                exact.rk4.dt,
+                |k, x, previous| Ok(tracking.control(k, x, previous)),
+                step,
+            )?;
+            (traj, ReplanStats::default())
+        }
+        ExecutionMode::Mpc => {
+            let mut mpc = Mpc::new(setup, exact, plan, sensor, workspace);
+            let traj = simulate_policy(
+                x0,
+                n,
+                exact.rk4.dt,
+                |k, x, previous| mpc.control(k, x, previous),
+                step,
+            )?;
+            (traj, mpc.stats())
         }
     };
     Ok(Execution {
         trajectory,
-        replans: ReplanStats {
-            replans: times.len(),
-            ms_mean: mean(&times),
-            ms_max: times.iter().copied().fold(0.0, f64::max),
-            iterations_mean: mean(&iterations),
-            failures,
-        },
+        replans,
     })
+}
+
+/// `u = clamp(u* + K (x̂ − x*))`: the plan tracked with its iLQR gains.
+struct GainTracking<'a> {
+    exact: &'a ReachProblem,
+    plan: &'a Solution<6, 3>,
+    sensor: Sensor,
+}
+
+impl GainTracking<'_> {
+    fn control(&mut self, k: usize, x: &State, previous: Option<&Vector3<f64>>) -> Vector3<f64> {
+        let (exact, plan) = (self.exact, self.plan);
+        let xh = self.sensor.estimate(x, previous, &exact.model, &exact.rk4);
+        exact
+            .bounds
+            .clamp(&(plan.u[k] + plan.gains[k] * (xh - plan.x[k])))
+    }
+}
+
+/// Re-planning from the measured state every `replan_every` steps over the rest of the
+/// movement (or a receding window), warm-started by the previous solution shifted, with
+/// `max_iterations` iterations; between re-plans the latest solution's controls are played.
+struct Mpc<'a> {
+    exact: &'a ReachProblem,
+    sensor: Sensor,
+    workspace: &'a mut Workspace<6, 3>,
+    options: crate::ilqr::IlqrOptions,
+    replan_every: usize,
+    horizon_steps: usize,
+    steps: usize,
+    /// The controls still to come of the latest (re-)plan: `pending[next..]`.
+    pending: Vec<Vector3<f64>>,
+    next: usize,
+    times: Vec<f64>,
+    iterations: Vec<f64>,
+    failures: usize,
+}
+
+impl<'a> Mpc<'a> {
+    fn new(
+        setup: &ReachSetup,
+        exact: &'a ReachProblem,
+        plan: &Solution<6, 3>,
+        sensor: Sensor,
+        workspace: &'a mut Workspace<6, 3>,
+    ) -> Self {
+        let m = &setup.execution.mpc;
+        let mut options = setup.solver.ilqr.clone();
+        options.max_iterations = m.max_iterations;
+        Self {
+            exact,
+            sensor,
+            workspace,
+            options,
+            replan_every: m.replan_every,
+            horizon_steps: m.horizon_steps,
+            steps: plan.u.len(),
+            pending: plan.u.clone(),
+            next: 0,
+            times: Vec::new(),
+            iterations: Vec::new(),
+            failures: 0,
+        }
+    }
+
+    fn control(
+        &mut self,
+        k: usize,
+        x: &State,
+        previous: Option<&Vector3<f64>>,
+    ) -> Result<Vector3<f64>> {
+        let exact = self.exact;
+        let xh = self.sensor.estimate(x, previous, &exact.model, &exact.rk4);
+        if k > 0 && k.is_multiple_of(self.replan_every) {
+            self.replan(k, &xh)?;
+        }
+        let u = self.pending[self.next.min(self.pending.len() - 1)];
+        self.next += 1;
+        Ok(u)
+    }
+
+    fn replan(&mut self, k: usize, xh: &State) -> Result<()> {
+        let window = if self.horizon_steps == 0 {
+            self.steps - k
+        } else {
+            self.horizon_steps
+        };
+        // The shifted previous solution, its last control repeated to fill a receding window.
+        let last = *self.pending.last().expect("a plan has a control");
+        let warm: Vec<Vector3<f64>> = self.pending[self.next.min(self.pending.len())..]
+            .iter()
+            .copied()
+            .chain(std::iter::repeat(last))
+            .take(window)
+            .collect();
+        let problem = Ocp {
+            horizon: window,
+            ..self.exact.clone()
+        };
+        let started = Instant::now();
+        let sol = ilqr::solve_observed(
+            &problem,
+            xh,
+            &warm,
+            &self.options,
+            self.workspace,
+            &mut |_| true,
+        )?;
+        self.times.push(started.elapsed().as_secs_f64() * 1e3);
+        self.iterations.push(sol.iterations as f64);
+        let failed = !(sol.status.is_success() || sol.status == Status::IterationLimit);
+        self.failures += usize::from(failed);
+        self.pending = if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
+            sol.u
+        } else {
+            warm
+        };
+        self.next = 0;
+        Ok(())
+    }
+
+    fn stats(&self) -> ReplanStats {
+        let mean = |v: &[f64]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        ReplanStats {
+            replans: self.times.len(),
+            ms_mean: mean(&self.times),
+            ms_max: self.times.iter().copied().fold(0.0, f64::max),
+            iterations_mean: mean(&self.iterations),
+            failures: self.failures,
+        }
+    }
 }
