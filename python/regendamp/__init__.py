@@ -10,6 +10,9 @@ The public API (docs/api.md)::
     p = rd.plan(s, "VSVD", target=1.0)
     res = rd.reach(s, "VSVD", trials=2, targets=5)
     table = rd.sweep("damper_design", out="results/sweep")   # a design study
+
+Everything loads on first use (the compiled core, numpy, pandas, matplotlib), so that
+`import regendamp` and the command start at once.
 """
 
 from __future__ import annotations
@@ -17,41 +20,46 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
-from . import _core
-from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
-
-__version__: str = _core.__version__
-BUILD_PROFILE: str = _core.BUILD_PROFILE
-#: The four conditions (paper §V-C), in the core's order.
-CONDITIONS: tuple[str, ...] = tuple(_core.CONDITIONS)
-#: Solver statuses, as the result files name them.
-STATUSES: tuple[str, ...] = tuple(_core.STATUSES)
-
-# The rest loads on first use (numpy, pandas, pyarrow and matplotlib take a while), so that
-# `import regendamp` and the command start at once.
 _LAZY = {
-    "CircuitResult": ".circuit",
-    "circuit_test": ".circuit",
-    "PendulumResult": ".pendulum_study",
-    "pendulum": ".pendulum_study",
-    "Plan": ".planning",
-    "Trajectory": ".planning",
-    "damping": ".planning",
-    "plan": ".planning",
-    "simulate": ".planning",
-    "ConditionResult": ".reaching",
-    "ReachResult": ".reaching",
-    "reach": ".reaching",
-    "read_targets": ".reaching",
-    "SweepSpec": ".sweeping",
-    "sweep": ".sweeping",
+    "_core": ("._core", None),
+    "__version__": ("._core", "__version__"),
+    "BUILD_PROFILE": ("._core", "BUILD_PROFILE"),
+    "CircuitSetup": ("._core", "CircuitSetup"),
+    "PendulumSetup": ("._core", "PendulumSetup"),
+    "ReachSetup": ("._core", "ReachSetup"),
+    "CONDITIONS": (".schema", "CONDITIONS"),
+    "STATUSES": (".schema", "STATUSES"),
+    "Cancelled": (".errors", "Cancelled"),
+    "ConfigError": (".errors", "ConfigError"),
+    "DamagedTable": (".errors", "DamagedTable"),
+    "InvalidInput": (".errors", "InvalidInput"),
+    "InvalidParameter": (".errors", "InvalidParameter"),
+    "NonFiniteError": (".errors", "NonFiniteError"),
+    "RegenError": (".errors", "RegenError"),
+    "CircuitResult": (".experiments.circuit", "CircuitResult"),
+    "circuit_test": (".experiments.circuit", "circuit_test"),
+    "PendulumResult": (".experiments.pendulum", "PendulumResult"),
+    "pendulum": (".experiments.pendulum", "pendulum"),
+    "ConditionResult": (".experiments.reach", "ConditionResult"),
+    "ReachResult": (".experiments.reach", "ReachResult"),
+    "reach": (".experiments.reach", "reach"),
+    "read_targets": (".experiments.reach", "read_targets"),
+    "Plan": (".planning", "Plan"),
+    "Trajectory": (".planning", "Trajectory"),
+    "damping": (".planning", "damping"),
+    "plan": (".planning", "plan"),
+    "simulate": (".planning", "simulate"),
+    "sweep": (".api", "sweep"),
+    "robustness": (".api", "robustness"),
+    "summary": (".summary", "summary"),
 }
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        value = getattr(import_module(_LAZY[name], __name__), name)
+        module, attr = _LAZY[name]
+        mod = import_module(module, __name__)
+        value = mod if attr is None else getattr(mod, attr)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'regendamp' has no attribute {name!r}")
@@ -61,33 +69,4 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = [
-    "BUILD_PROFILE",
-    "CONDITIONS",
-    "STATUSES",
-    "Cancelled",
-    "CircuitResult",
-    "CircuitSetup",
-    "ConditionResult",
-    "ConfigError",
-    "InvalidInput",
-    "InvalidParameter",
-    "NonFiniteError",
-    "PendulumResult",
-    "PendulumSetup",
-    "Plan",
-    "ReachResult",
-    "ReachSetup",
-    "RegenError",
-    "SweepSpec",
-    "Trajectory",
-    "__version__",
-    "circuit_test",
-    "damping",
-    "pendulum",
-    "plan",
-    "reach",
-    "read_targets",
-    "simulate",
-    "sweep",
-]
+__all__ = sorted(n for n in _LAZY if n != "_core")

@@ -9,6 +9,7 @@ median and the settled-only mean beside the capped mean.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -16,16 +17,6 @@ import pandas as pd
 
 #: Table I's metrics: per trial, mean ± std over trials.
 METRICS = ("settling_time", "overshoot", "E_in", "E_in_pos", "E_rege", "E_net")
-#: Units of the metrics in table1.csv (code-friendly spelling, docs/columns.md).
-UNITS = {
-    "settling_time": "s",
-    "overshoot": "rad2s",
-    "E_in": "J",
-    "E_in_pos": "J",
-    "E_rege": "J",
-    "E_net": "J",
-}
-
 #: Radar/score axes: (metric, score name, higher is better).
 SIGNED_AXES = (
     ("settling_time", "settling", False),
@@ -72,14 +63,10 @@ def table1(trials: dict[str, pd.DataFrame], movements: dict[str, pd.DataFrame]) 
 
 
 def table1_file(t1: pd.DataFrame) -> pd.DataFrame:
-    """Table I as written to table1.csv: every column named with its unit."""
-    names = {"trials": "trials", "movements": "movements", "settled_share": "settled_share"}
-    for col in METRICS:
-        for stat in ("mean", "std"):
-            names[f"{col}_{stat}"] = f"{col}_{stat}_{UNITS[col]}"
-    names["settling_time_median"] = "settling_time_median_s"
-    names["settling_time_settled_mean"] = "settling_time_settled_mean_s"
-    return t1[list(names)].rename(columns=names).reset_index()
+    """Table I as written to table1.csv (units in the column dictionary, not the names)."""
+    from .schema import TABLE1_METRICS
+
+    return t1[[c.name for c in TABLE1_METRICS]].reset_index()
 
 
 def scores(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...]) -> pd.DataFrame:
@@ -122,3 +109,16 @@ def relative_gain(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...], bes
         gains["mean"] = float(np.nanmean(list(gains.values())))
         rows.append({"vs": cond, **gains})
     return pd.DataFrame(rows)
+
+
+def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Mask of the points no other point beats in both `x` and `y` (both minimised)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    mask = np.zeros(len(x), dtype=bool)
+    order = np.lexsort((y, x))
+    best = math.inf
+    for i in order:  # sorted by x: a point is on the front if it lowers the best y so far
+        if ok[i] and y[i] < best:
+            mask[i], best = True, y[i]
+    return mask

@@ -1,48 +1,35 @@
-"""The `regendamp` command: parses options and calls the library. No physics here."""
+"""The `regendamp` command: parses options and calls the library. No physics, no files.
+
+Every command that writes holds its folder's lock (through the store); progress shows as
+bars on a terminal and as one line per stage otherwise; notes and warnings go to stderr
+(`-q` silences them, never errors); a domain error is one line and exit 1, bad usage
+exit 2, Ctrl-C exit 130 with finished work kept.
+"""
 
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-def _interrupted_at_startup(signum: int, frame: Any) -> None:
-    """Ctrl-C before the command has started: nothing was done, so stop at once."""
-    os.write(2, b"interrupted\n")
-    os._exit(130)
+from . import _core, interrupts
+from ._core import CircuitSetup, PendulumSetup, ReachSetup
+from .errors import Cancelled, RegenError
 
-
-# Run as the `regendamp` command (not imported by a test or a notebook): a Ctrl-C while the
-# libraries below still load ends with one line and 130, not an import traceback.
-if Path(sys.argv[0]).name == "regendamp" and threading.current_thread() is threading.main_thread():
-    signal.signal(signal.SIGINT, _interrupted_at_startup)
-
-import typer  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.markup import escape  # noqa: E402
-from rich.progress import (  # noqa: E402
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
-
-from . import __version__  # noqa: E402
-from ._core import CircuitSetup, PendulumSetup, ReachSetup  # noqa: E402
-from .errors import Cancelled, RegenError  # noqa: E402
-
-#: Solver statuses of plans to trust (the rest are warned about).
-SUCCESS = ("converged", "nothing_to_optimise")
 # The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
 _C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
 
@@ -74,6 +61,23 @@ class ExecutionChoice(str, Enum):
     mpc = "mpc"
 
 
+class ExecutorChoice(str, Enum):
+    local = "local"
+    dask = "dask"
+
+
+class FigureFormat(str, Enum):
+    png = "png"
+    pdf = "pdf"
+    svg = "svg"
+
+
+class ExperimentChoice(str, Enum):
+    reach = "reach"
+    pendulum = "pendulum"
+    circuit_test = "circuit-test"
+
+
 def _positive_finite(value: float | None) -> float | None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise typer.BadParameter(f"must be a finite number > 0, got {value}")
@@ -84,6 +88,14 @@ def _non_negative_finite(value: float | None) -> float | None:
     if value is not None and not (math.isfinite(value) and value >= 0):
         raise typer.BadParameter(f"must be a finite number >= 0, got {value}")
     return value
+
+
+class _Notes(logging.Handler):
+    """The library's notes (logger `regendamp`) on stderr, unless --quiet."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        style = "[yellow]warning:[/] " if record.levelno >= logging.WARNING else ""
+        note.print(style + escape(record.getMessage()))
 
 
 def _handle_errors(fn: F) -> F:
@@ -108,9 +120,7 @@ def _handle_errors(fn: F) -> F:
 
 def _version(value: bool) -> None:
     if value:
-        from . import BUILD_PROFILE
-
-        typer.echo(f"regendamp {__version__} ({BUILD_PROFILE} build)")
+        typer.echo(f"regendamp {_core.__version__} ({_core.BUILD_PROFILE} build)")
         raise typer.Exit()
 
 
@@ -120,11 +130,56 @@ def _root(
         bool, typer.Option("--version", "-V", callback=_version, is_eager=True, help="Show the version and exit.")
     ] = False,
     quiet: Annotated[
-        bool, typer.Option("--quiet", "-q", help="No progress bars, notes or warnings; errors and paths only.")
+        bool, typer.Option("--quiet", "-q", help="No progress, notes or warnings; errors and paths only.")
     ] = False,
 ) -> None:
     """regendamp — simulate, plan and report."""
     note.quiet = quiet
+
+
+# ---------------------------------------------------------------------- progress
+
+
+class Reporter:
+    """A command's progress: `reporter(stage, done, total)`. Bars on a terminal; without
+    one (a log, a pipe), one line when a stage starts and one when it ends."""
+
+    def __init__(self) -> None:
+        self.live = not note.quiet and note.is_terminal
+        self.bar = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=note,
+            transient=False,
+            disable=not self.live,
+        )
+        self.tasks: dict[str, Any] = {}
+        self.started: dict[str, float] = {}
+
+    def __enter__(self) -> Reporter:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.bar.__exit__(*exc)
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bar.add_task(stage, total=total)
+            self.started[stage] = time.perf_counter()
+            if not self.live and done < total:
+                note.print(f"{stage}: {total} to do …", markup=False, highlight=False)
+        if self.bar.tasks[self.tasks[stage]].finished:
+            return
+        self.bar.update(self.tasks[stage], completed=done, total=total)
+        if done >= total and not self.live:
+            note.print(f"{stage}: done ({time.perf_counter() - self.started[stage]:.1f} s)", markup=False, highlight=False)
+
+
+# ---------------------------------------------------------------------- running
 
 
 # typer (0.29) vendors click; its usage-error classes are reached through its own exports.
@@ -145,8 +200,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(argv: list[str] | None) -> int:
+    interrupts.reset()
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _first_interrupt)
+        signal.signal(signal.SIGINT, interrupts.first_interrupt)
+    handler = _Notes()
+    lib = logging.getLogger("regendamp")
+    lib.addHandler(handler)
+    lib.setLevel(logging.INFO)
+    lib.propagate = False
     try:
         code = app(args=argv, prog_name="regendamp", standalone_mode=False)
     except _UsageError as exc:
@@ -166,7 +227,13 @@ def _run(argv: list[str] | None) -> int:
         _quiet_exit()
         sys.stderr.write("interrupted\n")
         return 130
+    finally:
+        lib.removeHandler(handler)
     _quiet_exit()
+    if interrupts.requested() and code in (0, None):
+        # A Ctrl-C that Python swallowed (in a garbage-collector callback): still a stop.
+        sys.stderr.write("interrupted\n")
+        return 130
     return code if isinstance(code, int) else 0
 
 
@@ -180,18 +247,13 @@ def entry() -> None:
     os._exit(code)
 
 
-def _first_interrupt(signum: int, frame: Any) -> None:
-    """Ctrl-C: the first stops the run (finished work is kept); later ones are ignored, so
-    that a burst of them cannot break the clean stop or the exit code (Ctrl-\\ still kills)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    raise KeyboardInterrupt
-
-
 def _quiet_exit() -> None:
     """The work is over: a further Ctrl-C must not turn the exit into a traceback."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
+
+# ---------------------------------------------------------------------- options
 
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
 ConfigOption = Annotated[
@@ -199,21 +261,28 @@ ConfigOption = Annotated[
     typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),
 ]
 JobsOption = Annotated[
-    int, typer.Option("--jobs", "-j", min=0, max=256, help="Worker threads (0 = all cores; at most 256).")
+    int,
+    typer.Option("--jobs", "-j", min=0, max=_core.MAX_THREADS, help="Core threads (0 = all cores)."),
+]
+FormatOption = Annotated[
+    list[FigureFormat] | None,
+    typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; png always)."),
 ]
 
 
-def _progress(description: str) -> Progress:
-    return Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=note,
-        disable=note.quiet or not note.is_terminal,
-        transient=False,
-    )
+ForceOption = Annotated[
+    bool, typer.Option("--force", help="Rerun even when the results in --out are whole and made with these settings.")
+]
+
+
+def _unit_files(store: Any, unit: str) -> list[Path]:
+    """A unit's files and its manifest, as the command reports them."""
+    meta = store.manifest(unit) or {"files": {}}
+    return [store.path(n) for n in meta["files"]] + [store.path(f"{unit}.json")]
+
+
+def _formats(figure_format: list[FigureFormat] | None) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
 
 
 def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
@@ -221,6 +290,14 @@ def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
     setup = cls.default() if config is None else cls.from_toml(config)
     changes = {k: v for k, v in changes.items() if v is not None}
     return setup.replace(changes) if changes else setup
+
+
+def _paths(paths: list[Path]) -> None:
+    for p in paths:
+        typer.echo(p)
+
+
+# ---------------------------------------------------------------------- commands
 
 
 @app.command("circuit-test")
@@ -246,31 +323,28 @@ def circuit_test(
         float | None,
         typer.Option(callback=_non_negative_finite, help=f"Relative reading noise (default {_C['rig.noise_rel']:g})."),
     ] = None,
+    figure_format: FormatOption = None,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
+    force: ForceOption = False,
 ) -> None:
     """Simulate the damping module's test rig (paper §III-D) and compare it with the model.
 
-    Writes circuit_test.csv, circuit_test.png and circuit_test.json.
+    Writes circuit_test.csv, circuit_test.md, circuit_test.png and circuit_test.json (kept
+    as they are when they are whole and made with these settings, unless --force).
     """
-    from . import circuit_test
-    from .results import writing_into
+    from .experiments import circuit
+    from .store import Store
 
     setup = _load(
         CircuitSetup,
         config,
-        {
-            "sweep.reps": reps,
-            "sweep.seed": seed,
-            "rig.pwm_hz": pwm_hz,
-            "rig.inductance": inductance,
-            "rig.noise_rel": noise_rel,
-        },
+        {"sweep.reps": reps, "sweep.seed": seed, "rig.pwm_hz": pwm_hz, "rig.inductance": inductance, "rig.noise_rel": noise_rel},
     )
-    with writing_into(out) as folder:
-        paths = circuit_test(setup).save(folder)
-    for p in paths:
-        typer.echo(p)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        circuit.ensure(store, setup, progress=progress, formats=_formats(figure_format), rerun=force)
+    _paths(_unit_files(store, circuit.UNIT))
 
 
 @app.command()
@@ -287,24 +361,28 @@ def pendulum(
         bool, typer.Option("--sweep-w4", help="Also sweep η of the hybrid case over w4 × t_f (grid in the config).")
     ] = False,
     jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
     config: ConfigOption = None,
     out: OutOption = Path("results"),
+    force: ForceOption = False,
 ) -> None:
     """Reach π/3 with an ideal-VIA pendulum under five damping cases (paper §IV).
 
-    Writes pendulum.csv, pendulum_traj.csv, pendulum.png, pendulum.json (and with
-    --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png).
+    Writes pendulum.csv, pendulum_traj.csv, pendulum.md, pendulum.png, pendulum.json (and
+    with --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png); kept as they are when they
+    are whole and made with these settings, unless --force.
     """
-    from . import pendulum as run_pendulum
-    from .results import writing_into
+    from .experiments import pendulum as pend
+    from .store import Store
 
     setup = _load(PendulumSetup, config, {"task.tf": tf, "weights.w4": w4})
-    with writing_into(out) as folder:
-        res = run_pendulum(setup, sweep=sweep_w4, jobs=jobs)
-        paths = res.save(folder)
-    for p in paths:
-        typer.echo(p)
-    bad = res.table[~res.table["status"].isin(SUCCESS)]
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        r = pend.ensure(
+            store, setup, sweep=sweep_w4, jobs=jobs, progress=progress, formats=_formats(figure_format), rerun=force
+        )
+    _paths(_unit_files(store, pend.UNIT))
+    bad = r.table[~r.table["status"].isin(pend.SUCCESS)]
     if len(bad):
         note.print(f"[yellow]warning:[/] solver did not converge for: {', '.join(bad['case'])}")
 
@@ -348,10 +426,12 @@ def reach(
     """Consecutive reaching with MACCEPA-VD under FSFD, FSVD, VSFD and VSVD (paper §V).
 
     Writes targets.csv and, per condition C, reach_C_movements.csv, reach_C_trials.csv,
-    reach_C_traj.parquet and reach_C.json. Ctrl-C stops cleanly; rerun to resume.
+    reach_C_traj.parquet and reach_C.json, then summary.md. A condition whose files are
+    whole and made with these settings is kept; Ctrl-C stops cleanly; rerun to resume.
     """
-    from . import reaching as rc
-    from .results import writing_into
+    from . import summary
+    from .experiments import reach as rc
+    from .store import Store
 
     if targets_file is not None and any(v is not None for v in (trials, targets, seed, s_min)):
         raise typer.BadParameter("--trials, --targets, --seed and --s-min draw targets; --targets-file replays them")
@@ -370,40 +450,51 @@ def reach(
         table, source = rc.read_targets(targets_file, setup), str(targets_file)
     else:
         table, source = rc.draw_targets(setup), "drawn"
-    conditions = rc.conditions(condition.value)
-    with writing_into(out) as folder, _progress("reach") as bar:
-        tasks = {c: bar.add_task(f"reach {c}", total=table.shape[0], start=False) for c in conditions}
-
-        def hook(cond: str, done: int, total: int) -> None:
-            bar.start_task(tasks[cond])
-            bar.update(tasks[cond], completed=done, total=total)
-
-        paths, results = rc.run_into(folder, setup, conditions, table, source, jobs, hook, force=force)
-    for p in paths:
-        typer.echo(p)
+    conditions = rc.REACH.parse_conditions(condition.value)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        results = rc.ensure(store, setup, conditions, table, source=source, jobs=jobs, progress=progress, force=force)
+        summary.write(store, "reach")
+    _paths([store.path("targets.csv"), *(store.path(f) for c in results for f in rc.files(c).values())])
+    typer.echo(store.path("summary.md"))
     for cond, r in results.items():
         moves = r.movements
-        bad = moves[~moves["status"].isin(SUCCESS)]
+        bad = moves[~moves["status"].isin(rc.SUCCESS)]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
             note.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")
 
 
-class Experiment(str, Enum):
-    reach = "reach"
-    pendulum = "pendulum"
-    circuit_test = "circuit-test"
+@app.command()
+@_handle_errors
+def show(
+    experiment: Annotated[ExperimentChoice, typer.Argument(help="Which set-up.")],
+    config: ConfigOption = None,
+    units: Annotated[
+        bool, typer.Option("--units", help="List every field with its unit, range and meaning instead.")
+    ] = False,
+) -> None:
+    """Print a set-up in full (every field, as TOML): the packaged one, or --config's."""
+    from .experiments import get
+
+    cls = get(experiment.value).setup_class
+    setup = _load(cls, config, {})
+    if not units:
+        typer.echo(setup.to_toml(), nl=False)
+        return
+    from .fields import field_table
+
+    typer.echo(field_table(setup), nl=False)
 
 
 @app.command()
 @_handle_errors
-def show(
-    experiment: Annotated[Experiment, typer.Argument(help="Which set-up.")],
-    config: ConfigOption = None,
-) -> None:
-    """Print a set-up in full (every field, as TOML): the packaged one, or --config's."""
-    cls = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit-test": CircuitSetup}[experiment.value]
-    typer.echo(_load(cls, config, {}).to_toml(), nl=False)
+def summary(folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results")) -> None:
+    """Print what a results folder holds: its units and whether their files are whole,
+    Table I of the reaching conditions, their solver statuses and every column's unit."""
+    from .summary import summary as read
+
+    typer.echo(read(folder).markdown(), nl=False)
 
 
 @app.command()
@@ -418,36 +509,42 @@ def robustness(
     trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
     targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
     seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
+    ] = None,
     jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
     out: OutOption = Path("results"),
 ) -> None:
     """Every condition under open loop, iLQR-gain tracking and MPC, on perturbed plants
     (heavier link, weaker spring, warm motor, a push, all together).
 
-    Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json and
-    robustness.png. Ctrl-C stops cleanly; rerun to resume.
+    Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json,
+    robustness.md and robustness.png. Ctrl-C stops cleanly; rerun to resume.
     """
-    from . import robustness as rb
-    from .results import writing_into
+    from .executors import executor as make
+    from .store import Store
+    from .studies import robustness as rb
 
-    spec = (rb.RobustnessSpec.packaged() if study is None else rb.RobustnessSpec.from_toml(study)).with_sizes(
-        trials=trials, targets=targets, seed=seed
-    )
-    total = len(spec.points()) * len(spec.conditions)
-    with writing_into(out) as folder, _progress("robustness") as bar:
-        task = bar.add_task("robustness", total=total)
-        result = rb.run_into(folder, spec, jobs, lambda done, n: bar.update(task, completed=done, total=n))
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    spec = rb.load(study if study is not None else "robustness", trials=trials, targets=targets, seed=seed)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = rb.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     for line in rb.findings_text(result.summary):
         if line.startswith("- *"):
             note.print(line, markup=False)
-    for name in ("robustness.parquet", "robustness_movements.parquet", "robustness.json", "robustness.png"):
-        typer.echo(out / name)
-
-
-class FigureFormat(str, Enum):
-    png = "png"
-    pdf = "pdf"
-    svg = "svg"
+    _paths(_unit_files(store, "robustness"))
+    failed = result.summary[result.summary["error"].notna()]
+    if len(failed):
+        err.print(f"[red]error:[/] {len(failed)} of {len(result.summary)} rows failed; e.g. {escape(failed['error'].iloc[0])}")
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -468,14 +565,11 @@ def report(
         typer.Option(
             "--config",
             dir_okay=False,
-            help="Report file (TOML) with [reach], [pendulum] and [circuit_test] sections: each a table that "
+            help="Report file (TOML) with \\[reach], \\[pendulum] and \\[circuit_test] sections: each a table that "
             "overrides the packaged set-up, or the name of an experiment file.",
         ),
     ] = None,
-    figure_format: Annotated[
-        list[FigureFormat] | None,
-        typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; default png)."),
-    ] = None,
+    figure_format: FormatOption = None,
     with_robustness: Annotated[
         bool,
         typer.Option(
@@ -490,36 +584,28 @@ def report(
     """Run whatever is missing, damaged or made with other settings (circuit test,
     pendulum, reach ×4), then write report.md."""
     from . import report as rep
-    from .reaching import with_targets
-    from .results import writing_into
+    from .experiments.reach import with_targets
 
     rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
     rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
     study = None
     if with_robustness:
-        from .robustness import RobustnessSpec
+        from .studies import robustness as rb
 
-        study = RobustnessSpec.packaged().with_sizes(trials=trials, targets=targets, seed=seed)
-    formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
-    with writing_into(out) as folder:
+        study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
+    with Reporter() as progress:
         path = rep.build(
-            folder,
+            out,
             reach_setup=rs,
             pendulum_setup=ps,
             circuit_setup=cs,
             jobs=jobs,
             force=force,
-            progress=_progress,
-            log=lambda m: note.print(m, markup=False),
-            formats=formats,
+            progress=progress,
+            formats=_formats(figure_format),
             robustness=study,
         )
     typer.echo(path)
-
-
-class ExecutorChoice(str, Enum):
-    local = "local"
-    dask = "dask"
 
 
 @app.command()
@@ -548,67 +634,33 @@ def sweep(
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option(
-            "--workers",
-            min=1,
-            help="Dask: start a local cluster of this many worker processes (default: one per core).",
-        ),
+        typer.Option("--workers", min=1, max=256, help="Dask: a local cluster of this many worker processes (default: one per core)."),
     ] = None,
-    jobs: Annotated[
-        int,
-        typer.Option("--jobs", "-j", min=0, help="Core threads per point (0 = all cores locally, 1 per Dask worker)."),
-    ] = 0,
-    figure_format: Annotated[
-        list[FigureFormat] | None,
-        typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; default png)."),
-    ] = None,
+    jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
     out: OutOption = Path("results/sweep"),
 ) -> None:
     """Rerun an experiment over a grid or a sampled design of set-up fields.
 
-    Writes sweep.parquet (one row per point × condition), sweep.json and figures; keeps
-    finished points in OUT/.sweep-cache, so Ctrl-C and a rerun resume (a finished sweep
-    reruns as a no-op).
+    Writes sweep.parquet (one row per point × condition, failed rows with their error),
+    sweep.json, sweep.md and figures; keeps finished points in OUT/.cache, so Ctrl-C and
+    a rerun resume (a finished sweep reruns as a no-op). Exits 1 when any row failed.
     """
-    from .sweeping import SweepSpec
-    from .sweeping import sweep as run_sweep
+    from .executors import executor as make
+    from .store import Store
+    from .studies import sweep as sw
 
-    if executor is ExecutorChoice.local and (scheduler is not None or workers is not None):
-        raise typer.BadParameter("--scheduler and --workers need --executor dask")
-    if scheduler is not None and workers is not None:
-        raise typer.BadParameter("give --scheduler (a running cluster) or --workers (a local one), not both")
-    spec = SweepSpec.from_toml(file).with_overrides(
-        trials=trials,
-        targets=targets,
-        seed=seed,
-        conditions=[c.strip() for c in conditions.split(",") if c.strip()] if conditions else None,
-    )
-    formats = tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
-    with _progress("sweep") as bar:
-        task = bar.add_task("sweep points", total=None)
-
-        def hook(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        table = run_sweep(
-            spec,
-            executor.value,
-            jobs=jobs,
-            out=out,
-            scheduler=scheduler,
-            workers=workers,
-            progress=hook,
-            formats=formats,
-        )
-    for p in sorted(out.glob("sweep*")):
-        typer.echo(p)
-    failed = table[table["error"].notna()]
-    if len(failed):
-        first = failed.iloc[0]
-        note.print(
-            f"[yellow]warning:[/] {len(failed)} of {len(table)} rows failed; e.g. point {first['point']} "
-            f"{first['condition']}: {escape(str(first['error']))}"
-        )
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    chosen = [c.strip() for c in conditions.split(",") if c.strip()] if conditions else None
+    spec = sw.load(file, trials=trials, targets=targets, seed=seed, conditions=chosen)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = sw.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    _paths(_unit_files(store, "sweep"))
+    if result.failed:
+        first = result.rows[result.rows["error"].notna()].iloc[0]
+        err.print(f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}")
+        raise typer.Exit(1)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -9,6 +9,7 @@ derive from `ValueError`, so generic handlers still work.
   field's dotted path.
 - `NonFiniteError(RegenError, ArithmeticError)`: NaN or infinity where a number was needed.
 - `Cancelled(RegenError)`: a long run was interrupted; finished work was kept.
+- `DamagedTable(InvalidInput)`: a result table that fails its schema (recomputed, never used).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 
 from ._core import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
 
-__all__ = ["Cancelled", "ConfigError", "InvalidInput", "InvalidParameter", "NonFiniteError", "RegenError"]
+__all__ = ["Cancelled", "ConfigError", "DamagedTable", "InvalidInput", "InvalidParameter", "NonFiniteError", "RegenError"]
 
 
 def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
@@ -32,3 +33,8 @@ def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
         raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from exc
+
+
+class DamagedTable(InvalidInput):
+    """A result table that is not what its schema says (columns, types, ranges, rows):
+    damaged or foreign; it is recomputed, never used."""

@@ -14,10 +14,23 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from . import _core
+from . import _core, schema
 from ._core import PendulumSetup, ReachSetup
 from .errors import InvalidInput
-from .reaching import check_condition, check_setup
+
+
+def check_setup(setup: Any, kind: type | tuple[type, ...]) -> None:
+    """`InvalidInput` unless `setup` is a `kind` (a ReachSetup, PendulumSetup, …)."""
+    if not isinstance(setup, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        raise InvalidInput(f"expected a {' or '.join(k.__name__ for k in kinds)}, got {type(setup).__name__}")
+
+
+def check_condition(name: Any) -> str:
+    """The condition's canonical name (case-insensitive), or `InvalidInput`."""
+    if isinstance(name, str) and name.upper() in schema.CONDITIONS:
+        return name.upper()
+    raise InvalidInput(f"unknown condition {name!r}; choose from {', '.join(schema.CONDITIONS)}")
 
 STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
 CONTROL_NAMES = ("u1", "u2", "u3")

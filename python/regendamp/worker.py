@@ -11,7 +11,7 @@ import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from . import _core
+from . import _core, interrupts
 
 T = TypeVar("T")
 ProgressHook = Callable[[int, int], None]
@@ -47,6 +47,8 @@ def run_in_worker(
     while not finished.is_set():
         try:
             finished.wait(timeout=POLL_SECONDS)
+            if interrupts.requested() and not interrupted:
+                raise KeyboardInterrupt  # one that Python swallowed elsewhere
             if on_progress is not None and not interrupted:
                 on_progress(control.movements_done(), total)
         except KeyboardInterrupt:

@@ -334,7 +334,7 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("E_rege", scalar(|m| m.e_rege))?;
     out.set_item("final_error", scalar(|m| m.final_error))?;
     out.set_item("J", scalar(|m| m.cost))?;
-    out.set_item("solve_ms", scalar(|m| m.solve_ms))?;
+    out.set_item("solve_time", scalar(|m| m.solve_ms))?;
     out.set_item(
         "mode",
         moves.iter().map(|m| m.mode.name()).collect::<Vec<_>>(),
@@ -343,8 +343,8 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
         "replans",
         moves.iter().map(|m| m.replans).collect::<Vec<_>>(),
     )?;
-    out.set_item("replan_ms_mean", scalar(|m| m.replan_ms_mean))?;
-    out.set_item("replan_ms_max", scalar(|m| m.replan_ms_max))?;
+    out.set_item("replan_time_mean", scalar(|m| m.replan_ms_mean))?;
+    out.set_item("replan_time_max", scalar(|m| m.replan_ms_max))?;
     out.set_item(
         "replan_iterations_mean",
         scalar(|m| m.replan_iterations_mean),

@@ -14,7 +14,30 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyReachSetup>()?;
     m.add_class::<PyPendulumSetup>()?;
     m.add_class::<PyCircuitSetup>()?;
+    m.add_function(wrap_pyfunction!(field_docs, m)?)?;
     Ok(())
+}
+
+/// Every field of the set-up `name` (`reach`, `pendulum`, `circuit-test`): dicts of
+/// `path` (a trailing `.*` covers an optional section), `unit`, `range` and `meaning`.
+#[pyfunction]
+fn field_docs<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyList>> {
+    let docs = setup::fields::docs(name);
+    if docs.is_empty() {
+        return Err(crate::errors::input_error(format!(
+            "no set-up named {name:?} (reach, pendulum, circuit-test)"
+        )));
+    }
+    let out = PyList::empty(py);
+    for d in docs {
+        let item = PyDict::new(py);
+        item.set_item("path", d.path)?;
+        item.set_item("unit", d.unit)?;
+        item.set_item("range", d.range)?;
+        item.set_item("meaning", d.meaning)?;
+        out.append(item)?;
+    }
+    Ok(out)
 }
 
 /// A Python value as TOML (numbers, strings, booleans, lists, dicts).
@@ -119,6 +142,10 @@ macro_rules! setup_class {
 
         #[pymethods]
         impl $rust {
+            /// The set-up's name (its packaged file's stem, its field dictionary's key).
+            #[classattr]
+            const NAME: &'static str = <$core as Setup>::NAME;
+
             /// The packaged set-up (the experiment's TOML file in `experiments/`).
             #[staticmethod]
             fn default() -> Self {

@@ -10,6 +10,7 @@
 //! all go through here, so there is no second copy of any default.
 
 mod circuit;
+pub mod fields;
 pub mod packaged;
 mod pendulum;
 mod reach;

@@ -1,0 +1,259 @@
+"""The one study engine: an experiment run at many points (set-ups), each under some of
+its conditions, on inputs shared by every point (the targets), here or on Dask.
+
+Sweeps, robustness studies and the energy-cost study differ only in how they make their
+points and what they write; they all run here. Every (point, condition) is a task whose
+result is cached in the store by its settings key, verified before use, so an
+interrupted study resumes and a finished one reruns without work. A task that fails
+because of its own set-up (the plant blows up, a value the core refuses) gives a row with
+its error, cached like any result; any other failure (how the study was run) stops the
+study and is never cached.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import pandas as pd
+
+from .. import _core, schema
+from ..errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError
+from ..executors import Dask, Local
+from ..experiments import Experiment, get
+from ..schema import Column, compact
+from ..store import Store, log
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a study: its labels (the swept values, or the perturbation and mode,
+    in column order) and its set-up, built and validated."""
+
+    index: int
+    labels: dict[str, Any]
+    setup: Any
+
+    def describe(self) -> str:
+        return ", ".join(f"{k} = {compact(v) if isinstance(v, float) else v}" for k, v in self.labels.items())
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs to run one condition of one point: plain values (it pickles)."""
+
+    experiment: str
+    point: int
+    condition: str
+    setup: dict[str, Any]
+    key: str
+    shared: Any
+    where: str
+
+
+@dataclass
+class TaskResult:
+    row: dict[str, Any]
+    movements: pd.DataFrame | None = None
+
+
+#: Failures that belong to a point (its plant or set-up), recorded as its row's error.
+POINT_FAILURES = (NonFiniteError, InvalidParameter, ConfigError)
+
+
+def run_task(task: Task, jobs: int = 0) -> TaskResult:
+    """One task's row (metrics, wall time, error) and movements, in any process."""
+    exp = get(task.experiment)
+    setup = exp.setup_class.from_dict(task.setup)
+    t0 = time.perf_counter()
+    try:
+        out = exp.run_point(setup, task.condition, task.shared, jobs)
+    except POINT_FAILURES as exc:
+        row = {c.name: math.nan if c.dtype == "float" else 0 for c in exp.metrics}
+        row["error"] = f"{task.where}: {type(exc).__name__}: {exc}"
+        return TaskResult(row | {"wall_time": time.perf_counter() - t0})
+    return TaskResult({**out.row, "error": None, "wall_time": time.perf_counter() - t0}, out.movements)
+
+
+@dataclass
+class StudyRun:
+    """What a study gave: one row per point × condition (labels, condition, metrics,
+    `wall_time`, `settings_key`, `error`), the movements of every task (experiments with
+    movements; with the labels and the condition first), and how it ran."""
+
+    rows: pd.DataFrame
+    movements: pd.DataFrame | None
+    ran: dict[str, Any]
+    resumed: int
+    failed: int
+    tasks: list[Task] = field(default_factory=list)
+
+
+class Study:
+    """`experiment` at `points` under `conditions`, on `shared` inputs."""
+
+    def __init__(
+        self,
+        name: str,
+        experiment: Experiment,
+        points: Sequence[Point],
+        conditions: Sequence[str],
+        shared: Any,
+        label_columns: Sequence[Column],
+    ) -> None:
+        self.name = name
+        self.experiment = experiment
+        self.points = list(points)
+        self.conditions = tuple(conditions)
+        self.shared = shared
+        self.label_columns = list(label_columns)
+        self.tasks = [
+            Task(
+                experiment.name,
+                p.index,
+                c,
+                p.setup.to_dict(),
+                experiment.point_key(p.setup, c, shared),
+                shared,
+                f"point {p.index} ({p.describe()}), {experiment.condition_word} {c}",
+            )
+            for p in self.points
+            for c in self.conditions
+        ]
+
+    @property
+    def key(self) -> str:
+        """A digest of the whole study: every task's key, in order, with its labels."""
+        text = json.dumps(
+            {
+                "study": self.name,
+                "experiment": self.experiment.name,
+                "tasks": [[t.point, t.condition, t.key] for t in self.tasks],
+                "labels": [p.labels for p in self.points],
+                "version": _core.__version__,
+            },
+            sort_keys=True,
+            default=str,
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+    def row_columns(self) -> list[Column]:
+        point = schema.table("sweep.parquet").column("point")
+        extra = [Column("settings_key", "str", "—", "the task's settings key"), schema.table("sweep.parquet").column("error")]
+        wall = schema.table("sweep.parquet").column("wall_time")
+        cond = Column("condition", "str", "—", f"the {self.experiment.condition_word}", choices=self.experiment.conditions)
+        return [point, *self.label_columns, cond, *self.experiment.metrics, wall, *extra]
+
+    def run(
+        self,
+        store: Store | None,
+        executor: Local | Dask,
+        progress: Callable[[str, int, int], None] | None = None,
+    ) -> StudyRun:
+        """Run every task that the store's cache does not hold (verified), on `executor`."""
+        cache = None if store is None else store.cache("study")
+        metric_names = [c.name for c in self.experiment.metrics]
+        row_names = [*metric_names, "error", "wall_time"]
+        keep = self.experiment.name == "reach"
+        results: dict[int, TaskResult] = {}
+        if cache is not None:
+            for i, t in enumerate(self.tasks):
+                row = cache.load(f"{t.key}-row")
+                if row is None or list(row.columns) != row_names or len(row) != 1:
+                    if row is not None:
+                        log.warning("cache entry %s-row has other columns; recomputing it", t.key)
+                    continue
+                moves = None
+                if keep and row["error"].iloc[0] is None:
+                    n = self.experiment.work_units(self.points[t.point].setup, self.shared)
+                    moves = cache.load(f"{t.key}-movements", "reach_C_movements.csv", n, _duration(t))
+                    if moves is None:
+                        continue
+                results[i] = TaskResult({k: _plain(row[k].iloc[0]) for k in row_names}, moves)
+        resumed = len(results)
+        total = len(self.tasks)
+        stage = f"{self.name} ({total} tasks)"
+
+        def finished(i: int, r: TaskResult) -> None:
+            results[i] = r
+            if cache is not None:
+                t = self.tasks[i]
+                if r.movements is not None:
+                    cache.save(f"{t.key}-movements", r.movements, "reach_C_movements.csv")
+                cache.save(f"{t.key}-row", pd.DataFrame([{k: r.row.get(k) for k in row_names}]).astype({"error": object}))
+            if progress is not None:
+                progress(stage, len(results), total)
+
+        if progress is not None:
+            progress(stage, len(results), total)
+        pending = [i for i in range(total) if i not in results]
+        seconds = self.experiment.unit_seconds * self.experiment.work_units(
+            self.points[0].setup if self.points else None, self.shared
+        )
+        ran = executor.describe()
+        try:
+            if pending:
+                ran = executor.run(
+                    [self.tasks[i] for i in pending], run_task, lambda j, r: finished(pending[j], r), seconds
+                )
+        except (KeyboardInterrupt, Cancelled):
+            where = (
+                "they are kept and a rerun resumes from them" if store is not None else "nothing was kept (no output folder)"
+            )
+            raise Cancelled(f"{self.name} interrupted: {len(results)} of {total} tasks had finished; {where}") from None
+        rows = []
+        moves = []
+        for i, t in enumerate(self.tasks):
+            r = results[i]
+            p = self.points[t.point]
+            rows.append({"point": t.point, **p.labels, "condition": t.condition, **r.row, "settings_key": t.key})
+            if keep and r.movements is not None:
+                m = r.movements.copy()
+                for col, v in [*p.labels.items(), ("condition", t.condition)][::-1]:
+                    m.insert(0, col, v)
+                moves.append(m)
+        cols = [c.name for c in self.row_columns()]
+        table = pd.DataFrame.from_records(rows, columns=cols)
+        table = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(table, where=f"{self.name} table")
+        movements = pd.concat(moves, ignore_index=True) if moves else None
+        failed = int(table["error"].notna().sum())
+        return StudyRun(table, movements, ran, resumed, failed, self.tasks)
+
+
+def _duration(t: Task) -> dict[str, float]:
+    task = t.setup.get("task", {})
+    return {"duration": task.get("steps", 0) * task.get("dt", 0.0)}
+
+
+def _plain(v: Any) -> Any:
+    """A cached cell as a plain Python value."""
+    return v.item() if hasattr(v, "item") else v
+
+
+def build_points(base: Any, changes: Sequence[dict[str, Any]], labels: Sequence[dict[str, Any]], what: str) -> list[Point]:
+    """Every point's set-up, `base` with `changes[i]`, each validated now (a bad one is a
+    `ConfigError` naming the point and the field)."""
+    points = []
+    for i, (c, lab) in enumerate(zip(changes, labels, strict=True)):
+        try:
+            setup = base.replace(c) if c else base
+        except (ConfigError, InvalidInput, ValueError, TypeError) as exc:
+            desc = ", ".join(f"{k} = {compact(v) if isinstance(v, float) else v}" for k, v in lab.items())
+            raise ConfigError(f"{what} point {i} ({desc}): {exc}") from None
+        points.append(Point(i, dict(lab), setup))
+    return points
+
+
+def estimate(study: Study) -> str:
+    """The study's size in words, before it runs."""
+    units = study.experiment.work_units(study.points[0].setup if study.points else None, study.shared)
+    seconds = len(study.tasks) * units * study.experiment.unit_seconds
+    return (
+        f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
+        f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"
+    )

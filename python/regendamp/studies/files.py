@@ -1,0 +1,243 @@
+"""Study files — sweeps, robustness studies, report files — through one typed path:
+pydantic models with unknown keys refused and strict types (a string where a list
+belongs is an error, not a list of characters), every error one line naming the file and
+the dotted field, as the set-ups' errors do. Set-up fields inside a study are checked by
+the set-up itself (`setup.replace`), when the study's points are built."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .. import _core
+from ..errors import ConfigError
+from ..schema import MODES, compact
+
+#: The most points a study may have (its set-ups are built before anything runs).
+MAX_POINTS = 20_000
+#: The most values one grid field may list or generate.
+MAX_VALUES = 10_000
+
+Count = Annotated[int, Field(ge=1)]
+Seed = Annotated[int, Field(ge=0, le=2**63 - 1)]
+Scalar = bool | int | float | str
+#: A set-up field's value inside a study: a scalar, a list, or a table (a pulse).
+FieldValue = Scalar | list[Any] | dict[str, Any]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+def _finite(values: list[float], what: str) -> None:
+    for v in values:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"{what} must be finite numbers")
+
+
+class FieldSpec(_Model):
+    """One swept field: a dotted set-up path and its grid values (`values`, or `linspace` /
+    `logspace` = [lo, hi, n]) or, for a sampled design, its `range` = [lo, hi]."""
+
+    path: Annotated[str, Field(min_length=1)]
+    values: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_VALUES)] | None = None
+    linspace: tuple[float | int, float | int, int] | None = None
+    logspace: tuple[float | int, float | int, int] | None = None
+    range: tuple[float | int, float | int] | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> FieldSpec:
+        given = [k for k in ("values", "linspace", "logspace", "range") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of values, linspace, logspace (a grid) or range (a sampled design)")
+        for kind in ("linspace", "logspace"):
+            spec = getattr(self, kind)
+            if spec is not None:
+                lo, hi, n = spec
+                _finite([float(lo), float(hi)], f"{kind}'s lo and hi")
+                if not 1 <= n <= MAX_VALUES:
+                    raise ValueError(f"{kind} = [lo, hi, n] needs an integer n in [1, {MAX_VALUES}]")
+                if kind == "logspace" and not (lo > 0 and hi > 0):
+                    raise ValueError("logspace = [lo, hi, n] needs lo, hi > 0 (the values themselves, not exponents)")
+        if self.range is not None:
+            lo, hi = self.range
+            _finite([float(lo), float(hi)], "range")
+            if not lo <= hi:
+                raise ValueError(f"range = [{compact(lo)}, {compact(hi)}] needs lo <= hi")
+        if self.values is not None:
+            _finite([v for v in self.values if isinstance(v, float)], "values")
+        return self
+
+    def grid(self) -> list[Any]:
+        """The field's grid values."""
+        import numpy as np
+
+        if self.values is not None:
+            return list(self.values)
+        kind = "linspace" if self.linspace is not None else "logspace"
+        spec = self.linspace if self.linspace is not None else self.logspace
+        if spec is None:
+            raise ValueError(f"{self.path}: a grid needs values, linspace or logspace, not range")
+        lo, hi, n = spec
+        values = np.linspace(lo, hi, n) if kind == "linspace" else np.geomspace(lo, hi, n)
+        return [float(v) for v in values]
+
+
+class Design(_Model):
+    """`grid` (every combination of the fields' values), or `random` / `latin_hypercube`:
+    `n` points drawn in the fields' ranges with `seed`."""
+
+    kind: Literal["grid", "random", "latin_hypercube"] = "grid"
+    n: Annotated[int, Field(ge=1, le=MAX_POINTS)] | None = None
+    seed: Seed = 0
+
+    @model_validator(mode="after")
+    def _n(self) -> Design:
+        if self.kind != "grid" and self.n is None:
+            raise ValueError(f"a {self.kind} design needs n, the number of points")
+        if self.kind == "grid" and self.n is not None:
+            raise ValueError("a grid has as many points as the fields' values make; n is for sampled designs")
+        return self
+
+
+class _Study(_Model):
+    description: str = ""
+    base: Annotated[str, Field(min_length=1)] = "packaged"
+    conditions: Annotated[list[str], Field(min_length=1)] | None = None
+    trials: Count | None = None
+    targets: Count | None = None
+    seed: Seed | None = None
+
+    @field_validator("conditions")
+    @classmethod
+    def _unique(cls, v: list[str] | None) -> list[str] | None:
+        if v is not None and len({c.lower() for c in v}) != len(v):
+            raise ValueError("a condition is listed twice")
+        return v
+
+
+class SweepFile(_Study):
+    """A design study (docs/sweeps.md)."""
+
+    experiment: str
+    fields: Annotated[list[FieldSpec], Field(min_length=1, max_length=16)]
+    design: Design = Design()
+
+    @field_validator("experiment")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        names = ("reach", "pendulum", "circuit-test")
+        if v not in names:
+            raise ValueError(f"{v!r} is not an experiment; choose from {', '.join(names)}")
+        return v
+
+    @model_validator(mode="after")
+    def _fields(self) -> SweepFile:
+        paths = [f.path for f in self.fields]
+        if len(set(paths)) != len(paths):
+            raise ValueError(f"a field is swept twice ({', '.join(paths)})")
+        sampled = self.design.kind != "grid"
+        for i, f in enumerate(self.fields):
+            if sampled and f.range is None:
+                raise ValueError(f"fields[{i}] ({f.path}): a {self.design.kind} design needs range = [lo, hi]")
+            if not sampled and f.range is not None:
+                raise ValueError(f"fields[{i}] ({f.path}): range is for sampled designs; a grid needs values")
+        if not sampled:
+            size = math.prod(len(f.grid()) for f in self.fields)
+            if size > MAX_POINTS:
+                raise ValueError(f"the grid has {size:,} points; at most {MAX_POINTS:,} (use a sampled design)")
+        return self
+
+
+class RobustnessFile(_Study):
+    """A robustness study: conditions × execution modes × perturbations of the executed
+    plant (each a table of dotted reach set-up fields), on shared targets."""
+
+    modes: Annotated[list[Literal["open", "gains", "mpc"]], Field(min_length=1)] = list(MODES)  # type: ignore[assignment]
+    perturbations: Annotated[dict[str, dict[str, FieldValue]], Field(min_length=1)]
+
+    @field_validator("modes")
+    @classmethod
+    def _unique_modes(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("a mode is listed twice")
+        return v
+
+
+class ReportFile(_Model):
+    """`[reach]`, `[pendulum]`, `[circuit_test]`: each a table laid over the packaged
+    set-up, or the name of an experiment file (relative to the report file)."""
+
+    reach: dict[str, Any] | str = {}
+    pendulum: dict[str, Any] | str = {}
+    circuit_test: dict[str, Any] | str = {}
+
+
+def _where(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("function-after", "function-before") or str(part).startswith(("literal[", "tuple[")):
+            continue
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def parse(model: type[_Model], data: Any, origin: str) -> Any:
+    """`data` as `model`, or a one-line `ConfigError` naming `origin` and the field."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: must be a table of keys")
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        e = exc.errors(include_url=False)[0]
+        where = _where(tuple(e["loc"]))
+        msg = str(e["msg"]).removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif e["type"] == "missing":
+            msg = "missing"
+        bad = e.get("input")
+        shown = (
+            f" (got {bad!r})" if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden") else ""
+        )
+        raise ConfigError(f"{origin}: {where + ': ' if where else ''}{msg}{shown}") from None
+
+
+def read(model: type[_Model], path: str | Path, what: str) -> tuple[Any, dict[str, Any], Path | None]:
+    """A study file (a path, or the name of a packaged study) as `model`, its content as
+    read, and the folder its relative paths start from (None for a packaged study)."""
+    text, origin, root = load_text(path, what)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{origin} is not valid TOML: {exc}") from None
+    return parse(model, data, origin), data, root
+
+
+def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
+    """The text of a study file, or of the packaged study of that name (`damper_design`,
+    `robustness`), with how to name it in messages."""
+    p = Path(path)
+    if p.is_file():
+        try:
+            return p.read_text(), f"{what} {p}", p.parent
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"cannot read {what} {p}: {exc}") from None
+    if p.exists():
+        raise ConfigError(f"{what} {p} is not a file")
+    for name in (f"sweeps/{p.stem}", p.stem):
+        if p.parent == Path(".") and p.suffix in ("", ".toml") and name in _core.PACKAGED:
+            return _core.PACKAGED[name], f"packaged {what} {p.stem}", None
+    raise ConfigError(f"no {what} {path} (and no packaged study of that name)")
+
+
+def packaged_sweeps() -> list[str]:
+    """Names of the packaged sweep studies (experiments/sweeps/)."""
+    return sorted(n.split("/", 1)[1] for n in _core.PACKAGED if n.startswith("sweeps/"))

@@ -1,0 +1,277 @@
+"""Closed loop under model error and disturbances (docs/MODEL.md §7.3): every condition
+under open loop, iLQR-gain tracking and MPC, on plants that differ from the planning model.
+
+A robustness study (`experiments/robustness.toml`) names the conditions, the execution
+modes and the perturbations — each a set of dotted set-up fields, e.g.
+`"execution.plant_scale.inertia" = 1.25` — and the targets. Every (perturbation, mode) is
+one point of the study engine, validated before anything runs; all of them replay the
+same targets, so the rows differ only by how the plans meet the plant. Writes one unit,
+`robustness`: the summary, every movement, the figure and the findings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import plots, schema
+from .._core import ReachSetup
+from ..errors import ConfigError, InvalidInput
+from ..executors import Dask, Local
+from ..experiments import REGISTRY
+from ..schema import Column
+from ..store import Store, now
+from . import files
+from .engine import Point, Study, StudyRun, build_points
+
+REACH = REGISTRY["reach"]
+#: The summary's metrics: (column, movement column, how a trial aggregates it).
+METRICS = (
+    ("final_error", "final_error", "mean"),
+    ("settling_time", "settling_time", "mean"),
+    ("settled_share", "settled", "mean"),
+    ("overshoot", "overshoot", "mean"),
+    ("E_in", "E_in", "sum"),
+    ("E_in_pos", "E_in_pos", "sum"),
+    ("E_rege", "E_rege", "sum"),
+)
+KEYS = ["perturbation", "mode", "condition"]
+SUMMARY = schema.table("robustness.parquet")
+MOVEMENTS = schema.table("robustness_movements.parquet")
+LABELS = (Column("perturbation", "str", "—", "the perturbation"), Column("mode", "str", "—", "the execution mode"))
+
+
+@dataclass(frozen=True)
+class Robustness:
+    """A robustness study, resolved: its base set-up (with the targets' sizes), the
+    conditions, modes, perturbations and every (perturbation, mode) point."""
+
+    spec: files.RobustnessFile
+    content: dict[str, Any]
+    base: ReachSetup
+    conditions: tuple[str, ...]
+    points: list[Point]
+
+
+def load(
+    source: str | Path | dict[str, Any] = "robustness",
+    *,
+    trials: int | None = None,
+    targets: int | None = None,
+    seed: int | None = None,
+) -> Robustness:
+    """A study from a file (default: the packaged `experiments/robustness.toml`) or a
+    file's content, with the flags' overrides; every point built and validated."""
+    if isinstance(source, dict):
+        spec, content, root, origin = files.parse(files.RobustnessFile, source, "robustness study"), source, None, "robustness study"
+    else:
+        spec, content, root = files.read(files.RobustnessFile, source, "robustness study")
+        origin = f"robustness study {source}"
+    base = ReachSetup.default()
+    if spec.base != "packaged":
+        path = Path(spec.base)
+        if not path.is_absolute() and root is not None:
+            path = root / path
+        try:
+            base = ReachSetup.from_toml(path)
+        except ConfigError as exc:
+            raise ConfigError(f"{origin}: base = {spec.base!r} is not a reach experiment file: {exc}") from None
+    try:
+        base = REACH.base_setup(
+            base,
+            trials if trials is not None else spec.trials,
+            targets if targets is not None else spec.targets,
+            seed if seed is not None else spec.seed,
+        )
+        conds = REACH.parse_conditions(spec.conditions)
+    except (InvalidInput, ConfigError) as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    changes, labels = [], []
+    for name, fields in spec.perturbations.items():
+        for mode in spec.modes:
+            changes.append({**fields, "execution.mode": mode})
+            labels.append({"perturbation": name, "mode": mode})
+    points = build_points(base, changes, labels, "robustness study")
+    return Robustness(spec, content, base, conds, points)
+
+
+def study(r: Robustness) -> Study:
+    return Study("robustness", REACH, r.points, r.conditions, REACH.shared(r.base), LABELS)
+
+
+def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
+    """Per perturbation × mode × condition: the mean over trials of each metric (a trial
+    averages final error, settling, the settled share and overshoot over its movements
+    and sums its energies), their standard deviation, the re-plan statistics; a row that
+    failed keeps its error and no numbers."""
+    per_trial = movements.groupby([*KEYS, "trial"], sort=False).agg(**{n: (c, how) for n, c, how in METRICS})
+    g = per_trial.groupby(level=KEYS, sort=False)
+    out = g.mean().add_suffix("_mean").join(g.std(ddof=1).fillna(0.0).add_suffix("_std"))
+    m = movements.groupby(KEYS, sort=False)
+    out["trials"] = g.size()
+    out["replans_mean"] = m["replans"].mean()
+    out["replan_time_max"] = m["replan_time_max"].max()
+    out["replan_failures"] = m["replan_failures"].sum()
+    out["unconverged_plans"] = m["status"].apply(lambda s: int((~s.isin(("converged", "nothing_to_optimise"))).sum()))
+    out = out.reset_index()
+    keys = rows[KEYS].assign(error=rows["error"])
+    out = keys.merge(out, on=KEYS, how="left")
+    for c in ("trials", "replan_failures", "unconverged_plans"):
+        out[c] = out[c].fillna(0).astype("int64")
+    return out[SUMMARY.names]
+
+
+@dataclass
+class RobustnessResult:
+    """`summary`: one row per perturbation × mode × condition; `movements`: every movement,
+    with the three key columns first."""
+
+    study: Robustness
+    summary: pd.DataFrame
+    movements: pd.DataFrame
+    run: StudyRun | None = None
+
+    def to_frame(self) -> pd.DataFrame:
+        return self.summary
+
+    def plot(self, path: Any) -> None:
+        plots.robustness_figure(self.summary, path)
+
+
+def run(
+    r: Robustness,
+    store: Store | None,
+    executor: Local | Dask,
+    *,
+    progress: Any = None,
+    formats: tuple[str, ...] = ("png",),
+) -> RobustnessResult:
+    """Run the study (resuming from the store's cache) and, with a store, write its unit;
+    a finished study of the same key is read back, not rerun."""
+    s = study(r)
+    ctx = {"duration": r.base["task.steps"] * r.base["task.dt"]}
+    need = ["robustness.parquet", "robustness_movements.parquet", "robustness.md", *(f"robustness.{f}" for f in formats)]
+    if store is not None and store.fresh("robustness", s.key, need) is not None:
+        summary = store.read_table("robustness", "robustness.parquet", rows=len(s.tasks), context=ctx)
+        moves = store.read_table("robustness", "robustness_movements.parquet", context=ctx)
+        if progress is not None:
+            progress(f"robustness ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
+        return RobustnessResult(r, summary, moves)
+    started = now()
+    out = s.run(store, executor, progress)
+    movements = out.movements if out.movements is not None else pd.DataFrame(columns=MOVEMENTS.names)
+    movements = movements[MOVEMENTS.names]
+    result = RobustnessResult(r, summarise(movements, out.rows), movements, out)
+    if store is not None:
+        with store.transaction(
+            "robustness",
+            command="robustness",
+            key=s.key,
+            setup={"file": r.content, "effective": r.spec.model_dump(mode="json")},
+            seed=r.base["targets.seed"],
+            run=out.ran,
+            started=started,
+        ) as tx:
+            tx.table(result.summary, "robustness.parquet", context=ctx)
+            tx.table(result.movements, "robustness_movements.parquet", context=ctx)
+            tx.figure("robustness", formats, result.plot)
+            tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
+            tx.details = {
+                "points": [{"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]} for p in r.points],
+                "resumed_tasks": out.resumed,
+                "errors": out.failed,
+            }
+    return result
+
+
+# ---------------------------------------------------------------------- findings
+
+#: The paper's orderings, as tests on one (perturbation, mode)'s summary (index: condition).
+ORDERINGS = (
+    ("VSVD settles fastest", lambda s: s["settling_time_mean"].idxmin() == "VSVD"),
+    ("VSVD consumes the least (signed E_in)", lambda s: s["E_in_mean"].idxmin() == "VSVD"),
+    ("FSFD harvests the most", lambda s: s["E_rege_mean"].idxmax() == "FSFD"),
+    (
+        "variable stiffness settles faster than fixed",
+        lambda s: (
+            max(s.loc[["VSFD", "VSVD"], "settling_time_mean"]) < min(s.loc[["FSFD", "FSVD"], "settling_time_mean"])
+        ),
+    ),
+    ("VSVD ends closest to its targets", lambda s: s["final_error_mean"].idxmin() == "VSVD"),
+)
+
+
+def orderings(summary: pd.DataFrame) -> pd.DataFrame:
+    """Which of the paper's orderings hold under each perturbation and mode (needs all
+    four conditions, none failed)."""
+    rows = []
+    for (pert, mode), s in summary.groupby(["perturbation", "mode"], sort=False):
+        s = s.set_index("condition")
+        if set(s.index) != set(schema.CONDITIONS) or s["error"].notna().any():
+            continue
+        rows.append({"perturbation": pert, "mode": mode, **{name: bool(test(s)) for name, test in ORDERINGS}})
+    return pd.DataFrame(rows)
+
+
+def closed_loop_cost(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per perturbation × condition: the positive servo work of gains and MPC relative to
+    open loop, and their final errors."""
+    s = summary.set_index(["perturbation", "condition", "mode"])
+    rows = []
+    for pert, cond in dict.fromkeys((p, c) for p, c, _ in s.index):
+        if (pert, cond, "open") not in s.index:
+            continue
+        base = s.loc[(pert, cond, "open")]
+        row: dict[str, Any] = {"perturbation": pert, "condition": cond, "final_error_open": base["final_error_mean"]}
+        for mode in ("gains", "mpc"):
+            if (pert, cond, mode) in s.index:
+                r = s.loc[(pert, cond, mode)]
+                row[f"E_in_pos_{mode}_vs_open"] = r["E_in_pos_mean"] / base["E_in_pos_mean"] - 1.0
+                row[f"final_error_{mode}"] = r["final_error_mean"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def findings_text(summary: pd.DataFrame) -> list[str]:
+    """The study's findings, from the numbers (robustness.md and the report's section)."""
+    o = orderings(summary)
+    lines = []
+    failed = summary[summary["error"].notna()]
+    if len(failed):
+        lines += [f"**{len(failed)} of {len(summary)} rows failed**; e.g. {failed['error'].iloc[0]}", ""]
+    if len(o):
+        names = [n for n, _ in ORDERINGS]
+        table = o.copy()
+        for n in names:
+            table[n] = table[n].map({True: "holds", False: "**fails**"})
+        lines += [_markdown(table), ""]
+        for n in names:
+            held = o[o[n]]
+            bad = ", ".join(f"{p}/{m}" for p, m in o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False))
+            tail = f"; fails under {bad}" if len(held) < len(o) else ""
+            lines.append(f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs{tail}.")
+    c = closed_loop_cost(summary)
+    if len(c) and "E_in_pos_mpc_vs_open" in c:
+        lines += [
+            "",
+            "What the closed loop costs (positive servo work relative to open loop, and final error in rad):",
+            "",
+        ]
+        show = c.copy()
+        for col in [k for k in show.columns if k.endswith("_vs_open")]:
+            show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{100 * v:+.1f} %")
+        for col in [k for k in show.columns if k.startswith("final_error")]:
+            show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{v:.2e}")
+        lines += [_markdown(show)]
+    return lines
+
+
+def _markdown(df: pd.DataFrame) -> str:
+    cols = list(df.columns)
+    rows = ["| " + " | ".join(map(str, cols)) + " |", "|" + "---|" * len(cols)]
+    rows += ["| " + " | ".join(str(v) for v in r) + " |" for r in df.itertuples(index=False)]
+    return "\n".join(rows)
