@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from regendamp import analysis, report
-from regendamp.reaching import summarise_trials
+from regendamp import analysis
+from regendamp.experiments.reach import summarise_trials
+from regendamp.report import findings as report
 
 
 def _moves(cond_shift=0.0):
@@ -43,7 +44,7 @@ def test_table1_statistics():
     assert t1["E_in_pos_std"] == pytest.approx(np.std([8.0, 4.0], ddof=1))
     assert t1["E_net_mean"] == pytest.approx(6.0 - 1.05)
     f = analysis.table1_file(analysis.table1({"X": summarise_trials(m)}, {"X": m}))
-    assert f.loc[0, "overshoot_mean_rad2s"] == pytest.approx(0.02)
+    assert f.loc[0, "overshoot_mean"] == pytest.approx(0.02)
 
 
 def _t1(ein, epos, erege, settling=(1.47, 1.46, 0.55, 0.546), overshoot=(0.021, 0.008, 9e-5, 1e-4)):

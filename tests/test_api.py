@@ -11,8 +11,15 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import _core, reaching
+from regendamp import _core, schema
 from regendamp.cli import app
+from regendamp.experiments import reach as reaching
+
+
+def _condition_files(out, cond):
+    """A condition's result files (and its manifest), by kind."""
+    return {**{k: out / v for k, v in reaching.files(cond).items()}, "meta": out / f"reach_{cond}.json"}
+
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +39,7 @@ def test_the_api_document_runs(tmp_path, monkeypatch):
     assert len(ns["rows"]) == 4
     assert (tmp_path / "gear_ratio.png").stat().st_size > 10_000
     assert sorted(p.name for p in ns["paths"]) == sorted(
-        ["targets.csv"] + [f.name for f in reaching.output_files(tmp_path, "VSVD").values()]
+        ["targets.csv", "summary.md"] + [f.name for f in _condition_files(tmp_path, "VSVD").values()]
     )
 
 
@@ -53,17 +60,17 @@ def test_issue_example():
         assert c in tf.columns
     assert tf["E_rege"].iloc[0] == 0.0 and (np.diff(tf["E_rege"]) >= 0).all()
     res = rd.reach(s, "VSVD", trials=2, targets=5, seed=0)
-    assert list(res.movements.columns) == reaching.MOVEMENT_COLUMNS
-    assert list(res.trials.columns) == reaching.TRIAL_COLUMNS
-    assert list(res.trajectories.columns) == reaching.TRAJ_COLUMNS
+    assert list(res.movements.columns) == reaching.MOVEMENTS.names
+    assert list(res.trials.columns) == reaching.TRIALS.names
+    assert list(res.trajectories.columns) == reaching.TRAJECTORIES.names
     assert len(res.movements) == 10 and len(res.trajectories) == 10 * 75
     both = rd.reach(s, "all", trials=1, targets=2)
-    assert list(both.movements.columns) == ["condition", *reaching.MOVEMENT_COLUMNS]
+    assert list(both.movements.columns) == ["condition", *reaching.MOVEMENTS.names]
     assert list(both.movements["condition"].unique()) == list(rd.CONDITIONS)
     pd.testing.assert_frame_equal(
-        both["vsfd"].movements.drop(columns="solve_ms"),
+        both["vsfd"].movements.drop(columns="solve_time"),
         both.movements[both.movements.condition == "VSFD"]
-        .drop(columns=["condition", "solve_ms"])
+        .drop(columns=["condition", "solve_time"])
         .reset_index(drop=True),
     )
     pend = rd.pendulum(rd.PendulumSetup.default())
@@ -81,7 +88,7 @@ def _without_timing(name: str, data: bytes) -> pd.DataFrame | bytes:
     if name.endswith("_movements.csv"):
         from io import BytesIO
 
-        return pd.read_csv(BytesIO(data)).drop(columns=list(reaching.TIMING_COLUMNS))
+        return pd.read_csv(BytesIO(data)).drop(columns=[c for c in schema.TIMING_COLUMNS if c != "wall_time"])
     return data
 
 

@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import circuit
 from regendamp.cli import app
+from regendamp.experiments import circuit
 
 runner = CliRunner()
 QUIET = {"rig.noise_rel": 0.0, "rig.noise_abs": 0.0}
@@ -19,7 +19,7 @@ def test_fast_switching_limit_reproduces_the_ideal_averages():
     setup = rd.CircuitSetup.default().replace({"rig.pwm_hz": 20000.0, "rig.inductance": 1e-7, **QUIET, "sweep.reps": 2})
     res = rd.circuit_test(setup)
     t = res.table
-    assert list(t.columns) == circuit.COLUMNS and len(t) == len(setup["sweep.u"])
+    assert list(t.columns) == circuit.TABLE.names and len(t) == len(setup["sweep.u"])
     assert res.raw["d_hat"].shape == (len(t), 2)
     on = t["u"] > 0
     np.testing.assert_allclose(t.loc[on, "d_hat_mean"], t.loc[on, "d_theory"], rtol=2e-3)
@@ -42,12 +42,12 @@ def test_command_end_to_end(out):
     r = runner.invoke(app, ["circuit-test", "--reps", "3", "--seed", "7", "--out", str(out)])
     assert r.exit_code == 0, r.output
     df = pd.read_csv(out / "circuit_test.csv")
-    assert list(df.columns) == circuit.COLUMNS
+    assert list(df.columns) == circuit.TABLE.names
     assert len(df) == 11
     assert (out / "circuit_test.png").stat().st_size > 10_000
     meta = json.loads((out / "circuit_test.json").read_text())
-    assert meta["seed"] == 7 and meta["parameters"]["setup"]["sweep"]["reps"] == 3
-    assert rd.CircuitSetup.from_dict(meta["parameters"]["setup"]) == rd.CircuitSetup.default().replace(
+    assert meta["seed"] == 7 and meta["setup"]["sweep"]["reps"] == 3
+    assert rd.CircuitSetup.from_dict(meta["setup"]) == rd.CircuitSetup.default().replace(
         {"sweep.reps": 3, "sweep.seed": 7}
     )
     assert meta["regendamp_version"] and meta["build_profile"] in ("release", "debug")

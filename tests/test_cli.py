@@ -84,14 +84,11 @@ def test_reference_is_in_step_with_the_app():
         assert f"## `regendamp {command}`" in committed
 
 
-def test_extension_stub_lists_exactly_the_extension():
-    import ast
+def test_extension_stubs_match_the_extension():
+    """mypy's stubtest: `_core.pyi` names exactly what the compiled extension has, with the
+    same signatures."""
+    import subprocess
+    import sys
 
-    from regendamp import _core
-
-    stub = ast.parse((ROOT / "python" / "regendamp" / "_core.pyi").read_text())
-    names = {n.name for n in stub.body if isinstance(n, ast.FunctionDef | ast.ClassDef)}
-    names |= {t.target.id for t in stub.body if isinstance(t, ast.AnnAssign) and isinstance(t.target, ast.Name)}
-    names.discard("_F64")
-    public = {n for n in dir(_core) if not n.startswith("_")} | {"__version__"}
-    assert names == public
+    r = subprocess.run([sys.executable, "-m", "mypy.stubtest", "regendamp._core"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

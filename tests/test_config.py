@@ -53,13 +53,12 @@ def test_invalid_toml_and_missing_file(tmp_path):
         rd.ReachSetup.from_toml(tmp_path / "missing.toml")
 
 
-@pytest.mark.parametrize("kind", ["sweep file", "robustness file", "report file"])
+@pytest.mark.parametrize("kind", ["sweep file", "robustness study", "report file"])
 def test_study_files_that_cannot_be_read_or_parsed(kind, tmp_path):
     from regendamp.report import load_config
-    from regendamp.robustness import RobustnessSpec
-    from regendamp.sweeping import SweepSpec
+    from regendamp.studies import robustness, sweep
 
-    read = {"sweep file": SweepSpec.from_toml, "robustness file": RobustnessSpec.from_toml, "report file": load_config}
+    read = {"sweep file": sweep.load, "robustness study": robustness.load, "report file": load_config}
     bad = tmp_path / "bad.toml"
     bad.write_text("[task\n")
     with pytest.raises(ConfigError, match=f"{kind} .*bad.toml is not valid TOML"):

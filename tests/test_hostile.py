@@ -33,7 +33,7 @@ from hypothesis import strategies as st
 import regendamp as rd
 from regendamp import _core
 from regendamp.cli import main
-from regendamp.results import LOCK_NAME
+from regendamp.store import LOCK_NAME
 
 HERE = Path(__file__).resolve().parent
 PY = sys.executable
@@ -321,6 +321,8 @@ def test_other_settings_refused_then_forced(tmp_path):
         "reach_VSVD_movements.csv",
         "reach_VSVD_trials.csv",
         "reach_VSVD_traj.parquet",
+        "summary.md",
+        "summary.json",
     }
     for meta in ("targets.json", "reach_VSVD.json"):
         assert json.loads((m / meta).read_text())["seed"] == 1
@@ -373,7 +375,7 @@ def test_two_concurrent_runs_do_not_interleave(tmp_path):
     assert proc.returncode == 0, perr
     # The folder holds exactly the first run's files.
     meta = json.loads((m / "targets.json").read_text())
-    assert meta["seed"] == 0 and meta["parameters"]["targets"]["trials"] == 2
+    assert meta["seed"] == 0 and meta["setup"]["targets"]["trials"] == 2
     assert not stray_tmp(m)
 
 
@@ -413,7 +415,8 @@ def test_leftovers_of_a_killed_run_are_cleaned(existing):
         existing / ".reach_VSVD_movements.csv.abc123.tmp",
         existing / ".targets.csv.x.tmp",
         existing / ".write-test-zzz",
-        existing / ".reach-cache" / "VSVD-0123" / ".trial_0000_traj.parquet.q.tmp",
+        existing / ".cache" / "reach" / ".0123-trial00000-traj.parquet.q.tmp",
+        existing / ".cache" / "study" / ".0123-row.parquet.q.tmp",
     ]
     for p in junk:
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -430,20 +433,22 @@ def test_damaged_cache_entry_is_recomputed(tmp_path):
     ref, m = tmp_path / "ref", tmp_path / "M"
     argv = ["-q", "reach", "-c", "VSVD", "--trials", "2", "--targets", "2"]
     assert cli([*argv, "--out", str(ref)])[0] == 0
+    from regendamp.experiments import reach
+
     setup = rd.ReachSetup.default().replace({"targets.trials": 2, "targets.per_trial": 2})
-    table = rd.reaching.draw_targets(setup)
-    key = rd.reaching.settings_key(setup, "VSVD", rd.reaching.targets_array(table))
-    entry = m / ".reach-cache" / f"VSVD-{key}"
+    table = reach.draw_targets(setup)
+    key = reach.condition_key(setup, "VSVD", reach.targets_array(table))
+    entry = m / ".cache" / "reach"
     entry.mkdir(parents=True)
-    (entry / "trial_0000_movements.parquet").write_bytes(b"PAR1 not really")
-    (entry / "trial_0000_traj.parquet").write_bytes(b"")
+    (entry / f"{key}-trial00000-movements.parquet").write_bytes(b"PAR1 not really")
+    (entry / f"{key}-trial00000-traj.parquet").write_bytes(b"")
     code, _, err = cli([*argv, "--out", str(m)])
     assert code == 0, err
-    assert not (m / ".reach-cache").exists()
+    assert not (m / ".cache").exists()
     import pandas as pd
 
-    a = pd.read_csv(ref / "reach_VSVD_movements.csv").drop(columns="solve_ms")
-    b = pd.read_csv(m / "reach_VSVD_movements.csv").drop(columns="solve_ms")
+    a = pd.read_csv(ref / "reach_VSVD_movements.csv").drop(columns="solve_time")
+    b = pd.read_csv(m / "reach_VSVD_movements.csv").drop(columns="solve_time")
     pd.testing.assert_frame_equal(a, b)
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from regendamp.results import LOCK_NAME
+from regendamp.store import LOCK_NAME
 
 SCRIPT = Path(sys.executable).with_name("regendamp")
 COMMAND = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "regendamp.cli"]
@@ -78,7 +78,7 @@ def _tables(folder: Path) -> dict[str, pd.DataFrame]:
             df = pd.read_parquet(p)
         else:
             continue
-        timing = [c for c in df.columns if c == "solve_ms" or c.startswith("replan_ms_")]
+        timing = [c for c in df.columns if c == "solve_time" or c.startswith("replan_time_")]
         tables[p.name] = df.drop(columns=timing)
     return tables
 

@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import pendulum_study as pendulum
 from regendamp.cli import app
+from regendamp.experiments import pendulum
 
 runner = CliRunner()
 
@@ -19,15 +19,15 @@ def test_command_writes_the_tables_and_figure(out):
     assert r.exit_code == 0, r.output
     assert "warning" not in r.output  # every case's plan is one to trust
     s = pd.read_csv(out / "pendulum.csv")
-    assert list(s.columns) == pendulum.SUMMARY_COLUMNS
+    assert list(s.columns) == pendulum.SUMMARY.names
     assert list(s["case"]) == list(pendulum.CASES)
     t = pd.read_csv(out / "pendulum_traj.csv")
-    assert list(t.columns) == pendulum.TRAJ_COLUMNS
+    assert list(t.columns) == pendulum.TRAJECTORIES.names
     assert len(t) == 5 * 51
     assert (out / "pendulum.png").exists()
     meta = json.loads((out / "pendulum.json").read_text())
-    assert meta["parameters"]["setup"]["weights"]["w4"] == 0.01
-    assert rd.PendulumSetup.from_dict(meta["parameters"]["setup"]) == rd.PendulumSetup.default()
+    assert meta["setup"]["weights"]["w4"] == 0.01
+    assert rd.PendulumSetup.from_dict(meta["setup"]) == rd.PendulumSetup.default()
     m = s.set_index("case")
     # Energies close: E_net = E − E_rege; dynamic braking harvests nothing.
     assert (m["E_net"] - (m["E"] - m["E_rege"])).abs().max() < 1e-9
@@ -51,10 +51,10 @@ def test_horizon_and_weight_flags_and_sweep(out):
     t = pd.read_csv(out / "pendulum_traj.csv")
     assert t["t"].max() == 0.8
     meta = json.loads((out / "pendulum.json").read_text())
-    assert meta["parameters"]["setup"]["task"]["tf"] == 0.8 and meta["parameters"]["setup"]["weights"]["w4"] == 0.1
+    assert meta["setup"]["task"]["tf"] == 0.8 and meta["setup"]["weights"]["w4"] == 0.1
     sw = pd.read_csv(out / "pendulum_sweep.csv")
     setup = rd.PendulumSetup.default()
-    assert list(sw.columns) == pendulum.SWEEP_COLUMNS
+    assert list(sw.columns) == pendulum.SWEEP.names
     assert len(sw) == len(setup["sweep.w4"]) * len(setup["sweep.tf"])
     assert (sw["eta"] <= setup["damper.alpha"] + 1e-3).all()
     assert (out / "pendulum_sweep.png").exists()

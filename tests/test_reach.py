@@ -9,9 +9,17 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import reaching, worker
+from regendamp import schema, worker
 from regendamp.cli import app
 from regendamp.errors import Cancelled
+from regendamp.experiments import reach as reaching
+from regendamp.store import CACHE_DIR, Store
+
+
+def _files(out, cond):
+    """A condition's result files (and its manifest), by kind."""
+    return {**{k: out / v for k, v in reaching.files(cond).items()}, "meta": out / f"reach_{cond}.json"}
+
 
 runner = CliRunner()
 SMALL = ["--trials", "2", "--targets", "3"]
@@ -20,7 +28,7 @@ SETUP = rd.ReachSetup.default()
 
 def test_targets_range_minimum_step_and_determinism():
     t = reaching.draw_targets(SETUP)
-    assert len(t) == 20 * 25 and list(t.columns) == reaching.TARGET_COLUMNS
+    assert len(t) == 20 * 25 and list(t.columns) == reaching.TARGETS.names
     assert t["target"].between(-math.pi / 3, math.pi / 3).all()
     arr = reaching.targets_array(t)
     steps = np.abs(np.diff(np.column_stack([np.zeros(20), arr]), axis=1))
@@ -43,8 +51,8 @@ def test_the_papers_minimum_step_is_rejected():
 
 
 def _frames(out, cond="VSVD"):
-    files = reaching.output_files(out, cond)
-    m = pd.read_csv(files["movements"]).drop(columns=list(reaching.TIMING_COLUMNS))
+    files = _files(out, cond)
+    m = pd.read_csv(files["movements"]).drop(columns=[c for c in schema.TIMING_COLUMNS if c != "wall_time"])
     return m, pd.read_csv(files["trials"]), pd.read_parquet(files["traj"])
 
 
@@ -58,19 +66,19 @@ def test_identical_results_for_one_and_two_jobs(tmp_path):
     for fa, fb in zip(_frames(a), _frames(b), strict=True):
         pd.testing.assert_frame_equal(fa, fb)
     m, t, traj = _frames(a)
-    files = reaching.output_files(a, "VSVD")
-    assert list(pd.read_csv(files["movements"]).columns) == reaching.MOVEMENT_COLUMNS
-    assert list(t.columns) == reaching.TRIAL_COLUMNS
-    assert list(traj.columns) == reaching.TRAJ_COLUMNS
+    files = _files(a, "VSVD")
+    assert list(pd.read_csv(files["movements"]).columns) == reaching.MOVEMENTS.names
+    assert list(t.columns) == reaching.TRIALS.names
+    assert list(traj.columns) == reaching.TRAJECTORIES.names
     assert len(traj) == 2 * 3 * 75
     # Each movement starts where the previous one ended.
     for _, g in m.groupby("trial"):
         assert g["q_start"].iloc[0] == 0.0
     assert (m["status"] == "converged").all()
     meta = json.loads(files["meta"].read_text())
-    assert meta["seed"] == 0 and meta["parameters"]["condition"] == "VSVD" and meta["regendamp_version"]
-    assert meta["parameters"]["setup"]["targets"]["trials"] == 2
-    assert rd.ReachSetup.from_dict(meta["parameters"]["setup"]) == reaching.with_targets(SETUP, trials=2, per_trial=3)
+    assert meta["seed"] == 0 and meta["details"]["condition"] == "VSVD" and meta["regendamp_version"]
+    assert meta["setup"]["targets"]["trials"] == 2
+    assert rd.ReachSetup.from_dict(meta["setup"]) == reaching.with_targets(SETUP, trials=2, per_trial=3)
     pd.testing.assert_frame_equal(pd.read_csv(a / "targets.csv"), pd.read_csv(b / "targets.csv"))
     # The trial table aggregates the movements.
     g = m.groupby("trial")
@@ -79,7 +87,9 @@ def test_identical_results_for_one_and_two_jobs(tmp_path):
     # The library call gives the same tables in memory, and saves the same files.
     res = rd.reach(SETUP, "VSVD", trials=2, targets=3, jobs=2)
     mem = res["vsvd"]
-    pd.testing.assert_frame_equal(mem.movements.drop(columns=list(reaching.TIMING_COLUMNS)), m)
+    timing = [c for c in schema.TIMING_COLUMNS if c != "wall_time"]
+    # (pandas reads text as its string dtype; the library's tables hold Python strings.)
+    pd.testing.assert_frame_equal(mem.movements.drop(columns=timing), m, check_dtype=False)
     pd.testing.assert_frame_equal(res.trials, t)
     pd.testing.assert_frame_equal(res.trajectories, traj)
     c = tmp_path / "c"
@@ -87,6 +97,12 @@ def test_identical_results_for_one_and_two_jobs(tmp_path):
     for fa, fc in zip(_frames(a), _frames(c), strict=True):
         pd.testing.assert_frame_equal(fa, fc)
     pd.testing.assert_frame_equal(pd.read_csv(a / "targets.csv"), pd.read_csv(c / "targets.csv"))
+
+
+def _run_into(out, setup, cond, targets, **kw):
+    store = Store(out)
+    with store.writing():
+        return reaching.ensure(store, setup, [cond], targets, **kw)
 
 
 def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
@@ -101,22 +117,22 @@ def test_resume_after_an_interrupted_run(tmp_path, monkeypatch):
             raise KeyboardInterrupt
 
     with pytest.raises(Cancelled, match="resumes"):
-        reaching.run_into(out, setup, "VSVD", targets, jobs=1, progress=interrupt)
+        _run_into(out, setup, "VSVD", targets, jobs=1, progress=interrupt)
     # Nothing half-written: no result file, only the cache of finished trials.
-    assert not any(p.exists() for p in reaching.output_files(out, "VSVD").values())
-    cached = list((out / reaching.CACHE_DIR).rglob("*_movements.parquet"))
+    assert not any(p.exists() for p in _files(out, "VSVD").values())
+    cached = list((out / CACHE_DIR).rglob("*-movements.parquet"))
     assert 1 <= len(cached) < 5
-    _, results = reaching.run_into(out, setup, "VSVD", targets, jobs=1)
+    results = _run_into(out, setup, "VSVD", targets, jobs=1)
     assert results["VSVD"].resumed_trials == len(cached)
-    assert not (out / reaching.CACHE_DIR).exists()
+    assert not (out / CACHE_DIR).exists()
     fresh = tmp_path / "fresh"
     fresh.mkdir()
-    _, again = reaching.run_into(fresh, setup, "VSVD", targets, jobs=2)
+    again = _run_into(fresh, setup, "VSVD", targets, jobs=2)
     assert again["VSVD"].resumed_trials == 0
     for fa, fb in zip(_frames(out, "VSVD"), _frames(fresh, "VSVD"), strict=True):
         pd.testing.assert_frame_equal(fa, fb)
-    meta = json.loads(reaching.output_files(out, "VSVD")["meta"].read_text())
-    assert meta["resumed_trials"] == len(cached)
+    meta = json.loads(_files(out, "VSVD")["meta"].read_text())
+    assert meta["details"]["resumed_trials"] == len(cached)
 
 
 def test_resume_in_memory_and_interrupt_without_cache(tmp_path, monkeypatch):
@@ -124,27 +140,27 @@ def test_resume_in_memory_and_interrupt_without_cache(tmp_path, monkeypatch):
     setup = reaching.with_targets(SETUP, trials=4, per_trial=3)
     targets = reaching.draw_targets(setup)
 
-    def interrupt(done, total):
+    def interrupt(stage, done, total):
         if done >= 4:
             raise KeyboardInterrupt
 
     # Without a cache an interrupted run keeps nothing, and says so.
     with pytest.raises(Cancelled, match="interrupted") as info:
-        reaching.run_condition(setup, "VSVD", targets, jobs=1, on_progress=interrupt)
+        reaching.run_condition(setup, "VSVD", targets, jobs=1, progress=interrupt)
     assert "resumes" not in str(info.value)
-    cache = tmp_path / "cache"
+    cache = Store(tmp_path).cache("reach")
     with pytest.raises(Cancelled, match="resumes"):
-        reaching.run_condition(setup, "VSVD", targets, jobs=1, on_progress=interrupt, cache=cache)
-    cached = list(cache.rglob("*_movements.parquet"))
+        reaching.run_condition(setup, "VSVD", targets, jobs=1, progress=interrupt, cache=cache)
+    cached = list(cache.folder.rglob("*-movements.parquet"))
     assert 1 <= len(cached) < 4
     progress = []
     res = reaching.run_condition(
-        setup, "VSVD", targets, jobs=1, on_progress=lambda d, n: progress.append((d, n)), cache=cache
+        setup, "VSVD", targets, jobs=1, progress=lambda s, d, n: progress.append((d, n)), cache=cache
     )
     assert res.resumed_trials == len(cached)
     assert progress[-1] == (12, 12)
     fresh = reaching.run_condition(setup, "VSVD", targets, jobs=2)
-    drop = list(reaching.TIMING_COLUMNS)
+    drop = [c for c in schema.TIMING_COLUMNS if c != "wall_time"]
     pd.testing.assert_frame_equal(res.movements.drop(columns=drop), fresh.movements.drop(columns=drop))
     pd.testing.assert_frame_equal(res.trials, fresh.trials)
     pd.testing.assert_frame_equal(res.trajectories, fresh.trajectories)
@@ -219,13 +235,13 @@ def test_execution_modes_on_a_mismatched_plant(tmp_path):
         moves[mode] = pd.read_csv(out / "reach_VSVD_movements.csv")
         finals[mode] = moves[mode]["final_error"].sum()
         meta = json.loads((out / "reach_VSVD.json").read_text())
-        assert meta["parameters"]["setup"]["execution"]["plant"] == {"inertia": 0.0045}
-        assert meta["parameters"]["setup"]["execution"]["mode"] == mode
+        assert meta["setup"]["execution"]["plant"] == {"inertia": 0.0045}
+        assert meta["setup"]["execution"]["mode"] == mode
         assert (moves[mode]["mode"] == mode).all()
     assert finals["gains"] < 0.2 * finals["open"]
     assert finals["mpc"] < 0.2 * finals["open"]
     assert (moves["open"]["replans"] == 0).all() and (moves["mpc"]["replans"] == 74).all()
-    assert (moves["mpc"]["replan_ms_max"] >= moves["mpc"]["replan_ms_mean"]).all()
+    assert (moves["mpc"]["replan_time_max"] >= moves["mpc"]["replan_time_mean"]).all()
     assert (moves["mpc"]["replan_iterations_mean"] <= 3).all()
     # The same through the library.
     heavy = rd.ReachSetup.from_toml(cfgfile)

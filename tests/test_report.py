@@ -1,6 +1,7 @@
 """The report builds from a small run and states every finding from the numbers."""
 
 import json
+import logging
 
 import pandas as pd
 import pytest
@@ -9,12 +10,12 @@ from typer.testing import CliRunner
 import regendamp as rd
 from regendamp import report
 from regendamp.cli import app
-from regendamp.reaching import with_targets
+from regendamp.experiments.reach import with_targets
 
 runner = CliRunner()
 
 
-def test_report_from_a_small_run(out):
+def test_report_from_a_small_run(out, caplog):
     r = runner.invoke(app, ["report", "--out", str(out), "--trials", "2", "--targets", "3"])
     assert r.exit_code == 0, r.output
     text = (out / "report.md").read_text()
@@ -35,7 +36,7 @@ def test_report_from_a_small_run(out):
     t1 = pd.read_csv(out / "table1.csv")
     assert list(t1["condition"]) == ["FSFD", "FSVD", "VSFD", "VSVD"] and (t1["trials"] == 2).all()
     meta = json.loads((out / "report.json").read_text())
-    n = sum(len(v) for v in meta["findings"].values())
+    n = sum(len(v) for v in meta["details"]["findings"].values())
     assert n >= 15 and text.count("reproduced") >= n
     # A second report reuses every result (nothing missing) and gives the same table.
     mtime = (out / "reach_VSVD_movements.csv").stat().st_mtime_ns
@@ -43,7 +44,7 @@ def test_report_from_a_small_run(out):
     assert r.exit_code == 0, r.output
     assert (out / "reach_VSVD_movements.csv").stat().st_mtime_ns == mtime
     pd.testing.assert_frame_equal(t1, pd.read_csv(out / "table1.csv"))
-    assert rd.ReachSetup.from_dict(meta["parameters"]["reach"]) == with_targets(
+    assert rd.ReachSetup.from_dict(meta["setup"]["reach"]) == with_targets(
         rd.ReachSetup.default(), trials=2, per_trial=3
     )
     # The library call with the same set-ups reruns nothing ...
@@ -51,21 +52,22 @@ def test_report_from_a_small_run(out):
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*_test.csv")} | {
         p.name: p.stat().st_mtime_ns for p in out.glob("pendulum*.csv")
     }
-    logs = []
-    assert report.build(out, reach_setup=small, log=logs.append) == out / "report.md"
+    caplog.set_level(logging.INFO, logger="regendamp")
+    caplog.clear()
+    assert report.build(out, reach_setup=small) == out / "report.md"
+    logs = [r.getMessage() for r in caplog.records]
     assert not [m for m in logs if "running" in m], logs
     assert (out / "reach_VSVD_movements.csv").stat().st_mtime_ns == mtime
     # ... and another circuit set-up reruns only the circuit test.
-    logs.clear()
-    report.build(
-        out, reach_setup=small, circuit_setup=rd.CircuitSetup.default().replace({"sweep.reps": 2}), log=logs.append
-    )
+    caplog.clear()
+    report.build(out, reach_setup=small, circuit_setup=rd.CircuitSetup.default().replace({"sweep.reps": 2}))
+    logs = [r.getMessage() for r in caplog.records]
     assert [m for m in logs if "running" in m] == ["running the circuit test …"], logs
     assert (out / "reach_VSVD_movements.csv").stat().st_mtime_ns == mtime
     assert (out / "circuit_test.csv").stat().st_mtime_ns != stamps["circuit_test.csv"]
     assert all((out / n).stat().st_mtime_ns == t for n, t in stamps.items() if n.startswith("pendulum"))
     meta = json.loads((out / "report.json").read_text())
-    assert meta["parameters"]["circuit_test"]["sweep"]["reps"] == 2
+    assert meta["setup"]["circuit_test"]["sweep"]["reps"] == 2
     pd.testing.assert_frame_equal(t1, pd.read_csv(out / "table1.csv"))
 
 

@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import report
 from regendamp.cli import app
+from regendamp.report import text as render
 
 runner = CliRunner()
 SMALL = ["--trials", "2", "--targets", "3"]
@@ -75,7 +75,7 @@ def test_a_damaged_file_is_recomputed(tmp_path, base, damage):
     r = _run("report", *SMALL, "--out", str(out))
     assert "running" in r.output
     if name.endswith(".csv"):
-        a, b = (pd.read_csv(d / name).drop(columns=["solve_ms"], errors="ignore") for d in (out, base))
+        a, b = (pd.read_csv(d / name).drop(columns=["solve_time"], errors="ignore") for d in (out, base))
         pd.testing.assert_frame_equal(a, b)
     else:
         assert (out / name).stat().st_size > 100
@@ -98,12 +98,12 @@ def test_a_report_file_sets_the_three_setups(tmp_path):
     assert eta > 0.45 and f"η = {100 * eta:.1f} %" in text
     assert "At w4 = 0.1," in text  # the sweep paragraph speaks of the set-up's w4
     meta = json.loads((out / "report.json").read_text())
-    fields = {d["field"] for d in meta["differences_from_defaults"]}
+    fields = {d["field"] for d in meta["details"]["differences_from_defaults"]}
     assert fields == {"weights.w4", "sweep.reps", "plant.inertia", "targets.trials", "targets.per_trial"}
-    assert meta["parameters"]["reach"]["plant"]["inertia"] == 0.004
+    assert meta["setup"]["reach"]["plant"]["inertia"] == 0.004
     # The reach results are the set-up's, not the defaults'.
     moves = json.loads((out / "reach_VSVD.json").read_text())
-    assert moves["parameters"]["setup"]["plant"]["inertia"] == 0.004
+    assert moves["setup"]["plant"]["inertia"] == 0.004
 
 
 @pytest.mark.parametrize(
@@ -128,18 +128,16 @@ def test_a_bad_report_file_is_an_error_before_anything_runs(tmp_path, text, need
 def test_report_states_censoring_and_both_accountings(base):
     text = (base / "report.md").read_text()
     t1 = pd.read_csv(base / "table1.csv").set_index("condition")
-    assert {"settled_share", "settling_time_median_s", "settling_time_settled_mean_s", "overshoot_mean_rad2s"} <= set(
-        t1.columns
-    )
-    assert "E_net_mean_J" in t1.columns
-    assert (t1["E_net_mean_J"] - (t1["E_in_pos_mean_J"] - t1["E_rege_mean_J"])).abs().max() < 1e-12
+    assert {"settled_share", "settling_time_median", "settling_time_settled_mean", "overshoot_mean"} <= set(t1.columns)
+    assert "E_net_mean" in t1.columns
+    assert (t1["E_net_mean"] - (t1["E_in_pos_mean"] - t1["E_rege_mean"])).abs().max() < 1e-12
     assert "### Energy accounting" in text and "radar_positive.png" in text
     assert (base / "radar_positive.png").exists()
     scores = pd.read_csv(base / "scores.csv")
     assert all(c.isidentifier() for c in scores.columns)
     meta = json.loads((base / "report.json").read_text())
-    assert meta["units"]["table1.csv"]["overshoot_mean_rad2s"] == "rad²·s"
-    assert len(meta["accounting"]) >= 5
+    assert meta["units"]["table1.csv"]["overshoot_mean"] == "rad²·s"
+    assert len(meta["details"]["accounting"]) >= 5
 
 
 def test_censoring_paragraph_follows_the_numbers():
@@ -152,9 +150,9 @@ def test_censoring_paragraph_follows_the_numbers():
         },
         index=["FSFD", "VSVD"],
     )
-    p = report.censoring_paragraph(t1, 1.5)
+    p = render.censoring_paragraph(t1, 1.5)
     assert "60 % of FSFD" in p and "VSVD" not in p and "median is 1.500 s" in p
-    p = report.censoring_paragraph(t1.assign(settled_share=1.0), 1.5)
+    p = render.censoring_paragraph(t1.assign(settled_share=1.0), 1.5)
     assert "censored" not in p
 
 

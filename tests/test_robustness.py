@@ -7,8 +7,11 @@ import pytest
 from typer.testing import CliRunner
 
 import regendamp as rd
-from regendamp import robustness as rb
 from regendamp.cli import app
+from regendamp.executors import Local
+from regendamp.store import CACHE_DIR
+from regendamp.studies import engine
+from regendamp.studies import robustness as rb
 
 runner = CliRunner()
 PUSH = [{"start": 0.7, "duration": 0.05, "torque": 0.05}]
@@ -23,19 +26,19 @@ def _spec(**kw):
         "perturbations": {"nominal": {}, "push": {"execution.disturbance.pulses": PUSH}},
     }
     data.update(kw)
-    return rb.RobustnessSpec.from_dict(data)
+    return rb.load(data)
 
 
 @pytest.fixture(scope="module")
 def small():
-    return rb.robustness(_spec())
+    return rb.run(_spec(), None, Local())
 
 
 def test_the_packaged_study_is_valid():
-    spec = rb.RobustnessSpec.packaged()
-    assert list(spec.perturbations) == ["nominal", "heavy_link", "weak_spring", "warm_motor", "push", "all"]
-    assert spec.modes == ("open", "gains", "mpc") and len(spec.points()) == 18
-    assert spec.perturbations["warm_motor"] == {"execution.damper_scale.k_t": 0.85}
+    study = rb.load()
+    assert list(study.spec.perturbations) == ["nominal", "heavy_link", "weak_spring", "warm_motor", "push", "all"]
+    assert study.spec.modes == ["open", "gains", "mpc"] and len(study.points) == 18
+    assert study.spec.perturbations["warm_motor"] == {"execution.damper_scale.k_t": 0.85}
 
 
 def test_nominal_closed_loop_reproduces_open_loop_and_mpc_rejects_the_push(small):
@@ -70,7 +73,7 @@ def test_orderings_and_costs_follow_the_numbers(small):
     ("data", "needle"),
     [
         ({"modes": ["closed"]}, "modes"),
-        ({"perturbations": {"bad": {"execution.plant_scale.inertia": -1.0}}}, "perturbation 'bad'"),
+        ({"perturbations": {"bad": {"execution.plant_scale.inertia": -1.0}}}, "perturbation = bad"),
         ({"perturbations": {"bad": {"execution.plant_scale.mass": 2.0}}}, "mass"),
         ({"trials": 0}, "trials"),
         ({"typo": 1}, "typo"),
@@ -90,7 +93,7 @@ def test_the_command_resumes_and_reuses(tmp_path, monkeypatch):
     )
     out = tmp_path / "o"
     calls = []
-    real = rb.run_condition
+    real = engine.run_task
 
     def interrupt_third(*args, **kwargs):
         calls.append(1)
@@ -98,28 +101,28 @@ def test_the_command_resumes_and_reuses(tmp_path, monkeypatch):
             raise rd.Cancelled("stop")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(rb, "run_condition", interrupt_third)
+    monkeypatch.setattr(engine, "run_task", interrupt_third)
     r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
     assert r.exit_code == 130
-    assert len(list((out / rb.CACHE_DIR).glob("*.parquet"))) == 2  # the finished runs are kept
-    monkeypatch.setattr(rb, "run_condition", real)
+    assert len(list((out / CACHE_DIR).rglob("*-row.parquet"))) == 2  # the finished runs are kept
+    monkeypatch.setattr(engine, "run_task", real)
     calls.clear()
     r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert not (out / rb.CACHE_DIR).exists()
+    assert not (out / CACHE_DIR).exists()
     summary = pd.read_parquet(out / "robustness.parquet")
     assert len(summary) == 4 and (out / "robustness.png").stat().st_size > 10_000
     meta = json.loads((out / "robustness.json").read_text())
     assert meta["units"]["robustness.parquet"]["final_error_mean"] == "rad"
     # A finished study is reused, not rerun.
-    monkeypatch.setattr(rb, "run_condition", lambda *a, **k: pytest.fail("reran a finished study"))
+    monkeypatch.setattr(engine, "run_task", lambda *a, **k: pytest.fail("reran a finished study"))
     r = runner.invoke(app, ["robustness", str(study), "--out", str(out)])
     assert r.exit_code == 0, r.output
 
 
 def test_the_report_gains_a_section(tmp_path, monkeypatch):
     small = _spec(conditions=list(rd.CONDITIONS), modes=["open", "mpc"])
-    monkeypatch.setattr(rb.RobustnessSpec, "packaged", classmethod(lambda cls: small))
+    monkeypatch.setattr(rb, "load", lambda *a, **k: small)
     out = tmp_path / "r"
     r = runner.invoke(app, ["report", "--trials", "1", "--targets", "2", "--with-robustness", "--out", str(out)])
     assert r.exit_code == 0, r.output

@@ -1,7 +1,6 @@
 """Design sweeps: the sweep file, equality with point-by-point runs, the cache, failures,
 and a real Dask cluster (including a worker killed mid-run)."""
 
-import importlib
 import os
 import signal
 import time
@@ -12,9 +11,10 @@ import pytest
 
 import regendamp as rd
 from regendamp.analysis import table1
-
-# `rd.sweep` is the function; the module is reached through the import system.
-sw = importlib.import_module("regendamp.sweeping")
+from regendamp.experiments import REGISTRY
+from regendamp.store import CACHE_DIR
+from regendamp.studies import engine, files
+from regendamp.studies import sweep as sw
 
 TINY = {
     "experiment": "reach",
@@ -27,15 +27,19 @@ TINY = {
         {"path": "damper.circuit.r_l", "values": [15.0, 40.0]},
     ],
 }
-TIMING = ["wall_s"]
+TIMING = ["wall_time"]
 
 
 def tiny(**changes):
     return {**TINY, **changes}
 
 
-def same(a: pd.DataFrame, b: pd.DataFrame) -> None:
-    pd.testing.assert_frame_equal(a.drop(columns=TIMING), b.drop(columns=TIMING))
+def same(a: pd.DataFrame, b: pd.DataFrame, check_dtype: bool = True) -> None:
+    pd.testing.assert_frame_equal(a.drop(columns=TIMING), b.drop(columns=TIMING), check_dtype=check_dtype)
+
+
+def points(spec):
+    return [p.labels for p in sw.load(spec).points]
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -48,13 +52,12 @@ def test_spec_from_toml_with_grids_and_overrides(tmp_path):
         '[[fields]]\npath = "damper.circuit.n_d"\nlinspace = [20.0, 80.0, 4]\n'
         '[[fields]]\npath = "weights.w3"\nlogspace = [5.0, 500.0, 3]\n'
     )
-    spec = rd.SweepSpec.from_toml(f)
-    pts = spec.points()
+    pts = points(f)
     assert len(pts) == 12 and pts[0] == {"damper.circuit.n_d": 20.0, "weights.w3": 5.0}
     assert [p["weights.w3"] for p in pts[:3]] == pytest.approx([5.0, 50.0, 500.0])
-    spec2 = spec.with_overrides(trials=1, targets=2, seed=7, conditions=["vsfd", "VSVD"])
-    assert (spec2.trials, spec2.targets, spec2.seed, spec2.conditions) == (1, 2, 7, ("VSFD", "VSVD"))
-    assert spec2.base_setup()["targets.trials"] == 1
+    s2 = sw.load(f, trials=1, targets=2, seed=7, conditions=["vsfd", "VSVD"])
+    assert s2.conditions == ("VSFD", "VSVD")
+    assert (s2.base["targets.trials"], s2.base["targets.per_trial"], s2.base["targets.seed"]) == (1, 2, 7)
 
 
 @pytest.mark.parametrize("kind", ["random", "latin_hypercube"])
@@ -63,8 +66,8 @@ def test_sampled_designs_stay_in_range_and_repeat(kind):
         design={"kind": kind, "n": 8, "seed": 1},
         fields=[{"path": "plant.inertia", "range": [0.003, 0.005]}, {"path": "task.steps", "range": [60, 90]}],
     )
-    pts = rd.SweepSpec.from_dict(d).points()
-    assert pts == rd.SweepSpec.from_dict(d).points() and len(pts) == 8
+    pts = points(d)
+    assert pts == points(d) and len(pts) == 8
     x = np.array([p["plant.inertia"] for p in pts])
     assert ((x >= 0.003) & (x <= 0.005)).all()
     assert all(isinstance(p["task.steps"], int) for p in pts)  # an integer field gets integers
@@ -75,9 +78,9 @@ def test_sampled_designs_stay_in_range_and_repeat(kind):
 @pytest.mark.parametrize(
     "data, match",
     [
-        (tiny(colour="red"), "unknown key.*colour"),
-        (tiny(fields=[{"path": "plant.inertia", "values": [1.0], "step": 2}]), r"fields\[0\].*unknown key.*step"),
-        (tiny(design={"kind": "random", "n": 3, "sed": 1}), "design: unknown key.*sed"),
+        (tiny(colour="red"), "colour: unknown key"),
+        (tiny(fields=[{"path": "plant.inertia", "values": [1.0], "step": 2}]), r"fields\[0\]\.step: unknown key"),
+        (tiny(design={"kind": "random", "n": 3, "sed": 1}), r"design\.sed: unknown key"),
         (tiny(experiment="walk"), "experiment"),
         (tiny(fields=[{"path": "plant.inertia", "values": [1.0], "linspace": [0, 1, 2]}]), "exactly one"),
         (tiny(fields=[{"path": "plant.inertia", "logspace": [0.0, 1.0, 3]}]), "logspace"),
@@ -89,23 +92,23 @@ def test_sampled_designs_stay_in_range_and_repeat(kind):
 )
 def test_bad_sweep_files_are_rejected(data, match):
     with pytest.raises(rd.ConfigError, match=match):
-        rd.SweepSpec.from_dict(data)
+        sw.load(data)
 
 
 def test_every_point_is_validated_before_anything_runs(out):
     bad = tiny(fields=[{"path": "plant.inertia", "values": [0.0036, 0.004, -1.0]}])
-    with pytest.raises(rd.ConfigError, match=r"sweep point 2 \(plant.inertia = -1.0\).*plant.inertia"):
+    with pytest.raises(rd.ConfigError, match=r"sweep point 2 \(plant.inertia = -1\).*plant.inertia"):
         rd.sweep(bad, out=out)
-    assert not (out / sw.CACHE_DIR).exists()  # nothing ran
+    assert not out.exists()  # nothing ran, nothing was made
     with pytest.raises(rd.ConfigError, match=r"point 0 .*plant.no_such_field"):
         rd.sweep(tiny(fields=[{"path": "plant.no_such_field", "values": [1.0]}]))
 
 
 def test_packaged_studies_parse_and_validate():
-    assert sw.packaged_studies() == ["damper_design", "switch_over", "weights"]
-    sizes = {n: len(sw.plan_points(rd.SweepSpec.from_toml(n))) for n in sw.packaged_studies()}
+    assert files.packaged_sweeps() == ["damper_design", "switch_over", "weights"]
+    sizes = {n: len(sw.load(n).points) for n in files.packaged_sweeps()}
     assert sizes == {"damper_design": 100, "switch_over": 10, "weights": 9}
-    pts = rd.SweepSpec.from_toml("damper_design").points()
+    pts = points("damper_design")
     assert {"damper.circuit.n_d": 40.0, "damper.circuit.r_l": 25.3} in pts  # the paper's design
 
 
@@ -136,13 +139,15 @@ def test_tiny_sweep_equals_reach_point_by_point(out):
     # the files: the table, its manifest (units from the column dictionary), the figures
     assert sorted(p.name for p in out.glob("sweep*")) == [
         "sweep.json",
+        "sweep.md",
         "sweep.parquet",
-        *sorted(f"sweep_heatmap_{m}.png" for m in sw.FIGURE_METRICS["reach"]),
+        *sorted(f"sweep_heatmap_{m}.png" for m in REGISTRY["reach"].figure_metrics),
         "sweep_pareto.png",
     ]
-    same(sw._plain_text(pd.read_parquet(out / "sweep.parquet")), table)
+    same(pd.read_parquet(out / "sweep.parquet"), table, check_dtype=False)
     meta = pd.read_json(out / "sweep.json", typ="series")
-    assert meta["units"]["sweep.parquet"]["E_net_mean"] == "J" and len(meta["points"]) == 4
+    assert meta["units"]["sweep.parquet"]["E_net_mean"] == "J" and len(meta["details"]["points"]) == 4
+    assert "energies are per trial" in (out / "sweep.md").read_text()
     # the in-memory run (no cache) gives the same table
     same(rd.sweep(tiny(), jobs=2), table)
 
@@ -151,25 +156,25 @@ def test_interrupted_sweep_resumes_and_a_finished_one_is_a_no_op(out):
     want = rd.sweep(tiny())
     seen = []
 
-    def stop_after_two(done, total):
+    def stop_after_two(stage, done, total):
         seen.append(done)
         if done == 2:
             raise KeyboardInterrupt
 
-    with pytest.raises(rd.Cancelled, match="2 of 4 points"):
+    with pytest.raises(rd.Cancelled, match="2 of 8 tasks"):
         rd.sweep(tiny(), out=out, progress=stop_after_two)
-    assert len(list((out / sw.CACHE_DIR).glob("*.parquet"))) == 2 and not (out / "sweep.parquet").exists()
+    assert len(list((out / CACHE_DIR).rglob("*-row.parquet"))) == 2 and not (out / "sweep.parquet").exists()
     calls = []
-    monkey = sw.run_point
+    monkey = engine.run_task
 
     def counting(task, jobs=0):
-        calls.append(task.index)
+        calls.append((task.point, task.condition))
         return monkey(task, jobs)
 
-    sw.run_point = counting
+    engine.run_task = counting
     try:
         table = rd.sweep(tiny(), out=out)
-        assert sorted(calls) == [2, 3]  # only the unfinished points ran
+        assert len(calls) == 6 and (0, "VSFD") not in calls  # only the unfinished tasks ran
         same(table, want)
         stamp = (out / "sweep.parquet").stat().st_mtime_ns
         calls.clear()
@@ -177,7 +182,7 @@ def test_interrupted_sweep_resumes_and_a_finished_one_is_a_no_op(out):
         assert calls == [] and (out / "sweep.parquet").stat().st_mtime_ns == stamp  # a no-op
         same(again, want)
     finally:
-        sw.run_point = monkey
+        engine.run_task = monkey
 
 
 def test_a_failing_point_is_recorded_and_the_others_finish(out):
@@ -187,7 +192,8 @@ def test_a_failing_point_is_recorded_and_the_others_finish(out):
     assert table["error"].notna().tolist() == [False, True, False]
     assert "NonFiniteError" in table.loc[1, "error"] and np.isnan(table.loc[1, "E_net_mean"])
     assert table.loc[[0, 2], "E_net_mean"].notna().all()
-    assert pd.read_json(out / "sweep.json", typ="series")["errors"] == 1
+    assert pd.read_json(out / "sweep.json", typ="series")["details"]["errors"] == 1
+    assert "point 1 (plant.beta = 1e+06)" in table.loc[1, "error"]
 
 
 def test_other_experiments_sweep_too():
@@ -249,7 +255,7 @@ def test_dask_cluster_gives_the_local_table(client, tmp_path):
     remote = rd.sweep(tiny(), executor="dask", client=client, out=tmp_path / "d", chunk=1)
     same(remote, local)
     meta = pd.read_json(tmp_path / "d" / "sweep.json", typ="series")
-    assert meta["parameters"]["executor"] == "dask" and meta["parameters"]["workers"] == 2
+    assert meta["run"]["executor"] == "dask" and meta["run"]["workers"] == 2
 
 
 def test_a_killed_worker_costs_only_its_chunk(client, tmp_path):
@@ -258,7 +264,7 @@ def test_a_killed_worker_costs_only_its_chunk(client, tmp_path):
     pids = client.run(os.getpid)
     killed = []
 
-    def kill_a_busy_worker(done, total):
+    def kill_a_busy_worker(stage, done, total):
         if killed or done < 1:
             return
         busy = [a for a, keys in client.processing().items() if keys and a in pids]

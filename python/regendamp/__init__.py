@@ -51,7 +51,7 @@ _LAZY = {
     "simulate": (".planning", "simulate"),
     "sweep": (".api", "sweep"),
     "robustness": (".api", "robustness"),
-    "summary": (".summary", "summary"),
+    "summary": (".overview", "summary"),
 }
 
 

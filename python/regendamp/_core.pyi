@@ -6,11 +6,42 @@ errors, nothing more. The public, documented API is the `regendamp` package.
 
 from collections.abc import Callable
 from os import PathLike
-from typing import Any
+from typing import Any, ClassVar, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "BUILD_PROFILE",
+    "CONDITIONS",
+    "GIT_DIRTY",
+    "GIT_SHA",
+    "MAX_MOVEMENTS",
+    "MAX_THREADS",
+    "PACKAGED",
+    "PENDULUM_CASES",
+    "STATUSES",
+    "Cancelled",
+    "CircuitSetup",
+    "ConfigError",
+    "InvalidInput",
+    "InvalidParameter",
+    "NonFiniteError",
+    "PendulumSetup",
+    "ReachSetup",
+    "RegenError",
+    "RunControl",
+    "__version__",
+    "circuit_test",
+    "damping_coefficients",
+    "draw_targets",
+    "field_docs",
+    "pendulum_run",
+    "reach_plan",
+    "reach_plan_many",
+    "reach_run",
+    "simulate",
+]
 __version__: str
 BUILD_PROFILE: str
 GIT_SHA: str
@@ -32,8 +63,11 @@ class InvalidInput(RegenError, ValueError): ...
 class ConfigError(RegenError, ValueError): ...
 class NonFiniteError(RegenError, ArithmeticError): ...
 
+@final
 class ReachSetup:
     """The consecutive-reaching set-up; see `regendamp` for the documented API."""
+
+    NAME: ClassVar[str]
 
     @staticmethod
     def default() -> ReachSetup: ...
@@ -44,15 +78,18 @@ class ReachSetup:
     def to_dict(self) -> dict[str, Any]: ...
     def to_toml(self) -> str: ...
     def replace(self, changes: dict[str, Any]) -> ReachSetup: ...
-    def __getitem__(self, path: str) -> Any: ...
+    def __getitem__(self, path: str, /) -> Any: ...
     def settings_key(self, extra: str = "") -> str: ...
     def differences(self, other: ReachSetup | None = None) -> list[tuple[str, Any, Any]]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
 
+@final
 class PendulumSetup:
     """The pendulum study's set-up; see `regendamp` for the documented API."""
+
+    NAME: ClassVar[str]
 
     @staticmethod
     def default() -> PendulumSetup: ...
@@ -63,15 +100,18 @@ class PendulumSetup:
     def to_dict(self) -> dict[str, Any]: ...
     def to_toml(self) -> str: ...
     def replace(self, changes: dict[str, Any]) -> PendulumSetup: ...
-    def __getitem__(self, path: str) -> Any: ...
+    def __getitem__(self, path: str, /) -> Any: ...
     def settings_key(self, extra: str = "") -> str: ...
     def differences(self, other: PendulumSetup | None = None) -> list[tuple[str, Any, Any]]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
 
+@final
 class CircuitSetup:
     """The circuit test's set-up; see `regendamp` for the documented API."""
+
+    NAME: ClassVar[str]
 
     @staticmethod
     def default() -> CircuitSetup: ...
@@ -82,10 +122,10 @@ class CircuitSetup:
     def to_dict(self) -> dict[str, Any]: ...
     def to_toml(self) -> str: ...
     def replace(self, changes: dict[str, Any]) -> CircuitSetup: ...
-    def __getitem__(self, path: str) -> Any: ...
+    def __getitem__(self, path: str, /) -> Any: ...
     def settings_key(self, extra: str = "") -> str: ...
     def differences(self, other: CircuitSetup | None = None) -> list[tuple[str, Any, Any]]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
 
@@ -97,6 +137,9 @@ def simulate(
 ) -> dict[str, Any]:
     """`states`, `controls`, cumulative `energies`, `energy_names`, `dt` and per-sample observations."""
 
+def field_docs(name: str) -> list[dict[str, str]]:
+    """Every field of the set-up `name`: `path`, `unit`, `range`, `meaning`."""
+
 def draw_targets(setup: ReachSetup) -> _F64:
     """Targets `(trials, per_trial)`, one seeded stream per trial."""
 
@@ -105,7 +148,7 @@ def circuit_test(setup: CircuitSetup, control: RunControl | None = None) -> dict
     `(n, reps)`: `d_hat`, `p0_hat`, `p0_true`, `omega`, `omega_hat`, `i1`, `i2`, `i_r`."""
 
 def pendulum_run(
-    setups: list[PendulumSetup], cases: list[str], threads: int = 0, control: RunControl | None = None
+    setups: list[PendulumSetup], cases: list[str], threads: int = ..., control: RunControl | None = None
 ) -> list[dict[str, Any]]:
     """One result per (set-up, case): scalars (`J`, `E`, `E_rege`, `eta`, …, `status`) and
     arrays (`states`, `controls`, `energies`, `stiffness`, `damping`, `p_rege`, `qddot`)."""
@@ -122,10 +165,11 @@ def reach_plan(
     `projected_gradient`, `states` (N+1, 6), `controls` (N, 3), `gains` (N, 3, 6)."""
 
 def reach_plan_many(
-    setup: ReachSetup, condition: str, x0s: _F64, targets: _F64, threads: int = 0
+    setup: ReachSetup, condition: str, x0s: _F64, targets: _F64, threads: int = ...
 ) -> list[dict[str, Any]]:
     """One plan per movement, planned in parallel."""
 
+@final
 class RunControl:
     """Progress and cancellation shared with a running `reach_run`."""
 
@@ -135,7 +179,7 @@ class RunControl:
     def cancelled(self) -> bool: ...
 
 def reach_run(
-    setup: ReachSetup, condition: str, targets: _F64, threads: int = 0, control: RunControl | None = None
+    setup: ReachSetup, condition: str, targets: _F64, threads: int = ..., control: RunControl | None = None
 ) -> list[dict[str, Any] | None]:
     """Per trial a dict of movement columns and concatenated trajectory samples, or `None`
     when the run was cancelled before the trial finished."""

@@ -16,7 +16,9 @@ from .studies import robustness as rb
 from .studies import sweep as sw
 
 
-def _executor(executor: str, jobs: int, client: Any, scheduler: str | None, workers: int | None, chunk: int | None) -> Any:
+def _executor(
+    executor: str, jobs: int, client: Any, scheduler: str | None, workers: int | None, chunk: int | None
+) -> Any:
     from .experiments.base import check_jobs
 
     check_jobs(jobs)

@@ -135,6 +135,10 @@ def _root(
 ) -> None:
     """regendamp — simulate, plan and report."""
     note.quiet = quiet
+    lib = logging.getLogger("regendamp")
+    if not any(isinstance(h, _Notes) for h in lib.handlers):
+        lib.addHandler(_Notes())
+    lib.setLevel(logging.INFO)
 
 
 # ---------------------------------------------------------------------- progress
@@ -176,7 +180,9 @@ class Reporter:
             return
         self.bar.update(self.tasks[stage], completed=done, total=total)
         if done >= total and not self.live:
-            note.print(f"{stage}: done ({time.perf_counter() - self.started[stage]:.1f} s)", markup=False, highlight=False)
+            note.print(
+                f"{stage}: done ({time.perf_counter() - self.started[stage]:.1f} s)", markup=False, highlight=False
+            )
 
 
 # ---------------------------------------------------------------------- running
@@ -203,11 +209,6 @@ def _run(argv: list[str] | None) -> int:
     interrupts.reset()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, interrupts.first_interrupt)
-    handler = _Notes()
-    lib = logging.getLogger("regendamp")
-    lib.addHandler(handler)
-    lib.setLevel(logging.INFO)
-    lib.propagate = False
     try:
         code = app(args=argv, prog_name="regendamp", standalone_mode=False)
     except _UsageError as exc:
@@ -227,8 +228,6 @@ def _run(argv: list[str] | None) -> int:
         _quiet_exit()
         sys.stderr.write("interrupted\n")
         return 130
-    finally:
-        lib.removeHandler(handler)
     _quiet_exit()
     if interrupts.requested() and code in (0, None):
         # A Ctrl-C that Python swallowed (in a garbage-collector callback): still a stop.
@@ -339,7 +338,13 @@ def circuit_test(
     setup = _load(
         CircuitSetup,
         config,
-        {"sweep.reps": reps, "sweep.seed": seed, "rig.pwm_hz": pwm_hz, "rig.inductance": inductance, "rig.noise_rel": noise_rel},
+        {
+            "sweep.reps": reps,
+            "sweep.seed": seed,
+            "rig.pwm_hz": pwm_hz,
+            "rig.inductance": inductance,
+            "rig.noise_rel": noise_rel,
+        },
     )
     store = Store(out)
     with store.writing(), Reporter() as progress:
@@ -429,7 +434,6 @@ def reach(
     reach_C_traj.parquet and reach_C.json, then summary.md. A condition whose files are
     whole and made with these settings is kept; Ctrl-C stops cleanly; rerun to resume.
     """
-    from . import summary
     from .experiments import reach as rc
     from .store import Store
 
@@ -454,7 +458,7 @@ def reach(
     store = Store(out)
     with store.writing(), Reporter() as progress:
         results = rc.ensure(store, setup, conditions, table, source=source, jobs=jobs, progress=progress, force=force)
-        summary.write(store, "reach")
+        rc.write_summary(store, "reach")
     _paths([store.path("targets.csv"), *(store.path(f) for c in results for f in rc.files(c).values())])
     typer.echo(store.path("summary.md"))
     for cond, r in results.items():
@@ -489,10 +493,12 @@ def show(
 
 @app.command()
 @_handle_errors
-def summary(folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results")) -> None:
+def summary(
+    folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results"),
+) -> None:
     """Print what a results folder holds: its units and whether their files are whole,
     Table I of the reaching conditions, their solver statuses and every column's unit."""
-    from .summary import summary as read
+    from .overview import summary as read
 
     typer.echo(read(folder).markdown(), nl=False)
 
@@ -543,7 +549,9 @@ def robustness(
     _paths(_unit_files(store, "robustness"))
     failed = result.summary[result.summary["error"].notna()]
     if len(failed):
-        err.print(f"[red]error:[/] {len(failed)} of {len(result.summary)} rows failed; e.g. {escape(failed['error'].iloc[0])}")
+        err.print(
+            f"[red]error:[/] {len(failed)} of {len(result.summary)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
+        )
         raise typer.Exit(1)
 
 
@@ -634,7 +642,12 @@ def sweep(
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option("--workers", min=1, max=256, help="Dask: a local cluster of this many worker processes (default: one per core)."),
+        typer.Option(
+            "--workers",
+            min=1,
+            max=256,
+            help="Dask: a local cluster of this many worker processes (default: one per core).",
+        ),
     ] = None,
     jobs: JobsOption = 0,
     figure_format: FormatOption = None,
@@ -659,7 +672,9 @@ def sweep(
     _paths(_unit_files(store, "sweep"))
     if result.failed:
         first = result.rows[result.rows["error"].notna()].iloc[0]
-        err.print(f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}")
+        err.print(
+            f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}"
+        )
         raise typer.Exit(1)
 
 

@@ -21,7 +21,15 @@ from typing import Any
 
 from ._core import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, RegenError
 
-__all__ = ["Cancelled", "ConfigError", "DamagedTable", "InvalidInput", "InvalidParameter", "NonFiniteError", "RegenError"]
+__all__ = [
+    "Cancelled",
+    "ConfigError",
+    "DamagedTable",
+    "InvalidInput",
+    "InvalidParameter",
+    "NonFiniteError",
+    "RegenError",
+]
 
 
 def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:

@@ -110,7 +110,9 @@ class Dask:
 
         with self._client() as client:
             workers = len(client.scheduler_info()["workers"]) or (self.workers or 1)
-            size = self.chunk or max(1, min(math.ceil(TASK_SECONDS / max(seconds, 1e-6)), math.ceil(len(tasks) / workers)))
+            size = self.chunk or max(
+                1, min(math.ceil(TASK_SECONDS / max(seconds, 1e-6)), math.ceil(len(tasks) / workers))
+            )
             chunks = [list(range(i, min(i + size, len(tasks)))) for i in range(0, len(tasks), size)]
             futures = client.map(_chunk, [[tasks[i] for i in c] for c in chunks], fn=fn, retries=2, pure=False)
             index = {f.key: c for f, c in zip(futures, chunks, strict=True)}

@@ -32,6 +32,7 @@ def check_condition(name: Any) -> str:
         return name.upper()
     raise InvalidInput(f"unknown condition {name!r}; choose from {', '.join(schema.CONDITIONS)}")
 
+
 STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
 CONTROL_NAMES = ("u1", "u2", "u3")
 

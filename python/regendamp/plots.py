@@ -543,7 +543,7 @@ def sweep_lines_figure(
                 **st,
             )
         ax.set_ylabel(labels.get(m, m))
-        ax.set_xlabel(field)
+        ax.set_xlabel(labels.get(field, field))
         if ticks is not None:
             ax.set_xticks(range(len(ticks)), ticks)
         elif _is_log(x_all):
@@ -557,27 +557,38 @@ def sweep_lines_figure(
 
 
 @_styled
-def sweep_heatmap_figure(table: pd.DataFrame, x: str, y: str, metric: str, label: str, path: PathArg) -> None:
-    """A 2-D grid: `metric` over (`x`, `y`), one panel per condition on a shared colour scale."""
+def sweep_heatmap_figure(
+    table: pd.DataFrame, x: str, y: str, metric: str, label: str, path: PathArg, labels: Mapping[str, str] | None = None
+) -> None:
+    """A 2-D grid: `metric` over (`x`, `y`), one panel per condition on a shared colour
+    scale, each cell with its value and the best cell of each panel outlined."""
+    labels = labels or {}
     conds = list(dict.fromkeys(table["condition"]))
-    fig, axes = plt.subplots(1, len(conds), figsize=(3.4 * len(conds) + 0.8, 3.0), layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(1, len(conds), figsize=(3.6 * len(conds) + 0.8, 3.2), layout="constrained", squeeze=False)
     vals = table[metric].to_numpy(dtype=float)
     finite = vals[np.isfinite(vals)]
     vmin, vmax = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
     xs = list(dict.fromkeys(table[x]))
     ys = list(dict.fromkeys(table[y]))
+    higher = metric in ("E_rege_mean", "settled_share", "eta", "E_rege")
     mesh = None
     for ax, cond in zip(axes[0], conds, strict=True):
         g = table[table["condition"] == cond]
         grid = g.pivot_table(index=y, columns=x, values=metric, aggfunc="mean").reindex(index=ys, columns=xs)
-        mesh = ax.imshow(
-            grid.to_numpy(dtype=float), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis"
-        )
+        z = grid.to_numpy(dtype=float)
+        mesh = ax.imshow(z, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        mid = (vmin + vmax) / 2
+        for (i, j), v in np.ndenumerate(z):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=4.5, color="black" if v > mid else "white")
+        if np.isfinite(z).any():
+            i, j = np.unravel_index(np.nanargmax(z) if higher else np.nanargmin(z), z.shape)
+            ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=1.5))
         ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
         ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys])
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
-        ax.set_title(str(cond))
+        ax.set_xlabel(labels.get(x, x))
+        ax.set_ylabel(labels.get(y, y))
+        ax.set_title(f"{cond} (best outlined)")
         ax.grid(False)
     if mesh is not None:
         fig.colorbar(mesh, ax=axes[0].tolist(), label=label)
@@ -602,14 +613,19 @@ def sweep_pareto_figure(
     f = table[front].sort_values(x)
     ax.plot(f[x], f[y], "-", color="black", lw=1.0, drawstyle="steps-post", zorder=1, label="Pareto front")
     ax.plot(f[x], f[y], "o", color="black", ms=3, zorder=4)
-    if 0 < len(f) <= 8:
-        for _, r in f.iterrows():
+    if 0 < len(f) <= 12:
+        for k, (_, r) in enumerate(f.iterrows()):
             text = ", ".join(
                 f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}"
                 for p in fields
             )
             ax.annotate(
-                f"{r['condition']}: {text}", (r[x], r[y]), fontsize=6, xytext=(4, 4), textcoords="offset points"
+                f"{r['condition']}: {text} → ({r[x]:.3g}, {r[y]:.3g})",
+                (r[x], r[y]),
+                fontsize=5.5,
+                xytext=(5, 5 + 7 * (k % 3)),
+                textcoords="offset points",
+                arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.4"},
             )
     ax.set_xlabel(labels.get(x, x))
     ax.set_ylabel(labels.get(y, y))

@@ -182,14 +182,10 @@ def compact(x: float) -> str:
     if isinstance(x, bool) or not isinstance(x, int | float):
         return str(x)
     if isinstance(x, int):
-        return str(x) if abs(x) < 10**9 else f"{x:.3e}"
+        return str(x) if abs(x) < 10**9 else f"{x:.4g}"
     if not math.isfinite(x):
         return str(x)
-    if x == 0:
-        return "0"
-    if 1e-3 <= abs(x) < 1e6:
-        return f"{x:.4g}"
-    return f"{x:.3e}"
+    return f"{x:.4g}"
 
 
 # ---------------------------------------------------------------------- the columns
@@ -206,7 +202,12 @@ _status = Column("status", "str", "—", "how the solver ended (see the statuses
 MOVEMENT_METRICS = (
     Column("target", "float", "rad", "$q^*$", -math.pi, math.pi),
     Column(
-        "q_start", "float", "rad", "joint angle at the movement's start (where the previous movement ended)", -10.0, 10.0
+        "q_start",
+        "float",
+        "rad",
+        "joint angle at the movement's start (where the previous movement ended)",
+        -10.0,
+        10.0,
     ),
     Column(
         "settling_time",
@@ -236,7 +237,11 @@ MOVEMENT_METRICS = (
         "$\\int (P_\\mathrm{in1} + P_\\mathrm{in2})\\,dt$, signed servo work on the spring (the paper's)",
     ),
     Column(
-        "E_in_pos", "float", "J", "$\\int ([P_\\mathrm{in1}]^+ + [P_\\mathrm{in2}]^+)\\,dt$, positive servo work only", 0.0
+        "E_in_pos",
+        "float",
+        "J",
+        "$\\int ([P_\\mathrm{in1}]^+ + [P_\\mathrm{in2}]^+)\\,dt$, positive servo work only",
+        0.0,
     ),
     Column("E_rege", "float", "J", "$\\int P_\\mathrm{rege}\\,dt$", 0.0),
     Column("final_error", "float", "rad", "$\\lvert q_N - q^*\\rvert$ at the movement's end", 0.0),
@@ -258,8 +263,12 @@ MOVEMENT_METRICS = (
         choices=MODES,
     ),
     Column("replans", "int", "1", "warm-started re-plans from the measured state (0 unless `mode` is `mpc`)", 0),
-    Column("replan_time_mean", "float", "ms", "mean wall time of a re-plan (0 without re-plans; machine-dependent)", 0.0),
-    Column("replan_time_max", "float", "ms", "worst wall time of a re-plan (0 without re-plans; machine-dependent)", 0.0),
+    Column(
+        "replan_time_mean", "float", "ms", "mean wall time of a re-plan (0 without re-plans; machine-dependent)", 0.0
+    ),
+    Column(
+        "replan_time_max", "float", "ms", "worst wall time of a re-plan (0 without re-plans; machine-dependent)", 0.0
+    ),
     Column(
         "replan_iterations_mean",
         "float",
@@ -317,9 +326,13 @@ TABLE1_METRICS = (
         0.0,
     ),
     Column("overshoot_std", "float", "rad²·s", "its standard deviation", 0.0),
-    Column("E_in_mean", "float", "J", "mean over trials of the per-trial signed $E_\\mathrm{in}$ (the paper's accounting)"),
+    Column(
+        "E_in_mean", "float", "J", "mean over trials of the per-trial signed $E_\\mathrm{in}$ (the paper's accounting)"
+    ),
     Column("E_in_std", "float", "J", "its standard deviation", 0.0),
-    Column("E_in_pos_mean", "float", "J", "mean over trials of the per-trial positive servo work $E_\\mathrm{in,pos}$", 0.0),
+    Column(
+        "E_in_pos_mean", "float", "J", "mean over trials of the per-trial positive servo work $E_\\mathrm{in,pos}$", 0.0
+    ),
     Column("E_in_pos_std", "float", "J", "its standard deviation", 0.0),
     Column("E_rege_mean", "float", "J", "mean over trials of the per-trial $E_\\mathrm{rege}$", 0.0),
     Column("E_rege_std", "float", "J", "its standard deviation", 0.0),
@@ -343,6 +356,16 @@ TABLE1_METRICS = (
         nullable=True,
     ),
 )
+
+#: A reach study row's statistics (Table I's), in sweep.parquet's order.
+REACH_ROW_METRICS = tuple(
+    next(c for c in TABLE1_METRICS if c.name == n)
+    for n in (
+        "trials", "movements", "settled_share", "settling_time_mean", "settling_time_std", "settling_time_median",
+        "settling_time_settled_mean", "overshoot_mean", "overshoot_std", "E_in_mean", "E_in_std", "E_in_pos_mean",
+        "E_in_pos_std", "E_rege_mean", "E_rege_std", "E_net_mean", "E_net_std",
+    )
+)  # fmt: skip
 
 _point = Column(
     "point", "int", "—", "point index, from 0, in the order of the design (a grid varies its first field slowest)", 0
@@ -407,14 +430,19 @@ PENDULUM_METRICS = (
         "horizon",
     ),
     Column(
-        "settled", "bool", "—", "whether the movement settled before $t_f$ (if not, `settling_time` is censored at $t_f$)"
+        "settled",
+        "bool",
+        "—",
+        "whether the movement settled before $t_f$ (if not, `settling_time` is censored at $t_f$)",
     ),
     Column("iterations", "int", "1", "iLQR forward passes, summed over the starts and homotopy stages", 0),
     Column("status", "str", "—", "how the kept (lowest-cost) solve ended", choices=STATUSES),
 )
 CIRCUIT_METRICS = (
     Column("d_hat_rel_err", "float", "1", "mean over the commands of $\\lvert\\hat d - d\\rvert$ / max $d$", 0.0),
-    Column("P0_hat_rel_err", "float", "1", "mean over the commands of $\\lvert\\hat P_0 - P_0\\rvert$ / max $P_0$", 0.0),
+    Column(
+        "P0_hat_rel_err", "float", "1", "mean over the commands of $\\lvert\\hat P_0 - P_0\\rvert$ / max $P_0$", 0.0
+    ),
     Column(
         "P0_true_rel_err",
         "float",
@@ -567,7 +595,9 @@ _tables = [
             Column("u3", "float", "1", "damping command", 0.0, 1.0),
             Column("d", "float", "N·m·s/rad", "damping $d(u_3)$", 0.0),
             Column("P_rege", "float", "W", "regeneration power $P_0(u_3)\\,\\dot q^2$", 0.0),
-            Column("P_in1", "float", "W", "$\\tau_s\\dot\\theta_1$, equilibrium servo's power into the spring (signed)"),
+            Column(
+                "P_in1", "float", "W", "$\\tau_s\\dot\\theta_1$, equilibrium servo's power into the spring (signed)"
+            ),
             Column("P_in2", "float", "W", "$F_s r\\dot\\theta_2$, pretension servo's power into the spring (signed)"),
             Column(
                 "E_rege_acc",
@@ -598,7 +628,12 @@ _tables = [
             ),
             Column("overshoot", "float", "1", "overshoot score γo, lowest = 1", 0.0, 1.0),
             Column(
-                "consumption", "float", "1", "consumption score γc on the signed `E_in` (the paper's), lowest = 1", 0.0, 1.0
+                "consumption",
+                "float",
+                "1",
+                "consumption score γc on the signed `E_in` (the paper's), lowest = 1",
+                0.0,
+                1.0,
             ),
             Column("regeneration", "float", "1", "regeneration score γr on `E_rege`, highest = 1", 0.0, 1.0),
             Column("combined", "float", "1", "mean of the four scores above (the paper's combined score)", 0.0, 1.0),
@@ -634,7 +669,7 @@ _tables = [
                 "—",
                 "FSFD, FSVD, VSFD, VSVD (a pendulum sweep: the case; a circuit-test sweep: `rig`)",
             ),
-            *_nullable(TABLE1_METRICS),
+            *_nullable(REACH_ROW_METRICS),
             *STATUS_COUNTS,
             _wall,
             _key,
@@ -647,10 +682,19 @@ _tables = [
         "robustness.parquet",
         "one row per perturbation × execution mode × condition (`regendamp robustness`, MODEL.md §7.3); energies per trial",
         (
-            Column("perturbation", "str", "—", "the perturbation's name in the study file (`nominal`: the planning model)"),
+            Column(
+                "perturbation", "str", "—", "the perturbation's name in the study file (`nominal`: the planning model)"
+            ),
             Column("mode", "str", "—", "`open`, `gains` or `mpc`", choices=MODES),
             Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
-            Column("final_error_mean", "float", "rad", "mean over trials of the trial's mean final error", 0.0, nullable=True),
+            Column(
+                "final_error_mean",
+                "float",
+                "rad",
+                "mean over trials of the trial's mean final error",
+                0.0,
+                nullable=True,
+            ),
             Column(
                 "settling_time_mean",
                 "float",
@@ -670,7 +714,12 @@ _tables = [
                 nullable=True,
             ),
             Column(
-                "overshoot_mean", "float", "rad²·s", "mean over trials of the trial's mean overshoot", 0.0, nullable=True
+                "overshoot_mean",
+                "float",
+                "rad²·s",
+                "mean over trials of the trial's mean overshoot",
+                0.0,
+                nullable=True,
             ),
             Column("E_in_mean", "float", "J", "mean over trials of the trial's signed servo work", nullable=True),
             Column(
@@ -710,7 +759,7 @@ _tables = [
             Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
             _trial,
             _movement,
-            *MOVEMENT_METRICS,
+            *(c for c in MOVEMENT_METRICS if c.name != "mode"),
         ),
     ),
     Table(
@@ -845,7 +894,12 @@ def markdown() -> str:
     """docs/columns.md."""
     out = [INTRO.rstrip(), ""]
     for t in _tables:
-        out += [f"## `{t.name}` — {t.description}", "", "| column | type | unit | range | meaning |", "|---|---|---|---|---|"]
+        out += [
+            f"## `{t.name}` — {t.description}",
+            "",
+            "| column | type | unit | range | meaning |",
+            "|---|---|---|---|---|",
+        ]
         for c in t.columns:
             kind = c.dtype + (" or null" if c.nullable else "")
             out.append(f"| `{c.name}` | {kind} | {c.unit} | {range_text(c)} | {c.meaning} |")

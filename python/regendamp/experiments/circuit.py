@@ -180,7 +180,6 @@ def findings(ct: pd.DataFrame, setup: CircuitSetup) -> list[Finding]:
     ]
 
 
-
 def findings_text(r: CircuitResult) -> str:
     """circuit_test.md: the table's findings."""
     return "# Circuit test\n\n" + "\n".join(f.line() for f in findings(r.table, r.setup)) + "\n"

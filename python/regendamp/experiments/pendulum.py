@@ -99,9 +99,7 @@ def _run(setups: list[PendulumSetup], cases: list[str], jobs: int, what: str, pr
         if progress is not None:
             progress(what, done, total)
 
-    raw, interrupted = run_in_worker(
-        "pendulum", lambda c: _core.pendulum_run(setups, cases, jobs, c), len(cases), hook
-    )
+    raw, interrupted = run_in_worker("pendulum", lambda c: _core.pendulum_run(setups, cases, jobs, c), len(cases), hook)
     if interrupted or raw is None:
         raise Cancelled(f"{what}: interrupted before it finished; nothing was written")
     return raw
@@ -198,9 +196,6 @@ def findings(p: pd.DataFrame) -> list[Finding]:
             f"η = {100 * eta:.1f} %; see the w4 × t_f sweep below for why it differs.",
         ),
     ]
-
-
-
 
 
 def sweep_eta(setup: PendulumSetup, jobs: int = 0, progress: Progress | None = None) -> pd.DataFrame:

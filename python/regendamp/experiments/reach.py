@@ -33,7 +33,7 @@ TRIALS = schema.table("reach_C_trials.csv")
 TRAJECTORIES = schema.table("reach_C_traj.parquet")
 TARGETS = schema.table("targets.csv")
 #: What a reach study row carries per condition: Table I's statistics and status counts.
-ROW_METRICS = (*schema._nullable(schema.TABLE1_METRICS), *schema.STATUS_COUNTS)
+ROW_METRICS = (*schema._nullable(schema.REACH_ROW_METRICS), *schema.STATUS_COUNTS)
 #: Statuses of plans to trust.
 SUCCESS = ("converged", "nothing_to_optimise")
 
@@ -313,11 +313,11 @@ def run_condition(
     elif progress is not None:
         progress(stage, arr.size, arr.size)
     order = sorted(frames)
-    moves = pd.concat([frames[i][0] for i in order], ignore_index=True)
-    traj = pd.concat([frames[i][1] for i in order], ignore_index=True)
-    return ConditionResult(
-        condition, moves, summarise_trials(moves), traj, key, started, core_seconds, resumed, int(jobs)
-    )
+    # Through the schemas: typed alike whether computed, resumed or read from the files.
+    moves = MOVEMENTS.check(pd.concat([frames[i][0] for i in order], ignore_index=True), context=ctx)
+    traj = TRAJECTORIES.check(pd.concat([frames[i][1] for i in order], ignore_index=True), context=ctx)
+    trials = TRIALS.check(summarise_trials(moves), context=ctx)
+    return ConditionResult(condition, moves, trials, traj, key, started, core_seconds, resumed, int(jobs))
 
 
 @dataclass
@@ -384,9 +384,10 @@ class ReachResult:
         of another run is refused, or with `force` cleared first."""
         store = Store(out)
         with store.writing():
-            paths = claim(store, self.setup, self.targets, self.targets_source, command, force)
+            paths = claim(store, self.setup, self.targets, self.targets_source, command, force, list(self.by_condition))
             for r in self.by_condition.values():
                 paths += write_condition(store, r, self.setup, command)
+            paths.append(write_summary(store, command))
         return paths
 
 
@@ -454,11 +455,23 @@ def _orphans(store: Store) -> list[str]:
 
 
 def claim(
-    store: Store, setup: ReachSetup, targets: pd.DataFrame, source: str, command: str, force: bool
+    store: Store,
+    setup: ReachSetup,
+    targets: pd.DataFrame,
+    source: str,
+    command: str,
+    force: bool,
+    conditions: Sequence[str] = CONDITIONS,
 ) -> list[Path]:
     """Make the folder one of this run's (its `targets` unit), before anything runs: the
     reach results of another run (other settings or targets), or files no unit vouches
-    for, are refused, or with `force` removed (in the same commit as the new targets)."""
+    for, are refused, or with `force` removed (in the same commit as the new targets).
+    Anything but a file at a name the run will write stops it before anything changes."""
+    names = ["targets.csv", "targets.json", *(n for c in conditions for n in [*files(c).values(), f"{unit(c)}.json"])]
+    for name in names:
+        p = store.path(name)
+        if p.exists() and not p.is_file():
+            raise InvalidInput(f"cannot write {p}: something other than a file is in the way; move it away first")
     key = run_key(setup, targets_array(targets))
     stale = [u for u in store.dependents("targets", key) if u.startswith("reach_")]
     orphans = _orphans(store)
@@ -511,7 +524,7 @@ def write_condition(store: Store, r: ConditionResult, setup: ReachSetup, command
             "resumed_trials": r.resumed_trials,
             "solver_status_counts": r.status_counts(),
         }
-    return [store.path(n) for n in names.values()]
+    return [*(store.path(n) for n in names.values()), store.path(f"{unit(r.condition)}.json")]
 
 
 def load_condition(store: Store, setup: ReachSetup, condition: str, targets: np.ndarray) -> ConditionResult | None:
@@ -555,7 +568,7 @@ def ensure(
     check_jobs(jobs)
     chosen = REACH.parse_conditions(list(conditions))
     arr = targets_array(targets)
-    claim(store, setup, targets, source, command, force)
+    claim(store, setup, targets, source, command, force, chosen)
     cache = store.cache("reach")
     out: dict[str, ConditionResult] = {}
     for cond in chosen:
@@ -577,13 +590,81 @@ def ensure(
     return out
 
 
+# ---------------------------------------------------------------------- summary
+
+
+def summary_tables(
+    trials: dict[str, pd.DataFrame], moves: dict[str, pd.DataFrame]
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Table I and the status counts of the conditions given (in the conditions' order)."""
+    order = [c for c in CONDITIONS if c in trials]
+    t1 = analysis.table1({c: trials[c] for c in order}, {c: moves[c] for c in order})
+    statuses = pd.DataFrame(
+        [{"condition": c, **{s: int((moves[c]["status"] == s).sum()) for s in schema.STATUSES}} for c in order]
+    )
+    return t1, statuses
+
+
+def summary_lines(table1: pd.DataFrame, statuses: pd.DataFrame) -> list[str]:
+    """Table I, the solver statuses and a sentence per condition whose plans did not all
+    converge, as Markdown lines."""
+    lines = [
+        "## Table I (mean ± std over trials; energies per trial)",
+        "",
+        "| condition | settling (s) | settled | overshoot (rad²·s) | E_in (J) | E_in_pos (J) | E_rege (J) | net (J) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c, r in table1.iterrows():
+        lines.append(
+            f"| {c} | {_pm(r, 'settling_time')} | {100 * r['settled_share']:.0f} % | {_pm(r, 'overshoot')} | "
+            f"{_pm(r, 'E_in')} | {_pm(r, 'E_in_pos')} | {_pm(r, 'E_rege')} | {_pm(r, 'E_net')} |"
+        )
+    used = [st for st in schema.STATUSES if statuses[st].sum() > 0]
+    lines += ["", "## Solver statuses of the plans", ""]
+    lines += ["| condition | " + " | ".join(used) + " |", "|---|" + "---|" * len(used)]
+    for _, r in statuses.iterrows():
+        lines.append(f"| {r['condition']} | " + " | ".join(str(r[u]) for u in used) + " |")
+    for _, r in statuses.iterrows():
+        bad = sum(int(r[st]) for st in schema.STATUSES if st not in SUCCESS)
+        if bad:
+            total = sum(int(r[st]) for st in schema.STATUSES)
+            lines += ["", f"{r['condition']}: {bad} of {total} plans did not converge."]
+    return lines
+
+
+def _pm(r: pd.Series, col: str) -> str:
+    return f"{schema.compact(float(r[f'{col}_mean']))} ± {schema.compact(float(r[f'{col}_std']))}"
+
+
+def write_summary(store: Store, command: str) -> Path:
+    """`summary.md`: Table I and the statuses of every reach condition in the folder, as
+    a unit computed from the reach units it reads."""
+    trials, moves, inputs = {}, {}, {}
+    for cond in CONDITIONS:
+        meta = store.manifest(unit(cond))
+        if meta is None or store.fresh(unit(cond), meta["key"]) is None:
+            continue
+        setup = ReachSetup.from_dict(meta["setup"])
+        ctx = _context(setup)
+        moves[cond] = store.read_table(unit(cond), files(cond)["movements"], context=ctx)
+        trials[cond] = store.read_table(unit(cond), files(cond)["trials"], context=ctx)
+        inputs[unit(cond)] = meta["key"]
+    text = ["# Reaching results", ""]
+    if trials:
+        text += summary_lines(*summary_tables(trials, moves))
+    key = hashlib.sha256(repr(sorted(inputs.items())).encode()).hexdigest()[:16]
+    with store.transaction("summary", command=command, key=key, inputs=inputs) as tx:
+        tx.text("\n".join(text).rstrip() + "\n", "summary.md")
+    return store.path("summary.md")
+
+
 # ---------------------------------------------------------------------- the declaration
 
 
 def _row(moves: pd.DataFrame, trials: pd.DataFrame) -> dict[str, Any]:
     """A study row: Table I's statistics of one condition and its status counts."""
     t1 = analysis.table1({"c": trials}, {"c": moves}).iloc[0]
-    row: dict[str, Any] = {c.name: t1[c.name] for c in schema.TABLE1_METRICS}
+    row: dict[str, Any] = {c.name: t1[c.name] for c in schema.REACH_ROW_METRICS}
     counts = moves["status"].value_counts()
     row.update({f"status_{s}": int(counts.get(s, 0)) for s in schema.STATUSES})
     return row
@@ -594,7 +675,14 @@ class ReachExperiment(Experiment):
     setup_class = ReachSetup
     conditions = CONDITIONS
     metrics = ROW_METRICS
-    figure_metrics = ("settling_time_mean", "settled_share", "overshoot_mean", "E_in_pos_mean", "E_rege_mean", "E_net_mean")
+    figure_metrics = (
+        "settling_time_mean",
+        "settled_share",
+        "overshoot_mean",
+        "E_in_pos_mean",
+        "E_rege_mean",
+        "E_net_mean",
+    )
     pareto = ("settling_time_mean", "E_net_mean")
     energies_per = "trial"
     unit_seconds = 0.006

@@ -18,7 +18,7 @@ from ..experiments.base import Progress, check_jobs
 from ..store import Store, now
 from ..studies import files
 from . import findings as fnd
-from .render import ReportData, _differences, render, robustness_section
+from .text import ReportData, _differences, render, robustness_section
 
 #: The report file's sections, and the set-up class each holds.
 SECTIONS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit_test": CircuitSetup}
@@ -64,7 +64,9 @@ def build(
     check_jobs(jobs)
     store = Store(out)
     with store.writing():
-        return _build(store, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, formats, robustness, executor)
+        return _build(
+            store, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, formats, robustness, executor
+        )
 
 
 def _build(
@@ -84,7 +86,9 @@ def _build(
     ps = ps or PendulumSetup.default()
     cs = cs or CircuitSetup.default()
     ct = circuit.ensure(store, cs, command="report", progress=progress, formats=formats, rerun=force)
-    pend = pendulum.ensure(store, ps, sweep=True, command="report", jobs=jobs, progress=progress, formats=formats, rerun=force)
+    pend = pendulum.ensure(
+        store, ps, sweep=True, command="report", jobs=jobs, progress=progress, formats=formats, rerun=force
+    )
     targets = reach.draw_targets(rs)
     results = reach.ensure(
         store, rs, reach.CONDITIONS, targets, command="report", jobs=jobs, progress=progress, force=True, rerun=force
@@ -131,12 +135,16 @@ def _build(
         tx.table(analysis.scores_file(t1), "scores.csv")
         labels = analysis.LABELS
         tx.figure(
-            "radar", formats, lambda p: plots.radar_figure(signed.rename(columns=labels), p, title="paper's accounting (signed E_in)")
+            "radar",
+            formats,
+            lambda p: plots.radar_figure(signed.rename(columns=labels), p, title="paper's accounting (signed E_in)"),
         )
         tx.figure(
             "radar_positive",
             formats,
-            lambda p: plots.radar_figure(positive.rename(columns=labels), p, title="positive servo work and net energy"),
+            lambda p: plots.radar_figure(
+                positive.rename(columns=labels), p, title="positive servo work and net energy"
+            ),
         )
         tx.figure("multireach", formats, lambda p: _multireach(trial0, targets, _duration(rs), p))
         strat_target = float(targets[(targets["trial"] == 0) & (targets["movement"] == 0)]["target"].iloc[0])
@@ -146,7 +154,20 @@ def _build(
             lambda p: plots.strategies_figure({c: t[t["movement"] == 0] for c, t in trial0.items()}, strat_target, p),
         )
         data = ReportData(
-            rs, ps, cs, ct.table, pend.table, pend.sweep, t1, signed, positive, rel, found, accounting, strat_target, formats  # type: ignore[arg-type]
+            rs,
+            ps,
+            cs,
+            ct.table,
+            pend.table,
+            pend.sweep,
+            t1,
+            signed,
+            positive,
+            rel,
+            found,
+            accounting,
+            strat_target,
+            formats,  # type: ignore[arg-type]
         )
         text = render(data)
         if robust is not None:
@@ -171,7 +192,9 @@ def _trial0(store: Store, cond: str, r: reach.ConditionResult) -> pd.DataFrame:
     return reach.with_energy_total(t, r.movements)
 
 
-def _multireach(trial0: dict[str, pd.DataFrame], targets: pd.DataFrame, duration: float, path: Any, movements: int = 5) -> None:
+def _multireach(
+    trial0: dict[str, pd.DataFrame], targets: pd.DataFrame, duration: float, path: Any, movements: int = 5
+) -> None:
     trajs = {c: t[t["movement"] < movements] for c, t in trial0.items()}
     first = targets["trial"].min()
     tg = targets[(targets["trial"] == first) & (targets["movement"] < movements)]["target"].to_numpy()

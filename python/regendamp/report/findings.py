@@ -4,7 +4,6 @@ the pendulum study. No text layout here (see `render`)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 from .. import schema
@@ -21,7 +20,6 @@ PAPER_TABLE1 = pd.DataFrame(
     },
     index=list(CONDITIONS),
 )
-
 
 
 def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) -> list[Finding]:
@@ -172,5 +170,3 @@ def accounting_table(
         "E_in_pos − E_rege: " + ", ".join(f"{c} {enet[c]:.2f} J" for c in enet.index),
     )
     return pd.DataFrame(rows)
-
-

@@ -144,9 +144,14 @@ class Study:
 
     def row_columns(self) -> list[Column]:
         point = schema.table("sweep.parquet").column("point")
-        extra = [Column("settings_key", "str", "—", "the task's settings key"), schema.table("sweep.parquet").column("error")]
+        extra = [
+            Column("settings_key", "str", "—", "the task's settings key"),
+            schema.table("sweep.parquet").column("error"),
+        ]
         wall = schema.table("sweep.parquet").column("wall_time")
-        cond = Column("condition", "str", "—", f"the {self.experiment.condition_word}", choices=self.experiment.conditions)
+        cond = Column(
+            "condition", "str", "—", f"the {self.experiment.condition_word}", choices=self.experiment.conditions
+        )
         return [point, *self.label_columns, cond, *self.experiment.metrics, wall, *extra]
 
     def run(
@@ -185,7 +190,9 @@ class Study:
                 t = self.tasks[i]
                 if r.movements is not None:
                     cache.save(f"{t.key}-movements", r.movements, "reach_C_movements.csv")
-                cache.save(f"{t.key}-row", pd.DataFrame([{k: r.row.get(k) for k in row_names}]).astype({"error": object}))
+                cache.save(
+                    f"{t.key}-row", pd.DataFrame([{k: r.row.get(k) for k in row_names}]).astype({"error": object})
+                )
             if progress is not None:
                 progress(stage, len(results), total)
 
@@ -203,7 +210,9 @@ class Study:
                 )
         except (KeyboardInterrupt, Cancelled):
             where = (
-                "they are kept and a rerun resumes from them" if store is not None else "nothing was kept (no output folder)"
+                "they are kept and a rerun resumes from them"
+                if store is not None
+                else "nothing was kept (no output folder)"
             )
             raise Cancelled(f"{self.name} interrupted: {len(results)} of {total} tasks had finished; {where}") from None
         rows = []
@@ -213,16 +222,28 @@ class Study:
             p = self.points[t.point]
             rows.append({"point": t.point, **p.labels, "condition": t.condition, **r.row, "settings_key": t.key})
             if keep and r.movements is not None:
-                m = r.movements.copy()
-                for col, v in [*p.labels.items(), ("condition", t.condition)][::-1]:
+                front = {**p.labels, "condition": t.condition}
+                # A label may repeat a movement column (`mode`): the label's value goes first.
+                m = r.movements.drop(columns=[c for c in front if c in r.movements.columns])
+                for col, v in list(front.items())[::-1]:
                     m.insert(0, col, v)
                 moves.append(m)
         cols = [c.name for c in self.row_columns()]
         table = pd.DataFrame.from_records(rows, columns=cols)
-        table = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(table, where=f"{self.name} table")
+        table = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
+            table, where=f"{self.name} table"
+        )
         movements = pd.concat(moves, ignore_index=True) if moves else None
         failed = int(table["error"].notna().sum())
         return StudyRun(table, movements, ran, resumed, failed, self.tasks)
+
+    def clear_cache(self, store: Store) -> None:
+        """Remove the tasks' cache entries (once the study's unit holds their results)."""
+        cache = store.cache("study")
+        for t in self.tasks:
+            cache.remove(f"{t.key}-row")
+            cache.remove(f"{t.key}-movements")
+        store.prune_cache()
 
 
 def _duration(t: Task) -> dict[str, float]:
@@ -235,7 +256,9 @@ def _plain(v: Any) -> Any:
     return v.item() if hasattr(v, "item") else v
 
 
-def build_points(base: Any, changes: Sequence[dict[str, Any]], labels: Sequence[dict[str, Any]], what: str) -> list[Point]:
+def build_points(
+    base: Any, changes: Sequence[dict[str, Any]], labels: Sequence[dict[str, Any]], what: str
+) -> list[Point]:
     """Every point's set-up, `base` with `changes[i]`, each validated now (a bad one is a
     `ConfigError` naming the point and the field)."""
     points = []

@@ -45,9 +45,9 @@ class FieldSpec(_Model):
 
     path: Annotated[str, Field(min_length=1)]
     values: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_VALUES)] | None = None
-    linspace: tuple[float | int, float | int, int] | None = None
-    logspace: tuple[float | int, float | int, int] | None = None
-    range: tuple[float | int, float | int] | None = None
+    linspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
+    logspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
+    range: Annotated[list[float | int], Field(min_length=2, max_length=2)] | None = None
 
     @model_validator(mode="after")
     def _one_kind(self) -> FieldSpec:
@@ -59,7 +59,7 @@ class FieldSpec(_Model):
             if spec is not None:
                 lo, hi, n = spec
                 _finite([float(lo), float(hi)], f"{kind}'s lo and hi")
-                if not 1 <= n <= MAX_VALUES:
+                if (isinstance(n, float) and not n.is_integer()) or not 1 <= n <= MAX_VALUES:
                     raise ValueError(f"{kind} = [lo, hi, n] needs an integer n in [1, {MAX_VALUES}]")
                 if kind == "logspace" and not (lo > 0 and hi > 0):
                     raise ValueError("logspace = [lo, hi, n] needs lo, hi > 0 (the values themselves, not exponents)")
@@ -83,7 +83,7 @@ class FieldSpec(_Model):
         if spec is None:
             raise ValueError(f"{self.path}: a grid needs values, linspace or logspace, not range")
         lo, hi, n = spec
-        values = np.linspace(lo, hi, n) if kind == "linspace" else np.geomspace(lo, hi, n)
+        values = np.linspace(lo, hi, int(n)) if kind == "linspace" else np.geomspace(lo, hi, int(n))
         return [float(v) for v in values]
 
 
@@ -205,7 +205,9 @@ def parse(model: type[_Model], data: Any, origin: str) -> Any:
             msg = "missing"
         bad = e.get("input")
         shown = (
-            f" (got {bad!r})" if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden") else ""
+            f" (got {bad!r})"
+            if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden")
+            else ""
         )
         raise ConfigError(f"{origin}: {where + ': ' if where else ''}{msg}{shown}") from None
 
@@ -228,8 +230,10 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     if p.is_file():
         try:
             return p.read_text(), f"{what} {p}", p.parent
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"cannot read {what} {p}: {exc}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{what} {p} is not valid TOML: not UTF-8 text") from None
+        except OSError as exc:
+            raise ConfigError(f"cannot read {what} {p}: {exc.strerror or exc}") from None
     if p.exists():
         raise ConfigError(f"{what} {p} is not a file")
     for name in (f"sweeps/{p.stem}", p.stem):

@@ -67,7 +67,12 @@ def load(
     """A study from a file (default: the packaged `experiments/robustness.toml`) or a
     file's content, with the flags' overrides; every point built and validated."""
     if isinstance(source, dict):
-        spec, content, root, origin = files.parse(files.RobustnessFile, source, "robustness study"), source, None, "robustness study"
+        spec, content, root, origin = (
+            files.parse(files.RobustnessFile, source, "robustness study"),
+            source,
+            None,
+            "robustness study",
+        )
     else:
         spec, content, root = files.read(files.RobustnessFile, source, "robustness study")
         origin = f"robustness study {source}"
@@ -154,7 +159,12 @@ def run(
     a finished study of the same key is read back, not rerun."""
     s = study(r)
     ctx = {"duration": r.base["task.steps"] * r.base["task.dt"]}
-    need = ["robustness.parquet", "robustness_movements.parquet", "robustness.md", *(f"robustness.{f}" for f in formats)]
+    need = [
+        "robustness.parquet",
+        "robustness_movements.parquet",
+        "robustness.md",
+        *(f"robustness.{f}" for f in formats),
+    ]
     if store is not None and store.fresh("robustness", s.key, need) is not None:
         summary = store.read_table("robustness", "robustness.parquet", rows=len(s.tasks), context=ctx)
         moves = store.read_table("robustness", "robustness_movements.parquet", context=ctx)
@@ -181,10 +191,14 @@ def run(
             tx.figure("robustness", formats, result.plot)
             tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
             tx.details = {
-                "points": [{"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]} for p in r.points],
+                "points": [
+                    {"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]}
+                    for p in r.points
+                ],
                 "resumed_tasks": out.resumed,
                 "errors": out.failed,
             }
+        s.clear_cache(store)
     return result
 
 

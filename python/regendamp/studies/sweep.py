@@ -161,7 +161,9 @@ def _json(v: Any) -> str:
 
 def study(sweep: Sweep) -> Study:
     points = [Point(p.index, lab, p.setup) for p, lab in zip(sweep.points, _labels_as_text(sweep), strict=True)]
-    return Study("sweep", sweep.experiment, points, sweep.conditions, sweep.experiment.shared(sweep.base), label_columns(sweep))
+    return Study(
+        "sweep", sweep.experiment, points, sweep.conditions, sweep.experiment.shared(sweep.base), label_columns(sweep)
+    )
 
 
 def run(
@@ -189,6 +191,7 @@ def run(
     result = s.run(store, executor, progress)
     if store is not None:
         write(store, sweep, s, result, columns, formats, started)
+        s.clear_cache(store)
     return result
 
 
@@ -236,7 +239,9 @@ def write(
         fields = sweep.fields
         if len(fields) == 1 and len(ok):
             tx.figure(
-                "sweep_metrics", formats, lambda p: plots.sweep_lines_figure(ok, fields[0], exp.figure_metrics, labels, p)
+                "sweep_metrics",
+                formats,
+                lambda p: plots.sweep_lines_figure(ok, fields[0], exp.figure_metrics, labels, p),
             )
         elif len(fields) == 2 and sweep.spec.design.kind == "grid" and len(ok):
             for m in exp.figure_metrics:
@@ -281,7 +286,9 @@ def best_points(sweep: Sweep, table: pd.DataFrame) -> pd.DataFrame:
             if not v.notna().any():
                 continue
             i = v.idxmax() if m in higher else v.idxmin()
-            rows.append({"metric": m, "condition": cond, "value": float(v[i]), **{f: g.loc[i, f] for f in sweep.fields}})
+            rows.append(
+                {"metric": m, "condition": cond, "value": float(v[i]), **{f: g.loc[i, f] for f in sweep.fields}}
+            )
     return pd.DataFrame(rows)
 
 
@@ -303,7 +310,9 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
     ]
     for _, r in best_points(sweep, result.rows).iterrows():
         at = ", ".join(f"{f} = {_show(r[f])}" for f in sweep.fields)
-        lines.append(f"| {r['metric']} | {r['condition']} | {compact(r['value'])} {units.get(r['metric'], '')} | {at} |")
+        lines.append(
+            f"| {r['metric']} | {r['condition']} | {compact(r['value'])} {units.get(r['metric'], '')} | {at} |"
+        )
     failed = result.rows[result.rows["error"].notna()]
     lines += ["", f"## Failures: {len(failed)} of {len(result.rows)} rows", ""]
     lines += [f"- {e}" for e in failed["error"].head(20)]

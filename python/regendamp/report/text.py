@@ -34,16 +34,12 @@ def markdown_table(df: pd.DataFrame, digits: int = 3, fmt: Callable[[float], str
     return "\n".join(lines)
 
 
-
-
 def _differences(rs: ReachSetup, ps: PendulumSetup, cs: CircuitSetup) -> list[dict[str, Any]]:
     return [
         {"experiment": name, "field": path, "value": value, "default": default}
         for name, setup in (("reach", rs), ("pendulum", ps), ("circuit-test", cs))
         for path, value, default in setup.differences()
     ]
-
-
 
 
 def censoring_paragraph(t1: pd.DataFrame, duration: float) -> str:
@@ -346,5 +342,3 @@ def robustness_section(result: Any) -> str:
             "",
         ]
     )
-
-

@@ -11,7 +11,6 @@ from typing import Any
 
 import pandas as pd
 
-from . import analysis, schema
 from ._core import ReachSetup
 from .errors import ConfigError, DamagedTable, InvalidInput
 from .experiments import reach
@@ -61,11 +60,7 @@ def summary(folder: Path | str) -> Summary:
                 out.units[name]["whole"] = False
                 out.units[name]["problem"] = str(exc)
     if trials:
-        order = [c for c in reach.CONDITIONS if c in trials]
-        out.table1 = analysis.table1({c: trials[c] for c in order}, {c: moves[c] for c in order})
-        out.statuses = pd.DataFrame(
-            [{"condition": c, **{s: int((moves[c]["status"] == s).sum()) for s in schema.STATUSES}} for c in order]
-        )
+        out.table1, out.statuses = reach.summary_tables(trials, moves)
     return out
 
 
@@ -79,44 +74,9 @@ def render(s: Summary) -> str:
         whole = "yes" if u["whole"] else f"**no**{': ' + u['problem'] if u.get('problem') else ''}"
         lines.append(f"| {name} | {u['command']} | {len(u['files'])} | {whole} |")
     if s.table1 is not None and s.statuses is not None:
-        t = s.table1
-        lines += ["", "## Table I (mean ± std over trials; energies per trial)", ""]
-        lines += [
-            "| condition | settling (s) | settled | overshoot (rad²·s) | E_in (J) | E_in_pos (J) | E_rege (J) | net (J) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for c, r in t.iterrows():
-            lines.append(
-                f"| {c} | {_pm(r, 'settling_time')} | {100 * r['settled_share']:.0f} % | {_pm(r, 'overshoot')} | "
-                f"{_pm(r, 'E_in')} | {_pm(r, 'E_in_pos')} | {_pm(r, 'E_rege')} | {_pm(r, 'E_net')} |"
-            )
-        lines += ["", "## Solver statuses of the plans", ""]
-        used = [st for st in schema.STATUSES if s.statuses[st].sum() > 0]
-        lines += ["| condition | " + " | ".join(used) + " |", "|---|" + "---|" * len(used)]
-        for _, r in s.statuses.iterrows():
-            lines.append(f"| {r['condition']} | " + " | ".join(str(r[u]) for u in used) + " |")
-        bad = s.statuses[[st for st in schema.STATUSES if st not in reach.SUCCESS]].sum(axis=1)
-        for (_, r), n in zip(s.statuses.iterrows(), bad, strict=True):
-            if n:
-                total = int(r[list(schema.STATUSES)].sum())
-                lines.append(f"\n{r['condition']}: {n} of {total} plans did not converge.")
+        lines += ["", *reach.summary_lines(s.table1, s.statuses)]
     if s.columns:
         lines += ["", "## Units", ""]
         for f, cols in s.columns.items():
             lines.append(f"- `{f}`: " + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
     return "\n".join(lines).rstrip() + "\n"
-
-
-def _pm(r: pd.Series, col: str) -> str:
-    return f"{schema.compact(float(r[f'{col}_mean']))} ± {schema.compact(float(r[f'{col}_std']))}"
-
-
-def write(store: Store, command: str) -> Path:
-    """`summary.md` into the folder, as a unit computed from the reach units it reads."""
-    s = summary(store.folder)
-    inputs = {u: store.manifest(u)["key"] for u in s.units if u == "targets" or u.startswith("reach_")}  # type: ignore[index]
-    key = ReachSetup.default().settings_key("summary|" + "|".join(f"{u}={k}" for u, k in sorted(inputs.items())))
-    with store.transaction("summary", command=command, key=key, inputs=inputs) as tx:
-        s.units.pop("summary", None)
-        tx.text(render(s), "summary.md")
-    return store.path("summary.md")
