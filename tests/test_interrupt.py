@@ -4,7 +4,9 @@
 `regendamp reach -c all --trials 3 --targets 4 --out D` and
 `regendamp report --trials 2 --targets 3 --out D2`, each run continuing in the same folder;
 then one uninterrupted rerun. Every table (CSV, Parquet) must equal an uninterrupted run's
-(timing columns dropped), with no `.tmp` file and no `.reach-cache` left.
+(timing columns dropped), with no `.tmp` file and no `.cache` left. The same for a sweep
+and a robustness study on a Dask cluster: Ctrl-C ends them with one line and 130 (no
+Dask tracebacks), and the rerun's tables are an uninterrupted local run's.
 
 The moments are drawn after the child has finished importing (it holds its output folder's
 lock file open): a Ctrl-C during the imports is test_ctrl_c_during_startup (a known bug).
@@ -78,7 +80,7 @@ def _tables(folder: Path) -> dict[str, pd.DataFrame]:
             df = pd.read_parquet(p)
         else:
             continue
-        timing = [c for c in df.columns if c == "solve_time" or c.startswith("replan_time_")]
+        timing = [c for c in df.columns if c in ("solve_time", "wall_time") or c.startswith("replan_time_")]
         tables[p.name] = df.drop(columns=timing)
     return tables
 
@@ -119,7 +121,7 @@ def _interrupt_series(
     for name in ref:
         pd.testing.assert_frame_equal(got[name], ref[name], check_exact=True, obj=name)
     assert not _leftovers(folder), _leftovers(folder)
-    assert not (folder / ".reach-cache").exists()
+    assert not (folder / ".cache").exists()
 
 
 def test_interrupted_and_killed_runs_resume_to_the_same_tables(tmp_path):
@@ -160,7 +162,7 @@ def test_second_ctrl_c_keeps_the_first_ones_work(tmp_path):
     assert sorted(got) == sorted(ref)
     for name in ref:
         pd.testing.assert_frame_equal(got[name], ref[name], check_exact=True, obj=name)
-    assert not (folder / ".reach-cache").exists()
+    assert not (folder / ".cache").exists()
 
 
 def test_ctrl_c_during_startup(tmp_path):
@@ -189,3 +191,70 @@ def test_ctrl_c_burst_exits_130(tmp_path):
         _, err = proc.communicate(timeout=60)
         codes.append((proc.returncode, err.strip()[-200:]))
     assert all(code == 130 for code, _ in codes), codes
+
+
+SWEEP = """experiment = "reach"
+conditions = ["VSFD", "VSVD"]
+trials = 1
+targets = 3
+[[fields]]
+path = "weights.w3"
+values = [50.0, 200.0, 500.0, 2000.0]
+"""
+STUDY = """conditions = ["FSVD", "VSVD"]
+modes = ["open", "mpc"]
+trials = 1
+targets = 2
+[perturbations.nominal]
+[perturbations.heavy]
+"execution.plant_scale.inertia" = 1.25
+"""
+
+
+def test_interrupted_dask_studies_resume_to_the_local_tables(tmp_path):
+    (tmp_path / "s.toml").write_text(SWEEP)
+    (tmp_path / "r.toml").write_text(STUDY)
+    rng = random.Random(SEED + 1)
+    for name, study in (("sweep", "s.toml"), ("robustness", "r.toml")):
+        local = ["-q", name, str(tmp_path / study)]
+        dask = [*local, "--executor", "dask", "--workers", "2"]
+        code, err, _ = _run(local, tmp_path / f"{name}-ref")
+        assert code == 0, err
+        folder = tmp_path / name
+        for _ in range(3):
+            proc = _start(dask, folder)
+            ready = _wait_ready(proc, folder)
+            delay = rng.uniform(0.5, 4.0)  # the cluster starts, then tasks run
+            while proc.poll() is None and time.monotonic() - ready < delay:
+                time.sleep(0.005)
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=300)
+            assert proc.returncode in (130, 0), (name, delay, proc.returncode, err)
+            assert "Traceback" not in err and "panicked" not in err, (name, delay, err)
+            if proc.returncode == 130:
+                lines = [ln for ln in err.splitlines() if ln.strip()]
+                assert len(lines) == 1 and "interrupted" in lines[0], (name, delay, err)
+        code, err, _ = _run(dask, folder)
+        assert code == 0, err
+        ref, got = _tables(tmp_path / f"{name}-ref"), _tables(folder)
+        assert sorted(got) == sorted(ref)
+        for t in ref:
+            pd.testing.assert_frame_equal(got[t], ref[t], check_exact=True, obj=t)
+        assert not _leftovers(folder) and not (folder / ".cache").exists()
+
+
+def test_ctrl_c_in_the_first_milliseconds(tmp_path):
+    """Ctrl-C as soon as the command starts, at a few delays: 130 and one line, never an
+    import traceback (the handler is installed before the package's modules load). The
+    delays start after the interpreter's own start-up (its `site` import, ~50 ms here),
+    which no code of ours can reach."""
+    for k, delay in enumerate((0.08, 0.1, 0.12, 0.15, 0.2, 0.3)):
+        proc = _start(["-q", "reach", "-c", "VSVD", "--trials", "1", "--targets", "1"], tmp_path / f"D{k}")
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        # Before the interpreter is up, SIGINT's default action ends the process (-2):
+        # nothing ran, nothing is printed.
+        assert proc.returncode in (130, 0) or (proc.returncode == -2 and not err), (delay, proc.returncode, err[-400:])
+        assert "Traceback" not in err, (delay, err[-400:])

@@ -209,6 +209,15 @@ def _run(argv: list[str] | None) -> int:
     interrupts.reset()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, interrupts.first_interrupt)
+    unraisable = sys.unraisablehook
+    sys.unraisablehook = interrupts.quiet_unraisable(unraisable)
+    try:
+        return _app(argv)
+    finally:
+        sys.unraisablehook = unraisable
+
+
+def _app(argv: list[str] | None) -> int:
     try:
         code = app(args=argv, prog_name="regendamp", standalone_mode=False)
     except _UsageError as exc:

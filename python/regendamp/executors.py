@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .errors import InvalidInput
+from .interrupts import deferred_interrupts
 
 #: The most Dask worker processes a local cluster may start.
 MAX_WORKERS = 256
@@ -76,29 +77,33 @@ class Dask:
         if self.client is not None:
             yield self.client
             return
-        with _quiet_dask():
-            if self.scheduler is not None:
-                try:
-                    client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
-                except (OSError, TimeoutError) as exc:
-                    raise InvalidInput(
-                        f"cannot reach the Dask scheduler at {self.scheduler} within {CONNECT_TIMEOUT:g} s ({exc})"
-                    ) from None
-                cluster = None
-            else:
-                cluster = LocalCluster(
-                    n_workers=self.workers or os.cpu_count() or 1,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-                client = Client(cluster)
+        client = cluster = None
         try:
+            # A Ctrl-C while the cluster starts is held back until it has started (and is
+            # then delivered here), so that it can be closed: a half-started cluster leaks
+            # its processes.
+            with _quiet_dask(), deferred_interrupts():
+                if self.scheduler is not None:
+                    try:
+                        client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
+                    except (OSError, TimeoutError) as exc:
+                        raise InvalidInput(
+                            f"cannot reach the Dask scheduler at {self.scheduler} within {CONNECT_TIMEOUT:g} s ({exc})"
+                        ) from None
+                else:
+                    cluster = LocalCluster(
+                        n_workers=self.workers or os.cpu_count() or 1,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
+                    client = Client(cluster)
             yield client
         finally:
-            with _quiet_dask():
-                client.close()
+            with _quiet_dask(), deferred_interrupts():
+                if client is not None:
+                    client.close()
                 if cluster is not None:
                     cluster.close()
 

@@ -5,9 +5,12 @@ and the command ends with 130 whatever happened to the exception."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import sys
 import threading
+from collections.abc import Iterator
 from typing import Any
 
 _requested = threading.Event()
@@ -34,3 +37,38 @@ def at_startup(signum: int, frame: Any) -> None:
     """Ctrl-C before the command has started: nothing was done, so stop at once."""
     os.write(2, b"interrupted\n")
     os._exit(130)
+
+
+def quiet_unraisable(hook: Any = None) -> Any:
+    """A `sys.unraisablehook` that says nothing of a Ctrl-C Python had to swallow (it is
+    recorded, and the run stops with 130); anything else goes to `hook` (the default)."""
+    previous = hook or sys.__unraisablehook__
+
+    def unraisable(info: Any) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            _requested.set()
+            return
+        previous(info)
+
+    return unraisable
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold back Ctrl-C (SIGINT) for a few renames; one that came meanwhile is delivered
+    after, through the handler in force. Only the main thread can install handlers;
+    elsewhere this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        elif previous != signal.SIG_IGN:
+            raise KeyboardInterrupt

@@ -240,6 +240,16 @@ def simulate(
     u = _floats(controls, "controls", 2)
     if u.shape[1] != 3:
         raise InvalidInput(f"controls must have shape (N, 3), got {u.shape}")
+    # Duty cycles (and the pendulum's stiffness fraction) are physical only in [0, 1]: a
+    # value outside would be clamped by the plant and reported as given, so it is refused.
+    for col in (2,) if isinstance(setup, ReachSetup) else (1, 2):
+        bad = np.flatnonzero(~((u[:, col] >= 0.0) & (u[:, col] <= 1.0)))
+        if bad.size:
+            k = int(bad[0])
+            raise InvalidInput(
+                f"controls[{k}, {col}] = u{col + 1} = {schema.compact(float(u[k, col]))}: must lie in [0, 1]"
+                + (" (a duty cycle)" if col == 2 else " (a stiffness fraction)")
+            )
     x = None if x0 is None else _floats(x0, "x0", 1)
     raw = _core.simulate(setup, u, x, case)
     skip = {"states", "controls", "energies", "energy_names", "dt"}

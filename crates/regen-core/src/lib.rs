@@ -17,6 +17,7 @@
 
 pub mod circuit;
 pub mod condition;
+pub mod control;
 pub mod costs;
 pub mod damping;
 pub mod error;

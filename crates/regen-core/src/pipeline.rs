@@ -3,10 +3,9 @@
 //! reaching movement in any execution mode with `execution::execute_movement`) → observe every
 //! sample → settle. The experiments add only their own metrics.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
 use nalgebra::SVector;
 
+pub use crate::control::RunControl;
 use crate::error::{RegenError, Result};
 use crate::ilqr::{IlqrOptions, IterationInfo, Problem, Workspace};
 use crate::metrics::settling_index;
@@ -84,32 +83,6 @@ where
     (obs, settle)
 }
 
-/// Shared between the caller and the workers of a long run: work items done, and a stop
-/// request the workers honour between items (a movement, a case, a command).
-#[derive(Debug, Default)]
-pub struct RunControl {
-    pub movements_done: AtomicUsize,
-    pub cancel: AtomicBool,
-}
-
-impl RunControl {
-    /// `Err(Cancelled)` once a stop was asked for.
-    pub fn check(control: Option<&RunControl>) -> Result<()> {
-        if control.is_some_and(|c| c.cancel.load(Ordering::Relaxed)) {
-            Err(RegenError::Cancelled)
-        } else {
-            Ok(())
-        }
-    }
-
-    /// Count one finished item.
-    pub fn done(control: Option<&RunControl>) {
-        if let Some(c) = control {
-            c.movements_done.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-}
-
 /// A rayon pool of `threads` threads (0 = all cores), capped at [`MAX_THREADS`].
 pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
     if threads > MAX_THREADS {
@@ -149,6 +122,8 @@ impl Observe<2, 3> for crate::models::pendulum::Pendulum {
 #[cfg(test)]
 mod tests {
     use nalgebra::{SMatrix, Vector1, Vector2, Vector3, Vector6};
+
+    use std::sync::atomic::Ordering;
 
     use super::*;
     use crate::damping::{DampingModule, Scheme, SwitchOver};

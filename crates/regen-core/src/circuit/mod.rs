@@ -674,9 +674,9 @@ pub fn run_circuit_test_controlled(
     commands: &[f64],
     reps: usize,
     seed: u64,
-    control: Option<&crate::pipeline::RunControl>,
+    control: Option<&crate::control::RunControl>,
 ) -> Result<Vec<CircuitReading>> {
-    use crate::pipeline::RunControl;
+    use crate::control::RunControl;
     params.validate()?;
     if reps == 0 {
         return Err(RegenError::InvalidInput("reps must be at least 1".into()));

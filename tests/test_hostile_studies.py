@@ -1,0 +1,294 @@
+"""The second hostile trial's surfaces, generated: study files (sweeps, robustness studies,
+report files), target tables and cache entries. Every case either works or is refused
+with one of the project's errors, on one line, naming where; nothing else escapes, and a
+cache entry is used only when it is exactly what was stored (≈ 7 000 examples)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import regendamp as rd
+from regendamp.experiments import reach
+from regendamp.store import Store
+from regendamp.studies import files
+from regendamp.studies import robustness as rb
+from regendamp.studies import sweep as sw
+
+HYPO = dict(deadline=None, suppress_health_check=list(HealthCheck), database=None)
+
+scalar = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(2**66), 2**66),
+    st.booleans(),
+    st.text(max_size=6),
+    st.sampled_from(["all", "VSVD", "vsfd", "FSFD", "linear", "open", "mpc", "grid", "random", "reach"]),
+)
+value = st.recursive(
+    st.one_of(scalar, st.none()),
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=5), inner, max_size=3)),
+    max_leaves=8,
+)
+FIELD_PATHS = ["damper.circuit.n_d", "weights.w3", "plant.inertia", "task.steps", "targets.seed", "damper.u_r", "x.y"]
+field = st.fixed_dictionaries(
+    {"path": st.one_of(st.sampled_from(FIELD_PATHS), value)},
+    optional={
+        "values": st.one_of(
+            st.lists(st.one_of(st.floats(0.001, 100), st.sampled_from([40.0, "linear", 3])), max_size=4), value
+        ),
+        "linspace": st.one_of(st.lists(st.one_of(st.floats(-10, 100), st.integers(0, 5)), max_size=4), value),
+        "logspace": st.lists(st.floats(-1, 100), min_size=3, max_size=3),
+        "range": st.one_of(st.lists(st.floats(0.001, 0.01), min_size=2, max_size=2), value),
+        "step": value,
+    },
+)
+sweep_file = st.fixed_dictionaries(
+    {"experiment": st.one_of(st.sampled_from(["reach", "pendulum", "circuit-test"]), value)},
+    optional={
+        "fields": st.one_of(st.lists(field, max_size=3), value),
+        "conditions": st.one_of(
+            st.lists(st.sampled_from(["VSVD", "vsfd", "all", "XX", "hybrid", "rig"]), max_size=3), value
+        ),
+        "design": st.one_of(
+            st.fixed_dictionaries(
+                {},
+                optional={
+                    "kind": st.sampled_from(["grid", "random", "latin_hypercube", "other"]),
+                    "n": st.one_of(st.integers(-2, 50), value),
+                    "seed": st.one_of(st.integers(-1, 5), value),
+                },
+            ),
+            value,
+        ),
+        "trials": st.one_of(st.integers(-1, 2), value),
+        "targets": st.one_of(st.integers(-1, 2), value),
+        "seed": st.one_of(st.integers(-1, 3), value),
+        "base": st.one_of(st.just("packaged"), st.just("missing.toml"), value),
+        "description": value,
+        "colour": value,
+    },
+)
+
+
+def _one_line_error(exc: BaseException) -> None:
+    assert isinstance(exc, rd.RegenError), type(exc)
+    text = str(exc)
+    assert text.strip() and "\n" not in text and "Traceback" not in text, text
+    assert len(text) < 2000, text[:200]
+
+
+@settings(max_examples=2500, **HYPO)
+@given(data=sweep_file)
+def test_hypothesis_sweep_files(data):
+    try:
+        s = sw.load(data)
+    except Exception as exc:
+        _one_line_error(exc)
+        return
+    assert 1 <= len(s.points) <= files.MAX_POINTS
+    assert s.conditions and all(c in s.experiment.conditions for c in s.conditions)
+    for p in s.points[:3]:
+        assert set(p.labels) == set(s.fields)
+
+
+robustness_file = st.fixed_dictionaries(
+    {},
+    optional={
+        "perturbations": st.one_of(
+            st.dictionaries(
+                st.text(min_size=1, max_size=6),
+                st.dictionaries(
+                    st.sampled_from(
+                        [
+                            "execution.plant_scale.inertia",
+                            "execution.damper_scale.k_t",
+                            "execution.plant.kappa",
+                            "execution.disturbance.pulses",
+                            "plant.mass",
+                            "execution.mode",
+                        ]
+                    ),
+                    value,
+                    max_size=2,
+                ),
+                max_size=3,
+            ),
+            value,
+        ),
+        "modes": st.one_of(st.lists(st.sampled_from(["open", "gains", "mpc", "closed"]), max_size=4), value),
+        "conditions": st.one_of(st.lists(st.sampled_from(["VSVD", "FSFD", "all", "XX"]), max_size=3), value),
+        "trials": st.one_of(st.integers(-1, 3), value),
+        "targets": st.one_of(st.integers(-1, 3), value),
+        "seed": st.one_of(st.integers(-1, 3), value),
+        "base": st.one_of(st.just("packaged"), value),
+        "typo": value,
+    },
+)
+
+
+@settings(max_examples=1500, **HYPO)
+@given(data=robustness_file)
+def test_hypothesis_robustness_files(data):
+    try:
+        r = rb.load(data)
+    except Exception as exc:
+        _one_line_error(exc)
+        return
+    assert len(r.points) == len(r.spec.perturbations) * len(r.spec.modes)
+    assert len({(p.labels["perturbation"], p.labels["mode"]) for p in r.points}) == len(r.points)
+
+
+@settings(max_examples=600, **HYPO)
+@given(data=st.dictionaries(st.sampled_from(["reach", "pendulum", "circuit_test", "x"]), value, max_size=3))
+def test_hypothesis_report_files(data, tmp_path_factory):
+    try:
+        files.parse(files.ReportFile, data, "report file r.toml")
+    except Exception as exc:
+        _one_line_error(exc)
+
+
+SETUP = rd.ReachSetup.default()
+target_rows = st.lists(
+    st.tuples(
+        st.one_of(st.integers(-1, 3), st.floats(-1, 3), st.booleans()),
+        st.one_of(st.integers(-1, 4), st.floats(0, 4)),
+        st.one_of(st.floats(-1.2, 1.2), st.sampled_from([math.nan, math.inf, "x", 2.0])),
+    ),
+    max_size=12,
+)
+
+
+@settings(max_examples=1500, **HYPO)
+@given(rows=target_rows, shuffle=st.randoms(use_true_random=False), drop=st.sampled_from([None, "trial", "target"]))
+def test_hypothesis_target_tables(rows, shuffle, drop):
+    df = pd.DataFrame(rows, columns=["trial", "movement", "target"])
+    if drop:
+        df = df.drop(columns=drop)
+    if len(df):
+        df = df.sample(frac=1.0, random_state=shuffle.randint(0, 2**31))
+    try:
+        t = reach.check_targets(df, SETUP)
+    except Exception as exc:
+        _one_line_error(exc)
+        return
+    # A valid table: sorted, every trial with movements 0…n−1 once each, targets in bounds.
+    assert list(t.columns) == ["trial", "movement", "target"]
+    arr = reach.targets_array(t)
+    assert (
+        arr.size == len(t)
+        and (t.groupby("trial")["movement"].apply(list) == [list(range(arr.shape[1]))] * arr.shape[0]).all()
+    )
+    lo, hi = SETUP["bounds.u1"]
+    assert ((t["target"] >= lo) & (t["target"] <= hi)).all()
+    assert t.equals(t.sort_values(["trial", "movement"]).reset_index(drop=True))
+
+
+frames = st.builds(
+    lambda n, a, text: pd.DataFrame({"a": np.asarray(a[:n], dtype=float), "error": [text] * n}),
+    st.integers(0, 5),
+    st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=5, max_size=5),
+    st.one_of(st.none(), st.text(max_size=4)),
+)
+
+
+@settings(max_examples=1200, **HYPO)
+@given(
+    df=frames,
+    damage=st.sampled_from(["none", "rows", "value", "column", "key", "bytes", "empty file", "metadata"]),
+)
+def test_hypothesis_cache_entries(tmp_path_factory, df, damage):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cache = Store(tmp_path_factory.mktemp("c")).cache("t")
+    cache.save("k", df)
+    p = cache.folder / "k.parquet"
+    t = pq.read_table(p)
+    meta = t.schema.metadata
+    changed = df.copy()
+    if damage == "rows" and len(df):
+        changed = df.iloc[:-1]
+    elif damage == "value" and len(df):
+        changed.loc[changed.index[0], "a"] = changed["a"].iloc[0] + 1.0
+    elif damage == "column":
+        changed = df.drop(columns="a")
+    if damage in ("rows", "value", "column") and not changed.equals(df):
+        pq.write_table(pa.Table.from_pandas(changed, preserve_index=False).replace_schema_metadata(meta), p)
+    elif damage == "key":
+        cache.save("other", df)
+        (cache.folder / "other.parquet").replace(p)
+    elif damage == "bytes":
+        b = p.read_bytes()
+        p.write_bytes(b[: len(b) // 2])
+    elif damage == "empty file":
+        p.write_bytes(b"")
+    elif damage == "metadata":
+        pq.write_table(t.replace_schema_metadata({}), p)
+    got = cache.load("k")
+    intact = damage == "none" or (damage in ("rows", "value") and (len(df) == 0 or changed.equals(df)))
+    if intact:
+        assert got is not None
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), df.reset_index(drop=True), check_dtype=False)
+    else:
+        assert got is None and not p.exists()
+
+
+@pytest.mark.parametrize(
+    "data, needle",
+    [
+        ({"experiment": "reach", "fields": "damper.circuit.n_d"}, "fields: Input should be a valid list"),
+        ({"experiment": "reach", "fields": [{"path": "weights.w3", "values": "500"}]}, r"fields\[0\]\.values"),
+        (
+            {"experiment": "reach", "conditions": "VSVD", "fields": [{"path": "weights.w3", "values": [1.0]}]},
+            "conditions",
+        ),
+        ({"experiment": "reach", "base": 5, "fields": [{"path": "weights.w3", "values": [1.0]}]}, "base"),
+        (
+            {"experiment": "reach", "fields": [{"path": "weights.w3", "linspace": [1, 10, 1e300]}]},
+            r"integer n in \[1, 10000\]",
+        ),
+        ({"experiment": "reach", "fields": [{"path": "weights.w3", "linspace": [1, 2, 2000]}] * 1}, None),
+        (
+            {"experiment": "reach", "fields": [{"path": f"weights.w{i}", "linspace": [1, 2, 200]} for i in (1, 2)]},
+            "the grid has 40,000 points; at most 20,000",
+        ),
+    ],
+)
+def test_study_file_shapes_are_named(data, needle):
+    if needle is None:
+        assert len(sw.load(data).points) == 2000
+        return
+    with pytest.raises(rd.ConfigError, match=needle):
+        sw.load(data)
+
+
+@pytest.mark.parametrize(
+    "data, needle",
+    [
+        ({"perturbations": {"a": {}}, "modes": 5}, "modes"),
+        ({"perturbations": {"a": {}}, "modes": ["open", "open"]}, "a mode is listed twice"),
+        ({"perturbations": 5}, "perturbations"),
+        ({"perturbations": {"a": {}}, "conditions": ["all"]}, None),
+        ({"perturbations": {"a": {"execution.plant.mass": 1.0}}}, r"point 0 \(perturbation = a, mode = open\).*mass"),
+    ],
+)
+def test_robustness_file_shapes_are_named(data, needle):
+    if needle is None:
+        assert rb.load(data).conditions == rd.CONDITIONS
+        return
+    with pytest.raises(rd.ConfigError, match=needle):
+        rb.load(data)
+
+
+def test_a_report_experiment_of_the_wrong_kind_names_its_file(tmp_path):
+    from regendamp import report
+
+    (tmp_path / "p.toml").write_text("[plant]\nm = 1.0\n")
+    (tmp_path / "r.toml").write_text('reach = "p.toml"\n')
+    with pytest.raises(rd.ConfigError, match=r"report file .*r.toml: \[reach\] .*p.toml"):
+        report.load_config(tmp_path / "r.toml")
