@@ -67,7 +67,7 @@ def test_a_value_outside_the_schema_is_damage(damage, needle):
     t.check(m, context={"duration": 0.1})
     with pytest.raises(rd.DamagedTable, match=needle):
         t.check(damage(m), context={"duration": 0.1})
-    with pytest.raises(rd.DamagedTable, match="3 rows; 2 expected|2 rows; 3 expected"):
+    with pytest.raises(rd.DamagedTable, match=r"2 rows; 3 expected"):
         t.check(m, rows=3)
 
 

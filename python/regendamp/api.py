@@ -79,7 +79,7 @@ def sweep(
         failed has its message in `error` and no metrics.
     """
     ex = _executor(executor, jobs, client, scheduler, workers, chunk)
-    s = sw.load(spec)
+    s = sw.load(spec if isinstance(spec, dict) else Path(spec))
     return _run_in(out, lambda store: sw.run(s, store, ex, progress=progress, formats=formats).rows)
 
 
@@ -100,5 +100,5 @@ def robustness(
     """Run a robustness study (default: the packaged one) in memory or into `out`; see
     `sweep` for the executor options. Returns `.summary` and `.movements`."""
     ex = _executor(executor, jobs, client, scheduler, workers, None)
-    s = rb.load(spec, trials=trials, targets=targets, seed=seed)
+    s = rb.load(spec if isinstance(spec, dict) else Path(spec), trials=trials, targets=targets, seed=seed)
     return _run_in(out, lambda store: rb.run(s, store, ex, progress=progress))

@@ -30,7 +30,7 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from . import _core
 from .errors import DamagedTable, InvalidInput
@@ -112,7 +112,7 @@ def jsonable(value: Any) -> Any:
 class Store:
     """A results folder (see the module's docstring)."""
 
-    _held: dict[Path, int] = {}
+    _held: ClassVar[dict[Path, int]] = {}
 
     def __init__(self, folder: Path | str) -> None:
         self.folder = Path(folder)

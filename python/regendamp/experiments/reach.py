@@ -476,9 +476,9 @@ def claim(
     stale = [u for u in store.dependents("targets", key) if u.startswith("reach_")]
     orphans = _orphans(store)
     if (stale or orphans) and not force:
-        names = ", ".join([*stale, *orphans][:3]) + (" …" if len(stale) + len(orphans) > 3 else "")
+        shown = ", ".join([*stale, *orphans][:3]) + (" …" if len(stale) + len(orphans) > 3 else "")
         raise InvalidInput(
-            f"{store.folder} holds reach results of other settings or targets ({names}); "
+            f"{store.folder} holds reach results of other settings or targets ({shown}); "
             "rerun with --force to replace them all, or use another --out"
         )
     for name in orphans:

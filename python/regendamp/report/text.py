@@ -153,7 +153,7 @@ def render(d: ReportData) -> str:
     """report.md, from the numbers."""
     rs, ps, cs = d.reach_setup, d.pendulum_setup, d.circuit_setup
     ct, pend, sweep, t1 = d.circuit, d.pendulum, d.sweep, d.table1
-    signed, rel, findings, accounting = d.signed, d.relative, d.findings, d.accounting
+    rel, findings, accounting = d.relative, d.findings, d.accounting
     strat_target, formats = d.strategies_target, d.formats
 
     tg = rs.to_dict()["targets"]
@@ -207,7 +207,8 @@ def render(d: ReportData) -> str:
     lines = [
         "# regendamp report",
         "",
-        f"regendamp {_core.__version__} ({_core.BUILD_PROFILE} build), generated {now().isoformat(timespec='seconds')}. "
+        f"regendamp {_core.__version__} ({_core.BUILD_PROFILE} build), "
+        f"generated {now().isoformat(timespec='seconds')}. "
         f"Reaching: {tg['trials']} trials × {tg['per_trial']} targets, seed {tg['seed']}, "
         f"s_min = {tg['s_min']:.4f} rad, "
         f"{duration:g} s per movement. Every figure and table below is computed from the CSV/Parquet files in this "

@@ -69,12 +69,12 @@ POINT_FAILURES = (NonFiniteError, InvalidParameter, ConfigError)
 def run_task(task: Task, jobs: int = 0) -> TaskResult:
     """One task's row (metrics, wall time, error) and movements, in any process."""
     exp = get(task.experiment)
-    setup = exp.setup_class.from_dict(task.setup)
+    setup: Any = exp.setup_class.from_dict(task.setup)  # type: ignore[attr-defined]
     t0 = time.perf_counter()
     try:
         out = exp.run_point(setup, task.condition, task.shared, jobs)
     except POINT_FAILURES as exc:
-        row = {c.name: math.nan if c.dtype == "float" else 0 for c in exp.metrics}
+        row: dict[str, Any] = {c.name: math.nan if c.dtype == "float" else 0 for c in exp.metrics}
         row["error"] = f"{task.where}: {type(exc).__name__}: {exc}"
         return TaskResult(row | {"wall_time": time.perf_counter() - t0})
     return TaskResult({**out.row, "error": None, "wall_time": time.perf_counter() - t0}, out.movements)

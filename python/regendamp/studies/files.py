@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .. import _core
 from ..errors import ConfigError
-from ..schema import MODES, compact
+from ..schema import compact
 
 #: The most points a study may have (its set-ups are built before anything runs).
 MAX_POINTS = 20_000
@@ -157,7 +157,7 @@ class RobustnessFile(_Study):
     """A robustness study: conditions × execution modes × perturbations of the executed
     plant (each a table of dotted reach set-up fields), on shared targets."""
 
-    modes: Annotated[list[Literal["open", "gains", "mpc"]], Field(min_length=1)] = list(MODES)  # type: ignore[assignment]
+    modes: Annotated[list[Literal["open", "gains", "mpc"]], Field(min_length=1)] = ["open", "gains", "mpc"]
     perturbations: Annotated[dict[str, dict[str, FieldValue]], Field(min_length=1)]
 
     @field_validator("modes")

@@ -57,14 +57,15 @@ def load(
         spec, content, root = files.read(files.SweepFile, source, "sweep file")
         origin = f"sweep file {source}"
     exp = get(spec.experiment)
+    cls: Any = exp.setup_class
     if spec.base == "packaged":
-        base = exp.setup_class.default()
+        base = cls.default()
     else:
         path = Path(spec.base)
         if not path.is_absolute() and root is not None:
             path = root / path
         try:
-            base = exp.setup_class.from_toml(path)
+            base = cls.from_toml(path)
         except ConfigError as exc:
             raise ConfigError(f"{origin}: base = {spec.base!r} is not a {exp.name} experiment file: {exc}") from None
     try:
@@ -245,11 +246,11 @@ def write(
             )
         elif len(fields) == 2 and sweep.spec.design.kind == "grid" and len(ok):
             for m in exp.figure_metrics:
-                tx.figure(
-                    f"sweep_heatmap_{m}",
-                    formats,
-                    lambda p, m=m: plots.sweep_heatmap_figure(ok, fields[0], fields[1], m, labels[m], p, labels),
-                )
+
+                def heatmap(p: Any, m: str = m) -> None:
+                    plots.sweep_heatmap_figure(ok, fields[0], fields[1], m, labels[m], p, labels)
+
+                tx.figure(f"sweep_heatmap_{m}", formats, heatmap)
         if exp.pareto is not None and len(ok):
             x, y = exp.pareto
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p))
