@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import regendamp as rd
 from regendamp.experiments import reach
+from regendamp.experiments import targets as targets_mod
 from regendamp.store import Store
 from regendamp.studies import files
 from regendamp.studies import robustness as rb
@@ -172,7 +173,7 @@ def test_hypothesis_target_tables(rows, shuffle, drop):
     if len(df):
         df = df.sample(frac=1.0, random_state=shuffle.randint(0, 2**31))
     try:
-        t = reach.check_targets(df, SETUP)
+        t = targets_mod.check_targets(df, SETUP)
     except Exception as exc:
         _one_line_error(exc)
         return

@@ -28,7 +28,7 @@ SETUP = rd.ReachSetup.default()
 
 def test_targets_range_minimum_step_and_determinism():
     t = reaching.draw_targets(SETUP)
-    assert len(t) == 20 * 25 and list(t.columns) == reaching.TARGETS.names
+    assert len(t) == 20 * 25 and list(t.columns) == ["trial", "movement", "target"]
     assert t["target"].between(-math.pi / 3, math.pi / 3).all()
     arr = reaching.targets_array(t)
     steps = np.abs(np.diff(np.column_stack([np.zeros(20), arr]), axis=1))
@@ -184,7 +184,7 @@ def test_targets_file_replay(tmp_path):
     assert "warning" not in r.output
     json.loads((out / "targets.json").read_text())  # the replayed file's manifest
     # The library reads the same file and replays it.
-    table = reaching.read_targets(tf, SETUP)
+    table = rd.read_targets(tf, SETUP)
     res = rd.reach(SETUP, "FSFD", target_table=table, jobs=1)
     np.testing.assert_allclose(res.movements["target"], [0.5, -0.4, -0.8, 0.1])
     with pytest.raises(rd.InvalidInput, match="not both"):
@@ -200,7 +200,7 @@ def test_targets_file_replay(tmp_path):
     assert r.exit_code == 1 and "bounds.u1" in r.output
     assert not (tmp_path / "o3").exists()
     with pytest.raises(rd.InvalidInput, match=r"bounds\.u1"):
-        reaching.read_targets(far, SETUP)
+        rd.read_targets(far, SETUP)
     # Drawing options and a targets file do not go together.
     for flag in (["--trials", "2"], ["--seed", "1"], ["--s-min", "0.3"], ["--targets", "2"]):
         r = runner.invoke(app, ["reach", "-c", "FSFD", "--targets-file", str(tf), *flag, "--out", str(tmp_path / "o4")])

@@ -43,7 +43,7 @@ _LAZY = {
     "ConditionResult": (".experiments.reach", "ConditionResult"),
     "ReachResult": (".experiments.reach", "ReachResult"),
     "reach": (".experiments.reach", "reach"),
-    "read_targets": (".experiments.reach", "read_targets"),
+    "read_targets": (".experiments.targets", "read_targets"),
     "Plan": (".planning", "Plan"),
     "Trajectory": (".planning", "Trajectory"),
     "damping": (".planning", "damping"),

@@ -76,6 +76,8 @@ class Experiment(ABC):
     unit_seconds: ClassVar[float]
     #: Set-up fields a study may not vary (they are the shared inputs), as prefixes.
     shared_fields: ClassVar[tuple[str, ...]] = ()
+    #: The schema of a point's movements, for experiments that have movements (else None).
+    movements_table: ClassVar[str | None] = None
 
     def check_setup(self, setup: Any) -> Any:
         if not isinstance(setup, self.setup_class):
@@ -120,6 +122,10 @@ class Experiment(ABC):
     def shared(self, setup: Any) -> Any:
         """Inputs drawn once and replayed at every point of a study (default: none)."""
         return None
+
+    def context(self, setup: Any) -> dict[str, float]:
+        """The set-up values the schemas' ranges refer to (`duration`, `horizon`)."""
+        return {}
 
     def work_units(self, setup: Any, shared: Any) -> int:
         """Work items of one condition of one point (for progress and Dask chunk sizes)."""

@@ -262,6 +262,9 @@ class PendulumExperiment(Experiment):
     pareto = ("settling_time", "E_net")
     unit_seconds = 0.03
 
+    def context(self, setup: Any) -> dict[str, float]:
+        return _context(setup)
+
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:
         return setup.settings_key(f"case={condition}|{_core.__version__}")
 

@@ -26,12 +26,12 @@ from ..errors import Cancelled, DamagedTable, InvalidInput
 from ..store import Cache, Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs
+from .targets import check_targets, condition_key, draw_targets, run_key, targets_array
 
 CONDITIONS: tuple[str, ...] = schema.CONDITIONS
 MOVEMENTS = schema.table("reach_C_movements.csv")
 TRIALS = schema.table("reach_C_trials.csv")
 TRAJECTORIES = schema.table("reach_C_traj.parquet")
-TARGETS = schema.table("targets.csv")
 #: What a reach study row carries per condition: Table I's statistics and status counts.
 ROW_METRICS = (*schema._nullable(schema.REACH_ROW_METRICS), *schema.STATUS_COUNTS)
 #: Statuses of plans to trust.
@@ -52,100 +52,6 @@ def with_targets(
         if v is not None
     }
     return setup.replace(changes) if changes else setup
-
-
-# ---------------------------------------------------------------------- targets
-
-
-def draw_targets(setup: ReachSetup) -> pd.DataFrame:
-    """Targets of every trial (docs/MODEL.md §5), long format `trial, movement, target`."""
-    arr = _core.draw_targets(setup)
-    trials, n = arr.shape
-    return pd.DataFrame(
-        {"trial": np.repeat(np.arange(trials), n), "movement": np.tile(np.arange(n), trials), "target": arr.ravel()}
-    )
-
-
-def check_targets(df: Any, setup: ReachSetup | None = None, where: str = "target table") -> pd.DataFrame:
-    """A `trial, movement, target` table, validated and sorted: integer trial and movement
-    ids, finite targets, every trial listing movements 0…n−1 once each (the same n for
-    all), at most the core's movements per run; with a set-up, every target within
-    `bounds.u1` (where the joint can rest)."""
-    if not isinstance(df, pd.DataFrame):
-        raise InvalidInput(f"{where} must be a DataFrame with columns trial, movement, target; got {type(df).__name__}")
-    missing = [c for c in TARGETS.names if c not in df.columns]
-    if missing:
-        raise InvalidInput(f"{where} lacks column(s) {', '.join(missing)}")
-    df = df[TARGETS.names]
-    for c in ("trial", "movement"):
-        if not pd.api.types.is_integer_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]):
-            raise InvalidInput(f"{where}: column {c} must hold integers")
-        if len(df) and df[c].min() < 0:
-            raise InvalidInput(f"{where}: column {c} must hold integers >= 0")
-    t = df["target"]
-    if not pd.api.types.is_numeric_dtype(t) or pd.api.types.is_bool_dtype(t):
-        raise InvalidInput(f"{where}: column target must hold numbers")
-    if not np.isfinite(t.to_numpy(dtype=float)).all():
-        raise InvalidInput(f"{where} holds non-finite targets")
-    if len(df) == 0:
-        raise InvalidInput(f"{where} holds no targets")
-    if len(df) > _core.MAX_MOVEMENTS:
-        raise InvalidInput(f"{where} holds {len(df)} movements; at most {_core.MAX_MOVEMENTS} fit one run")
-    dup = df.duplicated(["trial", "movement"])
-    if dup.any():
-        r = df[dup].iloc[0]
-        raise InvalidInput(f"{where}: trial {r['trial']} lists movement {r['movement']} twice")
-    df = df.sort_values(["trial", "movement"], kind="stable").reset_index(drop=True)
-    counts = df.groupby("trial")["movement"].agg(list)
-    n = len(counts.iloc[0])
-    for trial, moves in counts.items():
-        if moves != list(range(len(moves))):
-            raise InvalidInput(f"{where}: trial {trial} must list movements 0…{len(moves) - 1} without gaps")
-        if len(moves) != n:
-            raise InvalidInput(
-                f"{where}: every trial must have the same number of movements "
-                f"(trial {counts.index[0]} has {n}, trial {trial} has {len(moves)})"
-            )
-    if setup is not None:
-        lo, hi = setup["bounds.u1"]
-        bad = df[(df["target"] < lo) | (df["target"] > hi)]
-        if len(bad):
-            r = bad.iloc[0]
-            raise InvalidInput(
-                f"{where}: target {schema.compact(float(r['target']))} (trial {r['trial']}, movement {r['movement']}) "
-                f"lies outside bounds.u1 = [{schema.compact(lo)}, {schema.compact(hi)}], where the joint cannot rest"
-            )
-    return df.astype({"trial": "int64", "movement": "int64", "target": "float64"})
-
-
-def read_targets(path: Path | str, setup: ReachSetup | None = None) -> pd.DataFrame:
-    """Read a `trial, movement, target` file (e.g. a hardware session's targets)."""
-    try:
-        df = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InvalidInput(f"cannot read targets file {path}: {exc}") from exc
-    return check_targets(df, setup, f"targets file {path}")
-
-
-def targets_array(df: pd.DataFrame) -> np.ndarray:
-    trials = df["trial"].nunique()
-    return df["target"].to_numpy(dtype=float).reshape(trials, -1)
-
-
-def _digest(arr: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(arr, dtype=float).tobytes()).hexdigest()
-
-
-def run_key(setup: ReachSetup, targets: np.ndarray) -> str:
-    """The key of a reaching run: the set-up, the targets and the core's version. Every
-    condition of a folder is computed from the run of this key (its `targets` unit)."""
-    return setup.settings_key(f"run|{targets.shape}|{_digest(targets)}|{_core.__version__}")
-
-
-def condition_key(setup: ReachSetup, condition: str, targets: np.ndarray) -> str:
-    """A digest of everything that determines a condition's results: the set-up, the
-    condition, the targets and the core's version."""
-    return setup.settings_key(f"{condition}|{targets.shape}|{_digest(targets)}|{_core.__version__}")
 
 
 def unit(condition: str) -> str:
@@ -687,12 +593,16 @@ class ReachExperiment(Experiment):
     energies_per = "trial"
     unit_seconds = 0.006
     shared_fields = ("targets",)
+    movements_table = MOVEMENTS.name
 
     def base_setup(self, setup: Any, trials: int | None, targets: int | None, seed: int | None) -> Any:
         return with_targets(setup, trials=trials, per_trial=targets, seed=seed)
 
     def shared(self, setup: Any) -> pd.DataFrame:
         return draw_targets(setup)
+
+    def context(self, setup: Any) -> dict[str, float]:
+        return _context(setup)
 
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)

@@ -164,7 +164,7 @@ class Study:
         cache = None if store is None else store.cache("study")
         metric_names = [c.name for c in self.experiment.metrics]
         row_names = [*metric_names, "error", "wall_time"]
-        keep = self.experiment.name == "reach"
+        table = self.experiment.movements_table
         results: dict[int, TaskResult] = {}
         if cache is not None:
             for i, t in enumerate(self.tasks):
@@ -174,9 +174,10 @@ class Study:
                         log.warning("cache entry %s-row has other columns; recomputing it", t.key)
                     continue
                 moves = None
-                if keep and row["error"].iloc[0] is None:
-                    n = self.experiment.work_units(self.points[t.point].setup, self.shared)
-                    moves = cache.load(f"{t.key}-movements", "reach_C_movements.csv", n, _duration(t))
+                if table is not None and row["error"].iloc[0] is None:
+                    setup = self.points[t.point].setup
+                    n = self.experiment.work_units(setup, self.shared)
+                    moves = cache.load(f"{t.key}-movements", table, n, self.experiment.context(setup))
                     if moves is None:
                         continue
                 results[i] = TaskResult({k: _plain(row[k].iloc[0]) for k in row_names}, moves)
@@ -189,7 +190,7 @@ class Study:
             if cache is not None:
                 t = self.tasks[i]
                 if r.movements is not None:
-                    cache.save(f"{t.key}-movements", r.movements, "reach_C_movements.csv")
+                    cache.save(f"{t.key}-movements", r.movements, table)
                 cache.save(
                     f"{t.key}-row", pd.DataFrame([{k: r.row.get(k) for k in row_names}]).astype({"error": object})
                 )
@@ -221,7 +222,7 @@ class Study:
             r = results[i]
             p = self.points[t.point]
             rows.append({"point": t.point, **p.labels, "condition": t.condition, **r.row, "settings_key": t.key})
-            if keep and r.movements is not None:
+            if table is not None and r.movements is not None:
                 front = {**p.labels, "condition": t.condition}
                 # A label may repeat a movement column (`mode`): the label's value goes first.
                 m = r.movements.drop(columns=[c for c in front if c in r.movements.columns])
@@ -229,13 +230,13 @@ class Study:
                     m.insert(0, col, v)
                 moves.append(m)
         cols = [c.name for c in self.row_columns()]
-        table = pd.DataFrame.from_records(rows, columns=cols)
-        table = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
-            table, where=f"{self.name} table"
+        frame = pd.DataFrame.from_records(rows, columns=cols)
+        frame = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
+            frame, where=f"{self.name} frame"
         )
         movements = pd.concat(moves, ignore_index=True) if moves else None
-        failed = int(table["error"].notna().sum())
-        return StudyRun(table, movements, ran, resumed, failed, self.tasks)
+        failed = int(frame["error"].notna().sum())
+        return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
 
     def clear_cache(self, store: Store) -> None:
         """Remove the tasks' cache entries (once the study's unit holds their results)."""
@@ -244,11 +245,6 @@ class Study:
             cache.remove(f"{t.key}-row")
             cache.remove(f"{t.key}-movements")
         store.prune_cache()
-
-
-def _duration(t: Task) -> dict[str, float]:
-    task = t.setup.get("task", {})
-    return {"duration": task.get("steps", 0) * task.get("dt", 0.0)}
 
 
 def _plain(v: Any) -> Any:

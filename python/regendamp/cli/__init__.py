@@ -8,27 +8,22 @@ exit 2, Ctrl-C exit 130 with finished work kept.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import os
 import signal
 import sys
 import threading
-import time
-from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from . import _core, interrupts
-from ._core import CircuitSetup, PendulumSetup, ReachSetup
-from .errors import Cancelled, RegenError
+from .. import _core, interrupts
+from .._core import CircuitSetup, PendulumSetup, ReachSetup
+from .console import Notes, Reporter, _ClickException, _UsageError, err, handle_errors, note, quiet_exit
 
 # The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
 _C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
@@ -41,10 +36,6 @@ app = typer.Typer(
     help="Variable impedance actuators with hybrid dynamic/regenerative damping: "
     "the experiments of Wu & Howard, simulated and planned by iLQR.",
 )
-err = Console(stderr=True, soft_wrap=True)
-#: Progress, notes and warnings: silenced by --quiet (errors never are).
-note = Console(stderr=True, soft_wrap=True)
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 class ConditionChoice(str, Enum):
@@ -90,34 +81,6 @@ def _non_negative_finite(value: float | None) -> float | None:
     return value
 
 
-class _Notes(logging.Handler):
-    """The library's notes (logger `regendamp`) on stderr, unless --quiet."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        style = "[yellow]warning:[/] " if record.levelno >= logging.WARNING else ""
-        note.print(style + escape(record.getMessage()))
-
-
-def _handle_errors(fn: F) -> F:
-    """Domain errors → a one-line message and exit 1; Ctrl-C → exit 130, work kept."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except Cancelled as exc:
-            err.print(f"[yellow]interrupted:[/] {escape(str(exc))}")
-            raise typer.Exit(130) from None
-        except KeyboardInterrupt:
-            err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
-            raise typer.Exit(130) from None
-        except (RegenError, ValueError, OSError) as exc:
-            err.print(f"[red]error:[/] {escape(str(exc))}")
-            raise typer.Exit(1) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"regendamp {_core.__version__} ({_core.BUILD_PROFILE} build)")
@@ -136,61 +99,12 @@ def _root(
     """regendamp — simulate, plan and report."""
     note.quiet = quiet
     lib = logging.getLogger("regendamp")
-    if not any(isinstance(h, _Notes) for h in lib.handlers):
-        lib.addHandler(_Notes())
+    if not any(isinstance(h, Notes) for h in lib.handlers):
+        lib.addHandler(Notes())
     lib.setLevel(logging.INFO)
 
 
-# ---------------------------------------------------------------------- progress
-
-
-class Reporter:
-    """A command's progress: `reporter(stage, done, total)`. Bars on a terminal; without
-    one (a log, a pipe), one line when a stage starts and one when it ends."""
-
-    def __init__(self) -> None:
-        self.live = not note.quiet and note.is_terminal
-        self.bar = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TimeRemainingColumn(),
-            console=note,
-            transient=False,
-            disable=not self.live,
-        )
-        self.tasks: dict[str, Any] = {}
-        self.started: dict[str, float] = {}
-
-    def __enter__(self) -> Reporter:
-        self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.bar.__exit__(*exc)
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        if stage not in self.tasks:
-            self.tasks[stage] = self.bar.add_task(stage, total=total)
-            self.started[stage] = time.perf_counter()
-            if not self.live and done < total:
-                note.print(f"{stage}: {total} to do …", markup=False, highlight=False)
-        if self.bar.tasks[self.tasks[stage]].finished:
-            return
-        self.bar.update(self.tasks[stage], completed=done, total=total)
-        if done >= total and not self.live:
-            note.print(
-                f"{stage}: done ({time.perf_counter() - self.started[stage]:.1f} s)", markup=False, highlight=False
-            )
-
-
 # ---------------------------------------------------------------------- running
-
-
-# typer (0.29) vendors click; its usage-error classes are reached through its own exports.
-_UsageError: type[Exception] = typer.BadParameter.__mro__[1]  # type: ignore[assignment]
-_ClickException: type[Exception] = typer.BadParameter.__mro__[2]  # type: ignore[assignment]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -221,7 +135,7 @@ def _app(argv: list[str] | None) -> int:
     try:
         code = app(args=argv, prog_name="regendamp", standalone_mode=False)
     except _UsageError as exc:
-        _quiet_exit()
+        quiet_exit()
         message = exc.format_message()  # type: ignore[attr-defined]
         if not message:  # no arguments: the help was printed
             return 0
@@ -230,14 +144,14 @@ def _app(argv: list[str] | None) -> int:
         sys.stderr.write(f"error: {message}{hint}\n")
         return 2
     except _ClickException as exc:
-        _quiet_exit()
+        quiet_exit()
         sys.stderr.write(f"error: {exc.format_message()}\n")  # type: ignore[attr-defined]
         return int(exc.exit_code)  # type: ignore[attr-defined]
     except (typer.Abort, KeyboardInterrupt):
-        _quiet_exit()
+        quiet_exit()
         sys.stderr.write("interrupted\n")
         return 130
-    _quiet_exit()
+    quiet_exit()
     if interrupts.requested() and code in (0, None):
         # A Ctrl-C that Python swallowed (in a garbage-collector callback): still a stop.
         sys.stderr.write("interrupted\n")
@@ -253,12 +167,6 @@ def entry() -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
-
-
-def _quiet_exit() -> None:
-    """The work is over: a further Ctrl-C must not turn the exit into a traceback."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # ---------------------------------------------------------------------- options
@@ -309,7 +217,7 @@ def _paths(paths: list[Path]) -> None:
 
 
 @app.command("circuit-test")
-@_handle_errors
+@handle_errors
 def circuit_test(
     reps: Annotated[
         int | None, typer.Option(min=1, help=f"Repetitions per command (default {_C['sweep.reps']}).")
@@ -341,8 +249,8 @@ def circuit_test(
     Writes circuit_test.csv, circuit_test.md, circuit_test.png and circuit_test.json (kept
     as they are when they are whole and made with these settings, unless --force).
     """
-    from .experiments import circuit
-    from .store import Store
+    from ..experiments import circuit
+    from ..store import Store
 
     setup = _load(
         CircuitSetup,
@@ -362,7 +270,7 @@ def circuit_test(
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def pendulum(
     tf: Annotated[
         float | None, typer.Option("--tf", callback=_positive_finite, help=f"Horizon, s (default {_P['task.tf']:g}).")
@@ -386,8 +294,8 @@ def pendulum(
     with --sweep-w4 pendulum_sweep.csv and pendulum_sweep.png); kept as they are when they
     are whole and made with these settings, unless --force.
     """
-    from .experiments import pendulum as pend
-    from .store import Store
+    from ..experiments import pendulum as pend
+    from ..store import Store
 
     setup = _load(PendulumSetup, config, {"task.tf": tf, "weights.w4": w4})
     store = Store(out)
@@ -402,7 +310,7 @@ def pendulum(
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def reach(
     condition: Annotated[
         ConditionChoice, typer.Option("--condition", "-c", case_sensitive=False, help="Condition to run.")
@@ -443,8 +351,9 @@ def reach(
     reach_C_traj.parquet and reach_C.json, then summary.md. A condition whose files are
     whole and made with these settings is kept; Ctrl-C stops cleanly; rerun to resume.
     """
-    from .experiments import reach as rc
-    from .store import Store
+    from ..experiments import reach as rc
+    from ..experiments.targets import read_targets
+    from ..store import Store
 
     if targets_file is not None and any(v is not None for v in (trials, targets, seed, s_min)):
         raise typer.BadParameter("--trials, --targets, --seed and --s-min draw targets; --targets-file replays them")
@@ -460,7 +369,7 @@ def reach(
         },
     )
     if targets_file is not None:
-        table, source = rc.read_targets(targets_file, setup), str(targets_file)
+        table, source = read_targets(targets_file, setup), str(targets_file)
     else:
         table, source = rc.draw_targets(setup), "drawn"
     conditions = rc.REACH.parse_conditions(condition.value)
@@ -479,7 +388,7 @@ def reach(
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def show(
     experiment: Annotated[ExperimentChoice, typer.Argument(help="Which set-up.")],
     config: ConfigOption = None,
@@ -488,32 +397,32 @@ def show(
     ] = False,
 ) -> None:
     """Print a set-up in full (every field, as TOML): the packaged one, or --config's."""
-    from .experiments import get
+    from ..experiments import get
 
     cls = get(experiment.value).setup_class
     setup = _load(cls, config, {})
     if not units:
         typer.echo(setup.to_toml(), nl=False)
         return
-    from .fields import field_table
+    from ..fields import field_table
 
     typer.echo(field_table(setup), nl=False)
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def summary(
     folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results"),
 ) -> None:
     """Print what a results folder holds: its units and whether their files are whole,
     Table I of the reaching conditions, their solver statuses and every column's unit."""
-    from .overview import summary as read
+    from ..overview import summary as read
 
     typer.echo(read(folder).markdown(), nl=False)
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def robustness(
     study: Annotated[
         Path | None,
@@ -543,9 +452,9 @@ def robustness(
     Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json,
     robustness.md and robustness.png. Ctrl-C stops cleanly; rerun to resume.
     """
-    from .executors import executor as make
-    from .store import Store
-    from .studies import robustness as rb
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import robustness as rb
 
     ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
     spec = rb.load(study if study is not None else "robustness", trials=trials, targets=targets, seed=seed)
@@ -565,7 +474,7 @@ def robustness(
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def report(
     out: OutOption = Path("results"),
     trials: Annotated[
@@ -600,14 +509,14 @@ def report(
 ) -> None:
     """Run whatever is missing, damaged or made with other settings (circuit test,
     pendulum, reach ×4), then write report.md."""
-    from . import report as rep
-    from .experiments.reach import with_targets
+    from .. import report as rep
+    from ..experiments.reach import with_targets
 
     rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
     rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
     study = None
     if with_robustness:
-        from .studies import robustness as rb
+        from ..studies import robustness as rb
 
         study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
     with Reporter() as progress:
@@ -626,7 +535,7 @@ def report(
 
 
 @app.command()
-@_handle_errors
+@handle_errors
 def sweep(
     file: Annotated[
         Path,
@@ -668,9 +577,9 @@ def sweep(
     sweep.json, sweep.md and figures; keeps finished points in OUT/.cache, so Ctrl-C and
     a rerun resume (a finished sweep reruns as a no-op). Exits 1 when any row failed.
     """
-    from .executors import executor as make
-    from .store import Store
-    from .studies import sweep as sw
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import sweep as sw
 
     ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
     chosen = [c.strip() for c in conditions.split(",") if c.strip()] if conditions else None

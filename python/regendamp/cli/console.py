@@ -1,0 +1,105 @@
+"""The command's terminal: errors (always) and notes (unless --quiet) on stderr, the
+library's log records as notes, progress as bars on a terminal and as one line per stage
+otherwise, and domain errors and Ctrl-C turned into one line and an exit code."""
+
+from __future__ import annotations
+
+import functools
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from ..errors import Cancelled, RegenError
+
+err = Console(stderr=True, soft_wrap=True)
+#: Progress, notes and warnings: silenced by --quiet (errors never are).
+note = Console(stderr=True, soft_wrap=True)
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class Notes(logging.Handler):
+    """The library's notes (logger `regendamp`) on stderr, unless --quiet."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        style = "[yellow]warning:[/] " if record.levelno >= logging.WARNING else ""
+        note.print(style + escape(record.getMessage()))
+
+
+def handle_errors(fn: F) -> F:
+    """Domain errors → a one-line message and exit 1; Ctrl-C → exit 130, work kept."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except Cancelled as exc:
+            err.print(f"[yellow]interrupted:[/] {escape(str(exc))}")
+            raise typer.Exit(130) from None
+        except KeyboardInterrupt:
+            err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
+            raise typer.Exit(130) from None
+        except (RegenError, ValueError, OSError) as exc:
+            err.print(f"[red]error:[/] {escape(str(exc))}")
+            raise typer.Exit(1) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+class Reporter:
+    """A command's progress: `reporter(stage, done, total)`. Bars on a terminal; without
+    one (a log, a pipe), one line when a stage starts and one when it ends."""
+
+    def __init__(self) -> None:
+        self.live = not note.quiet and note.is_terminal
+        self.bar = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=note,
+            transient=False,
+            disable=not self.live,
+        )
+        self.tasks: dict[str, Any] = {}
+        self.started: dict[str, float] = {}
+
+    def __enter__(self) -> Reporter:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.bar.__exit__(*exc)
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bar.add_task(stage, total=total)
+            self.started[stage] = time.perf_counter()
+            if not self.live and done < total:
+                note.print(f"{stage}: {total} to do …", markup=False, highlight=False)
+        if self.bar.tasks[self.tasks[stage]].finished:
+            return
+        self.bar.update(self.tasks[stage], completed=done, total=total)
+        if done >= total and not self.live:
+            note.print(
+                f"{stage}: done ({time.perf_counter() - self.started[stage]:.1f} s)", markup=False, highlight=False
+            )
+
+
+# typer (0.29) vendors click; its usage-error classes are reached through its own exports.
+_UsageError: type[Exception] = typer.BadParameter.__mro__[1]  # type: ignore[assignment]
+_ClickException: type[Exception] = typer.BadParameter.__mro__[2]  # type: ignore[assignment]
+
+
+def quiet_exit() -> None:
+    """The work is over: a further Ctrl-C must not turn the exit into a traceback."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)

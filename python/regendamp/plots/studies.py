@@ -1,0 +1,208 @@
+"""The studies' figures: a 1-D sweep's lines, a 2-D grid's heatmaps, the Pareto front
+of every point, and the robustness study's bars."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from ._style import (
+    CASE_STYLE,
+    CONDITION_STYLE,
+    PathArg,
+    _finish,
+    _panel_letters,
+    _style,
+    _styled,
+)
+
+
+def _axis_values(s: pd.Series) -> tuple[np.ndarray, list[str] | None]:
+    """Numeric positions of a swept column, and tick labels when it holds text."""
+    if pd.api.types.is_numeric_dtype(s):
+        return s.to_numpy(dtype=float), None
+    levels = list(dict.fromkeys(s))
+    return s.map({v: i for i, v in enumerate(levels)}).to_numpy(dtype=float), [str(v) for v in levels]
+
+
+def _is_log(v: np.ndarray) -> bool:
+    """A positive axis spanning at least a decade reads better on a log scale."""
+    v = v[np.isfinite(v)]
+    return bool(len(v) > 2 and v.min() > 0 and v.max() / v.min() >= 10)
+
+
+@_styled
+def sweep_lines_figure(
+    table: pd.DataFrame, field: str, metrics: tuple[str, ...], labels: Mapping[str, str], path: PathArg
+) -> None:
+    """A 1-D sweep: each metric against the swept value, one line per condition."""
+    n = len(metrics)
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.0 * ncol, 2.5 * nrow), layout="constrained", squeeze=False)
+    x_all, ticks = _axis_values(table[field])
+    conds = list(dict.fromkeys(table["condition"]))
+    for ax, m in zip(axes.ravel(), metrics, strict=False):
+        for i, cond in enumerate(conds):
+            sel = (table["condition"] == cond).to_numpy()
+            order = np.argsort(x_all[sel], kind="stable")
+            st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
+            ax.plot(
+                x_all[sel][order],
+                table[m].to_numpy(dtype=float)[sel][order],
+                label=str(cond),
+                mfc=st.pop("mfc", st["color"]),
+                **st,
+            )
+        ax.set_ylabel(labels.get(m, m))
+        ax.set_xlabel(labels.get(field, field))
+        if ticks is not None:
+            ax.set_xticks(range(len(ticks)), ticks)
+        elif _is_log(x_all):
+            ax.set_xscale("log")
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    _panel_letters(axes.ravel()[:n])
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncol=min(len(conds), 5), title="condition")
+    _finish(fig, path)
+
+
+@_styled
+def sweep_heatmap_figure(
+    table: pd.DataFrame, x: str, y: str, metric: str, label: str, path: PathArg, labels: Mapping[str, str] | None = None
+) -> None:
+    """A 2-D grid: `metric` over (`x`, `y`), one panel per condition on a shared colour
+    scale, each cell with its value and the best cell of each panel outlined."""
+    labels = labels or {}
+    conds = list(dict.fromkeys(table["condition"]))
+    fig, axes = plt.subplots(1, len(conds), figsize=(3.6 * len(conds) + 0.8, 3.2), layout="constrained", squeeze=False)
+    vals = table[metric].to_numpy(dtype=float)
+    finite = vals[np.isfinite(vals)]
+    vmin, vmax = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
+    xs = list(dict.fromkeys(table[x]))
+    ys = list(dict.fromkeys(table[y]))
+    higher = metric in ("E_rege_mean", "settled_share", "eta", "E_rege")
+    mesh = None
+    for ax, cond in zip(axes[0], conds, strict=True):
+        g = table[table["condition"] == cond]
+        grid = g.pivot_table(index=y, columns=x, values=metric, aggfunc="mean").reindex(index=ys, columns=xs)
+        z = grid.to_numpy(dtype=float)
+        mesh = ax.imshow(z, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        mid = (vmin + vmax) / 2
+        for (i, j), v in np.ndenumerate(z):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=4.5, color="black" if v > mid else "white")
+        if np.isfinite(z).any():
+            i, j = np.unravel_index(np.nanargmax(z) if higher else np.nanargmin(z), z.shape)
+            ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=1.5))
+        ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
+        ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys])
+        ax.set_xlabel(labels.get(x, x))
+        ax.set_ylabel(labels.get(y, y))
+        ax.set_title(f"{cond} (best outlined)")
+        ax.grid(False)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes[0].tolist(), label=label)
+    _finish(fig, path)
+
+
+@_styled
+def sweep_pareto_figure(
+    table: pd.DataFrame, x: str, y: str, fields: list[str], labels: Mapping[str, str], path: PathArg
+) -> None:
+    """Every point × condition in (`x`, `y`), both minimised, with the Pareto front across
+    all of them; the front's points are labelled with their swept values when few."""
+    from .analysis import pareto_front
+
+    fig, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
+    conds = list(dict.fromkeys(table["condition"]))
+    for i, cond in enumerate(conds):
+        g = table[table["condition"] == cond]
+        st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
+        ax.plot(g[x], g[y], ls="none", marker=st["marker"], color=st["color"], mfc="none", alpha=0.6, label=str(cond))
+    front = pareto_front(table[x].to_numpy(), table[y].to_numpy())
+    f = table[front].sort_values(x)
+    ax.plot(f[x], f[y], "-", color="black", lw=1.0, drawstyle="steps-post", zorder=1, label="Pareto front")
+    ax.plot(f[x], f[y], "o", color="black", ms=3, zorder=4)
+    if 0 < len(f) <= 12:
+        for k, (_, r) in enumerate(f.iterrows()):
+            text = ", ".join(
+                f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}"
+                for p in fields
+            )
+            ax.annotate(
+                f"{r['condition']}: {text} → ({r[x]:.3g}, {r[y]:.3g})",
+                (r[x], r[y]),
+                fontsize=5.5,
+                xytext=(5, 5 + 7 * (k % 3)),
+                textcoords="offset points",
+                arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.4"},
+            )
+    ax.set_xlabel(labels.get(x, x))
+    ax.set_ylabel(labels.get(y, y))
+    ax.legend(loc="best")
+    _finish(fig, path)
+
+
+#: The robustness figure's rows: (summary column, axis label, scale for display).
+ROBUSTNESS_METRICS = (
+    ("final_error_mean", "final error (mrad)", 1e3),
+    ("settling_time_mean", "settling time (s)", 1.0),
+    ("overshoot_mean", "overshoot (1e-2 rad²·s)", 100.0),
+    ("E_in_mean", "E_in, signed (J)", 1.0),
+    ("E_in_pos_mean", "E_in_pos (J)", 1.0),
+    ("E_rege_mean", "E_rege (J)", 1.0),
+)
+
+
+@_styled
+def robustness_figure(summary: pd.DataFrame, path: PathArg) -> None:
+    """For each metric (rows) and execution mode (columns): the conditions side by side
+    (bars, hatched per condition, ± one s.d. over trials) for every perturbation."""
+    modes = list(dict.fromkeys(summary["mode"]))
+    perts = list(dict.fromkeys(summary["perturbation"]))
+    conds = [c for c in CONDITION_STYLE if c in set(summary["condition"])]
+    hatches = {"FSFD": "//", "FSVD": "..", "VSFD": "xx", "VSVD": ""}
+    fig, axes = plt.subplots(
+        len(ROBUSTNESS_METRICS),
+        len(modes),
+        figsize=(3.2 * len(modes) + 0.6, 1.9 * len(ROBUSTNESS_METRICS)),
+        sharex=True,
+        squeeze=False,
+        sharey="row",
+    )
+    width = 0.8 / max(len(conds), 1)
+    x = np.arange(len(perts))
+    for j, mode in enumerate(modes):
+        for i, (col, label, scale) in enumerate(ROBUSTNESS_METRICS):
+            ax = axes[i, j]
+            for k, cond in enumerate(conds):
+                rows = summary[(summary["mode"] == mode) & (summary["condition"] == cond)].set_index("perturbation")
+                rows = rows.reindex(perts)
+                std = rows[col.replace("_mean", "_std")] * scale if col.replace("_mean", "_std") in rows else None
+                ax.bar(
+                    x + (k - (len(conds) - 1) / 2) * width,
+                    rows[col] * scale,
+                    width,
+                    yerr=std,
+                    color=CONDITION_STYLE[cond]["color"],
+                    hatch=hatches.get(cond, ""),
+                    edgecolor="black",
+                    linewidth=0.4,
+                    error_kw={"elinewidth": 0.6, "capsize": 1.5},
+                    label=cond,
+                )
+            if j == 0:
+                ax.set_ylabel(label)
+            ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+    _panel_letters(axes)
+    for j, mode in enumerate(modes):  # panel letters sit left; the mode goes right
+        axes[0, j].set_title(f"mode: {mode}", loc="right", fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(conds), frameon=True, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    _finish(fig, path)
