@@ -243,7 +243,8 @@ def simulate(
     # Duty cycles (and the pendulum's stiffness fraction) are physical only in [0, 1]: a
     # value outside would be clamped by the plant and reported as given, so it is refused.
     for col in (2,) if isinstance(setup, ReachSetup) else (1, 2):
-        bad = np.flatnonzero(~((u[:, col] >= 0.0) & (u[:, col] <= 1.0)))
+        v = u[:, col]
+        bad = np.flatnonzero(np.isfinite(v) & ((v < 0.0) | (v > 1.0)))  # non-finite: the core says so
         if bad.size:
             k = int(bad[0])
             raise InvalidInput(

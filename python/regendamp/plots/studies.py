@@ -116,7 +116,7 @@ def sweep_pareto_figure(
 ) -> None:
     """Every point × condition in (`x`, `y`), both minimised, with the Pareto front across
     all of them; the front's points are labelled with their swept values when few."""
-    from .analysis import pareto_front
+    from ..analysis import pareto_front
 
     fig, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
     conds = list(dict.fromkeys(table["condition"]))
