@@ -9,7 +9,8 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use crate::condition::Condition;
-use crate::costs::{ReachCost, ReachProblem};
+use crate::costs::energy::POWER_SCALE;
+use crate::costs::{EnergyTerms, ReachCost, ReachProblem};
 use crate::error::{RegenError, Result};
 use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
 use crate::ilqr::{IterationInfo, Status, Workspace};
@@ -78,6 +79,11 @@ impl ReachSetup {
                 weights: self.weights.running(),
                 u3_ref: self.weights.u3_ref,
                 terminal_weight: self.weights.terminal,
+                energy: EnergyTerms {
+                    w_rege: self.weights.w_rege,
+                    w_pos: self.weights.w_pos,
+                    smoothing: eps * POWER_SCALE,
+                },
                 plant,
             },
             rk4: Rk4::new(self.task.dt, self.task.substeps)?,
@@ -158,8 +164,9 @@ impl ReachSetup {
                 u.iter().map(|v| exact.bounds.clamp(v)).collect()
             }
         };
-        // With fixed damping the kink is never visited: one exact solve suffices.
-        let schedule: &[f64] = if condition.varies_damping() {
+        // With fixed damping the damper's kink is never visited, and without the positive
+        // servo power no term is smoothed: one exact solve suffices.
+        let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 {
             &self.solver.smoothing
         } else {
             &[0.0]

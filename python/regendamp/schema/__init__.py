@@ -8,7 +8,7 @@ recomputed, never used. `units(name)` gives a file's units for its manifest, and
 part of a column's name.
 """
 
-from .columns import Bound, Column, Table, compact, range_text
+from .columns import Bound, Column, Table, compact, plus_minus, range_text
 from .docs import MANIFEST_KEYS, markdown
 from .tables import (
     CASES,
@@ -50,6 +50,7 @@ __all__ = [
     "_nullable",
     "compact",
     "markdown",
+    "plus_minus",
     "range_text",
     "table",
     "units",

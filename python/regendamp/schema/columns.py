@@ -177,3 +177,23 @@ def compact(x: float) -> str:
     if not math.isfinite(x):
         return str(x)
     return f"{x:.4g}"
+
+
+def plus_minus(mean: float, std: float, why: str = "not computed") -> str:
+    """`mean ± std` with as many decimals as the spread asks for: three while the standard
+    deviation is at least 0.001 (the paper's style), else two significant digits of it, in
+    scientific form when that would take more than five decimals. A mean that is not a
+    number says `why` in words."""
+    if not math.isfinite(mean):
+        return f"— ({why})"
+    if not math.isfinite(std):
+        return f"{compact(mean)} (spread not computed)"
+    if std == 0:
+        return f"{compact(mean)} ± 0"
+    e = math.floor(math.log10(abs(std)))
+    decimals = 3 if e >= -3 else 1 - e
+    if decimals <= 5:
+        return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
+    k = math.floor(math.log10(max(abs(mean), abs(std))))
+    digits = max(k - e + 1, 1)
+    return f"({mean / 10**k:.{digits}f} ± {std / 10**k:.{digits}f})e{k}"

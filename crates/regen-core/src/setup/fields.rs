@@ -86,6 +86,8 @@ pub const REACH: &[FieldDoc] = &[
     f("weights.w4", "1/s", "≥ 0", "weight of the regulariser uᵀu"),
     f("weights.u3_ref", "1", "finite", "damping command the w3 term pulls towards (the peak of regeneration)",),
     f("weights.terminal", "1/rad²", "≥ 0", "weight of the terminal term (q_N − q*)²",),
+    f("weights.w_rege", "1/J", "≥ 0", "weight of the regeneration reward −P_rege (the model's predicted regenerated power)",),
+    f("weights.w_pos", "1/J", "≥ 0", "weight of the servos' positive power max(P_in1, 0) + max(P_in2, 0)",),
     f("targets.trials", "1", "[1, 100000], trials × per_trial ≤ 100000", "trials per condition",),
     f("targets.per_trial", "1", "[1, 100000]", "targets (movements) per trial",),
     f("targets.lo", "rad", "≥ bounds.u1[0]", "lower end of the targets' range",),

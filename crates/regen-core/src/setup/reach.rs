@@ -108,7 +108,9 @@ pub struct FixedCommands {
     pub u3: f64,
 }
 
-/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu] + terminal·(q_N − q*)²`.
+/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu − w_rege P_rege
+/// + w_pos Σ max(P_in,i, 0)] + terminal·(q_N − q*)²` (the last two running terms are the
+/// model's powers, MODEL.md §8; zero in the paper's cost).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReachWeights {
@@ -118,6 +120,10 @@ pub struct ReachWeights {
     pub w4: f64,
     pub u3_ref: f64,
     pub terminal: f64,
+    /// Weight of the regeneration reward `−w_rege·P_rege(u3, q̇)`.
+    pub w_rege: f64,
+    /// Weight of the positive servo power `max(P_in1, 0) + max(P_in2, 0)`.
+    pub w_pos: f64,
 }
 
 impl ReachWeights {
@@ -613,6 +619,14 @@ impl Setup for ReachSetup {
         let w = &self.weights;
         check_weights(w.running(), w.terminal)?;
         check("weights.u3_ref", w.u3_ref, |_| true, "")?;
+        for (name, v) in [("weights.w_rege", w.w_rege), ("weights.w_pos", w.w_pos)] {
+            check(
+                name,
+                v,
+                |v| v >= 0.0,
+                ">= 0 (a reward or a cost of energy; a negative weight would invert it)",
+            )?;
+        }
         let g = &self.targets;
         check_count("targets.trials", g.trials, 1, MAX_MOVEMENTS)?;
         check_count("targets.per_trial", g.per_trial, 1, MAX_MOVEMENTS)?;

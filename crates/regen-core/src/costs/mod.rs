@@ -1,4 +1,7 @@
-//! The cost functions of the paper's two tasks, with analytic gradients and Hessians.
+//! The cost functions of the paper's two tasks, with analytic gradients and Hessians;
+//! [`energy`]: terms on the model's own powers, beyond the paper's proxies.
+
+pub mod energy;
 
 use nalgebra::{SMatrix, Vector2, Vector3};
 
@@ -6,6 +9,7 @@ use crate::damping::DampingModule;
 use crate::ilqr::{RunningExpansion, TerminalExpansion};
 use crate::models::maccepa::{Maccepa, State};
 use crate::ocp::{Ocp, StageCost};
+pub use energy::EnergyTerms;
 
 /// Pendulum reaching (docs/MODEL.md §3):
 /// `l = w1 (q − q*)² + w2 (u1 − q*)² + w3 u2² − w4 P_rege(u3, q̇)`.
@@ -92,7 +96,8 @@ impl StageCost<2, 3> for PendulumCost {
 pub type ReachProblem = Ocp<Maccepa, ReachCost, 3>;
 
 /// Consecutive reaching with MACCEPA-VD (docs/MODEL.md §4, eq. j-consecutive-reaching):
-/// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`.
+/// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`, plus the power terms of
+/// [`EnergyTerms`] (zero in the paper's cost).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReachCost {
     pub target: f64,
@@ -100,7 +105,9 @@ pub struct ReachCost {
     /// The damping command that maximises regeneration (the paper's 0.5).
     pub u3_ref: f64,
     pub terminal_weight: f64,
-    /// The plant whose spring force is penalised.
+    /// The cost terms on the model's powers (MODEL.md §8).
+    pub energy: EnergyTerms,
+    /// The plant whose spring force (and powers) are costed.
     pub plant: Maccepa,
 }
 
@@ -109,10 +116,15 @@ impl StageCost<6, 3> for ReachCost {
     fn running(&self, x: &State, u: &Vector3<f64>) -> f64 {
         let [w1, w2, w3, w4] = self.weights;
         let f = self.plant.spring_at(x).force;
-        w1 * (x[0] - self.target).powi(2)
+        let proxies = w1 * (x[0] - self.target).powi(2)
             + w2 * f * f
             + w3 * (u[2] - self.u3_ref).powi(2)
-            + w4 * u.norm_squared()
+            + w4 * u.norm_squared();
+        if self.energy.is_zero() {
+            proxies
+        } else {
+            proxies + self.energy.running(&self.plant, x, u)
+        }
     }
 
     fn running_expansion(&self, x: &State, u: &Vector3<f64>) -> RunningExpansion<6, 3> {
@@ -138,13 +150,44 @@ impl StageCost<6, 3> for ReachCost {
         lu[2] += 2.0 * w3 * (u[2] - self.u3_ref);
         let mut luu = SMatrix::<f64, 3, 3>::identity() * (2.0 * w4);
         luu[(2, 2)] += 2.0 * w3;
-        RunningExpansion {
-            l: self.running(x, u),
+        let mut e = RunningExpansion {
+            l: w1 * (x[0] - self.target).powi(2)
+                + w2 * sp.force * sp.force
+                + w3 * (u[2] - self.u3_ref).powi(2)
+                + w4 * u.norm_squared(),
             lx,
             lu,
             lxx,
             luu,
             lux: SMatrix::zeros(),
+        };
+        if !self.energy.is_zero() {
+            self.energy.add_expansion(&self.plant, x, u, &mut e);
+        }
+        e
+    }
+
+    /// With the regeneration reward, `P_rege` has its kink (and maximum) at `u_r`.
+    fn control_breakpoints(&self) -> [Option<f64>; 3] {
+        if self.energy.w_rege != 0.0 {
+            [None, None, self.plant.damper.rege_kink()]
+        } else {
+            [None; 3]
+        }
+    }
+
+    fn running_expansion_side(
+        &self,
+        x: &State,
+        u: &Vector3<f64>,
+        right: [bool; 3],
+    ) -> RunningExpansion<6, 3> {
+        if right[2] && self.energy.w_rege != 0.0 {
+            let mut plant = self.plant;
+            plant.damper = plant.damper.with_right_derivatives();
+            Self { plant, ..*self }.running_expansion(x, u)
+        } else {
+            self.running_expansion(x, u)
         }
     }
 
@@ -260,6 +303,7 @@ mod tests {
             weights: [1000.0, 1.0, 500.0, 1e-6],
             u3_ref: 0.5,
             terminal_weight: 0.0,
+            energy: EnergyTerms::default(),
             plant,
         };
         for x in [

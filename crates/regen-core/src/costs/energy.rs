@@ -1,0 +1,337 @@
+//! Cost terms on the model's own powers (docs/MODEL.md §8, paper §V-B): the regeneration
+//! reward `−w_rege·P_rege(u3, q̇)` and the positive servo power
+//! `w_pos·(max(P_in1, 0) + max(P_in2, 0))`, the consumption of servos that cannot take
+//! energy back (`P_in1 = τ_s θ̇1`, `P_in2 = F_s r θ̇2`).
+//!
+//! `max(P, 0)` is not smooth at `P = 0`, a kink in the *state*, which the solver's
+//! breakpoints (kinks in a control) do not cover. It is smoothed instead,
+//! `smax_ε(P) = ½ (P + √(P² + ε²))`, with the homotopy of `solver.smoothing` (a stage of
+//! width `ε` smooths the damper's `d(u3)` over `ε` and the servo powers over
+//! `ε·POWER_SCALE`), ending on the exact term at `ε = 0` (where the derivatives are
+//! one-sided: those of `P` where `P > 0`, zero where `P ≤ 0`). `P_rege` has its kink in the
+//! control `u3` at `u_r`, handled like the pendulum's: a breakpoint.
+
+use nalgebra::{SMatrix, Vector3};
+
+use crate::ilqr::RunningExpansion;
+use crate::models::maccepa::{Maccepa, State};
+
+/// The power scale of the smoothing: a homotopy stage of width `ε` smooths `max(P, 0)`
+/// over `ε·POWER_SCALE` (W). The servos' powers in a movement reach a few tenths of a W.
+pub const POWER_SCALE: f64 = 1.0;
+
+/// The weights of the power terms and the current smoothing width of `max(·, 0)`, W.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EnergyTerms {
+    /// Weight of the regeneration reward `−w_rege·P_rege`, 1/(W·s) per unit of cost.
+    pub w_rege: f64,
+    /// Weight of the positive servo power.
+    pub w_pos: f64,
+    /// Smoothing width of `max(P, 0)`, W (0: the exact term).
+    pub smoothing: f64,
+}
+
+/// `smax_ε(P)` and its first two derivatives in `P`.
+#[inline]
+fn smooth_max(p: f64, eps: f64) -> (f64, f64, f64) {
+    if eps > 0.0 {
+        let r = (p * p + eps * eps).sqrt();
+        (
+            0.5 * (p + r),
+            0.5 * (1.0 + p / r),
+            0.5 * eps * eps / (r * r * r),
+        )
+    } else if p > 0.0 {
+        (p, 1.0, 0.0)
+    } else {
+        (0.0, 0.0, 0.0)
+    }
+}
+
+/// A servo power with its gradient and Hessian in the state.
+struct ServoPower {
+    value: f64,
+    grad: State,
+    hess: SMatrix<f64, 6, 6>,
+}
+
+/// `P_in1 = τ_s θ̇1` and `P_in2 = F_s r θ̇2` at `x`, with exact first and second derivatives.
+fn servo_powers(plant: &Maccepa, x: &State) -> [ServoPower; 2] {
+    let p = &plant.params;
+    let (kappa, b, c, r) = (p.kappa, p.b_lever, p.c_lever, p.r_drum);
+    let sp = plant.spring_at(x);
+    let (s, co) = sp.phi.sin_cos();
+    let (a, a1, a2) = (sp.a, sp.a_phi, sp.a_phiphi);
+    let g = r * x[3] - (c - b).abs();
+    let kbc = kappa * b * c;
+    // h = sin φ / A and its φ-derivatives; τ_s = κBC (sin φ + g h).
+    let h = s / a;
+    let num = co * a - s * a1;
+    let h1 = num / (a * a);
+    let num1 = -s * a - s * a2;
+    let h2 = (num1 * a - 2.0 * num * a1) / (a * a * a);
+    let tau_phi = kbc * (co + g * h1); // = the stiffness
+    let tau_phiphi = kbc * (-s + g * h2);
+    let tau_t2 = kbc * r * h;
+    let tau_phit2 = kbc * r * h1;
+    // φ = θ1 − q: ∂φ/∂q = −1, ∂φ/∂θ1 = 1. Gradient and Hessian of τ_s in (q, θ1, θ2).
+    let mut dtau = State::zeros();
+    dtau[0] = -tau_phi;
+    dtau[2] = tau_phi;
+    dtau[3] = tau_t2;
+    let mut htau = SMatrix::<f64, 6, 6>::zeros();
+    for (i, si) in [(0, -1.0), (2, 1.0)] {
+        for (j, sj) in [(0, -1.0), (2, 1.0)] {
+            htau[(i, j)] = si * sj * tau_phiphi;
+        }
+        htau[(i, 3)] = si * tau_phit2;
+        htau[(3, i)] = si * tau_phit2;
+    }
+    // F_s = κ (A − D + r θ2).
+    let mut dforce = State::zeros();
+    dforce[0] = -kappa * a1;
+    dforce[2] = kappa * a1;
+    dforce[3] = kappa * r;
+    let mut hforce = SMatrix::<f64, 6, 6>::zeros();
+    for (i, si) in [(0, -1.0), (2, 1.0)] {
+        for (j, sj) in [(0, -1.0), (2, 1.0)] {
+            hforce[(i, j)] = si * sj * kappa * a2;
+        }
+    }
+    let product = |f: f64, df: &State, hf: &SMatrix<f64, 6, 6>, k: usize, scale: f64| {
+        // P = scale·f(x)·x_k: ∇P = scale (x_k ∇f + f e_k), ∇²P = scale (x_k ∇²f + e_k ∇fᵀ + ∇f e_kᵀ).
+        let mut grad = df * x[k];
+        grad[k] += f;
+        let mut hess = hf * x[k];
+        for j in 0..6 {
+            hess[(k, j)] += df[j];
+            hess[(j, k)] += df[j];
+        }
+        ServoPower {
+            value: scale * f * x[k],
+            grad: grad * scale,
+            hess: hess * scale,
+        }
+    };
+    [
+        product(sp.torque, &dtau, &htau, 4, 1.0),
+        product(sp.force, &dforce, &hforce, 5, r),
+    ]
+}
+
+impl EnergyTerms {
+    pub fn is_zero(&self) -> bool {
+        self.w_rege == 0.0 && self.w_pos == 0.0
+    }
+
+    /// The terms' running cost (per unit time) at `(x, u)`.
+    #[inline]
+    pub fn running(&self, plant: &Maccepa, x: &State, u: &Vector3<f64>) -> f64 {
+        let mut l = 0.0;
+        if self.w_rege != 0.0 {
+            l -= self.w_rege * plant.damper.rege_power(u[2], x[1]).value;
+        }
+        if self.w_pos != 0.0 {
+            for p in servo_powers(plant, x) {
+                l += self.w_pos * smooth_max(p.value, self.smoothing).0;
+            }
+        }
+        l
+    }
+
+    /// Adds the terms' value, gradients and Hessians to `e` (per unit time). `plant`'s
+    /// damper decides the one-sided derivatives of `P_rege` at its kink.
+    pub fn add_expansion(
+        &self,
+        plant: &Maccepa,
+        x: &State,
+        u: &Vector3<f64>,
+        e: &mut RunningExpansion<6, 3>,
+    ) {
+        if self.w_rege != 0.0 {
+            let p = plant.damper.rege_power(u[2], x[1]);
+            let w = self.w_rege;
+            e.l -= w * p.value;
+            e.lx[1] -= w * p.d_qdot;
+            e.lu[2] -= w * p.d_u;
+            e.lxx[(1, 1)] -= w * p.d_qdotqdot;
+            e.luu[(2, 2)] -= w * p.d_uu;
+            e.lux[(2, 1)] -= w * p.d_uqdot;
+        }
+        if self.w_pos != 0.0 {
+            for p in servo_powers(plant, x) {
+                let (m, m1, m2) = smooth_max(p.value, self.smoothing);
+                e.l += self.w_pos * m;
+                e.lx += p.grad * (self.w_pos * m1);
+                e.lxx += (p.hess * m1 + p.grad * p.grad.transpose() * m2) * self.w_pos;
+            }
+        }
+    }
+
+    /// The servo powers `(P_in1, P_in2)` at `x` (as the energy books define them).
+    pub fn servo_powers(plant: &Maccepa, x: &State) -> [f64; 2] {
+        servo_powers(plant, x).map(|p| p.value)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::costs::ReachCost;
+    use crate::damping::{DampingModule, Scheme, SwitchOver};
+    use crate::models::EnergyFlows;
+    use crate::ocp::StageCost;
+    use crate::setup::{ReachSetup, Setup};
+
+    fn plant() -> Maccepa {
+        let s = ReachSetup::packaged();
+        let damper =
+            DampingModule::from_circuit(&s.damper.circuit, Scheme::Hybrid, SwitchOver::At(0.5))
+                .unwrap();
+        Maccepa::new(s.plant, damper).unwrap()
+    }
+
+    fn cost(w_rege: f64, w_pos: f64, smoothing: f64) -> ReachCost {
+        ReachCost {
+            target: 0.7,
+            weights: [1000.0, 1.0, 500.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 0.0,
+            energy: EnergyTerms {
+                w_rege,
+                w_pos,
+                smoothing,
+            },
+            plant: plant(),
+        }
+    }
+
+    /// The expansion's gradient and Hessian against central differences of the cost.
+    fn matches_differences(c: &ReachCost, x: &State, u: &Vector3<f64>) {
+        let h = 1e-6;
+        let e = c.running_expansion(x, u);
+        assert!((e.l - c.running(x, u)).abs() < 1e-12 * (1.0 + e.l.abs()));
+        for j in 0..6 {
+            let mut d = State::zeros();
+            d[j] = h;
+            let fd = (c.running(&(x + d), u) - c.running(&(x - d), u)) / (2.0 * h);
+            assert!(
+                (e.lx[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                "lx[{j}] {} vs {fd}",
+                e.lx[j]
+            );
+            let col = (c.running_expansion(&(x + d), u).lx - c.running_expansion(&(x - d), u).lx)
+                / (2.0 * h);
+            for i in 0..6 {
+                assert!(
+                    (e.lxx[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()),
+                    "lxx[{i},{j}] {} vs {}",
+                    e.lxx[(i, j)],
+                    col[i]
+                );
+            }
+            let colu = (c.running_expansion(&(x + d), u).lu - c.running_expansion(&(x - d), u).lu)
+                / (2.0 * h);
+            for i in 0..3 {
+                assert!(
+                    (e.lux[(i, j)] - colu[i]).abs() < 1e-5 * (1.0 + colu[i].abs()),
+                    "lux[{i},{j}]"
+                );
+            }
+        }
+        for j in 0..3 {
+            let mut d = Vector3::zeros();
+            d[j] = h;
+            let fd = (c.running(x, &(u + d)) - c.running(x, &(u - d))) / (2.0 * h);
+            assert!(
+                (e.lu[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                "lu[{j}] {} vs {fd}",
+                e.lu[j]
+            );
+            let col = (c.running_expansion(x, &(u + d)).lu - c.running_expansion(x, &(u - d)).lu)
+                / (2.0 * h);
+            for i in 0..3 {
+                assert!(
+                    (e.luu[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()),
+                    "luu[{i},{j}]"
+                );
+            }
+        }
+    }
+
+    const STATES: [[f64; 6]; 4] = [
+        [0.1, 0.5, 0.6, 0.5, 1.0, -0.3],
+        [-0.8, -2.0, 0.2, 1.0, 0.4, 0.7],
+        [0.3, 1.0, -0.4, 0.2, -2.0, 1.5],
+        [0.0, 0.0, 0.9, 0.7, 0.3, -0.2],
+    ];
+
+    #[test]
+    fn power_terms_match_finite_differences_smoothed_and_exact() {
+        for &(w_rege, w_pos) in &[(3.0, 0.0), (0.0, 2.0), (3.0, 2.0)] {
+            for smoothing in [0.05, 0.0] {
+                let c = cost(w_rege, w_pos, smoothing);
+                for x in STATES {
+                    // u3 off the kink at u_r = 0.5; with ε = 0 the powers here are off 0.
+                    for u3 in [0.3, 0.8] {
+                        matches_differences(&c, &State::from(x), &Vector3::new(0.3, 0.9, u3));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_powers_are_the_energy_books_powers_and_the_terms_their_definitions() {
+        let p = plant();
+        for x in STATES {
+            let x = State::from(x);
+            let u = Vector3::new(0.2, 0.5, 0.4);
+            let books = p.powers(&x, &u);
+            let [p1, p2] = EnergyTerms::servo_powers(&p, &x);
+            assert_eq!((p1, p2), (books[0], books[1]));
+            let exact = cost(0.7, 1.3, 0.0);
+            let base = cost(0.0, 0.0, 0.0);
+            let want = -0.7 * books[4] + 1.3 * (p1.max(0.0) + p2.max(0.0));
+            assert!((exact.running(&x, &u) - base.running(&x, &u) - want).abs() < 1e-12);
+            // The smoothed max lies above the max by at most ε/2 per power and tends to it.
+            let s = cost(0.0, 1.0, 0.01).running(&x, &u) - base.running(&x, &u);
+            let m = p1.max(0.0) + p2.max(0.0);
+            assert!(s >= m && s - m <= 0.01 + 1e-15, "{s} vs {m}");
+        }
+        assert_eq!(smooth_max(-1.0, 0.0), (0.0, 0.0, 0.0));
+        assert_eq!(smooth_max(2.0, 0.0), (2.0, 1.0, 0.0));
+        let (v, d1, d2) = smooth_max(0.0, 0.2);
+        assert!((v - 0.1).abs() < 1e-15 && (d1 - 0.5).abs() < 1e-15 && (d2 - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_regeneration_reward_has_the_damper_kink_as_a_breakpoint() {
+        assert_eq!(cost(0.0, 1.0, 0.0).control_breakpoints(), [None; 3]);
+        assert_eq!(
+            cost(1.0, 0.0, 0.0).control_breakpoints(),
+            [None, None, Some(0.5)]
+        );
+        // Right of the kink the reward's u3-slope is the right-sided one.
+        let c = cost(1.0, 0.0, 0.0);
+        let x = State::from([0.1, 2.0, 0.6, 0.5, 1.0, -0.3]);
+        let u = Vector3::new(0.3, 0.9, 0.5);
+        let left = c.running_expansion(&x, &u).lu[2];
+        let right = c.running_expansion_side(&x, &u, [false, false, true]).lu[2];
+        let d = c.plant.damper;
+        let pl = d.rege_power(0.5, 2.0).d_u;
+        let pr = d.with_right_derivatives().rege_power(0.5, 2.0).d_u;
+        assert!(
+            pl > 0.0 && pr < 0.0,
+            "P_rege rises to u_r and falls after it"
+        );
+        assert!(
+            (right - left - (pl - pr)).abs() < 1e-9,
+            "{left} {right} {pl} {pr}"
+        );
+        assert_eq!(
+            c.running_expansion_side(&x, &u, [false; 3]).lu,
+            c.running_expansion(&x, &u).lu
+        );
+    }
+}
