@@ -475,6 +475,57 @@ def robustness(
 
 @app.command()
 @handle_errors
+def energy(
+    study: Annotated[
+        Path | None,
+        typer.Argument(help="Energy study (TOML); default the packaged experiments/energy.toml.", dir_okay=False),
+    ] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
+    ] = None,
+    jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Plan on the model's own powers instead of the paper's proxies: every condition ×
+    cost variant × perturbed plant × open loop and MPC, and the energy weight's trade-off
+    (paper §V-B).
+
+    Writes energy.parquet, energy.json, energy.md, energy.png and energy_tradeoff.png.
+    Ctrl-C stops cleanly; rerun to resume.
+    """
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import energy as en
+
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    spec = en.load(study if study is not None else "energy", trials=trials, targets=targets, seed=seed)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = en.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    for line in en.findings_text(result.table):
+        if line.startswith("- **"):
+            note.print(line, markup=False)
+    _paths(_unit_files(store, "energy"))
+    failed = result.table[result.table["error"].notna()]
+    if len(failed):
+        err.print(
+            f"[red]error:[/] {len(failed)} of {len(result.table)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
+        )
+        raise typer.Exit(1)
+
+
+@app.command()
+@handle_errors
 def report(
     out: OutOption = Path("results"),
     trials: Annotated[
@@ -504,6 +555,14 @@ def report(
             "and add its section.",
         ),
     ] = False,
+    with_energy_costs: Annotated[
+        bool,
+        typer.Option(
+            "--with-energy-costs",
+            help="Also run (or reuse) the packaged energy-cost study, at the report's --trials/--targets, "
+            "and add its section.",
+        ),
+    ] = False,
     jobs: JobsOption = 0,
     force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
 ) -> None:
@@ -519,6 +578,11 @@ def report(
         from ..studies import robustness as rb
 
         study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
+    energy_study = None
+    if with_energy_costs:
+        from ..studies import energy as en
+
+        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed)
     with Reporter() as progress:
         path = rep.build(
             out,
@@ -530,6 +594,7 @@ def report(
             progress=progress,
             formats=_formats(figure_format),
             robustness=study,
+            energy=energy_study,
         )
     typer.echo(path)
 

@@ -9,7 +9,14 @@ graphics).
 
 from ._style import CASE_STYLE, CONDITION_STYLE, OKABE_ITO, STYLE
 from .paper import circuit_figure, multireach_figure, pendulum_figure, radar_figure, strategies_figure, sweep_figure
-from .studies import robustness_figure, sweep_heatmap_figure, sweep_lines_figure, sweep_pareto_figure
+from .studies import (
+    energy_figure,
+    robustness_figure,
+    sweep_heatmap_figure,
+    sweep_lines_figure,
+    sweep_pareto_figure,
+    tradeoff_figure,
+)
 
 __all__ = [
     "CASE_STYLE",
@@ -17,6 +24,7 @@ __all__ = [
     "OKABE_ITO",
     "STYLE",
     "circuit_figure",
+    "energy_figure",
     "multireach_figure",
     "pendulum_figure",
     "radar_figure",
@@ -26,4 +34,5 @@ __all__ = [
     "sweep_heatmap_figure",
     "sweep_lines_figure",
     "sweep_pareto_figure",
+    "tradeoff_figure",
 ]

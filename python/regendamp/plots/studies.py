@@ -206,3 +206,105 @@ def robustness_figure(summary: pd.DataFrame, path: PathArg) -> None:
     fig.legend(handles, labels, loc="upper center", ncol=len(conds), frameon=True, bbox_to_anchor=(0.5, 1.0))
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     _finish(fig, path)
+
+
+#: The energy figure's rows: (column, axis label).
+ENERGY_METRICS = (
+    ("E_net_mean", "net energy E_in_pos − E_rege (J per trial)"),
+    ("E_in_pos_mean", "positive servo work (J per trial)"),
+    ("E_rege_mean", "regenerated (J per trial)"),
+    ("settling_time_mean", "settling time (s)"),
+)
+
+
+@_styled
+def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -> None:
+    """The cost variants under every plant (columns: execution modes; rows: metrics) for one
+    condition: bars per variant, hatched, side by side for every perturbation."""
+    t = table[(table["part"] == "variants") & (table["condition"] == condition)]
+    modes = list(dict.fromkeys(t["mode"]))
+    perts = list(dict.fromkeys(t["perturbation"]))
+    variants = list(dict.fromkeys(t["variant"]))
+    hatches = ["", "//", "..", "xx", "\\\\", "++"]
+    fig, axes = plt.subplots(
+        len(ENERGY_METRICS),
+        max(len(modes), 1),
+        figsize=(3.4 * max(len(modes), 1) + 0.6, 1.9 * len(ENERGY_METRICS)),
+        sharex=True,
+        squeeze=False,
+        sharey="row",
+    )
+    width = 0.8 / max(len(variants), 1)
+    x = np.arange(len(perts))
+    for j, mode in enumerate(modes):
+        for i, (col, label) in enumerate(ENERGY_METRICS):
+            ax = axes[i, j]
+            for k, v in enumerate(variants):
+                rows = t[(t["mode"] == mode) & (t["variant"] == v)].set_index("perturbation").reindex(perts)
+                std = col.replace("_mean", "_std")
+                ax.bar(
+                    x + (k - (len(variants) - 1) / 2) * width,
+                    rows[col],
+                    width,
+                    yerr=rows[std] if std in rows else None,
+                    color=_style({}, v, k)["color"],
+                    hatch=hatches[k % len(hatches)],
+                    edgecolor="black",
+                    linewidth=0.4,
+                    error_kw={"elinewidth": 0.6, "capsize": 1.5},
+                    label=v,
+                )
+            if j == 0:
+                ax.set_ylabel(label)
+            ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+    _panel_letters(axes)
+    for j, mode in enumerate(modes):
+        axes[0, j].set_title(f"{condition}, mode: {mode}", loc="right", fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        ncol=len(variants),
+        frameon=True,
+        bbox_to_anchor=(0.5, 1.0),
+        title="cost variant",
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    _finish(fig, path)
+
+
+@_styled
+def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
+    """The energy weight's trade-off per condition: (a) net energy against settling time,
+    each point labelled with its weight; (b) net energy and (c) settling time against the
+    weight."""
+    fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.4), layout="constrained")
+    conds = list(dict.fromkeys(table["condition"]))
+    for i, cond in enumerate(conds):
+        g = table[table["condition"] == cond].sort_values("weight")
+        st = _style(CONDITION_STYLE, cond, i)
+        mfc = st.pop("mfc", st["color"])
+        axes[0].plot(g["settling_time_mean"], g["E_net_mean"], label=cond, mfc=mfc, **st)
+        if cond == "VSVD":
+            for _, r in g.iterrows():
+                axes[0].annotate(
+                    f"{r['weight']:.3g}",
+                    (r["settling_time_mean"], r["E_net_mean"]),
+                    fontsize=6,
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                )
+        w = g["weight"].to_numpy(dtype=float)
+        shown = np.where(w > 0, w, np.nan)
+        axes[1].plot(shown, g["E_net_mean"], label=cond, mfc=mfc, **st)
+        axes[2].plot(shown, g["settling_time_mean"], label=cond, mfc=mfc, **st)
+    axes[0].set_xlabel("settling time (s)")
+    axes[0].set_ylabel("net energy E_in_pos − E_rege (J per trial)")
+    for ax, label in ((axes[1], "net energy (J per trial)"), (axes[2], "settling time (s)")):
+        ax.set_xscale("log")
+        ax.set_xlabel("energy weight (1/J; log, 0 not shown)")
+        ax.set_ylabel(label)
+    axes[0].legend(title="condition")
+    _panel_letters(axes)
+    _finish(fig, path)

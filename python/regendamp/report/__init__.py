@@ -18,7 +18,7 @@ from ..experiments.base import Progress, check_jobs
 from ..store import Store, now
 from ..studies import files
 from . import findings as fnd
-from .text import ReportData, _differences, render, robustness_section
+from .text import ReportData, _differences, energy_section, render, robustness_section
 
 #: The report file's sections, and the set-up class each holds.
 SECTIONS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "circuit_test": CircuitSetup}
@@ -60,17 +60,29 @@ def build(
     progress: Progress | None = None,
     formats: tuple[str, ...] = ("png",),
     robustness: Any = None,
+    energy: Any = None,
     executor: Any = None,
 ) -> Path:
     """Run into `out` whatever is missing, damaged or made with other settings, then
     write `report.md` with its tables and figures. Set-ups default to the packaged ones;
     `formats` are the figures' file formats (png, pdf, svg); with a `robustness` study
-    (`regendamp.studies.robustness.load()`) it is run or reused and gets its section."""
+    (`regendamp.studies.robustness.load()`) it is run or reused and gets its section, and
+    so does an `energy` study (`regendamp.studies.energy.load()`)."""
     check_jobs(jobs)
     store = Store(out)
     with store.writing():
         return _build(
-            store, reach_setup, pendulum_setup, circuit_setup, jobs, force, progress, formats, robustness, executor
+            store,
+            reach_setup,
+            pendulum_setup,
+            circuit_setup,
+            jobs,
+            force,
+            progress,
+            formats,
+            robustness,
+            energy,
+            executor,
         )
 
 
@@ -84,6 +96,7 @@ def _build(
     progress: Progress | None,
     formats: tuple[str, ...],
     study: Any,
+    energy_study: Any,
     executor: Any,
 ) -> Path:
     started = now()
@@ -106,6 +119,14 @@ def _build(
         if force:
             store.remove("robustness")
         robust = rb.run(study, store, executor or Local(jobs), progress=progress, formats=formats)
+    energy = None
+    if energy_study is not None:
+        from ..executors import Local
+        from ..studies import energy as en
+
+        if force:
+            store.remove("energy")
+        energy = en.run(energy_study, store, executor or Local(jobs), progress=progress, formats=formats)
     t1 = analysis.table1({c: r.trials for c, r in results.items()}, {c: r.movements for c, r in results.items()})
     signed = analysis.scores(t1, analysis.SIGNED_AXES)
     positive = analysis.scores(t1, analysis.POSITIVE_AXES)
@@ -123,8 +144,10 @@ def _build(
         for u, m in store.manifests().items()
         if u in ("circuit_test", "pendulum", "targets", *(reach.unit(c) for c in reach.CONDITIONS))
     }
-    if robust is not None and store.manifest("robustness") is not None:
-        inputs["robustness"] = store.manifest("robustness")["key"]  # type: ignore[index]
+    for unit, result in (("robustness", robust), ("energy", energy)):
+        meta = store.manifest(unit) if result is not None else None
+        if meta is not None:
+            inputs[unit] = meta["key"]
     key = rs.settings_key("report|" + "|".join(f"{u}={k}" for u, k in sorted(inputs.items())) + f"|{formats}")
     with store.transaction(
         "report",
@@ -177,6 +200,8 @@ def _build(
         text = render(data)
         if robust is not None:
             text += robustness_section(robust)
+        if energy is not None:
+            text += energy_section(energy)
         tx.text(text, "report.md")
         tx.details = {
             "differences_from_defaults": _differences(rs, ps, cs),

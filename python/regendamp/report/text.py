@@ -343,3 +343,30 @@ def robustness_section(result: Any) -> str:
             "",
         ]
     )
+
+
+def energy_section(result: Any) -> str:
+    """The report's section on planning on the model's powers, from the study's numbers."""
+    from ..studies import energy as en
+
+    spec, base = result.study.spec, result.study.base
+    return "\n".join(
+        [
+            "",
+            "## Planning on the model's powers (beyond the paper, §V-B)",
+            "",
+            f"Every condition planned with the cost variants {', '.join(spec.variants)} (experiments/variants/: "
+            "the paper's proxies; the predicted regenerated power instead of the u3 term; the servos' positive power "
+            "instead of F_s²; both) and executed "
+            f"{' and '.join(spec.modes)} on {len(spec.perturbations)} plants ({', '.join(spec.perturbations)}), "
+            f"{base['targets.trials']} trials × {base['targets.per_trial']} targets (seed {base['targets.seed']}); "
+            "energies per trial (energy.parquet).",
+            "",
+            "![energy](energy.png)",
+            "",
+            "![trade-off](energy_tradeoff.png)",
+            "",
+            *en.findings_text(result.table),
+            "",
+        ]
+    )

@@ -168,6 +168,44 @@ class RobustnessFile(_Study):
         return v
 
 
+class Tradeoff(_Model):
+    """The energy weight's sweep: one variant, the field(s) set to each value (several
+    fields take the same value), on the nominal plant and open loop."""
+
+    variant: Annotated[str, Field(min_length=1)]
+    field: (
+        Annotated[str, Field(min_length=1)]
+        | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1, max_length=4)]
+    )
+    values: Annotated[list[float | int], Field(min_length=1, max_length=MAX_VALUES)]
+
+    @model_validator(mode="after")
+    def _values(self) -> Tradeoff:
+        _finite([float(v) for v in self.values], "values")
+        if any(v < 0 for v in self.values):
+            raise ValueError("values are weights: they must be >= 0")
+        return self
+
+    @property
+    def fields(self) -> list[str]:
+        return [self.field] if isinstance(self.field, str) else list(self.field)
+
+
+class EnergyFile(RobustnessFile):
+    """The energy-cost study: conditions × cost variants × perturbations × modes, and the
+    trade-off sweep of one variant's energy weight."""
+
+    variants: Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1, max_length=16)]
+    tradeoff: Tradeoff | None = None
+
+    @field_validator("variants")
+    @classmethod
+    def _unique_variants(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("a variant is listed twice")
+        return v
+
+
 class ReportFile(_Model):
     """`[reach]`, `[pendulum]`, `[circuit_test]`: each a table laid over the packaged
     set-up, or the name of an experiment file (relative to the report file)."""
@@ -240,6 +278,46 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
         if p.parent == Path(".") and p.suffix in ("", ".toml") and name in _core.PACKAGED:
             return _core.PACKAGED[name], f"packaged {what} {p.stem}", None
     raise ConfigError(f"no {what} {path} (and no packaged study of that name)")
+
+
+def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
+    """A study's base set-up: `packaged`, a packaged cost variant of the reach set-up
+    (`variants/both` or `both`, experiments/variants/), or an experiment file (relative to
+    the study file's folder)."""
+    if base == "packaged":
+        return cls.default()
+    name = base.removeprefix("variants/")
+    if cls.NAME == "reach" and f"variants/{name}" in _core.PACKAGED and not (root and (root / base).is_file()):
+        return variant(name)
+    path = Path(base)
+    if not path.is_absolute() and root is not None:
+        path = root / path
+    try:
+        return cls.from_toml(path)
+    except ConfigError as exc:
+        raise ConfigError(f"{origin}: base = {base!r} is not a {cls.NAME} experiment file: {exc}") from None
+
+
+def variant(name: str, root: Path | None = None) -> Any:
+    """The reach set-up of a cost variant: a packaged one (`paper`, `regeneration`,
+    `positive_work`, `both`) or a partial reach file (relative to `root`)."""
+    from .._core import ReachSetup
+
+    key = f"variants/{Path(name).stem}" if Path(name).suffix in ("", ".toml") else ""
+    local = (root / name) if root is not None else Path(name)
+    if local.is_file():
+        return ReachSetup.from_toml(local)
+    if key in _core.PACKAGED and "/" not in name.removeprefix("variants/"):
+        try:
+            return ReachSetup.from_dict(tomllib.loads(_core.PACKAGED[key]))
+        except ConfigError as exc:  # pragma: no cover - the packaged files are tested
+            raise ConfigError(f"packaged variant {name}: {exc}") from None
+    raise ConfigError(f"no cost variant {name!r}: choose from {', '.join(packaged_variants())} or give a reach file")
+
+
+def packaged_variants() -> list[str]:
+    """Names of the packaged cost variants (experiments/variants/)."""
+    return sorted(n.split("/", 1)[1] for n in _core.PACKAGED if n.startswith("variants/"))
 
 
 def packaged_sweeps() -> list[str]:

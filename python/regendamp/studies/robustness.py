@@ -76,15 +76,7 @@ def load(
     else:
         spec, content, root = files.read(files.RobustnessFile, source, "robustness study")
         origin = f"robustness study {source}"
-    base = ReachSetup.default()
-    if spec.base != "packaged":
-        path = Path(spec.base)
-        if not path.is_absolute() and root is not None:
-            path = root / path
-        try:
-            base = ReachSetup.from_toml(path)
-        except ConfigError as exc:
-            raise ConfigError(f"{origin}: base = {spec.base!r} is not a reach experiment file: {exc}") from None
+    base = files.base_setup(ReachSetup, spec.base, root, origin)
     try:
         base = REACH.base_setup(
             base,

@@ -57,17 +57,7 @@ def load(
         spec, content, root = files.read(files.SweepFile, source, "sweep file")
         origin = f"sweep file {source}"
     exp = get(spec.experiment)
-    cls: Any = exp.setup_class
-    if spec.base == "packaged":
-        base = cls.default()
-    else:
-        path = Path(spec.base)
-        if not path.is_absolute() and root is not None:
-            path = root / path
-        try:
-            base = cls.from_toml(path)
-        except ConfigError as exc:
-            raise ConfigError(f"{origin}: base = {spec.base!r} is not a {exp.name} experiment file: {exc}") from None
+    base = files.base_setup(exp.setup_class, spec.base, root, origin)
     try:
         base = exp.base_setup(
             base,

@@ -12,6 +12,7 @@ pub const FILES: &[(&str, &str)] = &[
     ("circuit_test", CIRCUIT_TEST),
     ("pendulum", PENDULUM),
     ("reach", REACH),
+    ("energy", include_str!("../../experiments/energy.toml")),
     (
         "robustness",
         include_str!("../../experiments/robustness.toml"),
@@ -27,6 +28,22 @@ pub const FILES: &[(&str, &str)] = &[
     (
         "sweeps/weights",
         include_str!("../../experiments/sweeps/weights.toml"),
+    ),
+    (
+        "variants/both",
+        include_str!("../../experiments/variants/both.toml"),
+    ),
+    (
+        "variants/paper",
+        include_str!("../../experiments/variants/paper.toml"),
+    ),
+    (
+        "variants/positive_work",
+        include_str!("../../experiments/variants/positive_work.toml"),
+    ),
+    (
+        "variants/regeneration",
+        include_str!("../../experiments/variants/regeneration.toml"),
     ),
 ];
 

@@ -1,0 +1,289 @@
+"""Energy-aware reaching (paper §V-B, docs/MODEL.md §8): plans on the model's own powers
+instead of the paper's proxies, under model error and closed loop, and the trade-off
+between energy and settling as the energy weight grows.
+
+A study (`experiments/energy.toml`) names the conditions, the cost variants (partial
+reach set-ups, `experiments/variants/`), the execution modes, the perturbations of the
+executed plant and the trade-off sweep. Every (variant, perturbation, mode) and every
+trade-off weight is one point of the study engine, all on the same targets. Writes one
+unit, `energy`: the table, the figures and the findings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import plots
+from .._core import ReachSetup
+from ..errors import ConfigError, InvalidInput
+from ..executors import Dask, Local
+from ..experiments import REGISTRY
+from ..schema import Column, compact
+from ..store import Store, now
+from . import files
+from .engine import Point, Study, StudyRun
+
+REACH = REGISTRY["reach"]
+LABELS = (
+    Column("part", "str", "—", "`variants` (every variant × plant × mode) or `tradeoff` (the weight sweep)"),
+    Column("variant", "str", "—", "the cost variant (experiments/variants/)"),
+    Column("perturbation", "str", "—", "the executed plant's perturbation (`nominal`: the planning model)"),
+    Column("mode", "str", "—", "the execution mode", choices=("open", "gains", "mpc")),
+    Column("weight", "float", "1/J", "the trade-off's energy weight (NaN in the `variants` part)", 0.0, nullable=True),
+)
+
+
+@dataclass(frozen=True)
+class Energy:
+    """An energy study, resolved: its base set-up (targets), conditions and every point."""
+
+    spec: files.EnergyFile
+    content: dict[str, Any]
+    base: ReachSetup
+    conditions: tuple[str, ...]
+    points: list[Point]
+
+
+def load(
+    source: str | Path | dict[str, Any] = "energy",
+    *,
+    trials: int | None = None,
+    targets: int | None = None,
+    seed: int | None = None,
+) -> Energy:
+    """A study from a file (default: the packaged `experiments/energy.toml`) or a file's
+    content, with the flags' overrides; every point built and validated."""
+    if isinstance(source, dict):
+        spec, content, root, origin = (
+            files.parse(files.EnergyFile, source, "energy study"),
+            source,
+            None,
+            "energy study",
+        )
+    else:
+        spec, content, root = files.read(files.EnergyFile, source, "energy study")
+        origin = f"energy study {source}"
+    base = files.base_setup(ReachSetup, spec.base, root, origin)
+    try:
+        base = REACH.base_setup(
+            base,
+            trials if trials is not None else spec.trials,
+            targets if targets is not None else spec.targets,
+            seed if seed is not None else spec.seed,
+        )
+        conds = REACH.parse_conditions(spec.conditions)
+    except (InvalidInput, ConfigError) as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    variants = {}
+    for name in spec.variants:
+        try:
+            # A variant's own fields, laid over the study's base (which holds its targets).
+            own = {path: value for path, value, _ in files.variant(name, root).differences()}
+            variants[name] = base.replace(own) if own else base
+        except ConfigError as exc:
+            raise ConfigError(f"{origin}: variant {name!r}: {exc}") from None
+    points: list[Point] = []
+
+    def add(setup: ReachSetup, changes: dict[str, Any], labels: dict[str, Any]) -> None:
+        try:
+            points.append(Point(len(points), labels, setup.replace(changes) if changes else setup))
+        except ConfigError as exc:
+            desc = ", ".join(f"{k} = {v}" for k, v in labels.items() if not (isinstance(v, float) and math.isnan(v)))
+            raise ConfigError(f"{origin}: point {len(points)} ({desc}): {exc}") from None
+
+    for vname, vsetup in variants.items():
+        for pname, fields in spec.perturbations.items():
+            for mode in spec.modes:
+                add(vsetup, {**fields, "execution.mode": mode}, _labels("variants", vname, pname, mode, math.nan))
+    if spec.tradeoff is not None:
+        t = spec.tradeoff
+        if t.variant not in variants:
+            raise ConfigError(f"{origin}: tradeoff.variant {t.variant!r} is not one of the variants")
+        for w in t.values:
+            add(
+                variants[t.variant],
+                {f: float(w) for f in t.fields},
+                _labels("tradeoff", t.variant, "nominal", "open", float(w)),
+            )
+    return Energy(spec, content, base, conds, points)
+
+
+def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float) -> dict[str, Any]:
+    return {"part": part, "variant": variant, "perturbation": perturbation, "mode": mode, "weight": weight}
+
+
+def study(e: Energy) -> Study:
+    return Study("energy", REACH, e.points, e.conditions, REACH.shared(e.base), LABELS)
+
+
+@dataclass
+class EnergyResult:
+    """`table`: one row per point × condition (the labels, Table I's statistics, statuses)."""
+
+    study: Energy
+    table: pd.DataFrame
+    run: StudyRun | None = None
+
+    def to_frame(self) -> pd.DataFrame:
+        return self.table
+
+    def plot(self, path: Any) -> None:
+        plots.energy_figure(self.table, path)
+
+    def plot_tradeoff(self, path: Any) -> None:
+        plots.tradeoff_figure(self.table[self.table["part"] == "tradeoff"], path)
+
+
+def run(
+    e: Energy,
+    store: Store | None,
+    executor: Local | Dask,
+    *,
+    progress: Any = None,
+    formats: tuple[str, ...] = ("png",),
+) -> EnergyResult:
+    """Run the study (resuming from the store's cache) and, with a store, write its unit;
+    a finished study of the same key is read back, not rerun."""
+    from ..schema import Table
+
+    s = study(e)
+    spec = Table("energy.parquet", "", tuple(s.row_columns()))
+    need = ["energy.parquet", "energy.md", *(f"{n}.{f}" for n in ("energy", "energy_tradeoff") for f in formats)]
+    if store is not None and store.fresh("energy", s.key, need) is not None:
+        table = store.read_table("energy", "energy.parquet", spec=spec)
+        if progress is not None:
+            progress(f"energy ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
+        return EnergyResult(e, table)
+    started = now()
+    out = s.run(store, executor, progress)
+    result = EnergyResult(e, out.rows, out)
+    if store is not None:
+        with store.transaction(
+            "energy",
+            command="energy",
+            key=s.key,
+            setup={"file": e.content, "effective": e.spec.model_dump(mode="json")},
+            seed=e.base["targets.seed"],
+            run=out.ran,
+            started=started,
+        ) as tx:
+            tmp = tx.path("energy.parquet", "energy.parquet", len(out.rows))
+            spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
+            tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
+            tx.figure("energy", formats, result.plot)
+            tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
+            tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
+            tx.details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
+        s.clear_cache(store)
+    return result
+
+
+# ---------------------------------------------------------------------- findings
+
+
+def _pick(t: pd.DataFrame, **where: Any) -> pd.DataFrame:
+    m = np.ones(len(t), dtype=bool)
+    for k, v in where.items():
+        m &= (t[k] == v).to_numpy()
+    return t[m].set_index("condition")
+
+
+def findings_text(table: pd.DataFrame) -> list[str]:
+    """The study's answers, from the numbers (energy.md and the report's section)."""
+    t = table[table["part"] == "variants"]
+    lines: list[str] = []
+    failed = table[table["error"].notna()]
+    if len(failed):
+        lines += [f"**{len(failed)} of {len(table)} rows failed**; e.g. {failed['error'].iloc[0]}", ""]
+    variants = list(dict.fromkeys(t["variant"]))
+    nominal = {v: _pick(t, variant=v, perturbation="nominal", mode="open") for v in variants}
+    if "paper" not in nominal or nominal["paper"].empty:
+        return [*lines, "The study has no `paper` variant on the nominal plant: nothing to compare with."]
+    paper = nominal["paper"]
+    lines += [
+        "Net energy `E_in_pos − E_rege` per trial (J) on the nominal plant, open loop:",
+        "",
+        "| condition | " + " | ".join(variants) + " |",
+        "|---|" + "---|" * len(variants),
+    ]
+    for c in paper.index:
+        cells = [compact(float(nominal[v].loc[c, "E_net_mean"])) if c in nominal[v].index else "—" for v in variants]
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for v in variants:
+        if v == "paper" or nominal[v].empty:
+            continue
+        n = nominal[v]
+        best = n["E_net_mean"].idxmin()
+        gain = {c: n.loc[c, "E_net_mean"] / paper.loc[c, "E_net_mean"] - 1 for c in n.index if c in paper.index}
+        varied = [c for c in ("VSFD", "VSVD") if c in n.index]
+        harvest = ""
+        if "VSVD" in n.index and "VSFD" in n.index:
+            more = n.loc["VSVD", "E_rege_mean"] > n.loc["VSFD", "E_rege_mean"]
+            harvest = (
+                f" Variable damping then harvests {'more' if more else 'less'} than fixed damping "
+                f"(VSVD {compact(float(n.loc['VSVD', 'E_rege_mean']))} J against VSFD "
+                f"{compact(float(n.loc['VSFD', 'E_rege_mean']))} J)."
+            )
+        cost = ", ".join(
+            f"{c} settling {compact(float(paper.loc[c, 'settling_time_mean']))} → "
+            f"{compact(float(n.loc[c, 'settling_time_mean']))} s"
+            for c in varied
+        )
+        lines.append(
+            f"- **{v}**: {best} needs the least net energy ({compact(float(n.loc[best, 'E_net_mean']))} J per trial); "
+            "against the paper's proxies the net energy changes by "
+            + ", ".join(f"{c} {100 * g:+.0f} %" for c, g in gain.items())
+            + f".{harvest} What it costs in motion: {cost}."
+        )
+    lines += ["", *_survival(t, variants)]
+    trade = table[table["part"] == "tradeoff"]
+    if len(trade):
+        lines += ["", *_tradeoff_lines(trade)]
+    return lines
+
+
+def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
+    """Whether each variant's net-energy gain over the paper survives model error, open
+    loop and with MPC (the paper's warning, measured)."""
+    out = ["Net-energy change against the paper's proxies under each plant (VSVD; open loop / MPC):", ""]
+    perts = list(dict.fromkeys(t["perturbation"]))
+    modes = list(dict.fromkeys(t["mode"]))
+    others = [v for v in variants if v != "paper"]
+    out += ["| plant | " + " | ".join(f"{v} ({m})" for v in others for m in modes) + " |"]
+    out += ["|---|" + "---|" * (len(others) * len(modes))]
+    for p in perts:
+        cells = []
+        for v in others:
+            for m in modes:
+                a, b = _pick(t, variant="paper", perturbation=p, mode=m), _pick(t, variant=v, perturbation=p, mode=m)
+                if "VSVD" in a.index and "VSVD" in b.index:
+                    g = b.loc["VSVD", "E_net_mean"] / a.loc["VSVD", "E_net_mean"] - 1
+                    cells.append("—" if not np.isfinite(g) else f"{100 * g:+.0f} %")
+                else:
+                    cells.append("—")
+        out.append(f"| {p} | " + " | ".join(cells) + " |")
+    return out
+
+
+def _tradeoff_lines(trade: pd.DataFrame) -> list[str]:
+    v = trade["variant"].iloc[0]
+    out = [
+        f"The trade-off ({v}, nominal plant, open loop), net energy per trial and settling time as the weight grows:",
+        "",
+    ]
+    for c, g in trade.groupby("condition", sort=False):
+        g = g.sort_values("weight")
+        pts = "; ".join(
+            f"w = {compact(float(r['weight']))}: {compact(float(r['E_net_mean']))} J, "
+            f"{compact(float(r['settling_time_mean']))} s"
+            for _, r in g.iterrows()
+        )
+        out.append(f"- {c}: {pts}.")
+    return out
