@@ -154,7 +154,8 @@ def run(
 
     s = study(e)
     spec = Table("energy.parquet", "", tuple(s.row_columns()))
-    need = ["energy.parquet", "energy.md", *(f"{n}.{f}" for n in ("energy", "energy_tradeoff") for f in formats)]
+    stems = ["energy", *(["energy_tradeoff"] if e.spec.tradeoff is not None else [])]
+    need = ["energy.parquet", "energy.md", *(f"{n}.{f}" for n in stems for f in formats)]
     if store is not None and store.fresh("energy", s.key, need) is not None:
         table = store.read_table("energy", "energy.parquet", spec=spec)
         if progress is not None:
@@ -177,7 +178,8 @@ def run(
             spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
             tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
             tx.figure("energy", formats, result.plot)
-            tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
+            if e.spec.tradeoff is not None:
+                tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
             tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
             tx.details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
         s.clear_cache(store)

@@ -1,0 +1,110 @@
+"""Planning on the model's powers: the packaged study and its variants, a small run whose
+numbers follow the physics (positive-work plans spend less positive work), the command,
+the report's section and bad input."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+import regendamp as rd
+from regendamp.cli import app
+from regendamp.executors import Local
+from regendamp.studies import energy as en
+from regendamp.studies import files
+
+runner = CliRunner()
+
+
+def _small(**kw):
+    data = {
+        "conditions": ["VSFD", "VSVD"],
+        "variants": ["paper", "positive_work"],
+        "modes": ["open"],
+        "trials": 1,
+        "targets": 2,
+        "perturbations": {"nominal": {}, "heavy": {"execution.plant_scale.inertia": 1.25}},
+        "tradeoff": {"variant": "positive_work", "field": "weights.w_pos", "values": [20.0, 500.0]},
+    }
+    data.update(kw)
+    return en.load(data)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return en.run(_small(), None, Local())
+
+
+def test_the_packaged_study_and_variants_are_valid():
+    e = en.load()
+    assert e.spec.variants == ["paper", "regeneration", "positive_work", "both"]
+    assert list(e.spec.perturbations) == ["nominal", "heavy_link", "weak_spring", "warm_motor", "push", "all"]
+    assert len(e.points) == 4 * 6 * 2 + 8
+    for name in files.packaged_variants():
+        v = files.variant(name)
+        assert v["targets"] == rd.ReachSetup.default()["targets"]
+    assert files.variant("paper") == rd.ReachSetup.default()
+    assert files.variant("positive_work")["weights.w_pos"] > 0 and files.variant("positive_work")["weights.w2"] == 0
+    both = files.variant("both")
+    assert both["weights.w_pos"] == both["weights.w_rege"] > 0  # a weight on the net energy
+    # Every point keeps the study's targets, whatever the variant.
+    assert {p.setup["targets.trials"] for p in e.points} == {e.base["targets.trials"]}
+
+
+def test_positive_work_plans_spend_less_and_the_findings_say_so(small):
+    t = small.table.set_index(["part", "variant", "perturbation", "mode", "condition"])
+    for c in ("VSFD", "VSVD"):
+        paper = t.loc[("variants", "paper", "nominal", "open", c)]
+        pos = t.loc[("variants", "positive_work", "nominal", "open", c)]
+        assert pos["E_in_pos_mean"] < 0.8 * paper["E_in_pos_mean"], c
+    trade = small.table[small.table["part"] == "tradeoff"].set_index(["condition", "weight"])
+    assert trade.loc[("VSVD", 500.0), "E_in_pos_mean"] < trade.loc[("VSVD", 20.0), "E_in_pos_mean"]
+    text = "\n".join(en.findings_text(small.table))
+    assert "**positive_work**" in text and "needs the least net energy" in text and "The trade-off" in text
+
+
+def test_the_command_writes_its_unit(tmp_path):
+    study = tmp_path / "e.toml"
+    study.write_text(
+        'conditions = ["VSVD"]\nvariants = ["paper", "both"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n'
+        "[perturbations.nominal]\n"
+    )
+    out = tmp_path / "o"
+    r = runner.invoke(app, ["energy", str(study), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    meta = json.loads((out / "energy.json").read_text())
+    assert set(meta["files"]) == {"energy.parquet", "energy.md", "energy.png"}  # no trade-off: no figure of it
+    assert meta["units"]["energy.parquet"]["E_net_mean"] == "J"
+    assert not (out / ".cache").exists()
+
+
+def test_the_report_gains_a_section(tmp_path, monkeypatch):
+    small = _small(conditions=list(rd.CONDITIONS), modes=["open"], perturbations={"nominal": {}})
+    monkeypatch.setattr(en, "load", lambda *a, **k: small)
+    out = tmp_path / "r"
+    r = runner.invoke(app, ["report", "--trials", "1", "--targets", "2", "--with-energy-costs", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    text = (out / "report.md").read_text()
+    assert "## Planning on the model's powers" in text and "energy_tradeoff.png" in text
+    assert "energy" in json.loads((out / "report.json").read_text())["inputs"]
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"variants": ["nope"]}, "no cost variant 'nope'"),
+        ({"variants": ["paper", "paper"]}, "a variant is listed twice"),
+        ({"tradeoff": {"variant": "paper", "field": "weights.w_pos", "values": [-1.0]}}, "must be >= 0"),
+        ({"tradeoff": {"variant": "both", "field": "weights.w_pos", "values": [1.0]}}, "not one of the variants"),
+        ({"variants": "paper"}, "variants"),
+    ],
+)
+def test_bad_energy_studies_are_refused(data, needle):
+    with pytest.raises(rd.ConfigError, match=needle):
+        _small(**data)
+
+
+def test_negative_energy_weights_are_refused():
+    for field in ("weights.w_rege", "weights.w_pos"):
+        with pytest.raises(rd.ConfigError, match=field.replace(".", r"\.")):
+            rd.ReachSetup.default().replace({field: -1.0})
