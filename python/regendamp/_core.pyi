@@ -20,6 +20,8 @@ PENDULUM_CASES: list[str]
 STATUSES: list[str]
 MAX_MOVEMENTS: int
 MAX_THREADS: int
+#: The packaged experiment and study files, name → TOML text (`reach`, `sweeps/weights`).
+PACKAGED: dict[str, str]
 
 _F64 = npt.NDArray[np.float64]
 
