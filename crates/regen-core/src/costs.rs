@@ -92,7 +92,8 @@ impl StageCost<2, 3> for PendulumCost {
 pub type ReachProblem = Ocp<Maccepa, ReachCost, 3>;
 
 /// Consecutive reaching with MACCEPA-VD (docs/MODEL.md §4, eq. j-consecutive-reaching):
-/// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`.
+/// `l = w1 (q − q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu`, and at the horizon's end
+/// `φ = w_T (q_N − q*)² + w_rest (q̇_N² + θ̇1_N² + θ̇2_N²)` (MODEL.md §6.2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReachCost {
     pub target: f64,
@@ -100,6 +101,8 @@ pub struct ReachCost {
     /// The damping command that maximises regeneration (the paper's 0.5).
     pub u3_ref: f64,
     pub terminal_weight: f64,
+    /// Weight `w_rest` on the joint's and the servos' squared speeds at the end.
+    pub terminal_rest: f64,
     /// The plant whose spring force is penalised.
     pub plant: Maccepa,
 }
@@ -150,6 +153,7 @@ impl StageCost<6, 3> for ReachCost {
 
     fn terminal(&self, x: &State) -> f64 {
         self.terminal_weight * (x[0] - self.target).powi(2)
+            + self.terminal_rest * (x[1] * x[1] + x[4] * x[4] + x[5] * x[5])
     }
 
     fn terminal_expansion(&self, x: &State) -> TerminalExpansion<6> {
@@ -158,6 +162,11 @@ impl StageCost<6, 3> for ReachCost {
         lx[0] = 2.0 * w * (x[0] - self.target);
         let mut lxx = SMatrix::<f64, 6, 6>::zeros();
         lxx[(0, 0)] = 2.0 * w;
+        // The speeds q̇, θ̇1, θ̇2 (states 1, 4, 5).
+        for i in [1, 4, 5] {
+            lx[i] = 2.0 * self.terminal_rest * x[i];
+            lxx[(i, i)] = 2.0 * self.terminal_rest;
+        }
         TerminalExpansion {
             l: self.terminal(x),
             lx,
@@ -227,6 +236,36 @@ mod tests {
         }
     }
 
+    /// The terminal expansion against central differences of `terminal`.
+    fn check_terminal<C: StageCost<NX, NU>, const NX: usize, const NU: usize>(
+        c: &C,
+        x: &SVector<f64, NX>,
+    ) {
+        let h = 1e-5;
+        let e = c.terminal_expansion(x);
+        assert_eq!(e.l, c.terminal(x));
+        for j in 0..NX {
+            let mut d = SVector::<f64, NX>::zeros();
+            d[j] = h;
+            let fd = (c.terminal(&(x + d)) - c.terminal(&(x - d))) / (2.0 * h);
+            assert!(
+                (e.lx[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                "terminal lx[{j}] {} vs {fd}",
+                e.lx[j]
+            );
+            let col =
+                (c.terminal_expansion(&(x + d)).lx - c.terminal_expansion(&(x - d)).lx) / (2.0 * h);
+            for i in 0..NX {
+                assert!(
+                    (e.lxx[(i, j)] - col[i]).abs() < 1e-5 * (1.0 + col[i].abs()),
+                    "terminal lxx[{i},{j}] {} vs {}",
+                    e.lxx[(i, j)],
+                    col[i]
+                );
+            }
+        }
+    }
+
     #[test]
     fn pendulum_cost_derivatives_match_finite_differences() {
         for eps in [0.0, 0.05] {
@@ -242,6 +281,7 @@ mod tests {
             };
             for &(q, w, u3) in &[(0.2, 1.5, 0.3), (1.3, -2.0, 0.8), (0.9, 0.4, 0.55)] {
                 check_expansion(&c, &Vector2::new(q, w), &Vector3::new(1.0, 0.4, u3));
+                check_terminal(&c, &Vector2::new(q, w));
             }
         }
     }
@@ -255,18 +295,63 @@ mod tests {
         )
         .unwrap();
         let plant = Maccepa::new(ReachSetup::packaged().plant, damper).unwrap();
-        let c = ReachCost {
+        let paper = ReachCost {
             target: 0.7,
             weights: [1000.0, 1.0, 500.0, 1e-6],
             u3_ref: 0.5,
             terminal_weight: 0.0,
+            terminal_rest: 0.0,
             plant,
+        };
+        let ending = ReachCost {
+            terminal_weight: 30.0,
+            terminal_rest: 2.5,
+            ..paper
         };
         for x in [
             State::from([0.1, 0.5, 0.6, 0.5, 1.0, -0.3]),
             State::from([-0.8, -2.0, 0.2, 1.0, 0.0, 0.0]),
         ] {
-            check_expansion(&c, &x, &Vector3::new(0.3, 0.9, 0.2));
+            for c in [paper, ending] {
+                check_expansion(&c, &x, &Vector3::new(0.3, 0.9, 0.2));
+                check_terminal(&c, &x);
+            }
         }
+    }
+
+    #[test]
+    fn the_terminal_rest_term_weighs_the_three_speeds_alone() {
+        let damper = DampingModule::from_circuit(
+            &ReachSetup::packaged().damper.circuit,
+            Scheme::Hybrid,
+            SwitchOver::At(0.5),
+        )
+        .unwrap();
+        let plant = Maccepa::new(ReachSetup::packaged().plant, damper).unwrap();
+        let c = ReachCost {
+            target: 0.7,
+            weights: [1000.0, 1.0, 500.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 3.0,
+            terminal_rest: 2.0,
+            plant,
+        };
+        // φ = 3 (q − 0.7)² + 2 (q̇² + θ̇1² + θ̇2²); θ1 and θ2 themselves cost nothing.
+        let x = State::from([0.2, 0.5, 9.0, -4.0, 1.5, -2.0]);
+        let expected = 3.0 * 0.25 + 2.0 * (0.25 + 2.25 + 4.0);
+        assert!((c.terminal(&x) - expected).abs() < 1e-12);
+        let e = c.terminal_expansion(&x);
+        assert_eq!(
+            e.lx.as_slice(),
+            &[6.0 * (0.2 - 0.7), 2.0, 0.0, 0.0, 6.0, -8.0]
+        );
+        assert_eq!(
+            e.lxx,
+            SMatrix::<f64, 6, 6>::from_diagonal(&State::from([6.0, 4.0, 0.0, 0.0, 4.0, 4.0]))
+        );
+        // At rest on the target the terminal cost and its gradient vanish.
+        let rest = State::from([0.7, 0.0, 0.3, 0.5, 0.0, 0.0]);
+        assert_eq!(c.terminal(&rest), 0.0);
+        assert_eq!(c.terminal_expansion(&rest).lx, State::zeros());
     }
 }

@@ -74,8 +74,9 @@ impl ExecutedPlant {
     pub fn new(setup: &ReachSetup, exact: &ReachProblem, id: MovementId) -> Result<Self> {
         let e = &setup.execution;
         let mut model = exact.model;
-        if let Some(p) = e.plant_params(&setup.plant) {
-            model = Maccepa::new(p, model.damper)?;
+        // `[execution.plant]` and the executed damper's gear ratio (through its drivetrain).
+        if e.plant_params(&setup.plant).is_some() || e.circuit(&setup.damper.circuit).is_some() {
+            model = Maccepa::new(setup.execution_plant(), model.damper)?;
         }
         if let Some(c) = e.circuit(&setup.damper.circuit) {
             let damper = DamperSetup {

@@ -52,6 +52,66 @@ pub fn overshoot(q: &[f64], target: f64, settling: usize, dt: f64) -> f64 {
         .sum()
 }
 
+/// The arrival band around the target of a movement from `q0`:
+/// `max(band_rel·|target − q0|, band_abs)`, rad.
+pub fn arrival_band(q0: f64, target: f64, band_rel: f64, band_abs: f64) -> f64 {
+    (band_rel * (target - q0).abs()).max(band_abs)
+}
+
+/// Arrival: the index of the first sample from which on `|q − target| ≤ band` holds to the
+/// end (`None` if the last sample is outside the band). A movement that starts inside its
+/// band and stays there arrives at index 0.
+pub fn arrival_index(q: &[f64], target: f64, band: f64) -> Option<usize> {
+    let inside = |k: usize| (q[k] - target).abs() <= band;
+    let mut first = q.len();
+    while first > 0 && inside(first - 1) {
+        first -= 1;
+    }
+    (first < q.len()).then_some(first)
+}
+
+/// Where a movement reached and stayed: the band, and the arrival index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arrival {
+    /// The band around the target, rad.
+    pub band: f64,
+    /// The first sample from which on the movement stays inside the band (`None`: the
+    /// last sample is outside).
+    pub index: Option<usize>,
+    /// Whether it entered the band to stay before its last sample (as `settled`: entering
+    /// only at the last sample is no evidence that it stays).
+    pub arrived: bool,
+}
+
+impl Arrival {
+    /// The arrival of the samples `q` (`q[0]` the start) towards `target`.
+    pub fn of(q: &[f64], target: f64, band_rel: f64, band_abs: f64) -> Self {
+        let q0 = q.first().copied().unwrap_or(target);
+        let band = arrival_band(q0, target, band_rel, band_abs);
+        let index = arrival_index(q, target, band);
+        Self {
+            band,
+            index,
+            arrived: index.is_some_and(|k| k + 1 < q.len()),
+        }
+    }
+
+    /// The arrival time, s: the index times `dt`, or `duration` (censored) if it never
+    /// arrived.
+    pub fn time(&self, dt: f64, duration: f64) -> f64 {
+        match self.index {
+            Some(k) if self.arrived => k as f64 * dt,
+            _ => duration,
+        }
+    }
+
+    /// The paper's overshoot `value` for a movement that arrived; NaN for one that never
+    /// did (it has no overshoot to speak of, which is not an overshoot of 0).
+    pub fn overshoot(&self, value: f64) -> f64 {
+        if self.arrived { value } else { f64::NAN }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,5 +222,91 @@ mod tests {
         // From above, with a target of −0.5.
         let down = [1.0, 0.0, -0.7, -0.5];
         assert!((overshoot(&down, -0.5, 4, 1.0) - 0.04).abs() < 1e-15);
+    }
+
+    // ------------------------------------------------ arrival (position-aware)
+
+    #[test]
+    fn arrival_band_is_two_percent_of_the_step_with_a_floor() {
+        assert_eq!(arrival_band(0.0, 1.0, 0.02, 0.01), 0.02);
+        assert_eq!(arrival_band(1.0, -0.5, 0.02, 0.01), 0.03);
+        // A short step: the floor.
+        assert_eq!(arrival_band(0.3, 0.5, 0.02, 0.01), 0.01);
+        assert_eq!(arrival_band(0.5, 0.5, 0.02, 0.01), 0.01);
+    }
+
+    #[test]
+    fn arrival_of_a_decaying_oscillation_matches_a_brute_force_scan() {
+        // q = 1 − e^{−t} cos(2πt): the last peak of |q − 1| above 0.02 is at t = 3.5
+        // (e^{−3.5} = 0.030; the next, at t = 4, is 0.018), so it enters the 2 % band for
+        // good as that peak decays, at e^{−t}|cos 2πt| = 0.02, t ≈ 3.63.
+        let dt = 0.001;
+        let n = 6000;
+        let w = 2.0 * std::f64::consts::PI;
+        let q: Vec<f64> = (0..n)
+            .map(|k| {
+                let t = k as f64 * dt;
+                1.0 - (-t).exp() * (w * t).cos()
+            })
+            .collect();
+        let k = arrival_index(&q, 1.0, 0.02).unwrap();
+        let brute = (0..n)
+            .find(|&s| (s..n).all(|j| (q[j] - 1.0).abs() <= 0.02))
+            .unwrap();
+        assert_eq!(k, brute);
+        let t = k as f64 * dt;
+        assert!(t > 3.6 && t < 3.66, "arrived at {t}");
+        assert!((q[k - 1] - 1.0).abs() > 0.02);
+        let a = Arrival::of(&q, 1.0, 0.02, 0.01);
+        assert_eq!(a.band, 0.02);
+        assert_eq!(a.index, Some(k));
+        assert!(a.arrived);
+        assert_eq!(a.time(dt, 6.0), t);
+    }
+
+    #[test]
+    fn a_movement_that_stops_short_never_arrives() {
+        let dt = 0.1;
+        // Stops 0.1 rad short of 1.0 and stays there: settled in velocity, not arrived.
+        let q = [0.0, 0.5, 0.8, 0.9, 0.9, 0.9];
+        let a = Arrival::of(&q, 1.0, 0.02, 0.01);
+        assert_eq!(a.index, None);
+        assert!(!a.arrived);
+        assert_eq!(a.time(dt, 0.6), 0.6);
+        assert!(a.overshoot(0.0).is_nan());
+        // The band's edge counts as inside (≤), the first sample past it as outside
+        // (a band of 0.25 rad: every number here is exact in binary).
+        let edge = [0.0, 0.5, 0.75, 1.0, 1.25, 1.0];
+        let a = Arrival::of(&edge, 1.0, 0.25, 0.01);
+        assert_eq!(a.band, 0.25);
+        assert_eq!(a.index, Some(2));
+        assert!(a.arrived);
+        assert!((a.time(dt, 0.6) - 0.2).abs() < 1e-15);
+        assert_eq!(a.overshoot(0.25), 0.25);
+        let out = [0.0, 0.5, 0.75, 1.0, 1.25 + 1e-12, 1.0];
+        assert_eq!(Arrival::of(&out, 1.0, 0.25, 0.01).index, Some(5));
+        // Entering the band only at the last sample is not arriving (as for settling).
+        let late = [0.0, 0.5, 0.8, 1.0];
+        let a = Arrival::of(&late, 1.0, 0.02, 0.01);
+        assert_eq!(a.index, Some(3));
+        assert!(!a.arrived);
+        assert_eq!(a.time(dt, 0.4), 0.4);
+        assert!(a.overshoot(0.1).is_nan());
+        // One sample before the end is enough.
+        let a = Arrival::of(&[0.0, 0.5, 1.0, 1.0], 1.0, 0.02, 0.01);
+        assert!(a.arrived);
+        assert!((a.time(dt, 0.4) - 0.2).abs() < 1e-15);
+        // Starting inside and staying: arrived at 0.
+        let a = Arrival::of(&[1.005, 1.0, 0.999], 1.0, 0.02, 0.01);
+        assert_eq!((a.index, a.arrived, a.band), (Some(0), true, 0.01));
+        assert_eq!(a.time(dt, 0.3), 0.0);
+        // Leaving the band at the end undoes an earlier arrival.
+        assert_eq!(arrival_index(&[0.0, 1.0, 1.0, 0.5], 1.0, 0.02), None);
+        // Downward movements are mirrored; the band scales with the step from q[0].
+        let down: Vec<f64> = edge.iter().map(|v| -2.0 * v).collect();
+        let a = Arrival::of(&down, -2.0, 0.25, 0.01);
+        assert_eq!(a.band, 0.5);
+        assert_eq!(a.index, Some(2));
+        assert!(Arrival::of(&[], 1.0, 0.02, 0.01).index.is_none());
     }
 }

@@ -14,7 +14,7 @@ use crate::error::{RegenError, Result};
 use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
 use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
-use crate::metrics::overshoot;
+use crate::metrics::{Arrival, overshoot};
 use crate::models::maccepa::{Maccepa, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp};
 pub use crate::pipeline::RunControl;
@@ -70,7 +70,8 @@ impl ReachSetup {
                 "a problem needs at least one step".into(),
             ));
         }
-        let plant = Maccepa::new(self.plant, self.damper.module()?.smoothed(eps))?;
+        // The plant with the damper's drivetrain at its gear ratio (MODEL.md §4.7).
+        let plant = Maccepa::new(self.planning_plant(), self.damper.module()?.smoothed(eps))?;
         Ok(Ocp {
             model: plant,
             cost: ReachCost {
@@ -78,6 +79,7 @@ impl ReachSetup {
                 weights: self.weights.running(),
                 u3_ref: self.weights.u3_ref,
                 terminal_weight: self.weights.terminal,
+                terminal_rest: self.weights.terminal_rest,
                 plant,
             },
             rk4: Rk4::new(self.task.dt, self.task.substeps)?,
@@ -230,10 +232,26 @@ pub struct Movement {
     pub settled: bool,
     /// `Σ (q − q*)² dt` from first reaching the target until settling, rad²·s.
     pub overshoot: f64,
+    /// The band around the target, `max(band_rel·|q* − q_0|, band_abs)`, rad.
+    pub arrival_band: f64,
+    /// The first sample time from which on `|q − q*| ≤ arrival_band` to the end, s (the
+    /// movement's duration if it never arrived: censored, as `settling_time`).
+    pub arrival_time: f64,
+    /// Whether it entered the band to stay before its last sample.
+    pub arrived: bool,
+    /// `overshoot` for a movement that arrived, NaN for one that never did, rad²·s.
+    pub overshoot_arrived: f64,
     pub e_in: f64,
     pub e_in_pos: f64,
     pub e_rege: f64,
     pub final_error: f64,
+    /// The joint's and the servos' speeds at the movement's end (what it hands the next
+    /// movement), rad/s, and the last command jump `|u1_{N−1} − u1_{N−2}|`, rad (0 for a
+    /// one-step movement).
+    pub qdot_end: f64,
+    pub theta1dot_end: f64,
+    pub theta2dot_end: f64,
+    pub du1_end: f64,
     /// The planning problem's cost of the executed states and controls (on the plant the
     /// movement ran on, which is the planning model unless `[execution]` changes it).
     pub cost: f64,
@@ -286,9 +304,17 @@ pub fn run_movement(
     let (traj, rs) = (run.trajectory, run.replans);
     let cost = exact.trajectory_cost(&traj);
     // Observed on the plant the movement ran on (without its pulses).
-    let (obs, settle) = observe(&plant.model, &traj, &setup.metrics);
+    let (obs, settle) = observe(&plant.model, &traj, &setup.metrics.settling());
     let q: Vec<f64> = traj.states.iter().map(|x| x[0]).collect();
     let settle_k = settle.unwrap_or(q.len());
+    let m = &setup.metrics;
+    let arrival = Arrival::of(&q, target, m.band_rel, m.band_abs);
+    let overshoot = overshoot(&q, target, settle_k, setup.task.dt);
+    let end = traj.final_state();
+    let du1_end = match traj.controls.as_slice() {
+        [.., a, b] => (b[0] - a[0]).abs(),
+        _ => 0.0,
+    };
     let e = traj.total_energy();
     Ok(Movement {
         target,
@@ -296,11 +322,19 @@ pub fn run_movement(
         settling_time: settle.map_or(setup.duration(), |k| k as f64 * setup.task.dt),
         // Entering the band only at the last sample is no evidence that it stays there.
         settled: settle.is_some_and(|k| k + 1 < q.len()),
-        overshoot: overshoot(&q, target, settle_k, setup.task.dt),
+        overshoot,
+        arrival_band: arrival.band,
+        arrival_time: arrival.time(setup.task.dt, setup.duration()),
+        arrived: arrival.arrived,
+        overshoot_arrived: arrival.overshoot(overshoot),
         e_in: e[flow::P_IN1] + e[flow::P_IN2],
         e_in_pos: e[flow::P_IN_POS],
         e_rege: e[flow::P_REGE],
-        final_error: (traj.final_state()[0] - target).abs(),
+        final_error: (end[0] - target).abs(),
+        qdot_end: end[1],
+        theta1dot_end: end[4],
+        theta2dot_end: end[5],
+        du1_end,
         cost,
         iterations: plan.iterations,
         status: plan.solution.status,

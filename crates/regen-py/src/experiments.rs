@@ -329,10 +329,24 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
         moves.iter().map(|m| m.settled).collect::<Vec<_>>(),
     )?;
     out.set_item("overshoot", scalar(|m| m.overshoot))?;
+    // Position-aware outcome (MODEL.md §5.4): the band, arrival and overshoot if arrived.
+    out.set_item("arrival_band", scalar(|m| m.arrival_band))?;
+    out.set_item("arrival_time", scalar(|m| m.arrival_time))?;
+    out.set_item(
+        "arrived",
+        moves.iter().map(|m| m.arrived).collect::<Vec<_>>(),
+    )?;
+    out.set_item("overshoot_arrived", scalar(|m| m.overshoot_arrived))?;
     out.set_item("E_in", scalar(|m| m.e_in))?;
     out.set_item("E_in_pos", scalar(|m| m.e_in_pos))?;
     out.set_item("E_rege", scalar(|m| m.e_rege))?;
     out.set_item("final_error", scalar(|m| m.final_error))?;
+    // What the movement hands the next one (MODEL.md §6.2): its end speeds, rad/s, and
+    // the last command jump |u1_{N−1} − u1_{N−2}|, rad.
+    out.set_item("qdot_end", scalar(|m| m.qdot_end))?;
+    out.set_item("theta1dot_end", scalar(|m| m.theta1dot_end))?;
+    out.set_item("theta2dot_end", scalar(|m| m.theta2dot_end))?;
+    out.set_item("du1_end", scalar(|m| m.du1_end))?;
     out.set_item("J", scalar(|m| m.cost))?;
     out.set_item("solve_ms", scalar(|m| m.solve_ms))?;
     out.set_item(

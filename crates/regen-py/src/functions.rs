@@ -152,7 +152,8 @@ fn simulate<'py>(
         AnySetup::Reach(s) => {
             use regen_core::models::maccepa::Observation as O;
             let s = &s.inner;
-            let model = Maccepa::new(s.plant, damper).py()?;
+            // The plant with the damper's drivetrain at its gear ratio (MODEL.md §4.7).
+            let model = Maccepa::new(s.planning_plant(), damper).py()?;
             let rk4 = Rk4::new(s.task.dt, s.task.substeps).py()?;
             let x0 = match &x0 {
                 Some(x) => vector::<6>(x, "x0")?,

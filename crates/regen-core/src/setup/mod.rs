@@ -30,9 +30,9 @@ pub use pendulum::{
     PendulumSweep, PendulumTask, PendulumWeights, horizon_steps as pendulum_horizon_steps,
 };
 pub use reach::{
-    CircuitOverrides, DamperScheme, DamperSetup, DisturbanceSetup, ExecutionMode, ExecutionSetup,
-    FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, PlantOverrides, Pulse, ReachBounds,
-    ReachSetup, ReachTask, ReachWeights, TargetSetup,
+    CircuitOverrides, DamperScheme, DamperSetup, DisturbanceSetup, Drivetrain, ExecutionMode,
+    ExecutionSetup, FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, PlantOverrides,
+    Pulse, ReachBounds, ReachMetrics, ReachSetup, ReachTask, ReachWeights, TargetSetup,
 };
 
 /// Settling bands relative to a movement's peak |q̇| and |q̈| (docs/MODEL.md §5).

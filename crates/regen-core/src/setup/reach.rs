@@ -32,7 +32,7 @@ pub struct ReachSetup {
     pub fixed: FixedCommands,
     pub weights: ReachWeights,
     pub targets: TargetSetup,
-    pub metrics: SettlingBands,
+    pub metrics: ReachMetrics,
     pub solver: SolverSetup,
     pub execution: ExecutionSetup,
 }
@@ -45,6 +45,109 @@ pub struct DamperSetup {
     /// Hybrid switch-over command (a number in (0, 1), or `"linear"`).
     pub u_r: SwitchOver,
     pub circuit: MotorCircuit,
+    /// The damper motor's rotor, reflected to the joint through the gear `n_d`.
+    pub drivetrain: Drivetrain,
+}
+
+/// The damper motor's rotor as the joint feels it through the gear ratio `n_d`
+/// (docs/MODEL.md §4.7): inertia `n_d² J_r` and viscous friction `n_d² b_r` at the joint.
+///
+/// `[plant] inertia` and `friction` are what was measured at the joint with the gear at
+/// `plant_includes_rotor_at` (the paper's 0.0036 kg·m² is the total at 40:1), so the plant
+/// at gear ratio `n_d` has inertia `I + (n_d² − n_ref²) J_r` and friction
+/// `b + (n_d² − n_ref²) b_r` ([`Drivetrain::reflect`]): at `n_d = n_ref` exactly the
+/// measured values, and a change of `n_d` changes only the reflected part.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Drivetrain {
+    /// Rotor inertia `J_r` at the motor shaft, kg·m².
+    pub rotor_inertia: f64,
+    /// Viscous friction `b_r` at the motor shaft, N·m·s/rad (dissipated mechanically,
+    /// before the generator: it never reaches the circuit).
+    pub rotor_friction: f64,
+    /// The gear ratio `n_ref` at which `[plant] inertia` and `friction` were measured
+    /// (they hold `n_ref² J_r` and `n_ref² b_r`); 0: they are the link's alone.
+    pub plant_includes_rotor_at: f64,
+}
+
+impl Drivetrain {
+    /// `plant`, whose inertia and friction were measured at `n_ref`, with the gear at
+    /// `n_d`: inertia `I + (n_d² − n_ref²) J_r`, friction `b + (n_d² − n_ref²) b_r`; every
+    /// other field as it is. At `n_d = n_ref` the factor is exactly 0, so the plant is
+    /// bit for bit the measured one.
+    pub fn reflect(&self, plant: &MaccepaParams, n_d: f64) -> MaccepaParams {
+        let n_ref = self.plant_includes_rotor_at;
+        let g = n_d * n_d - n_ref * n_ref;
+        MaccepaParams {
+            inertia: plant.inertia + g * self.rotor_inertia,
+            friction: plant.friction + g * self.rotor_friction,
+            ..*plant
+        }
+    }
+
+    /// The link's own inertia and friction: `plant` with the rotor taken out (`n_d = 0`).
+    pub fn link_only(&self, plant: &MaccepaParams) -> MaccepaParams {
+        self.reflect(plant, 0.0)
+    }
+
+    /// The fields' ranges, and that `plant` (named `section`) leaves the link a positive
+    /// inertia and a non-negative friction once the rotor is taken out.
+    fn validate(&self, plant: &MaccepaParams, section: &str) -> Result<()> {
+        for (name, v) in [
+            ("damper.drivetrain.rotor_inertia", self.rotor_inertia),
+            ("damper.drivetrain.rotor_friction", self.rotor_friction),
+            (
+                "damper.drivetrain.plant_includes_rotor_at",
+                self.plant_includes_rotor_at,
+            ),
+        ] {
+            check(name, v, |v| v >= 0.0, ">= 0")?;
+        }
+        let n_ref = self.plant_includes_rotor_at;
+        let link = self.link_only(plant);
+        for (field, total, own, rotor, ok, what) in [
+            (
+                "inertia",
+                plant.inertia,
+                link.inertia,
+                self.rotor_inertia,
+                link.inertia > 0.0,
+                "> 0 kg·m²",
+            ),
+            (
+                "friction",
+                plant.friction,
+                link.friction,
+                self.rotor_friction,
+                link.friction >= 0.0,
+                ">= 0 N·m·s/rad",
+            ),
+        ] {
+            if ok && own.is_finite() {
+                continue;
+            }
+            let rotor_field = format!("damper.drivetrain.rotor_{field}");
+            let plant_field = format!("{section}.{field}");
+            // The plant's own section names the drivetrain (its rotor is what is too big);
+            // an executed plant's override names itself.
+            let lead = if section == "plant" {
+                &rotor_field
+            } else {
+                &plant_field
+            };
+            return Err(config(
+                lead,
+                &format!(
+                    "{plant_field} = {total} is the total at n_ref = \
+                     damper.drivetrain.plant_includes_rotor_at = {n_ref}, and holds \
+                     n_ref² · {rotor_field} = {} of the rotor, which leaves the link {own}; \
+                     the link's own {field} must be {what}",
+                    n_ref * n_ref * rotor
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Switching schemes a reaching damper may use.
@@ -108,7 +211,8 @@ pub struct FixedCommands {
     pub u3: f64,
 }
 
-/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu] + terminal·(q_N − q*)²`.
+/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu] + terminal·(q_N − q*)²
+///   + terminal_rest·(q̇_N² + θ̇1_N² + θ̇2_N²)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReachWeights {
@@ -118,11 +222,56 @@ pub struct ReachWeights {
     pub w4: f64,
     pub u3_ref: f64,
     pub terminal: f64,
+    /// Weight on the speeds at the horizon's end, `q̇_N² + θ̇1_N² + θ̇2_N²` (s²/rad² in the
+    /// cost's units); 0 (the paper's cost) leaves the last control to `w4 uᵀu`.
+    pub terminal_rest: f64,
 }
 
 impl ReachWeights {
     pub fn running(&self) -> [f64; 4] {
         [self.w1, self.w2, self.w3, self.w4]
+    }
+}
+
+/// The movement metrics (docs/MODEL.md §5.4): the paper's settling bands, relative to the
+/// movement's peak |q̇| and |q̈|, and the arrival band around the target,
+/// `max(band_rel·|q* − q_0|, band_abs)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReachMetrics {
+    /// `ε1` relative to the movement's max |q̇|.
+    pub settle_velocity: f64,
+    /// `ε2` relative to the movement's max |q̈|.
+    pub settle_acceleration: f64,
+    /// Arrival band relative to the step `|q* − q_0|`.
+    pub band_rel: f64,
+    /// The arrival band's floor, rad.
+    pub band_abs: f64,
+}
+
+impl ReachMetrics {
+    /// The paper's settling bands.
+    pub fn settling(&self) -> SettlingBands {
+        SettlingBands {
+            settle_velocity: self.settle_velocity,
+            settle_acceleration: self.settle_acceleration,
+        }
+    }
+
+    /// The arrival band of a movement from `q0` to `target`, rad.
+    pub fn band(&self, q0: f64, target: f64) -> f64 {
+        crate::metrics::arrival_band(q0, target, self.band_rel, self.band_abs)
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.settling().validate()?;
+        check(
+            "metrics.band_rel",
+            self.band_rel,
+            |v| (0.0..1.0).contains(&v),
+            "in [0, 1)",
+        )?;
+        check("metrics.band_abs", self.band_abs, |v| v > 0.0, "> 0 rad")
     }
 }
 
@@ -446,9 +595,10 @@ impl ExecutionSetup {
         } else {
             "execution.plant_scale"
         };
-        self.plant_params(&setup.plant)
-            .map_or(Ok(()), |p| p.validate())
-            .map_err(|e| within(section, e))?;
+        if let Some(p) = self.plant_params(&setup.plant) {
+            p.validate().map_err(|e| within(section, e))?;
+            setup.damper.drivetrain.validate(&p, section)?;
+        }
         let section = if self.damper_scale.is_empty() {
             "execution.damper"
         } else {
@@ -463,6 +613,13 @@ impl ExecutionSetup {
             .module()
             .map_err(|e| within(section, e))?;
         }
+        let n_d = setup.execution_circuit().n_d;
+        setup.execution_plant().validate().map_err(|e| {
+            within(
+                &format!("damper.drivetrain at the executed n_d = {n_d}: execution.plant"),
+                e,
+            )
+        })?;
         let d = &self.disturbance;
         let duration = setup.duration();
         for (i, p) in d.pulses.iter().enumerate() {
@@ -524,11 +681,26 @@ impl ReachSetup {
         self.task.x0.into()
     }
 
-    /// The plant parameters the movements run on.
+    /// `plant` (fields as measured, see [`Drivetrain`]) with the damper's drivetrain at
+    /// `circuit`'s gear ratio: the parameters the dynamics use.
+    pub fn effective_plant(&self, plant: &MaccepaParams, circuit: &MotorCircuit) -> MaccepaParams {
+        self.damper.drivetrain.reflect(plant, circuit.n_d)
+    }
+
+    /// The parameters the planner's model uses: `[plant]` with the drivetrain at
+    /// `[damper.circuit] n_d` (the packaged set-up: exactly `[plant]`).
+    pub fn planning_plant(&self) -> MaccepaParams {
+        self.effective_plant(&self.plant, &self.damper.circuit)
+    }
+
+    /// The parameters the movements run on: `[plant]` with the `[execution.plant]` and
+    /// `plant_scale` changes, and the drivetrain at the executed damper's gear ratio.
     pub fn execution_plant(&self) -> MaccepaParams {
-        self.execution
+        let p = self
+            .execution
             .plant_params(&self.plant)
-            .unwrap_or(self.plant)
+            .unwrap_or(self.plant);
+        self.effective_plant(&p, &self.execution_circuit())
     }
 
     /// The damper circuit of the plant the movements run on.
@@ -550,6 +722,14 @@ impl Setup for ReachSetup {
             .validate()
             .map_err(|e| within("damper.circuit", e))?;
         self.damper.module().map_err(|e| within("damper", e))?;
+        self.damper.drivetrain.validate(&self.plant, "plant")?;
+        let n_d = self.damper.circuit.n_d;
+        self.planning_plant().validate().map_err(|e| {
+            within(
+                &format!("damper.drivetrain at damper.circuit.n_d = {n_d}: plant"),
+                e,
+            )
+        })?;
         let t = &self.task;
         check("task.dt", t.dt, |v| v > 0.0 && v <= 10.0, "in (0, 10] s")?;
         check_count("task.substeps", t.substeps, 1, MAX_SUBSTEPS)?;
@@ -612,6 +792,12 @@ impl Setup for ReachSetup {
         }
         let w = &self.weights;
         check_weights(w.running(), w.terminal)?;
+        check(
+            "weights.terminal_rest",
+            w.terminal_rest,
+            |v| v >= 0.0,
+            ">= 0",
+        )?;
         check("weights.u3_ref", w.u3_ref, |_| true, "")?;
         let g = &self.targets;
         check_count("targets.trials", g.trials, 1, MAX_MOVEMENTS)?;
