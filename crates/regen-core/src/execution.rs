@@ -73,11 +73,9 @@ impl ExecutedPlant {
     /// `[execution]` changes, its integrator, and the movement's pulses.
     pub fn new(setup: &ReachSetup, exact: &ReachProblem, id: MovementId) -> Result<Self> {
         let e = &setup.execution;
-        let mut model = exact.model;
-        // `[execution.plant]` and the executed damper's gear ratio (through its drivetrain).
-        if e.plant_params(&setup.plant).is_some() || e.circuit(&setup.damper.circuit).is_some() {
-            model = Maccepa::new(setup.execution_plant(), model.damper)?;
-        }
+        // `[execution.plant]` and the executed damper's gear ratio (through its drivetrain;
+        // without either, exactly the planning model's parameters).
+        let mut model = Maccepa::new(setup.execution_plant(), exact.model.damper)?;
         if let Some(c) = e.circuit(&setup.damper.circuit) {
             let damper = DamperSetup {
                 circuit: c,

@@ -270,70 +270,119 @@ fn the_rotors_friction_is_dissipated_not_regenerated() {
     assert!(e[flow::P_REGE] <= m.damper.alpha * e[flow::P_DAMPER] + 1e-12);
 }
 
+fn replaced(changes: &[(&str, f64)]) -> regen_core::Result<ReachSetup> {
+    setup::replace(
+        &ReachSetup::packaged(),
+        changes
+            .iter()
+            .map(|(p, v)| (p.to_string(), Value::Float(*v)))
+            .collect(),
+    )
+}
+
+/// Refused with a config error whose message starts with `lead` and contains `needle`.
+fn refused(changes: &[(&str, f64)], lead: &str, needle: &str) {
+    let e = replaced(changes).expect_err(&format!("{changes:?} was accepted"));
+    assert!(
+        matches!(&e, RegenError::Config(m) if m.starts_with(lead) && m.contains(needle)),
+        "{changes:?}: {e}"
+    );
+}
+
 #[test]
 fn drivetrain_values_that_leave_no_link_are_refused_naming_the_field() {
-    let refused = |changes: &[(&str, f64)], needle: &str| {
-        let e = setup::replace(
-            &ReachSetup::packaged(),
-            changes
-                .iter()
-                .map(|(p, v)| (p.to_string(), Value::Float(*v)))
-                .collect(),
-        )
-        .expect_err(&format!("{changes:?} was accepted"));
-        assert!(
-            matches!(&e, RegenError::Config(m) if m.contains(needle)),
-            "{changes:?}: {e}"
-        );
-    };
-    // 40² · 2.25e-6 = 0.0036: the link would have no inertia of its own.
+    // 40² · 2.5e-6 = 0.004 > 0.0036: the link would have no inertia of its own. The
+    // message gives the rotor's share and what is left.
+    let j = 2.5e-6;
     refused(
-        &[("damper.drivetrain.rotor_inertia", 2.25e-6)],
+        &[("damper.drivetrain.rotor_inertia", j)],
+        "damper.drivetrain.rotor_inertia: plant.inertia = 0.0036 is the total at n_ref",
+        &format!(
+            "holds n_ref² · damper.drivetrain.rotor_inertia = {} of the rotor, which leaves the link {}; the link's own inertia must be > 0",
+            40.0 * 40.0 * j,
+            0.0036 + (0.0 - 1600.0) * j
+        ),
+    );
+    let b = 0.0077 / 1600.0 * 1.01;
+    refused(
+        &[("damper.drivetrain.rotor_friction", b)],
+        "damper.drivetrain.rotor_friction: plant.friction = 0.0077",
+        &format!(
+            "= {} of the rotor, which leaves the link {}; the link's own friction must be >= 0",
+            1600.0 * b,
+            0.0077 + (0.0 - 1600.0) * b
+        ),
+    );
+    refused(
+        &[("plant.inertia", 0.0006)],
+        "damper.drivetrain.rotor_inertia",
+        "plant.inertia = 0.0006",
+    );
+    // An executed plant's override names itself.
+    refused(
+        &[("execution.plant.inertia", 0.0006)],
+        "execution.plant.inertia: execution.plant.inertia = 0.0006 is the total",
         "damper.drivetrain.rotor_inertia",
     );
     refused(
-        &[("damper.drivetrain.rotor_inertia", 1e-5)],
-        "plant.inertia = 0.0036",
-    );
-    refused(
-        &[("damper.drivetrain.rotor_friction", 0.0077 / 1600.0 * 1.01)],
-        "damper.drivetrain.rotor_friction",
-    );
-    refused(&[("plant.inertia", 0.0006)], "plant.inertia = 0.0006");
-    refused(
-        &[("execution.plant.inertia", 0.0006)],
-        "execution.plant.inertia = 0.0006",
-    );
-    refused(
         &[("execution.plant_scale.friction", 0.01)],
-        "execution.plant_scale.friction",
+        "execution.plant_scale.friction: ",
+        "leaves the link",
     );
+    // Exactly no link (every number exact in binary): refused for the inertia, which must
+    // be > 0; a friction of exactly 0 is a frictionless link, accepted.
+    let exact = |field: &str| {
+        vec![
+            (format!("plant.{field}"), Value::Float(0.25)),
+            (
+                "damper.drivetrain.plant_includes_rotor_at".to_string(),
+                Value::Float(2.0),
+            ),
+            (
+                format!("damper.drivetrain.rotor_{field}"),
+                Value::Float(0.0625),
+            ),
+        ]
+    };
+    let e = setup::replace(&ReachSetup::packaged(), exact("inertia")).unwrap_err();
+    assert!(e.to_string().contains("leaves the link 0;"), "{e}");
+    let s = setup::replace(&ReachSetup::packaged(), exact("friction")).unwrap();
+    assert_eq!(s.damper.drivetrain.link_only(&s.plant).friction, 0.0);
     for field in ["rotor_inertia", "rotor_friction", "plant_includes_rotor_at"] {
         let path = format!("damper.drivetrain.{field}");
-        refused(&[(&path, -1e-9)], &path);
-        refused(&[(&path, f64::NAN)], &path);
+        refused(&[(&path, -1e-9)], &path, ">= 0");
+        refused(&[(&path, f64::NAN)], &path, "finite");
+        refused(&[(&path, f64::INFINITY)], &path, "finite");
     }
-    // A rotor whose reflected inertia overflows.
+    // A rotor whose reflected inertia overflows, in the planned plant and in the executed
+    // one alone.
     refused(
         &[
             ("damper.drivetrain.plant_includes_rotor_at", 0.0),
             ("damper.drivetrain.rotor_inertia", 1e306),
         ],
         "damper.drivetrain at damper.circuit.n_d = 40: plant.inertia = inf",
+        "finite",
+    );
+    let big = [
+        ("damper.drivetrain.plant_includes_rotor_at", 0.0),
+        ("damper.drivetrain.rotor_inertia", 1e300),
+    ];
+    assert!(replaced(&big).is_ok());
+    refused(
+        &[big[0], big[1], ("execution.damper.n_d", 1e5)],
+        "damper.drivetrain at the executed n_d = 100000: execution.plant.inertia = inf",
+        "finite",
     );
     // Just inside the edges: accepted.
     for changes in [
         &[("damper.drivetrain.rotor_inertia", 2.2e-6)][..],
         &[("damper.drivetrain.rotor_friction", 0.99 * 0.0077 / 1600.0)][..],
         &[("damper.drivetrain.plant_includes_rotor_at", 0.0)][..],
+        &[("damper.drivetrain.rotor_inertia", 0.0)][..],
         &[("plant.inertia", 0.00065)][..],
         &[("execution.plant.friction", 0.00021)][..],
     ] {
-        let changes: Vec<(String, Value)> = changes
-            .iter()
-            .map(|(p, v)| (p.to_string(), Value::Float(*v)))
-            .collect();
-        setup::replace(&ReachSetup::packaged(), changes.clone())
-            .unwrap_or_else(|e| panic!("{changes:?} refused: {e}"));
+        replaced(changes).unwrap_or_else(|e| panic!("{changes:?} refused: {e}"));
     }
 }

@@ -258,11 +258,6 @@ impl ReachMetrics {
         }
     }
 
-    /// The arrival band of a movement from `q0` to `target`, rad.
-    pub fn band(&self, q0: f64, target: f64) -> f64 {
-        crate::metrics::arrival_band(q0, target, self.band_rel, self.band_abs)
-    }
-
     fn validate(&self) -> Result<()> {
         self.settling().validate()?;
         check(
