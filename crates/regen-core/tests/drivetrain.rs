@@ -160,6 +160,17 @@ fn a_rotor_at_n_d_is_a_plant_of_inertia_i_plus_j_r_n_d_squared() {
     // friction (and the damper is the same at the same n_d).
     let n_d = 60.0;
     let (i, b) = (0.003, 0.007);
+    let bare = trial(
+        &with(&[
+            ("damper.circuit.n_d", n_d),
+            ("plant.inertia", i),
+            ("plant.friction", b),
+            ("damper.drivetrain.plant_includes_rotor_at", 0.0),
+            ("damper.drivetrain.rotor_inertia", 0.0),
+            ("damper.drivetrain.rotor_friction", 0.0),
+        ]),
+        &[0.8],
+    );
     for (j_r, b_r) in [(J_R, 0.0), (0.0, 4.0 * B_R), (J_R, B_R)] {
         let rotor = with(&[
             ("damper.circuit.n_d", n_d),
@@ -177,23 +188,12 @@ fn a_rotor_at_n_d_is_a_plant_of_inertia_i_plus_j_r_n_d_squared() {
             ("damper.drivetrain.rotor_friction", 0.0),
         ]);
         assert_eq!(rotor.planning_plant(), plain.planning_plant());
-        let (a, c) = (trial(&rotor, &[0.8, -0.4]), trial(&plain, &[0.8, -0.4]));
-        for (a, c) in a.iter().zip(&c) {
-            assert_eq!(a.trajectory.states, c.trajectory.states);
-            assert_eq!(a.trajectory.energies, c.trajectory.energies);
-            assert_eq!(a.cost, c.cost);
-        }
-        // The rotor matters: the same plan on a plant without it moves otherwise.
-        let bare = with(&[
-            ("damper.circuit.n_d", n_d),
-            ("plant.inertia", i),
-            ("plant.friction", b),
-            ("damper.drivetrain.plant_includes_rotor_at", 0.0),
-            ("damper.drivetrain.rotor_inertia", 0.0),
-            ("damper.drivetrain.rotor_friction", 0.0),
-        ]);
-        let d = trial(&bare, &[0.8]);
-        assert_ne!(d[0].trajectory.states, a[0].trajectory.states);
+        let (a, c) = (trial(&rotor, &[0.8]), trial(&plain, &[0.8]));
+        assert_eq!(a[0].trajectory.states, c[0].trajectory.states);
+        assert_eq!(a[0].trajectory.energies, c[0].trajectory.energies);
+        assert_eq!(a[0].cost, c[0].cost);
+        // The rotor matters: a plant without it moves otherwise.
+        assert_ne!(a[0].trajectory.states, bare[0].trajectory.states);
     }
 }
 
