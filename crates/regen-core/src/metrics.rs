@@ -92,7 +92,7 @@ impl Arrival {
         Self {
             band,
             index,
-            arrived: index.is_some_and(|k| k + 1 < q.len()),
+            arrived: entered_to_stay(index, q.len()),
         }
     }
 
@@ -110,6 +110,13 @@ impl Arrival {
     pub fn overshoot(&self, value: f64) -> f64 {
         if self.arrived { value } else { f64::NAN }
     }
+}
+
+/// Whether a signal inside its band from sample `index` on (`None`: outside at the end) of
+/// `len` samples entered it before its last sample: entering only at the last sample is no
+/// evidence that it stays (the rule of `settled` and `arrived`).
+pub fn entered_to_stay(index: Option<usize>, len: usize) -> bool {
+    index.is_some_and(|k| k + 1 < len)
 }
 
 #[cfg(test)]
@@ -225,6 +232,19 @@ mod tests {
     }
 
     // ------------------------------------------------ arrival (position-aware)
+
+    #[test]
+    fn a_band_entered_at_the_last_sample_is_not_entered_to_stay() {
+        assert!(entered_to_stay(Some(2), 4));
+        assert!(!entered_to_stay(Some(3), 4));
+        assert!(!entered_to_stay(None, 4));
+        assert!(entered_to_stay(Some(0), 2));
+        assert!(!entered_to_stay(Some(0), 1));
+        // From the first sample of a long signal.
+        assert!(entered_to_stay(Some(0), 76));
+        assert!(entered_to_stay(Some(74), 76));
+        assert!(!entered_to_stay(Some(75), 76));
+    }
 
     #[test]
     fn arrival_band_is_two_percent_of_the_step_with_a_floor() {

@@ -14,7 +14,7 @@ use crate::error::{RegenError, Result};
 use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
 use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
-use crate::metrics::{Arrival, overshoot};
+use crate::metrics::{Arrival, entered_to_stay, overshoot};
 use crate::models::maccepa::{Maccepa, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp};
 pub use crate::pipeline::RunControl;
@@ -321,7 +321,7 @@ pub fn run_movement(
         q_start: x[0],
         settling_time: settle.map_or(setup.duration(), |k| k as f64 * setup.task.dt),
         // Entering the band only at the last sample is no evidence that it stays there.
-        settled: settle.is_some_and(|k| k + 1 < q.len()),
+        settled: entered_to_stay(settle, q.len()),
         overshoot,
         arrival_band: arrival.band,
         arrival_time: arrival.time(setup.task.dt, setup.duration()),
