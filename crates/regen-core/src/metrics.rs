@@ -62,11 +62,9 @@ pub fn arrival_band(q0: f64, target: f64, band_rel: f64, band_abs: f64) -> f64 {
 /// end (`None` if the last sample is outside the band). A movement that starts inside its
 /// band and stays there arrives at index 0.
 pub fn arrival_index(q: &[f64], target: f64, band: f64) -> Option<usize> {
-    let inside = |k: usize| (q[k] - target).abs() <= band;
-    let mut first = q.len();
-    while first > 0 && inside(first - 1) {
-        first -= 1;
-    }
+    // A NaN sample is outside.
+    let inside = |v: f64| (v - target).abs() <= band;
+    let first = q.iter().rposition(|&v| !inside(v)).map_or(0, |k| k + 1);
     (first < q.len()).then_some(first)
 }
 
@@ -320,8 +318,14 @@ mod tests {
         let a = Arrival::of(&[1.005, 1.0, 0.999], 1.0, 0.02, 0.01);
         assert_eq!((a.index, a.arrived, a.band), (Some(0), true, 0.01));
         assert_eq!(a.time(dt, 0.3), 0.0);
-        // Leaving the band at the end undoes an earlier arrival.
+        // Leaving the band at the end undoes an earlier arrival; a NaN sample is outside.
         assert_eq!(arrival_index(&[0.0, 1.0, 1.0, 0.5], 1.0, 0.02), None);
+        assert_eq!(
+            arrival_index(&[1.0, f64::NAN, 1.0, 1.0], 1.0, 0.02),
+            Some(2)
+        );
+        assert_eq!(arrival_index(&[1.0, 1.0], 1.0, 0.02), Some(0));
+        assert_eq!(arrival_index(&[0.0, 1.0], 1.0, 0.02), Some(1));
         // Downward movements are mirrored; the band scales with the step from q[0].
         let down: Vec<f64> = edge.iter().map(|v| -2.0 * v).collect();
         let a = Arrival::of(&down, -2.0, 0.25, 0.01);
