@@ -197,6 +197,7 @@ mod tests {
             weights: [1000.0, 1.0, 500.0, 1e-6],
             u3_ref: 0.5,
             terminal_weight: 0.0,
+            terminal_rest: 0.0,
             energy: EnergyTerms {
                 w_rege,
                 w_pos,

@@ -31,9 +31,9 @@ pub use pendulum::{
     PendulumSweep, PendulumTask, PendulumWeights, horizon_steps as pendulum_horizon_steps,
 };
 pub use reach::{
-    CircuitOverrides, DamperScheme, DamperSetup, DisturbanceSetup, ExecutionMode, ExecutionSetup,
-    FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, PlantOverrides, Pulse, ReachBounds,
-    ReachSetup, ReachTask, ReachWeights, TargetSetup,
+    CircuitOverrides, DamperScheme, DamperSetup, DisturbanceSetup, Drivetrain, ExecutionMode,
+    ExecutionSetup, FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, PlantOverrides,
+    Pulse, ReachBounds, ReachMetrics, ReachSetup, ReachTask, ReachWeights, TargetSetup,
 };
 
 /// Settling bands relative to a movement's peak |q̇| and |q̈| (docs/MODEL.md §5).
@@ -502,6 +502,16 @@ mod tests {
             ("weights.w1", f(-1e-9), "weights.w1"),
             ("weights.w4", f(-1.0), "weights.w4"),
             ("weights.terminal", f(-1.0), "weights.terminal"),
+            ("weights.terminal_rest", f(-1e-9), "weights.terminal_rest"),
+            (
+                "weights.terminal_rest",
+                f(f64::NAN),
+                "weights.terminal_rest",
+            ),
+            ("metrics.band_rel", f(1.0), "metrics.band_rel"),
+            ("metrics.band_rel", f(-1e-9), "metrics.band_rel"),
+            ("metrics.band_abs", f(0.0), "metrics.band_abs"),
+            ("metrics.band_abs", f(f64::INFINITY), "metrics.band_abs"),
             ("task.dt", f(0.0), "task.dt"),
             ("task.dt", f(10.5), "task.dt"),
             ("task.substeps", i(0), "task.substeps"),
@@ -539,6 +549,11 @@ mod tests {
             ("metrics.settle_velocity", f(0.999)),
             ("solver.smoothing", arr(&[0.1, 0.0])),
             ("weights.w1", f(0.0)),
+            ("weights.terminal_rest", f(0.0)),
+            ("weights.terminal_rest", f(5.0)),
+            ("metrics.band_rel", f(0.0)),
+            ("metrics.band_rel", f(0.999)),
+            ("metrics.band_abs", f(1e-9)),
             ("task.dt", f(10.0)),
             ("task.substeps", i(1000)),
             ("task.steps", i(1000)),
