@@ -20,6 +20,13 @@ def _moves(cond_shift=0.0):
             "E_in": [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
             "E_in_pos": [2.0, 2.0, 4.0 + cond_shift, 1.0, 1.0, 2.0],
             "E_rege": [0.5, 0.5, 0.5, 0.2, 0.2, 0.2],
+            # The third movement of trial 0 stopped short (it 'settled' in the paper's
+            # sense only in trial 1's copy); its overshoot does not count in overshoot_arrived.
+            "arrival_time": [0.4, 0.6, 1.5, 0.5, 0.7, 1.2],
+            "arrived": [True, True, False, True, True, True],
+            "overshoot_arrived": [0.01, 0.02, np.nan, 0.0, 0.06, 0.0],
+            "final_error": [0.001, 0.002, 0.1, 0.0, 0.001, 0.002],
+            "status": ["converged"] * 5 + ["iteration_limit"],
         }
     )
 
@@ -31,6 +38,10 @@ def test_trial_summary_sums_energies_and_averages_the_rest():
     assert list(t["E_in_pos"]) == [8.0, 4.0]
     assert list(t["E_rege"]) == pytest.approx([1.5, 0.6])
     assert list(t["overshoot"]) == pytest.approx([0.02, 0.02])
+    assert list(t["arrived_share"]) == pytest.approx([2 / 3, 1.0])
+    assert list(t["overshoot_arrived"]) == pytest.approx([0.015, 0.02])  # the one that missed skipped
+    assert list(t["arrival_time"]) == pytest.approx([2.5 / 3, 0.8])
+    assert list(t["final_error"]) == pytest.approx([0.103 / 3, 0.001])
 
 
 def test_table1_statistics():
@@ -45,6 +56,10 @@ def test_table1_statistics():
     assert t1["E_net_mean"] == pytest.approx(6.0 - 1.05)
     f = analysis.table1_file(analysis.table1({"X": summarise_trials(m)}, {"X": m}))
     assert f.loc[0, "overshoot_mean"] == pytest.approx(0.02)
+    assert t1["arrived_share"] == pytest.approx(5 / 6)
+    assert t1["overshoot_arrived_mean"] == pytest.approx(0.0175)
+    assert t1["overshoot_arrived_std"] == pytest.approx(np.std([0.015, 0.02], ddof=1))
+    assert t1["unconverged"] == 1
 
 
 def _t1(ein, epos, erege, settling=(1.47, 1.46, 0.55, 0.546), overshoot=(0.021, 0.008, 9e-5, 1e-4)):
@@ -56,6 +71,7 @@ def _t1(ein, epos, erege, settling=(1.47, 1.46, 0.55, 0.546), overshoot=(0.021, 
             "E_in_pos_mean": epos,
             "E_rege_mean": erege,
             "E_net_mean": [p - r for p, r in zip(epos, erege, strict=True)],
+            "arrived_share": [1.0] * 4,
         },
         index=["FSFD", "FSVD", "VSFD", "VSVD"],
     )
@@ -90,4 +106,4 @@ def test_findings_print_overshoot_as_the_paper_does():
         t1, analysis.scores(t1, analysis.SIGNED_AXES), analysis.relative_gain(t1, analysis.SIGNED_AXES)
     )
     worst = next(x for x in f if x.claim.startswith("FSFD is worst"))
-    assert "(2.100e-2 rad² s)" in worst.evidence
+    assert "(2.1e-2 rad² s)" in worst.evidence

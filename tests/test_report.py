@@ -71,6 +71,35 @@ def test_report_from_a_small_run(out, caplog):
     pd.testing.assert_frame_equal(t1, pd.read_csv(out / "table1.csv"))
 
 
+def test_scores_turn_position_aware_when_a_condition_misses():
+    """A link that stops short 'settles' too: once a condition misses its targets, the
+    motion axes score arrival and the overshoot of the movements that arrived, and a
+    condition with no arrived movement scores 0 on that overshoot (not NaN)."""
+    from regendamp import analysis
+
+    t1 = pd.DataFrame(
+        {
+            "settling_time_mean": [0.5, 0.9, 0.8, 0.7],  # FSFD 'settles' fastest: it stopped short
+            "arrival_time_mean": [1.5, 0.9, 0.8, 0.7],
+            "overshoot_mean": [0.0, 1.0, 0.5, 0.5],
+            "overshoot_arrived_mean": [float("nan"), 1.0, 0.5, 0.25],
+            "E_in_mean": [4.0, 4.0, 3.0, 2.0],
+            "E_in_pos_mean": [4.0, 4.0, 6.0, 5.0],
+            "E_rege_mean": [0.2, 0.05, 0.1, 0.15],
+            "E_net_mean": [3.8, 3.95, 5.9, 4.85],
+            "arrived_share": [0.0, 1.0, 1.0, 1.0],
+        },
+        index=["FSFD", "FSVD", "VSFD", "VSVD"],
+    )
+    assert analysis.position_aware(t1)
+    s = analysis.scores(t1, analysis.motion_axes(t1, analysis.SIGNED_AXES))
+    assert s.loc["FSFD", "settling"] == 0.0 and s.loc["VSVD", "settling"] == 1.0
+    assert s.loc["FSFD", "overshoot"] == 0.0 and s.loc["VSVD", "overshoot"] == 1.0
+    assert not s.isna().any().any()
+    t1["arrived_share"] = 1.0
+    assert analysis.motion_axes(t1, analysis.SIGNED_AXES) == analysis.SIGNED_AXES
+
+
 def test_scores_are_normalised_per_axis():
     from regendamp import analysis
 
@@ -82,6 +111,7 @@ def test_scores_are_normalised_per_axis():
             "E_in_pos_mean": [4.0, 4.0, 6.0, 5.0],
             "E_rege_mean": [0.2, 0.05, 0.1, 0.15],
             "E_net_mean": [3.8, 3.95, 5.9, 4.85],
+            "arrived_share": [1.0, 1.0, 1.0, 1.0],
         },
         index=["FSFD", "FSVD", "VSFD", "VSVD"],
     )

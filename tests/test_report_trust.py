@@ -151,7 +151,9 @@ def test_censoring_paragraph_follows_the_numbers():
         index=["FSFD", "VSVD"],
     )
     p = render.censoring_paragraph(t1, 1.5)
-    assert "60 % of FSFD" in p and "VSVD" not in p and "median is 1.500 s" in p
+    assert "60 % of FSFD" in p and "VSVD" not in p and "median is 1.5 s" in p
+    p = render.censoring_paragraph(t1.assign(settling_time_settled_mean=[float("nan"), 0.5]), 1.5)
+    assert "none of its movements settled" in p and "nan" not in p
     p = render.censoring_paragraph(t1.assign(settled_share=1.0), 1.5)
     assert "censored" not in p
 

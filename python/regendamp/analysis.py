@@ -17,6 +17,10 @@ import pandas as pd
 
 #: Table I's metrics: per trial, mean ± std over trials.
 METRICS = ("settling_time", "overshoot", "E_in", "E_in_pos", "E_rege", "E_net")
+#: The position-aware ones (a trial without a movement that arrived has no overshoot_arrived).
+POSITION_METRICS = ("arrival_time", "overshoot_arrived", "final_error")
+#: Statuses of plans to trust.
+SUCCESS = ("converged", "nothing_to_optimise")
 #: Radar/score axes: (metric, score name, higher is better).
 SIGNED_AXES = (
     ("settling_time", "settling", False),
@@ -58,6 +62,14 @@ def table1(trials: dict[str, pd.DataFrame], movements: dict[str, pd.DataFrame]) 
         row["settled_share"] = float(m["settled"].mean())
         row["settling_time_median"] = float(m["settling_time"].median())
         row["settling_time_settled_mean"] = float(settled.mean()) if len(settled) else float("nan")
+        # Position-aware (MODEL.md §5.4): arrival in a band around the target, the final
+        # error, and overshoot only of the movements that arrived (trials without one skip).
+        row["arrived_share"] = float(m["arrived"].mean())
+        for col in POSITION_METRICS:
+            v = t[col].dropna()
+            row[f"{col}_mean"] = float(v.mean()) if len(v) else float("nan")
+            row[f"{col}_std"] = float(v.std(ddof=1)) if len(v) > 1 else (0.0 if len(v) else float("nan"))
+        row["unconverged"] = int((~m["status"].isin(SUCCESS)).sum())
         rows.append(row)
     return pd.DataFrame(rows).set_index("condition")
 
@@ -69,24 +81,40 @@ def table1_file(t1: pd.DataFrame) -> pd.DataFrame:
     return t1[[c.name for c in TABLE1_METRICS]].reset_index()
 
 
+def position_aware(t1: pd.DataFrame) -> bool:
+    """Whether some condition misses its targets (arrived share below 1): then settling
+    and overshoot are compared by arrival and by the overshoot of the movements that
+    arrived (MODEL.md §8), since a link that stops short also "settles"."""
+    return bool((t1["arrived_share"] < 1.0).any())
+
+
+def motion_axes(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...]) -> tuple[tuple[str, str, bool], ...]:
+    """`axes` with settling and overshoot position-aware when `position_aware(t1)`."""
+    if not position_aware(t1):
+        return axes
+    swap = {"settling_time": "arrival_time", "overshoot": "overshoot_arrived"}
+    return tuple((swap.get(col, col), name, higher) for col, name, higher in axes)
+
+
 def scores(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...]) -> pd.DataFrame:
     """Per axis, min–max across the conditions: best = 1, worst = 0 (docs/MODEL.md §5);
-    the columns are the axes' score names, in order."""
+    the columns are the axes' score names, in order. A condition without a value on an
+    axis (an overshoot of arrived movements where none arrived) scores 0 there."""
     out = {}
     for col, name, higher in axes:
         v = t1[f"{col}_mean"]
         span = v.max() - v.min()
         if span > 0:
             s = (v - v.min()) / span
-            out[name] = s if higher else 1.0 - s
-        else:  # no spread: every condition is best
-            out[name] = v * 0 + 1.0
+            out[name] = (s if higher else 1.0 - s).fillna(0.0)
+        else:  # no spread: every condition with a value is best
+            out[name] = (v * 0 + 1.0).fillna(0.0)
     return pd.DataFrame(out)
 
 
 def scores_file(t1: pd.DataFrame) -> pd.DataFrame:
     """scores.csv: both accountings' normalised scores and their combined means."""
-    signed, positive = scores(t1, SIGNED_AXES), scores(t1, POSITIVE_AXES)
+    signed, positive = scores(t1, motion_axes(t1, SIGNED_AXES)), scores(t1, motion_axes(t1, POSITIVE_AXES))
     out = signed.assign(combined=signed.mean(axis=1))
     out["consumption_pos"] = positive["consumption_pos"]
     out["net_energy"] = positive["net_energy"]

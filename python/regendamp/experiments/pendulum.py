@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import _core, schema
+from .. import _core, analysis, schema
 from .._core import PendulumSetup
 from ..errors import Cancelled
 from ..store import Store, now
@@ -22,7 +22,7 @@ from .base import Experiment, Finding, PointOutcome, Progress, check_jobs
 CASES: tuple[str, ...] = schema.CASES
 PAPER_ETA_HYBRID = 0.274
 #: Statuses of plans to trust.
-SUCCESS = ("converged", "nothing_to_optimise")
+SUCCESS = analysis.SUCCESS
 SUMMARY = schema.table("pendulum.csv")
 TRAJECTORIES = schema.table("pendulum_traj.csv")
 SWEEP = schema.table("pendulum_sweep.csv")

@@ -35,7 +35,7 @@ TRAJECTORIES = schema.table("reach_C_traj.parquet")
 #: What a reach study row carries per condition: Table I's statistics and status counts.
 ROW_METRICS = (*schema._nullable(schema.REACH_ROW_METRICS), *schema.STATUS_COUNTS)
 #: Statuses of plans to trust.
-SUCCESS = ("converged", "nothing_to_optimise")
+SUCCESS = analysis.SUCCESS
 
 
 def with_targets(
@@ -111,6 +111,10 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
             "settling_time": g["settling_time"].mean(),
             "settled_share": g["settled"].mean(),
             "overshoot": g["overshoot"].mean(),
+            "arrival_time": g["arrival_time"].mean(),
+            "arrived_share": g["arrived"].mean(),
+            "overshoot_arrived": g["overshoot_arrived"].mean(),  # of the arrived: NaN skipped
+            "final_error": g["final_error"].mean(),
             "E_in": g["E_in"].sum(),
             "E_in_pos": g["E_in_pos"].sum(),
             "E_rege": g["E_rege"].sum(),

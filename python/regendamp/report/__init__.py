@@ -128,10 +128,12 @@ def _build(
             store.remove("energy")
         energy = en.run(energy_study, store, executor or Local(jobs), progress=progress, formats=formats)
     t1 = analysis.table1({c: r.trials for c, r in results.items()}, {c: r.movements for c, r in results.items()})
-    signed = analysis.scores(t1, analysis.SIGNED_AXES)
-    positive = analysis.scores(t1, analysis.POSITIVE_AXES)
-    rel = analysis.relative_gain(t1, analysis.SIGNED_AXES)
-    rel_pos = analysis.relative_gain(t1, analysis.POSITIVE_AXES)
+    signed_axes = analysis.motion_axes(t1, analysis.SIGNED_AXES)
+    positive_axes = analysis.motion_axes(t1, analysis.POSITIVE_AXES)
+    signed = analysis.scores(t1, signed_axes)
+    positive = analysis.scores(t1, positive_axes)
+    rel = analysis.relative_gain(t1, signed_axes)
+    rel_pos = analysis.relative_gain(t1, positive_axes)
     found = {
         "circuit": circuit.findings(ct.table, cs),
         "pendulum": pendulum.findings(pend.table),

@@ -4,6 +4,9 @@ the pendulum study. No text layout here (see `render`)."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import pandas as pd
 
 from .. import schema
@@ -22,69 +25,122 @@ PAPER_TABLE1 = pd.DataFrame(
 )
 
 
+def _n(x: float, unit: str = "") -> str:
+    """A number for a finding: compact, or a dash when there is none."""
+    if x is None or not math.isfinite(float(x)):
+        return "—"
+    return f"{schema.compact(float(x))}{' ' + unit if unit else ''}"
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The settling time and overshoot that orderings of conditions compare: the paper's,
+    unless some condition misses its targets (its arrived share is below 1); then the
+    position-aware ones — the arrival in a band around the target and the overshoot of the
+    movements that arrived — because a link that stops short also "settles" (MODEL.md §8)."""
+
+    settling: pd.Series
+    overshoot: pd.Series  # 1e-2 rad²·s, as the paper prints it
+    aware: bool
+
+    @property
+    def words(self) -> str:
+        return "arrival" if self.aware else "settling"
+
+    @property
+    def note(self) -> str:
+        return (
+            " (position-aware: some condition misses its targets, so settling is the arrival in the band and "
+            "overshoot that of the movements that arrived)"
+            if self.aware
+            else ""
+        )
+
+
+def motion(t1: pd.DataFrame) -> Motion:
+    if (t1["arrived_share"] < 1.0).any():
+        return Motion(t1["arrival_time_mean"], 100.0 * t1["overshoot_arrived_mean"], True)
+    return Motion(t1["settling_time_mean"], 100.0 * t1["overshoot_mean"], False)
+
+
+def _argmin(s: pd.Series) -> str:
+    v = s.dropna()
+    return str(v.idxmin()) if len(v) else "—"
+
+
+def _argmax(s: pd.Series) -> str:
+    v = s.dropna()
+    return str(v.idxmax()) if len(v) else "—"
+
+
 def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) -> list[Finding]:
-    """The paper's claims about Table I, tested on the paper's (signed) accounting."""
-    st, ein, er = (t1[f"{c}_mean"] for c in ("settling_time", "E_in", "E_rege"))
-    os_ = 100.0 * t1["overshoot_mean"]  # as the paper prints it, 1e-2 rad²·s
+    """The paper's claims about Table I, tested on the paper's (signed) accounting; the
+    claims about settling and overshoot on the measures of `motion` (said when they are
+    the position-aware ones)."""
+    mo = motion(t1)
+    st, os_ = mo.settling, mo.overshoot
+    ein, er = t1["E_in_mean"], t1["E_rege_mean"]
     comb = scores.mean(axis=1)
+
+    def lt(a: float, b: float) -> bool:
+        return bool(math.isfinite(a) and math.isfinite(b) and a < b)
+
     f = [
         Finding(
             "FSFD harvests the most energy",
-            bool(er.idxmax() == "FSFD"),
-            "E_rege: " + ", ".join(f"{c} {er[c]:.3f} J" for c in er.index) + ".",
+            bool(_argmax(er) == "FSFD"),
+            "E_rege: " + ", ".join(f"{c} {_n(er[c], 'J')}" for c in er.index) + ".",
         ),
         Finding(
             "FSFD is worst in settling time and overshoot",
-            bool(st.idxmax() == "FSFD" and os_.idxmax() == "FSFD"),
-            f"settling max at {st.idxmax()} ({st.max():.3f} s), "
-            f"overshoot max at {os_.idxmax()} ({os_.max():.3f}e-2 rad² s).",
+            bool(_argmax(st) == "FSFD" and _argmax(os_) == "FSFD"),
+            f"{mo.words} max at {_argmax(st)} ({_n(st.max(), 's')}), "
+            f"overshoot max at {_argmax(os_)} ({_n(os_.max())}e-2 rad² s){mo.note}.",
         ),
         Finding(
             "FSVD settles faster and overshoots less than FSFD",
-            bool(st["FSVD"] < st["FSFD"] and os_["FSVD"] < os_["FSFD"]),
-            f"settling {st['FSVD']:.3f} vs {st['FSFD']:.3f} s; "
-            f"overshoot {os_['FSVD']:.3f} vs {os_['FSFD']:.3f}e-2 rad² s.",
+            lt(st["FSVD"], st["FSFD"]) and lt(os_["FSVD"], os_["FSFD"]),
+            f"{mo.words} {_n(st['FSVD'])} vs {_n(st['FSFD'], 's')}; "
+            f"overshoot {_n(os_['FSVD'])} vs {_n(os_['FSFD'])}e-2 rad² s{mo.note}.",
         ),
         Finding(
             "FSVD regenerates the least energy",
-            bool(er.idxmin() == "FSVD"),
-            f"minimum E_rege at {er.idxmin()} ({er.min():.3f} J).",
+            bool(_argmin(er) == "FSVD"),
+            f"minimum E_rege at {_argmin(er)} ({_n(er.min(), 'J')}).",
         ),
         Finding(
             "FSVD's consumption is not clearly lower than FSFD's",
-            bool(abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * ein["FSFD"]),
-            f"E_in {ein['FSVD']:.3f} vs {ein['FSFD']:.3f} J ({100 * (ein['FSVD'] / ein['FSFD'] - 1):+.1f} %).",
+            bool(abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * abs(ein["FSFD"])),
+            f"E_in {_n(ein['FSVD'])} vs {_n(ein['FSFD'], 'J')} ({100 * (ein['FSVD'] / ein['FSFD'] - 1):+.1f} %).",
         ),
         Finding(
             "VSFD beats FSVD on every metric",
-            bool(
-                st["VSFD"] < st["FSVD"]
-                and os_["VSFD"] < os_["FSVD"]
-                and ein["VSFD"] < ein["FSVD"]
-                and er["VSFD"] > er["FSVD"]
-            ),
-            f"settling {st['VSFD']:.3f}/{st['FSVD']:.3f} s, overshoot {os_['VSFD']:.3f}/{os_['FSVD']:.3f}, "
-            f"E_in {ein['VSFD']:.3f}/{ein['FSVD']:.3f} J, E_rege {er['VSFD']:.3f}/{er['FSVD']:.3f} J.",
+            lt(st["VSFD"], st["FSVD"])
+            and lt(os_["VSFD"], os_["FSVD"])
+            and lt(ein["VSFD"], ein["FSVD"])
+            and lt(er["FSVD"], er["VSFD"]),
+            f"{mo.words} {_n(st['VSFD'])}/{_n(st['FSVD'], 's')}, overshoot {_n(os_['VSFD'])}/{_n(os_['FSVD'])}, "
+            f"E_in {_n(ein['VSFD'])}/{_n(ein['FSVD'], 'J')}, E_rege {_n(er['VSFD'])}/{_n(er['FSVD'], 'J')}{mo.note}.",
         ),
         Finding(
             "VSVD consumes the least energy",
-            bool(ein.idxmin() == "VSVD"),
-            "E_in: " + ", ".join(f"{c} {ein[c]:.3f} J" for c in ein.index) + ".",
+            bool(_argmin(ein) == "VSVD"),
+            "E_in: " + ", ".join(f"{c} {_n(ein[c], 'J')}" for c in ein.index) + ".",
         ),
         Finding(
             "VSVD regenerates more than VSFD and FSVD",
-            bool(er["VSVD"] > er["VSFD"] and er["VSVD"] > er["FSVD"]),
-            f"E_rege VSVD {er['VSVD']:.3f}, VSFD {er['VSFD']:.3f}, FSVD {er['FSVD']:.3f} J.",
+            lt(er["VSFD"], er["VSVD"]) and lt(er["FSVD"], er["VSVD"]),
+            f"E_rege VSVD {_n(er['VSVD'])}, VSFD {_n(er['VSFD'])}, FSVD {_n(er['FSVD'], 'J')}.",
         ),
         Finding(
             "VSVD has the lowest overshoot, with settling time close to VSFD's",
-            bool(os_.idxmin() == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
-            f"overshoot min at {os_.idxmin()} ({os_.min():.4f}e-2 rad² s); "
-            f"settling VSVD {st['VSVD']:.3f} vs VSFD {st['VSFD']:.3f} s.",
+            bool(_argmin(os_) == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
+            f"overshoot min at {_argmin(os_)} ({_n(os_.min())}e-2 rad² s); "
+            f"{mo.words} VSVD {_n(st['VSVD'])} vs VSFD {_n(st['VSFD'], 's')}{mo.note}.",
         ),
         Finding(
             "VSVD has the best combined score",
-            bool(comb.idxmax() == "VSVD"),
+            bool(_argmax(comb) == "VSVD"),
             "combined: " + ", ".join(f"{c} {comb[c]:.2f}" for c in comb.index) + ".",
         ),
     ]

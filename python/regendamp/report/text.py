@@ -53,12 +53,60 @@ def censoring_paragraph(t1: pd.DataFrame, duration: float) -> str:
         )
     parts = ", ".join(f"{100 * v:.0f} % of {c}" for c, v in censored.items())
     worst = censored.index[0]
+    settled = t1.loc[worst, "settling_time_settled_mean"]
+    took = (
+        f"the movements that did settle took {schema.compact(float(settled))} s on average"
+        if math.isfinite(settled)
+        else "none of its movements settled"
+    )
     return (
         f"**Settling is censored.** {parts} movements never enter the settling band within their {duration:g} s, "
-        f"and count {duration:g} s. {worst}'s mean {t1.loc[worst, 'settling_time_mean']:.3f} s is thus mostly the cap: "
-        f"its median is {t1.loc[worst, 'settling_time_median']:.3f} s and the movements that did settle took "
-        f"{t1.loc[worst, 'settling_time_settled_mean']:.3f} s on average. Orderings of the capped means between "
-        "conditions that rarely settle say little; the settled share (Table I) is the fairer comparison there."
+        f"and count {duration:g} s. {worst}'s mean {schema.compact(float(t1.loc[worst, 'settling_time_mean']))} s is "
+        f"thus mostly the cap: its median is {schema.compact(float(t1.loc[worst, 'settling_time_median']))} s and "
+        f"{took}. Orderings of the capped means between conditions that rarely settle say little; the settled share "
+        "(Table I) is the fairer comparison there."
+    )
+
+
+def arrival_paragraph(t1: pd.DataFrame) -> str:
+    """What the position-aware measures add, from the numbers (MODEL.md §5.4, §8)."""
+    missed = t1[t1["arrived_share"] < 1.0]
+    fake = t1[(t1["settled_share"] > t1["arrived_share"])]
+    if missed.empty:
+        same = list(t1["settling_time_mean"].sort_values().index) == list(t1["arrival_time_mean"].sort_values().index)
+        order = "rank the conditions alike" if same else "rank the conditions differently"
+        return (
+            "**Arrival.** Every movement of every condition ends inside its arrival band (2 % of the step, at least "
+            f"the floor) and stays there; the paper's settling time and the position-aware arrival time {order}. "
+            "The findings below use the paper's measures."
+        )
+    parts = ", ".join(f"{c} {100 * (1 - r['arrived_share']):.0f} %" for c, r in missed.iterrows())
+    also = (
+        " Some movements count as settled although they never arrived ("
+        + ", ".join(
+            f"{c}: settled {100 * r['settled_share']:.0f} %, arrived {100 * r['arrived_share']:.0f} %"
+            for c, r in fake.iterrows()
+        )
+        + "): the link came to rest short of its target."
+        if len(fake)
+        else ""
+    )
+    return (
+        f"**Arrival.** Movements that never reach and stay inside their arrival band: {parts}.{also} "
+        "Every finding below that compares settling or overshoot therefore uses the arrival time and the overshoot "
+        "of the movements that arrived, not the paper's settling time, and the scores use them too."
+    )
+
+
+def convergence_paragraph(t1: pd.DataFrame) -> str:
+    """The plans that did not converge, counted (they are in the tables all the same)."""
+    bad = t1[t1["unconverged"] > 0]
+    if bad.empty:
+        return "**Plans.** Every plan converged (or had nothing to optimise)."
+    parts = ", ".join(f"{c} {int(r['unconverged'])} of {int(r['movements'])}" for c, r in bad.iterrows())
+    return (
+        f"**Plans that did not converge:** {parts} (their statuses are in the movement tables; "
+        "they count in Table I like the others, as the executed movements they are)."
     )
 
 
@@ -159,9 +207,9 @@ def render(d: ReportData) -> str:
     tg = rs.to_dict()["targets"]
     duration = rs["task.steps"] * rs["task.dt"]
 
-    def pm(col: str, factor: float = 1.0, digits: int = 3) -> list[str]:
+    def pm(col: str, factor: float = 1.0, why: str = "not computed") -> list[str]:
         return [
-            f"{factor * a:.{digits}f} ± {factor * b:.{digits}f}"
+            schema.plus_minus(factor * a, factor * b, why)
             for a, b in zip(t1[f"{col}_mean"], t1[f"{col}_std"], strict=True)
         ]
 
@@ -170,13 +218,21 @@ def render(d: ReportData) -> str:
             "condition": t1.index,
             "settling (s)": pm("settling_time"),
             "settled (%)": [f"{100 * v:.0f}" for v in t1["settled_share"]],
-            "median settling (s)": [f"{v:.3f}" for v in t1["settling_time_median"]],
-            "settled-only mean (s)": [_fmt(v) for v in t1["settling_time_settled_mean"]],
+            "median settling (s)": [schema.compact(float(v)) for v in t1["settling_time_median"]],
+            "settled-only mean (s)": [
+                schema.compact(float(v)) if math.isfinite(v) else "— (none settled)"
+                for v in t1["settling_time_settled_mean"]
+            ],
+            "arrival (s)": pm("arrival_time"),
+            "arrived (%)": [f"{100 * v:.0f}" for v in t1["arrived_share"]],
+            "final error (mrad)": pm("final_error", 1e3),
             "overshoot (1e-2 rad²·s)": pm("overshoot", 100.0),
+            "overshoot, arrived (1e-2 rad²·s)": pm("overshoot_arrived", 100.0, "none arrived"),
             "E_in (J)": pm("E_in"),
             "E_in_pos (J)": pm("E_in_pos"),
             "E_rege (J)": pm("E_rege"),
             "E_in_pos − E_rege (J)": pm("E_net"),
+            "plans not converged": [str(int(v)) for v in t1["unconverged"]],
         }
     )
     paper = pd.DataFrame({"condition": PAPER_TABLE1.index})
@@ -253,6 +309,10 @@ def render(d: ReportData) -> str:
         "integral of `P_in1 + P_in2`, as the paper integrates `P_in`; `E_in_pos` counts only positive servo power.",
         "",
         censoring_paragraph(t1, duration),
+        "",
+        arrival_paragraph(t1),
+        "",
+        convergence_paragraph(t1),
         "",
         "### Scores and the headline claim",
         "",

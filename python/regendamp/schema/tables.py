@@ -30,7 +30,15 @@ MOVEMENT_METRICS = (
     Column('E_in', 'float', 'J', "$\\int (P_\\mathrm{in1} + P_\\mathrm{in2})\\,dt$, signed servo work on the spring (the paper's)"),
     Column('E_in_pos', 'float', 'J', '$\\int ([P_\\mathrm{in1}]^+ + [P_\\mathrm{in2}]^+)\\,dt$, positive servo work only', 0.0),
     Column("E_rege", "float", "J", "$\\int P_\\mathrm{rege}\\,dt$", 0.0),
+    Column("arrival_band", "float", "rad", "the arrival band $\\max(b_\\mathrm{rel}\\lvert q^* - q_0\\rvert, b_\\mathrm{abs})$ (`[metrics] band_rel`, `band_abs`; MODEL.md §5.4)", 0.0),
+    Column("arrival_time", "float", "s", "first sample time from which on $\\lvert q - q^*\\rvert$ stays within the arrival band to the end; the duration if never (censored, like `settling_time`)", 0.0, "duration"),
+    Column("arrived", "bool", "—", "whether the movement entered its arrival band before its end and stayed in it (position-aware, beside the paper's `settled`)"),
+    Column("overshoot_arrived", "float", "rad²·s", "the paper's overshoot of a movement that arrived; NaN (not 0) for one that never did", 0.0, nullable=True),
     Column("final_error", "float", "rad", "$\\lvert q_N - q^*\\rvert$ at the movement's end", 0.0),
+    Column("qdot_end", "float", "rad/s", "joint speed at the movement's end (handed to the next movement)"),
+    Column("theta1dot_end", "float", "rad/s", "equilibrium servo's speed at the end (MODEL.md §6.2: the free last control)"),
+    Column("theta2dot_end", "float", "rad/s", "pretension servo's speed at the end"),
+    Column("du1_end", "float", "rad", "the last command jump $\\lvert u_{1,N-1} - u_{1,N-2}\\rvert$", 0.0),
     Column("J", "float", "1", "the planning problem's cost of the executed states and controls (MODEL.md §4.6)"),
     Column("iterations", "int", "1", "iLQR forward passes, summed over homotopy stages", 0),
     _status,
@@ -50,6 +58,10 @@ TRIAL_METRICS = (
     Column('settling_time', 'float', 's', "mean over the trial's movements (censored at the duration)", 0.0, 'duration'),
     Column("settled_share", "float", "1", "share of the trial's movements that settled before their end", 0.0, 1.0),
     Column("overshoot", "float", "rad²·s", "mean over the trial's movements", 0.0),
+    Column("arrival_time", "float", "s", "mean arrival time over the trial's movements (censored at the duration)", 0.0, "duration"),
+    Column("arrived_share", "float", "1", "share of the trial's movements that arrived in their band", 0.0, 1.0),
+    Column("overshoot_arrived", "float", "rad²·s", "mean overshoot of the trial's movements that arrived (NaN if none did)", 0.0, nullable=True),
+    Column("final_error", "float", "rad", "mean final error over the trial's movements", 0.0),
     Column("E_in", "float", "J", "sum over the trial's movements (signed)"),
     Column("E_in_pos", "float", "J", "sum over the trial's movements (positive servo work)", 0.0),
     Column("E_rege", "float", "J", "sum over the trial's movements", 0.0),
@@ -74,6 +86,14 @@ TABLE1_METRICS = (
     Column("E_net_std", "float", "J", "its standard deviation", 0.0),
     Column('settling_time_median', 'float', 's', 'median settling time over movements (robust to the censoring at the duration)', 0.0, 'duration'),
     Column('settling_time_settled_mean', 'float', 's', 'mean settling time of the movements that settled (NaN if none did)', 0.0, 'duration', nullable=True),
+    Column("arrived_share", "float", "1", "share of the movements that arrived in their band (position-aware)", 0.0, 1.0),
+    Column("arrival_time_mean", "float", "s", "mean over trials of the per-trial arrival time (censored at the duration)", 0.0, "duration"),
+    Column("arrival_time_std", "float", "s", "its standard deviation", 0.0),
+    Column("overshoot_arrived_mean", "float", "rad²·s", "mean over trials of the per-trial overshoot of the movements that arrived (NaN if none arrived)", 0.0, nullable=True),
+    Column("overshoot_arrived_std", "float", "rad²·s", "its standard deviation (NaN if fewer than two trials have arrived movements)", 0.0, nullable=True),
+    Column("final_error_mean", "float", "rad", "mean over trials of the per-trial mean final error", 0.0),
+    Column("final_error_std", "float", "rad", "its standard deviation", 0.0),
+    Column("unconverged", "int", "1", "movements whose plan did not converge (status other than `converged` or `nothing_to_optimise`)", 0),
 )
 
 #: A reach study row's statistics (Table I's), in sweep.parquet's order.
@@ -82,7 +102,8 @@ REACH_ROW_METRICS = tuple(
     for n in (
         "trials", "movements", "settled_share", "settling_time_mean", "settling_time_std", "settling_time_median",
         "settling_time_settled_mean", "overshoot_mean", "overshoot_std", "E_in_mean", "E_in_std", "E_in_pos_mean",
-        "E_in_pos_std", "E_rege_mean", "E_rege_std", "E_net_mean", "E_net_std",
+        "E_in_pos_std", "E_rege_mean", "E_rege_std", "E_net_mean", "E_net_std", "arrived_share", "arrival_time_mean",
+        "arrival_time_std", "overshoot_arrived_mean", "overshoot_arrived_std", "final_error_mean", "final_error_std",
     )
 )  # fmt: skip
 
