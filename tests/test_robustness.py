@@ -69,6 +69,41 @@ def test_orderings_and_costs_follow_the_numbers(small):
     assert {"E_in_pos_mpc_vs_open", "final_error_mpc"} <= set(c.columns) and len(c) == 4
 
 
+def _pair(settling, arrival, arrived, final_error):
+    conds = list(rd.CONDITIONS)
+    return pd.DataFrame(
+        {
+            "perturbation": "heavy",
+            "mode": "open",
+            "condition": conds,
+            "settling_time_mean": settling,
+            "arrival_time_mean": arrival,
+            "arrived_share_mean": arrived,
+            "final_error_mean": final_error,
+            "E_in_mean": [4.0, 3.9, 3.5, 3.2],
+            "E_rege_mean": [1.3, 0.6, 1.2, 1.0],
+            "error": None,
+        }
+    )
+
+
+def test_a_stall_does_not_settle_fast():
+    """The heavy link open loop, in miniature (MODEL.md §7.4): the variable-stiffness plans
+    stop short and 'settle' at 0.8 s, the fixed ones arrive late; the orderings compare by
+    arrival there, and say so, while a pair where all arrive keeps the paper's measure."""
+    stall = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 1.5, 1.5], [1.0, 1.0, 0.0, 0.0], [0.01, 0.006, 0.12, 0.12])
+    o = rb.orderings(stall).iloc[0]
+    assert o["settling by"] == "arrival"
+    assert not o["VSVD settles fastest"] and not o["variable stiffness settles faster than fixed"]
+    assert not o["VSVD ends closest to its targets"]
+    fine = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 0.5, 0.45], [1.0] * 4, [0.01, 0.006, 0.001, 0.0009])
+    o = rb.orderings(fine).iloc[0]
+    assert o["settling by"] == "settling time" and o["VSVD settles fastest"]
+    assert any(
+        "compared by arrival time in 1 of 1" in line for line in rb.findings_text(stall.assign(E_in_pos_mean=1.0))
+    )
+
+
 @pytest.mark.parametrize(
     ("data", "needle"),
     [

@@ -125,7 +125,7 @@ def scores_file(t1: pd.DataFrame) -> pd.DataFrame:
 def relative_gain(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...], best: str = "VSVD") -> pd.DataFrame:
     """Scale-free comparison: for each metric, `best`'s relative gain over each other
     condition (lower-is-better: (m_X − m_best)/|m_X|; higher-is-better: (m_best − m_X)/|m_X|),
-    and their mean."""
+    and their mean over the metrics where it is defined (NaN where not: `gain_gap` says why)."""
     rows = []
     for cond in t1.index:
         if cond == best:
@@ -137,6 +137,16 @@ def relative_gain(t1: pd.DataFrame, axes: tuple[tuple[str, str, bool], ...], bes
         gains["mean"] = float(np.nanmean(list(gains.values())))
         rows.append({"vs": cond, **gains})
     return pd.DataFrame(rows)
+
+
+def gain_gap(t1: pd.DataFrame, col: str, cond: str, best: str = "VSVD") -> str | None:
+    """Why `relative_gain` has no number for `best` over `cond` on `col` (None: it has
+    one), in words for the report."""
+    a, b = t1.loc[best, f"{col}_mean"], t1.loc[cond, f"{col}_mean"]
+    for c, v in ((best, a), (cond, b)):
+        if not math.isfinite(v):
+            return f"{c}: none arrived" if col == "overshoot_arrived" else f"{c}: not computed"
+    return f"{cond}'s is 0" if b == 0 else None
 
 
 def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:

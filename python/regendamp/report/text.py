@@ -240,8 +240,14 @@ def render(d: ReportData) -> str:
         paper[f"{col} ({unit})"] = [f"{a:.3f} ± {b:.3f}" for a, b in PAPER_TABLE1[col]]
     sc = analysis.scores_file(t1)
     relp = rel.copy()
+    cols = {name: col for col, name, _ in analysis.motion_axes(t1, analysis.SIGNED_AXES)}
     for c in relp.columns[1:]:
-        relp[c] = [f"{100 * v:+.1f} %" for v in relp[c]]
+        relp[c] = [
+            f"{100 * v:+.1f} %"
+            if math.isfinite(v)
+            else f"— ({(analysis.gain_gap(t1, cols[c], vs) if c in cols else None) or 'not computed'})"
+            for vs, v in zip(relp["vs"], relp[c], strict=True)
+        ]
     acc = pd.DataFrame(
         {
             "paper's conclusion": accounting["claim"],
@@ -319,7 +325,8 @@ def render(d: ReportData) -> str:
         "Each metric's condition means are normalised across the four conditions (best = 1, worst = 0; "
         "lower is better except regeneration). The **combined score** is the mean of the four normalised "
         "scores. Because min–max scores depend on which conditions are compared, we also give a "
-        "scale-free measure: VSVD's relative gain on each metric over each other condition, and its mean.",
+        "scale-free measure: VSVD's relative gain on each metric over each other condition, and its mean "
+        "(over the metrics where a gain is defined).",
         "",
         "![radar](radar.png)",
         "",

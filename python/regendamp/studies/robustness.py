@@ -35,6 +35,9 @@ METRICS = (
     ("settling_time", "settling_time", "mean"),
     ("settled_share", "settled", "mean"),
     ("overshoot", "overshoot", "mean"),
+    ("arrival_time", "arrival_time", "mean"),
+    ("arrived_share", "arrived", "mean"),
+    ("overshoot_arrived", "overshoot_arrived", "mean"),  # NaN (never arrived) skipped
     ("E_in", "E_in", "sum"),
     ("E_in_pos", "E_in_pos", "sum"),
     ("E_rege", "E_rege", "sum"),
@@ -102,12 +105,14 @@ def study(r: Robustness) -> Study:
 
 def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
     """Per perturbation × mode × condition: the mean over trials of each metric (a trial
-    averages final error, settling, the settled share and overshoot over its movements
+    averages final error, settling, arrival, their shares and overshoots over its movements
     and sums its energies), their standard deviation, the re-plan statistics; a row that
     failed keeps its error and no numbers."""
     per_trial = movements.groupby([*KEYS, "trial"], sort=False).agg(**{n: (c, how) for n, c, how in METRICS})
     g = per_trial.groupby(level=KEYS, sort=False)
-    out = g.mean().add_suffix("_mean").join(g.std(ddof=1).fillna(0.0).add_suffix("_std"))
+    # A spread over one trial is 0; over none (no trial had an arrived movement) unknown.
+    std = g.std(ddof=1).where(g.count() != 1, 0.0)
+    out = g.mean().add_suffix("_mean").join(std.add_suffix("_std"))
     m = movements.groupby(KEYS, sort=False)
     out["trials"] = g.size()
     out["replans_mean"] = m["replans"].mean()
@@ -196,30 +201,44 @@ def run(
 
 # ---------------------------------------------------------------------- findings
 
-#: The paper's orderings, as tests on one (perturbation, mode)'s summary (index: condition).
+#: The paper's orderings, as tests on one (perturbation, mode)'s summary (index: condition)
+#: and the column that measures settling there (`motion`).
 ORDERINGS = (
-    ("VSVD settles fastest", lambda s: s["settling_time_mean"].idxmin() == "VSVD"),
-    ("VSVD consumes the least (signed E_in)", lambda s: s["E_in_mean"].idxmin() == "VSVD"),
-    ("FSFD harvests the most", lambda s: s["E_rege_mean"].idxmax() == "FSFD"),
+    ("VSVD settles fastest", lambda s, motion: s[motion].idxmin() == "VSVD"),
+    ("VSVD consumes the least (signed E_in)", lambda s, motion: s["E_in_mean"].idxmin() == "VSVD"),
+    ("FSFD harvests the most", lambda s, motion: s["E_rege_mean"].idxmax() == "FSFD"),
     (
         "variable stiffness settles faster than fixed",
-        lambda s: (
-            max(s.loc[["VSFD", "VSVD"], "settling_time_mean"]) < min(s.loc[["FSFD", "FSVD"], "settling_time_mean"])
-        ),
+        lambda s, motion: max(s.loc[["VSFD", "VSVD"], motion]) < min(s.loc[["FSFD", "FSVD"], motion]),
     ),
-    ("VSVD ends closest to its targets", lambda s: s["final_error_mean"].idxmin() == "VSVD"),
+    ("VSVD ends closest to its targets", lambda s, motion: s["final_error_mean"].idxmin() == "VSVD"),
 )
+
+
+def motion_column(s: pd.DataFrame) -> str:
+    """The settling measure of one (perturbation, mode): the paper's settling time while
+    every movement of every condition arrives, else the arrival time (MODEL.md §7.4: a link
+    that stops short of its target "settles" too, and must not count as fast)."""
+    return "arrival_time_mean" if (s["arrived_share_mean"] < 1.0).any() else "settling_time_mean"
 
 
 def orderings(summary: pd.DataFrame) -> pd.DataFrame:
     """Which of the paper's orderings hold under each perturbation and mode (needs all
-    four conditions, none failed)."""
+    four conditions, none failed); `settling by` names the measure used."""
     rows = []
     for (pert, mode), s in summary.groupby(["perturbation", "mode"], sort=False):
         s = s.set_index("condition")
         if set(s.index) != set(schema.CONDITIONS) or s["error"].notna().any():
             continue
-        rows.append({"perturbation": pert, "mode": mode, **{name: bool(test(s)) for name, test in ORDERINGS}})
+        motion = motion_column(s)
+        rows.append(
+            {
+                "perturbation": pert,
+                "mode": mode,
+                "settling by": "arrival" if motion == "arrival_time_mean" else "settling time",
+                **{name: bool(test(s, motion)) for name, test in ORDERINGS},
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -260,6 +279,14 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
             bad = ", ".join(f"{p}/{m}" for p, m in o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False))
             tail = f"; fails under {bad}" if len(held) < len(o) else ""
             lines.append(f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs{tail}.")
+        by_arrival = o[o["settling by"] == "arrival"]
+        if len(by_arrival):
+            pairs = ", ".join(f"{p}/{m}" for p, m in by_arrival[["perturbation", "mode"]].itertuples(index=False))
+            lines.append(
+                f"- Settling is compared by arrival time in {len(by_arrival)} of {len(o)} pairs ({pairs}): there "
+                "some condition's movements do not all end inside their arrival band, and a link that stops short "
+                "of its target must not count as settling fast."
+            )
     c = closed_loop_cost(summary)
     if len(c) and "E_in_pos_mpc_vs_open" in c:
         lines += [
