@@ -4,7 +4,6 @@
 //!
 //! `cargo bench -p regen-core --bench ilqr` (the bench profile has fat LTO, one codegen unit).
 
-use std::f64::consts::FRAC_PI_3;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -15,9 +14,15 @@ use regen_core::models::maccepa::State;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup};
 
+/// π/3 as the set-up file writes it (`bounds.u1[1]`): `FRAC_PI_3` lies 3e-16 above that bound,
+/// and a target must lie within it.
+fn pi_3(setup: &ReachSetup) -> f64 {
+    setup.bounds.u1[1]
+}
+
 fn reach(c: &mut Criterion) {
     let setup = ReachSetup::default();
-    let target = FRAC_PI_3;
+    let target = pi_3(&setup);
     let mut group = c.benchmark_group("reach_plan");
     for cond in [Condition::Vsvd, Condition::Fsvd, Condition::Vsfd] {
         let mut ws = Workspace::new(setup.task.steps);
@@ -49,7 +54,7 @@ fn pendulum(c: &mut Criterion) {
 
 fn step_linearized(c: &mut Criterion) {
     let setup = ReachSetup::default();
-    let problem = setup.problem(Condition::Vsvd, FRAC_PI_3, 0.0).unwrap();
+    let problem = setup.problem(Condition::Vsvd, pi_3(&setup), 0.0).unwrap();
     let rk4 = Rk4::new(setup.task.dt, setup.task.substeps).unwrap();
     let x = State::from([0.3, 1.2, 0.8, 0.6, 2.0, -1.0]);
     let u = Vector3::new(0.9, 0.7, 0.4);
@@ -65,7 +70,7 @@ fn step_linearized(c: &mut Criterion) {
 /// `max_iterations = 1` adds one line search and the next linearisation and pass.
 fn ilqr_iteration(c: &mut Criterion) {
     let setup = ReachSetup::default();
-    let target = FRAC_PI_3;
+    let target = pi_3(&setup);
     let problem = setup.problem(Condition::Vsvd, target, 0.0).unwrap();
     let u0 = setup.initial_controls(Condition::Vsvd, target).unwrap();
     let mut ws = Workspace::new(setup.task.steps);

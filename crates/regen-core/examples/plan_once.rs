@@ -3,8 +3,6 @@
 //!
 //! `cargo build --release -p regen-core --example plan_once && valgrind --tool=callgrind target/release/examples/plan_once VSVD`
 
-use std::f64::consts::FRAC_PI_3;
-
 use regen_core::ilqr::Workspace;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup};
@@ -22,7 +20,8 @@ fn main() {
         .plan(
             Condition::from_name(&which).unwrap(),
             &setup.x0(),
-            FRAC_PI_3,
+            // π/3 as the set-up file writes it (`FRAC_PI_3` lies 3e-16 above the bound).
+            setup.bounds.u1[1],
             &mut ws,
         )
         .unwrap();
