@@ -6,7 +6,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{RegenError, Result};
 use crate::ilqr::{
-    self, IlqrOptions, IterationInfo, Problem, RunningExpansion, Solution, Status,
+    self, IlqrOptions, IterationInfo, Problem, RunningExpansion, Solution, Status, StepHessian,
     TerminalExpansion, Workspace,
 };
 use crate::integrator::Rk4;
@@ -112,6 +112,22 @@ where
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
         self.rk4.step_linearized(&self.model, x, u)
+    }
+
+    /// The model's ([`Dynamics::second_order_outputs`]).
+    fn second_order_outputs(&self) -> [bool; NX] {
+        self.model.second_order_outputs()
+    }
+
+    #[inline]
+    fn step_linearized_second(
+        &self,
+        _k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        hessians: &mut [StepHessian<NX, NU>],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.rk4.step_linearized_second(&self.model, x, u, hessians)
     }
 
     #[inline]

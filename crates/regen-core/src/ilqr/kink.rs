@@ -12,7 +12,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::backward::{Backward, QTerms, symmetrize};
+use super::backward::{Backward, QTerms, SecondTerms, symmetrize};
 use super::boxqp::{BoxQpOptions, BoxQpSolution, box_qp};
 use super::solver::{Workspace, all_finite};
 use super::{Problem, RunningExpansion};
@@ -172,8 +172,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// The per-side QP at step `k`, where a component of `u_k` is on its kink: `q`, `qp`
     /// and `quu_reg` come in as the all-left side's Q terms, box-QP solution and
     /// regularised `Quu`; `q`, `qp` and the step box leave as those of the side whose QP
-    /// value is lowest. `Err` with the backward pass's outcome when a side's `Quu` is not
-    /// positive definite (or not finite).
+    /// value is lowest. `second`: the pass's second-order terms at this step (the same for
+    /// every side, see `second_terms`). `Err` with the backward pass's outcome when a
+    /// side's `Quu` is not positive definite (or not finite).
     pub(super) fn best_side_at_kink(
         &mut self,
         k: usize,
@@ -182,6 +183,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         quu_reg: &SMatrix<f64, NU, NU>,
         vx: &SVector<f64, NX>,
         vxx: &SMatrix<f64, NX, NX>,
+        second: Option<&SecondTerms<NX, NU>>,
         mu: f64,
         qp_options: &BoxQpOptions,
     ) -> std::result::Result<(), Backward> {
@@ -198,7 +200,10 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             }
             let (lo_c, hi_c) = self.side_box(k, &right);
             let (e_c, fu_c) = self.side_expansion(k, &right);
-            let q_c = q.side(&e_c, &self.fx[k], &fu_c, vx, vxx);
+            let mut q_c = q.side(&e_c, &self.fx[k], &fu_c, vx, vxx);
+            if let Some(t) = second {
+                q_c.add_second_u(t);
+            }
             let quu_reg_c = q_c.quu + eye * mu;
             let qp_c = box_qp(
                 &quu_reg_c,
@@ -210,9 +215,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             );
             if !qp_c.status.is_success() {
                 return Err(if all_finite(&quu_reg_c) {
-                    Backward::NotPositiveDefinite
+                    Backward::NotPositiveDefinite(k)
                 } else {
-                    Backward::NonFinite
+                    Backward::NonFinite(k)
                 });
             }
             let value = qp_c.x.dot(&q_c.qu) + 0.5 * qp_c.x.dot(&(quu_reg_c * qp_c.x));
@@ -229,6 +234,14 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 }
 
 impl<const NX: usize, const NU: usize> QTerms<NX, NU> {
+    /// Add the second-order terms of `qux`, `quu` to a side's terms (`side` keeps `qxx`,
+    /// which has them already).
+    #[inline]
+    fn add_second_u(&mut self, t: &SecondTerms<NX, NU>) {
+        self.qux += t.1;
+        self.quu = symmetrize(&(self.quu + t.2));
+    }
+
     /// The terms with another side's `e`, `fu` at a kink: only `qu`, `qux`, `quu` depend
     /// on them, so `qx` and the costly `qxx = lxx + fxᵀ Vxx fx` are kept (same values).
     #[inline]

@@ -5,8 +5,12 @@
 //! bounds on the controls. [`solve`] minimises
 //! `J(u) = Σ_k l_k(x_k, u_k) + φ(x_N)` over the controls from a fixed `x0`.
 //!
-//! Only first-order dynamics enter the backward pass (iLQR, not DDP): the second
-//! derivatives of `f` are never asked for, so a problem needs Jacobians only.
+//! The backward pass is Gauss–Newton (iLQR) by default: a problem needs Jacobians only.
+//! A problem that also provides the Hessians of its nonlinear state components
+//! ([`Problem::second_order_outputs`], [`Problem::step_linearized_second`]) can have the
+//! dynamics' second-order terms `λ·f_xx`, `λ·f_ux`, `λ·f_uu` added (`λ` the trajectory's
+//! adjoint: a stagewise Newton pass), from the start or once the iteration is in its tail
+//! ([`SecondOrder`]; off by default, see its documentation).
 
 mod backward;
 mod boxqp;
@@ -19,7 +23,7 @@ mod tests;
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
-pub use options::{IlqrOptions, Status};
+pub use options::{IlqrOptions, SecondOrder, Status};
 pub(crate) use solver::solve_with;
 pub use solver::{
     IterationInfo, Solution, Workspace, cost_gradient, solve, solve_allocating, solve_observed,
@@ -45,6 +49,25 @@ impl<const NX: usize, const NU: usize> RunningExpansion<NX, NU> {
             lxx: SMatrix::zeros(),
             luu: SMatrix::zeros(),
             lux: SMatrix::zeros(),
+        }
+    }
+}
+
+/// The Hessian of one component `i` of `x_{k+1} = f_k(x_k, u_k)` in `(x_k, u_k)`, by
+/// blocks: `xx = ∂²f_i/∂x²`, `ux = ∂²f_i/∂u∂x`, `uu = ∂²f_i/∂u²`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepHessian<const NX: usize, const NU: usize> {
+    pub xx: SMatrix<f64, NX, NX>,
+    pub ux: SMatrix<f64, NU, NX>,
+    pub uu: SMatrix<f64, NU, NU>,
+}
+
+impl<const NX: usize, const NU: usize> StepHessian<NX, NU> {
+    pub fn zeros() -> Self {
+        Self {
+            xx: SMatrix::zeros(),
+            ux: SMatrix::zeros(),
+            uu: SMatrix::zeros(),
         }
     }
 }
@@ -140,6 +163,30 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
             self.step_linearized_side(k, x, u, right).2,
             self.running_expansion_side(k, x, u, right),
         )
+    }
+
+    /// The components `i` of `x_{k+1}` that depend nonlinearly on `(x_k, u_k)` and whose
+    /// Hessians [`Problem::step_linearized_second`] provides; every other component must be
+    /// affine in `(x_k, u_k)` (its second derivatives are taken to be zero). The same for
+    /// every `k`. Default: none, and the solver stays Gauss–Newton whatever
+    /// [`IlqrOptions::second_order`] asks for.
+    fn second_order_outputs(&self) -> [bool; NX] {
+        [false; NX]
+    }
+
+    /// `step_linearized` (the same state and Jacobians) and, in `hessians`, the Hessians of
+    /// the components flagged by [`Problem::second_order_outputs`], in increasing order
+    /// (`hessians.len()` is their number). At a breakpoint the second derivatives are
+    /// left-sided, like the Jacobians. Default: `step_linearized`, with `hessians` untouched
+    /// (there are none to fill without an override of `second_order_outputs`).
+    fn step_linearized_second(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _hessians: &mut [StepHessian<NX, NU>],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.step_linearized(k, x, u)
     }
 
     /// `running_expansion` with right-sided derivatives in the components with `right[i]`

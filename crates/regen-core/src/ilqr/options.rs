@@ -37,6 +37,26 @@ pub struct IlqrOptions {
     pub min_reduction_ratio: f64,
     /// Options of the per-step box QP.
     pub box_qp: BoxQpOptions,
+    /// When the backward pass adds the dynamics' second-order terms (DDP) for a problem that
+    /// provides them ([`Problem::second_order_outputs`](super::Problem::second_order_outputs)).
+    pub second_order: SecondOrder,
+    /// [`SecondOrder::Tail`]: the pass after an accepted, unregularised full step that lowered
+    /// the cost by less than this (relative) is a DDP pass.
+    pub second_order_below: f64,
+}
+
+/// When the backward pass adds the second-order terms of the dynamics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SecondOrder {
+    /// Never: Gauss–Newton (iLQR) passes only.
+    Off,
+    /// In the tail: after an accepted full step with `μ ≤ mu_min` (not cut short by a kink)
+    /// that lowered the cost by less than `second_order_below`, relative. Until then the
+    /// iterates are those of `Off`.
+    Tail,
+    /// In every pass.
+    Always,
 }
 
 impl Default for IlqrOptions {
@@ -52,6 +72,8 @@ impl Default for IlqrOptions {
             line_search_steps: (0..11).map(|i| 10f64.powf(-0.3 * i as f64)).collect(),
             min_reduction_ratio: 1e-4,
             box_qp: BoxQpOptions::default(),
+            second_order: SecondOrder::Off,
+            second_order_below: 1e-5,
         }
     }
 }
@@ -102,6 +124,7 @@ impl IlqrOptions {
             }
         }
         check_non_negative("min_reduction_ratio", self.min_reduction_ratio)?;
+        check_non_negative("second_order_below", self.second_order_below)?;
         let q = &self.box_qp;
         if q.max_iterations == 0 || q.max_iterations > MAX_BOX_QP_ITERATIONS {
             return Err(RegenError::InvalidParameter {

@@ -7,8 +7,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::backward::Backward;
-use super::options::{IlqrOptions, Status};
-use super::{Problem, RunningExpansion, TerminalExpansion};
+use super::options::{IlqrOptions, SecondOrder, Status};
+use super::{Problem, RunningExpansion, StepHessian, TerminalExpansion};
 use crate::error::{RegenError, Result};
 
 /// Result of [`solve`]. `x` and `u` are the last accepted trajectory (the warm start if no
@@ -61,6 +61,9 @@ pub struct IterationInfo {
     /// Inf-norm of the projected `∂J/∂u` at the trajectory after the iteration (NaN when
     /// it is not finite, and the solve then ends in `NonFinite`).
     pub projected_gradient: f64,
+    /// At how many steps (the first ones) the iteration's backward pass had the dynamics'
+    /// second-order terms (DDP); 0 for a Gauss–Newton pass.
+    pub second_order_steps: usize,
 }
 
 /// Buffers of one solve, sized to the horizon once and reused by later solves of the
@@ -105,6 +108,20 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     /// that it is not on: the step is cut short there, so its predicted reduction is no
     /// evidence of convergence.
     pub(super) step_meets_kink: bool,
+    /// `Problem::second_order_outputs`, and how many components it flags (`m`).
+    pub(super) second_outputs: [bool; NX],
+    pub(super) second_count: usize,
+    /// Per step `k`, the Hessians of the flagged components of `x_{k+1}` at
+    /// `hess[k·m .. (k+1)·m]`, along the current trajectory; `hess_new` along the candidate.
+    pub(super) hess: Vec<StepHessian<NX, NU>>,
+    pub(super) hess_new: Vec<StepHessian<NX, NU>>,
+    /// The steps `k < second_until` get second-order terms in a second-order pass (and
+    /// Hessians in the rollouts that compute them): `N` at the start of a solve, shortened
+    /// to the step where a second-order pass met an indefinite `Quu`.
+    pub(super) second_until: usize,
+    /// `λ_{k+1}`, the adjoint of the current trajectory after step `k` (by
+    /// `adjoint_gradient`).
+    pub(super) costate: Vec<SVector<f64, NX>>,
 }
 
 /// Clamp into the box, and put a control that lies within round-off of a bound onto it.
@@ -163,6 +180,12 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             step_lo: Vec::new(),
             step_hi: Vec::new(),
             step_meets_kink: false,
+            second_outputs: [false; NX],
+            second_count: 0,
+            hess: Vec::new(),
+            hess_new: Vec::new(),
+            second_until: 0,
+            costate: Vec::new(),
         };
         ws.resize(horizon);
         ws
@@ -200,6 +223,20 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         self.grad_right.resize(n, zu);
         self.step_lo.resize(n, zu);
         self.step_hi.resize(n, zu);
+        self.costate.resize(n, SVector::zeros());
+    }
+
+    /// Load the problem's second-order outputs and size the Hessian buffers for them (a
+    /// no-op when already that size).
+    fn load_second_order<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
+        self.second_outputs = problem.second_order_outputs();
+        self.second_count = self.second_outputs.iter().filter(|&&o| o).count();
+        let len = self.u.len() * self.second_count;
+        if self.hess.len() != len {
+            self.hess.resize(len, StepHessian::zeros());
+            self.hess_new.resize(len, StepHessian::zeros());
+        }
+        self.second_until = self.u.len();
     }
 
     /// Roll `self.u` out from `x0` into `self.x`; the cost, or `+∞` on a blow-up
@@ -227,17 +264,26 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 
     /// [`Workspace::rollout`] by `step_linearized`, keeping the Jacobians in `fx`, `fu`
     /// (the trajectory is `step_linearized`'s states, which are `step`'s).
+    /// With `second`, the Hessians of the second-order outputs go to `hess` (at the steps
+    /// `k < second_until`).
     fn rollout_linearized<P: Problem<NX, NU> + ?Sized>(
         &mut self,
         problem: &P,
         x0: &SVector<f64, NX>,
+        second: bool,
     ) -> f64 {
         let n = self.u.len();
+        let m = self.second_count;
         self.x[0] = *x0;
         let mut cost = 0.0;
         for k in 0..n {
             cost += problem.running_cost(k, &self.x[k], &self.u[k]);
-            let (next, fx, fu) = problem.step_linearized(k, &self.x[k], &self.u[k]);
+            let (next, fx, fu) = if second && k < self.second_until {
+                let h = &mut self.hess[k * m..(k + 1) * m];
+                problem.step_linearized_second(k, &self.x[k], &self.u[k], h)
+            } else {
+                problem.step_linearized(k, &self.x[k], &self.u[k])
+            };
             if !(cost.is_finite() && all_finite(&next)) {
                 self.x[k + 1..].fill(SVector::repeat(f64::NAN));
                 return f64::INFINITY;
@@ -261,14 +307,17 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// in `fx_new`, `fu_new`: an accepted candidate is then linearised without a second
     /// pass over the trajectory (the full step usually is accepted, and the Jacobians of
     /// the structured models cost much less than a second evaluation of their states).
+    /// With `second` too, by `step_linearized_second`, keeping the Hessians in `hess_new`.
     fn forward_pass<P: Problem<NX, NU> + ?Sized>(
         &mut self,
         problem: &P,
         x0: &SVector<f64, NX>,
         alpha: f64,
         jacobians: bool,
+        second: bool,
     ) -> f64 {
         let n = self.u.len();
+        let m = self.second_count;
         self.x_new[0] = *x0;
         let mut cost = 0.0;
         for k in 0..n {
@@ -277,7 +326,12 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             self.u_new[k] = u;
             cost += problem.running_cost(k, &self.x_new[k], &u);
             let next = if jacobians {
-                let (next, fx, fu) = problem.step_linearized(k, &self.x_new[k], &u);
+                let (next, fx, fu) = if second && k < self.second_until {
+                    let h = &mut self.hess_new[k * m..(k + 1) * m];
+                    problem.step_linearized_second(k, &self.x_new[k], &u, h)
+                } else {
+                    problem.step_linearized(k, &self.x_new[k], &u)
+                };
                 self.fx_new[k] = fx;
                 self.fu_new[k] = fu;
                 next
@@ -307,11 +361,18 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         self.linearize_kinks(problem);
     }
 
-    /// Dynamics Jacobians and cost expansions along the current trajectory.
-    fn linearize<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P) {
+    /// Dynamics Jacobians (with `second`, and the Hessians into `hess`) and cost expansions
+    /// along the current trajectory.
+    fn linearize<P: Problem<NX, NU> + ?Sized>(&mut self, problem: &P, second: bool) {
         let n = self.u.len();
+        let m = self.second_count;
         for k in 0..n {
-            let (_, fx, fu) = problem.step_linearized(k, &self.x[k], &self.u[k]);
+            let (_, fx, fu) = if second && k < self.second_until {
+                let h = &mut self.hess[k * m..(k + 1) * m];
+                problem.step_linearized_second(k, &self.x[k], &self.u[k], h)
+            } else {
+                problem.step_linearized(k, &self.x[k], &self.u[k])
+            };
             self.fx[k] = fx;
             self.fu[k] = fu;
             self.running[k] = problem.running_expansion(k, &self.x[k], &self.u[k]);
@@ -326,6 +387,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         let mut lambda = self.terminal.lx;
         for k in (0..self.u.len()).rev() {
             let e = &self.running[k];
+            self.costate[k] = lambda;
             self.grad[k] = e.lu + self.fu[k].tr_mul(&lambda);
             if self.any_breakpoint && self.on_kink[k].iter().any(|&o| o) {
                 self.grad_right[k] = self.running_right[k].lu + self.fu_right[k].tr_mul(&lambda);
@@ -455,6 +517,7 @@ fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
         ws.load_breakpoints(problem, k)?;
     }
     ws.reset_kinks();
+    ws.load_second_order(problem);
     ws.k_ff.fill(SVector::zeros());
     ws.gains.fill(SMatrix::zeros());
     Ok(())
@@ -531,7 +594,12 @@ where
         };
     };
 
-    let mut cost = ws.rollout_linearized(problem, x0);
+    // Whether the problem has second-order terms to add, and whether the next backward
+    // pass should add them (`SecondOrder::Always` from the first pass on).
+    let has_second = ws.second_count > 0 && options.second_order != SecondOrder::Off;
+    // (`want_second` with `second_until = 0` makes Gauss–Newton passes.)
+    let mut want_second = has_second && options.second_order == SecondOrder::Always;
+    let mut cost = ws.rollout_linearized(problem, x0, want_second);
     let mut history = Vec::with_capacity(options.max_iterations + 1);
     history.push(cost);
     if !cost.is_finite() {
@@ -541,8 +609,10 @@ where
     let mut iterations = 0;
     let mut grad_norm = f64::NAN;
     let mut relinearize = true;
-    // Whether `fx`, `fu` already hold the Jacobians along the current trajectory.
+    // Whether `fx`, `fu` (and `hess`) already hold the Jacobians (Hessians) along the
+    // current trajectory.
     let mut have_jacobians = true;
+    let mut have_hessians = want_second;
     let mut cost_converged = false;
     // An accepted iteration is reported once the gradient at its trajectory is known.
     let mut pending: Option<IterationInfo> = None;
@@ -550,10 +620,11 @@ where
     let mut stop = false;
     let status = 'outer: loop {
         if relinearize {
-            if have_jacobians {
+            if have_jacobians && (have_hessians || !want_second) {
                 ws.expand(problem);
             } else {
-                ws.linearize(problem);
+                ws.linearize(problem, want_second);
+                have_hessians = want_second;
             }
             ws.adjoint_gradient();
             grad_norm = ws.projected_gradient_norm();
@@ -569,12 +640,24 @@ where
             }
         }
 
-        // Backward pass, raising μ until Quu + μI is positive definite.
+        // Backward pass, raising μ until Quu + μI is positive definite. A failure (Quu
+        // indefinite, or not finite) at a step with second-order terms shortens them to
+        // the steps before it, for this pass and the rest of the solve, and the pass is
+        // made again at the same μ: only a Gauss–Newton failure raises μ.
+        let mut until = if want_second && have_hessians {
+            ws.second_until
+        } else {
+            0
+        };
         let dv = loop {
-            match ws.backward_pass(mu, &options.box_qp) {
+            match ws.backward_pass(mu, &options.box_qp, until) {
                 Backward::Done(dv) => break dv,
-                Backward::NonFinite => break 'outer Status::NonFinite,
-                Backward::NotPositiveDefinite => {
+                Backward::NonFinite(k) | Backward::NotPositiveDefinite(k) if k < until => {
+                    until = k;
+                    ws.second_until = k;
+                }
+                Backward::NonFinite(_) => break 'outer Status::NonFinite,
+                Backward::NotPositiveDefinite(_) => {
                     increase(&mut mu, &mut dmu);
                     if mu > options.mu_max {
                         break 'outer Status::RegularizationLimit;
@@ -613,13 +696,25 @@ where
         }
         iterations += 1;
 
+        // Whether the full step, if accepted, is likely to make the next pass a second-order
+        // one: then its rollout computes the Hessians too.
+        let second_next = has_second
+            && ws.second_until > 0
+            && match options.second_order {
+                SecondOrder::Always => true,
+                _ => {
+                    mu <= options.mu_min
+                        && -(dv[0] + dv[1]) <= options.second_order_below * cost.abs()
+                }
+            };
+        let mu_pass = mu;
         let mut accepted = None;
         // Only the first (full) step is rolled out with its Jacobians: it is the one that
         // is usually accepted, while the shorter ones tend to come in runs of rejections.
         let mut jacobians = true;
         let mut candidate_jacobians = false;
         for &alpha in &options.line_search_steps {
-            let new_cost = ws.forward_pass(problem, x0, alpha, jacobians);
+            let new_cost = ws.forward_pass(problem, x0, alpha, jacobians, jacobians && second_next);
             candidate_jacobians = jacobians;
             jacobians = false;
             if !new_cost.is_finite() {
@@ -645,22 +740,36 @@ where
         match accepted {
             Some((new_cost, alpha, expected)) => {
                 decrease(&mut mu, &mut dmu);
+                let full = alpha == options.line_search_steps[0];
+                let stopped_on_kink = ws.candidate_stopped_on_kink();
                 // A step cut short (on a kink, or by the line search) makes little progress
                 // by construction; only a later full step tells whether the cost converged.
-                let truncated =
-                    ws.candidate_stopped_on_kink() || alpha < options.line_search_steps[0];
+                let truncated = stopped_on_kink || !full;
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
                 have_jacobians = candidate_jacobians;
+                have_hessians = candidate_jacobians && second_next;
                 if have_jacobians {
                     std::mem::swap(&mut ws.fx, &mut ws.fx_new);
                     std::mem::swap(&mut ws.fu, &mut ws.fu_new);
+                }
+                if have_hessians {
+                    std::mem::swap(&mut ws.hess, &mut ws.hess_new);
                 }
                 let old = cost;
                 cost = new_cost;
                 history.push(cost);
                 relinearize = true;
                 cost_converged = !truncated && old - cost <= options.tol_cost_rel * old.abs();
+                want_second = has_second
+                    && match options.second_order {
+                        SecondOrder::Always => true,
+                        _ => {
+                            !truncated
+                                && mu_pass <= options.mu_min
+                                && old - cost <= options.second_order_below * old.abs()
+                        }
+                    };
                 pending = Some(IterationInfo {
                     iteration: iterations,
                     cost,
@@ -669,10 +778,13 @@ where
                     expected_reduction: expected,
                     actual_reduction: old - cost,
                     projected_gradient: f64::NAN,
+                    second_order_steps: until,
                 });
             }
             None => {
                 increase(&mut mu, &mut dmu);
+                // The next pass is regularised: a tail pass would not be second-order.
+                want_second = has_second && options.second_order == SecondOrder::Always;
                 stop = !observer(&IterationInfo {
                     iteration: iterations,
                     cost,
@@ -681,6 +793,7 @@ where
                     expected_reduction: 0.0,
                     actual_reduction: 0.0,
                     projected_gradient: grad_norm,
+                    second_order_steps: until,
                 });
                 if mu > options.mu_max {
                     break Status::LineSearchFailed;
@@ -718,7 +831,7 @@ pub fn cost_gradient<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usi
             "the rollout of the given controls".into(),
         ));
     }
-    ws.linearize(problem);
+    ws.linearize(problem, false);
     ws.adjoint_gradient();
     if !ws.grad.iter().all(all_finite) {
         return Err(RegenError::NonFinite("the adjoint gradient".into()));

@@ -4,6 +4,8 @@
 //! pretension servo and damping command. The servos are critically damped second-order
 //! systems with bandwidth `β`.
 
+mod second;
+
 use nalgebra::{SMatrix, SVector};
 
 use super::{Dynamics, EnergyFlows};
@@ -304,6 +306,23 @@ impl Dynamics<6, 3> for Maccepa {
             su[(4 + i, i)] = so[2];
         }
         (x, sx, su)
+    }
+
+    /// `q⁺` and `q̇⁺`: the servo rows are linear (see `maccepa/second.rs`).
+    fn second_order_outputs(&self) -> [bool; 6] {
+        Self::SECOND_ORDER_OUTPUTS
+    }
+
+    /// `rk4_step_linearized` and the Hessians of `q⁺`, `q̇⁺` (`maccepa/second.rs`).
+    #[inline]
+    fn rk4_step_linearized_second(
+        &self,
+        rk4: &Rk4,
+        x: &State,
+        u: &Control,
+        hessians: &mut [crate::ilqr::StepHessian<6, 3>],
+    ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+        self.rk4_step_linearized_second_impl(rk4, x, u, hessians)
     }
 
     /// The damper's kink in `d(u3)` at `u_r` (hybrid scheme: slopes 0.0309 and 0.0369 with

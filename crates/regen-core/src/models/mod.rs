@@ -5,6 +5,7 @@ pub mod pendulum;
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::ilqr::StepHessian;
 use crate::integrator::Rk4;
 
 /// A continuous-time model with `NX` states and `NU` controls.
@@ -59,6 +60,31 @@ pub trait Dynamics<const NX: usize, const NU: usize>: Sync {
         Self: Sized,
     {
         rk4.step_linearized_generic(self, x, u)
+    }
+
+    /// The components of the RK4 interval map `x⁺ = Φ(x, u)` that are nonlinear in
+    /// `(x, u)`, whose Hessians [`Dynamics::rk4_step_linearized_second`] provides (every
+    /// other component must be affine in `(x, u)`). Default: none.
+    fn second_order_outputs(&self) -> [bool; NX] {
+        [false; NX]
+    }
+
+    /// [`Dynamics::rk4_step_linearized`] (the same state and Jacobians) and, in `hessians`,
+    /// the Hessians of the components flagged by [`Dynamics::second_order_outputs`] in
+    /// `(x, u)`, in increasing order; left-sided at a breakpoint. Default: the linearised
+    /// step, `hessians` untouched (a model that flags no component has none to fill).
+    #[inline]
+    fn rk4_step_linearized_second(
+        &self,
+        rk4: &Rk4,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        _hessians: &mut [StepHessian<NX, NU>],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)
+    where
+        Self: Sized,
+    {
+        self.rk4_step_linearized(rk4, x, u)
     }
 
     /// Controls at which `f` is only piecewise smooth: `Some(b)` in component `i` when `f`
@@ -168,6 +194,19 @@ impl Rk4 {
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
         model.rk4_step_linearized(self, x, u)
+    }
+
+    /// [`Rk4::step_linearized`] and the Hessians of the model's second-order outputs
+    /// ([`Dynamics::rk4_step_linearized_second`]).
+    #[inline]
+    pub fn step_linearized_second<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        hessians: &mut [StepHessian<NX, NU>],
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        model.rk4_step_linearized_second(self, x, u, hessians)
     }
 
     /// [`Rk4::step_linearized`] with right-sided derivatives in the components with
