@@ -1,5 +1,6 @@
 //! Benchmarks of the planner: one MACCEPA-VD reach solve per condition (the paper's
-//! set-up, `ReachSetup::default()`), the pendulum hybrid case, one RK4 linearised step
+//! set-up, `ReachSetup::default()`), the VSVD one with the second-order terms, the
+//! pendulum hybrid case, one RK4 linearised step (with and without second derivatives)
 //! and one iLQR iteration.
 //!
 //! `cargo bench -p regen-core --bench ilqr` (the bench profile has fat LTO, one codegen unit).
@@ -8,7 +9,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use regen_core::ilqr::{self, IlqrOptions, Workspace};
+use regen_core::ilqr::{self, IlqrOptions, SecondOrder, StepHessian, Workspace};
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::State;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
@@ -43,6 +44,35 @@ fn reach(c: &mut Criterion) {
         });
     }
     group.finish();
+    let mut group = c.benchmark_group("reach_plan_second_order");
+    for (name, mode) in [
+        ("VSVD_tail", SecondOrder::Tail),
+        ("VSVD_always", SecondOrder::Always),
+    ] {
+        let mut setup = ReachSetup::default();
+        setup.solver.ilqr.second_order = mode;
+        let mut ws = Workspace::new(setup.task.steps);
+        let sol = setup
+            .plan(Condition::Vsvd, &setup.x0(), target, &mut ws)
+            .unwrap();
+        eprintln!(
+            "{name}: {:?}, {} iterations, cost {:.12e}",
+            sol.solution.status, sol.iterations, sol.solution.cost
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                setup
+                    .plan(
+                        Condition::Vsvd,
+                        black_box(&setup.x0()),
+                        black_box(target),
+                        &mut ws,
+                    )
+                    .unwrap()
+            })
+        });
+    }
+    group.finish();
 }
 
 fn pendulum(c: &mut Criterion) {
@@ -60,6 +90,15 @@ fn step_linearized(c: &mut Criterion) {
     let u = Vector3::new(0.9, 0.7, 0.4);
     c.bench_function("maccepa_rk4_step_linearized", |b| {
         b.iter(|| rk4.step_linearized(&problem.model, black_box(&x), black_box(&u)))
+    });
+    let mut h = [StepHessian::zeros(); 2];
+    c.bench_function("maccepa_rk4_step_linearized_second", |b| {
+        b.iter(|| {
+            let r =
+                rk4.step_linearized_second(&problem.model, black_box(&x), black_box(&u), &mut h);
+            black_box(&h);
+            r
+        })
     });
     c.bench_function("maccepa_rk4_step", |b| {
         b.iter(|| rk4.step(&problem.model, black_box(&x), black_box(&u)))

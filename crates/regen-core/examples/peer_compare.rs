@@ -1,0 +1,69 @@
+//! Our side of a side-by-side timing against a compiled box-iLQR on the same kind of
+//! problem: the packaged reach set-up with one RK4 step per interval (`task.substeps = 1`),
+//! the linear damper (`damper.u_r = "linear"`), `[solver.ilqr] tol_cost_rel = TOL`, one
+//! thread; 20 trials × 25 consecutive targets (the set-up's own draw), each movement planned
+//! from rest-or-where-the-last-plan-ended with the fixed-impedance start, only the solves
+//! timed.
+//!
+//! `cargo run --release -p regen-core --example peer_compare [COND [TOL [REPEATS]]]`
+//! (COND: FSVD, VSFD or VSVD; default VSVD, 1e-6, 3: the time is the median of the
+//! repeats). Prints the mean iterations, the mean time per solve and the total.
+
+use std::time::Instant;
+
+use regen_core::damping::SwitchOver;
+use regen_core::ilqr::Workspace;
+use regen_core::reach::{Condition, ReachSetup};
+use regen_core::targets::draw_targets;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let cond = Condition::from_name(args.get(1).map_or("VSVD", |s| s.as_str())).unwrap();
+    let tol: f64 = args.get(2).map_or(1e-6, |s| s.parse().unwrap());
+    let repeats: usize = args.get(3).map_or(3, |s| s.parse().unwrap());
+    let mut setup = ReachSetup::default();
+    setup.task.substeps = 1;
+    setup.damper.u_r = SwitchOver::Linear;
+    setup.solver.ilqr.tol_cost_rel = tol;
+    if let Ok(m) = std::env::var("SO") {
+        setup.solver.ilqr.second_order = match m.as_str() {
+            "off" => regen_core::ilqr::SecondOrder::Off,
+            "always" => regen_core::ilqr::SecondOrder::Always,
+            _ => regen_core::ilqr::SecondOrder::Tail,
+        };
+    }
+    let t = &setup.targets;
+    let targets = draw_targets(&t.spec(setup.task.x0[0]), t.seed, t.trials, t.per_trial).unwrap();
+    let mut ws = Workspace::new(setup.task.steps);
+    let mut runs = Vec::new();
+    let (mut iterations, mut solves, mut cost) = (0, 0, 0.0);
+    for _ in 0..repeats {
+        let (mut total, mut its, mut n, mut j) = (0.0, 0, 0, 0.0);
+        for trial in &targets {
+            let mut x = setup.x0();
+            for &q in trial {
+                let started = Instant::now();
+                let plan = setup.plan(cond, &x, q, &mut ws).unwrap();
+                total += started.elapsed().as_secs_f64();
+                its += plan.iterations;
+                n += 1;
+                j += plan.solution.cost;
+                x = *plan.solution.x.last().unwrap();
+            }
+        }
+        runs.push(total);
+        (iterations, solves, cost) = (its, n, j);
+    }
+    runs.sort_by(f64::total_cmp);
+    let total = runs[runs.len() / 2];
+    println!(
+        "{} substeps=1 u_r=linear tol={tol:e}: {solves} solves, mean iters={:.1}, mean solve={:.3} ms, \
+         per-iter={:.1} us, total={:.3} s (median of {repeats}), mean J={:.4}",
+        cond.name(),
+        iterations as f64 / solves as f64,
+        total / solves as f64 * 1e3,
+        total / iterations as f64 * 1e6,
+        total,
+        cost / solves as f64
+    );
+}
