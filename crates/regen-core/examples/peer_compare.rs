@@ -5,14 +5,15 @@
 //! from rest-or-where-the-last-plan-ended with the fixed-impedance start, only the solves
 //! timed.
 //!
-//! `cargo run --release -p regen-core --example peer_compare [COND [TOL [REPEATS]]]`
+//! `cargo run --release -p regen-core --example peer_compare [COND [TOL [REPEATS [MODE]]]]`
 //! (COND: FSVD, VSFD or VSVD; default VSVD, 1e-6, 3: the time is the median of the
-//! repeats). Prints the mean iterations, the mean time per solve and the total.
+//! repeats; MODE: the solver's `second_order`, off, tail or always, default off). Prints
+//! the mean iterations, the mean time per solve and the total.
 
 use std::time::Instant;
 
 use regen_core::damping::SwitchOver;
-use regen_core::ilqr::Workspace;
+use regen_core::ilqr::{SecondOrder, Workspace};
 use regen_core::reach::{Condition, ReachSetup};
 use regen_core::targets::draw_targets;
 
@@ -25,13 +26,11 @@ fn main() {
     setup.task.substeps = 1;
     setup.damper.u_r = SwitchOver::Linear;
     setup.solver.ilqr.tol_cost_rel = tol;
-    if let Ok(m) = std::env::var("SO") {
-        setup.solver.ilqr.second_order = match m.as_str() {
-            "off" => regen_core::ilqr::SecondOrder::Off,
-            "always" => regen_core::ilqr::SecondOrder::Always,
-            _ => regen_core::ilqr::SecondOrder::Tail,
-        };
-    }
+    setup.solver.ilqr.second_order = match args.get(4).map_or("off", |s| s.as_str()) {
+        "tail" => SecondOrder::Tail,
+        "always" => SecondOrder::Always,
+        _ => SecondOrder::Off,
+    };
     let t = &setup.targets;
     let targets = draw_targets(&t.spec(setup.task.x0[0]), t.seed, t.trials, t.per_trial).unwrap();
     let mut ws = Workspace::new(setup.task.steps);
@@ -57,9 +56,10 @@ fn main() {
     runs.sort_by(f64::total_cmp);
     let total = runs[runs.len() / 2];
     println!(
-        "{} substeps=1 u_r=linear tol={tol:e}: {solves} solves, mean iters={:.1}, mean solve={:.3} ms, \
+        "{} substeps=1 u_r=linear tol={tol:e} second_order={:?}: {solves} solves, mean iters={:.1}, mean solve={:.3} ms, \
          per-iter={:.1} us, total={:.3} s (median of {repeats}), mean J={:.4}",
         cond.name(),
+        setup.solver.ilqr.second_order,
         iterations as f64 / solves as f64,
         total / solves as f64 * 1e3,
         total / iterations as f64 * 1e6,
