@@ -1609,3 +1609,253 @@ fn a_problem_without_second_order_outputs_stays_gauss_newton() {
         assert_eq!(run(&p, 0.05, &o), run(&p, 0.05, &opts()));
     }
 }
+
+/// A problem that counts its linearisations: with and without Hessians.
+struct Counted<P> {
+    inner: P,
+    first: std::sync::atomic::AtomicUsize,
+    second: std::sync::atomic::AtomicUsize,
+}
+
+impl<P> Counted<P> {
+    fn new(inner: P) -> Self {
+        Self {
+            inner,
+            first: 0.into(),
+            second: 0.into(),
+        }
+    }
+    /// `(step_linearized calls, step_linearized_second calls)` so far.
+    fn counts(&self) -> (usize, usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        (self.first.load(Relaxed), self.second.load(Relaxed))
+    }
+}
+
+impl<P: Problem<1, 1>> Problem<1, 1> for Counted<P> {
+    fn horizon(&self) -> usize {
+        self.inner.horizon()
+    }
+    fn step(&self, k: usize, x: &V, u: &V) -> V {
+        self.inner.step(k, x, u)
+    }
+    fn step_linearized(&self, k: usize, x: &V, u: &V) -> (V, M, V) {
+        self.first
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner.step_linearized(k, x, u)
+    }
+    fn second_order_outputs(&self) -> [bool; 1] {
+        self.inner.second_order_outputs()
+    }
+    fn step_linearized_second(
+        &self,
+        k: usize,
+        x: &V,
+        u: &V,
+        hessians: &mut [StepHessian<1, 1>],
+    ) -> (V, M, V) {
+        self.second
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner.step_linearized_second(k, x, u, hessians)
+    }
+    fn running_cost(&self, k: usize, x: &V, u: &V) -> f64 {
+        self.inner.running_cost(k, x, u)
+    }
+    fn running_expansion(&self, k: usize, x: &V, u: &V) -> RunningExpansion<1, 1> {
+        self.inner.running_expansion(k, x, u)
+    }
+    fn running_expansion_side(
+        &self,
+        k: usize,
+        x: &V,
+        u: &V,
+        right: [bool; 1],
+    ) -> RunningExpansion<1, 1> {
+        self.inner.running_expansion_side(k, x, u, right)
+    }
+    fn terminal_cost(&self, x: &V) -> f64 {
+        self.inner.terminal_cost(x)
+    }
+    fn terminal_expansion(&self, x: &V) -> TerminalExpansion<1> {
+        self.inner.terminal_expansion(x)
+    }
+    fn control_bounds(&self, k: usize) -> (V, V) {
+        self.inner.control_bounds(k)
+    }
+    fn control_breakpoints(&self, k: usize) -> [Option<f64>; 1] {
+        self.inner.control_breakpoints(k)
+    }
+}
+
+/// The linearisations (first-order, with Hessians) of a solve of `p` from u = 0.
+fn linearisations(p: &Curved, o: &IlqrOptions) -> ((usize, usize), Solution<1, 1>) {
+    let c = Counted::new(p.clone());
+    let s = solve_allocating(&c, &V::zeros(), &vec![V::zeros(); p.n], o).unwrap();
+    (c.counts(), s)
+}
+
+#[test]
+fn hessians_are_computed_only_for_the_passes_and_steps_that_use_them() {
+    let p = curved();
+    let n = p.n;
+    let with = |second_order| IlqrOptions {
+        second_order,
+        ..opts()
+    };
+    // Off: one linearised rollout per iteration and one at the start (every step full),
+    // never a Hessian.
+    let ((first, second), s) = linearisations(&p, &with(SecondOrder::Off));
+    assert_eq!(s.iterations, 31);
+    assert_eq!((first, second), ((31 + 1) * n, 0));
+    // Always: the same rollouts, every one with Hessians.
+    let ((first, second), s) = linearisations(&p, &with(SecondOrder::Always));
+    assert_eq!(s.iterations, 7);
+    assert_eq!((first, second), (0, (7 + 1) * n));
+    // Tail: the start and the candidates of iterations 1–15 without. Iteration 15's step
+    // gained less than second_order_below although its candidate's predicted reduction had
+    // not been below it: its trajectory is linearised again, with Hessians, for the
+    // second-order pass 16, whose candidate (predicted below) computes them on the way.
+    let ((first, second), s) = linearisations(&p, &with(SecondOrder::Tail));
+    assert_eq!(s.iterations, 16);
+    assert_eq!((first, second), (16 * n, 2 * n));
+    // Shortened to two of six steps: Hessians at steps 0 and 1 only after the first pass.
+    let short = Curved {
+        n: 6,
+        c: 0.1,
+        r: 0.5,
+        w: 2.0,
+        t: 1.0,
+        ..curved()
+    };
+    let ((first, second), s) = linearisations(&short, &with(SecondOrder::Always));
+    assert_eq!(s.iterations, 6);
+    // The start's rollout: six with Hessians; each of the 6 iterations' candidates: 2 with
+    // and 4 without.
+    assert_eq!((first, second), (6 * 4, 6 + 6 * 2));
+}
+
+/// Two controls: `x⁺ = x + u₁ + u₂ + c·x² + e·u₂²` (declared, `∂²x⁺/∂u₂² = 2e`),
+/// `l = ½ r (u₁² + u₂²) + s·|u₁ − b|` (u₁'s kink declared), terminal `½ w (x − t)²`,
+/// bounds `[−2, 2]²`.
+struct Curved2 {
+    n: usize,
+    c: f64,
+    e: f64,
+    r: f64,
+    b: f64,
+    s: f64,
+    w: f64,
+    t: f64,
+}
+
+impl Problem<1, 2> for Curved2 {
+    fn horizon(&self) -> usize {
+        self.n
+    }
+    fn step(&self, _k: usize, x: &V, u: &V2) -> V {
+        V::new(x[0] + u[0] + u[1] + self.c * x[0] * x[0] + self.e * u[1] * u[1])
+    }
+    fn step_linearized(&self, k: usize, x: &V, u: &V2) -> (V, M, SMatrix<f64, 1, 2>) {
+        (
+            self.step(k, x, u),
+            m(1.0 + 2.0 * self.c * x[0]),
+            SMatrix::<f64, 1, 2>::new(1.0, 1.0 + 2.0 * self.e * u[1]),
+        )
+    }
+    fn second_order_outputs(&self) -> [bool; 1] {
+        [true]
+    }
+    fn step_linearized_second(
+        &self,
+        k: usize,
+        x: &V,
+        u: &V2,
+        hessians: &mut [StepHessian<1, 2>],
+    ) -> (V, M, SMatrix<f64, 1, 2>) {
+        hessians[0] = StepHessian {
+            xx: m(2.0 * self.c),
+            ux: SMatrix::zeros(),
+            uu: SMatrix::<f64, 2, 2>::new(0.0, 0.0, 0.0, 2.0 * self.e),
+        };
+        self.step_linearized(k, x, u)
+    }
+    fn running_cost(&self, _k: usize, _x: &V, u: &V2) -> f64 {
+        0.5 * self.r * u.norm_squared() + self.s * (u[0] - self.b).abs()
+    }
+    fn running_expansion(&self, k: usize, x: &V, u: &V2) -> RunningExpansion<1, 2> {
+        self.running_expansion_side(k, x, u, [false; 2])
+    }
+    fn running_expansion_side(
+        &self,
+        k: usize,
+        x: &V,
+        u: &V2,
+        right: [bool; 2],
+    ) -> RunningExpansion<1, 2> {
+        let side = if u[0] > self.b || (u[0] == self.b && right[0]) {
+            1.0
+        } else {
+            -1.0
+        };
+        RunningExpansion {
+            l: self.running_cost(k, x, u),
+            lx: V::zeros(),
+            lu: V2::new(self.r * u[0] + self.s * side, self.r * u[1]),
+            lxx: M::zeros(),
+            luu: SMatrix::<f64, 2, 2>::identity() * self.r,
+            lux: SMatrix::<f64, 2, 1>::zeros(),
+        }
+    }
+    fn terminal_cost(&self, x: &V) -> f64 {
+        0.5 * self.w * (x[0] - self.t).powi(2)
+    }
+    fn terminal_expansion(&self, x: &V) -> TerminalExpansion<1> {
+        TerminalExpansion {
+            l: self.terminal_cost(x),
+            lx: V::new(self.w * (x[0] - self.t)),
+            lxx: m(self.w),
+        }
+    }
+    fn control_bounds(&self, _k: usize) -> (V2, V2) {
+        (V2::repeat(-2.0), V2::repeat(2.0))
+    }
+    fn control_breakpoints(&self, _k: usize) -> [Option<f64>; 2] {
+        [Some(self.b), None]
+    }
+}
+
+#[test]
+fn on_a_kink_the_other_controls_keep_their_second_order_terms() {
+    // u₁ ends on its kink at every step; u₂ is free and x⁺ is curved in it (e = −0.3). The
+    // side models tried on the kink leave out u₁'s second-order terms only (there are none
+    // here) and keep u₂'s: 7 iterations to the optimum, against Off's 18 (and 24 with u₂'s
+    // terms missing from the side models).
+    let p = Curved2 {
+        n: 3,
+        c: -0.2,
+        e: -0.3,
+        r: 0.1,
+        b: 0.2,
+        s: 0.1,
+        w: 10.0,
+        t: 1.5,
+    };
+    let solve2 = |second_order| {
+        let o = IlqrOptions {
+            second_order,
+            ..opts()
+        };
+        solve_allocating(&p, &V::zeros(), &vec![V2::zeros(); p.n], &o).unwrap()
+    };
+    let (a, o) = (solve2(SecondOrder::Always), solve2(SecondOrder::Off));
+    let key = |s: &Solution<1, 2>| (s.status, s.iterations, s.cost_history.len());
+    assert_eq!(key(&a), (Status::Converged, 7, 8));
+    assert_eq!(key(&o), (Status::Converged, 18, 19));
+    assert!(a.u.iter().all(|u| u[0] == 0.2), "{:?}", a.u);
+    assert!(
+        (a.cost - o.cost).abs() <= 1e-9 * o.cost,
+        "{} vs {}",
+        a.cost,
+        o.cost
+    );
+}
