@@ -36,9 +36,9 @@ const NP: usize = NZ * (NZ + 1) / 2;
 /// `PACKED[i][j]`: where entry `(i, j)` of a symmetric matrix is stored.
 const PACKED: [[usize; NZ]; NZ] = {
     let mut t = [[0; NZ]; NZ];
-    let mut i = 0;
-    let mut n = 0;
-    while i < NZ {
+    let (mut i, mut n) = (0, 0);
+    // Row by row until all NP entries are placed.
+    while n < NP {
         let mut j = i;
         while j < NZ {
             t[i][j] = n;
@@ -50,6 +50,8 @@ const PACKED: [[usize; NZ]; NZ] = {
     }
     t
 };
+// The table fills exactly the packed storage.
+const _: () = assert!(PACKED[NZ - 1][NZ - 1] + 1 == NP);
 
 /// A symmetric 9 × 9 matrix, packed.
 type Sym = [f64; NP];
