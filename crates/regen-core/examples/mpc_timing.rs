@@ -4,8 +4,9 @@
 //!
 //! Prints: the open-loop plan of a movement (0 → 0.6 rad); one warm-started re-plan at the
 //! default settings (the remaining 74 steps, `[execution.mpc] max_iterations`, from the
-//! state one step after a push); and a whole MPC movement (74 re-plans) with a 0.05 N·m,
-//! 50 ms push at 0.7 s. Medians and worst over `repeats` (default 30).
+//! state one step after a push), with the cost it reaches and how far that is above the
+//! re-plan's own optimum; and a whole MPC movement (74 re-plans) with a 0.05 N·m, 50 ms
+//! push at 0.7 s. Medians and worst over `repeats` (default 30).
 
 use std::time::Instant;
 
@@ -51,17 +52,27 @@ fn main() {
     let mut options = setup.solver.ilqr.clone();
     options.max_iterations = setup.execution.mpc.max_iterations;
     let mut replan_ms = Vec::new();
-    let mut its = 0;
+    let (mut its, mut cost) = (0, f64::NAN);
     for _ in 0..repeats.max(100) {
         let t = Instant::now();
         let s = ilqr::solve(&problem, &x1, &warm, &options, &mut ws).unwrap();
         replan_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        its = s.iterations;
+        (its, cost) = (s.iterations, s.cost);
     }
     let (med, max) = stats(replan_ms);
+    // The re-plan's own optimum, for the cost its iterations reach.
+    let tight = ilqr::IlqrOptions {
+        tol_cost_rel: 0.0,
+        ..setup.solver.ilqr.clone()
+    };
+    let best = ilqr::solve(&problem, &x1, &warm, &tight, &mut ws)
+        .unwrap()
+        .cost;
     println!(
-        "warm-started re-plan ({} steps, {its} iterations): median {med:.3} ms, worst {max:.3} ms",
-        n - 1
+        "warm-started re-plan ({} steps, {its} iterations): median {med:.3} ms, worst {max:.3} ms; \
+         cost {cost:.12} ({:.2e} above the re-plan's optimum {best:.12})",
+        n - 1,
+        (cost - best) / best
     );
 
     setup.execution.mode = ExecutionMode::Mpc;

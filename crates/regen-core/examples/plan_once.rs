@@ -1,9 +1,11 @@
 //! One reach plan from rest to π/3 (`VSVD`, `FSVD`, `VSFD`), or the pendulum hybrid case
-//! (`pendulum`): a fixed workload for `valgrind --tool=callgrind` instruction counts.
+//! (`pendulum`): a fixed workload for `valgrind --tool=callgrind` instruction counts. A
+//! second argument sets the solver's `second_order` (`off`, `tail`, `always`; default: the
+//! set-up's).
 //!
 //! `cargo build --release -p regen-core --example plan_once && valgrind --tool=callgrind target/release/examples/plan_once VSVD`
 
-use regen_core::ilqr::Workspace;
+use regen_core::ilqr::{SecondOrder, Workspace};
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
 use regen_core::reach::{Condition, ReachSetup};
 
@@ -14,7 +16,13 @@ fn main() {
         std::hint::black_box(r);
         return;
     }
-    let setup = ReachSetup::default();
+    let mut setup = ReachSetup::default();
+    match std::env::args().nth(2).as_deref() {
+        Some("off") => setup.solver.ilqr.second_order = SecondOrder::Off,
+        Some("tail") => setup.solver.ilqr.second_order = SecondOrder::Tail,
+        Some("always") => setup.solver.ilqr.second_order = SecondOrder::Always,
+        _ => {}
+    }
     let mut ws = Workspace::new(setup.task.steps);
     let plan = setup
         .plan(

@@ -37,19 +37,25 @@ pub struct IlqrOptions {
     pub min_reduction_ratio: f64,
     /// Options of the per-step box QP.
     pub box_qp: BoxQpOptions,
-    /// When the backward pass adds the dynamics' second-order terms (DDP) for a problem that
+    /// When the backward pass adds the dynamics' second-order terms, for a problem that
     /// provides them ([`Problem::second_order_outputs`](super::Problem::second_order_outputs)).
+    /// Off by default: on the reaching problems they cost more than they save
+    /// (docs/MODEL.md §6.3).
     pub second_order: SecondOrder,
     /// [`SecondOrder::Tail`]: the pass after an accepted, unregularised full step that lowered
     /// the cost by less than this (relative) is a DDP pass.
     pub second_order_below: f64,
 }
 
-/// When the backward pass adds the second-order terms of the dynamics.
+/// When the backward pass adds the second-order terms of the dynamics,
+/// `Σ_i λ_{k+1}[i]·∇²f_{k,i}` with `λ` the adjoint of the current trajectory: a pass with
+/// them on every step takes, unconstrained, the exact Newton step of `J(u)`. A pass whose
+/// `Quu` is not positive definite at a step with them keeps them at the earlier steps only,
+/// for the rest of the solve, and is made again at the same `μ`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SecondOrder {
-    /// Never: Gauss–Newton (iLQR) passes only.
+    /// Never: Gauss–Newton (iLQR) passes only, the solver's iterates before the option.
     Off,
     /// In the tail: after an accepted full step with `μ ≤ mu_min` (not cut short by a kink)
     /// that lowered the cost by less than `second_order_below`, relative. Until then the

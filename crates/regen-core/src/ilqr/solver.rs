@@ -62,7 +62,7 @@ pub struct IterationInfo {
     /// it is not finite, and the solve then ends in `NonFinite`).
     pub projected_gradient: f64,
     /// At how many steps (the first ones) the iteration's backward pass had the dynamics'
-    /// second-order terms (DDP); 0 for a Gauss–Newton pass.
+    /// second-order terms ([`IlqrOptions::second_order`]); 0 for a Gauss–Newton pass.
     pub second_order_steps: usize,
 }
 
