@@ -37,6 +37,32 @@ pub struct IlqrOptions {
     pub min_reduction_ratio: f64,
     /// Options of the per-step box QP.
     pub box_qp: BoxQpOptions,
+    /// When the backward pass adds the dynamics' second-order terms, for a problem that
+    /// provides them ([`Problem::second_order_outputs`](super::Problem::second_order_outputs)).
+    /// Off by default: on the reaching problems they cost more than they save
+    /// (docs/MODEL.md §6.3).
+    pub second_order: SecondOrder,
+    /// [`SecondOrder::Tail`]: the pass after an accepted, unregularised full step that lowered
+    /// the cost by less than this (relative) is a DDP pass.
+    pub second_order_below: f64,
+}
+
+/// When the backward pass adds the second-order terms of the dynamics,
+/// `Σ_i λ_{k+1}[i]·∇²f_{k,i}` with `λ` the adjoint of the current trajectory: a pass with
+/// them on every step takes, unconstrained, the exact Newton step of `J(u)`. A pass whose
+/// `Quu` is not positive definite at a step with them keeps them at the earlier steps only,
+/// for the rest of the solve, and is made again at the same `μ`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SecondOrder {
+    /// Never: Gauss–Newton (iLQR) passes only, the solver's iterates before the option.
+    Off,
+    /// In the tail: after an accepted full step with `μ ≤ mu_min` (not cut short by a kink)
+    /// that lowered the cost by less than `second_order_below`, relative. Until then the
+    /// iterates are those of `Off`.
+    Tail,
+    /// In every pass.
+    Always,
 }
 
 impl Default for IlqrOptions {
@@ -52,6 +78,8 @@ impl Default for IlqrOptions {
             line_search_steps: (0..11).map(|i| 10f64.powf(-0.3 * i as f64)).collect(),
             min_reduction_ratio: 1e-4,
             box_qp: BoxQpOptions::default(),
+            second_order: SecondOrder::Off,
+            second_order_below: 1e-5,
         }
     }
 }
@@ -102,6 +130,7 @@ impl IlqrOptions {
             }
         }
         check_non_negative("min_reduction_ratio", self.min_reduction_ratio)?;
+        check_non_negative("second_order_below", self.second_order_below)?;
         let q = &self.box_qp;
         if q.max_iterations == 0 || q.max_iterations > MAX_BOX_QP_ITERATIONS {
             return Err(RegenError::InvalidParameter {

@@ -40,6 +40,8 @@ pub const SOLVER: &[FieldDoc] = &[
     f("solver.ilqr.mu_factor", "1", "> 1", "base factor of the adaptive regularisation schedule"),
     f("solver.ilqr.line_search_steps", "1", "1–64 steps in (0, 1]", "step sizes the line search tries, in order"),
     f("solver.ilqr.min_reduction_ratio", "1", "[0, 1)", "a step is accepted when actual / expected reduction exceeds this"),
+    f("solver.ilqr.second_order", "—", "off | tail | always", "when the backward pass adds the dynamics' second-order terms (off: Gauss–Newton only)"),
+    f("solver.ilqr.second_order_below", "1", "≥ 0", "with \"tail\": second-order passes once an accepted full step lowers the cost by less than this, relative"),
     f("solver.ilqr.box_qp.max_iterations", "1", "[1, 10000]", "projected-Newton iterations of one box QP"),
     f("solver.ilqr.box_qp.min_grad", "1", "≥ 0", "the box QP stops when its free-subspace gradient norm falls below this"),
     f("solver.ilqr.box_qp.min_rel_improve", "1", "≥ 0", "the box QP stops when an iteration improves its objective by less than this, relative"),
