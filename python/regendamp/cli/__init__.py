@@ -31,7 +31,7 @@ _C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default
 app = typer.Typer(
     name="regendamp",
     no_args_is_help=True,
-    rich_markup_mode="rich",
+    rich_markup_mode="markdown",  # a docstring's wrapped lines are one paragraph
     add_completion=True,
     help="Variable impedance actuators with hybrid dynamic/regenerative damping: "
     "the experiments of Wu & Howard, simulated and planned by iLQR.",
@@ -606,7 +606,7 @@ def sweep(
         Path,
         typer.Argument(
             help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
-            "damper_design, switch_over, weights.",
+            "damper_design, damper_rotor, switch_over, weights.",
             dir_okay=False,
         ),
     ],

@@ -268,7 +268,7 @@ def _seed(setup: Any) -> int | None:
 def best_points(sweep: Sweep, table: pd.DataFrame) -> pd.DataFrame:
     """Per figure metric and condition: the point with the best value (lowest, or highest
     for regeneration, the settled share and η) and the value."""
-    higher = {"E_rege_mean", "settled_share", "eta", "E_rege"}
+    higher = {"E_rege_mean", "settled_share", "arrived_share", "eta", "E_rege"}
     rows = []
     ok = table[table["error"].isna()]
     for m in sweep.experiment.figure_metrics:
@@ -289,8 +289,7 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
     lines = [
         f"# Sweep: {exp.name} over {', '.join(sweep.fields)}",
         "",
-        (sweep.spec.description or "").strip(),
-        "",
+        *([sweep.spec.description.strip(), ""] if sweep.spec.description else []),
         f"{len(sweep.points)} points ({sweep.spec.design.kind}) × {', '.join(sweep.conditions)}; "
         f"energies are per {exp.energies_per}.",
         "",
@@ -301,9 +300,9 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
     ]
     for _, r in best_points(sweep, result.rows).iterrows():
         at = ", ".join(f"{f} = {_show(r[f])}" for f in sweep.fields)
-        lines.append(
-            f"| {r['metric']} | {r['condition']} | {compact(r['value'])} {units.get(r['metric'], '')} | {at} |"
-        )
+        unit = units.get(r["metric"], "")
+        value = compact(r["value"]) + ("" if unit in ("", "1") else f" {unit}")  # "1": dimensionless
+        lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
     failed = result.rows[result.rows["error"].notna()]
     lines += ["", f"## Failures: {len(failed)} of {len(result.rows)} rows", ""]
     lines += [f"- {e}" for e in failed["error"].head(20)]

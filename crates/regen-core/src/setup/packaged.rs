@@ -22,6 +22,10 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../experiments/sweeps/damper_design.toml"),
     ),
     (
+        "sweeps/damper_rotor",
+        include_str!("../../experiments/sweeps/damper_rotor.toml"),
+    ),
+    (
         "sweeps/switch_over",
         include_str!("../../experiments/sweeps/switch_over.toml"),
     ),
