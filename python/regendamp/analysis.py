@@ -84,7 +84,7 @@ def table1_file(t1: pd.DataFrame) -> pd.DataFrame:
 def position_aware(t1: pd.DataFrame) -> bool:
     """Whether some condition misses its targets (arrived share below 1): then settling
     and overshoot are compared by arrival and by the overshoot of the movements that
-    arrived (MODEL.md §8), since a link that stops short also "settles"."""
+    arrived (MODEL.md §7.4), since a link that stops short also "settles"."""
     return bool((t1["arrived_share"] < 1.0).any())
 
 

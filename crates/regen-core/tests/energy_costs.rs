@@ -1,4 +1,4 @@
-//! Planning on the model's powers (MODEL.md §8): the regeneration reward and the positive
+//! Planning on the model's powers (MODEL.md §7.5): the regeneration reward and the positive
 //! servo power lower what they weigh, the solves meet first-order optimality, the smoothing
 //! homotopy ends on the exact term, and with both weights at 0 the plans are the paper's,
 //! bit for bit.

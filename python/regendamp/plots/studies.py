@@ -151,8 +151,8 @@ def sweep_pareto_figure(
 #: The robustness figure's rows: (summary column, axis label, scale for display).
 ROBUSTNESS_METRICS = (
     ("final_error_mean", "final error (mrad)", 1e3),
-    ("settling_time_mean", "settling time (s)", 1.0),
-    ("overshoot_mean", "overshoot (1e-2 rad²·s)", 100.0),
+    ("arrival_time_mean", "arrival time (s; ±2 % band)", 1.0),  # the paper's settling is blind to position
+    ("overshoot_arrived_mean", "overshoot, arrived (1e-2 rad²·s)", 100.0),
     ("E_in_mean", "E_in, signed (J)", 1.0),
     ("E_in_pos_mean", "E_in_pos (J)", 1.0),
     ("E_rege_mean", "E_rege (J)", 1.0),
@@ -213,7 +213,8 @@ ENERGY_METRICS = (
     ("E_net_mean", "net energy E_in_pos − E_rege (J per trial)"),
     ("E_in_pos_mean", "positive servo work (J per trial)"),
     ("E_rege_mean", "regenerated (J per trial)"),
-    ("settling_time_mean", "settling time (s)"),
+    ("arrival_time_mean", "arrival time (s; ±2 % band)"),
+    ("final_error_mean", "final error (rad)"),
 )
 
 
@@ -276,21 +277,21 @@ def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -
 
 @_styled
 def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
-    """The energy weight's trade-off per condition: (a) net energy against settling time,
-    each point labelled with its weight; (b) net energy and (c) settling time against the
-    weight."""
+    """The energy weight's trade-off per condition: (a) net energy against arrival time (the
+    position-aware settling), each point labelled with its weight; (b) net energy and (c)
+    arrival time against the weight."""
     fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.4), layout="constrained")
     conds = list(dict.fromkeys(table["condition"]))
     for i, cond in enumerate(conds):
         g = table[table["condition"] == cond].sort_values("weight")
         st = _style(CONDITION_STYLE, cond, i)
         mfc = st.pop("mfc", st["color"])
-        axes[0].plot(g["settling_time_mean"], g["E_net_mean"], label=cond, mfc=mfc, **st)
+        axes[0].plot(g["arrival_time_mean"], g["E_net_mean"], label=cond, mfc=mfc, **st)
         if cond == "VSVD":
             for _, r in g.iterrows():
                 axes[0].annotate(
                     f"{r['weight']:.3g}",
-                    (r["settling_time_mean"], r["E_net_mean"]),
+                    (r["arrival_time_mean"], r["E_net_mean"]),
                     fontsize=6,
                     xytext=(3, 3),
                     textcoords="offset points",
@@ -298,10 +299,10 @@ def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
         w = g["weight"].to_numpy(dtype=float)
         shown = np.where(w > 0, w, np.nan)
         axes[1].plot(shown, g["E_net_mean"], label=cond, mfc=mfc, **st)
-        axes[2].plot(shown, g["settling_time_mean"], label=cond, mfc=mfc, **st)
-    axes[0].set_xlabel("settling time (s)")
+        axes[2].plot(shown, g["arrival_time_mean"], label=cond, mfc=mfc, **st)
+    axes[0].set_xlabel("arrival time (s; ±2 % band)")
     axes[0].set_ylabel("net energy E_in_pos − E_rege (J per trial)")
-    for ax, label in ((axes[1], "net energy (J per trial)"), (axes[2], "settling time (s)")):
+    for ax, label in ((axes[1], "net energy (J per trial)"), (axes[2], "arrival time (s)")):
         ax.set_xscale("log")
         ax.set_xlabel("energy weight (1/J; log, 0 not shown)")
         ax.set_ylabel(label)

@@ -37,7 +37,7 @@ class Motion:
     """The settling time and overshoot that orderings of conditions compare: the paper's,
     unless some condition misses its targets (its arrived share is below 1); then the
     position-aware ones — the arrival in a band around the target and the overshoot of the
-    movements that arrived — because a link that stops short also "settles" (MODEL.md §8)."""
+    movements that arrived — because a link that stops short also "settles" (MODEL.md §7.4)."""
 
     settling: pd.Series
     overshoot: pd.Series  # 1e-2 rad²·s, as the paper prints it

@@ -1,4 +1,4 @@
-"""Energy-aware reaching (paper §V-B, docs/MODEL.md §8): plans on the model's own powers
+"""Energy-aware reaching (paper §V-B, docs/MODEL.md §7.5): plans on the model's own powers
 instead of the paper's proxies, under model error and closed loop, and the trade-off
 between energy and settling as the energy weight grows.
 
@@ -234,21 +234,45 @@ def findings_text(table: pd.DataFrame) -> list[str]:
                 f"{compact(float(n.loc['VSFD', 'E_rege_mean']))} J)."
             )
         cost = ", ".join(
-            f"{c} settling {compact(float(paper.loc[c, 'settling_time_mean']))} → "
-            f"{compact(float(n.loc[c, 'settling_time_mean']))} s"
+            f"{c} arrival {compact(float(paper.loc[c, 'arrival_time_mean']))} → "
+            f"{compact(float(n.loc[c, 'arrival_time_mean']))} s "
+            f"({100 * float(n.loc[c, 'arrived_share']):.0f} % arrived), final error "
+            f"{compact(1e3 * float(paper.loc[c, 'final_error_mean']))} → "
+            f"{compact(1e3 * float(n.loc[c, 'final_error_mean']))} mrad"
             for c in varied
         )
         lines.append(
             f"- **{v}**: {best} needs the least net energy ({compact(float(n.loc[best, 'E_net_mean']))} J per trial); "
             "against the paper's proxies the net energy changes by "
             + ", ".join(f"{c} {100 * g:+.0f} %" for c, g in gain.items())
-            + f".{harvest} What it costs in motion: {cost}."
+            + f".{harvest} What it costs in motion: {cost}.{_unconverged(t, v)}"
         )
     lines += ["", *_survival(t, variants)]
     trade = table[table["part"] == "tradeoff"]
     if len(trade):
         lines += ["", *_tradeoff_lines(trade)]
     return lines
+
+
+STATUSES_NOT_CONVERGED = (
+    "status_iteration_limit",
+    "status_line_search_failed",
+    "status_non_finite",
+    "status_regularization_limit",
+    "status_stopped",
+)
+
+
+def _unconverged(t: pd.DataFrame, variant: str) -> str:
+    """A sentence on the plans of `variant` (open loop, every plant) that did not converge."""
+    g = t[(t["variant"] == variant) & (t["mode"] == "open")]
+    cols = [c for c in STATUSES_NOT_CONVERGED if c in g]
+    total = int(g[[c for c in g if c.startswith("status_")]].to_numpy().sum()) if cols else 0
+    bad = {c.removeprefix("status_"): int(g[c].sum()) for c in cols if g[c].sum() > 0}
+    if not bad:
+        return ""
+    parts = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
+    return f" Of its {total} open-loop plans {sum(bad.values())} did not converge ({parts})."
 
 
 def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
@@ -277,14 +301,14 @@ def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
 def _tradeoff_lines(trade: pd.DataFrame) -> list[str]:
     v = trade["variant"].iloc[0]
     out = [
-        f"The trade-off ({v}, nominal plant, open loop), net energy per trial and settling time as the weight grows:",
+        f"The trade-off ({v}, nominal plant, open loop), net energy per trial and arrival time as the weight grows:",
         "",
     ]
     for c, g in trade.groupby("condition", sort=False):
         g = g.sort_values("weight")
         pts = "; ".join(
             f"w = {compact(float(r['weight']))}: {compact(float(r['E_net_mean']))} J, "
-            f"{compact(float(r['settling_time_mean']))} s"
+            f"arrival {compact(float(r['arrival_time_mean']))} s"
             for _, r in g.iterrows()
         )
         out.append(f"- {c}: {pts}.")

@@ -1,4 +1,4 @@
-//! Cost terms on the model's own powers (docs/MODEL.md §8, paper §V-B): the regeneration
+//! Cost terms on the model's own powers (docs/MODEL.md §7.5, paper §V-B): the regeneration
 //! reward `−w_rege·P_rege(u3, q̇)` and the positive servo power
 //! `w_pos·(max(P_in1, 0) + max(P_in2, 0))`, the consumption of servos that cannot take
 //! energy back (`P_in1 = τ_s θ̇1`, `P_in2 = F_s r θ̇2`).

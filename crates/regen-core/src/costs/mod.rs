@@ -108,7 +108,7 @@ pub struct ReachCost {
     pub terminal_weight: f64,
     /// Weight `w_rest` on the joint's and the servos' squared speeds at the end.
     pub terminal_rest: f64,
-    /// The cost terms on the model's powers (MODEL.md §8).
+    /// The cost terms on the model's powers (MODEL.md §7.5).
     pub energy: EnergyTerms,
     /// The plant whose spring force (and powers) are costed.
     pub plant: Maccepa,
