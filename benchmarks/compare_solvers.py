@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Independent-solver benchmark: regendamp's iLQR against CasADi + IPOPT on the same problems.
 
-Run:  python benchmarks/compare_solvers.py [--repeats N] [--out FILE] [--with-kink]
+Run:  python benchmarks/compare_solvers.py [--repeats N] [--out FILE] [--with-kink] [--only TEXT ...] [--list]
 
 Needs the `bench` extra (`pip install -e '.[bench]'`, i.e. casadi >= 3.6); without casadi
 the script says so and exits 2. It exits 1 if IPOPT fails on a problem (cold or warm
@@ -22,6 +22,21 @@ Problems
 * MACCEPA-VD reaching (docs/MODEL.md §4) from `ReachSetup.default()`: from rest
   x0 = (0, 0, 0, π/6, 0, 0) to q* = π/3, π/6 and −π/4, for VSVD, FSVD and VSFD.
   regendamp side: `_core.reach_plan_many(setup, condition, x0[None], [q*], 1)`.
+* The cost terms on the model's powers (docs/MODEL.md §7.5, costs/energy.rs): the same
+  reaching problems for VSVD and VSFD, q* = π/3 and −π/4, with the packaged cost variants
+  `regeneration` (w3 = 0, w_rege = 1000: −w_rege·P_rege(u3, q̇)), `positive_work` (w2 = 0,
+  w_pos = 200: w_pos·(max(P_in1, 0) + max(P_in2, 0)), P_in1 = τ_s·θ̇1, P_in2 = F_s·r·θ̇2,
+  smoothing [0.1, 0.01, 0.001, 0]) and `both`, laid over `ReachSetup.default()` with
+  `.replace(...)` (names `reach+VARIANT/...`). IPOPT gets exact epigraphs of both kinks:
+  P_rege = alpha·d2_bar·min(u3/u_r, (1 − u3)/(1 − u_r))·q̇² enters with the weight
+  −w_rege·alpha·d2_bar·q̇² ≤ 0, so the pendulum's hypograph argument below holds unchanged
+  (with u3 fixed, VSFD, the term is smooth and kept as it is); max(P, 0) with w_pos ≥ 0 is
+  replaced by s ≥ P, s ≥ 0 and w_pos·s. Besides the cold start and the two starts from
+  regendamp's point, IPOPT is started from two more constant controls (u2 at its upper
+  bound with u3 = 0.2, u2 at its lower bound with u3 = 0.8, clamped; the pendulum: u3 = 0
+  and 1); "J IPOPT best" is the best re-simulated cost over all starts, and the controls
+  of that plan are also costed in regendamp's own model (`rd.plan` on the exact problem
+  with zero iterations from those controls), which must give the same J.
 
 regendamp runs single-threaded (`threads = 1`), one problem per call; its time is the wall
 time of that Python call (it includes the conversion of the set-up dict, a one-thread
@@ -108,6 +123,8 @@ TARGET_COLD = 1e-5
 TARGET_WARM = 1e-6
 TARGET_SPEEDUP = 100.0
 CHECK_TOL = 1e-9
+# Packaged cost variants (experiments/variants/) with the power terms: w_rege, w_pos, both.
+ENERGY_VARIANTS = ("regeneration", "positive_work", "both")
 
 IPOPT_OPTIONS: dict[str, Any] = {
     "hessian_approximation": "exact",
@@ -143,11 +160,21 @@ class Problem:
     running: Callable[[Any, Any], Any]  # (x, u) -> l(x, u), exact, per unit time
     terminal: Callable[[Any], Any]  # x -> φ(x)
     regen: Callable[[], dict[str, Any]]  # one regendamp solve
-    # Epigraph form (pendulum hybrid): running cost with s in place of (D_r − D_d), and the
-    # constraints g(u, s) <= 0.
+    # Epigraph form (pendulum hybrid, reaching with w_rege or w_pos): per stage `epi_dim`
+    # auxiliaries s in [epi_lo, epi_hi], the running cost with s in place of the kinked
+    # terms, the constraints g(x, u, s) <= 0, and s at given states (N+1, nx) and controls
+    # (N, 3) (the exact values of the terms they stand for: a feasible start).
     running_epi: Callable[[Any, Any, Any], Any] | None = None
-    epi_constraints: Callable[[Any, Any], list[Any]] | None = None
-    epi_init: Callable[[np.ndarray], np.ndarray] | None = None  # u3 (N,) -> s (N,)
+    epi_constraints: Callable[[Any, Any, Any], list[Any]] | None = None
+    epi_init: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None  # -> (N, epi_dim)
+    epi_dim: int = 0
+    epi_lo: tuple[float, ...] = ()
+    epi_hi: tuple[float, ...] = ()
+    # Further cold starts (constant controls, clamped to the bounds), untimed: J_ipopt_best
+    # is the best over these, the cold start and the two starts from regendamp's solution.
+    extra_starts: list[np.ndarray] = field(default_factory=list)
+    # The cost of given controls (N, 3) in regendamp's own model (None: not available).
+    model_cost: Callable[[np.ndarray], float] | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -175,6 +202,17 @@ def damper_terms(ca: Any, scheme: str, u: Any, d2: float, d3: float, alpha: floa
     if scheme == "regenerative":
         return d2 * us, alpha * d2 * us
     raise ValueError(f"unsupported scheme {scheme!r}")
+
+
+def rege_min(u3: np.ndarray, u_r: float) -> np.ndarray:
+    """D_r − D_d = min(u/u_r, (1 − u)/(1 − u_r)) of the exact hybrid module, u saturated to [0, 1]."""
+    u3 = np.clip(u3, 0.0, 1.0)
+    return np.minimum(u3 / u_r, (1.0 - u3) / (1.0 - u_r))
+
+
+def rege_epigraph(u3: Any, s: Any, u_r: float) -> list[Any]:
+    """s ≤ u3/u_r and s ≤ (1 − u3)/(1 − u_r), as g ≤ 0: the hypograph of the concave min."""
+    return [s - u3 / u_r, s - (1.0 - u3) / (1.0 - u_r)]
 
 
 def _fields(setup: Any) -> Any:
@@ -234,25 +272,32 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
             running=running,
             terminal=terminal,
             regen=regen,
+            extra_starts=[np.clip([task.u1, cfg.initial.u2, u3], lo, hi) for u3 in cfg.initial.u3[1:]],
         )
         # Epigraph form of the hybrid P_rege: valid when its weight −w4·alpha·d2·q̇² is ≤ 0.
         if case == "hybrid" and w.w4 >= 0 and dm.alpha >= 0 and dm.d2_bar > 0:
             c = w.w4 * dm.alpha * dm.d2_bar
 
             def running_epi(x: Any, u: Any, s: Any, c: float = c) -> Any:
-                return base(x, u) - c * s * x[1] ** 2
+                return base(x, u) - c * s[0] * x[1] ** 2
 
-            def epi_constraints(u: Any, s: Any) -> list[Any]:
-                return [s - u[2] / u_r, s - (1.0 - u[2]) / (1.0 - u_r)]
+            def epi_constraints(x: Any, u: Any, s: Any) -> list[Any]:
+                return rege_epigraph(u[2], s[0], u_r)
 
-            def epi_init(u3: np.ndarray) -> np.ndarray:
-                u3 = np.clip(u3, 0.0, 1.0)
-                return np.minimum(u3 / u_r, (1.0 - u3) / (1.0 - u_r))
+            def epi_init(states: np.ndarray, controls: np.ndarray) -> np.ndarray:
+                return rege_min(controls[:, 2], u_r)[:, None]
 
             if with_kink:  # diagnostic: the same case with the raw fmin/fmax cost
                 out.append(dataclasses.replace(prob, name="pendulum/hybrid[fmin]", notes=["fmin/fmax cost"]))
             prob = dataclasses.replace(
-                prob, running_epi=running_epi, epi_constraints=epi_constraints, epi_init=epi_init, notes=["epigraph"]
+                prob,
+                running_epi=running_epi,
+                epi_constraints=epi_constraints,
+                epi_init=epi_init,
+                epi_dim=1,
+                epi_lo=(0.0,),
+                epi_hi=(1.0,),
+                notes=["epigraph"],
             )
             out.insert(len(out) - 1 if with_kink else len(out), prob)
             continue
@@ -260,10 +305,31 @@ def pendulum_problems(ca: Any, cases: tuple[str, ...], *, with_kink: bool) -> li
     return out
 
 
-def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, ...]) -> list[Problem]:
+def variant_fields(name: str) -> dict[str, Any]:
+    """The fields a packaged cost variant (experiments/variants/NAME.toml) sets, flattened."""
+    import tomllib
+
+    from regendamp import _core
+
+    def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    return flat(tomllib.loads(_core.PACKAGED[f"variants/{name}"]))
+
+
+def reach_problems(
+    ca: Any, conditions: tuple[str, ...], targets: tuple[float, ...], variant: str | None = None
+) -> list[Problem]:
+    """Reaching problems of the packaged set-up, or of it with a packaged cost variant's fields."""
+    import regendamp as rd
     from regendamp import ReachSetup, _core, damping
 
     setup = ReachSetup.default()
+    if variant is not None:
+        setup = setup.replace(variant_fields(variant))
     cfg = _fields(setup)
     p, task, w, b = cfg.plant, cfg.task, cfg.weights, cfg.bounds
     module = damping(setup, [0.5])
@@ -272,6 +338,18 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
     scheme = cfg.damper.scheme
     x0 = np.array([0.0, 0.0, 0.0, math.pi / 6, 0.0, 0.0])
     bc, d0 = p.b_lever * p.c_lever, abs(p.c_lever - p.b_lever)
+    # The planning plant: [plant] with the damper's rotor reflected at the gear ratio n_d
+    # (docs/MODEL.md §4.7); for the packaged set-up (n_d = plant_includes_rotor_at) exactly [plant].
+    dt_ = cfg.damper.drivetrain
+    n2 = cfg.damper.circuit.n_d**2 - dt_.plant_includes_rotor_at**2
+    inertia = p.inertia + n2 * dt_.rotor_inertia
+    friction = p.friction + n2 * dt_.rotor_friction
+    w_rege, w_pos = float(getattr(w, "w_rege", 0.0)), float(getattr(w, "w_pos", 0.0))
+    terminal_rest = float(getattr(w, "terminal_rest", 0.0))
+    c_rege = alpha * d2  # P_rege = c_rege·(D_r − D_d)(u3)·q̇² for the hybrid scheme
+    # An evaluator of any controls' cost in regendamp's own model: the exact problem
+    # (no smoothing stage), zero iterations, so the plan's cost is the start's.
+    evaluator = setup.replace({"solver.smoothing": [0.0], "solver.ilqr.max_iterations": 0})
 
     def spring(x: Any) -> tuple[Any, Any]:
         phi = x[2] - x[0]
@@ -280,13 +358,21 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
         torque = p.kappa * bc * ca.sin(phi) * (1.0 + g / a)
         return p.kappa * (a + g), torque
 
+    def servo_powers(x: Any) -> tuple[Any, Any]:
+        """P_in1 = τ_s·θ̇1, P_in2 = F_s·r·θ̇2 (costs/energy.rs)."""
+        f_s, torque = spring(x)
+        return torque * x[4], f_s * p.r_drum * x[5]
+
+    xs_ = ca.SX.sym("x", 6)
+    powers_fn = ca.Function("P_in", [xs_], [ca.vertcat(*servo_powers(xs_))])
+
     def dynamics(x: Any, u: Any) -> Any:
         _, torque = spring(x)
         d, _ = damper_terms(ca, scheme, u[2], d2, d3, alpha, u_r)
         beta = p.beta
         return ca.vertcat(
             x[1],
-            (torque - (d + p.friction) * x[1] - p.tau_ext) / p.inertia,
+            (torque - (d + friction) * x[1] - p.tau_ext) / inertia,
             x[4],
             x[5],
             beta**2 * (u[0] - x[2]) - 2.0 * beta * x[4],
@@ -304,8 +390,14 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
             if cond not in ("FSVD", "VSVD"):  # fixed damping
                 lo[2] = hi[2] = cfg.fixed.u3
             u_init = np.clip([qs, cfg.fixed.u2, cfg.fixed.u3], lo, hi)
+            # Further starts: the other ends of the free channels' ranges.
+            extra = []
+            for cand in ([qs, b.u2[1], 0.2], [qs, b.u2[0], 0.8]):
+                c = np.clip(cand, lo, hi)
+                if all(np.max(np.abs(c - e)) > 1e-12 for e in [u_init, *extra]):
+                    extra.append(c)
 
-            def running(x: Any, u: Any, qs: float = qs) -> Any:
+            def base(x: Any, u: Any, qs: float = qs) -> Any:
                 f_s, _ = spring(x)
                 return (
                     w.w1 * (x[0] - qs) ** 2
@@ -314,28 +406,95 @@ def reach_problems(ca: Any, conditions: tuple[str, ...], targets: tuple[float, .
                     + w.w4 * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
                 )
 
+            def rege_exact(x: Any, u: Any) -> Any:
+                _, p0 = damper_terms(ca, scheme, u[2], d2, d3, alpha, u_r)
+                return -w_rege * p0 * x[1] ** 2
+
+            def pos_exact(x: Any) -> Any:
+                p1, p2 = servo_powers(x)
+                return w_pos * (ca.fmax(p1, 0.0) + ca.fmax(p2, 0.0))
+
+            def running(x: Any, u: Any, base: Any = base) -> Any:
+                val = base(x, u)
+                if w_rege != 0.0:
+                    val = val + rege_exact(x, u)
+                if w_pos != 0.0:
+                    val = val + pos_exact(x)
+                return val
+
             def terminal(x: Any, qs: float = qs) -> Any:
-                return w.terminal * (x[0] - qs) ** 2
+                return w.terminal * (x[0] - qs) ** 2 + terminal_rest * (x[1] ** 2 + x[4] ** 2 + x[5] ** 2)
 
             def regen(cond: str = cond, qs: float = qs) -> dict[str, Any]:
                 return _core.reach_plan_many(setup, cond, x0[None, :], np.array([qs]), 1)[0]
 
-            out.append(
-                Problem(
-                    name=f"reach/{cond} q*={fmt_angle(qs)}",
-                    x0=x0,
-                    horizon=task.steps,
-                    dt=task.dt,
-                    substeps=task.substeps,
-                    lo=lo,
-                    hi=hi,
-                    u_init=u_init,
-                    dynamics=dynamics,
-                    running=running,
-                    terminal=terminal,
-                    regen=regen,
-                )
+            def model_cost(controls: np.ndarray, cond: str = cond, qs: float = qs) -> float:
+                return float(rd.plan(evaluator, cond, qs, x0=x0, warm_start=controls).cost_history[0])
+
+            prob = Problem(
+                name=f"reach{'+' + variant if variant else ''}/{cond} q*={fmt_angle(qs)}",
+                x0=x0,
+                horizon=task.steps,
+                dt=task.dt,
+                substeps=task.substeps,
+                lo=lo,
+                hi=hi,
+                u_init=u_init,
+                dynamics=dynamics,
+                running=running,
+                terminal=terminal,
+                regen=regen,
+                extra_starts=extra,
+                model_cost=model_cost,
             )
+            # Exact smooth reformulations (epigraphs) of the kinked cost terms, where valid:
+            # * −w_rege·c·q̇²·min(u3/u_r, (1 − u3)/(1 − u_r)) with u3 free: its coefficient
+            #   −w_rege·c·q̇² is ≤ 0 (w_rege ≥ 0, c = alpha·d2 ≥ 0), so minimising maximises the
+            #   concave min, and s ≤ both pieces (0 ≤ s ≤ 1) is exact — as for the pendulum.
+            #   With u3 fixed (VSFD) the term is −w_rege·P0(u3_fixed)·q̇², smooth: kept as is.
+            # * w_pos·max(P, 0) with w_pos ≥ 0: s ≥ P, s ≥ 0, cost w_pos·s is exact.
+            epi_rege = w_rege > 0 and scheme == "hybrid" and lo[2] < hi[2] and c_rege > 0
+            epi_pos = w_pos > 0
+            if w_rege < 0 or w_pos < 0:
+                raise ValueError("negative energy weights: the epigraph forms would not be exact")
+            if epi_rege or epi_pos:
+                n_r, n_p = int(epi_rege), 2 * int(epi_pos)
+
+                def running_epi(x: Any, u: Any, s: Any, base: Any = base, n_r: int = n_r, n_p: int = n_p) -> Any:
+                    val = base(x, u)
+                    if n_r:
+                        val = val - w_rege * c_rege * s[0] * x[1] ** 2
+                    elif w_rege != 0.0:
+                        val = val + rege_exact(x, u)
+                    if n_p:
+                        val = val + w_pos * (s[n_r] + s[n_r + 1])
+                    return val
+
+                def epi_constraints(x: Any, u: Any, s: Any, n_r: int = n_r, n_p: int = n_p) -> list[Any]:
+                    g = rege_epigraph(u[2], s[0], u_r) if n_r else []
+                    if n_p:
+                        p1, p2 = servo_powers(x)
+                        g += [p1 - s[n_r], p2 - s[n_r + 1]]
+                    return g
+
+                def epi_init(states: np.ndarray, controls: np.ndarray, n_r: int = n_r, n_p: int = n_p) -> np.ndarray:
+                    cols = [rege_min(controls[:, 2], u_r)[:, None]] if n_r else []
+                    if n_p:
+                        pw = np.array([np.asarray(powers_fn(x)).ravel() for x in states[:-1]])
+                        cols.append(np.maximum(pw, 0.0))
+                    return np.hstack(cols)
+
+                prob = dataclasses.replace(
+                    prob,
+                    running_epi=running_epi,
+                    epi_constraints=epi_constraints,
+                    epi_init=epi_init,
+                    epi_dim=n_r + n_p,
+                    epi_lo=(0.0,) * (n_r + n_p),
+                    epi_hi=(1.0,) * n_r + (math.inf,) * n_p,
+                    notes=["epigraph P_rege"] * n_r + ["epigraph max(P_in,0)"] * bool(n_p),
+                )
+            out.append(prob)
     return out
 
 
@@ -370,7 +529,7 @@ class CasadiOcp:
         self.step = ca.Function("F", [x, u], [xk])
         self.l = ca.Function("l", [x, u], [prob.running(x, u)])
         self.phi = ca.Function("phi", [x], [prob.terminal(x)])
-        self.epigraph = prob.running_epi is not None
+        self.epigraph = prob.running_epi is not None and prob.epi_dim > 0
         self._build_nlp()
 
     def full_u(self, uf: Any, k: int) -> Any:
@@ -409,10 +568,10 @@ class CasadiOcp:
             self.idx_u.append(add(uf, [prob.lo[i] for i in self.free], [prob.hi[i] for i in self.free]))
             uk = self.full_u(uf, k)
             if self.epigraph:
-                s = ca.SX.sym(f"S{k}")
-                self.idx_s.append(add(s, [0.0], [1.0])[0])
+                s = ca.SX.sym(f"S{k}", prob.epi_dim)
+                self.idx_s.append(add(s, list(prob.epi_lo), list(prob.epi_hi)))
                 J = J + prob.dt * prob.running_epi(xs, uk, s)
-                for gi in prob.epi_constraints(uk, s):
+                for gi in prob.epi_constraints(xs, uk, s):
                     g.append(gi)
                     lbg.append(-ca.inf)
                     ubg.append(0.0)
@@ -459,7 +618,9 @@ class CasadiOcp:
         for k, ids in enumerate(self.idx_u):
             w0[ids] = controls[k, self.free]
         if self.epigraph:
-            w0[self.idx_s] = self.prob.epi_init(controls[:, 2])
+            s = self.prob.epi_init(states, controls)
+            for k, ids in enumerate(self.idx_s):
+                w0[ids] = s[k]
         return w0
 
     def unpack_controls(self, w: np.ndarray) -> np.ndarray:
@@ -468,8 +629,9 @@ class CasadiOcp:
             u[k, self.free] = w[ids]
         return u
 
-    def initial_guess(self) -> np.ndarray:
-        controls = np.tile(self.prob.u_init, (self.prob.horizon, 1))
+    def initial_guess(self, u: np.ndarray | None = None) -> np.ndarray:
+        """Constant controls (default the problem's u_init) and the states they give."""
+        controls = np.tile(self.prob.u_init if u is None else u, (self.prob.horizon, 1))
         _, states = self.simulate(controls)
         return self.pack(states, controls)
 
@@ -529,6 +691,17 @@ def run_problem(ca: Any, prob: Problem, repeats: int) -> dict[str, Any]:
     J_warm, _ = ocp.simulate(ocp.unpack_controls(warm["w"]))
     warm_d = ocp.solve(w_reg)
     J_warm_d, _ = ocp.simulate(ocp.unpack_controls(warm_d["w"]))
+    # Every IPOPT start: the cold one, the two from regendamp's point, the further ones.
+    starts = [("cold", res, u_ip, J_ip), ("warm", warm, None, J_warm), ("warm_default", warm_d, None, J_warm_d)]
+    for j, u0 in enumerate(prob.extra_starts):
+        ex = ocp.solve(ocp.initial_guess(u0))
+        u_ex = ocp.unpack_controls(ex["w"])
+        starts.append((f"start{j + 1}", ex, u_ex, ocp.simulate(u_ex)[0]))
+    ok_starts = [s for s in starts if s[1]["success"]] or starts
+    best_name, best, _, J_best = min(ok_starts, key=lambda s: s[3])
+    u_best = ocp.unpack_controls(best["w"])
+    # The best IPOPT plan's cost in regendamp's own model (its exact cost function and RK4).
+    J_best_model = prob.model_cost(u_best) if prob.model_cost is not None else math.nan
     t_reg, t_ip = statistics.median(times), statistics.median(ip_times)
     return {
         "problem": prob.name,
@@ -548,6 +721,13 @@ def run_problem(ca: Any, prob: Problem, repeats: int) -> dict[str, Any]:
         "J_ipopt_warm_default": J_warm_d,
         "rel_diff_warm_default": (J_reg - J_warm_d) / abs(J_warm_d),
         "warm_default_status": warm_d["status"],
+        "J_ipopt_best": J_best,
+        "rel_diff_best": (J_reg - J_best) / abs(J_best),
+        "best_start": best_name,
+        "starts": len(starts),
+        "extra_failed": sum(not s[1]["success"] for s in starts[3:]),
+        "J_best_model": J_best_model,
+        "best_model_vs_resim": abs(J_best_model - J_best) / abs(J_best),
         "ipopt_callback_share": res["callback_share"],
         "speedup": t_ip / t_reg,
         "regen_cpu_ms": 1e3 * statistics.median(cpu),
@@ -573,6 +753,8 @@ COLUMNS = [
     ("rel_diff", "rel diff", "{:+.2e}"),
     ("J_ipopt_warm", "J IPOPT warm", "{:.10g}"),
     ("rel_diff_warm", "rel diff warm", "{:+.2e}"),
+    ("J_ipopt_best", "J IPOPT best", "{:.10g}"),
+    ("rel_diff_best", "rel diff best", "{:+.2e}"),
     ("speedup", "speed-up", "{:.0f}x"),
     ("speedup_cpu", "(CPU)", "{:.0f}x"),
     ("check", "check", "{:.1e}"),
@@ -601,6 +783,14 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also solve the pendulum hybrid case with the raw fmin/fmax cost (diagnostic row)",
     )
+    ap.add_argument(
+        "--only",
+        action="append",
+        metavar="TEXT",
+        help="solve only the problems whose name contains TEXT (repeatable; e.g. 'regeneration', "
+        "'positive_work', 'reach/VSVD q*=pi/3'); without it, all",
+    )
+    ap.add_argument("--list", action="store_true", help="list the problems' names and exit")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
@@ -616,6 +806,16 @@ def main(argv: list[str] | None = None) -> int:
 
     problems = pendulum_problems(ca, ("hybrid", "dynamic", "regenerative"), with_kink=args.with_kink)
     problems += reach_problems(ca, ("VSVD", "FSVD", "VSFD"), (math.pi / 3, math.pi / 6, -math.pi / 4))
+    # The cost terms on the model's powers (docs/MODEL.md §7.5), with the packaged variants' weights.
+    for variant in ENERGY_VARIANTS:
+        problems += reach_problems(ca, ("VSVD", "VSFD"), (math.pi / 3, -math.pi / 4), variant)
+    if args.list:
+        print("\n".join(prob.name for prob in problems))
+        return 0
+    if args.only:
+        problems = [prob for prob in problems if any(s in prob.name for s in args.only)]
+        if not problems:
+            ap.error(f"no problem matches {args.only} (see --list)")
     rows = []
     for prob in problems:
         print(f"  solving {prob.name} …", file=sys.stderr, flush=True)
@@ -635,7 +835,15 @@ def main(argv: list[str] | None = None) -> int:
             f"CasADi callbacks), warm {r['warm_iters']} it ({r['warm_status']}); "
             f"max|x_regen − x_casadi| = {r['dx']:.1e}; IPOPT objective vs re-simulated {r['ipopt_obj_vs_resim']:.1e}; "
             f"warm start with the cold options: J = {r['J_ipopt_warm_default']:.10g} "
-            f"(rel diff {r['rel_diff_warm_default']:+.2e}, {r['warm_default_status']})"
+            f"(rel diff {r['rel_diff_warm_default']:+.2e}, {r['warm_default_status']}); "
+            f"best of {r['starts']} IPOPT starts: {r['best_start']}"
+            + (f" ({r['extra_failed']} further starts failed)" if r["extra_failed"] else "")
+            + (
+                ""
+                if math.isnan(r["J_best_model"])
+                else f", its controls in regendamp's model J = {r['J_best_model']:.10g} "
+                f"(vs CasADi re-simulation {r['best_model_vs_resim']:.1e})"
+            )
         )
 
     if args.out:
@@ -666,6 +874,17 @@ def main(argv: list[str] | None = None) -> int:
             "    (from regendamp's point with the cold-start options IPOPT leaves for a better local minimum on "
             + ", ".join(f"{r['problem']} ({r['rel_diff_warm_default']:+.1e})" for r in escaped)
             + ")"
+        )
+    energy = [r for r in counted if any(f"+{v}/" in r["problem"] for v in ENERGY_VARIANTS)]
+    if energy:
+        below = [r for r in energy if r["rel_diff_best"] > TARGET_WARM]
+        print(
+            f"  power cost terms: no IPOPT plan (best of all starts) > {TARGET_WARM:g} rel. below regendamp's: "
+            + (
+                "met"
+                if not below
+                else "NOT met (" + ", ".join(f"{r['problem']} {r['rel_diff_best']:+.1e}" for r in below) + ")"
+            )
         )
     print(
         f"  >= {TARGET_SPEEDUP:g}x faster:                                  {'met' if fast_ok else 'NOT met'}"
