@@ -61,6 +61,21 @@ def test_positive_work_plans_spend_less_and_the_findings_say_so(small):
     assert trade.loc[("VSVD", 500.0), "E_in_pos_mean"] < trade.loc[("VSVD", 20.0), "E_in_pos_mean"]
     text = "\n".join(en.findings_text(small.table))
     assert "**positive_work**" in text and "needs the least net energy" in text and "The trade-off" in text
+    # What energy costs in motion is said by position (the paper's settling is blind to it).
+    assert "arrival" in text and "final error" in text and "settling" not in text
+
+
+def test_the_findings_count_the_plans_that_did_not_converge(small):
+    t = small.table.copy()
+    rows = (t["variant"] == "positive_work") & (t["mode"] == "open") & (t["part"] == "variants")
+    t.loc[rows, "status_line_search_failed"] = 1
+    t.loc[rows, "status_converged"] -= 1
+    n = int(rows.sum())
+    text = "\n".join(en.findings_text(t))
+    assert f"{n} did not converge ({n} line search failed)" in text
+    clean = small.table.copy()
+    clean[[c for c in clean if c.startswith("status_") and c != "status_converged"]] = 0
+    assert "did not converge" not in "\n".join(en.findings_text(clean))
 
 
 def test_the_command_writes_its_unit(tmp_path):
