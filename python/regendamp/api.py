@@ -28,6 +28,30 @@ def _executor(
     return make_executor(executor, jobs=jobs, **dask)
 
 
+def _spec(spec: Any, what: str) -> Any:
+    """A study's source as its loader takes it: a dict (a file's content) or a path."""
+    if isinstance(spec, dict | str | os.PathLike):
+        return spec if isinstance(spec, dict) else Path(spec)
+    raise InvalidInput(f"{what} must be a file path, a packaged study's name or a dict, got {type(spec).__name__}")
+
+
+def _progress(progress: Any) -> Any:
+    if progress is not None and not callable(progress):
+        raise InvalidInput(f"progress must be None or a callable progress(stage, done, total), got {progress!r}")
+    return progress
+
+
+def _formats(formats: Any) -> tuple[str, ...]:
+    """Figure formats as the commands take them (png always, then the others once)."""
+    known = ("png", "pdf", "svg")
+    if isinstance(formats, str) or not isinstance(formats, list | tuple):
+        raise InvalidInput(f"formats must be a tuple of {', '.join(known)}, got {formats!r}")
+    bad = [f for f in formats if f not in known]
+    if bad:
+        raise InvalidInput(f"formats: {bad[0]!r} is not one of {', '.join(known)}")
+    return tuple(dict.fromkeys(["png", *formats]))
+
+
 def _run_in(out: Path | str | None, fn: Any) -> Any:
     if out is None:
         return fn(None)
@@ -79,7 +103,8 @@ def sweep(
         failed has its message in `error` and no metrics.
     """
     ex = _executor(executor, jobs, client, scheduler, workers, chunk)
-    s = sw.load(spec if isinstance(spec, dict) else Path(spec))
+    progress, formats = _progress(progress), _formats(formats)
+    s = sw.load(_spec(spec, "spec"))
     return _run_in(out, lambda store: sw.run(s, store, ex, progress=progress, formats=formats).rows)
 
 
@@ -100,5 +125,6 @@ def robustness(
     """Run a robustness study (default: the packaged one) in memory or into `out`; see
     `sweep` for the executor options. Returns `.summary` and `.movements`."""
     ex = _executor(executor, jobs, client, scheduler, workers, None)
-    s = rb.load(spec if isinstance(spec, dict) else Path(spec), trials=trials, targets=targets, seed=seed)
+    progress = _progress(progress)
+    s = rb.load(_spec(spec, "spec"), trials=trials, targets=targets, seed=seed)
     return _run_in(out, lambda store: rb.run(s, store, ex, progress=progress))

@@ -63,9 +63,11 @@ class Dask:
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi):
                 raise InvalidInput(f"{name} must be an integer in [1, {hi}], got {v!r}")
         try:
-            import dask.distributed  # noqa: F401
+            import dask.distributed
         except ImportError:  # pragma: no cover - depends on the installation
             raise InvalidInput("the dask executor needs dask.distributed: pip install 'regendamp[dask]'") from None
+        if self.client is not None and not isinstance(self.client, dask.distributed.Client):
+            raise InvalidInput(f"client must be a dask.distributed.Client, got {type(self.client).__name__}")
 
     def describe(self) -> dict[str, Any]:
         return {"executor": "dask", "jobs": 1, "scheduler": self.scheduler, "workers": self.workers}
@@ -156,7 +158,7 @@ def executor(kind: str, *, jobs: int = 0, **dask: Any) -> Local | Dask:
     if kind == "local":
         given = [k for k, v in dask.items() if v is not None]
         if given:
-            raise InvalidInput(f"{', '.join(given)} need the dask executor")
+            raise InvalidInput(f"{', '.join(given)} {'needs' if len(given) == 1 else 'need'} the dask executor")
         return Local(jobs)
     if kind == "dask":
         return Dask(**dask)

@@ -5,6 +5,7 @@ verified files."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,9 @@ class Summary:
     table1: pd.DataFrame | None = None
     statuses: pd.DataFrame | None = None
     columns: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: JSON files that are no readable manifest and no file of a unit: a damaged manifest,
+    #: or something not regendamp's.
+    unreadable: list[str] = field(default_factory=list)
 
     def markdown(self) -> str:
         return render(self)
@@ -34,6 +38,8 @@ class Summary:
 
 def summary(folder: Path | str) -> Summary:
     """Read `folder` (any results folder) without changing it."""
+    if not isinstance(folder, str | os.PathLike):
+        raise InvalidInput(f"folder must be a path, got {type(folder).__name__}")
     folder = Path(folder)
     if not folder.is_dir():
         raise InvalidInput(f"{folder} is not a results folder")
@@ -59,6 +65,8 @@ def summary(folder: Path | str) -> Summary:
             except (DamagedTable, ConfigError, KeyError, TypeError) as exc:
                 out.units[name]["whole"] = False
                 out.units[name]["problem"] = str(exc)
+    listed = {f for u in out.units.values() for f in u["files"]}
+    out.unreadable = [p.name for p in sorted(folder.glob("*.json")) if p.stem not in out.units and p.name not in listed]
     if trials:
         out.table1, out.statuses = reach.summary_tables(trials, moves)
     return out
@@ -67,8 +75,14 @@ def summary(folder: Path | str) -> Summary:
 def render(s: Summary) -> str:
     """The summary as Markdown."""
     lines = [f"# Results in {s.folder}", ""]
+    if s.unreadable:
+        lines += [
+            "Unreadable manifests (damaged, or not regendamp's; a rerun redoes their unit): "
+            + ", ".join(f"`{n}`" for n in s.unreadable),
+            "",
+        ]
     if not s.units:
-        return "\n".join([*lines, "No regendamp results here (no manifests).", ""])
+        return "\n".join([*lines, "No regendamp results here (no readable manifests).", ""])
     lines += ["| unit | command | files | whole |", "|---|---|---|---|"]
     for name, u in s.units.items():
         whole = "yes" if u["whole"] else f"**no**{': ' + u['problem'] if u.get('problem') else ''}"

@@ -161,8 +161,12 @@ def plan(
 
 
 def _floats(value: Any, name: str, ndim: int) -> npt.NDArray[np.float64]:
-    """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it."""
+    """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it (None
+    and True/False are not numbers, though numpy would make NaN and 1.0 of them)."""
     try:
+        raw = np.asarray(value)
+        if value is None or raw.dtype.kind == "b":
+            raise TypeError(f"got {type(value).__name__}")
         a = np.asarray(value, dtype=float)  # (ascontiguousarray would make a scalar 1-D)
     except (TypeError, ValueError) as exc:
         raise InvalidInput(f"{name} must be numbers: {exc}") from None

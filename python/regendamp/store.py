@@ -67,6 +67,20 @@ def _temporary(target: Path) -> Path:
     return Path(tmp)
 
 
+def _plain_name(name: Any) -> bool:
+    """Whether a manifest's file name is a plain, visible file name of the folder itself:
+    a manifest is read from disk, and the store removes the files it lists."""
+    return (
+        isinstance(name, str)
+        and bool(name)
+        and not name.startswith(".")
+        and "/" not in name
+        and "\\" not in name
+        and "\x00" not in name
+        and Path(name).name == name
+    )
+
+
 def sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -168,6 +182,8 @@ class Store:
             raise InvalidInput(
                 f"another regendamp run is writing into {self.folder}; wait for it to finish or use another --out"
             ) from None
+        except OSError as exc:  # e.g. a folder where the lock file belongs
+            raise InvalidInput(f"cannot take the lock {key / LOCK_NAME}: {exc.strerror or exc}") from None
         Store._held[key] = 1
         try:
             gone = self.clean_leftovers()
@@ -241,6 +257,8 @@ class Store:
             return None
         if not isinstance(meta.get("files"), dict) or not isinstance(meta.get("key"), str):
             return None
+        if not all(_plain_name(n) and n != f"{unit}.json" for n in meta["files"]):
+            return None  # names outside the folder (or hidden, or its own): no unit of ours
         return meta
 
     def manifests(self) -> dict[str, dict[str, Any]]:

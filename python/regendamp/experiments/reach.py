@@ -22,7 +22,7 @@ import pandas as pd
 
 from .. import _core, analysis, schema
 from .._core import ReachSetup
-from ..errors import Cancelled, DamagedTable, InvalidInput
+from ..errors import Cancelled, DamagedTable, InvalidInput, InvalidParameter
 from ..store import Cache, Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs
@@ -224,9 +224,18 @@ def run_condition(
         progress(stage, arr.size, arr.size)
     order = sorted(frames)
     # Through the schemas: typed alike whether computed, resumed or read from the files.
-    moves = MOVEMENTS.check(pd.concat([frames[i][0] for i in order], ignore_index=True), context=ctx)
-    traj = TRAJECTORIES.check(pd.concat([frames[i][1] for i in order], ignore_index=True), context=ctx)
-    trials = TRIALS.check(summarise_trials(moves), context=ctx)
+    try:
+        moves = MOVEMENTS.check(pd.concat([frames[i][0] for i in order], ignore_index=True), context=ctx)
+        traj = TRAJECTORIES.check(pd.concat([frames[i][1] for i in order], ignore_index=True), context=ctx)
+        trials = TRIALS.check(summarise_trials(moves), context=ctx)
+    except DamagedTable as exc:
+        # Resumed entries were verified on loading: the set-up's own run left the ranges
+        # (e.g. a push that spins the link): a failure of the set-up, not a damaged file.
+        detail = str(exc).split(": ", 1)[-1]
+        raise InvalidParameter(
+            f"reach {condition}: the run left the range of its results ({detail}); "
+            "the set-up drives the motion out of bounds (check execution, plant and weights)"
+        ) from None
     return ConditionResult(condition, moves, trials, traj, key, started, core_seconds, resumed, int(jobs))
 
 

@@ -167,6 +167,21 @@ class RobustnessFile(_Study):
             raise ValueError("a mode is listed twice")
         return v
 
+    @field_validator("perturbations")
+    @classmethod
+    def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        # Fields every point shares or the study sets itself would be silently overridden.
+        for name, fields in v.items():
+            for path in fields:
+                if path == "targets" or path.startswith("targets."):
+                    raise ValueError(
+                        f"perturbation {name!r} sets {path}: the targets are drawn once for every point; "
+                        "set trials, targets and seed in the study instead"
+                    )
+                if path == "execution.mode":
+                    raise ValueError(f"perturbation {name!r} sets execution.mode: list the modes in modes instead")
+        return v
+
 
 class Tradeoff(_Model):
     """The energy weight's sweep: one variant, the field(s) set to each value (several

@@ -124,7 +124,16 @@ def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
     out = keys.merge(out, on=KEYS, how="left")
     for c in ("trials", "replan_failures", "unconverged_plans"):
         out[c] = out[c].fillna(0).astype("int64")
+    for c in SUMMARY.columns:  # every task failed: no movement gave the columns their type
+        if c.dtype == "float":
+            out[c.name] = pd.to_numeric(out[c.name], errors="coerce").astype("float64")
     return out[SUMMARY.names]
+
+
+def _no_movements() -> pd.DataFrame:
+    """The movements table with no row (every task failed), typed as its schema says."""
+    types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
+    return pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in MOVEMENTS.columns})
 
 
 @dataclass
@@ -170,7 +179,7 @@ def run(
         return RobustnessResult(r, summary, moves)
     started = now()
     out = s.run(store, executor, progress)
-    movements = out.movements if out.movements is not None else pd.DataFrame(columns=MOVEMENTS.names)
+    movements = out.movements if out.movements is not None and len(out.movements) else _no_movements()
     movements = movements[MOVEMENTS.names]
     result = RobustnessResult(r, summarise(movements, out.rows), movements, out)
     if store is not None:
