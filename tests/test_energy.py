@@ -123,3 +123,14 @@ def test_negative_energy_weights_are_refused():
     for field in ("weights.w_rege", "weights.w_pos"):
         with pytest.raises(rd.ConfigError, match=field.replace(".", r"\.")):
             rd.ReachSetup.default().replace({field: -1.0})
+
+
+def test_a_variant_may_not_change_the_shared_targets(tmp_path):
+    (tmp_path / "mine.toml").write_text("[weights]\nw_pos = 50.0\n[targets]\ntrials = 3\n")
+    study = tmp_path / "e.toml"
+    study.write_text(
+        'conditions = ["VSVD"]\nvariants = ["paper", "mine.toml"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n'
+        "[perturbations.nominal]\n"
+    )
+    with pytest.raises(rd.ConfigError, match=r"variant 'mine.toml'.*targets.trials.*may not set"):
+        en.load(study)

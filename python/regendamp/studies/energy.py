@@ -85,6 +85,9 @@ def load(
         try:
             # A variant's own fields, laid over the study's base (which holds its targets).
             own = {path: value for path, value, _ in files.variant(name, root).differences()}
+            shared = [p for p in own if p.startswith("targets.") or p == "execution.mode"]
+            if shared:  # the study's targets and modes are shared by every variant: paired
+                raise ConfigError(f"{shared[0]}: a cost variant may not set the study's targets or modes")
             variants[name] = base.replace(own) if own else base
         except ConfigError as exc:
             raise ConfigError(f"{origin}: variant {name!r}: {exc}") from None
