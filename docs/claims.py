@@ -10,6 +10,7 @@ folders that these commands write (they reuse whatever is already there and whol
     regendamp report --with-robustness --with-energy-costs --out results
     regendamp sweep damper_design --out results/damper_design
     regendamp sweep damper_rotor --out results/damper_rotor
+    regendamp sweep terminal_rest --out results/terminal_rest
 
 writes `docs/claims.json` (KEY → value as printed, and where it comes from) and puts each
 value between its markers. `tests/test_claims.py` fails when a marked value differs from
@@ -38,6 +39,7 @@ COMMANDS = [
     ["report", "--with-robustness", "--with-energy-costs", "--out", "{results}"],
     ["sweep", "damper_design", "--out", "{results}/damper_design"],
     ["sweep", "damper_rotor", "--out", "{results}/damper_rotor"],
+    ["sweep", "terminal_rest", "--out", "{results}/terminal_rest"],
 ]
 
 
@@ -73,7 +75,7 @@ def _tables(results: Path) -> dict[str, Any]:
         p = results / f"{name}.parquet"
         if p.exists():
             t[name] = pd.read_parquet(p)
-    for name in ("damper_design", "damper_rotor"):
+    for name in ("damper_design", "damper_rotor", "terminal_rest"):
         p = results / name / "sweep.parquet"
         if p.exists():
             t[name] = pd.read_parquet(p)
@@ -510,12 +512,56 @@ def _unconverged(t: dict[str, Any], v: str) -> str:
     return f"{int(g[bad].to_numpy().sum())} of {int(g[status].to_numpy().sum())}"
 
 
+# -- the horizon's end (results/terminal_rest/sweep.parquet; docs/MODEL.md §6.2)
+
+
+def _rest_at(t: dict[str, Any], cond: str, w: float) -> Any:
+    import numpy as np
+
+    d = t["terminal_rest"]
+    row = d[(d["condition"] == cond) & np.isclose(d["weights.terminal_rest"], w) & d["error"].isna()]
+    if len(row) != 1:
+        raise KeyError(f"no terminal_rest point {cond}, w = {w}")
+    return row.iloc[0]
+
+
+def _rest_claims() -> None:
+    for cond in ("FSFD", "FSVD", "VSFD", "VSVD"):
+        for w in (0.0, 1.0, 10.0):
+            k = f"rest.{cond}.w{w:g}"
+            for key, col, fmt in (
+                ("settling", "settling_time_mean", "{:.3f} s"),
+                ("arrival", "arrival_time_mean", "{:.3f} s"),
+                ("E_in_pos", "E_in_pos_mean", "{:.3f} J"),
+                ("E_rege", "E_rege_mean", "{:.3f} J"),
+            ):
+                claim(f"{k}.{key}", f"terminal_rest sweep.parquet {col}, {cond}, w_rest = {w:g}")(
+                    lambda t, a=(cond, w), col=col, fmt=fmt: fmt.format(_rest_at(t, *a)[col])
+                )
+            claim(f"{k}.final_error", f"terminal_rest sweep.parquet final_error_mean, {cond}, w_rest = {w:g}")(
+                lambda t, a=(cond, w): _mrad(_rest_at(t, *a)["final_error_mean"])
+            )
+            claim(f"{k}.E_in_pos.vs_0", f"terminal_rest E_in_pos_mean against w_rest = 0, {cond}, w_rest = {w:g}")(
+                lambda t, a=(cond, w): _rel(_rest_at(t, *a)["E_in_pos_mean"], _rest_at(t, a[0], 0.0)["E_in_pos_mean"])
+            )
+
+
+def _robustness_table_claims() -> None:
+    """The heavier link played open loop (docs/MODEL.md §7.4): settled and arrived shares."""
+    for cond in ("FSFD", "FSVD", "VSFD", "VSVD"):
+        claim(f"rb.heavy_link.open.{cond}.settled", f"robustness.parquet settled_share_mean, heavy_link, open, {cond}")(
+            lambda t, c=cond: f"{100 * _rb(t, 'heavy_link', 'open', c)['settled_share_mean']:.0f} %"
+        )
+
+
 _design_claims()
 _robustness_claims()
 _pendulum_claims()
 _rotor_claims()
 _energy_claims()
 _tradeoff_claims()
+_rest_claims()
+_robustness_table_claims()
 
 
 # ---------------------------------------------------------------------- main

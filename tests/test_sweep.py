@@ -105,9 +105,9 @@ def test_every_point_is_validated_before_anything_runs(out):
 
 
 def test_packaged_studies_parse_and_validate():
-    assert files.packaged_sweeps() == ["damper_design", "damper_rotor", "switch_over", "weights"]
+    assert files.packaged_sweeps() == ["damper_design", "damper_rotor", "switch_over", "terminal_rest", "weights"]
     sizes = {n: len(sw.load(n).points) for n in files.packaged_sweeps()}
-    assert sizes == {"damper_design": 100, "damper_rotor": 48, "switch_over": 10, "weights": 9}
+    assert sizes == {"damper_design": 100, "damper_rotor": 48, "switch_over": 10, "terminal_rest": 3, "weights": 9}
     pts = points("damper_design")
     assert {"damper.circuit.n_d": 40.0, "damper.circuit.r_l": 25.3} in pts  # the paper's design
 

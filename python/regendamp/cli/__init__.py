@@ -606,7 +606,7 @@ def sweep(
         Path,
         typer.Argument(
             help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
-            "damper_design, damper_rotor, switch_over, weights.",
+            "damper_design, damper_rotor, switch_over, terminal_rest, weights.",
             dir_okay=False,
         ),
     ],

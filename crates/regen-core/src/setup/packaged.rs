@@ -30,6 +30,10 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../experiments/sweeps/switch_over.toml"),
     ),
     (
+        "sweeps/terminal_rest",
+        include_str!("../../experiments/sweeps/terminal_rest.toml"),
+    ),
+    (
         "sweeps/weights",
         include_str!("../../experiments/sweeps/weights.toml"),
     ),
