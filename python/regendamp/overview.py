@@ -14,7 +14,7 @@ import pandas as pd
 
 from ._core import ReachSetup
 from .errors import ConfigError, DamagedTable, InvalidInput
-from .experiments import reach
+from .experiments import reach, reach_files
 from .store import Store
 
 
@@ -68,7 +68,7 @@ def summary(folder: Path | str) -> Summary:
     listed = {f for u in out.units.values() for f in u["files"]}
     out.unreadable = [p.name for p in sorted(folder.glob("*.json")) if p.stem not in out.units and p.name not in listed]
     if trials:
-        out.table1, out.statuses = reach.summary_tables(trials, moves)
+        out.table1, out.statuses = reach_files.summary_tables(trials, moves)
     return out
 
 
@@ -88,7 +88,7 @@ def render(s: Summary) -> str:
         whole = "yes" if u["whole"] else f"**no**{': ' + u['problem'] if u.get('problem') else ''}"
         lines.append(f"| {name} | {u['command']} | {len(u['files'])} | {whole} |")
     if s.table1 is not None and s.statuses is not None:
-        lines += ["", *reach.summary_lines(s.table1, s.statuses)]
+        lines += ["", *reach_files.summary_lines(s.table1, s.statuses)]
     if s.columns:
         lines += ["", "## Units", ""]
         for f, cols in s.columns.items():

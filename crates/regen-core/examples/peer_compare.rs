@@ -12,9 +12,9 @@
 
 use std::time::Instant;
 
+use regen_core::condition::Condition;
 use regen_core::damping::SwitchOver;
 use regen_core::ilqr::{SecondOrder, Workspace};
-use regen_core::condition::Condition;
 use regen_core::reach::ReachSetup;
 use regen_core::targets::draw_targets;
 

@@ -18,11 +18,11 @@
 //!    Gauss–Newton is exact).
 
 use nalgebra::{DMatrix, DVector, SVector, Vector3};
+use regen_core::condition::Condition;
 use regen_core::ilqr::{
     self, IlqrOptions, IterationInfo, Problem, SecondOrder, Workspace, cost_gradient,
 };
 use regen_core::models::maccepa::State;
-use regen_core::condition::Condition;
 use regen_core::reach::ReachSetup;
 
 type U = Vector3<f64>;

@@ -10,7 +10,6 @@ store's cache, from which a rerun with the same settings resumes.
 
 from __future__ import annotations
 
-import hashlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,16 +25,12 @@ from ..errors import Cancelled, DamagedTable, InvalidInput, InvalidParameter
 from ..store import Cache, Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs
+from .reach_files import MOVEMENTS, TRAJECTORIES, TRIALS, context, files, unit, write_summary
 from .targets import check_targets, condition_key, draw_targets, run_key, targets_array
 
 CONDITIONS: tuple[str, ...] = schema.CONDITIONS
-MOVEMENTS = schema.table("reach_C_movements.csv")
-TRIALS = schema.table("reach_C_trials.csv")
-TRAJECTORIES = schema.table("reach_C_traj.parquet")
 #: What a reach study row carries per condition: Table I's statistics and status counts.
 ROW_METRICS = (*schema._nullable(schema.REACH_ROW_METRICS), *schema.STATUS_COUNTS)
-#: Statuses of plans to trust.
-SUCCESS = analysis.SUCCESS
 
 
 def with_targets(
@@ -52,18 +47,6 @@ def with_targets(
         if v is not None
     }
     return setup.replace(changes) if changes else setup
-
-
-def unit(condition: str) -> str:
-    return f"reach_{condition}"
-
-
-def files(condition: str) -> dict[str, str]:
-    return {
-        "movements": f"reach_{condition}_movements.csv",
-        "trials": f"reach_{condition}_trials.csv",
-        "traj": f"reach_{condition}_traj.parquet",
-    }
 
 
 #: Memory one executed sample costs while a condition runs (the core's record, its arrays
@@ -93,10 +76,6 @@ def check_fits(setup: ReachSetup, movements: int) -> None:
             f"and {available / 1e9:.1f} GB are available: run at most about {fit} movements at a time "
             "(fewer trials or targets per trial), e.g. split the trials over seeds"
         )
-
-
-def _context(setup: ReachSetup) -> dict[str, float]:
-    return {"duration": setup["task.steps"] * setup["task.dt"]}
 
 
 # ---------------------------------------------------------------------- running
@@ -179,7 +158,7 @@ def run_condition(
     key = condition_key(setup, condition, arr)
     started = now()
     per_trial, steps = arr.shape[1], setup["task.steps"]
-    ctx = _context(setup)
+    ctx = context(setup)
 
     def entry(i: int, what: str) -> str:
         return f"{key}-trial{i:05d}-{what}"
@@ -423,7 +402,7 @@ def claim(
 def write_condition(store: Store, r: ConditionResult, setup: ReachSetup, command: str) -> list[Path]:
     """A condition's files and manifest, all or none."""
     names = files(r.condition)
-    ctx = _context(setup)
+    ctx = context(setup)
     targets = store.manifest("targets")
     with store.transaction(
         unit(r.condition),
@@ -454,7 +433,7 @@ def load_condition(store: Store, setup: ReachSetup, condition: str, targets: np.
     meta = store.fresh(unit(condition), key, need=list(names.values()))
     if meta is None:
         return None
-    ctx = _context(setup)
+    ctx = context(setup)
     try:
         moves = store.read_table(unit(condition), names["movements"], rows=targets.size, context=ctx)
         trials = store.read_table(unit(condition), names["trials"], rows=targets.shape[0], context=ctx)
@@ -509,74 +488,6 @@ def ensure(
     return out
 
 
-# ---------------------------------------------------------------------- summary
-
-
-def summary_tables(
-    trials: dict[str, pd.DataFrame], moves: dict[str, pd.DataFrame]
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Table I and the status counts of the conditions given (in the conditions' order)."""
-    order = [c for c in CONDITIONS if c in trials]
-    t1 = analysis.table1({c: trials[c] for c in order}, {c: moves[c] for c in order})
-    statuses = pd.DataFrame(
-        [{"condition": c, **{s: int((moves[c]["status"] == s).sum()) for s in schema.STATUSES}} for c in order]
-    )
-    return t1, statuses
-
-
-def summary_lines(table1: pd.DataFrame, statuses: pd.DataFrame) -> list[str]:
-    """Table I, the solver statuses and a sentence per condition whose plans did not all
-    converge, as Markdown lines."""
-    lines = [
-        "## Table I (mean ± std over trials; energies per trial)",
-        "",
-        "| condition | settling (s) | settled | overshoot (rad²·s) | E_in (J) | E_in_pos (J) | E_rege (J) | net (J) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for c, r in table1.iterrows():
-        lines.append(
-            f"| {c} | {_pm(r, 'settling_time')} | {100 * r['settled_share']:.0f} % | {_pm(r, 'overshoot')} | "
-            f"{_pm(r, 'E_in')} | {_pm(r, 'E_in_pos')} | {_pm(r, 'E_rege')} | {_pm(r, 'E_net')} |"
-        )
-    used = [st for st in schema.STATUSES if statuses[st].sum() > 0]
-    lines += ["", "## Solver statuses of the plans", ""]
-    lines += ["| condition | " + " | ".join(used) + " |", "|---|" + "---|" * len(used)]
-    for _, r in statuses.iterrows():
-        lines.append(f"| {r['condition']} | " + " | ".join(str(r[u]) for u in used) + " |")
-    for _, r in statuses.iterrows():
-        bad = sum(int(r[st]) for st in schema.STATUSES if st not in SUCCESS)
-        if bad:
-            total = sum(int(r[st]) for st in schema.STATUSES)
-            lines += ["", f"{r['condition']}: {bad} of {total} plans did not converge."]
-    return lines
-
-
-def _pm(r: pd.Series, col: str) -> str:
-    return f"{schema.compact(float(r[f'{col}_mean']))} ± {schema.compact(float(r[f'{col}_std']))}"
-
-
-def write_summary(store: Store, command: str) -> Path:
-    """`summary.md`: Table I and the statuses of every reach condition in the folder, as
-    a unit computed from the reach units it reads."""
-    trials, moves, inputs = {}, {}, {}
-    for cond in CONDITIONS:
-        meta = store.manifest(unit(cond))
-        if meta is None or store.fresh(unit(cond), meta["key"]) is None:
-            continue
-        setup = ReachSetup.from_dict(meta["setup"])
-        ctx = _context(setup)
-        moves[cond] = store.read_table(unit(cond), files(cond)["movements"], context=ctx)
-        trials[cond] = store.read_table(unit(cond), files(cond)["trials"], context=ctx)
-        inputs[unit(cond)] = meta["key"]
-    text = ["# Reaching results", ""]
-    if trials:
-        text += summary_lines(*summary_tables(trials, moves))
-    key = hashlib.sha256(repr(sorted(inputs.items())).encode()).hexdigest()[:16]
-    with store.transaction("summary", command=command, key=key, inputs=inputs) as tx:
-        tx.text("\n".join(text).rstrip() + "\n", "summary.md")
-    return store.path("summary.md")
-
-
 # ---------------------------------------------------------------------- the declaration
 
 
@@ -594,15 +505,17 @@ class ReachExperiment(Experiment):
     setup_class = ReachSetup
     conditions = CONDITIONS
     metrics = ROW_METRICS
+    # Motion by position (arrival in the band, its share, the overshoot of the arrived): the
+    # paper's settling time, kept in the table, calls a link that stalls short "settled".
     figure_metrics = (
-        "settling_time_mean",
-        "settled_share",
-        "overshoot_mean",
+        "arrival_time_mean",
+        "arrived_share",
+        "overshoot_arrived_mean",
         "E_in_pos_mean",
         "E_rege_mean",
         "E_net_mean",
     )
-    pareto = ("settling_time_mean", "E_net_mean")
+    pareto = ("arrival_time_mean", "E_net_mean")
     energies_per = "trial"
     unit_seconds = 0.006
     shared_fields = ("targets",)
@@ -615,7 +528,7 @@ class ReachExperiment(Experiment):
         return draw_targets(setup)
 
     def context(self, setup: Any) -> dict[str, float]:
-        return _context(setup)
+        return context(setup)
 
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)

@@ -322,9 +322,19 @@ mod tests {
                 damper,
                 terminal_weight: 3.0,
             };
-            for &(q, w, u3) in &[(0.2, 1.5, 0.3), (1.3, -2.0, 0.8), (0.9, 0.4, 0.55)] {
-                check_expansion(&c, &Vector2::new(q, w), &Vector3::new(1.0, 0.4, u3));
-                check_terminal(&c, &Vector2::new(q, w));
+            // u1 off the target, so that every term of the sum is seen (the study fixes u1 = q*).
+            for &(q, w, u1, u3) in &[
+                (0.2, 1.5, 0.7, 0.3),
+                (1.3, -2.0, 1.2, 0.8),
+                (0.9, 0.4, 1.0, 0.55),
+            ] {
+                let (x, u) = (Vector2::new(q, w), Vector3::new(u1, 0.4, u3));
+                check_expansion(&c, &x, &u);
+                check_terminal(&c, &x);
+                let p = c.damper.rege_power(u3, w).value;
+                let by_hand =
+                    1000.0 * (q - 1.0f64).powi(2) + (u1 - 1.0f64).powi(2) + 0.16 - 0.01 * p;
+                assert!((c.running(&x, &u) - by_hand).abs() < 1e-12 * by_hand.abs().max(1.0));
             }
         }
     }

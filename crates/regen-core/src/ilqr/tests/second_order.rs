@@ -1,8 +1,8 @@
 //! The second-order terms on the reaching problem: the default plan's tail, the same
 //! optimum in every mode, and what the problem and its model report.
 
-use crate::ilqr::{self, IlqrOptions, Problem, SecondOrder, Status, StepHessian, Workspace};
 use crate::condition::Condition;
+use crate::ilqr::{self, IlqrOptions, Problem, SecondOrder, Status, StepHessian, Workspace};
 use crate::reach::ReachSetup;
 
 /// The default VSVD plan from rest to π/3 (`bounds.u1[1]`) per mode: status, iterations,

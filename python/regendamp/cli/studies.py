@@ -1,0 +1,265 @@
+"""The study commands: robustness, energy, report and sweep (registered on the app of
+`regendamp.cli`, which imports this module after its experiment commands)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from . import (
+    _C,
+    _P,
+    _R,
+    ExecutorChoice,
+    FormatOption,
+    JobsOption,
+    OutOption,
+    _formats,
+    _paths,
+    _unit_files,
+    app,
+)
+from .console import Reporter, err, handle_errors, note
+
+
+@app.command()
+@handle_errors
+def robustness(
+    study: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Robustness study (TOML); default the packaged experiments/robustness.toml.", dir_okay=False
+        ),
+    ] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
+    ] = None,
+    jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Every condition under open loop, iLQR-gain tracking and MPC, on perturbed plants
+    (heavier link, weaker spring, warm motor, a push, all together).
+
+    Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json,
+    robustness.md and robustness.png. Ctrl-C stops cleanly; rerun to resume.
+    """
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import robustness as rb
+
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    spec = rb.load(study if study is not None else "robustness", trials=trials, targets=targets, seed=seed)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = rb.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    for line in rb.findings_text(result.summary):
+        if line.startswith("- *"):
+            note.print(line, markup=False)
+    _paths(_unit_files(store, "robustness"))
+    failed = result.summary[result.summary["error"].notna()]
+    if len(failed):
+        err.print(
+            f"[red]error:[/] {len(failed)} of {len(result.summary)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
+        )
+        raise typer.Exit(1)
+
+
+@app.command()
+@handle_errors
+def energy(
+    study: Annotated[
+        Path | None,
+        typer.Argument(help="Energy study (TOML); default the packaged experiments/energy.toml.", dir_okay=False),
+    ] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
+    ] = None,
+    jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Plan on the model's own powers instead of the paper's proxies: every condition ×
+    cost variant × perturbed plant × open loop and MPC, and the energy weight's trade-off
+    (paper §V-B).
+
+    Writes energy.parquet, energy.json, energy.md, energy.png and energy_tradeoff.png.
+    Ctrl-C stops cleanly; rerun to resume.
+    """
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import energy as en
+
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    spec = en.load(study if study is not None else "energy", trials=trials, targets=targets, seed=seed)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = en.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    for line in en.findings_text(result.table):
+        if line.startswith("- **"):
+            note.print(line, markup=False)
+    _paths(_unit_files(store, "energy"))
+    failed = result.table[result.table["error"].notna()]
+    if len(failed):
+        err.print(
+            f"[red]error:[/] {len(failed)} of {len(result.table)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
+        )
+        raise typer.Exit(1)
+
+
+@app.command()
+@handle_errors
+def report(
+    out: OutOption = Path("results"),
+    trials: Annotated[
+        int | None, typer.Option(min=1, help=f"Trials per condition (default {_R['targets.trials']}).")
+    ] = None,
+    targets: Annotated[
+        int | None, typer.Option(min=1, help=f"Targets per trial (default {_R['targets.per_trial']}).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help=f"Seed of the targets (default {_R['targets.seed']}).")
+    ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            dir_okay=False,
+            help="Report file (TOML) with \\[reach], \\[pendulum] and \\[circuit_test] sections: each a table that "
+            "overrides the packaged set-up, or the name of an experiment file.",
+        ),
+    ] = None,
+    figure_format: FormatOption = None,
+    with_robustness: Annotated[
+        bool,
+        typer.Option(
+            "--with-robustness",
+            help="Also run (or reuse) the packaged robustness study, at the report's --trials/--targets, "
+            "and add its section.",
+        ),
+    ] = False,
+    with_energy_costs: Annotated[
+        bool,
+        typer.Option(
+            "--with-energy-costs",
+            help="Also run (or reuse) the packaged energy-cost study, at the report's --trials/--targets, "
+            "and add its section.",
+        ),
+    ] = False,
+    jobs: JobsOption = 0,
+    force: Annotated[bool, typer.Option("--force", help="Rerun every experiment, even those already present.")] = False,
+) -> None:
+    """Run whatever is missing, damaged or made with other settings (circuit test,
+    pendulum, reach ×4), then write report.md."""
+    from .. import report as rep
+    from ..experiments.reach import with_targets
+
+    rs, ps, cs = rep.load_config(config) if config is not None else (_R, _P, _C)
+    rs = with_targets(rs, trials=trials, per_trial=targets, seed=seed)
+    study = None
+    if with_robustness:
+        from ..studies import robustness as rb
+
+        study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
+    energy_study = None
+    if with_energy_costs:
+        from ..studies import energy as en
+
+        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed)
+    with Reporter() as progress:
+        path = rep.build(
+            out,
+            reach_setup=rs,
+            pendulum_setup=ps,
+            circuit_setup=cs,
+            jobs=jobs,
+            force=force,
+            progress=progress,
+            formats=_formats(figure_format),
+            robustness=study,
+            energy=energy_study,
+        )
+    typer.echo(path)
+
+
+@app.command()
+@handle_errors
+def sweep(
+    file: Annotated[
+        Path,
+        typer.Argument(
+            help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
+            "damper_design, damper_rotor, switch_over, terminal_rest, weights.",
+            dir_okay=False,
+        ),
+    ],
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials per point (default: the sweep file's).")] = None,
+    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the sweep file's).")] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the sweep file's).")] = None,
+    conditions: Annotated[
+        str | None,
+        typer.Option("--conditions", help="Comma-separated conditions, e.g. VSFD,VSVD (default: the sweep file's)."),
+    ] = None,
+    executor: Annotated[
+        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run points here, or on a Dask cluster.")
+    ] = ExecutorChoice.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            min=1,
+            max=256,
+            help="Dask: a local cluster of this many worker processes (default: one per core).",
+        ),
+    ] = None,
+    jobs: JobsOption = 0,
+    figure_format: FormatOption = None,
+    out: OutOption = Path("results/sweep"),
+) -> None:
+    """Rerun an experiment over a grid or a sampled design of set-up fields.
+
+    Writes sweep.parquet (one row per point × condition, failed rows with their error),
+    sweep.json, sweep.md and figures; keeps finished points in OUT/.cache, so Ctrl-C and
+    a rerun resume (a finished sweep reruns as a no-op). Exits 1 when any row failed.
+    """
+    from ..executors import executor as make
+    from ..store import Store
+    from ..studies import sweep as sw
+
+    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
+    chosen = [c.strip() for c in conditions.split(",") if c.strip()] if conditions else None
+    spec = sw.load(file, trials=trials, targets=targets, seed=seed, conditions=chosen)
+    store = Store(out)
+    with store.writing(), Reporter() as progress:
+        result = sw.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    _paths(_unit_files(store, "sweep"))
+    if result.failed:
+        first = result.rows[result.rows["error"].notna()].iloc[0]
+        err.print(
+            f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}"
+        )
+        raise typer.Exit(1)
