@@ -98,7 +98,10 @@ class Dask:
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
-                        silence_logs=logging.ERROR,
+                        # Workers log at CRITICAL only: a task's error reaches us through its
+                        # future, and on Ctrl-C a worker that loses its scheduler logs a comm
+                        # traceback at ERROR (heartbeat failures) while the cluster closes.
+                        silence_logs=logging.CRITICAL,
                     )
                     client = Client(cluster)
             yield client

@@ -381,7 +381,7 @@ def reach(
     typer.echo(store.path("summary.md"))
     for cond, r in results.items():
         moves = r.movements
-        bad = moves[~moves["status"].isin(rc.SUCCESS)]
+        bad = moves[~moves["status"].isin(reach_files.SUCCESS)]
         if len(bad):
             counts = ", ".join(f"{n} {s}" for s, n in bad["status"].value_counts().items())
             note.print(f"[yellow]warning:[/] {cond}: {len(bad)} of {len(moves)} plans did not converge ({counts})")

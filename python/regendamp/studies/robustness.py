@@ -124,9 +124,9 @@ def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
     out = keys.merge(out, on=KEYS, how="left")
     for c in ("trials", "replan_failures", "unconverged_plans"):
         out[c] = out[c].fillna(0).astype("int64")
-    for c in SUMMARY.columns:  # every task failed: no movement gave the columns their type
-        if c.dtype == "float":
-            out[c.name] = pd.to_numeric(out[c.name], errors="coerce").astype("float64")
+    for col in SUMMARY.columns:  # every task failed: no movement gave the columns their type
+        if col.dtype == "float":
+            out[col.name] = pd.to_numeric(out[col.name], errors="coerce").astype("float64")
     return out[SUMMARY.names]
 
 
