@@ -226,3 +226,24 @@ def test_summary_names_a_unit_whose_manifest_is_damaged(tmp_path):
     assert cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(out)])[0] == 0
     (out / "targets.json").write_text("{")
     assert "targets" in rd.summary(out).markdown()
+
+
+@pytest.mark.parametrize(
+    ("bad", "where"),
+    [
+        ({"tradeoff": {"variant": "both", "field": 5, "values": [1.0]}}, "tradeoff.field"),
+        ({"tradeoff": {"variant": "both", "field": ["weights.w_pos", 3], "values": [1.0]}}, "tradeoff.field"),
+        ({"perturbations": {"x": 5}}, "perturbations.x"),
+    ],
+)
+def test_error_locations_name_fields_not_pydantic_union_members(bad, where):
+    from regendamp.studies import energy as en
+
+    study = {"conditions": ["VSVD"], "variants": ["paper"], "modes": ["open"], "trials": 1, "targets": 2}
+    study["perturbations"] = {"nominal": {}}
+    study.update(bad)
+    with pytest.raises(rd.ConfigError) as info:
+        en.load(study)
+    message = str(info.value)
+    assert f": {where}: " in message, message
+    assert "constrained" not in message and "[str" not in message and "function-" not in message, message

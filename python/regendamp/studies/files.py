@@ -230,12 +230,32 @@ class ReportFile(_Model):
     circuit_test: dict[str, Any] | str = {}
 
 
+#: Names pydantic gives the members of a union in an error's location: types, not fields.
+_UNION_TAGS = frozenset(
+    (
+        "function-after",
+        "function-before",
+        "function-wrap",
+        "function-plain",
+        *(f"{p}{t}" for p in ("", "constrained-", "strict-", "lax-") for t in ("str", "int", "float", "bool")),
+        "list",
+        "dict",
+        "tuple",
+        "none",
+        "json-or-python",
+        "chain",
+    )
+)
+
+
 def _where(loc: tuple[Any, ...]) -> str:
+    """An error's location as the file writes it (`tradeoff.field`, `fields[0].values`),
+    without the union members pydantic names on the way (`constrained-str`, `dict[str,any]`)."""
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("function-after", "function-before") or str(part).startswith(("literal[", "tuple[")):
+        elif part in _UNION_TAGS or "[" in str(part):
             continue
         else:
             out += ("." if out else "") + str(part)
