@@ -247,3 +247,13 @@ def test_error_locations_name_fields_not_pydantic_union_members(bad, where):
     message = str(info.value)
     assert f": {where}: " in message, message
     assert "constrained" not in message and "[str" not in message and "function-" not in message, message
+
+
+def test_a_damaged_manifest_is_called_damaged_not_other_settings(tmp_path):
+    out = tmp_path / "out"
+    assert cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(out)])[0] == 0
+    (out / "reach_VSVD.json").write_text("{")  # cut
+    code, err = cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(out)])
+    assert code == 1 and "manifest is damaged or missing" in err and "reach_VSVD_movements.csv" in err, err
+    assert "other settings" not in err, err
+    assert cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(out), "--force"])[0] == 0

@@ -374,10 +374,15 @@ def claim(
     stale = [u for u in store.dependents("targets", key) if u.startswith("reach_")]
     orphans = _orphans(store)
     if (stale or orphans) and not force:
-        shown = ", ".join([*stale, *orphans][:3]) + (" …" if len(stale) + len(orphans) > 3 else "")
+
+        def shown(names: list[str]) -> str:
+            return ", ".join(names[:3]) + (" …" if len(names) > 3 else "")
+
+        what = [f"reach results of other settings or targets ({shown(stale)})"] if stale else []
+        if orphans:  # their manifest is unreadable or gone: damaged, cut, or another version's
+            what.append(f"reach files whose manifest is damaged or missing ({shown(orphans)})")
         raise InvalidInput(
-            f"{store.folder} holds reach results of other settings or targets ({shown}); "
-            "rerun with --force to replace them all, or use another --out"
+            f"{store.folder} holds {' and '.join(what)}; rerun with --force to replace them all, or use another --out"
         )
     for name in orphans:
         blocked = store.path(name)
