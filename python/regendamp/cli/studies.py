@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
@@ -24,6 +24,23 @@ from . import (
 )
 from .console import Reporter, err, handle_errors, note
 
+# The options every study command shares: where its tasks run, and the targets' overrides.
+ExecutorOption = Annotated[
+    ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
+]
+SchedulerOption = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
+]
+WorkersOption = Annotated[
+    int | None,
+    typer.Option(
+        "--workers", min=1, max=256, help="Dask: a local cluster of this many worker processes (default: one per core)."
+    ),
+]
+TrialsOption = Annotated[int | None, typer.Option(min=1, help="Trials (default: the study file's).")]
+TargetsOption = Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study file's).")]
+SeedOption = Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study file's).")]
+
 
 @app.command()
 @handle_errors
@@ -34,18 +51,12 @@ def robustness(
             help="Robustness study (TOML); default the packaged experiments/robustness.toml.", dir_okay=False
         ),
     ] = None,
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
-    executor: Annotated[
-        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
-    ] = ExecutorChoice.local,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
-    ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
-    ] = None,
+    trials: TrialsOption = None,
+    targets: TargetsOption = None,
+    seed: SeedOption = None,
+    executor: ExecutorOption = ExecutorChoice.local,
+    scheduler: SchedulerOption = None,
+    workers: WorkersOption = None,
     jobs: JobsOption = 0,
     figure_format: FormatOption = None,
     out: OutOption = Path("results"),
@@ -56,25 +67,24 @@ def robustness(
     Writes robustness.parquet (summary), robustness_movements.parquet, robustness.json,
     robustness.md and robustness.png. Ctrl-C stops cleanly; rerun to resume.
     """
-    from ..executors import executor as make
-    from ..store import Store
     from ..studies import robustness as rb
 
-    ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
-    spec = rb.load(study if study is not None else "robustness", trials=trials, targets=targets, seed=seed)
-    store = Store(out)
-    with store.writing(), Reporter() as progress:
-        result = rb.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
-    for line in rb.findings_text(result.summary):
-        if line.startswith("- *"):
-            note.print(line, markup=False)
-    _paths(_unit_files(store, "robustness"))
-    failed = result.summary[result.summary["error"].notna()]
-    if len(failed):
-        err.print(
-            f"[red]error:[/] {len(failed)} of {len(result.summary)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
-        )
-        raise typer.Exit(1)
+    _reach_study(
+        rb,
+        "robustness",
+        "summary",
+        "- *",
+        study,
+        trials,
+        targets,
+        seed,
+        executor,
+        scheduler,
+        workers,
+        jobs,
+        figure_format,
+        out,
+    )
 
 
 @app.command()
@@ -84,18 +94,12 @@ def energy(
         Path | None,
         typer.Argument(help="Energy study (TOML); default the packaged experiments/energy.toml.", dir_okay=False),
     ] = None,
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials (default: the study's).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the study's).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the study's).")] = None,
-    executor: Annotated[
-        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run here, or on a Dask cluster.")
-    ] = ExecutorChoice.local,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
-    ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", min=1, max=256, help="Dask: worker processes of a local cluster.")
-    ] = None,
+    trials: TrialsOption = None,
+    targets: TargetsOption = None,
+    seed: SeedOption = None,
+    executor: ExecutorOption = ExecutorChoice.local,
+    scheduler: SchedulerOption = None,
+    workers: WorkersOption = None,
     jobs: JobsOption = 0,
     figure_format: FormatOption = None,
     out: OutOption = Path("results"),
@@ -107,24 +111,61 @@ def energy(
     Writes energy.parquet, energy.json, energy.md, energy.png and energy_tradeoff.png.
     Ctrl-C stops cleanly; rerun to resume.
     """
-    from ..executors import executor as make
-    from ..store import Store
     from ..studies import energy as en
 
+    _reach_study(
+        en,
+        "energy",
+        "table",
+        "- **",
+        study,
+        trials,
+        targets,
+        seed,
+        executor,
+        scheduler,
+        workers,
+        jobs,
+        figure_format,
+        out,
+    )
+
+
+def _reach_study(
+    module: Any,
+    name: str,
+    table_attr: str,
+    headline: str,
+    study: Path | None,
+    trials: int | None,
+    targets: int | None,
+    seed: int | None,
+    executor: ExecutorChoice,
+    scheduler: str | None,
+    workers: int | None,
+    jobs: int,
+    figure_format: list[Any] | None,
+    out: Path,
+) -> None:
+    """Run the robustness or energy study (`module`, packaged as `name`): print the findings
+    that start with `headline`, the files, and exit 1 if any row of the result's
+    `table_attr` failed."""
+    from ..executors import executor as make
+    from ..store import Store
+
     ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
-    spec = en.load(study if study is not None else "energy", trials=trials, targets=targets, seed=seed)
+    spec = module.load(study if study is not None else name, trials=trials, targets=targets, seed=seed)
     store = Store(out)
     with store.writing(), Reporter() as progress:
-        result = en.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
-    for line in en.findings_text(result.table):
-        if line.startswith("- **"):
+        result = module.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
+    table = getattr(result, table_attr)
+    for line in module.findings_text(table):
+        if line.startswith(headline):
             note.print(line, markup=False)
-    _paths(_unit_files(store, "energy"))
-    failed = result.table[result.table["error"].notna()]
+    _paths(_unit_files(store, name))
+    failed = table[table["error"].notna()]
     if len(failed):
-        err.print(
-            f"[red]error:[/] {len(failed)} of {len(result.table)} rows failed; e.g. {escape(failed['error'].iloc[0])}"
-        )
+        err.print(f"[red]error:[/] {len(failed)} of {len(table)} rows failed; e.g. {escape(failed['error'].iloc[0])}")
         raise typer.Exit(1)
 
 
@@ -214,28 +255,16 @@ def sweep(
             dir_okay=False,
         ),
     ],
-    trials: Annotated[int | None, typer.Option(min=1, help="Trials per point (default: the sweep file's).")] = None,
-    targets: Annotated[int | None, typer.Option(min=1, help="Targets per trial (default: the sweep file's).")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Seed of the targets (default: the sweep file's).")] = None,
+    trials: TrialsOption = None,
+    targets: TargetsOption = None,
+    seed: SeedOption = None,
     conditions: Annotated[
         str | None,
         typer.Option("--conditions", help="Comma-separated conditions, e.g. VSFD,VSVD (default: the sweep file's)."),
     ] = None,
-    executor: Annotated[
-        ExecutorChoice, typer.Option("--executor", case_sensitive=False, help="Run points here, or on a Dask cluster.")
-    ] = ExecutorChoice.local,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask: address of a running scheduler, e.g. tcp://HOST:8786.")
-    ] = None,
-    workers: Annotated[
-        int | None,
-        typer.Option(
-            "--workers",
-            min=1,
-            max=256,
-            help="Dask: a local cluster of this many worker processes (default: one per core).",
-        ),
-    ] = None,
+    executor: ExecutorOption = ExecutorChoice.local,
+    scheduler: SchedulerOption = None,
+    workers: WorkersOption = None,
     jobs: JobsOption = 0,
     figure_format: FormatOption = None,
     out: OutOption = Path("results/sweep"),

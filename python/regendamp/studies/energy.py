@@ -21,7 +21,7 @@ import pandas as pd
 
 from .. import plots
 from .._core import ReachSetup
-from ..errors import ConfigError, InvalidInput
+from ..errors import ConfigError
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column, compact
@@ -59,27 +59,8 @@ def load(
 ) -> Energy:
     """A study from a file (default: the packaged `experiments/energy.toml`) or a file's
     content, with the flags' overrides; every point built and validated."""
-    if isinstance(source, dict):
-        spec, content, root, origin = (
-            files.parse(files.EnergyFile, source, "energy study"),
-            source,
-            None,
-            "energy study",
-        )
-    else:
-        spec, content, root = files.read(files.EnergyFile, source, "energy study")
-        origin = f"energy study {source}"
-    base = files.base_setup(ReachSetup, spec.base, root, origin)
-    try:
-        base = REACH.base_setup(
-            base,
-            trials if trials is not None else spec.trials,
-            targets if targets is not None else spec.targets,
-            seed if seed is not None else spec.seed,
-        )
-        conds = REACH.parse_conditions(spec.conditions)
-    except (InvalidInput, ConfigError) as exc:
-        raise ConfigError(f"{origin}: {exc}") from None
+    study = files.read_study(files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed)
+    spec, root, origin, base = study.spec, study.root, study.origin, study.base
     variants = {}
     for name in spec.variants:
         try:
@@ -114,7 +95,7 @@ def load(
                 {f: float(w) for f in t.fields},
                 _labels("tradeoff", t.variant, "nominal", "open", float(w)),
             )
-    return Energy(spec, content, base, conds, points)
+    return Energy(spec, study.content, base, study.conditions, points)
 
 
 def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float) -> dict[str, Any]:

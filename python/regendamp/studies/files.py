@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -331,6 +332,58 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
         return cls.from_toml(path)
     except ConfigError as exc:
         raise ConfigError(f"{origin}: base = {base!r} is not a {cls.NAME} experiment file: {exc}") from None
+
+
+@dataclass(frozen=True)
+class StudyFile:
+    """A study's file, read and validated: its model, content as read, the folder its
+    relative paths start from, the name its errors start with, the experiment it runs, its
+    base set-up (with the targets of the flags or the file) and its conditions."""
+
+    spec: Any
+    content: dict[str, Any]
+    root: Path | None
+    origin: str
+    experiment: Any
+    base: Any
+    conditions: tuple[str, ...]
+
+
+def read_study(
+    model: type[_Model],
+    source: str | Path | dict[str, Any],
+    what: str,
+    *,
+    trials: int | None,
+    targets: int | None,
+    seed: int | None,
+    conditions: list[str] | None = None,
+    file_what: str | None = None,
+) -> StudyFile:
+    """A study from a file (`file_what`, default `what`, names it in errors), the name of a
+    packaged one, or a file's content; `trials`, `targets`, `seed` and `conditions`
+    override the file's when given. It runs its `experiment` field's experiment, else reach."""
+    from ..errors import InvalidInput
+    from ..experiments import get
+
+    if isinstance(source, dict):
+        spec, content, root, origin = parse(model, source, what), source, None, what
+    else:
+        spec, content, root = read(model, source, file_what or what)
+        origin = f"{file_what or what} {source}"
+    exp = get(getattr(spec, "experiment", "reach"))
+    base = base_setup(exp.setup_class, spec.base, root, origin)
+    try:
+        base = exp.base_setup(
+            base,
+            trials if trials is not None else spec.trials,
+            targets if targets is not None else spec.targets,
+            seed if seed is not None else spec.seed,
+        )
+        chosen = exp.parse_conditions(conditions if conditions else spec.conditions)
+    except (InvalidInput, ConfigError) as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    return StudyFile(spec, content, root, origin, exp, base, chosen)
 
 
 def variant(name: str, root: Path | None = None) -> Any:

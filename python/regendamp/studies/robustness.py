@@ -20,7 +20,6 @@ import pandas as pd
 
 from .. import plots, schema
 from .._core import ReachSetup
-from ..errors import ConfigError, InvalidInput
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column
@@ -69,34 +68,17 @@ def load(
 ) -> Robustness:
     """A study from a file (default: the packaged `experiments/robustness.toml`) or a
     file's content, with the flags' overrides; every point built and validated."""
-    if isinstance(source, dict):
-        spec, content, root, origin = (
-            files.parse(files.RobustnessFile, source, "robustness study"),
-            source,
-            None,
-            "robustness study",
-        )
-    else:
-        spec, content, root = files.read(files.RobustnessFile, source, "robustness study")
-        origin = f"robustness study {source}"
-    base = files.base_setup(ReachSetup, spec.base, root, origin)
-    try:
-        base = REACH.base_setup(
-            base,
-            trials if trials is not None else spec.trials,
-            targets if targets is not None else spec.targets,
-            seed if seed is not None else spec.seed,
-        )
-        conds = REACH.parse_conditions(spec.conditions)
-    except (InvalidInput, ConfigError) as exc:
-        raise ConfigError(f"{origin}: {exc}") from None
+    study = files.read_study(
+        files.RobustnessFile, source, "robustness study", trials=trials, targets=targets, seed=seed
+    )
+    spec, base = study.spec, study.base
     changes, labels = [], []
     for name, fields in spec.perturbations.items():
         for mode in spec.modes:
             changes.append({**fields, "execution.mode": mode})
             labels.append({"perturbation": name, "mode": mode})
     points = build_points(base, changes, labels, "robustness study")
-    return Robustness(spec, content, base, conds, points)
+    return Robustness(spec, study.content, base, study.conditions, points)
 
 
 def study(r: Robustness) -> Study:

@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 
 from .. import plots
-from ..errors import ConfigError, InvalidInput
+from ..errors import ConfigError
 from ..executors import Dask, Local
-from ..experiments import Experiment, get
+from ..experiments import Experiment
 from ..schema import Column, compact
 from ..store import Store, now
 from . import files
@@ -51,23 +51,18 @@ def load(
 ) -> Sweep:
     """A sweep from a file (or the name of a packaged study, or a file's content as a
     dict), with the flags' overrides; every point built and validated."""
-    if isinstance(source, dict):
-        spec, content, root, origin = files.parse(files.SweepFile, source, "sweep"), source, None, "sweep"
-    else:
-        spec, content, root = files.read(files.SweepFile, source, "sweep file")
-        origin = f"sweep file {source}"
-    exp = get(spec.experiment)
-    base = files.base_setup(exp.setup_class, spec.base, root, origin)
-    try:
-        base = exp.base_setup(
-            base,
-            trials if trials is not None else spec.trials,
-            targets if targets is not None else spec.targets,
-            seed if seed is not None else spec.seed,
-        )
-        chosen = exp.parse_conditions(conditions if conditions else spec.conditions)
-    except (InvalidInput, ConfigError) as exc:
-        raise ConfigError(f"{origin}: {exc}") from None
+    study = files.read_study(
+        files.SweepFile,
+        source,
+        "sweep",
+        trials=trials,
+        targets=targets,
+        seed=seed,
+        conditions=conditions,
+        file_what="sweep file",
+    )
+    spec, content, origin = study.spec, study.content, study.origin
+    exp, base, chosen = study.experiment, study.base, study.conditions
     for f in spec.fields:
         if any(f.path == s or f.path.startswith(s + ".") for s in exp.shared_fields):
             raise ConfigError(
