@@ -318,7 +318,8 @@ mod tests {
                     .smoothed(eps);
             let c = PendulumCost {
                 target: 1.0,
-                weights: [1000.0, 1.0, 1.0, 0.01],
+                // Weights other than 1, so that `w·x` and `x/w` differ.
+                weights: [1000.0, 2.0, 3.0, 0.01],
                 damper,
                 terminal_weight: 3.0,
             };
@@ -333,7 +334,8 @@ mod tests {
                 check_terminal(&c, &x);
                 let p = c.damper.rege_power(u3, w).value;
                 let by_hand =
-                    1000.0 * (q - 1.0f64).powi(2) + (u1 - 1.0f64).powi(2) + 0.16 - 0.01 * p;
+                    1000.0 * (q - 1.0f64).powi(2) + 2.0 * (u1 - 1.0f64).powi(2) + 3.0 * 0.16
+                        - 0.01 * p;
                 assert!((c.running(&x, &u) - by_hand).abs() < 1e-12 * by_hand.abs().max(1.0));
             }
         }
