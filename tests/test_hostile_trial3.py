@@ -153,8 +153,10 @@ def test_plan_refuses_bool_arrays():
         ({"targets.trials": 3}, r"perturbation 'a' sets targets\.trials"),
         ({"targets.seed": 7}, r"perturbation 'a' sets targets\.seed"),
         ({"execution.mode": "gains"}, r"perturbation 'a' sets execution\.mode"),
+        ({"weights.w1": 10.0}, r"perturbation 'a' sets weights\.w1: a perturbation changes only the executed plant"),
+        ({"plant.inertia": 0.01}, r"perturbation 'a' sets plant\.inertia"),
     ],
-    ids=["targets-trials", "targets-seed", "mode"],
+    ids=["targets-trials", "targets-seed", "mode", "planner-weight", "planning-plant"],
 )
 def test_a_perturbation_that_would_be_silently_overridden_is_refused(fields, needle):
     """The targets are drawn once from the study's own trials/targets/seed, and the mode is

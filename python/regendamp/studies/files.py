@@ -181,6 +181,12 @@ class RobustnessFile(_Study):
                     )
                 if path == "execution.mode":
                     raise ValueError(f"perturbation {name!r} sets execution.mode: list the modes in modes instead")
+                # Anything else would change the planner too: no longer a model error.
+                if not path.startswith("execution."):
+                    raise ValueError(
+                        f"perturbation {name!r} sets {path}: a perturbation changes only the executed plant "
+                        "(execution.* fields); change the planner in the study's base instead"
+                    )
         return v
 
 
