@@ -411,4 +411,83 @@ mod tests {
         assert_eq!(c.terminal(&rest), 0.0);
         assert_eq!(c.terminal_expansion(&rest).lx, State::zeros());
     }
+
+    /// `∂l/∂u3` by a one-sided difference at `u` (`side` = +1 right, −1 left).
+    fn one_sided_u3<const NX: usize, C: StageCost<NX, 3>>(
+        c: &C,
+        x: &SVector<f64, NX>,
+        u: &Vector3<f64>,
+        side: f64,
+    ) -> f64 {
+        let h = 1e-7;
+        let mut v = *u;
+        v[2] += side * h;
+        side * (c.running(x, &v) - c.running(x, u)) / h
+    }
+
+    #[test]
+    fn the_regeneration_kink_is_a_breakpoint_with_its_right_sided_expansion() {
+        // The pendulum's reward and the reach cost's −w_rege·P_rege: a breakpoint at u_r,
+        // whose right-sided expansion has the right-sided slope; smoothed or without the
+        // reward, none.
+        let damper =
+            DampingModule::from_bounds(25.0, 50.0, 0.5, Scheme::Hybrid, SwitchOver::At(0.4))
+                .unwrap();
+        let pend = PendulumCost {
+            target: 1.0,
+            weights: [1000.0, 2.0, 3.0, 0.7],
+            damper,
+            terminal_weight: 0.0,
+        };
+        assert_eq!(pend.control_breakpoints(), [None, None, Some(0.4)]);
+        let smooth = PendulumCost {
+            damper: damper.smoothed(0.05),
+            ..pend
+        };
+        assert_eq!(smooth.control_breakpoints(), [None; 3]);
+        let (x, u) = (Vector2::new(0.3, 2.0), Vector3::new(0.9, 0.4, 0.4));
+        let left = pend.running_expansion(&x, &u).lu[2];
+        let right = pend.running_expansion_side(&x, &u, [false, false, true]).lu[2];
+        assert!((left - one_sided_u3(&pend, &x, &u, -1.0)).abs() < 1e-5 * left.abs());
+        assert!((right - one_sided_u3(&pend, &x, &u, 1.0)).abs() < 1e-5 * right.abs());
+        assert!(
+            left < 0.0 && right > 0.0,
+            "the reward peaks at u_r: {left}, {right}"
+        );
+        assert_eq!(
+            pend.running_expansion_side(&x, &u, [true, true, false]).lu[2],
+            left
+        );
+
+        let packaged = ReachSetup::packaged();
+        let circuit = &packaged.damper.circuit;
+        let reach_damper =
+            DampingModule::from_circuit(circuit, Scheme::Hybrid, SwitchOver::At(0.4)).unwrap();
+        let reach = ReachCost {
+            target: 0.7,
+            weights: [1000.0, 1.0, 0.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 0.0,
+            terminal_rest: 0.0,
+            energy: EnergyTerms {
+                w_rege: 300.0,
+                ..EnergyTerms::default()
+            },
+            plant: Maccepa::new(packaged.plant, reach_damper).unwrap(),
+        };
+        assert_eq!(reach.control_breakpoints(), [None, None, Some(0.4)]);
+        let paper = ReachCost {
+            energy: EnergyTerms::default(),
+            ..reach
+        };
+        assert_eq!(paper.control_breakpoints(), [None; 3]);
+        let x = State::from([0.1, 1.5, 0.6, 0.5, 1.0, -0.3]);
+        let left = reach.running_expansion(&x, &u).lu[2];
+        let right = reach
+            .running_expansion_side(&x, &u, [false, false, true])
+            .lu[2];
+        assert!((left - one_sided_u3(&reach, &x, &u, -1.0)).abs() < 1e-5 * left.abs());
+        assert!((right - one_sided_u3(&reach, &x, &u, 1.0)).abs() < 1e-5 * right.abs());
+        assert!(left < right, "{left}, {right}");
+    }
 }
