@@ -178,17 +178,11 @@ impl EnergyTerms {
 mod tests {
     use super::*;
     use crate::costs::ReachCost;
-    use crate::damping::{DampingModule, Scheme, SwitchOver};
     use crate::models::EnergyFlows;
     use crate::ocp::StageCost;
-    use crate::setup::{ReachSetup, Setup};
 
     fn plant() -> Maccepa {
-        let s = ReachSetup::packaged();
-        let damper =
-            DampingModule::from_circuit(&s.damper.circuit, Scheme::Hybrid, SwitchOver::At(0.5))
-                .unwrap();
-        Maccepa::new(s.plant, damper).unwrap()
+        crate::costs::tests::packaged_plant(0.5)
     }
 
     fn cost(w_rege: f64, w_pos: f64, smoothing: f64) -> ReachCost {

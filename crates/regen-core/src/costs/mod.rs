@@ -225,6 +225,15 @@ mod tests {
     use crate::setup::{ReachSetup, Setup};
     use nalgebra::SVector;
 
+    /// The packaged reach plant with a hybrid damper switching over at `u_r`.
+    pub(crate) fn packaged_plant(u_r: f64) -> Maccepa {
+        let s = ReachSetup::packaged();
+        let damper =
+            DampingModule::from_circuit(&s.damper.circuit, Scheme::Hybrid, SwitchOver::At(u_r))
+                .unwrap();
+        Maccepa::new(s.plant, damper).unwrap()
+    }
+
     fn check_expansion<C: StageCost<NX, NU>, const NX: usize, const NU: usize>(
         c: &C,
         x: &SVector<f64, NX>,
@@ -343,13 +352,7 @@ mod tests {
 
     #[test]
     fn reach_cost_derivatives_match_finite_differences() {
-        let damper = DampingModule::from_circuit(
-            &ReachSetup::packaged().damper.circuit,
-            Scheme::Hybrid,
-            SwitchOver::At(0.5),
-        )
-        .unwrap();
-        let plant = Maccepa::new(ReachSetup::packaged().plant, damper).unwrap();
+        let plant = packaged_plant(0.5);
         let paper = ReachCost {
             target: 0.7,
             weights: [1000.0, 1.0, 500.0, 1e-6],
@@ -377,13 +380,7 @@ mod tests {
 
     #[test]
     fn the_terminal_rest_term_weighs_the_three_speeds_alone() {
-        let damper = DampingModule::from_circuit(
-            &ReachSetup::packaged().damper.circuit,
-            Scheme::Hybrid,
-            SwitchOver::At(0.5),
-        )
-        .unwrap();
-        let plant = Maccepa::new(ReachSetup::packaged().plant, damper).unwrap();
+        let plant = packaged_plant(0.5);
         let c = ReachCost {
             target: 0.7,
             weights: [1000.0, 1.0, 500.0, 1e-6],
@@ -459,10 +456,6 @@ mod tests {
             left
         );
 
-        let packaged = ReachSetup::packaged();
-        let circuit = &packaged.damper.circuit;
-        let reach_damper =
-            DampingModule::from_circuit(circuit, Scheme::Hybrid, SwitchOver::At(0.4)).unwrap();
         let reach = ReachCost {
             target: 0.7,
             weights: [1000.0, 1.0, 0.0, 1e-6],
@@ -473,7 +466,7 @@ mod tests {
                 w_rege: 300.0,
                 ..EnergyTerms::default()
             },
-            plant: Maccepa::new(packaged.plant, reach_damper).unwrap(),
+            plant: packaged_plant(0.4),
         };
         assert_eq!(reach.control_breakpoints(), [None, None, Some(0.4)]);
         let paper = ReachCost {
