@@ -85,6 +85,7 @@ impl ReachSetup {
                     w_rege: self.weights.w_rege,
                     w_pos: self.weights.w_pos,
                     smoothing: eps * POWER_SCALE,
+                    convex_reward: condition.varies_damping(),
                 },
                 plant,
             },
@@ -96,15 +97,24 @@ impl ReachSetup {
 
     /// The controls the planner starts from: the fixed-impedance strategy.
     pub fn initial_controls(&self, condition: Condition, target: f64) -> Result<Vec<Vector3<f64>>> {
+        Ok(self.cold_starts(condition, target)?.swap_remove(0))
+    }
+
+    /// Every start of a cold-started plan: the fixed-impedance strategy, then
+    /// `starts.extra` (clamped to the condition's bounds, repeats dropped).
+    pub fn cold_starts(&self, condition: Condition, target: f64) -> Result<Vec<Vec<Vector3<f64>>>> {
         let b = self.bounds(condition, target)?;
-        Ok(vec![
-            b.clamp(&Vector3::new(
-                target,
-                self.fixed.u2,
-                self.fixed.u3
-            ));
-            self.task.steps
-        ])
+        let mut commands = vec![b.clamp(&Vector3::new(target, self.fixed.u2, self.fixed.u3))];
+        for &[u2, u3] in &self.starts.extra {
+            let u = b.clamp(&Vector3::new(target, u2, u3));
+            if !commands.contains(&u) {
+                commands.push(u);
+            }
+        }
+        Ok(commands
+            .into_iter()
+            .map(|u| vec![u; self.task.steps])
+            .collect())
     }
 
     /// Plan one movement from `x`.
@@ -150,8 +160,8 @@ impl ReachSetup {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(RegenError::NonFinite("start state x0".into()));
         }
-        let u_init = match &request.warm_start {
-            None => self.initial_controls(condition, target)?,
+        let starts = match &request.warm_start {
+            None => self.cold_starts(condition, target)?,
             Some(u) => {
                 if u.len() != self.task.steps {
                     return Err(RegenError::InvalidInput(format!(
@@ -163,7 +173,7 @@ impl ReachSetup {
                 if u.iter().any(|v| v.iter().any(|c| !c.is_finite())) {
                     return Err(RegenError::NonFinite("warm start".into()));
                 }
-                u.iter().map(|v| exact.bounds.clamp(v)).collect()
+                vec![u.iter().map(|v| exact.bounds.clamp(v)).collect()]
             }
         };
         // With fixed damping the damper's kink is never visited, and without the positive
@@ -184,7 +194,7 @@ impl ReachSetup {
             },
             schedule,
             x,
-            std::slice::from_ref(&u_init),
+            &starts,
             &self.solver.ilqr,
             workspace,
             observer,

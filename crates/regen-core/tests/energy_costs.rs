@@ -100,3 +100,117 @@ fn negative_energy_weights_are_refused_naming_the_field() {
         assert!(e.to_string().contains(field), "{e}");
     }
 }
+
+#[test]
+fn further_starts_are_clamped_deduplicated_and_the_lowest_plan_wins() {
+    use nalgebra::Vector3;
+    use regen_core::reach::PlanRequest;
+    let mut s = setup();
+    s.weights.w_pos = 200.0;
+    s.weights.w2 = 0.0;
+    s.solver.smoothing = vec![1e-3, 0.0];
+    s.solver.ilqr.max_iterations = 60;
+    let target = -0.7;
+    assert_eq!(s.cold_starts(Condition::Vsvd, target).unwrap().len(), 1);
+    s.starts.extra = vec![[0.0, 0.2], [1.0, 0.9], [0.0, 0.2]];
+    let starts = s.cold_starts(Condition::Vsvd, target).unwrap();
+    let first = |u: &Vec<Vector3<f64>>| u[0];
+    assert_eq!(
+        starts.iter().map(first).collect::<Vec<_>>(),
+        [
+            Vector3::new(target, s.fixed.u2, s.fixed.u3),
+            Vector3::new(target, 0.0, 0.2),
+            Vector3::new(target, 1.0, 0.9),
+        ]
+    );
+    assert!(starts.iter().all(|u| u.len() == s.task.steps));
+    // Fixed damping clamps u3 to fixed.u3; fixed impedance leaves one start.
+    let vsfd = s.cold_starts(Condition::Vsfd, target).unwrap();
+    assert_eq!(
+        vsfd.iter().map(first).collect::<Vec<_>>(),
+        [
+            Vector3::new(target, s.fixed.u2, 0.5),
+            Vector3::new(target, 0.0, 0.5),
+            Vector3::new(target, 1.0, 0.5),
+        ]
+    );
+    assert_eq!(s.cold_starts(Condition::Fsfd, target).unwrap().len(), 1);
+    // The cold plan is the lowest of the plans warm-started at each start, iterations summed.
+    let mut ws = Workspace::new(s.task.steps);
+    let x0 = s.x0();
+    let cold = s.plan(Condition::Vsvd, &x0, target, &mut ws).unwrap();
+    let each: Vec<_> = starts
+        .iter()
+        .map(|u| {
+            let r = PlanRequest {
+                x0,
+                target,
+                warm_start: Some(u.clone()),
+            };
+            s.plan_observed(Condition::Vsvd, &r, &mut ws, &mut |_| true)
+                .unwrap()
+        })
+        .collect();
+    let costs: Vec<f64> = each.iter().map(|h| h.solution.cost).collect();
+    let best = costs.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(cold.solution.cost, best, "{costs:?}");
+    assert!(
+        costs.iter().any(|&c| c > best),
+        "the starts should reach different plans here: {costs:?}"
+    );
+    assert_eq!(
+        cold.iterations,
+        each.iter().map(|h| h.iterations).sum::<usize>()
+    );
+}
+
+#[test]
+fn further_starts_are_checked_against_the_bounds_and_counted() {
+    use toml::Value;
+    let pair = |a: f64, b: f64| Value::Array(vec![Value::Float(a), Value::Float(b)]);
+    for (value, needle) in [
+        (Value::Array(vec![pair(2.0, 0.5)]), "starts.extra[0]"),
+        (
+            Value::Array(vec![pair(0.5, 0.5), pair(0.5, -0.1)]),
+            "starts.extra[1]",
+        ),
+        (Value::Array(vec![pair(0.5, 0.5); 17]), "at most 16"),
+        (
+            Value::Array(vec![Value::Array(vec![Value::Float(0.5)])]),
+            "starts.extra",
+        ),
+    ] {
+        let e =
+            regen_core::setup::replace(&setup(), vec![("starts.extra".into(), value)]).unwrap_err();
+        assert!(e.to_string().contains(needle), "{needle}: {e}");
+    }
+}
+
+#[test]
+fn the_convex_reward_lets_a_regeneration_plan_converge_where_the_exact_hessian_crawls() {
+    // The `regeneration` variant's VSVD movement to −π/4 (benchmarks/README.md): with the
+    // reward's exact, indefinite Hessian every pass needs μ ≈ 0.03 and 300 iterations end
+    // 1.4e-5 above the optimum; with its positive semidefinite part the solve converges.
+    let mut s = setup();
+    s.weights.w3 = 0.0;
+    s.weights.w_rege = 1000.0;
+    let target = -std::f64::consts::FRAC_PI_4;
+    let u0 = s.initial_controls(Condition::Vsvd, target).unwrap();
+    let convex = s.problem(Condition::Vsvd, target, 0.0).unwrap();
+    assert!(convex.cost.energy.convex_reward);
+    let mut exact = convex.clone();
+    exact.cost.energy.convex_reward = false;
+    let a = solve_allocating(&convex, &s.x0(), &u0, &s.solver.ilqr).unwrap();
+    let b = solve_allocating(&exact, &s.x0(), &u0, &s.solver.ilqr).unwrap();
+    assert_eq!(a.status, Status::Converged, "{}", a.iterations);
+    assert_eq!(b.status, Status::IterationLimit);
+    assert!(
+        a.cost < b.cost - 1e-5 * b.cost.abs(),
+        "{} vs {}",
+        a.cost,
+        b.cost
+    );
+    // Fixed damping keeps the exact Hessian (the reward is then a concave quadratic in q̇).
+    let vsfd = s.problem(Condition::Vsfd, target, 0.0).unwrap();
+    assert!(!vsfd.cost.energy.convex_reward);
+}

@@ -29,6 +29,12 @@ pub struct EnergyTerms {
     pub w_pos: f64,
     /// Smoothing width of `max(P, 0)`, W (0: the exact term).
     pub smoothing: f64,
+    /// Give the backward pass only the positive semidefinite part of the reward's Hessian
+    /// in `(q̇, u3)`, for plans that vary `u3`: there the reward is bilinear in `(u3, q̇)`,
+    /// its Hessian indefinite at every `q̇ ≠ 0`, and the exact one makes `Quu` indefinite,
+    /// so that every pass is regularised and the tail crawls (MODEL.md §7.5). The value
+    /// and gradient stay exact, and with them the optimum.
+    pub convex_reward: bool,
 }
 
 /// `smax_ε(P)` and its first two derivatives in `P`.
@@ -46,6 +52,24 @@ fn smooth_max(p: f64, eps: f64) -> (f64, f64, f64) {
     } else {
         (0.0, 0.0, 0.0)
     }
+}
+
+/// The positive semidefinite part `V max(Λ, 0) Vᵀ` of the symmetric 2×2 matrix
+/// `[[a, b], [b, c]]`, as `(a, b, c)`.
+fn psd_part(a: f64, b: f64, c: f64) -> (f64, f64, f64) {
+    let mean = 0.5 * (a + c);
+    let radius = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let (hi, lo) = (mean + radius, mean - radius);
+    if lo >= 0.0 {
+        return (a, b, c);
+    }
+    if hi <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    // The eigenvector of `hi`, from the row of `A − hi·I` that is not (near) zero.
+    let (v0, v1) = if a >= c { (hi - c, b) } else { (b, hi - a) };
+    let n = v0 * v0 + v1 * v1;
+    (hi * v0 * v0 / n, hi * v0 * v1 / n, hi * v1 * v1 / n)
 }
 
 /// A servo power with its gradient and Hessian in the state.
@@ -154,9 +178,15 @@ impl EnergyTerms {
             e.l -= w * p.value;
             e.lx[1] -= w * p.d_qdot;
             e.lu[2] -= w * p.d_u;
-            e.lxx[(1, 1)] -= w * p.d_qdotqdot;
-            e.luu[(2, 2)] -= w * p.d_uu;
-            e.lux[(2, 1)] -= w * p.d_uqdot;
+            let (a, b, c) = (-w * p.d_qdotqdot, -w * p.d_uqdot, -w * p.d_uu);
+            let (a, b, c) = if self.convex_reward {
+                psd_part(a, b, c)
+            } else {
+                (a, b, c)
+            };
+            e.lxx[(1, 1)] += a;
+            e.lux[(2, 1)] += b;
+            e.luu[(2, 2)] += c;
         }
         if self.w_pos != 0.0 {
             for p in servo_powers(plant, x) {
@@ -196,6 +226,7 @@ mod tests {
                 w_rege,
                 w_pos,
                 smoothing,
+                convex_reward: false,
             },
             plant: plant(),
         }
@@ -274,6 +305,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_convex_reward_keeps_value_and_gradient_and_gives_the_hessians_psd_part() {
+        let exact = cost(3.0, 2.0, 0.0);
+        let convex = ReachCost {
+            energy: EnergyTerms {
+                convex_reward: true,
+                ..exact.energy
+            },
+            ..exact
+        };
+        let base = cost(0.0, 2.0, 0.0);
+        for x in STATES {
+            let x = State::from(x);
+            for u3 in [0.3, 0.8] {
+                let u = Vector3::new(0.3, 0.9, u3);
+                let (e, v, b) = (
+                    exact.running_expansion(&x, &u),
+                    convex.running_expansion(&x, &u),
+                    base.running_expansion(&x, &u),
+                );
+                assert_eq!((v.l, v.lx, v.lu), (e.l, e.lx, e.lu));
+                // The reward's own block in (q̇, u3): exact, and what the pass is given.
+                let block = |m: &RunningExpansion<6, 3>| {
+                    nalgebra::Matrix2::new(
+                        m.lxx[(1, 1)] - b.lxx[(1, 1)],
+                        m.lux[(2, 1)] - b.lux[(2, 1)],
+                        m.lux[(2, 1)] - b.lux[(2, 1)],
+                        m.luu[(2, 2)] - b.luu[(2, 2)],
+                    )
+                };
+                let (he, hv) = (block(&e), block(&v));
+                let eig = he.symmetric_eigen();
+                let want = eig.eigenvectors
+                    * nalgebra::Matrix2::from_diagonal(&eig.eigenvalues.map(|l| l.max(0.0)))
+                    * eig.eigenvectors.transpose();
+                assert!(eig.eigenvalues.min() < 0.0, "indefinite where q̇ ≠ 0: {he}");
+                assert!(
+                    (hv - want).abs().max() < 1e-9 * he.abs().max(),
+                    "{hv} vs {want}"
+                );
+                // Nothing else changes.
+                let mut rest = v.lxx - e.lxx;
+                rest[(1, 1)] = 0.0;
+                assert_eq!(rest.abs().max(), 0.0);
+            }
+        }
+        assert_eq!(psd_part(2.0, 1.0, 3.0), (2.0, 1.0, 3.0));
+        assert_eq!(psd_part(-2.0, 1.0, -3.0), (0.0, 0.0, 0.0));
+        assert_eq!(psd_part(-2.0, 0.0, 3.0), (0.0, 0.0, 3.0));
+        assert_eq!(psd_part(2.0, 0.0, -3.0), (2.0, 0.0, 0.0));
     }
 
     #[test]

@@ -85,6 +85,7 @@ pub const REACH: &[FieldDoc] = &[
     f("bounds.u3", "1", "[lo, hi] ⊂ [0, 1]", "bounds of the damping command u3 (a duty cycle)",),
     f("fixed.u2", "rad", "within bounds.u2", "pretension command of the fixed-stiffness conditions",),
     f("fixed.u3", "1", "within bounds.u3", "damping command of the fixed-damping conditions",),
+    f("starts.extra", "rad, 1", "≤ 16 pairs (u2, u3) within the bounds", "further constant starts of every cold-started plan, after the fixed-impedance strategy; the lowest cost wins",),
     f("weights.w1", "1/(rad²·s)", "≥ 0", "weight of the tracking error (q − q*)²",),
     f("weights.w2", "1/(N²·s)", "≥ 0", "weight of the squared spring force F_s² (the paper's consumption proxy)",),
     f("weights.w3", "1/s", "≥ 0", "weight of (u3 − u3_ref)² (the paper's regeneration proxy)",),

@@ -30,6 +30,9 @@ pub struct ReachSetup {
     pub bounds: ReachBounds,
     /// Commands of the channels a condition does not vary.
     pub fixed: FixedCommands,
+    /// Further starts of every cold-started plan.
+    #[serde(default)]
+    pub starts: PlannerStarts,
     pub weights: ReachWeights,
     pub targets: TargetSetup,
     pub metrics: ReachMetrics,
@@ -210,6 +213,19 @@ pub struct FixedCommands {
     /// Damping command when damping is fixed.
     pub u3: f64,
 }
+
+/// Further constant starts `(u2, u3)` of a cold-started plan (`u1` = the target, each clamped
+/// to the condition's bounds; a start that is then equal to an earlier one is dropped). Each
+/// is solved through the whole homotopy after the fixed-impedance strategy (`[fixed]`), and
+/// the lowest cost wins. A warm-started plan (an MPC re-plan) starts from its warm start only.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerStarts {
+    pub extra: Vec<[f64; 2]>,
+}
+
+/// At most this many further starts: each multiplies a plan's time.
+pub const MAX_EXTRA_STARTS: usize = 16;
 
 /// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu − w_rege P_rege
 /// + w_pos Σ max(P_in,i, 0)] + terminal·(q_N − q*)² + terminal_rest·(q̇_N² + θ̇1_N² + θ̇2_N²)`
@@ -789,6 +805,23 @@ impl Setup for ReachSetup {
                 |v| (lo[i]..=hi[i]).contains(&v),
                 &format!("in [{}, {}]", lo[i], hi[i]),
             )?;
+        }
+        let extra = &self.starts.extra;
+        if extra.len() > MAX_EXTRA_STARTS {
+            return Err(config(
+                "starts.extra",
+                &format!("{} starts; at most {MAX_EXTRA_STARTS}", extra.len()),
+            ));
+        }
+        for (k, start) in extra.iter().enumerate() {
+            for (v, i) in [(start[0], 1), (start[1], 2)] {
+                check(
+                    &format!("starts.extra[{k}]"),
+                    v,
+                    |v| (lo[i]..=hi[i]).contains(&v),
+                    &format!("u{} in [{}, {}]", i + 1, lo[i], hi[i]),
+                )?;
+            }
         }
         let w = &self.weights;
         check_weights(w.running(), w.terminal)?;
