@@ -26,7 +26,7 @@ Problems
   reaching problems for VSVD and VSFD, q* = π/3 and −π/4, with the packaged cost variants
   `regeneration` (w3 = 0, w_rege = 1000: −w_rege·P_rege(u3, q̇)), `positive_work` (w2 = 0,
   w_pos = 200: w_pos·(max(P_in1, 0) + max(P_in2, 0)), P_in1 = τ_s·θ̇1, P_in2 = F_s·r·θ̇2,
-  smoothing [0.1, 0.01, 0.001, 0]) and `both`, laid over `ReachSetup.default()` with
+  smoothing [1e-5, 1e-6, 1e-7, 0], three starts) and `both`, laid over `ReachSetup.default()` with
   `.replace(...)` (names `reach+VARIANT/...`). IPOPT gets exact epigraphs of both kinks:
   P_rege = alpha·d2_bar·min(u3/u_r, (1 − u3)/(1 − u_r))·q̇² enters with the weight
   −w_rege·alpha·d2_bar·q̇² ≤ 0, so the pendulum's hypograph argument below holds unchanged

@@ -50,7 +50,8 @@ class Plan:
     cost : float
         The plan's cost `J`.
     iterations : int
-        iLQR iterations, over every stage of the smoothing homotopy.
+        iLQR iterations, over every start (`starts.extra`) and every stage of the
+        smoothing homotopy.
     cost_history : list of float
         The cost after every accepted iteration (the first entry is the start's).
     projected_gradient : float
@@ -133,7 +134,8 @@ def plan(
         Start state (6,); default the set-up's `task.x0`.
     warm_start
         Controls (N, 3) or an earlier `Plan` to start the solver from, instead of the
-        condition's fixed-impedance strategy.
+        condition's fixed-impedance strategy and the set-up's further starts
+        (`starts.extra`; without a warm start the lowest of those plans is returned).
     callback
         Called after every iteration with a dict of `iteration, cost, regularization,
         step, expected_reduction, actual_reduction, projected_gradient`; returning

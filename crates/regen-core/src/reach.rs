@@ -17,7 +17,7 @@ use crate::ilqr::{IterationInfo, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::{Arrival, entered_to_stay, overshoot};
 use crate::models::maccepa::{Maccepa, State, flow};
-use crate::ocp::{Bounds, HomotopySolution, Ocp};
+use crate::ocp::{Bounds, HomotopySolution, Ocp, solve_homotopy_observed};
 pub use crate::pipeline::RunControl;
 use crate::pipeline::{observe, plan_best, pool};
 use crate::simulate::Trajectory;
@@ -85,7 +85,7 @@ impl ReachSetup {
                     w_rege: self.weights.w_rege,
                     w_pos: self.weights.w_pos,
                     smoothing: eps * POWER_SCALE,
-                    convex_reward: condition.varies_damping(),
+                    convex_reward: false,
                 },
                 plant,
             },
@@ -183,7 +183,7 @@ impl ReachSetup {
         } else {
             &[0.0]
         };
-        plan_best(
+        let mut best = plan_best(
             |eps| {
                 if eps == 0.0 {
                     exact.clone()
@@ -198,7 +198,33 @@ impl ReachSetup {
             &self.solver.ilqr,
             workspace,
             observer,
-        )
+        )?;
+        // The regeneration reward's exact Hessian is indefinite where u3 varies (MODEL.md
+        // §7.5). It leads the planner along negative curvature to lower plans (those that
+        // pump energy) but can crawl; a plan left at the iteration limit is polished from
+        // where it stopped with the Hessian's positive semidefinite part, kept if lower.
+        if exact.cost.energy.w_rege > 0.0
+            && condition.varies_damping()
+            && best.solution.status == Status::IterationLimit
+        {
+            let mut convex = exact.clone();
+            convex.cost.energy.convex_reward = true;
+            let polish = solve_homotopy_observed(
+                |_| convex.clone(),
+                &[0.0],
+                x,
+                &best.solution.u,
+                &self.solver.ilqr,
+                workspace,
+                observer,
+            )?;
+            best.iterations += polish.iterations;
+            best.stage_costs.push(polish.solution.cost);
+            if polish.solution.cost < best.solution.cost {
+                best.solution = polish.solution;
+            }
+        }
+        Ok(best)
     }
 
     /// Plan many movements in parallel (`threads`, 0 = all cores); results in order.

@@ -187,30 +187,37 @@ fn further_starts_are_checked_against_the_bounds_and_counted() {
 }
 
 #[test]
-fn the_convex_reward_lets_a_regeneration_plan_converge_where_the_exact_hessian_crawls() {
+fn a_regeneration_plan_left_at_the_iteration_limit_is_polished_with_the_convex_reward() {
     // The `regeneration` variant's VSVD movement to −π/4 (benchmarks/README.md): with the
     // reward's exact, indefinite Hessian every pass needs μ ≈ 0.03 and 300 iterations end
-    // 1.4e-5 above the optimum; with its positive semidefinite part the solve converges.
+    // 1.4e-5 above the optimum; polished from there with its positive semidefinite part,
+    // the plan converges.
     let mut s = setup();
     s.weights.w3 = 0.0;
     s.weights.w_rege = 1000.0;
     let target = -std::f64::consts::FRAC_PI_4;
+    let x0 = s.x0();
     let u0 = s.initial_controls(Condition::Vsvd, target).unwrap();
-    let convex = s.problem(Condition::Vsvd, target, 0.0).unwrap();
-    assert!(convex.cost.energy.convex_reward);
-    let mut exact = convex.clone();
-    exact.cost.energy.convex_reward = false;
-    let a = solve_allocating(&convex, &s.x0(), &u0, &s.solver.ilqr).unwrap();
-    let b = solve_allocating(&exact, &s.x0(), &u0, &s.solver.ilqr).unwrap();
-    assert_eq!(a.status, Status::Converged, "{}", a.iterations);
-    assert_eq!(b.status, Status::IterationLimit);
+    let exact = s.problem(Condition::Vsvd, target, 0.0).unwrap();
+    assert!(!exact.cost.energy.convex_reward);
+    let alone = solve_allocating(&exact, &x0, &u0, &s.solver.ilqr).unwrap();
+    assert_eq!(alone.status, Status::IterationLimit);
+    let mut ws = Workspace::new(s.task.steps);
+    let plan = s.plan(Condition::Vsvd, &x0, target, &mut ws).unwrap();
+    assert_eq!(plan.solution.status, Status::Converged);
+    assert!(plan.iterations > alone.iterations);
     assert!(
-        a.cost < b.cost - 1e-5 * b.cost.abs(),
+        plan.solution.cost < alone.cost - 1e-5 * alone.cost.abs(),
         "{} vs {}",
-        a.cost,
-        b.cost
+        plan.solution.cost,
+        alone.cost
     );
-    // Fixed damping keeps the exact Hessian (the reward is then a concave quadratic in q̇).
-    let vsfd = s.problem(Condition::Vsfd, target, 0.0).unwrap();
-    assert!(!vsfd.cost.energy.convex_reward);
+    assert_eq!(plan.stage_costs.len(), 2);
+    // The polish starts where the exact solve stopped: from a cold start the convex
+    // reward alone also converges here, to the same plan within the tolerance.
+    let mut convex = exact.clone();
+    convex.cost.energy.convex_reward = true;
+    let cold = solve_allocating(&convex, &x0, &u0, &s.solver.ilqr).unwrap();
+    assert_eq!(cold.status, Status::Converged);
+    assert!((cold.cost - plan.solution.cost).abs() < 1e-6 * cold.cost.abs());
 }
