@@ -258,7 +258,8 @@ def _unconverged(t: pd.DataFrame, variant: str) -> str:
     parts = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
     why = (
         " A failed line search on the exact stage of max(P_in, 0) means no step descends at the kink"
-        " (docs/MODEL.md §7.5); such plans lie within 1e-7 of IPOPT's local optimum on the benchmark problems."
+        " (docs/MODEL.md §7.5); on the benchmark problems such plans lie within 5e-8 of IPOPT's local"
+        " optimum, and no IPOPT start ends more than 1e-6 below them."
         if "line_search_failed" in bad
         else ""
     )

@@ -30,10 +30,11 @@ pub struct EnergyTerms {
     /// Smoothing width of `max(P, 0)`, W (0: the exact term).
     pub smoothing: f64,
     /// Give the backward pass only the positive semidefinite part of the reward's Hessian
-    /// in `(q̇, u3)`, for plans that vary `u3`: there the reward is bilinear in `(u3, q̇)`,
-    /// its Hessian indefinite at every `q̇ ≠ 0`, and the exact one makes `Quu` indefinite,
-    /// so that every pass is regularised and the tail crawls (MODEL.md §7.5). The value
-    /// and gradient stay exact, and with them the optimum.
+    /// in `(q̇, u3)`. Where `u3` varies the reward is bilinear in `(u3, q̇)` and its Hessian
+    /// indefinite at every `q̇ ≠ 0`; the exact one makes `Quu` indefinite, every pass is
+    /// regularised and a plan can crawl. The reach planner polishes such a plan with this
+    /// model (MODEL.md §7.5). The value and gradient stay exact, and with them the
+    /// stationary points.
     pub convex_reward: bool,
 }
 
