@@ -174,7 +174,10 @@ fn further_starts_are_checked_against_the_bounds_and_counted() {
             Value::Array(vec![pair(0.5, 0.5), pair(0.5, -0.1)]),
             "starts.extra[1]",
         ),
-        (Value::Array(vec![pair(0.5, 0.5); 17]), "at most 16"),
+        (
+            Value::Array(vec![pair(0.5, 0.5); 17]),
+            "17 starts; at most 16",
+        ),
         (
             Value::Array(vec![Value::Array(vec![Value::Float(0.5)])]),
             "starts.extra",
@@ -184,6 +187,15 @@ fn further_starts_are_checked_against_the_bounds_and_counted() {
             regen_core::setup::replace(&setup(), vec![("starts.extra".into(), value)]).unwrap_err();
         assert!(e.to_string().contains(needle), "{needle}: {e}");
     }
+    let s = regen_core::setup::replace(
+        &setup(),
+        vec![(
+            "starts.extra".into(),
+            Value::Array(vec![pair(0.0, 1.0); 16]),
+        )],
+    )
+    .unwrap();
+    assert_eq!(s.starts.extra.len(), 16);
 }
 
 #[test]
@@ -204,20 +216,41 @@ fn a_regeneration_plan_left_at_the_iteration_limit_is_polished_with_the_convex_r
     assert_eq!(alone.status, Status::IterationLimit);
     let mut ws = Workspace::new(s.task.steps);
     let plan = s.plan(Condition::Vsvd, &x0, target, &mut ws).unwrap();
-    assert_eq!(plan.solution.status, Status::Converged);
-    assert!(plan.iterations > alone.iterations);
-    assert!(
-        plan.solution.cost < alone.cost - 1e-5 * alone.cost.abs(),
-        "{} vs {}",
-        plan.solution.cost,
-        alone.cost
-    );
-    assert_eq!(plan.stage_costs.len(), 2);
-    // The polish starts where the exact solve stopped: from a cold start the convex
-    // reward alone also converges here, to the same plan within the tolerance.
+    // The polish starts where the exact solve stopped.
     let mut convex = exact.clone();
     convex.cost.energy.convex_reward = true;
+    let polish = solve_allocating(&convex, &x0, &alone.u, &s.solver.ilqr).unwrap();
+    assert_eq!(plan.solution.status, Status::Converged);
+    assert_eq!(plan.solution.cost, polish.cost);
+    assert_eq!(plan.iterations, alone.iterations + polish.iterations);
+    assert_eq!(plan.stage_costs, [alone.cost, polish.cost]);
+    assert!(
+        polish.cost < alone.cost - 1e-5 * alone.cost.abs(),
+        "{} vs {}",
+        polish.cost,
+        alone.cost
+    );
+    // From a cold start the convex reward alone also converges here, to the same plan
+    // within the tolerance.
     let cold = solve_allocating(&convex, &x0, &u0, &s.solver.ilqr).unwrap();
     assert_eq!(cold.status, Status::Converged);
     assert!((cold.cost - plan.solution.cost).abs() < 1e-6 * cold.cost.abs());
+    // No polish: a plan that converged, fixed damping, and a plan without the reward.
+    let converged = s.plan(Condition::Vsvd, &x0, 0.3, &mut ws).unwrap();
+    let mut few = s.clone();
+    few.solver.ilqr.max_iterations = 5;
+    let vsfd = few.plan(Condition::Vsfd, &x0, target, &mut ws).unwrap();
+    let mut paper = few.clone();
+    paper.weights.w_rege = 0.0;
+    let no_reward = paper.plan(Condition::Vsvd, &x0, target, &mut ws).unwrap();
+    assert_eq!(converged.solution.status, Status::Converged);
+    assert_eq!(vsfd.solution.status, Status::IterationLimit);
+    assert_eq!(no_reward.solution.status, Status::IterationLimit);
+    for (name, p) in [
+        ("converged", converged),
+        ("VSFD", vsfd),
+        ("no reward", no_reward),
+    ] {
+        assert_eq!(p.stage_costs.len(), 1, "{name}");
+    }
 }
