@@ -5,15 +5,18 @@
 //! Prints: the open-loop plan of a movement (0 → 0.6 rad); one warm-started re-plan at the
 //! default settings (the remaining 74 steps, `[execution.mpc] max_iterations`, from the
 //! state one step after a push), with the cost it reaches and how far that is above the
-//! re-plan's own optimum; and a whole MPC movement (74 re-plans) with a 0.05 N·m, 50 ms
-//! push at 0.7 s. Medians and worst over `repeats` (default 30).
+//! re-plan's own optimum, started both ways (`[execution.mpc] warm_start`: the plan's
+//! controls, open loop, and its feedback law from the pushed state), alternating; and a
+//! whole MPC movement (74 re-plans) with a 0.05 N·m, 50 ms push at 0.7 s, both ways.
+//! Medians and worst over `repeats` (default 30; the re-plans at least 100).
 
 use std::time::Instant;
 
 use regen_core::condition::Condition;
 use regen_core::execution::MovementId;
-use regen_core::ilqr::{self, Workspace};
+use regen_core::ilqr::{self, Policy, Workspace};
 use regen_core::reach::{ExecutionMode, ReachSetup, run_movement};
+use regen_core::setup::MpcWarmStart;
 use regen_core::setup::Pulse;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64) {
@@ -52,15 +55,27 @@ fn main() {
     let problem = setup.problem_steps(cond, target, 0.0, n - 1).unwrap();
     let mut options = setup.solver.ilqr.clone();
     options.max_iterations = setup.execution.mpc.max_iterations;
-    let mut replan_ms = Vec::new();
-    let (mut its, mut cost) = (0, f64::NAN);
+    let policy = Policy {
+        u: &warm,
+        x: &plan.solution.x[1..],
+        gains: &plan.solution.gains[1..],
+    };
+    // [controls, policy]: times, iterations, cost.
+    let mut replan_ms = [Vec::new(), Vec::new()];
+    let mut result = [(0, f64::NAN); 2];
     for _ in 0..repeats.max(100) {
-        let t = Instant::now();
-        let s = ilqr::solve(&problem, &x1, &warm, &options, &mut ws).unwrap();
-        replan_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        (its, cost) = (s.iterations, s.cost);
+        for (way, ms) in replan_ms.iter_mut().enumerate() {
+            let t = Instant::now();
+            let s = if way == 0 {
+                ilqr::solve(&problem, &x1, &warm, &options, &mut ws)
+            } else {
+                ilqr::solve_policy(&problem, &x1, &policy, &options, &mut ws)
+            }
+            .unwrap();
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+            result[way] = (s.iterations, s.cost);
+        }
     }
-    let (med, max) = stats(replan_ms);
     // The re-plan's own optimum, for the cost its iterations reach.
     let tight = ilqr::IlqrOptions {
         tol_cost_rel: 0.0,
@@ -69,11 +84,22 @@ fn main() {
     let best = ilqr::solve(&problem, &x1, &warm, &tight, &mut ws)
         .unwrap()
         .cost;
+    let mut medians = [0.0; 2];
+    for (way, ms) in replan_ms.into_iter().enumerate() {
+        let (med, max) = stats(ms);
+        medians[way] = med;
+        let (its, cost) = result[way];
+        println!(
+            "warm-started re-plan from its {} ({} steps, {its} iterations): median {med:.3} ms, \
+             worst {max:.3} ms; cost {cost:.12} ({:+.2e} against the re-plan's optimum {best:.12})",
+            ["controls", "policy"][way],
+            n - 1,
+            (cost - best) / best
+        );
+    }
     println!(
-        "warm-started re-plan ({} steps, {its} iterations): median {med:.3} ms, worst {max:.3} ms; \
-         cost {cost:.12} ({:.2e} above the re-plan's optimum {best:.12})",
-        n - 1,
-        (cost - best) / best
+        "policy / controls: {:.2} of the median time",
+        medians[1] / medians[0]
     );
 
     setup.execution.mode = ExecutionMode::Mpc;
@@ -82,24 +108,31 @@ fn main() {
         duration: 0.05,
         torque: 0.05,
     }];
-    let mut movement_ms = Vec::new();
-    let mut last = None;
-    for _ in 0..repeats {
-        let t = Instant::now();
-        let m = run_movement(&setup, cond, &x0, target, MovementId::default(), &mut ws).unwrap();
-        movement_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        last = Some(m);
+    for warm_start in [MpcWarmStart::Controls, MpcWarmStart::Policy] {
+        setup.execution.mpc.warm_start = warm_start;
+        let mut movement_ms = Vec::new();
+        let mut last = None;
+        for _ in 0..repeats {
+            let t = Instant::now();
+            let m =
+                run_movement(&setup, cond, &x0, target, MovementId::default(), &mut ws).unwrap();
+            movement_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            last = Some(m);
+        }
+        let m = last.unwrap();
+        let (med, max) = stats(movement_ms);
+        println!(
+            "MPC movement, warm start {warm_start:?} ({} re-plans, {:.2} iterations each, {} failures; \
+             re-plan mean {:.3} ms, worst {:.3} ms; final error {:.3e} rad, J of the plan {:.6}): \
+             median {med:.1} ms, worst {max:.1} ms (real time: {:.0} ms)",
+            m.replans,
+            m.replan_iterations_mean,
+            m.replan_failures,
+            m.replan_ms_mean,
+            m.replan_ms_max,
+            (m.trajectory.states.last().unwrap()[0] - target).abs(),
+            m.cost,
+            setup.duration() * 1e3
+        );
     }
-    let m = last.unwrap();
-    let (med, max) = stats(movement_ms);
-    println!(
-        "MPC movement ({} re-plans, {:.2} iterations each, {} failures; re-plan mean {:.3} ms, worst {:.3} ms): \
-         median {med:.1} ms, worst {max:.1} ms (real time: {:.0} ms)",
-        m.replans,
-        m.replan_iterations_mean,
-        m.replan_failures,
-        m.replan_ms_mean,
-        m.replan_ms_max,
-        setup.duration() * 1e3
-    );
 }

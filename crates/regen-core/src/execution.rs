@@ -9,18 +9,18 @@
 
 use std::time::Instant;
 
-use nalgebra::{SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::costs::ReachProblem;
 use crate::error::{RegenError, Result};
-use crate::ilqr::{self, Solution, Status, Workspace};
+use crate::ilqr::{self, Policy, Solution, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::models::maccepa::{Maccepa, State};
 use crate::ocp::Ocp;
-use crate::setup::{DamperSetup, ExecutionMode, Pulse, ReachSetup};
+use crate::setup::{DamperSetup, ExecutionMode, MpcWarmStart, Pulse, ReachSetup};
 use crate::simulate::{Trajectory, simulate_policy};
 
 /// Where a movement sits in a run: its seeded streams depend on this alone, not on the
@@ -290,7 +290,8 @@ impl GainTracking<'_> {
 }
 
 /// Re-planning from the measured state every `replan_every` steps over the rest of the
-/// movement (or a receding window), warm-started by the previous solution shifted, with
+/// movement (or a receding window), warm-started by the previous solution shifted (its
+/// feedback law from the measured state, or its controls: `warm_start`), with
 /// `max_iterations` iterations; between re-plans the latest solution's controls are played.
 struct Mpc<'a> {
     exact: &'a ReachProblem,
@@ -299,13 +300,42 @@ struct Mpc<'a> {
     options: crate::ilqr::IlqrOptions,
     replan_every: usize,
     horizon_steps: usize,
+    warm_start: MpcWarmStart,
     steps: usize,
-    /// The controls still to come of the latest (re-)plan: `pending[next..]`.
+    /// The latest (re-)plan from `next` on: its controls `pending[next..]`, the states
+    /// they were planned for `states[next..]` and its gains `gains[next..]`.
     pending: Vec<Vector3<f64>>,
+    states: Vec<State>,
+    gains: Vec<SMatrix<f64, 3, 6>>,
     next: usize,
     times: Vec<f64>,
     iterations: Vec<f64>,
     failures: usize,
+}
+
+/// `v[from..]`, then `fill`, `len` entries in all.
+fn shifted<T: Copy>(v: &[T], from: usize, fill: T, len: usize) -> Vec<T> {
+    v[from.min(v.len())..]
+        .iter()
+        .copied()
+        .chain(std::iter::repeat(fill))
+        .take(len)
+        .collect()
+}
+
+/// A solution's states and gains for a policy warm start; no feedback (zero gains, zero
+/// states) where they are not finite (a blown-up rollout), which leaves its controls.
+fn feedback_law(sol: &Solution<6, 3>) -> (Vec<State>, Vec<SMatrix<f64, 3, 6>>) {
+    let finite = |v: &[f64]| v.iter().all(|v| v.is_finite());
+    if sol.x.iter().all(|x| finite(x.as_slice())) && sol.gains.iter().all(|g| finite(g.as_slice()))
+    {
+        (sol.x.clone(), sol.gains.clone())
+    } else {
+        (
+            vec![State::zeros(); sol.x.len()],
+            vec![SMatrix::zeros(); sol.gains.len()],
+        )
+    }
 }
 
 impl<'a> Mpc<'a> {
@@ -326,8 +356,11 @@ impl<'a> Mpc<'a> {
             options,
             replan_every: m.replan_every,
             horizon_steps: m.horizon_steps,
+            warm_start: m.warm_start,
             steps: plan.u.len(),
             pending: plan.u.clone(),
+            states: feedback_law(plan).0,
+            gains: feedback_law(plan).1,
             next: 0,
             times: Vec::new(),
             iterations: Vec::new(),
@@ -357,36 +390,42 @@ impl<'a> Mpc<'a> {
         } else {
             self.horizon_steps
         };
-        // The shifted previous solution, its last control repeated to fill a receding window.
-        let last = *self.pending.last().expect("a plan has a control");
-        let warm: Vec<Vector3<f64>> = self.pending[self.next.min(self.pending.len())..]
-            .iter()
-            .copied()
-            .chain(std::iter::repeat(last))
-            .take(window)
-            .collect();
+        // The shifted previous solution; a receding window beyond it repeats its last
+        // control and state, without feedback.
+        let from = self.next;
+        let last_u = *self.pending.last().expect("a plan has a control");
+        let last_x = *self.states.last().expect("a plan has a state");
+        let warm = shifted(&self.pending, from, last_u, window);
+        let states = shifted(&self.states, from, last_x, window + 1);
+        let gains = shifted(&self.gains, from, SMatrix::zeros(), window);
         let problem = Ocp {
             horizon: window,
             ..self.exact.clone()
         };
         let started = Instant::now();
-        let sol = ilqr::solve_observed(
-            &problem,
-            xh,
-            &warm,
-            &self.options,
-            self.workspace,
-            &mut |_| true,
-        )?;
+        let sol = match self.warm_start {
+            MpcWarmStart::Policy => {
+                let policy = Policy {
+                    u: &warm,
+                    x: &states,
+                    gains: &gains,
+                };
+                ilqr::solve_policy(&problem, xh, &policy, &self.options, self.workspace)?
+            }
+            MpcWarmStart::Controls => {
+                ilqr::solve(&problem, xh, &warm, &self.options, self.workspace)?
+            }
+        };
         self.times.push(started.elapsed().as_secs_f64() * 1e3);
         self.iterations.push(sol.iterations as f64);
         let failed = !(sol.status.is_success() || sol.status == Status::IterationLimit);
         self.failures += usize::from(failed);
-        self.pending = if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
-            sol.u
+        if sol.u.iter().all(|u| u.iter().all(|v| v.is_finite())) {
+            (self.states, self.gains) = feedback_law(&sol);
+            self.pending = sol.u;
         } else {
-            warm
-        };
+            (self.pending, self.states, self.gains) = (warm, states, gains);
+        }
         self.next = 0;
         Ok(())
     }

@@ -6,7 +6,7 @@ use regen_core::condition::Condition;
 use regen_core::execution::MovementId;
 use regen_core::ilqr::Workspace;
 use regen_core::reach::{Movement, ReachSetup, run_movement, run_trials};
-use regen_core::setup::{self, ExecutionMode, Pulse, Setup};
+use regen_core::setup::{self, ExecutionMode, MpcWarmStart, Pulse, Setup};
 
 const TARGETS: [f64; 3] = [0.9, -0.6, 0.3];
 
@@ -313,6 +313,52 @@ fn a_receding_window_and_sparse_replanning() {
 }
 
 #[test]
+fn a_policy_warm_start_is_the_controls_on_the_planning_model_and_corrects_a_push() {
+    let mut s = ReachSetup::default();
+    s.execution.mode = ExecutionMode::Mpc;
+    assert_eq!(
+        s.execution.mpc.warm_start,
+        MpcWarmStart::Controls,
+        "the default"
+    );
+    let controls = trial(&s, &TARGETS);
+    s.execution.mpc.warm_start = MpcWarmStart::Policy;
+    let policy = trial(&s, &TARGETS);
+    // Every measured state is the planned one: the feedback adds nothing.
+    assert_eq!(states(&policy), states(&controls));
+    // After a push it does.
+    let mut s = push();
+    s.execution.mode = ExecutionMode::Mpc;
+    let controls = trial(&s, &[0.6]);
+    s.execution.mpc.warm_start = MpcWarmStart::Policy;
+    let policy = trial(&s, &[0.6]);
+    assert_ne!(states(&policy), states(&controls));
+    let open = trial(&push(), &[0.6]);
+    let (ep, ec, eo) = (
+        policy[0].final_error,
+        controls[0].final_error,
+        open[0].final_error,
+    );
+    println!(
+        "final error after the push: policy {ep:.3e}, controls {ec:.3e}, open loop {eo:.3e} rad"
+    );
+    assert!(ep < 0.1 * eo, "{ep} vs {eo}");
+    assert_eq!(policy[0].replan_failures, 0);
+    // A receding window: beyond the latest solution, its last control without feedback.
+    s.execution.mpc.horizon_steps = 30;
+    s.execution.mpc.replan_every = 5;
+    let window = trial(&s, &[0.6]);
+    s.execution.mpc.warm_start = MpcWarmStart::Controls;
+    assert_ne!(states(&window), states(&trial(&s, &[0.6])));
+    assert!(
+        window[0].final_error < 0.2 * eo,
+        "{}",
+        window[0].final_error
+    );
+    assert_eq!(window[0].replan_failures, 0);
+}
+
+#[test]
 fn failed_replans_are_counted() {
     // A line search that accepts only near-perfect model predictions, with little room
     // to regularise: re-plans after the push end in line_search_failed / the μ limit.
@@ -372,6 +418,13 @@ fn execution_settings_are_checked_by_their_dotted_names() {
         (
             vec![("execution.mode", toml::Value::String("closed".into()))],
             "execution.mode",
+        ),
+        (
+            vec![(
+                "execution.mpc.warm_start",
+                toml::Value::String("feedback".into()),
+            )],
+            "execution.mpc.warm_start",
         ),
         (
             vec![("execution.feedback", toml::Value::Boolean(true))],

@@ -66,6 +66,21 @@ pub struct IterationInfo {
     pub second_order_steps: usize,
 }
 
+/// A feedback policy to start a solve from (an earlier [`Solution`], shifted): the first
+/// rollout plays `u_k = clamp(u[k] + gains[k]·(x_k − x[k]))` from the solve's `x0`, so a
+/// start state off the policy's own trajectory gets the policy's first-order correction
+/// instead of its controls open loop. With `x0 = x[0]` it is the warm start `u` exactly.
+#[derive(Debug, Clone, Copy)]
+pub struct Policy<'a, const NX: usize, const NU: usize> {
+    /// N controls.
+    pub u: &'a [SVector<f64, NU>],
+    /// The reference states `x[0..N]` the gains act on (N + 1 may be given, as a
+    /// solution's, the last is not used).
+    pub x: &'a [SVector<f64, NX>],
+    /// N feedback gains.
+    pub gains: &'a [SMatrix<f64, NU, NX>],
+}
+
 /// Buffers of one solve, sized to the horizon once and reused by later solves of the
 /// same horizon, so the iteration itself never allocates.
 #[derive(Debug, Clone)]
@@ -265,18 +280,24 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// [`Workspace::rollout`] by `step_linearized`, keeping the Jacobians in `fx`, `fu`
     /// (the trajectory is `step_linearized`'s states, which are `step`'s).
     /// With `second`, the Hessians of the second-order outputs go to `hess` (at the steps
-    /// `k < second_until`).
+    /// `k < second_until`). With `feedback`, each control is first replaced by the loaded
+    /// policy's `clamp(u_k + gains_k·(x_k − x_new_k))` (`load_policy`).
     fn rollout_linearized<P: Problem<NX, NU> + ?Sized>(
         &mut self,
         problem: &P,
         x0: &SVector<f64, NX>,
         second: bool,
+        feedback: bool,
     ) -> f64 {
         let n = self.u.len();
         let m = self.second_count;
         self.x[0] = *x0;
         let mut cost = 0.0;
         for k in 0..n {
+            if feedback {
+                let du = self.gains[k] * (self.x[k] - self.x_new[k]);
+                self.u[k] = clamp(&(self.u[k] + du), &self.lo[k], &self.hi[k]);
+            }
             cost += problem.running_cost(k, &self.x[k], &self.u[k]);
             let (next, fx, fu) = if second && k < self.second_until {
                 let h = &mut self.hess[k * m..(k + 1) * m];
@@ -349,6 +370,26 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         } else {
             f64::INFINITY
         }
+    }
+
+    /// The start of a policy solve (`load_policy` done): the policy played closed loop,
+    /// by [`Workspace::rollout_linearized`], unless its controls open loop cost less (a
+    /// deviation too large for its linear feedback); then those, linearised. The cost.
+    fn rollout_policy<P: Problem<NX, NU> + ?Sized>(
+        &mut self,
+        problem: &P,
+        x0: &SVector<f64, NX>,
+        second: bool,
+    ) -> f64 {
+        let open = self.rollout(problem, x0);
+        // `u_new` is free until the first forward pass: it keeps the open-loop controls.
+        self.u_new.copy_from_slice(&self.u);
+        let closed = self.rollout_linearized(problem, x0, second, true);
+        if closed <= open {
+            return closed;
+        }
+        self.u.copy_from_slice(&self.u_new);
+        self.rollout_linearized(problem, x0, second, false)
     }
 
     /// Cost expansions along the current trajectory (the Jacobians come with the rollout).
@@ -462,6 +503,36 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     }
 }
 
+impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
+    /// Check a policy against the horizon and load its reference states into `x_new` and
+    /// its gains into `gains` (its controls are the warm start `prepare` loads).
+    fn load_policy(&mut self, policy: &Policy<'_, NX, NU>) -> Result<()> {
+        let n = self.u.len();
+        if !(policy.x.len() == n || policy.x.len() == n + 1) || policy.gains.len() != n {
+            return Err(RegenError::InvalidInput(format!(
+                "a policy for a horizon of {n} intervals needs {n} (or {}) reference states \
+                 and {n} gains, not {} and {}",
+                n + 1,
+                policy.x.len(),
+                policy.gains.len()
+            )));
+        }
+        if let Some(k) = policy.x[..n].iter().position(|x| !all_finite(x)) {
+            return Err(RegenError::InvalidInput(format!(
+                "the policy's reference state {k} is not finite"
+            )));
+        }
+        if let Some(k) = policy.gains.iter().position(|g| !all_finite(g)) {
+            return Err(RegenError::InvalidInput(format!(
+                "the policy's gain {k} is not finite"
+            )));
+        }
+        self.x_new[..n].copy_from_slice(&policy.x[..n]);
+        self.gains.copy_from_slice(policy.gains);
+        Ok(())
+    }
+}
+
 /// Validate the inputs and load horizon, bounds and the clamped warm start into `ws`.
 fn prepare<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     problem: &P,
@@ -561,6 +632,25 @@ pub fn solve_observed<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: us
     solve_with(problem, x0, u_init, options, ws, observer)
 }
 
+/// [`solve`] started from a feedback policy (see [`Policy`]) instead of open-loop
+/// controls: the warm start of a re-plan from a state off the previous plan (MPC).
+pub fn solve_policy<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    policy: &Policy<'_, NX, NU>,
+    options: &IlqrOptions,
+    ws: &mut Workspace<NX, NU>,
+) -> Result<Solution<NX, NU>> {
+    solve_from(
+        problem,
+        x0,
+        Start::Policy(policy),
+        options,
+        ws,
+        &mut |_: &IterationInfo| true,
+    )
+}
+
 /// The solve loop behind [`solve`] and [`solve_observed`], generic in the observer so
 /// that [`solve`]'s no-op one costs nothing.
 pub(crate) fn solve_with<P, O, const NX: usize, const NU: usize>(
@@ -575,8 +665,39 @@ where
     P: Problem<NX, NU> + ?Sized,
     O: FnMut(&IterationInfo) -> bool + ?Sized,
 {
+    solve_from(problem, x0, Start::Controls(u_init), options, ws, observer)
+}
+
+/// What a solve starts from.
+enum Start<'a, 'p, const NX: usize, const NU: usize> {
+    /// Controls, played open loop.
+    Controls(&'a [SVector<f64, NU>]),
+    /// A feedback policy, played closed loop from `x0`.
+    Policy(&'a Policy<'p, NX, NU>),
+}
+
+fn solve_from<P, O, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    start: Start<'_, '_, NX, NU>,
+    options: &IlqrOptions,
+    ws: &mut Workspace<NX, NU>,
+    observer: &mut O,
+) -> Result<Solution<NX, NU>>
+where
+    P: Problem<NX, NU> + ?Sized,
+    O: FnMut(&IterationInfo) -> bool + ?Sized,
+{
     options.validate()?;
+    let u_init = match &start {
+        Start::Controls(u) => u,
+        Start::Policy(p) => p.u,
+    };
     prepare(problem, x0, u_init, ws, true)?;
+    let feedback = matches!(start, Start::Policy(_));
+    if let Start::Policy(policy) = start {
+        ws.load_policy(policy)?;
+    }
 
     let mut mu = options.mu_init;
     let mut dmu = 1.0;
@@ -599,7 +720,11 @@ where
     let has_second = ws.second_count > 0 && options.second_order != SecondOrder::Off;
     // (`want_second` with `second_until = 0` makes Gauss–Newton passes.)
     let mut want_second = has_second && options.second_order == SecondOrder::Always;
-    let mut cost = ws.rollout_linearized(problem, x0, want_second);
+    let mut cost = if feedback {
+        ws.rollout_policy(problem, x0, want_second)
+    } else {
+        ws.rollout_linearized(problem, x0, want_second, false)
+    };
     let mut history = Vec::with_capacity(options.max_iterations + 1);
     history.push(cost);
     if !cost.is_finite() {

@@ -111,6 +111,7 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.mpc.replan_every", "1", "[1, 100000]", "re-plan every this many control steps",),
     f("execution.mpc.horizon_steps", "1", "[0, 100000]", "steps of a receding window (0: the rest of the movement)",),
     f("execution.mpc.max_iterations", "1", "[1, 100000]", "iLQR iterations per warm-started re-plan",),
+    f("execution.mpc.warm_start", "—", "controls | policy", "a re-plan starts from the latest solution's controls open loop, or its feedback law u* + K (x̂ − x*) from the measured state",),
     f("execution.disturbance.pulses", "s, s, N·m", "start ≥ 0, duration > 0", "torque pulses {start, duration, torque} in every movement",),
     f("execution.disturbance.random_pulses", "1", "[0, 1000]", "further seeded pulses per movement",),
     f("execution.disturbance.random_torque", "N·m", "[lo, hi], lo ≥ 0", "range of the random pulses' |torque|",),

@@ -32,8 +32,9 @@ pub use pendulum::{
 };
 pub use reach::{
     CircuitOverrides, DamperScheme, DamperSetup, DisturbanceSetup, Drivetrain, ExecutionMode,
-    ExecutionSetup, FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, PlantOverrides,
-    Pulse, ReachBounds, ReachMetrics, ReachSetup, ReachTask, ReachWeights, TargetSetup,
+    ExecutionSetup, FixedCommands, MAX_MOVEMENTS, MAX_RANDOM_PULSES, MpcSetup, MpcWarmStart,
+    PlantOverrides, Pulse, ReachBounds, ReachMetrics, ReachSetup, ReachTask, ReachWeights,
+    TargetSetup,
 };
 
 /// Settling bands relative to a movement's peak |q̇| and |q̈| (docs/MODEL.md §5).

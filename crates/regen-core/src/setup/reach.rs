@@ -381,6 +381,20 @@ pub struct MpcSetup {
     pub horizon_steps: usize,
     /// iLQR iterations per re-plan (real-time iteration: a few, warm-started).
     pub max_iterations: usize,
+    /// What a re-plan starts from: the latest solution's controls or its feedback law.
+    pub warm_start: MpcWarmStart,
+}
+
+/// How a re-plan is warm-started by the latest solution, shifted to the current step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MpcWarmStart {
+    /// Its controls, open loop (the default).
+    Controls,
+    /// Its feedback law played from the measured state, `u = clamp(u* + K (x̂ − x*))`:
+    /// its own first-order correction for the deviation (`ilqr::solve_policy`, which
+    /// falls back on the controls when they start lower).
+    Policy,
 }
 
 /// External torque pulses on the executed plant (through its `tau_ext`; the planner never

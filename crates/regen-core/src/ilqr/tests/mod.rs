@@ -11,6 +11,7 @@ use crate::error::RegenError;
 mod failures;
 mod kinks;
 mod observer;
+mod policy;
 mod second_order;
 
 // ---------------------------------------------------------------- linear-quadratic
