@@ -741,6 +741,8 @@ where
     let mut cost_converged = false;
     // An accepted iteration is reported once the gradient at its trajectory is known.
     let mut pending: Option<IterationInfo> = None;
+    // Whether the last iteration accepted a full step (true before the first).
+    let mut full_last = true;
     // The observer asked to stop.
     let mut stop = false;
     let status = 'outer: loop {
@@ -834,9 +836,11 @@ where
             };
         let mu_pass = mu;
         let mut accepted = None;
-        // Only the first (full) step is rolled out with its Jacobians: it is the one that
-        // is usually accepted, while the shorter ones tend to come in runs of rejections.
-        let mut jacobians = true;
+        // Only the first (full) step is rolled out with its Jacobians, and only when the
+        // last iteration took a full step: it is then usually accepted, while after a
+        // shorter step the full one tends to be rejected again (and the Jacobians of an
+        // accepted candidate without them are made once, by `linearize`).
+        let mut jacobians = full_last;
         let mut candidate_jacobians = false;
         for &alpha in &options.line_search_steps {
             let new_cost = ws.forward_pass(problem, x0, alpha, jacobians, jacobians && second_next);
@@ -866,6 +870,7 @@ where
             Some((new_cost, alpha, expected)) => {
                 decrease(&mut mu, &mut dmu);
                 let full = alpha == options.line_search_steps[0];
+                full_last = full;
                 let stopped_on_kink = ws.candidate_stopped_on_kink();
                 // A step cut short (on a kink, or by the line search) makes little progress
                 // by construction; only a later full step tells whether the cost converged.
