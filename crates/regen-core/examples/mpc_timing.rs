@@ -62,7 +62,7 @@ fn main() {
     };
     // [controls, policy]: times, iterations, cost.
     let mut replan_ms = [Vec::new(), Vec::new()];
-    let mut result = [(0, f64::NAN); 2];
+    let mut result = [(0, f64::NAN, f64::NAN); 2];
     for _ in 0..repeats.max(100) {
         for (way, ms) in replan_ms.iter_mut().enumerate() {
             let t = Instant::now();
@@ -73,7 +73,7 @@ fn main() {
             }
             .unwrap();
             ms.push(t.elapsed().as_secs_f64() * 1e3);
-            result[way] = (s.iterations, s.cost);
+            result[way] = (s.iterations, s.cost_history[0], s.cost);
         }
     }
     // The re-plan's own optimum, for the cost its iterations reach.
@@ -88,10 +88,11 @@ fn main() {
     for (way, ms) in replan_ms.into_iter().enumerate() {
         let (med, max) = stats(ms);
         medians[way] = med;
-        let (its, cost) = result[way];
+        let (its, start, cost) = result[way];
         println!(
             "warm-started re-plan from its {} ({} steps, {its} iterations): median {med:.3} ms, \
-             worst {max:.3} ms; cost {cost:.12} ({:+.2e} against the re-plan's optimum {best:.12})",
+             worst {max:.3} ms; cost {start:.6} at the start, {cost:.12} at the end ({:+.2e} \
+             against the re-plan's optimum {best:.12})",
             ["controls", "policy"][way],
             n - 1,
             (cost - best) / best

@@ -396,7 +396,7 @@ impl<'a> Mpc<'a> {
         let last_u = *self.pending.last().expect("a plan has a control");
         let last_x = *self.states.last().expect("a plan has a state");
         let warm = shifted(&self.pending, from, last_u, window);
-        let states = shifted(&self.states, from, last_x, window + 1);
+        let states = shifted(&self.states, from, last_x, window);
         let gains = shifted(&self.gains, from, SMatrix::zeros(), window);
         let problem = Ocp {
             horizon: window,
@@ -445,5 +445,38 @@ impl<'a> Mpc<'a> {
             iterations_mean: mean(&self.iterations),
             failures: self.failures,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_feedback_law_needs_finite_states_and_gains() {
+        let sol = |x: f64, g: f64| Solution::<6, 3> {
+            status: Status::Converged,
+            x: vec![State::repeat(0.5), State::repeat(x)],
+            u: vec![Vector3::repeat(0.1)],
+            k_ff: vec![Vector3::zeros()],
+            gains: vec![SMatrix::repeat(g)],
+            cost: 1.0,
+            cost_history: vec![1.0],
+            iterations: 0,
+            projected_gradient_norm: 0.0,
+            regularization: 0.0,
+        };
+        let ok = sol(0.25, -2.0);
+        assert_eq!(feedback_law(&ok), (ok.x.clone(), ok.gains.clone()));
+        let none = (vec![State::zeros(); 2], vec![SMatrix::zeros()]);
+        assert_eq!(feedback_law(&sol(f64::NAN, -2.0)), none);
+        assert_eq!(feedback_law(&sol(0.25, f64::INFINITY)), none);
+    }
+
+    #[test]
+    fn shifted_drops_the_applied_steps_and_fills_up() {
+        assert_eq!(shifted(&[1, 2, 3], 1, 9, 4), vec![2, 3, 9, 9]);
+        assert_eq!(shifted(&[1, 2, 3], 0, 9, 2), vec![1, 2]);
+        assert_eq!(shifted(&[1, 2, 3], 5, 9, 2), vec![9, 9]);
     }
 }

@@ -32,6 +32,11 @@ pub trait StageCost<const NX: usize, const NU: usize>: Sync {
             lxx: SMatrix::zeros(),
         }
     }
+    /// Whether `running` and `terminal` are never negative ([`Problem::costs_non_negative`]).
+    /// Default: false.
+    fn non_negative(&self) -> bool {
+        false
+    }
     /// Controls at which `l` has a kink in `u_i` (as [`Dynamics::control_breakpoints`];
     /// at the kink `running_expansion` is left-sided). Default: none.
     fn control_breakpoints(&self) -> [Option<f64>; NU] {
@@ -147,6 +152,11 @@ where
 
     fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64 {
         self.cost.terminal(x)
+    }
+
+    /// The cost's own answer: `dt > 0` scales the running cost.
+    fn costs_non_negative(&self) -> bool {
+        self.cost.non_negative()
     }
 
     fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {

@@ -115,6 +115,15 @@ pub struct ReachCost {
 }
 
 impl StageCost<6, 3> for ReachCost {
+    /// Squares with non-negative weights, without the power terms (the regeneration
+    /// reward is negative; the positive-work term is ≥ 0 only up to round-off).
+    fn non_negative(&self) -> bool {
+        self.energy.is_zero()
+            && self.weights.iter().all(|&w| w >= 0.0)
+            && self.terminal_weight >= 0.0
+            && self.terminal_rest >= 0.0
+    }
+
     #[inline]
     fn running(&self, x: &State, u: &Vector3<f64>) -> f64 {
         let [w1, w2, w3, w4] = self.weights;
@@ -375,6 +384,59 @@ mod tests {
                 check_expansion(&c, &x, &Vector3::new(0.3, 0.9, 0.2));
                 check_terminal(&c, &x);
             }
+        }
+    }
+
+    #[test]
+    fn reach_costs_are_never_negative_without_the_power_terms_and_negative_weights() {
+        let paper = ReachCost {
+            target: 0.7,
+            weights: [1000.0, 1.0, 500.0, 1e-6],
+            u3_ref: 0.5,
+            terminal_weight: 30.0,
+            terminal_rest: 2.5,
+            energy: EnergyTerms::default(),
+            plant: packaged_plant(0.5),
+        };
+        assert!(paper.non_negative());
+        let problem = Ocp {
+            model: paper.plant,
+            cost: paper,
+            bounds: crate::ocp::Bounds::new(Vector3::repeat(-1.0), Vector3::repeat(1.0)).unwrap(),
+            rk4: crate::integrator::Rk4::new(0.02, 1).unwrap(),
+            horizon: 3,
+        };
+        assert!(crate::ilqr::Problem::costs_non_negative(&problem));
+        let energy = |w_rege, w_pos| EnergyTerms {
+            w_rege,
+            w_pos,
+            ..EnergyTerms::default()
+        };
+        for c in [
+            ReachCost {
+                energy: energy(0.1, 0.0),
+                ..paper
+            },
+            ReachCost {
+                energy: energy(0.0, 0.1),
+                ..paper
+            },
+            ReachCost {
+                terminal_weight: -1.0,
+                ..paper
+            },
+            ReachCost {
+                terminal_rest: -1.0,
+                ..paper
+            },
+        ]
+        .into_iter()
+        .chain((0..4).map(|i| {
+            let mut weights = paper.weights;
+            weights[i] = -1.0;
+            ReachCost { weights, ..paper }
+        })) {
+            assert!(!c.non_negative(), "{c:?}");
         }
     }
 

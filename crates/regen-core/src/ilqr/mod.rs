@@ -166,6 +166,15 @@ pub trait Problem<const NX: usize, const NU: usize>: Sync {
         )
     }
 
+    /// Whether `running_cost` and `terminal_cost` are never negative (for any state and
+    /// control, NaN aside). The line search then stops rolling out a candidate at the
+    /// first step where its cost so far already fails the acceptance test, which a cost
+    /// that can only grow cannot pass later: the same decisions, bit for bit, in less
+    /// time. Default: false.
+    fn costs_non_negative(&self) -> bool {
+        false
+    }
+
     /// The components `i` of `x_{k+1}` that depend nonlinearly on `(x_k, u_k)` and whose
     /// Hessians [`Problem::step_linearized_second`] provides; every other component must be
     /// affine in `(x_k, u_k)` (its second derivatives are taken to be zero). The same for

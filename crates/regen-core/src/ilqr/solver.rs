@@ -324,6 +324,10 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// Closed-loop rollout `û = clamp(u + α k + K (x̂ − x))` into `x_new`, `u_new`;
     /// the cost, or `+∞` on a blow-up.
     ///
+    /// With `give_up_early` (the problem's costs are never negative, so the cost so far
+    /// only grows), the rollout stops with `+∞` at the first step where the cost so far
+    /// fails `accepts`: the whole candidate would fail it too, and is rejected alike.
+    ///
     /// With `jacobians`, the rollout is made by `step_linearized` and its Jacobians are kept
     /// in `fx_new`, `fu_new`: an accepted candidate is then linearised without a second
     /// pass over the trajectory (the full step usually is accepted, and the Jacobians of
@@ -336,6 +340,8 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         alpha: f64,
         jacobians: bool,
         second: bool,
+        give_up_early: bool,
+        accepts: &dyn Fn(f64) -> bool,
     ) -> f64 {
         let n = self.u.len();
         let m = self.second_count;
@@ -346,6 +352,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let u = clamp(&(self.u[k] + du), &self.step_lo[k], &self.step_hi[k]);
             self.u_new[k] = u;
             cost += problem.running_cost(k, &self.x_new[k], &u);
+            if give_up_early && !accepts(cost) {
+                return f64::INFINITY;
+            }
             let next = if jacobians {
                 let (next, fx, fu) = if second && k < self.second_until {
                     let h = &mut self.hess_new[k * m..(k + 1) * m];
@@ -743,6 +752,7 @@ where
     let mut pending: Option<IterationInfo> = None;
     // Whether the last iteration accepted a full step (true before the first).
     let mut full_last = true;
+    let give_up_early = problem.costs_non_negative();
     // The observer asked to stop.
     let mut stop = false;
     let status = 'outer: loop {
@@ -843,24 +853,25 @@ where
         let mut jacobians = full_last;
         let mut candidate_jacobians = false;
         for &alpha in &options.line_search_steps {
-            let new_cost = ws.forward_pass(problem, x0, alpha, jacobians, jacobians && second_next);
+            let expected = -alpha * (dv[0] + alpha * dv[1]);
+            let accepts = |new_cost: f64| {
+                reduction_ratio(cost, new_cost, expected) > options.min_reduction_ratio
+            };
+            let new_cost = ws.forward_pass(
+                problem,
+                x0,
+                alpha,
+                jacobians,
+                jacobians && second_next,
+                give_up_early,
+                &accepts,
+            );
             candidate_jacobians = jacobians;
             jacobians = false;
             if !new_cost.is_finite() {
                 continue;
             }
-            let dcost = cost - new_cost;
-            let expected = -alpha * (dv[0] + alpha * dv[1]);
-            let z = if expected > 0.0 {
-                dcost / expected
-            } else if dcost > 0.0 {
-                1.0
-            } else if dcost < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
-            if z > options.min_reduction_ratio {
+            if accepts(new_cost) {
                 accepted = Some((new_cost, alpha, expected));
                 break;
             }
@@ -932,6 +943,23 @@ where
         }
     };
     Ok(ws.solution(status, cost, history, iterations, grad_norm, mu))
+}
+
+/// Actual over predicted reduction of a candidate, `(cost − new_cost) / expected`, or its
+/// sign when the model predicts none (`expected ≤ 0`). Monotone: never larger for a larger
+/// `new_cost`.
+#[inline]
+fn reduction_ratio(cost: f64, new_cost: f64, expected: f64) -> f64 {
+    let dcost = cost - new_cost;
+    if expected > 0.0 {
+        dcost / expected
+    } else if dcost > 0.0 {
+        1.0
+    } else if dcost < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
 }
 
 /// [`solve`] with a workspace allocated for this one call.

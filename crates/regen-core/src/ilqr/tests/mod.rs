@@ -457,3 +457,89 @@ fn solves_are_deterministic_and_workspaces_reusable() {
     let c = solve(&p, &x0, &u0, &opts, &mut ws).unwrap();
     assert_eq!(a, c);
 }
+
+/// A problem with its costs declared never negative or not, counting its steps.
+struct Counted<P> {
+    p: P,
+    non_negative: bool,
+    steps: std::sync::atomic::AtomicUsize,
+}
+
+impl<P> Counted<P> {
+    fn count(&self) {
+        self.steps
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl<P: Problem<NX, NU>, const NX: usize, const NU: usize> Problem<NX, NU> for Counted<P> {
+    fn horizon(&self) -> usize {
+        self.p.horizon()
+    }
+    fn step(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX> {
+        self.count();
+        self.p.step(k, x, u)
+    }
+    fn step_linearized(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.count();
+        self.p.step_linearized(k, x, u)
+    }
+    fn running_cost(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        self.p.running_cost(k, x, u)
+    }
+    fn running_expansion(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> RunningExpansion<NX, NU> {
+        self.p.running_expansion(k, x, u)
+    }
+    fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64 {
+        self.p.terminal_cost(x)
+    }
+    fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
+        self.p.terminal_expansion(x)
+    }
+    fn control_bounds(&self, k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        self.p.control_bounds(k)
+    }
+    fn costs_non_negative(&self) -> bool {
+        self.non_negative
+    }
+}
+
+#[test]
+fn never_negative_costs_end_hopeless_candidates_early_with_the_same_result() {
+    // The packaged reach problem (VSFD: no kink in the box), from rest to π/3: its costs
+    // are never negative, and its first full steps are rejected.
+    let setup = crate::reach::ReachSetup::default();
+    let condition = crate::condition::Condition::Vsfd;
+    let exact = setup.problem(condition, setup.bounds.u1[1], 0.0).unwrap();
+    assert!(exact.costs_non_negative());
+    let start = setup
+        .initial_controls(condition, setup.bounds.u1[1])
+        .unwrap();
+    let run = |non_negative| {
+        let p = Counted {
+            p: exact.clone(),
+            non_negative,
+            steps: 0.into(),
+        };
+        let sol = solve_allocating(&p, &setup.x0(), &start, &setup.solver.ilqr).unwrap();
+        (sol, p.steps.into_inner())
+    };
+    let (full, full_steps) = run(false);
+    let (early, early_steps) = run(true);
+    println!(
+        "steps: {full_steps} rolled out in full, {early_steps} ending hopeless candidates early"
+    );
+    assert_eq!(early, full, "bit for bit");
+    assert!(full.status.is_converged());
+    assert!(early_steps < full_steps);
+}
