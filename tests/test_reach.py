@@ -248,6 +248,12 @@ def test_execution_modes_on_a_mismatched_plant(tmp_path):
     assert heavy == SETUP.replace({"execution.plant.inertia": 0.0045, "targets.trials": 1, "targets.per_trial": 3})
     lib = rd.reach(heavy.replace({"execution.mode": "gains"}), "VSVD", jobs=1)
     np.testing.assert_allclose(lib.movements["final_error"].sum(), finals["gains"], rtol=1e-12)
+    # MPC re-planning from the last plan's feedback law: a run of its own, as good here.
+    policy = rd.reach(heavy.replace({"execution.mode": "mpc", "execution.mpc.warm_start": "policy"}), "VSVD", jobs=1)
+    assert policy.movements["final_error"].sum() < 0.2 * finals["open"]
+    assert not np.array_equal(policy.movements["final_error"], moves["mpc"]["final_error"])
+    with pytest.raises(rd.ConfigError, match=r"execution\.mpc\.warm_start"):
+        heavy.replace({"execution.mpc.warm_start": "feedback"})
     bad = tmp_path / "bad.toml"
     bad.write_text("[execution.plant]\nmass = 1.0\n")
     r = runner.invoke(app, ["reach", "-c", "VSVD", "--config", str(bad), "--out", str(tmp_path / "bad")])
