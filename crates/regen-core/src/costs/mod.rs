@@ -407,6 +407,25 @@ mod tests {
             horizon: 3,
         };
         assert!(crate::ilqr::Problem::costs_non_negative(&problem));
+        let rewarded = Ocp {
+            cost: ReachCost {
+                energy: EnergyTerms {
+                    w_rege: 0.1,
+                    ..EnergyTerms::default()
+                },
+                ..paper
+            },
+            ..problem.clone()
+        };
+        assert!(!crate::ilqr::Problem::costs_non_negative(&rewarded));
+        // The pendulum's cost rewards regeneration, −w4 P_rege.
+        let pendulum = PendulumCost {
+            target: 1.0,
+            weights: [1.0, 1.0, 1.0, 1.0],
+            damper: paper.plant.damper,
+            terminal_weight: 0.0,
+        };
+        assert!(!pendulum.non_negative());
         let energy = |w_rege, w_pos| EnergyTerms {
             w_rege,
             w_pos,

@@ -543,3 +543,76 @@ fn never_negative_costs_end_hopeless_candidates_early_with_the_same_result() {
     assert!(full.status.is_converged());
     assert!(early_steps < full_steps);
 }
+
+/// A problem with every running cost lowered by `shift` (a constant: the same minimiser),
+/// leaving `costs_non_negative` at its default.
+struct Shifted<P> {
+    p: P,
+    shift: f64,
+}
+
+impl<P: Problem<NX, NU>, const NX: usize, const NU: usize> Problem<NX, NU> for Shifted<P> {
+    fn horizon(&self) -> usize {
+        self.p.horizon()
+    }
+    fn step(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> SVector<f64, NX> {
+        self.p.step(k, x, u)
+    }
+    fn step_linearized(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        self.p.step_linearized(k, x, u)
+    }
+    fn running_cost(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        self.p.running_cost(k, x, u) - self.shift
+    }
+    fn running_expansion(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> RunningExpansion<NX, NU> {
+        RunningExpansion {
+            l: self.running_cost(k, x, u),
+            ..self.p.running_expansion(k, x, u)
+        }
+    }
+    fn terminal_cost(&self, x: &SVector<f64, NX>) -> f64 {
+        self.p.terminal_cost(x)
+    }
+    fn terminal_expansion(&self, x: &SVector<f64, NX>) -> TerminalExpansion<NX> {
+        self.p.terminal_expansion(x)
+    }
+    fn control_bounds(&self, k: usize) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        self.p.control_bounds(k)
+    }
+}
+
+#[test]
+fn costs_that_may_be_negative_are_rolled_out_whole() {
+    // Lowered by a constant, the swing-up's costs go negative: a candidate's cost so far
+    // is then no bound on its total, and giving up early would reject good steps.
+    let p = pendulum();
+    let shifted = Shifted {
+        p: pendulum(),
+        shift: 1.0,
+    };
+    assert!(!shifted.costs_non_negative(), "the default");
+    let x0 = Vector2::zeros();
+    let start = vec![Vector1::zeros(); p.n];
+    let opts = IlqrOptions::default();
+    let plain = solve_allocating(&p, &x0, &start, &opts).unwrap();
+    let low = solve_allocating(&shifted, &x0, &start, &opts).unwrap();
+    assert!(low.status.is_converged(), "{:?}", low.status);
+    let shift = p.n as f64 * shifted.shift;
+    assert!(
+        (low.cost + shift - plain.cost).abs() <= 1e-6 * plain.cost,
+        "{} vs {}",
+        low.cost + shift,
+        plain.cost
+    );
+    // (The controls differ in the swing-up's flat directions, by ~6e-3: a looser stop.)
+}
