@@ -862,7 +862,7 @@ where
                 x0,
                 alpha,
                 jacobians,
-                jacobians && second_next,
+                second_next,
                 give_up_early,
                 &accepts,
             );
@@ -949,7 +949,7 @@ where
 /// sign when the model predicts none (`expected ≤ 0`). Monotone: never larger for a larger
 /// `new_cost`.
 #[inline]
-fn reduction_ratio(cost: f64, new_cost: f64, expected: f64) -> f64 {
+pub(super) fn reduction_ratio(cost: f64, new_cost: f64, expected: f64) -> f64 {
     let dcost = cost - new_cost;
     if expected > 0.0 {
         dcost / expected

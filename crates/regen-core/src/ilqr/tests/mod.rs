@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector1, Vector2};
 
-use super::solver::clamp;
+use super::solver::{clamp, reduction_ratio};
 use super::*;
 use crate::error::RegenError;
 
@@ -615,4 +615,16 @@ fn costs_that_may_be_negative_are_rolled_out_whole() {
         plain.cost
     );
     // (The controls differ in the swing-up's flat directions, by ~6e-3: a looser stop.)
+}
+
+#[test]
+fn the_reduction_ratio_is_actual_over_predicted_or_its_sign() {
+    assert_eq!(reduction_ratio(3.0, 2.0, 4.0), 0.25);
+    assert_eq!(reduction_ratio(3.0, 5.0, 4.0), -0.5);
+    // A model that predicts no reduction (or an increase): the sign of the actual one.
+    for expected in [0.0, -1.0] {
+        assert_eq!(reduction_ratio(3.0, 2.0, expected), 1.0);
+        assert_eq!(reduction_ratio(3.0, 5.0, expected), -1.0);
+        assert_eq!(reduction_ratio(3.0, 3.0, expected), 0.0);
+    }
 }
