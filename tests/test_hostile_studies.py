@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import regendamp as rd
@@ -134,6 +134,7 @@ robustness_file = st.fixed_dictionaries(
 
 @settings(max_examples=1500, **HYPO)
 @given(data=robustness_file)
+@example(data={"perturbations": {"\n": None}})  # found by a longer run: the key is quoted
 def test_hypothesis_robustness_files(data):
     try:
         r = rb.load(data)

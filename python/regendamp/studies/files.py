@@ -265,7 +265,10 @@ def _where(loc: tuple[Any, ...]) -> str:
         elif part in _UNION_TAGS or "[" in str(part):
             continue
         else:
-            out += ("." if out else "") + str(part)
+            # A key with a line break or another unprintable character is quoted, so the
+            # message stays on one line.
+            text = str(part)
+            out += ("." if out else "") + (text if text.isprintable() else repr(text))
     return out
 
 
