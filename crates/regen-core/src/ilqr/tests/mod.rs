@@ -317,7 +317,11 @@ fn pendulum() -> Pendulum {
     }
 }
 
-fn total_cost<P: Problem<2, 1>>(p: &P, x0: &Vector2<f64>, u: &[Vector1<f64>]) -> f64 {
+fn total_cost<P: Problem<NX, NU>, const NX: usize, const NU: usize>(
+    p: &P,
+    x0: &SVector<f64, NX>,
+    u: &[SVector<f64, NU>],
+) -> f64 {
     let mut x = *x0;
     let mut j = 0.0;
     for (k, uk) in u.iter().enumerate() {

@@ -62,7 +62,7 @@ fn an_lq_optimal_policy_is_optimal_from_every_start() {
     .unwrap();
     let other = SVector::from([-0.4, 0.8, 0.0, 0.6]);
     let (u_opt, _) = riccati(&p, &other);
-    let j_opt = total_cost_lq(&p, &other, &u_opt);
+    let j_opt = total_cost(&p, &other, &u_opt);
     let mut ws = Workspace::new(p.n);
     let from_policy = solve_policy(
         &p,
@@ -89,16 +89,6 @@ fn an_lq_optimal_policy_is_optimal_from_every_start() {
         .map(|(a, b)| (a - b).amax())
         .fold(0.0, f64::max);
     assert!(u_err < 1e-10, "{u_err}");
-}
-
-fn total_cost_lq(p: &Lq<4, 2>, x0: &SVector<f64, 4>, u: &[SVector<f64, 2>]) -> f64 {
-    let mut x = *x0;
-    let mut j = 0.0;
-    for (k, uk) in u.iter().enumerate() {
-        j += p.running_cost(k, &x, uk);
-        x = p.step(k, &x, uk);
-    }
-    j + p.terminal_cost(&x)
 }
 
 #[test]
