@@ -44,6 +44,38 @@ def test_wrong_type_is_rejected(tmp_path):
         rd.CircuitSetup.from_toml(p)
 
 
+@pytest.mark.parametrize(
+    "field, value, needle",
+    [
+        # A choice takes one of its names as a string: not a one-key table, nor a number.
+        ("execution.mpc.warm_start", {"policy": {}}, r'invalid type: map, expected "controls" or "policy"$'),
+        ("execution.mode", {"mpc": []}, r'invalid type: map, expected "open", "gains" or "mpc"$'),
+        ("damper.scheme", 1, r'invalid type: integer `1`, expected "hybrid", "dynamic" or "regenerative"$'),
+        ("solver.ilqr.second_order", True, r'invalid type: boolean `true`, expected "off", "tail" or "always"$'),
+        ("execution.mpc.warm_start", "Policy", r'must be "controls" or "policy" \(got "Policy"\)$'),
+        # A line break in the value is escaped: the names that follow it are not cut off.
+        ("execution.mpc.warm_start", "a\nb", r'must be "controls" or "policy" \(got "a\\nb"\)$'),
+    ],
+)
+def test_a_choice_names_what_it_takes(field, value, needle):
+    with pytest.raises(ConfigError, match=f"^{field}: " + needle) as e:
+        rd.ReachSetup.default().replace({field: value})
+    assert str(e.value).isprintable()
+    assert (
+        rd.ReachSetup.default().replace({field: rd.ReachSetup.default()[field]})[field]
+        == rd.ReachSetup.default()[field]
+    )
+
+
+def test_user_keys_in_errors_are_escaped(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('[execution.mpc]\n"warm\\u001b[2Jstart" = "policy"\n"x\\ny" = 1\n')
+    with pytest.raises(ConfigError) as e:
+        rd.ReachSetup.from_toml(p)
+    text = str(e.value)
+    assert text.isprintable() and "warm\\u{1b}[2Jstart" in text, repr(text)
+
+
 def test_invalid_toml_and_missing_file(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[task\n")

@@ -116,7 +116,7 @@ def test_bad_parameters_raise_config_error(setup, changes, field):
 
 
 def test_unknown_scheme_is_a_value_error():
-    with pytest.raises(ValueError, match="unknown variant `magic`") as info:
+    with pytest.raises(ValueError, match=r'must be "hybrid", "dynamic" or "regenerative" \(got "magic"\)') as info:
         REACH.replace({"damper.scheme": "magic"})
     assert isinstance(info.value, rd.ConfigError) and str(info.value).startswith("damper.scheme")
     with pytest.raises(rd.InvalidInput, match="unknown pendulum case"):

@@ -17,6 +17,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -295,6 +296,19 @@ def test_late_failure_keeps_an_existing_folder(argv, existing):
     assert code == 1 and one_line(err), err
     assert "Traceback" not in err and "panicked" not in err
     assert snapshot(existing) == before
+
+
+def test_a_movement_that_blows_up_is_named_and_its_stage_not_done(tmp_path):
+    cfg = tmp_path / "blow.toml"
+    cfg.write_text(
+        '[targets]\ntrials = 1\nper_trial = 2\n[execution]\nmode = "mpc"\n'
+        "[execution.disturbance]\npulses = [{start = 0.3, duration = 0.05, torque = 1e300}]\n"
+    )
+    code, out, err = cli(["reach", "--config", str(cfg), "--condition", "VSVD", "--out", str(tmp_path / "o")])
+    assert code == 1, err
+    last = err.strip().splitlines()[-1]
+    assert re.fullmatch(r"error: reach VSVD: non-finite value: .+ \(trial 0, movement 0\)", last), err
+    assert "done" not in out + err, out + err
 
 
 def test_no_arguments_is_help_without_an_empty_error():

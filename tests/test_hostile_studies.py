@@ -79,7 +79,7 @@ sweep_file = st.fixed_dictionaries(
 def _one_line_error(exc: BaseException) -> None:
     assert isinstance(exc, rd.RegenError), type(exc)
     text = str(exc)
-    assert text.strip() and "\n" not in text and "Traceback" not in text, text
+    assert text.strip() and text.isprintable() and "Traceback" not in text, repr(text)
     assert len(text) < 2000, text[:200]
 
 
@@ -277,6 +277,20 @@ def test_study_file_shapes_are_named(data, needle):
         ({"perturbations": 5}, "perturbations"),
         ({"perturbations": {"a": {}}, "conditions": ["all"]}, None),
         ({"perturbations": {"a": {"execution.plant.mass": 1.0}}}, r"point 0 \(perturbation = a, mode = open\).*mass"),
+        # A name heads Markdown table rows and file entries; a path is dotted, printable text.
+        ({"perturbations": {"a|b": {}}}, r"perturbation name 'a\|b' must be printable text of 1 to 80"),
+        ({"perturbations": {"c\nd": {}}}, r"perturbation name 'c\\nd' must be printable"),
+        ({"perturbations": {" ": {}}}, r"perturbation name ' ' must be printable"),
+        ({"perturbations": {"x" * 81: {}}}, r"perturbation name 'x{79}…' must be printable"),
+        ({"perturbations": {"a": {"": 1}}}, r"perturbation 'a' sets '': not a dotted field path"),
+        (
+            {"perturbations": {"a": {"execution.plant_scale.\ninertia": 1}}},
+            r"sets 'execution.plant_scale.\\ninertia': not a",
+        ),
+        # The file's own keys are named, even when spelt like pydantic's union members.
+        ({"perturbations": {"a": {}}, "list": 1}, r"^robustness study: list: unknown key$"),
+        ({"perturbations": {"a": {}}, "foo[1]": 1}, r"^robustness study: foo\[1\]: unknown key$"),
+        ({"perturbations": {"a": {}}, "\x1b[2J": 1}, r"^robustness study: '\\x1b\[2J': unknown key$"),
     ],
 )
 def test_robustness_file_shapes_are_named(data, needle):

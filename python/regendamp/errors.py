@@ -31,6 +31,30 @@ __all__ = [
     "RegenError",
 ]
 
+#: A user's key or name longer than this is shortened where a message shows it.
+SHOWN_MAX = 80
+#: A message longer than this is cut where the command line prints it.
+MESSAGE_MAX = 1000
+
+
+def quoted(text: str) -> str:
+    """A user's key or name in quotes as Python writes it (a line break or an escape
+    sequence then neither breaks the line nor reaches the terminal), shortened."""
+    return repr(text if len(text) <= SHOWN_MAX else text[: SHOWN_MAX - 1] + "…")
+
+
+def shown(text: str) -> str:
+    """A user's key or name as a message shows it: as is when printable and short, else
+    `quoted`."""
+    return text if text.isprintable() and len(text) <= SHOWN_MAX else quoted(text)
+
+
+def one_line(message: str) -> str:
+    """A message as one line of printable text: every other character escaped as Python
+    writes it (`\\n`, `\\x1b`), the whole cut at `MESSAGE_MAX` characters."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message.strip())
+    return text if len(text) <= MESSAGE_MAX else text[: MESSAGE_MAX - 1] + "…"
+
 
 def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
     """The table of the TOML file `path`; a file that cannot be read or parsed is a

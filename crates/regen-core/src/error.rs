@@ -29,6 +29,42 @@ pub enum RegenError {
 
 pub type Result<T> = std::result::Result<T, RegenError>;
 
+impl RegenError {
+    /// The error with `place` (e.g. `trial 3, movement 7`) after its message, in brackets.
+    pub fn at(self, place: &str) -> Self {
+        match self {
+            Self::InvalidParameter {
+                name,
+                value,
+                reason,
+            } => Self::InvalidParameter {
+                name,
+                value,
+                reason: format!("{reason} ({place})"),
+            },
+            Self::InvalidInput(m) => Self::InvalidInput(format!("{m} ({place})")),
+            Self::NonFinite(m) => Self::NonFinite(format!("{m} ({place})")),
+            Self::Config(m) => Self::Config(format!("{m} ({place})")),
+            Self::Cancelled => Self::Cancelled,
+        }
+    }
+}
+
+/// Text for a one-line message: every control character escaped (`\n`, `\u{1b}`), so a
+/// user's key or value with a line break or an escape sequence neither breaks the line
+/// nor reaches the terminal.
+pub fn escape_controls(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// Validation helpers used by every parameter struct's `validate`.
 pub(crate) fn check_finite(name: &str, value: f64) -> Result<()> {
     if value.is_finite() {
@@ -78,5 +114,42 @@ pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64) -> Result<()
             value,
             reason: format!("must lie in [{lo}, {hi}]"),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{RegenError, escape_controls};
+
+    #[test]
+    fn a_place_follows_the_message_of_every_kind() {
+        let at = |e: RegenError| e.at("trial 1, movement 2").to_string();
+        assert_eq!(
+            at(RegenError::NonFinite("state after step 14".into())),
+            "non-finite value: state after step 14 (trial 1, movement 2)"
+        );
+        assert_eq!(
+            at(RegenError::InvalidInput("x".into())),
+            "invalid input: x (trial 1, movement 2)"
+        );
+        assert_eq!(
+            at(RegenError::Config("a.b: bad".into())),
+            "a.b: bad (trial 1, movement 2)"
+        );
+        assert_eq!(
+            at(RegenError::InvalidParameter {
+                name: "kappa".into(),
+                value: -1.0,
+                reason: "must be > 0".into()
+            }),
+            "invalid parameter `kappa` = -1: must be > 0 (trial 1, movement 2)"
+        );
+        assert_eq!(RegenError::Cancelled.at("x"), RegenError::Cancelled);
+    }
+
+    #[test]
+    fn control_characters_are_escaped_and_nothing_else() {
+        assert_eq!(escape_controls("a\nb\u{1b}[2J\t π"), r"a\nb\u{1b}[2J\t π");
+        assert_eq!(escape_controls("plain `text`"), "plain `text`");
     }
 }

@@ -15,6 +15,8 @@
 //!   [`condition`]: the reaching conditions; [`execution`]: how a plan meets the plant (open
 //!   loop, gains, MPC).
 
+#[macro_use]
+pub mod choice;
 pub mod circuit;
 pub mod condition;
 pub mod control;

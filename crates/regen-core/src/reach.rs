@@ -416,7 +416,8 @@ pub fn run_trial(
             return Err(RegenError::Cancelled);
         }
         let id = MovementId { trial, movement };
-        let m = run_movement(setup, condition, &x, target, id, &mut ws)?;
+        let m = run_movement(setup, condition, &x, target, id, &mut ws)
+            .map_err(|e| e.at(&format!("trial {trial}, movement {movement}")))?;
         x = m.trajectory.final_state();
         out.push(m);
         if let Some(c) = control {

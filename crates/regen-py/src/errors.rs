@@ -93,7 +93,8 @@ fn dual(py: Python<'_>, name: &str, message: String) -> PyErr {
 }
 
 pub fn to_pyerr(err: CoreError) -> PyErr {
-    let message = err.to_string();
+    // One line, whatever user text the message quotes.
+    let message = regen_core::error::escape_controls(&err.to_string());
     Python::attach(|py| match err {
         CoreError::InvalidParameter { .. } => dual(py, "InvalidParameter", message),
         CoreError::InvalidInput(_) => dual(py, "InvalidInput", message),

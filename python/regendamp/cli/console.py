@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from ..errors import Cancelled, RegenError
+from ..errors import Cancelled, RegenError, one_line
 
 err = Console(stderr=True, soft_wrap=True)
 #: Progress, notes and warnings: silenced by --quiet (errors never are).
@@ -30,7 +30,7 @@ class Notes(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         style = "[yellow]warning:[/] " if record.levelno >= logging.WARNING else ""
-        note.print(style + escape(record.getMessage()))
+        note.print(style + escape(one_line(record.getMessage())))
 
 
 def handle_errors(fn: F) -> F:
@@ -41,13 +41,13 @@ def handle_errors(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except Cancelled as exc:
-            err.print(f"[yellow]interrupted:[/] {escape(str(exc))}")
+            err.print(f"[yellow]interrupted:[/] {escape(one_line(str(exc)))}")
             raise typer.Exit(130) from None
         except KeyboardInterrupt:
             err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
             raise typer.Exit(130) from None
         except (RegenError, ValueError, OSError) as exc:
-            err.print(f"[red]error:[/] {escape(str(exc))}")
+            err.print(f"[red]error:[/] {escape(one_line(str(exc)))}")
             raise typer.Exit(1) from None
 
     return wrapper  # type: ignore[return-value]

@@ -21,7 +21,7 @@ import pandas as pd
 
 from .. import _core, analysis, schema
 from .._core import ReachSetup
-from ..errors import Cancelled, DamagedTable, InvalidInput, InvalidParameter
+from ..errors import Cancelled, ConfigError, DamagedTable, InvalidInput, InvalidParameter, NonFiniteError
 from ..store import Cache, Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs
@@ -182,9 +182,13 @@ def run_condition(
                 progress(stage, offset + k, arr.size)
 
         t0 = time.perf_counter()
-        results, interrupted = run_in_worker(
-            stage, lambda control: _core.reach_run(setup, condition, arr[pending], jobs, control), arr.size, hook
-        )
+        try:
+            results, interrupted = run_in_worker(
+                stage, lambda control: _core.reach_run(setup, condition, arr[pending], jobs, control), arr.size, hook
+            )
+        except (InvalidInput, InvalidParameter, NonFiniteError, ConfigError) as exc:
+            # The core names the trial and movement; the condition is known here.
+            raise type(exc)(f"reach {condition}: {exc}") from None
         core_seconds = time.perf_counter() - t0
         for i, r in zip(pending, results if results is not None else [None] * len(pending), strict=True):
             if r is not None:
@@ -382,7 +386,8 @@ def claim(
         if orphans:  # their manifest is unreadable or gone: damaged, cut, or another version's
             what.append(f"reach files whose manifest is damaged or missing ({shown(orphans)})")
         raise InvalidInput(
-            f"{store.folder} holds {' and '.join(what)}; rerun with --force to replace them all, or use another --out"
+            f"{store.folder} holds {' and '.join(what)}; rerun with --force (in Python: force=True) to replace them "
+            "all, or use another folder"
         )
     for name in orphans:
         blocked = store.path(name)

@@ -27,7 +27,7 @@ from ..experiments import REGISTRY
 from ..schema import Column, compact
 from ..store import Store, now
 from . import files
-from .engine import Point, Study, StudyRun
+from .engine import Point, Study, StudyRun, describe
 
 REACH = REGISTRY["reach"]
 LABELS = (
@@ -78,8 +78,8 @@ def load(
         try:
             points.append(Point(len(points), labels, setup.replace(changes) if changes else setup))
         except ConfigError as exc:
-            desc = ", ".join(f"{k} = {v}" for k, v in labels.items() if not (isinstance(v, float) and math.isnan(v)))
-            raise ConfigError(f"{origin}: point {len(points)} ({desc}): {exc}") from None
+            shown_labels = {k: v for k, v in labels.items() if not (isinstance(v, float) and math.isnan(v))}
+            raise ConfigError(f"{origin}: point {len(points)} ({describe(shown_labels)}): {exc}") from None
 
     for vname, vsetup in variants.items():
         for pname, fields in spec.perturbations.items():

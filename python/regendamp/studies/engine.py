@@ -23,7 +23,7 @@ from typing import Any
 import pandas as pd
 
 from .. import _core, schema
-from ..errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError
+from ..errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, NonFiniteError, shown
 from ..executors import Dask, Local
 from ..experiments import Experiment, get
 from ..schema import Column, compact
@@ -40,7 +40,15 @@ class Point:
     setup: Any
 
     def describe(self) -> str:
-        return ", ".join(f"{k} = {compact(v) if isinstance(v, float) else v}" for k, v in self.labels.items())
+        return describe(self.labels)
+
+
+def describe(labels: dict[str, Any]) -> str:
+    """Labels as a message shows them, `w3 = 500, perturbation = heavy` (a user's text
+    through `shown`: one line, whatever it holds)."""
+    return ", ".join(
+        f"{shown(str(k))} = {compact(v) if isinstance(v, float) else shown(str(v))}" for k, v in labels.items()
+    )
 
 
 @dataclass(frozen=True)
@@ -262,8 +270,7 @@ def build_points(
         try:
             setup = base.replace(c) if c else base
         except (ConfigError, InvalidInput, ValueError, TypeError) as exc:
-            desc = ", ".join(f"{k} = {compact(v) if isinstance(v, float) else v}" for k, v in lab.items())
-            raise ConfigError(f"{what} point {i} ({desc}): {exc}") from None
+            raise ConfigError(f"{what} point {i} ({describe(lab)}): {exc}") from None
         points.append(Point(i, dict(lab), setup))
     return points
 

@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import _core
-from ..errors import ConfigError
+from ..errors import SHOWN_MAX, ConfigError, quoted, shown
 from ..schema import compact
 
 #: The most points a study may have (its set-ups are built before anything runs).
@@ -171,12 +171,20 @@ class RobustnessFile(_Study):
     @field_validator("perturbations")
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        for name in v:
+            # A name heads a row of the study's Markdown tables and its result files.
+            if not name.strip() or not name.isprintable() or "|" in name or len(name) > SHOWN_MAX:
+                raise ValueError(
+                    f"perturbation name {quoted(name)} must be printable text of 1 to {SHOWN_MAX} characters without |"
+                )
         # Fields every point shares or the study sets itself would be silently overridden.
         for name, fields in v.items():
             for path in fields:
+                if not path.isprintable() or not all(path.split(".")):
+                    raise ValueError(f"perturbation {name!r} sets {quoted(path)}: not a dotted field path")
                 if path == "targets" or path.startswith("targets."):
                     raise ValueError(
-                        f"perturbation {name!r} sets {path}: the targets are drawn once for every point; "
+                        f"perturbation {name!r} sets {shown(path)}: the targets are drawn once for every point; "
                         "set trials, targets and seed in the study instead"
                     )
                 if path == "execution.mode":
@@ -184,7 +192,7 @@ class RobustnessFile(_Study):
                 # Anything else would change the planner too: no longer a model error.
                 if not path.startswith("execution."):
                     raise ValueError(
-                        f"perturbation {name!r} sets {path}: a perturbation changes only the executed plant "
+                        f"perturbation {name!r} sets {shown(path)}: a perturbation changes only the executed plant "
                         "(execution.* fields); change the planner in the study's base instead"
                     )
         return v
@@ -237,38 +245,21 @@ class ReportFile(_Model):
     circuit_test: dict[str, Any] | str = {}
 
 
-#: Names pydantic gives the members of a union in an error's location: types, not fields.
-_UNION_TAGS = frozenset(
-    (
-        "function-after",
-        "function-before",
-        "function-wrap",
-        "function-plain",
-        *(f"{p}{t}" for p in ("", "constrained-", "strict-", "lax-") for t in ("str", "int", "float", "bool")),
-        "list",
-        "dict",
-        "tuple",
-        "none",
-        "json-or-python",
-        "chain",
-    )
-)
+def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
+    """An error's location as the file writes it (`tradeoff.field`, `fields[0].values`).
 
-
-def _where(loc: tuple[Any, ...]) -> str:
-    """An error's location as the file writes it (`tradeoff.field`, `fields[0].values`),
-    without the union members pydantic names on the way (`constrained-str`, `dict[str,any]`)."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
+    pydantic puts the members of a union it tried (`constrained-str`, `dict[str,any]`) into
+    the location too; walking `data` along it tells them from the file's own keys, which
+    may be spelt the same (`list`, `a[1]`). A missing key (`missing`), the last part, is
+    not in the data and is named all the same. Keys are shown as `shown` writes them."""
+    out, node = "", data
+    for i, part in enumerate(loc):
+        if isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
             out += f"[{part}]"
-        elif part in _UNION_TAGS or "[" in str(part):
-            continue
-        else:
-            # A key with a line break or another unprintable character is quoted, so the
-            # message stays on one line.
-            text = str(part)
-            out += ("." if out else "") + (text if text.isprintable() else repr(text))
+            node = node[part]
+        elif (isinstance(node, dict) and part in node) or (missing and i == len(loc) - 1):
+            out += ("." if out else "") + shown(str(part))
+            node = node.get(part) if isinstance(node, dict) else None
     return out
 
 
@@ -280,19 +271,21 @@ def parse(model: type[_Model], data: Any, origin: str) -> Any:
         return model.model_validate(data)
     except ValidationError as exc:
         e = exc.errors(include_url=False)[0]
-        where = _where(tuple(e["loc"]))
+        where = _where(tuple(e["loc"]), data, missing=e["type"] == "missing")
         msg = str(e["msg"]).removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
         elif e["type"] == "missing":
             msg = "missing"
         bad = e.get("input")
-        shown = (
+        if isinstance(bad, str) and len(bad) > SHOWN_MAX:
+            bad = bad[: SHOWN_MAX - 1] + "…"
+        got = (
             f" (got {bad!r})"
             if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden")
             else ""
         )
-        raise ConfigError(f"{origin}: {where + ': ' if where else ''}{msg}{shown}") from None
+        raise ConfigError(f"{origin}: {where + ': ' if where else ''}{msg}{got}") from None
 
 
 def read(model: type[_Model], path: str | Path, what: str) -> tuple[Any, dict[str, Any], Path | None]:

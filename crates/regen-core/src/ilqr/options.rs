@@ -47,22 +47,22 @@ pub struct IlqrOptions {
     pub second_order_below: f64,
 }
 
-/// When the backward pass adds the second-order terms of the dynamics,
-/// `Σ_i λ_{k+1}[i]·∇²f_{k,i}` with `λ` the adjoint of the current trajectory: a pass with
-/// them on every step takes, unconstrained, the exact Newton step of `J(u)`. A pass whose
-/// `Quu` is not positive definite at a step with them keeps them at the earlier steps only,
-/// for the rest of the solve, and is made again at the same `μ`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SecondOrder {
-    /// Never: Gauss–Newton (iLQR) passes only, the solver's iterates before the option.
-    Off,
-    /// In the tail: after an accepted full step with `μ ≤ mu_min` (not cut short by a kink)
-    /// that lowered the cost by less than `second_order_below`, relative. Until then the
-    /// iterates are those of `Off`.
-    Tail,
-    /// In every pass.
-    Always,
+string_choice! {
+    /// When the backward pass adds the second-order terms of the dynamics,
+    /// `Σ_i λ_{k+1}[i]·∇²f_{k,i}` with `λ` the adjoint of the current trajectory: a pass with
+    /// them on every step takes, unconstrained, the exact Newton step of `J(u)`. A pass whose
+    /// `Quu` is not positive definite at a step with them keeps them at the earlier steps only,
+    /// for the rest of the solve, and is made again at the same `μ`.
+    pub enum SecondOrder {
+        /// Never: Gauss–Newton (iLQR) passes only, the solver's iterates before the option.
+        Off = "off",
+        /// In the tail: after an accepted full step with `μ ≤ mu_min` (not cut short by a kink)
+        /// that lowered the cost by less than `second_order_below`, relative. Until then the
+        /// iterates are those of `Off`.
+        Tail = "tail",
+        /// In every pass.
+        Always = "always",
+    }
 }
 
 impl Default for IlqrOptions {

@@ -23,7 +23,7 @@ use serde::de::DeserializeOwned;
 use sha2::{Digest, Sha256};
 use toml::{Table, Value};
 
-use crate::error::{RegenError, Result};
+use crate::error::{RegenError, Result, escape_controls};
 
 pub use circuit::{CircuitSetup, CircuitSweep};
 pub use pendulum::{
@@ -243,8 +243,10 @@ pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
 
 fn decode<S: Setup>(table: Table) -> Result<S> {
     let setup: S = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = one_line(&e.into_inner().to_string());
+        // The path and the message carry the user's keys and values: escaped, not cut at
+        // a line break (that would cut off what follows, e.g. the names a choice takes).
+        let path = escape_controls(&e.path().to_string());
+        let inner = escape_controls(without_path_tail(e.into_inner().to_string().trim()));
         let inner = inner.as_str();
         if path == "." {
             RegenError::Config(format!("{} set-up: {inner}", S::NAME))
@@ -307,16 +309,22 @@ fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
             "`{path}` is a section; set one of its fields instead"
         )));
     }
-    // Unknown leaves are inserted and then named by the decoder (deny_unknown_fields).
-    node.insert(last.to_string(), value);
-    Ok(())
+    // A table over a section merges key by key, as a set-up file does; unknown leaves are
+    // inserted and then named by the decoder (deny_unknown_fields).
+    match (node.get_mut(*last), value) {
+        (Some(Value::Table(old)), Value::Table(new)) => overlay(old, new, path),
+        (_, value) => {
+            node.insert(last.to_string(), value);
+            Ok(())
+        }
+    }
 }
 
 fn unknown_path<S: Setup>(path: &str) -> RegenError {
     RegenError::Config(format!("{} set-up has no field `{path}`", S::NAME))
 }
 
-/// A message on one line: the first line of serde's or toml's text, without the
+/// A parser's message on one line: the first line of toml's text, without the
 /// ` in `path`` tail it repeats (the path leads the message already).
 fn one_line(message: &str) -> String {
     let first = message
@@ -324,9 +332,17 @@ fn one_line(message: &str) -> String {
         .map(str::trim)
         .find(|l| !l.is_empty())
         .unwrap_or("");
-    match first.rfind(" in `") {
-        Some(i) if first.ends_with('`') => first[..i].to_string(),
-        _ => first.to_string(),
+    without_path_tail(first).to_string()
+}
+
+/// `message` without the `` in `path` `` that toml appends after a space or on a line
+/// of its own (the path leads the message already).
+fn without_path_tail(message: &str) -> &str {
+    match message.rfind("in `") {
+        Some(i) if message.ends_with('`') && message[..i].ends_with(char::is_whitespace) => {
+            message[..i].trim_end()
+        }
+        _ => message,
     }
 }
 
@@ -453,6 +469,37 @@ mod tests {
         assert!(!e.to_string().contains('\n'), "one line: {e}");
         let e = from_toml_str::<CircuitSetup>("[sweep]\nreps = 0\n", "test").unwrap_err();
         assert!(e.to_string().contains("sweep.reps"), "{e}");
+    }
+
+    #[test]
+    fn user_text_in_an_error_is_escaped_not_cut() {
+        let error = |text: &str| {
+            from_toml_str::<ReachSetup>(text, "test")
+                .unwrap_err()
+                .to_string()
+        };
+        // A value with a line break: the whole message, and the names the field takes.
+        let e = error("[execution.mpc]\nwarm_start = \"a\\nb\"\n");
+        assert_eq!(
+            e,
+            r#"execution.mpc.warm_start: must be "controls" or "policy" (got "a\nb")"#
+        );
+        // A key with a line break and one with an escape sequence.
+        let e = error("[execution.mpc]\n\"warm\\nstart\" = \"policy\"\n");
+        assert!(
+            e.starts_with(
+                r"execution.mpc.warm\nstart: unknown field `warm\nstart`, expected one of"
+            ),
+            "{e}"
+        );
+        let e = error("[execution.mpc]\n\"warm\\u001b[2J\" = 1\n");
+        assert!(e.contains("warm\\u{1b}[2J") && !e.contains('\u{1b}'), "{e}");
+        // A choice takes a string only.
+        let e = error("[execution]\nmode = {mpc = {}}\n");
+        assert_eq!(
+            e,
+            r#"execution.mode: invalid type: map, expected "open", "gains" or "mpc""#
+        );
     }
 
     #[test]
@@ -624,9 +671,14 @@ mod tests {
             one_line("a value in `x` and more"),
             "a value in `x` and more"
         );
-        // A section may be set whole from a table, not from a number.
+        // A section may be set from a table, which merges with it, not from a number.
         let whole = to_table(&s)["weights"].clone();
-        assert!(replace(&s, vec![("weights".into(), whole)]).is_ok());
+        assert_eq!(replace(&s, vec![("weights".into(), whole)]).unwrap(), s);
+        let mut part = Table::new();
+        part.insert("w3".into(), Value::Float(10.0));
+        let r = replace(&s, vec![("weights".into(), Value::Table(part))]).unwrap();
+        assert_eq!(differences(&r, &s)[0].0, "weights.w3");
+        assert_eq!(differences(&r, &s).len(), 1);
         assert!(replace(&s, vec![("weights".into(), Value::Float(1.0))]).is_err());
     }
 }

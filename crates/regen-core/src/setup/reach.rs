@@ -153,13 +153,13 @@ impl Drivetrain {
     }
 }
 
-/// Switching schemes a reaching damper may use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DamperScheme {
-    Hybrid,
-    Dynamic,
-    Regenerative,
+string_choice! {
+    /// Switching schemes a reaching damper may use.
+    pub enum DamperScheme {
+        Hybrid = "hybrid",
+        Dynamic = "dynamic",
+        Regenerative = "regenerative",
+    }
 }
 
 impl DamperSetup {
@@ -346,29 +346,20 @@ pub struct ExecutionSetup {
     pub damper_scale: CircuitOverrides,
 }
 
-/// How a movement's plan is executed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ExecutionMode {
-    /// The plan's controls, open loop (the paper).
-    Open,
-    /// Tracking the plan with iLQR's gains.
-    Gains,
-    /// Model-predictive control: re-planning from the measured state.
-    Mpc,
+string_choice! {
+    /// How a movement's plan is executed.
+    pub enum ExecutionMode {
+        /// The plan's controls, open loop (the paper).
+        Open = "open",
+        /// Tracking the plan with iLQR's gains.
+        Gains = "gains",
+        /// Model-predictive control: re-planning from the measured state.
+        Mpc = "mpc",
+    }
 }
 
 impl ExecutionMode {
     pub const ALL: [ExecutionMode; 3] = [Self::Open, Self::Gains, Self::Mpc];
-
-    /// The mode's name in set-ups and result files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Open => "open",
-            Self::Gains => "gains",
-            Self::Mpc => "mpc",
-        }
-    }
 }
 
 /// Re-planning settings of `mode = "mpc"`.
@@ -385,16 +376,16 @@ pub struct MpcSetup {
     pub warm_start: MpcWarmStart,
 }
 
-/// How a re-plan is warm-started by the latest solution, shifted to the current step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum MpcWarmStart {
-    /// Its controls, open loop (the default).
-    Controls,
-    /// Its feedback law played from the measured state, `u = clamp(u* + K (x̂ − x*))`:
-    /// its own first-order correction for the deviation (`ilqr::solve_policy`, which
-    /// falls back on the controls when they start lower).
-    Policy,
+string_choice! {
+    /// How a re-plan is warm-started by the latest solution, shifted to the current step.
+    pub enum MpcWarmStart {
+        /// Its controls, open loop (the default).
+        Controls = "controls",
+        /// Its feedback law played from the measured state, `u = clamp(u* + K (x̂ − x*))`:
+        /// its own first-order correction for the deviation (`ilqr::solve_policy`, which
+        /// falls back on the controls when they start lower).
+        Policy = "policy",
+    }
 }
 
 /// External torque pulses on the executed plant (through its `tau_ext`; the planner never
