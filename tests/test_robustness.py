@@ -164,3 +164,14 @@ def test_the_report_gains_a_section(tmp_path, monkeypatch):
     text = (out / "report.md").read_text()
     assert "## Closed loop under model error" in text and "robustness.png" in text
     assert "VSVD settles fastest" in text and "What the closed loop costs" in text
+
+
+def test_findings_say_why_no_ordering_is_checked():
+    """With fewer than four conditions the orderings cannot be checked: robustness.md says
+    so instead of holding its title alone."""
+    pair = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 0.5, 0.45], [1.0] * 4, [0.01, 0.006, 0.001, 0.0009])
+    two = pair[pair["condition"].isin(["FSFD", "VSVD"])].assign(E_in_pos_mean=1.0)
+    assert rb.orderings(two).empty
+    text = rb.findings_text(two)
+    assert text and text[0].startswith("No ordering of the paper's is checked: each needs all four conditions"), text
+    assert not rb.findings_text(pair.assign(E_in_pos_mean=1.0))[0].startswith("No ordering")

@@ -3,6 +3,7 @@ of every point, and the robustness study's bars."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping
 
 import matplotlib.pyplot as plt
@@ -57,7 +58,8 @@ def sweep_lines_figure(
                 mfc=st.pop("mfc", st["color"]),
                 **st,
             )
-        ax.set_ylabel(labels.get(m, m))
+        # A panel is 2.5 in tall: a long label (name and unit) is wrapped to fit it.
+        ax.set_ylabel("\n".join(textwrap.wrap(labels.get(m, m), 24)))
         ax.set_xlabel(labels.get(field, field))
         if ticks is not None:
             ax.set_xticks(range(len(ticks)), ticks)

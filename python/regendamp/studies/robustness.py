@@ -259,7 +259,12 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
     failed = summary[summary["error"].notna()]
     if len(failed):
         lines += [f"**{len(failed)} of {len(summary)} rows failed**; e.g. {failed['error'].iloc[0]}", ""]
-    if len(o):
+    if not len(o):
+        lines.append(
+            f"No ordering of the paper's is checked: each needs all four conditions ({', '.join(schema.CONDITIONS)}) "
+            "of a (perturbation, mode) pair without a failed row. The numbers are in robustness.parquet."
+        )
+    else:
         names = [n for n, _ in ORDERINGS]
         table = o.copy()
         for n in names:
