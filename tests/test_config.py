@@ -67,6 +67,21 @@ def test_a_choice_names_what_it_takes(field, value, needle):
     )
 
 
+def test_an_empty_table_unsets_an_optional_section():
+    base = rd.ReachSetup.default()
+    heavy = base.replace({"execution.plant.inertia": 0.005})
+    assert heavy.replace({"execution.plant": {}}) == base
+    assert heavy.replace({"execution": {"plant": {}}}) == base
+    assert base.replace({"execution.plant": {"inertia": 0.005}}) == heavy
+
+
+def test_invisible_characters_in_a_key_are_escaped():
+    for c in ("\u2028", "\u202e", "\u200b"):
+        with pytest.raises(ConfigError) as e:
+            rd.ReachSetup.default().replace({f"plant.x{c}y": 1.0})
+        assert str(e.value).isprintable() and len(str(e.value).splitlines()) == 1, repr(str(e.value))
+
+
 def test_user_keys_in_errors_are_escaped(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('[execution.mpc]\n"warm\\u001b[2Jstart" = "policy"\n"x\\ny" = 1\n')

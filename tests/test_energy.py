@@ -108,6 +108,15 @@ def test_the_report_gains_a_section(tmp_path, monkeypatch):
     ("data", "needle"),
     [
         ({"variants": ["nope"]}, "no cost variant 'nope'"),
+        ({"variants": ["w" * 5000]}, r"cost variant 'w{79}…': File name too long"),
+        (
+            {"tradeoff": {"variant": "paper", "field": "targets.s_min", "values": [1.0]}},
+            r"tradeoff: field 'targets.s_min': the trade-off sweeps an energy weight, a field of \[weights\]",
+        ),
+        (
+            {"tradeoff": {"variant": "paper", "field": ["weights.w_pos", "weights.w_pos"], "values": [1.0]}},
+            "a field is listed twice",
+        ),
         ({"variants": ["paper", "paper"]}, "a variant is listed twice"),
         ({"tradeoff": {"variant": "paper", "field": "weights.w_pos", "values": [-1.0]}}, "must be >= 0"),
         ({"tradeoff": {"variant": "both", "field": "weights.w_pos", "values": [1.0]}}, "not one of the variants"),

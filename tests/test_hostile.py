@@ -311,6 +311,37 @@ def test_a_movement_that_blows_up_is_named_and_its_stage_not_done(tmp_path):
     assert "done" not in out + err, out + err
 
 
+def test_a_library_warning_is_a_note(monkeypatch):
+    """A warning from a library (matplotlib's missing glyph) is one line, and --quiet
+    silences it like every other note."""
+    import warnings
+
+    import regendamp.cli as cli_module
+    from regendamp.cli.console import note
+
+    def warns(argv):
+        warnings.warn("Glyph 128578 missing from font(s) DejaVu Sans.", UserWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(cli_module, "_app", warns)
+    monkeypatch.setattr(note, "quiet", False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        code, _, err = cli(["show", "reach"])
+    assert code == 0 and err == "warning: UserWarning: Glyph 128578 missing from font(s) DejaVu Sans.\n", repr(err)
+    monkeypatch.setattr(note, "quiet", True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert cli(["show", "reach"])[2] == ""
+
+
+def test_emoji_codes_in_user_text_are_printed_as_written(tmp_path):
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('[plant]\n":thumbs_up:" = 1\n')
+    code, _, err = cli(["show", "reach", "--config", str(cfg)])
+    assert code == 1 and "unknown field `:thumbs_up:`" in err, err
+
+
 def test_no_arguments_is_help_without_an_empty_error():
     _, out, err = cli([])
     assert "error:  " not in err and "Usage" in out + err

@@ -291,6 +291,9 @@ def test_study_file_shapes_are_named(data, needle):
         ({"perturbations": {"a": {}}, "list": 1}, r"^robustness study: list: unknown key$"),
         ({"perturbations": {"a": {}}, "foo[1]": 1}, r"^robustness study: foo\[1\]: unknown key$"),
         ({"perturbations": {"a": {}}, "\x1b[2J": 1}, r"^robustness study: '\\x1b\[2J': unknown key$"),
+        # Names that would look alike in the tables: spaces at an end, two encodings of one text.
+        ({"perturbations": {"lead ": {}}}, r"perturbation name 'lead ' must be .* without spaces at either end"),
+        ({"perturbations": {"café": {}, "cafe\u0301": {}}}, "two perturbation names are the same text"),
     ],
 )
 def test_robustness_file_shapes_are_named(data, needle):
@@ -308,3 +311,13 @@ def test_a_report_experiment_of_the_wrong_kind_names_its_file(tmp_path):
     (tmp_path / "r.toml").write_text('reach = "p.toml"\n')
     with pytest.raises(rd.ConfigError, match=r"report file .*r.toml: \[reach\] .*p.toml"):
         report.load_config(tmp_path / "r.toml")
+
+
+def test_unquoted_dotted_keys_of_a_perturbation_are_its_fields():
+    """TOML reads `execution.plant_scale.inertia = 1.25` unquoted as nested tables."""
+    nested = rb.load({"perturbations": {"x": {"execution": {"plant_scale": {"inertia": 1.25}}}}})
+    dotted = rb.load({"perturbations": {"x": {"execution.plant_scale.inertia": 1.25}}})
+    assert [p.setup for p in nested.points] == [p.setup for p in dotted.points]
+    assert nested.points[0].setup["execution.plant_scale.inertia"] == 1.25
+    with pytest.raises(rd.ConfigError, match=r"sets execution\.mode: list the modes in modes instead"):
+        rb.load({"perturbations": {"x": {"execution": {"mode": "mpc"}}}})

@@ -50,13 +50,18 @@ impl RegenError {
     }
 }
 
-/// Text for a one-line message: every control character escaped (`\n`, `\u{1b}`), so a
-/// user's key or value with a line break or an escape sequence neither breaks the line
-/// nor reaches the terminal.
+/// Text for a one-line message: every control character escaped (`\n`, `\u{1b}`), and
+/// the invisible ones that break or reorder a line (line and paragraph separators, zero
+/// widths, bidirectional marks), so a user's key or value neither breaks the line nor
+/// reaches the terminal.
 pub fn escape_controls(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
-        if c.is_control() {
+        let invisible = matches!(
+            c,
+            '\u{200B}'..='\u{200F}' | '\u{2028}'..='\u{202E}' | '\u{2060}'..='\u{2069}' | '\u{FEFF}'
+        );
+        if c.is_control() || invisible {
             out.extend(c.escape_default());
         } else {
             out.push(c);
@@ -151,5 +156,9 @@ mod tests {
     fn control_characters_are_escaped_and_nothing_else() {
         assert_eq!(escape_controls("a\nb\u{1b}[2J\t π"), r"a\nb\u{1b}[2J\t π");
         assert_eq!(escape_controls("plain `text`"), "plain `text`");
+        assert_eq!(
+            escape_controls("x\u{2028}y\u{202E}z\u{200B}\u{FEFF}"),
+            r"x\u{2028}y\u{202e}z\u{200b}\u{feff}"
+        );
     }
 }

@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
@@ -124,10 +125,19 @@ def _run(argv: list[str] | None) -> int:
         signal.signal(signal.SIGINT, interrupts.first_interrupt)
     unraisable = sys.unraisablehook
     sys.unraisablehook = interrupts.quiet_unraisable(unraisable)
+    # A library's warning (e.g. matplotlib's missing glyph) is a note: one line, and
+    # silenced by --quiet like every other.
+    show = warnings.showwarning
+    warnings.showwarning = _warning_as_note
     try:
         return _app(argv)
     finally:
         sys.unraisablehook = unraisable
+        warnings.showwarning = show
+
+
+def _warning_as_note(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
+    logging.getLogger("regendamp").warning("%s: %s", category.__name__, message)
 
 
 def _app(argv: list[str] | None) -> int:

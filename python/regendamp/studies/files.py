@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -105,6 +106,19 @@ class Design(_Model):
         return self
 
 
+def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables as dotted paths (`{"a": {"b": 1}}` → `{"a.b": 1}`); an empty table
+    stays a value (it unsets an optional section)."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        path = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, path))
+        else:
+            out[path] = v
+    return out
+
+
 class _Study(_Model):
     description: str = ""
     base: Annotated[str, Field(min_length=1)] = "packaged"
@@ -168,15 +182,26 @@ class RobustnessFile(_Study):
             raise ValueError("a mode is listed twice")
         return v
 
+    @field_validator("perturbations", mode="before")
+    @classmethod
+    def _dotted(cls, v: Any) -> Any:
+        # TOML reads an unquoted `execution.plant_scale.inertia = 1.25` as nested tables.
+        if isinstance(v, dict):
+            return {name: _flat(fields) if isinstance(fields, dict) else fields for name, fields in v.items()}
+        return v
+
     @field_validator("perturbations")
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         for name in v:
             # A name heads a row of the study's Markdown tables and its result files.
-            if not name.strip() or not name.isprintable() or "|" in name or len(name) > SHOWN_MAX:
+            if name != name.strip() or not name or not name.isprintable() or "|" in name or len(name) > SHOWN_MAX:
                 raise ValueError(
-                    f"perturbation name {quoted(name)} must be printable text of 1 to {SHOWN_MAX} characters without |"
+                    f"perturbation name {quoted(name)} must be printable text of 1 to {SHOWN_MAX} characters "
+                    "without |, and without spaces at either end"
                 )
+        if len({unicodedata.normalize("NFC", n) for n in v}) != len(v):
+            raise ValueError("two perturbation names are the same text (they differ only in how it is encoded)")
         # Fields every point shares or the study sets itself would be silently overridden.
         for name, fields in v.items():
             for path in fields:
@@ -211,6 +236,11 @@ class Tradeoff(_Model):
 
     @model_validator(mode="after")
     def _values(self) -> Tradeoff:
+        for f in self.fields:
+            if not f.startswith("weights.") or not f.isprintable() or not all(f.split(".")):
+                raise ValueError(f"field {quoted(f)}: the trade-off sweeps an energy weight, a field of [weights]")
+        if len(set(self.fields)) != len(self.fields):
+            raise ValueError("a field is listed twice")
         _finite([float(v) for v in self.values], "values")
         if any(v < 0 for v in self.values):
             raise ValueError("values are weights: they must be >= 0")
@@ -395,14 +425,19 @@ def variant(name: str, root: Path | None = None) -> Any:
 
     key = f"variants/{Path(name).stem}" if Path(name).suffix in ("", ".toml") else ""
     local = (root / name) if root is not None else Path(name)
-    if local.is_file():
+    try:
+        is_file = local.is_file()
+    except OSError as exc:  # e.g. a name too long for a file name
+        raise ConfigError(f"cost variant {quoted(name)}: {exc.strerror or exc}") from None
+    if is_file:
         return ReachSetup.from_toml(local)
     if key in _core.PACKAGED and "/" not in name.removeprefix("variants/"):
         try:
             return ReachSetup.from_dict(tomllib.loads(_core.PACKAGED[key]))
         except ConfigError as exc:  # pragma: no cover - the packaged files are tested
             raise ConfigError(f"packaged variant {name}: {exc}") from None
-    raise ConfigError(f"no cost variant {name!r}: choose from {', '.join(packaged_variants())} or give a reach file")
+    choices = ", ".join(packaged_variants())
+    raise ConfigError(f"no cost variant {quoted(name)}: choose from {choices} or give a reach file")
 
 
 def packaged_variants() -> list[str]:

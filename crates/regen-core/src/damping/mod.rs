@@ -77,7 +77,7 @@ pub enum SwitchOver {
 
 /// The file form of [`SwitchOver`]: a number or `"linear"`.
 #[derive(serde::Serialize, serde::Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a number in (0, 1) or \"linear\"")]
 enum SwitchOverRepr {
     At(f64),
     Named(String),

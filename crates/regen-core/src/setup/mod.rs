@@ -154,7 +154,7 @@ pub fn from_table<S: Setup>(user: Table) -> Result<S> {
     let mut merged: Table = S::DEFAULTS
         .parse()
         .expect("the packaged set-up is valid TOML (tested)");
-    overlay(&mut merged, user, "")?;
+    overlay(&mut merged, user, "", false)?;
     decode(merged)
 }
 
@@ -258,9 +258,11 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
     Ok(setup)
 }
 
-/// Lay `user` over `base`: tables merge key by key, anything else replaces. Keys that the
-/// base does not have are left to the decoder, which names them.
-fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
+/// Lay `user` over `base`: tables merge key by key, anything else replaces. With
+/// `empty_replaces`, an empty table replaces its section (a change's `{}` unsets an
+/// optional one; a file's empty `[section]` header changes nothing). Keys that the base
+/// does not have are left to the decoder, which names them.
+fn overlay(base: &mut Table, user: Table, prefix: &str, empty_replaces: bool) -> Result<()> {
     for (k, v) in user {
         let path = if prefix.is_empty() {
             k.clone()
@@ -268,7 +270,9 @@ fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
             format!("{prefix}.{k}")
         };
         match (base.get_mut(&k), v) {
-            (Some(Value::Table(b)), Value::Table(u)) => overlay(b, u, &path)?,
+            (Some(Value::Table(b)), Value::Table(u)) if !(empty_replaces && u.is_empty()) => {
+                overlay(b, u, &path, empty_replaces)?
+            }
             (_, v) => {
                 base.insert(k, v);
             }
@@ -309,10 +313,13 @@ fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
             "`{path}` is a section; set one of its fields instead"
         )));
     }
-    // A table over a section merges key by key, as a set-up file does; unknown leaves are
-    // inserted and then named by the decoder (deny_unknown_fields).
+    // A table over a section merges key by key, as a set-up file does, and an empty one
+    // replaces it (it unsets an optional section); unknown leaves are inserted and then
+    // named by the decoder (deny_unknown_fields).
     match (node.get_mut(*last), value) {
-        (Some(Value::Table(old)), Value::Table(new)) => overlay(old, new, path),
+        (Some(Value::Table(old)), Value::Table(new)) if !new.is_empty() => {
+            overlay(old, new, path, true)
+        }
         (_, value) => {
             node.insert(last.to_string(), value);
             Ok(())
@@ -494,6 +501,11 @@ mod tests {
         );
         let e = error("[execution.mpc]\n\"warm\\u001b[2J\" = 1\n");
         assert!(e.contains("warm\\u{1b}[2J") && !e.contains('\u{1b}'), "{e}");
+        // The switch-over takes a number or "linear", and says so for any other type.
+        for bad in ["true", "[\"linear\"]", "{linear = {}}"] {
+            let e = error(&format!("[damper]\nu_r = {bad}\n"));
+            assert_eq!(e, r#"damper.u_r: a number in (0, 1) or "linear""#, "{bad}");
+        }
         // A choice takes a string only.
         let e = error("[execution]\nmode = {mpc = {}}\n");
         assert_eq!(
@@ -680,5 +692,25 @@ mod tests {
         assert_eq!(differences(&r, &s)[0].0, "weights.w3");
         assert_eq!(differences(&r, &s).len(), 1);
         assert!(replace(&s, vec![("weights".into(), Value::Float(1.0))]).is_err());
+        // An empty table unsets an optional section, and fails on a required one.
+        let heavy = replace(
+            &s,
+            vec![("execution.plant.inertia".into(), Value::Float(0.005))],
+        )
+        .unwrap();
+        assert_ne!(heavy, s);
+        let empty = || Value::Table(Table::new());
+        assert_eq!(
+            replace(&heavy, vec![("execution.plant".into(), empty())]).unwrap(),
+            s
+        );
+        assert!(replace(&s, vec![("weights".into(), empty())]).is_err());
+        let mut nested = Table::new();
+        nested.insert("plant".into(), empty());
+        let nested = vec![("execution".into(), Value::Table(nested))];
+        assert_eq!(replace(&heavy, nested).unwrap(), s);
+        // A file's empty header changes nothing.
+        let file: ReachSetup = from_toml_str("[plant]\n[execution.plant]\n", "f").unwrap();
+        assert_eq!(file, s);
     }
 }
