@@ -246,6 +246,10 @@ def test_hypothesis_cache_entries(tmp_path_factory, df, damage):
         ({"experiment": "reach", "fields": "damper.circuit.n_d"}, "fields: Input should be a valid list"),
         ({"experiment": "reach", "fields": [{"path": "weights.w3", "values": "500"}]}, r"fields\[0\]\.values"),
         (
+            {"experiment": "reach", "fields": [{"path": "solver.smoothing", "values": [0.1, [1.0, 0.0]]}]},
+            r"fields\[0\]\.values: item 1 must be a number, a string or a boolean, not a list$",
+        ),
+        (
             {"experiment": "reach", "conditions": "VSVD", "fields": [{"path": "weights.w3", "values": [1.0]}]},
             "conditions",
         ),

@@ -51,6 +51,16 @@ class FieldSpec(_Model):
     logspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
     range: Annotated[list[float | int], Field(min_length=2, max_length=2)] | None = None
 
+    @field_validator("values", mode="before")
+    @classmethod
+    def _scalars(cls, v: Any) -> Any:
+        # A sweep's values head the rows of its table: one number, string or boolean each
+        # (pydantic would name the union's last member: "Input should be a valid boolean").
+        for i, x in enumerate(v if isinstance(v, list) else []):
+            if not isinstance(x, bool | int | float | str):
+                raise ValueError(f"item {i} must be a number, a string or a boolean, not a {type(x).__name__}")
+        return v
+
     @model_validator(mode="after")
     def _one_kind(self) -> FieldSpec:
         given = [k for k in ("values", "linspace", "logspace", "range") if getattr(self, k) is not None]
