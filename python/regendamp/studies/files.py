@@ -16,13 +16,15 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import _core
-from ..errors import SHOWN_MAX, ConfigError, quoted, shown
+from ..errors import ConfigError, quoted, shown
 from ..schema import compact
 
 #: The most points a study may have (its set-ups are built before anything runs).
 MAX_POINTS = 20_000
 #: The most values one grid field may list or generate.
 MAX_VALUES = 10_000
+#: The longest perturbation name (it heads table rows).
+NAME_MAX = 80
 
 Count = Annotated[int, Field(ge=1)]
 Seed = Annotated[int, Field(ge=0, le=2**63 - 1)]
@@ -205,9 +207,9 @@ class RobustnessFile(_Study):
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         for name in v:
             # A name heads a row of the study's Markdown tables and its result files.
-            if name != name.strip() or not name or not name.isprintable() or "|" in name or len(name) > SHOWN_MAX:
+            if name != name.strip() or not name or not name.isprintable() or "|" in name or len(name) > NAME_MAX:
                 raise ValueError(
-                    f"perturbation name {quoted(name)} must be printable text of 1 to {SHOWN_MAX} characters "
+                    f"perturbation name {quoted(name)} must be printable text of 1 to {NAME_MAX} characters "
                     "without |, and without spaces at either end"
                 )
         if len({unicodedata.normalize("NFC", n) for n in v}) != len(v):
@@ -318,10 +320,8 @@ def parse(model: type[_Model], data: Any, origin: str) -> Any:
         elif e["type"] == "missing":
             msg = "missing"
         bad = e.get("input")
-        if isinstance(bad, str) and len(bad) > SHOWN_MAX:
-            bad = bad[: SHOWN_MAX - 1] + "…"
         got = (
-            f" (got {bad!r})"
+            f" (got {quoted(bad) if isinstance(bad, str) else repr(bad)})"
             if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden")
             else ""
         )
