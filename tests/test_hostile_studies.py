@@ -313,8 +313,41 @@ def test_a_report_experiment_of_the_wrong_kind_names_its_file(tmp_path):
 
     (tmp_path / "p.toml").write_text("[plant]\nm = 1.0\n")
     (tmp_path / "r.toml").write_text('reach = "p.toml"\n')
-    with pytest.raises(rd.ConfigError, match=r"report file .*r.toml: \[reach\] .*p.toml"):
+    with pytest.raises(rd.ConfigError, match=r"report file .*r.toml: reach = 'p.toml': plant.m: unknown field"):
         report.load_config(tmp_path / "r.toml")
+
+
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        (
+            "reach = 5",
+            "reach: must be a table of set-up fields or the name of an experiment file, not an integer (got 5)",
+        ),
+        (
+            "pendulum = true",
+            "pendulum: must be a table of set-up fields or the name of an experiment file, not a boolean (got true)",
+        ),
+        ("reach = [1]", "reach: must be a table of set-up fields or the name of an experiment file, not an array"),
+        ('reach = "nowhere.toml"', "reach = 'nowhere.toml': cannot read set-up file"),
+    ],
+)
+def test_a_report_section_of_the_wrong_type_says_what_it_takes(tmp_path, line, message):
+    """pydantic named the union's last member ("Input should be a valid string")."""
+    from regendamp import report
+
+    (tmp_path / "r.toml").write_text(line + "\n")
+    with pytest.raises(rd.ConfigError) as e:
+        report.load_config(tmp_path / "r.toml")
+    assert message in str(e.value)
+
+
+def test_a_bad_field_in_a_study_base_is_named_without_calling_the_file_foreign(tmp_path):
+    (tmp_path / "base.toml").write_text("[plant]\nkappa = -1.0\n")
+    (tmp_path / "s.toml").write_text('base = "base.toml"\n[perturbations.nominal]\n')
+    with pytest.raises(rd.ConfigError) as e:
+        rb.load(tmp_path / "s.toml")
+    assert str(e.value).endswith("s.toml: base = 'base.toml': plant.kappa = -1: must be > 0"), str(e.value)
 
 
 def test_unquoted_dotted_keys_of_a_perturbation_are_its_fields():

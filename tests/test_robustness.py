@@ -175,3 +175,15 @@ def test_findings_say_why_no_ordering_is_checked():
     text = rb.findings_text(two)
     assert text and text[0].startswith("No ordering of the paper's is checked: each needs all four conditions"), text
     assert not rb.findings_text(pair.assign(E_in_pos_mean=1.0))[0].startswith("No ordering")
+
+
+def test_a_name_with_markdown_is_shown_as_written():
+    """A perturbation named with Markdown or HTML (`*x*`, `<b>`, a link) is escaped in
+    robustness.md, so it renders as its name; the study's own markup (**fails**) stays."""
+    name = "*bold* <b>x</b> [l](u) _lone_ heavy_link"
+    stall = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 1.5, 1.5], [1.0, 1.0, 0.0, 0.0], [0.01, 0.006, 0.12, 0.12])
+    text = "\n".join(rb.findings_text(stall.assign(perturbation=name, E_in_pos_mean=1.0)))
+    shown = r"\*bold\* \<b\>x\</b\> \[l\](u) \_lone\_ heavy_link"
+    assert f"| {shown} | open |" in text and f"fails under {shown}/open" in text
+    assert name not in text and "<b>" not in text
+    assert "| **fails** |" in text

@@ -58,6 +58,47 @@ def test_replace_is_validated_and_keyed():
     assert s.replace({"damper.u_r": "linear"})["damper.u_r"] == "linear"
 
 
+def test_differences_are_leaves_seen_from_either_side():
+    """An override that one set-up sets and the other leaves unset is a difference both
+    ways, leaf by leaf (it used to be one table one way and nothing the other)."""
+    s = rd.ReachSetup.default()
+    h = s.replace({"execution.plant.kappa": 400.0, "execution.damper_scale.k_t": 0.85})
+    ours = [("execution.damper_scale.k_t", 0.85, "(unset)"), ("execution.plant.kappa", 400.0, "(unset)")]
+    assert sorted(h.differences()) == ours
+    assert sorted(s.differences(h)) == [(p, b, a) for p, a, b in ours]
+    assert repr(h) == "ReachSetup.default().replace({" + ", ".join(f'"{p}": {v}' for p, v, _ in h.differences()) + "})"
+    assert eval(repr(h), {"ReachSetup": rd.ReachSetup}) == h
+
+
+def test_an_unset_optional_field_is_named_as_unset():
+    s = rd.ReachSetup.default().replace({"execution.plant.inertia": 0.0045})
+    assert s["execution.plant.inertia"] == 0.0045
+    for path in ("execution.plant.kappa", "execution.damper", "execution.damper_scale.n_d"):
+        with pytest.raises(KeyError, match=f"`{path}` is not set \\(it is optional\\)"):
+            s[path]
+    for path in ("execution.plant.kapa", "execution.plants", "plant.kappa.x"):
+        with pytest.raises(KeyError, match=f"has no field `{path}`"):
+            s[path]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[damper]\ncircuit = [0.0212, 21.2, 25.3, 30.0]\n", "damper.circuit: invalid type: array, expected a table"),
+        ("[execution]\nmpc = 3\n", "execution.mpc: invalid type: integer `3`, expected a table"),
+        ("[execution.disturbance]\npulses = [[0.7, 0.05, 0.05]]\n", "pulses[0]: invalid type: array, expected a table"),
+    ],
+)
+def test_a_section_written_as_an_array_is_refused(tmp_path, text, message):
+    """serde would read a struct from an array by position (n_d = 30 here); a section is a
+    table, and the message names no Rust type."""
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(rd.ConfigError) as e:
+        rd.ReachSetup.from_toml(f)
+    assert message in str(e.value) and "struct" not in str(e.value)
+
+
 @pytest.mark.parametrize(
     ("changes", "needle"),
     [

@@ -279,3 +279,14 @@ def test_a_killed_worker_costs_only_its_chunk(client, tmp_path):
     deadline = time.monotonic() + 30
     while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
         time.sleep(0.2)
+
+
+def test_a_swept_boolean_is_labelled_as_the_file_writes_it():
+    """Labels of points (messages, sweep.md) write booleans as TOML does, not Python's True."""
+    from regendamp.schema import compact
+    from regendamp.studies.engine import describe
+
+    assert describe({"execution.delay": True, "weights.w3": 500.0, "damper.scheme": "hybrid"}) == (
+        "execution.delay = true, weights.w3 = 500, damper.scheme = hybrid"
+    )
+    assert compact(False) == "false" and compact(3) == "3"

@@ -39,11 +39,7 @@ def load_config(path: Path | str) -> tuple[ReachSetup, PendulumSetup, CircuitSet
             else:
                 setups.append(cls.from_dict(value))
         except ConfigError as exc:
-            what = (
-                f"[{name}] = {value!r} is not a {cls.NAME} experiment file: "
-                if isinstance(value, str)
-                else f"[{name}] "
-            )
+            what = f"{name} = {value!r}: " if isinstance(value, str) else f"[{name}] "
             raise ConfigError(f"report file {path}: {what}{exc}") from None
     rs, ps, cs = setups
     return rs, ps, cs

@@ -4,34 +4,17 @@ sentence generated from them."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from .. import _core, analysis, schema
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
 from ..experiments.pendulum import PAPER_ETA_HYBRID
+from ..schema.render import markdown_table
 from ..store import now
 from .findings import PAPER_TABLE1, Finding
-
-
-def _fmt(x: float, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x:.{digits}f}" if abs(x) >= 10 ** (-digits) or x == 0 else f"{x:.2e}"
-
-
-def markdown_table(df: pd.DataFrame, digits: int = 3, fmt: Callable[[float], str] | None = None) -> str:
-    cols = list(df.columns)
-    lines = ["| " + " | ".join(str(c) for c in cols) + " |", "|" + "---|" * len(cols)]
-    number = fmt or (lambda v: _fmt(v, digits))
-    for _, row in df.iterrows():
-        cells = [number(float(v)) if isinstance(v, float | np.floating) else str(v) for v in row]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
 
 
 def _differences(rs: ReachSetup, ps: PendulumSetup, cs: CircuitSetup) -> list[dict[str, Any]]:

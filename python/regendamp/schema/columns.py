@@ -169,8 +169,11 @@ def range_text(c: Column, ctx: Mapping[str, float] | None = None) -> str:
 
 
 def compact(x: float) -> str:
-    """A number in compact form: 4 significant digits, no 300-digit decimals."""
-    if isinstance(x, bool) or not isinstance(x, int | float):
+    """A number in compact form: 4 significant digits, no 300-digit decimals; a boolean as
+    a set-up file writes it (`true`)."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if not isinstance(x, int | float):
         return str(x)
     if isinstance(x, int):
         return str(x) if abs(x) < 10**9 else f"{x:.4g}"

@@ -25,6 +25,7 @@ from ..errors import ConfigError
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column, compact
+from ..schema.render import markdown_text
 from ..store import Store, now
 from . import files
 from .engine import Point, Study, StudyRun, describe
@@ -195,7 +196,7 @@ def findings_text(table: pd.DataFrame) -> list[str]:
     lines += [
         "Net energy `E_in_pos − E_rege` per trial (J) on the nominal plant, open loop:",
         "",
-        "| condition | " + " | ".join(variants) + " |",
+        "| condition | " + " | ".join(markdown_text(v) for v in variants) + " |",
         "|---|" + "---|" * len(variants),
     ]
     for c in paper.index:
@@ -226,7 +227,8 @@ def findings_text(table: pd.DataFrame) -> list[str]:
             for c in varied
         )
         lines.append(
-            f"- **{v}**: {best} needs the least net energy ({compact(float(n.loc[best, 'E_net_mean']))} J per trial); "
+            f"- **{markdown_text(v)}**: {best} needs the least net energy "
+            f"({compact(float(n.loc[best, 'E_net_mean']))} J per trial); "
             "against the paper's proxies the net energy changes by "
             + ", ".join(f"{c} {100 * g:+.0f} %" for c, g in gain.items())
             + f".{harvest} What it costs in motion: {cost}.{_unconverged(t, v)}"
@@ -273,7 +275,7 @@ def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
     perts = list(dict.fromkeys(t["perturbation"]))
     modes = list(dict.fromkeys(t["mode"]))
     others = [v for v in variants if v != "paper"]
-    out += ["| plant | " + " | ".join(f"{v} ({m})" for v in others for m in modes) + " |"]
+    out += ["| plant | " + " | ".join(f"{markdown_text(v)} ({m})" for v in others for m in modes) + " |"]
     out += ["|---|" + "---|" * (len(others) * len(modes))]
     for p in perts:
         cells = []
@@ -285,14 +287,15 @@ def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
                     cells.append("—" if not np.isfinite(g) else f"{100 * g:+.0f} %")
                 else:
                     cells.append("—")
-        out.append(f"| {p} | " + " | ".join(cells) + " |")
+        out.append(f"| {markdown_text(p)} | " + " | ".join(cells) + " |")
     return out
 
 
 def _tradeoff_lines(trade: pd.DataFrame) -> list[str]:
     v = trade["variant"].iloc[0]
     out = [
-        f"The trade-off ({v}, nominal plant, open loop), net energy per trial and arrival time as the weight grows:",
+        f"The trade-off ({markdown_text(v)}, nominal plant, open loop), net energy per trial and arrival time "
+        "as the weight grows:",
         "",
     ]
     for c, g in trade.groupby("condition", sort=False):

@@ -47,7 +47,7 @@ def describe(labels: dict[str, Any]) -> str:
     """Labels as a message shows them, `w3 = 500, perturbation = heavy` (a user's text
     through `shown`: one line, whatever it holds)."""
     return ", ".join(
-        f"{shown(str(k))} = {compact(v) if isinstance(v, float) else shown(str(v))}" for k, v in labels.items()
+        f"{shown(str(k))} = {compact(v) if isinstance(v, float | bool) else shown(str(v))}" for k, v in labels.items()
     )
 
 

@@ -286,6 +286,20 @@ class ReportFile(_Model):
     pendulum: dict[str, Any] | str = {}
     circuit_test: dict[str, Any] | str = {}
 
+    @field_validator("reach", "pendulum", "circuit_test", mode="before")
+    @classmethod
+    def _table_or_file(cls, v: Any) -> Any:
+        # (pydantic would name the union's last member: "Input should be a valid string").
+        if not isinstance(v, dict | str):
+            raise ValueError(f"must be a table of set-up fields or the name of an experiment file, not {_toml_kind(v)}")
+        return v
+
+
+def _toml_kind(v: Any) -> str:
+    """What a TOML value is, as the format names it."""
+    kinds = [(bool, "a boolean"), (int, "an integer"), (float, "a float"), (list, "an array"), (dict, "a table")]
+    return next((name for t, name in kinds if isinstance(v, t)), "a date or time" if v is not None else "empty")
+
 
 def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
     """An error's location as the file writes it (`tradeoff.field`, `fields[0].values`).
@@ -320,8 +334,9 @@ def parse(model: type[_Model], data: Any, origin: str) -> Any:
         elif e["type"] == "missing":
             msg = "missing"
         bad = e.get("input")
+        shown_bad = quoted(bad) if isinstance(bad, str) else str(bad).lower() if isinstance(bad, bool) else repr(bad)
         got = (
-            f" (got {quoted(bad) if isinstance(bad, str) else repr(bad)})"
+            f" (got {shown_bad})"
             if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden")
             else ""
         )
@@ -373,7 +388,7 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
     try:
         return cls.from_toml(path)
     except ConfigError as exc:
-        raise ConfigError(f"{origin}: base = {base!r} is not a {cls.NAME} experiment file: {exc}") from None
+        raise ConfigError(f"{origin}: base = {base!r}: {exc}") from None
 
 
 @dataclass(frozen=True)

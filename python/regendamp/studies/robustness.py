@@ -23,6 +23,7 @@ from .._core import ReachSetup
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column
+from ..schema.render import markdown_table, markdown_text
 from ..store import Store, now
 from . import files
 from .engine import Point, Study, StudyRun, build_points
@@ -269,15 +270,17 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
         table = o.copy()
         for n in names:
             table[n] = table[n].map({True: "holds", False: "**fails**"})
-        lines += [_markdown(table), ""]
+        lines += [markdown_table(table, escape=["perturbation"]), ""]
         for n in names:
             held = o[o[n]]
-            bad = ", ".join(f"{p}/{m}" for p, m in o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False))
+            failing = o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False)
+            bad = ", ".join(f"{markdown_text(p)}/{m}" for p, m in failing)
             tail = f"; fails under {bad}" if len(held) < len(o) else ""
             lines.append(f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs{tail}.")
         by_arrival = o[o["settling by"] == "arrival"]
         if len(by_arrival):
-            pairs = ", ".join(f"{p}/{m}" for p, m in by_arrival[["perturbation", "mode"]].itertuples(index=False))
+            arriving = by_arrival[["perturbation", "mode"]].itertuples(index=False)
+            pairs = ", ".join(f"{markdown_text(p)}/{m}" for p, m in arriving)
             lines.append(
                 f"- Settling is compared by arrival time in {len(by_arrival)} of {len(o)} pairs ({pairs}): there "
                 "some condition's movements do not all end inside their arrival band, and a link that stops short "
@@ -295,12 +298,5 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
             show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{100 * v:+.1f} %")
         for col in [k for k in show.columns if k.startswith("final_error")]:
             show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{v:.2e}")
-        lines += [_markdown(show)]
+        lines += [markdown_table(show, escape=["perturbation"])]
     return lines
-
-
-def _markdown(df: pd.DataFrame) -> str:
-    cols = list(df.columns)
-    rows = ["| " + " | ".join(map(str, cols)) + " |", "|" + "---|" * len(cols)]
-    rows += ["| " + " | ".join(str(v) for v in r) + " |" for r in df.itertuples(index=False)]
-    return "\n".join(rows)

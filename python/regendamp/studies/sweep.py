@@ -19,6 +19,7 @@ from ..errors import ConfigError
 from ..executors import Dask, Local
 from ..experiments import Experiment
 from ..schema import Column, compact
+from ..schema.render import markdown_text
 from ..store import Store, now
 from . import files
 from .engine import Point, Study, StudyRun, build_points, estimate
@@ -294,7 +295,7 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
         "|---|---|---|---|",
     ]
     for _, r in best_points(sweep, result.rows).iterrows():
-        at = ", ".join(f"{f} = {_show(r[f])}" for f in sweep.fields)
+        at = ", ".join(f"{markdown_text(f)} = {markdown_text(_show(r[f]))}" for f in sweep.fields)
         unit = units.get(r["metric"], "")
         value = compact(r["value"]) + ("" if unit in ("", "1") else f" {unit}")  # "1": dimensionless
         lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
@@ -307,4 +308,4 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
 
 
 def _show(v: Any) -> str:
-    return compact(v) if isinstance(v, float) else str(v)
+    return compact(v) if isinstance(v, float | bool) else str(v)

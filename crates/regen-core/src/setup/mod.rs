@@ -183,37 +183,83 @@ pub fn get_path<S: Setup>(setup: &S, path: &str) -> Result<Value> {
         node = node
             .as_table()
             .and_then(|t| t.get(part))
-            .ok_or_else(|| unknown_path::<S>(path))?;
+            .ok_or_else(|| missing_path(setup, path))?;
     }
     Ok(node.clone())
 }
 
-/// Dotted paths and values of every leaf that differs between `setup` and `base`.
+/// A path the set-up does not hold: an optional field (or section) that is unset, if the
+/// field dictionary knows it and setting it would not be refused as an unknown field,
+/// else no field at all.
+fn missing_path<S: Setup>(setup: &S, path: &str) -> RegenError {
+    let section = format!("{path}.");
+    let known = fields::docs(S::NAME).iter().any(|d| {
+        let pattern = d.path.strip_suffix(".*").and_then(|p| path.strip_prefix(p));
+        d.path == path
+            || d.path.starts_with(&section)
+            || pattern
+                .and_then(|rest| rest.strip_prefix('.'))
+                .is_some_and(|name| !name.is_empty() && !name.contains('.'))
+    });
+    // A `.*` pattern matches any name below its section; the decoder knows the real ones.
+    let named = || match replace(setup, vec![(path.to_string(), Value::Float(1.0))]) {
+        Err(e) => !e.to_string().contains("unknown field"),
+        Ok(_) => true,
+    };
+    if known && named() {
+        RegenError::Config(format!(
+            "{} set-up: `{path}` is not set (it is optional)",
+            S::NAME
+        ))
+    } else {
+        unknown_path::<S>(path)
+    }
+}
+
+/// Dotted paths and values of every leaf that differs between `setup` and `base`, with
+/// `"(unset)"` on the side where an optional field (or the section holding it) is unset.
+/// Leaves of `setup` come first, in its order, then those only `base` has.
 pub fn differences<S: Setup>(setup: &S, base: &S) -> Vec<(String, Value, Value)> {
-    fn walk(prefix: &str, a: &Value, b: Option<&Value>, out: &mut Vec<(String, Value, Value)>) {
-        match (a, b) {
-            (Value::Table(ta), Some(Value::Table(tb))) => {
-                for (k, va) in ta {
-                    let p = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    walk(&p, va, tb.get(k), out);
+    fn walk(
+        prefix: &str,
+        a: Option<&Value>,
+        b: Option<&Value>,
+        out: &mut Vec<(String, Value, Value)>,
+    ) {
+        let path = |k: &str| {
+            if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            }
+        };
+        let as_table = |v: Option<&Value>| v.and_then(Value::as_table).cloned();
+        match (as_table(a), as_table(b)) {
+            // A section on either side is walked leaf by leaf, the other side's keys too.
+            (ta, tb) if ta.is_some() || tb.is_some() => {
+                let (ta, tb) = (ta.unwrap_or_default(), tb.unwrap_or_default());
+                for (k, va) in &ta {
+                    walk(&path(k), Some(va), tb.get(k), out);
+                }
+                for (k, vb) in tb.iter().filter(|(k, _)| !ta.contains_key(*k)) {
+                    walk(&path(k), None, Some(vb), out);
                 }
             }
-            (a, Some(b)) if a == b => {}
-            (a, b) => out.push((
-                prefix.to_string(),
-                a.clone(),
-                b.cloned().unwrap_or(Value::String("(unset)".into())),
-            )),
+            _ if a == b => {}
+            _ => {
+                let unset = || Value::String("(unset)".into());
+                out.push((
+                    prefix.to_string(),
+                    a.cloned().unwrap_or_else(unset),
+                    b.cloned().unwrap_or_else(unset),
+                ));
+            }
         }
     }
     let mut out = Vec::new();
     walk(
         "",
-        &Value::Table(to_table(setup)),
+        Some(&Value::Table(to_table(setup))),
         Some(&Value::Table(to_table(base))),
         &mut out,
     );
@@ -242,11 +288,14 @@ pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
 }
 
 fn decode<S: Setup>(table: Table) -> Result<S> {
-    let setup: S = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+    let input = Value::Table(table);
+    let setup: S = serde_path_to_error::deserialize(input.clone()).map_err(|e| {
         // The path and the message carry the user's keys and values: escaped, not cut at
         // a line break (that would cut off what follows, e.g. the names a choice takes).
         let path = escape_controls(&e.path().to_string());
-        let inner = escape_controls(without_path_tail(e.into_inner().to_string().trim()));
+        let inner = escape_controls(&without_struct_name(without_path_tail(
+            e.into_inner().to_string().trim(),
+        )));
         let inner = inner.as_str();
         if path == "." {
             RegenError::Config(format!("{} set-up: {inner}", S::NAME))
@@ -254,8 +303,57 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
             RegenError::Config(format!("{path}: {inner}"))
         }
     })?;
+    // serde's derive also reads a struct from an array, by position: a section written as
+    // `circuit = [0.02, 21.2, 25.3, 40]` would decode in the struct's field order, which no
+    // file names. A section is a table; so is each entry of an array of them.
+    sections_are_tables("", &input, &Value::Table(to_table(&setup)))?;
     setup.validate()?;
     Ok(setup)
+}
+
+/// Refuse an array in `input` wherever the decoded set-up (`decoded`, serialised) holds a
+/// table: the array was read by position.
+fn sections_are_tables(path: &str, input: &Value, decoded: &Value) -> Result<()> {
+    let join = |k: &str| {
+        if path.is_empty() {
+            k.to_string()
+        } else {
+            format!("{path}.{k}")
+        }
+    };
+    match (input, decoded) {
+        (Value::Array(_), Value::Table(_)) => Err(RegenError::Config(format!(
+            "{}: invalid type: array, expected a table (a section names its fields)",
+            escape_controls(path)
+        ))),
+        (Value::Table(i), Value::Table(d)) => {
+            for (k, di) in d {
+                if let Some(ii) = i.get(k) {
+                    sections_are_tables(&join(k), ii, di)?;
+                }
+            }
+            Ok(())
+        }
+        (Value::Array(i), Value::Array(d)) => {
+            for (n, (ii, di)) in i.iter().zip(d).enumerate() {
+                sections_are_tables(&format!("{path}[{n}]"), ii, di)?;
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// serde's message for a struct names the Rust type (`expected struct MpcSetup`, or
+/// `… with 4 elements` for an array): a file's reader knows it as a table.
+fn without_struct_name(message: &str) -> String {
+    match message.find("expected struct ") {
+        Some(_) if message.starts_with("invalid length") => {
+            "invalid type: array, expected a table (a section names its fields)".into()
+        }
+        Some(i) => format!("{}expected a table", &message[..i]),
+        None => message.to_string(),
+    }
 }
 
 /// Lay `user` over `base`: tables merge key by key, anything else replaces. With
@@ -515,6 +613,48 @@ mod tests {
     }
 
     #[test]
+    fn a_section_is_a_table_never_an_array_or_a_number() {
+        let err = |text: &str| {
+            from_toml_str::<ReachSetup>(text, "f.toml")
+                .unwrap_err()
+                .to_string()
+        };
+        let array = "invalid type: array, expected a table (a section names its fields)";
+        // An array of the right length used to decode by position (n_d = 30 here).
+        assert_eq!(
+            err("[damper]\ncircuit = [0.0212, 21.2, 25.3, 30.0]"),
+            format!("damper.circuit: {array}")
+        );
+        assert_eq!(err("[damper]\ncircuit = [1.0]"), format!("damper.circuit: {array}"));
+        assert_eq!(
+            err("[execution.disturbance]\npulses = [[0.7, 0.05, 0.05]]"),
+            format!("execution.disturbance.pulses[0]: {array}")
+        );
+        assert_eq!(
+            err("[execution]\nplant = [0.036, 0.135, 0.015, 394.0, 0.0036, 0.0077, 25.0, 0.0]"),
+            format!("execution.plant: {array}")
+        );
+        // No Rust type names in the messages.
+        assert_eq!(
+            err("[execution]\nmpc = 3"),
+            "execution.mpc: invalid type: integer `3`, expected a table"
+        );
+        assert_eq!(err("plant = 5"), "plant: invalid type: integer `5`, expected a table");
+        assert_eq!(
+            err("[execution]\nplant = \"x\""),
+            "execution.plant: invalid type: string \"x\", expected a table"
+        );
+        // Arrays where the set-up has arrays are fine, tables in them too.
+        let ok: ReachSetup = from_toml_str(
+            "[execution.disturbance]\npulses = [{ start = 0.7, duration = 0.05, torque = 0.05 }]",
+            "f.toml",
+        )
+        .unwrap();
+        assert_eq!(ok.execution.disturbance.pulses.len(), 1);
+        assert_eq!(without_struct_name("plain"), "plain");
+    }
+
+    #[test]
     fn settings_key_is_stable_text() {
         // The key is a pure function of the canonical JSON: 16 hex digits.
         let k = settings_key(&ReachSetup::packaged(), "VSVD");
@@ -663,12 +803,34 @@ mod tests {
         .unwrap();
         let d = differences(&t, &s);
         let paths: Vec<&str> = d.iter().map(|(p, _, _)| p.as_str()).collect();
-        // A section the other set-up lacks is one difference (tables iterate sorted).
-        assert_eq!(paths, ["execution.plant", "weights.w3"]);
+        // A section the other set-up lacks is walked leaf by leaf (tables iterate sorted),
+        // and the differences are the same seen from either side.
+        assert_eq!(paths, ["execution.plant.inertia", "weights.w3"]);
+        assert_eq!(d[0].1, Value::Float(0.005));
         assert_eq!(d[0].2, Value::String("(unset)".into()));
+        let back = differences(&s, &t);
+        assert_eq!(back.len(), 2);
+        for ((pa, a, b), (pb, b2, a2)) in d.iter().zip(&back) {
+            assert_eq!((pa, a, b), (pb, a2, b2));
+        }
         assert_eq!(get_path(&t, "weights.w3").unwrap(), Value::Float(10.0));
         assert!(get_path(&t, "weights.w9").is_err());
         assert!(get_path(&t, "weights.w3.x").is_err());
+        // An optional field that is unset is named so, unlike a field that does not exist.
+        let not_set = |s: &ReachSetup, p: &str| get_path(s, p).unwrap_err().to_string();
+        assert_eq!(get_path(&t, "execution.plant.inertia").unwrap(), Value::Float(0.005));
+        for p in ["execution.plant.kappa", "execution.damper", "execution.damper.k_t"] {
+            assert_eq!(not_set(&t, p), format!("reach set-up: `{p}` is not set (it is optional)"));
+        }
+        assert_eq!(
+            not_set(&s, "execution.plant"),
+            "reach set-up: `execution.plant` is not set (it is optional)"
+        );
+        assert!(not_set(&s, "execution.plantx").contains("has no field"));
+        assert!(not_set(&t, "execution.plant.kapa").contains("has no field"));
+        assert!(not_set(&s, "execution.damper_scale.x").contains("has no field"));
+        assert!(not_set(&s, "execution.plant.kappa.x").contains("has no field"));
+        assert!(not_set(&s, "weights.w9").contains("has no field"));
         assert_eq!(canonical_json(&t), canonical_json(&t.clone()));
         assert_ne!(canonical_json(&t), canonical_json(&s));
         // one_line keeps the first line and drops a repeated path.
