@@ -625,7 +625,10 @@ mod tests {
             err("[damper]\ncircuit = [0.0212, 21.2, 25.3, 30.0]"),
             format!("damper.circuit: {array}")
         );
-        assert_eq!(err("[damper]\ncircuit = [1.0]"), format!("damper.circuit: {array}"));
+        assert_eq!(
+            err("[damper]\ncircuit = [1.0]"),
+            format!("damper.circuit: {array}")
+        );
         assert_eq!(
             err("[execution.disturbance]\npulses = [[0.7, 0.05, 0.05]]"),
             format!("execution.disturbance.pulses[0]: {array}")
@@ -639,7 +642,10 @@ mod tests {
             err("[execution]\nmpc = 3"),
             "execution.mpc: invalid type: integer `3`, expected a table"
         );
-        assert_eq!(err("plant = 5"), "plant: invalid type: integer `5`, expected a table");
+        assert_eq!(
+            err("plant = 5"),
+            "plant: invalid type: integer `5`, expected a table"
+        );
         assert_eq!(
             err("[execution]\nplant = \"x\""),
             "execution.plant: invalid type: string \"x\", expected a table"
@@ -818,9 +824,19 @@ mod tests {
         assert!(get_path(&t, "weights.w3.x").is_err());
         // An optional field that is unset is named so, unlike a field that does not exist.
         let not_set = |s: &ReachSetup, p: &str| get_path(s, p).unwrap_err().to_string();
-        assert_eq!(get_path(&t, "execution.plant.inertia").unwrap(), Value::Float(0.005));
-        for p in ["execution.plant.kappa", "execution.damper", "execution.damper.k_t"] {
-            assert_eq!(not_set(&t, p), format!("reach set-up: `{p}` is not set (it is optional)"));
+        assert_eq!(
+            get_path(&t, "execution.plant.inertia").unwrap(),
+            Value::Float(0.005)
+        );
+        for p in [
+            "execution.plant.kappa",
+            "execution.damper",
+            "execution.damper.k_t",
+        ] {
+            assert_eq!(
+                not_set(&t, p),
+                format!("reach set-up: `{p}` is not set (it is optional)")
+            );
         }
         assert_eq!(
             not_set(&s, "execution.plant"),
