@@ -6,7 +6,8 @@
 //! default settings (the remaining 74 steps, `[execution.mpc] max_iterations`, from the
 //! state one step after a push), with the cost it reaches and how far that is above the
 //! re-plan's own optimum, started both ways (`[execution.mpc] warm_start`: the plan's
-//! controls, open loop, and its feedback law from the pushed state), alternating; and a
+//! controls, open loop, and its feedback law from the pushed state), alternating, each by
+//! `ilqr::solve_realtime` as MPC re-plans; and a
 //! whole MPC movement (74 re-plans) with a 0.05 N·m, 50 ms push at 0.7 s, both ways.
 //! Medians and worst over `repeats` (default 30; the re-plans at least 100).
 
@@ -14,7 +15,7 @@ use std::time::Instant;
 
 use regen_core::condition::Condition;
 use regen_core::execution::MovementId;
-use regen_core::ilqr::{self, Policy, Workspace};
+use regen_core::ilqr::{self, Policy, Start, Workspace};
 use regen_core::reach::{ExecutionMode, ReachSetup, run_movement};
 use regen_core::setup::MpcWarmStart;
 use regen_core::setup::Pulse;
@@ -66,12 +67,13 @@ fn main() {
     for _ in 0..repeats.max(100) {
         for (way, ms) in replan_ms.iter_mut().enumerate() {
             let t = Instant::now();
-            let s = if way == 0 {
-                ilqr::solve(&problem, &x1, &warm, &options, &mut ws)
+            // As MPC re-plans: a real-time iteration from either start.
+            let start = if way == 0 {
+                Start::Controls(&warm)
             } else {
-                ilqr::solve_policy(&problem, &x1, &policy, &options, &mut ws)
-            }
-            .unwrap();
+                Start::Policy(&policy)
+            };
+            let s = ilqr::solve_realtime(&problem, &x1, start, &options, &mut ws).unwrap();
             ms.push(t.elapsed().as_secs_f64() * 1e3);
             result[way] = (s.iterations, s.cost_history[0], s.cost);
         }

@@ -16,7 +16,7 @@ use rand_distr::StandardNormal;
 
 use crate::costs::ReachProblem;
 use crate::error::{RegenError, Result};
-use crate::ilqr::{self, Policy, Solution, Status, Workspace};
+use crate::ilqr::{self, Policy, Solution, Start, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::models::maccepa::{Maccepa, State};
 use crate::ocp::Ocp;
@@ -403,19 +403,18 @@ impl<'a> Mpc<'a> {
             ..self.exact.clone()
         };
         let started = Instant::now();
-        let sol = match self.warm_start {
-            MpcWarmStart::Policy => {
-                let policy = Policy {
-                    u: &warm,
-                    x: &states,
-                    gains: &gains,
-                };
-                ilqr::solve_policy(&problem, xh, &policy, &self.options, self.workspace)?
-            }
-            MpcWarmStart::Controls => {
-                ilqr::solve(&problem, xh, &warm, &self.options, self.workspace)?
-            }
+        let policy = Policy {
+            u: &warm,
+            x: &states,
+            gains: &gains,
         };
+        let start = match self.warm_start {
+            MpcWarmStart::Policy => Start::Policy(&policy),
+            MpcWarmStart::Controls => Start::Controls(&warm),
+        };
+        // Real-time iteration: a re-plan that spends its iterations returns its last step
+        // without linearising along it (MODEL.md §7.3).
+        let sol = ilqr::solve_realtime(&problem, xh, start, &self.options, self.workspace)?;
         self.times.push(started.elapsed().as_secs_f64() * 1e3);
         self.iterations.push(sol.iterations as f64);
         let failed = !(sol.status.is_success() || sol.status == Status::IterationLimit);

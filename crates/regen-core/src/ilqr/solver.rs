@@ -655,6 +655,35 @@ pub fn solve_policy<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usiz
         x0,
         Start::Policy(policy),
         options,
+        AtLimit::Relinearize,
+        ws,
+        &mut |_: &IterationInfo| true,
+    )
+}
+
+/// A real-time-iteration re-plan (MPC): [`solve`] or [`solve_policy`] by `start`, except
+/// that a solve whose last permitted iteration (`max_iterations`) accepts a step returns
+/// that step at once, with [`Status::IterationLimit`], instead of linearising along it and
+/// making one more backward pass. Its `u`, `x`, cost and iterations are those of the other
+/// entry points, bit for bit; its `gains` and `k_ff` are the last backward pass's, made at
+/// the iterate before (the feedback of the last LQ subproblem solved, as in real-time
+/// iteration schemes), and its `projected_gradient_norm` is NaN (not computed at the
+/// returned trajectory). That pass would only have given gains and one more convergence
+/// test: a re-plan that plays its controls, or starts the next from its feedback law,
+/// saves a linearised rollout and a backward pass.
+pub fn solve_realtime<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    start: Start<'_, '_, NX, NU>,
+    options: &IlqrOptions,
+    ws: &mut Workspace<NX, NU>,
+) -> Result<Solution<NX, NU>> {
+    solve_from(
+        problem,
+        x0,
+        start,
+        options,
+        AtLimit::Return,
         ws,
         &mut |_: &IterationInfo| true,
     )
@@ -674,15 +703,33 @@ where
     P: Problem<NX, NU> + ?Sized,
     O: FnMut(&IterationInfo) -> bool + ?Sized,
 {
-    solve_from(problem, x0, Start::Controls(u_init), options, ws, observer)
+    solve_from(
+        problem,
+        x0,
+        Start::Controls(u_init),
+        options,
+        AtLimit::Relinearize,
+        ws,
+        observer,
+    )
 }
 
 /// What a solve starts from.
-enum Start<'a, 'p, const NX: usize, const NU: usize> {
+#[derive(Debug, Clone, Copy)]
+pub enum Start<'a, 'p, const NX: usize, const NU: usize> {
     /// Controls, played open loop.
     Controls(&'a [SVector<f64, NU>]),
     /// A feedback policy, played closed loop from `x0`.
     Policy(&'a Policy<'p, NX, NU>),
+}
+
+/// What a solve does after a step accepted by its last permitted iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AtLimit {
+    /// Linearise along it and make a backward pass (gains on the returned trajectory).
+    Relinearize,
+    /// Return it ([`solve_realtime`]).
+    Return,
 }
 
 fn solve_from<P, O, const NX: usize, const NU: usize>(
@@ -690,6 +737,7 @@ fn solve_from<P, O, const NX: usize, const NU: usize>(
     x0: &SVector<f64, NX>,
     start: Start<'_, '_, NX, NU>,
     options: &IlqrOptions,
+    at_limit: AtLimit,
     ws: &mut Workspace<NX, NU>,
     observer: &mut O,
 ) -> Result<Solution<NX, NU>>
@@ -850,7 +898,9 @@ where
         // last iteration took a full step: it is then usually accepted, while after a
         // shorter step the full one tends to be rejected again (and the Jacobians of an
         // accepted candidate without them are made once, by `linearize`).
-        let mut jacobians = full_last;
+        // A real-time solve's last step is returned as it is: no Jacobians along it.
+        let last = at_limit == AtLimit::Return && iterations >= options.max_iterations;
+        let mut jacobians = full_last && !last;
         let mut candidate_jacobians = false;
         for &alpha in &options.line_search_steps {
             let expected = -alpha * (dv[0] + alpha * dv[1]);
@@ -900,6 +950,10 @@ where
                 let old = cost;
                 cost = new_cost;
                 history.push(cost);
+                if last {
+                    grad_norm = f64::NAN;
+                    break Status::IterationLimit;
+                }
                 relinearize = true;
                 cost_converged = !truncated && old - cost <= options.tol_cost_rel * old.abs();
                 want_second = has_second

@@ -12,6 +12,7 @@ mod failures;
 mod kinks;
 mod observer;
 mod policy;
+mod realtime;
 mod second_order;
 
 // ---------------------------------------------------------------- linear-quadratic
@@ -462,14 +463,24 @@ fn solves_are_deterministic_and_workspaces_reusable() {
     assert_eq!(a, c);
 }
 
-/// A problem with its costs declared never negative or not, counting its steps.
+/// A problem with its costs declared never negative or not, counting its steps (all of
+/// them, and those with Jacobians).
 struct Counted<P> {
     p: P,
     non_negative: bool,
     steps: std::sync::atomic::AtomicUsize,
+    linearized: std::sync::atomic::AtomicUsize,
 }
 
 impl<P> Counted<P> {
+    fn new(p: P, non_negative: bool) -> Self {
+        Self {
+            p,
+            non_negative,
+            steps: 0.into(),
+            linearized: 0.into(),
+        }
+    }
     fn count(&self) {
         self.steps
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -491,6 +502,8 @@ impl<P: Problem<NX, NU>, const NX: usize, const NU: usize> Problem<NX, NU> for C
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
         self.count();
+        self.linearized
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.p.step_linearized(k, x, u)
     }
     fn running_cost(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
@@ -530,11 +543,7 @@ fn never_negative_costs_end_hopeless_candidates_early_with_the_same_result() {
         .initial_controls(condition, setup.bounds.u1[1])
         .unwrap();
     let run = |non_negative| {
-        let p = Counted {
-            p: exact.clone(),
-            non_negative,
-            steps: 0.into(),
-        };
+        let p = Counted::new(exact.clone(), non_negative);
         let sol = solve_allocating(&p, &setup.x0(), &start, &setup.solver.ilqr).unwrap();
         (sol, p.steps.into_inner())
     };
