@@ -12,7 +12,7 @@ import pandas as pd
 
 from .. import analysis, plots
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
-from ..errors import ConfigError
+from ..errors import ConfigError, quoted
 from ..experiments import circuit, pendulum, reach
 from ..experiments.base import Progress, check_jobs
 from ..store import Store, now
@@ -39,7 +39,7 @@ def load_config(path: Path | str) -> tuple[ReachSetup, PendulumSetup, CircuitSet
             else:
                 setups.append(cls.from_dict(value))
         except ConfigError as exc:
-            what = f"{name} = {value!r}: " if isinstance(value, str) else f"[{name}] "
+            what = f"{name} = {quoted(value)}: " if isinstance(value, str) else f"[{name}] "
             raise ConfigError(f"report file {path}: {what}{exc}") from None
     rs, ps, cs = setups
     return rs, ps, cs

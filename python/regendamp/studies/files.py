@@ -298,7 +298,7 @@ class ReportFile(_Model):
 def _toml_kind(v: Any) -> str:
     """What a TOML value is, as the format names it."""
     kinds = [(bool, "a boolean"), (int, "an integer"), (float, "a float"), (list, "an array"), (dict, "a table")]
-    return next((name for t, name in kinds if isinstance(v, t)), "a date or time" if v is not None else "empty")
+    return next((name for t, name in kinds if isinstance(v, t)), "a date or time")
 
 
 def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
@@ -388,7 +388,7 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
     try:
         return cls.from_toml(path)
     except ConfigError as exc:
-        raise ConfigError(f"{origin}: base = {base!r}: {exc}") from None
+        raise ConfigError(f"{origin}: base = {quoted(base)}: {exc}") from None
 
 
 @dataclass(frozen=True)
