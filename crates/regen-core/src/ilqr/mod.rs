@@ -11,6 +11,11 @@
 //! dynamics' second-order terms `λ·f_xx`, `λ·f_ux`, `λ·f_uu` added (`λ` the trajectory's
 //! adjoint: a stagewise Newton pass), from the start or once the iteration is in its tail
 //! ([`SecondOrder`]; off by default, see its documentation).
+//!
+//! A solve starts from controls ([`solve`]) or from a feedback policy played closed loop
+//! ([`solve_policy`]); [`solve_realtime`] is either as an MPC re-plan (real-time iteration)
+//! makes it, returning the step of its last permitted iteration without linearising along
+//! it.
 
 mod backward;
 mod boxqp;

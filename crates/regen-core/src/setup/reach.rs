@@ -382,8 +382,9 @@ string_choice! {
         /// Its controls, open loop (the default).
         Controls = "controls",
         /// Its feedback law played from the measured state, `u = clamp(u* + K (x̂ − x*))`:
-        /// its own first-order correction for the deviation (`ilqr::solve_policy`, which
-        /// falls back on the controls when they start lower).
+        /// its own first-order correction for the deviation (`ilqr::Start::Policy`, which
+        /// falls back on the controls when they start lower; the gains of a re-plan that
+        /// spent its iterations are those of its last LQ subproblem, `ilqr::solve_realtime`).
         Policy = "policy",
     }
 }
