@@ -48,8 +48,8 @@ def test_wrong_type_is_rejected(tmp_path):
     "field, value, needle",
     [
         # A choice takes one of its names as a string: not a one-key table, nor a number.
-        ("execution.mpc.warm_start", {"policy": {}}, r'invalid type: map, expected "controls" or "policy"$'),
-        ("execution.mode", {"mpc": []}, r'invalid type: map, expected "open", "gains" or "mpc"$'),
+        ("execution.mpc.warm_start", {"policy": {}}, r'invalid type: table, expected "controls" or "policy"$'),
+        ("execution.mode", {"mpc": []}, r'invalid type: table, expected "open", "gains" or "mpc"$'),
         ("damper.scheme", 1, r'invalid type: integer `1`, expected "hybrid", "dynamic" or "regenerative"$'),
         ("solver.ilqr.second_order", True, r'invalid type: boolean `true`, expected "off", "tail" or "always"$'),
         ("execution.mpc.warm_start", "Policy", r'must be "controls" or "policy" \(got "Policy"\)$'),

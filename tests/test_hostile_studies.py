@@ -330,6 +330,8 @@ def test_a_report_experiment_of_the_wrong_kind_names_its_file(tmp_path):
         ),
         ("reach = [1]", "reach: must be a table of set-up fields or the name of an experiment file, not an array"),
         ('reach = "nowhere.toml"', "reach = 'nowhere.toml': cannot read set-up file"),
+        ("reach = 5.5", "experiment file, not a float (got 5.5)"),
+        ('circuit_test = " "', "experiment file, not an empty name (got ' ')"),
     ],
 )
 def test_a_report_section_of_the_wrong_type_says_what_it_takes(tmp_path, line, message):

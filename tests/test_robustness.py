@@ -187,3 +187,7 @@ def test_a_name_with_markdown_is_shown_as_written():
     assert f"| {shown} | open |" in text and f"fails under {shown}/open" in text
     assert name not in text and "<b>" not in text
     assert "| **fails** |" in text
+    # A failed row's message names the point, and so the perturbation: escaped too.
+    failed = stall.assign(perturbation=name, E_in_pos_mean=1.0, error=f"point 0 (perturbation = {name}): boom")
+    first = rb.findings_text(failed)[0]
+    assert first.startswith("**4 of 4 rows failed**; e.g. point 0 (perturbation = " + shown) and "<b>" not in first

@@ -70,6 +70,20 @@ def test_differences_are_leaves_seen_from_either_side():
     assert eval(repr(h), {"ReachSetup": rd.ReachSetup}) == h
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"execution.delay": True},
+        {"execution.disturbance.pulses": [{"start": 0.7, "duration": 0.05, "torque": 0.05}]},
+        {"damper.u_r": "linear", "starts.extra": [[0.5, 0.2]], "execution.plant_scale.inertia": 1.25},
+    ],
+)
+def test_repr_is_python_that_gives_the_set_up_back(changes):
+    """repr writes Python values (it wrote TOML's `true` and inline tables, which eval refused)."""
+    s = rd.ReachSetup.default().replace(changes)
+    assert eval(repr(s), {"ReachSetup": rd.ReachSetup}) == s
+
+
 def test_an_unset_optional_field_is_named_as_unset():
     s = rd.ReachSetup.default().replace({"execution.plant.inertia": 0.0045})
     assert s["execution.plant.inertia"] == 0.0045

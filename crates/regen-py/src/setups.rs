@@ -228,15 +228,18 @@ macro_rules! setup_class {
                     .collect()
             }
 
-            fn __repr__(&self) -> String {
+            /// `ReachSetup.default().replace({...})` with the changed fields, as Python
+            /// values (`True`, lists of dicts), so that `eval` gives the set-up back.
+            fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
                 let d = setup::differences(&self.inner, &<$core as Setup>::packaged());
                 if d.is_empty() {
-                    format!("{}.default()", $py_name)
-                } else {
-                    let items: Vec<String> =
-                        d.iter().map(|(p, a, _)| format!("{p:?}: {a}")).collect();
-                    format!("{}.default().replace({{{}}})", $py_name, items.join(", "))
+                    return Ok(format!("{}.default()", $py_name));
                 }
+                let items = d
+                    .iter()
+                    .map(|(p, a, _)| Ok(format!("{p:?}: {}", from_toml(py, a)?.repr()?)))
+                    .collect::<PyResult<Vec<String>>>()?;
+                Ok(format!("{}.default().replace({{{}}})", $py_name, items.join(", ")))
             }
 
             fn __hash__(&self) -> u64 {

@@ -8,6 +8,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..errors import DamagedTable
 
 #: Ranges that depend on the set-up, resolved from the context a check is given.
@@ -171,7 +173,7 @@ def range_text(c: Column, ctx: Mapping[str, float] | None = None) -> str:
 def compact(x: float) -> str:
     """A number in compact form: 4 significant digits, no 300-digit decimals; a boolean as
     a set-up file writes it (`true`)."""
-    if isinstance(x, bool):
+    if isinstance(x, bool | np.bool_):
         return "true" if x else "false"
     if not isinstance(x, int | float):
         return str(x)

@@ -21,7 +21,7 @@ import pandas as pd
 
 from .. import plots
 from .._core import ReachSetup
-from ..errors import ConfigError
+from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column, compact
@@ -72,7 +72,7 @@ def load(
                 raise ConfigError(f"{shared[0]}: a cost variant may not set the study's targets or modes")
             variants[name] = base.replace(own) if own else base
         except ConfigError as exc:
-            raise ConfigError(f"{origin}: variant {name!r}: {exc}") from None
+            raise ConfigError(f"{origin}: variant {quoted(name)}: {exc}") from None
     points: list[Point] = []
 
     def add(setup: ReachSetup, changes: dict[str, Any], labels: dict[str, Any]) -> None:
@@ -89,7 +89,7 @@ def load(
     if spec.tradeoff is not None:
         t = spec.tradeoff
         if t.variant not in variants:
-            raise ConfigError(f"{origin}: tradeoff.variant {t.variant!r} is not one of the variants")
+            raise ConfigError(f"{origin}: tradeoff.variant {quoted(t.variant)} is not one of the variants")
         for w in t.values:
             add(
                 variants[t.variant],
@@ -187,7 +187,7 @@ def findings_text(table: pd.DataFrame) -> list[str]:
     lines: list[str] = []
     failed = table[table["error"].notna()]
     if len(failed):
-        lines += [f"**{len(failed)} of {len(table)} rows failed**; e.g. {failed['error'].iloc[0]}", ""]
+        lines += [f"**{len(failed)} of {len(table)} rows failed**; e.g. {markdown_text(failed['error'].iloc[0])}", ""]
     variants = list(dict.fromkeys(t["variant"]))
     nominal = {v: _pick(t, variant=v, perturbation="nominal", mode="open") for v in variants}
     if "paper" not in nominal or nominal["paper"].empty:

@@ -292,6 +292,8 @@ class ReportFile(_Model):
         # (pydantic would name the union's last member: "Input should be a valid string").
         if not isinstance(v, dict | str):
             raise ValueError(f"must be a table of set-up fields or the name of an experiment file, not {_toml_kind(v)}")
+        if isinstance(v, str) and not v.strip():
+            raise ValueError("must be a table of set-up fields or the name of an experiment file, not an empty name")
         return v
 
 
@@ -337,7 +339,7 @@ def parse(model: type[_Model], data: Any, origin: str) -> Any:
         shown_bad = quoted(bad) if isinstance(bad, str) else str(bad).lower() if isinstance(bad, bool) else repr(bad)
         got = (
             f" (got {shown_bad})"
-            if isinstance(bad, str | bool | int) and e["type"] not in ("missing", "extra_forbidden")
+            if isinstance(bad, str | bool | int | float) and e["type"] not in ("missing", "extra_forbidden")
             else ""
         )
         raise ConfigError(f"{origin}: {where + ': ' if where else ''}{msg}{got}") from None

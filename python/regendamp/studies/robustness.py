@@ -259,7 +259,7 @@ def findings_text(summary: pd.DataFrame) -> list[str]:
     lines = []
     failed = summary[summary["error"].notna()]
     if len(failed):
-        lines += [f"**{len(failed)} of {len(summary)} rows failed**; e.g. {failed['error'].iloc[0]}", ""]
+        lines += [f"**{len(failed)} of {len(summary)} rows failed**; e.g. {markdown_text(failed['error'].iloc[0])}", ""]
     if not len(o):
         lines.append(
             f"No ordering of the paper's is checked: each needs all four conditions ({', '.join(schema.CONDITIONS)}) "

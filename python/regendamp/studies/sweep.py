@@ -301,7 +301,7 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
         lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
     failed = result.rows[result.rows["error"].notna()]
     lines += ["", f"## Failures: {len(failed)} of {len(result.rows)} rows", ""]
-    lines += [f"- {e}" for e in failed["error"].head(20)]
+    lines += [f"- {markdown_text(e)}" for e in failed["error"].head(20)]
     if len(failed) > 20:
         lines.append(f"- … and {len(failed) - 20} more (column `error` of sweep.parquet)")
     return "\n".join(lines).rstrip() + "\n"

@@ -208,8 +208,9 @@ fn missing_path<S: Setup>(setup: &S, path: &str) -> RegenError {
     };
     if known && named() {
         RegenError::Config(format!(
-            "{} set-up: `{path}` is not set (it is optional)",
-            S::NAME
+            "{} set-up: `{}` is not set (it is optional)",
+            S::NAME,
+            escape_controls(path)
         ))
     } else {
         unknown_path::<S>(path)
@@ -288,12 +289,21 @@ pub fn settings_key<S: Setup>(setup: &S, extra: &str) -> String {
 }
 
 fn decode<S: Setup>(table: Table) -> Result<S> {
+    // serde's derive also reads a struct from an array, by position: a section written as
+    // `circuit = [0.02, 21.2, 25.3, 40]` would decode in the struct's field order, which no
+    // file names. A section is a table: an array in its place is refused first (else serde
+    // would name an item, or fill an all-optional section from `[]`), and after decoding
+    // once more wherever the set-up holds a table (the entries of an array of tables).
+    let packaged: Table = S::DEFAULTS
+        .parse()
+        .expect("the packaged set-up is valid TOML (tested)");
+    arrays_are_not_sections::<S>("", &table, Some(&packaged))?;
     let input = Value::Table(table);
     let setup: S = serde_path_to_error::deserialize(input.clone()).map_err(|e| {
         // The path and the message carry the user's keys and values: escaped, not cut at
         // a line break (that would cut off what follows, e.g. the names a choice takes).
         let path = escape_controls(&e.path().to_string());
-        let inner = escape_controls(&without_struct_name(without_path_tail(
+        let inner = escape_controls(&in_toml_words(without_path_tail(
             e.into_inner().to_string().trim(),
         )));
         let inner = inner.as_str();
@@ -303,33 +313,62 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
             RegenError::Config(format!("{path}: {inner}"))
         }
     })?;
-    // serde's derive also reads a struct from an array, by position: a section written as
-    // `circuit = [0.02, 21.2, 25.3, 40]` would decode in the struct's field order, which no
-    // file names. A section is a table; so is each entry of an array of them.
     sections_are_tables("", &input, &Value::Table(to_table(&setup)))?;
     setup.validate()?;
     Ok(setup)
 }
 
+fn join_path(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn array_for_section(path: &str) -> RegenError {
+    RegenError::Config(format!(
+        "{}: invalid type: array, expected a table (a section names its fields)",
+        escape_controls(path)
+    ))
+}
+
+/// Refuse an array in `input` where the set-up has a section: a table of the packaged
+/// file (`packaged`, the same place in it), or an optional section of the field
+/// dictionary (`execution.plant.*`).
+fn arrays_are_not_sections<S: Setup>(
+    path: &str,
+    input: &Table,
+    packaged: Option<&Table>,
+) -> Result<()> {
+    for (key, value) in input {
+        let p = join_path(path, key);
+        let below = packaged.and_then(|t| t.get(key)).and_then(Value::as_table);
+        let section = || {
+            let prefix = format!("{p}.");
+            below.is_some()
+                || fields::docs(S::NAME)
+                    .iter()
+                    .any(|d| d.path.starts_with(&prefix))
+        };
+        match value {
+            Value::Array(_) if section() => return Err(array_for_section(&p)),
+            Value::Table(t) => arrays_are_not_sections::<S>(&p, t, below)?,
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Refuse an array in `input` wherever the decoded set-up (`decoded`, serialised) holds a
 /// table: the array was read by position.
 fn sections_are_tables(path: &str, input: &Value, decoded: &Value) -> Result<()> {
-    let join = |k: &str| {
-        if path.is_empty() {
-            k.to_string()
-        } else {
-            format!("{path}.{k}")
-        }
-    };
     match (input, decoded) {
-        (Value::Array(_), Value::Table(_)) => Err(RegenError::Config(format!(
-            "{}: invalid type: array, expected a table (a section names its fields)",
-            escape_controls(path)
-        ))),
+        (Value::Array(_), Value::Table(_)) => Err(array_for_section(path)),
         (Value::Table(i), Value::Table(d)) => {
             for (k, di) in d {
                 if let Some(ii) = i.get(k) {
-                    sections_are_tables(&join(k), ii, di)?;
+                    sections_are_tables(&join_path(path, k), ii, di)?;
                 }
             }
             Ok(())
@@ -344,16 +383,28 @@ fn sections_are_tables(path: &str, input: &Value, decoded: &Value) -> Result<()>
     }
 }
 
-/// serde's message for a struct names the Rust type (`expected struct MpcSetup`, or
-/// `… with 4 elements` for an array): a file's reader knows it as a table.
-fn without_struct_name(message: &str) -> String {
-    match message.find("expected struct ") {
+/// serde's message in a set-up file's words: a struct is a table (`expected struct
+/// MpcSetup`, or `… with 4 elements` for an array read by position), a map a table, a
+/// sequence an array, `f64` a number, `usize` a non-negative integer.
+fn in_toml_words(message: &str) -> String {
+    let message = match message.find("expected struct ") {
         Some(_) if message.starts_with("invalid length") => {
-            "invalid type: array, expected a table (a section names its fields)".into()
+            return "invalid type: array, expected a table (a section names its fields)".into();
         }
         Some(i) => format!("{}expected a table", &message[..i]),
         None => message.to_string(),
-    }
+    };
+    [
+        ("invalid type: map", "invalid type: table"),
+        ("invalid type: sequence", "invalid type: array"),
+        ("invalid type: floating point", "invalid type: float"),
+        ("expected a sequence", "expected an array"),
+        ("expected f64", "expected a number"),
+        ("expected usize", "expected a non-negative integer"),
+        ("expected u64", "expected a non-negative integer"),
+    ]
+    .iter()
+    .fold(message, |m, (serde, toml)| m.replace(serde, toml))
 }
 
 /// Lay `user` over `base`: tables merge key by key, anything else replaces. With
@@ -426,7 +477,11 @@ fn set_path(table: &mut Table, path: &str, value: Value) -> Result<()> {
 }
 
 fn unknown_path<S: Setup>(path: &str) -> RegenError {
-    RegenError::Config(format!("{} set-up has no field `{path}`", S::NAME))
+    RegenError::Config(format!(
+        "{} set-up has no field `{}`",
+        S::NAME,
+        escape_controls(path)
+    ))
 }
 
 /// A parser's message on one line: the first line of toml's text, without the
@@ -608,7 +663,7 @@ mod tests {
         let e = error("[execution]\nmode = {mpc = {}}\n");
         assert_eq!(
             e,
-            r#"execution.mode: invalid type: map, expected "open", "gains" or "mpc""#
+            r#"execution.mode: invalid type: table, expected "open", "gains" or "mpc""#
         );
     }
 
@@ -657,7 +712,36 @@ mod tests {
         )
         .unwrap();
         assert_eq!(ok.execution.disturbance.pulses.len(), 1);
-        assert_eq!(without_struct_name("plain"), "plain");
+        assert_eq!(in_toml_words("plain"), "plain");
+        // serde's other words, as a file says them.
+        assert_eq!(
+            err("[execution.mpc]\nhorizon_steps = 1.5"),
+            "execution.mpc.horizon_steps: invalid type: float `1.5`, expected a non-negative integer"
+        );
+        assert_eq!(
+            err("[plant]\nkappa = [1.0]"),
+            "plant.kappa: invalid type: array, expected a number"
+        );
+        assert_eq!(
+            err("[solver]\nsmoothing = {a = 1}"),
+            "solver.smoothing: invalid type: table, expected an array"
+        );
+        // An array in a section's place is named so whatever its items, and an
+        // all-optional section is not filled from `[]`.
+        for text in [
+            "[[execution.mpc]]\nhorizon_steps = 3",
+            "[damper]\ncircuit = [\"a\"]",
+            "[damper]\ncircuit = [1.0, 2.0, 3.0, 4.0, 5.0]",
+            "[execution]\nplant = []",
+            "[execution]\ndamper_scale = []",
+            "execution = [false, \"open\"]",
+        ] {
+            assert!(err(text).ends_with(array), "{text}: {}", err(text));
+        }
+        assert_eq!(
+            err("[execution.disturbance]\npulses = [[0.7]]"),
+            format!("execution.disturbance.pulses[0]: {array}")
+        );
     }
 
     #[test]
@@ -843,6 +927,9 @@ mod tests {
             "reach set-up: `execution.plant` is not set (it is optional)"
         );
         assert!(not_set(&s, "execution.plantx").contains("has no field"));
+        // A user's path is escaped in either message.
+        assert!(not_set(&s, "plant.x\n\u{1b}").ends_with("has no field `plant.x\\n\\u{1b}`"));
+        assert!(not_set(&s, "execution.plant\n").ends_with("`execution.plant\\n`"));
         assert!(not_set(&t, "execution.plant.kapa").contains("has no field"));
         assert!(not_set(&s, "execution.damper_scale.x").contains("has no field"));
         assert!(not_set(&s, "execution.plant.kappa.x").contains("has no field"));
