@@ -108,7 +108,8 @@ def test_the_report_gains_a_section(tmp_path, monkeypatch):
     ("data", "needle"),
     [
         ({"variants": ["nope"]}, "no cost variant 'nope'"),
-        ({"variants": ["w" * 5000]}, r"cost variant 'w{79}…': File name too long"),
+        ({"variants": ["w" * 5000]}, r"variant name 'w{79}…' must be printable text of 1 to 80 characters"),
+        ({"variants": ["paper", " both"]}, "variant name ' both' must be .* without spaces at either end"),
         (
             {"tradeoff": {"variant": "paper", "field": "targets.s_min", "values": [1.0]}},
             r"tradeoff: field 'targets.s_min': the trade-off sweeps an energy weight, a field of \[weights\]",

@@ -205,15 +205,7 @@ class RobustnessFile(_Study):
     @field_validator("perturbations")
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-        for name in v:
-            # A name heads a row of the study's Markdown tables and its result files.
-            if name != name.strip() or not name or not name.isprintable() or "|" in name or len(name) > NAME_MAX:
-                raise ValueError(
-                    f"perturbation name {quoted(name)} must be printable text of 1 to {NAME_MAX} characters "
-                    "without |, and without spaces at either end"
-                )
-        if len({unicodedata.normalize("NFC", n) for n in v}) != len(v):
-            raise ValueError("two perturbation names are the same text (they differ only in how it is encoded)")
+        _check_names("perturbation", list(v))
         # Fields every point shares or the study sets itself would be silently overridden.
         for name, fields in v.items():
             for path in fields:
@@ -275,7 +267,22 @@ class EnergyFile(RobustnessFile):
     def _unique_variants(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
             raise ValueError("a variant is listed twice")
+        _check_names("variant", v)
         return v
+
+
+def _check_names(kind: str, names: list[str]) -> None:
+    """A perturbation's or a cost variant's name heads rows of the study's Markdown files
+    and result tables: printable, 1 to NAME_MAX characters, no `|`, no spaces at either end
+    (Markdown's `**name**` then renders), and no two the same text in other encodings."""
+    for name in names:
+        if name != name.strip() or not name or not name.isprintable() or "|" in name or len(name) > NAME_MAX:
+            raise ValueError(
+                f"{kind} name {quoted(name)} must be printable text of 1 to {NAME_MAX} characters "
+                "without |, and without spaces at either end"
+            )
+    if len({unicodedata.normalize("NFC", n) for n in names}) != len(names):
+        raise ValueError(f"two {kind} names are the same text (they differ only in how it is encoded)")
 
 
 class ReportFile(_Model):
