@@ -239,7 +239,11 @@ macro_rules! setup_class {
                     .iter()
                     .map(|(p, a, _)| Ok(format!("{p:?}: {}", from_toml(py, a)?.repr()?)))
                     .collect::<PyResult<Vec<String>>>()?;
-                Ok(format!("{}.default().replace({{{}}})", $py_name, items.join(", ")))
+                Ok(format!(
+                    "{}.default().replace({{{}}})",
+                    $py_name,
+                    items.join(", ")
+                ))
             }
 
             fn __hash__(&self) -> u64 {
