@@ -227,13 +227,7 @@ pub fn differences<S: Setup>(setup: &S, base: &S) -> Vec<(String, Value, Value)>
         b: Option<&Value>,
         out: &mut Vec<(String, Value, Value)>,
     ) {
-        let path = |k: &str| {
-            if prefix.is_empty() {
-                k.to_string()
-            } else {
-                format!("{prefix}.{k}")
-            }
-        };
+        let path = |k: &str| join_path(prefix, k);
         let as_table = |v: Option<&Value>| v.and_then(Value::as_table).cloned();
         match (as_table(a), as_table(b)) {
             // A section on either side is walked leaf by leaf, the other side's keys too.
