@@ -194,3 +194,11 @@ def test_a_file_names_only_what_it_changes(tmp_path):
         rd.ReachSetup.from_toml(f)
     with pytest.raises(rd.ConfigError, match="cannot read"):
         rd.ReachSetup.from_toml(tmp_path / "missing.toml")
+
+
+def test_a_negative_zero_is_zero():
+    """`-0.0 == 0.0`: the set-ups must hash and key alike too (they got two settings keys)."""
+    s = rd.ReachSetup.default()
+    z = s.replace({"weights.w_pos": -0.0})
+    assert z == s and hash(z) == hash(s) and z.settings_key() == s.settings_key() and len({z, s}) == 1
+    assert math.copysign(1.0, z["weights.w_pos"]) == 1.0

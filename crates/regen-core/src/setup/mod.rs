@@ -292,7 +292,9 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
         .parse()
         .expect("the packaged set-up is valid TOML (tested)");
     arrays_are_not_sections::<S>("", &table, Some(&packaged))?;
-    let input = Value::Table(table);
+    let mut input = Value::Table(table);
+    // `-0.0 == 0.0`, but their text differs: one set-up would get two settings keys.
+    positive_zeros(&mut input);
     let setup: S = serde_path_to_error::deserialize(input.clone()).map_err(|e| {
         // The path and the message carry the user's keys and values: escaped, not cut at
         // a line break (that would cut off what follows, e.g. the names a choice takes).
@@ -310,6 +312,16 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
     sections_are_tables("", &input, &Value::Table(to_table(&setup)))?;
     setup.validate()?;
     Ok(setup)
+}
+
+/// Every `-0.0` in `value` made `0.0`.
+fn positive_zeros(value: &mut Value) {
+    match value {
+        Value::Float(x) if *x == 0.0 => *x = 0.0,
+        Value::Table(t) => t.iter_mut().for_each(|(_, v)| positive_zeros(v)),
+        Value::Array(a) => a.iter_mut().for_each(positive_zeros),
+        _ => {}
+    }
 }
 
 fn join_path(path: &str, key: &str) -> String {
@@ -736,6 +748,20 @@ mod tests {
             err("[execution.disturbance]\npulses = [[0.7]]"),
             format!("execution.disturbance.pulses[0]: {array}")
         );
+    }
+
+    #[test]
+    fn a_negative_zero_is_the_same_setting_as_zero() {
+        let s = ReachSetup::packaged();
+        let z = replace(&s, vec![("weights.w_pos".into(), Value::Float(-0.0))]).unwrap();
+        assert!(z.weights.w_pos.is_sign_positive());
+        assert_eq!(settings_key(&z, ""), settings_key(&s, ""));
+        // In an array too.
+        let pair = |lo: f64| Value::Array(vec![Value::Float(lo), Value::Float(1.0)]);
+        let b = replace(&s, vec![("bounds.u2".into(), pair(-0.0))]).unwrap();
+        assert!(b.bounds.u2[0].is_sign_positive());
+        let c = replace(&s, vec![("bounds.u2".into(), pair(0.0))]).unwrap();
+        assert_eq!(settings_key(&b, ""), settings_key(&c, ""));
     }
 
     #[test]
