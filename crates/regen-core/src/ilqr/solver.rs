@@ -14,8 +14,10 @@ use crate::error::{RegenError, Result};
 /// Result of [`solve`]. `x` and `u` are the last accepted trajectory (the warm start if no
 /// step was accepted). `gains` are the feedback gains of the last backward pass, made
 /// on that trajectory whenever the status is `Converged`, `IterationLimit` or `Stopped`, so
-/// `u_k + K_k (x − x_k)` is a local tracking law; `k_ff` is that pass's feed-forward
-/// correction (≈ 0 at convergence). Both are zero when the last backward pass failed.
+/// `u_k + K_k (x − x_k)` is a local tracking law (but for [`solve_realtime`] at its
+/// iteration limit: there they were made at the iterate before); `k_ff` is that pass's
+/// feed-forward correction (≈ 0 at convergence). Both are zero when the last backward pass
+/// failed.
 /// If the warm start itself blows up (`NonFinite`, no iteration), the states after the
 /// blow-up are NaN.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +34,8 @@ pub struct Solution<const NX: usize, const NU: usize> {
     pub cost_history: Vec<f64>,
     /// Forward passes made (accepted or rejected).
     pub iterations: usize,
-    /// Inf-norm of the projected `∂J/∂u` at the returned trajectory (NaN if never computed).
+    /// Inf-norm of the projected `∂J/∂u` at the returned trajectory (NaN if never computed
+    /// there, as by [`solve_realtime`] at its iteration limit).
     pub projected_gradient_norm: f64,
     /// `μ` at the end.
     pub regularization: f64,
