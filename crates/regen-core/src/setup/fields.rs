@@ -200,6 +200,13 @@ pub fn doc(name: &str, path: &str) -> Option<FieldDoc> {
     })
 }
 
+/// Whether the dictionary documents fields below `path`: a section, an optional one
+/// (`execution.plant`, documented by its `.*` pattern) included.
+pub fn is_section(name: &str, path: &str) -> bool {
+    let prefix = format!("{path}.");
+    docs(name).iter().any(|d| d.path.starts_with(&prefix))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -192,15 +192,14 @@ pub fn get_path<S: Setup>(setup: &S, path: &str) -> Result<Value> {
 /// field dictionary knows it and setting it would not be refused as an unknown field,
 /// else no field at all.
 fn missing_path<S: Setup>(setup: &S, path: &str) -> RegenError {
-    let section = format!("{path}.");
-    let known = fields::docs(S::NAME).iter().any(|d| {
-        let pattern = d.path.strip_suffix(".*").and_then(|p| path.strip_prefix(p));
-        d.path == path
-            || d.path.starts_with(&section)
-            || pattern
-                .and_then(|rest| rest.strip_prefix('.'))
-                .is_some_and(|name| !name.is_empty() && !name.contains('.'))
-    });
+    let known = fields::is_section(S::NAME, path)
+        || fields::docs(S::NAME).iter().any(|d| {
+            let pattern = d.path.strip_suffix(".*").and_then(|p| path.strip_prefix(p));
+            d.path == path
+                || pattern
+                    .and_then(|rest| rest.strip_prefix('.'))
+                    .is_some_and(|name| !name.is_empty() && !name.contains('.'))
+        });
     // A `.*` pattern matches any name below its section; the decoder knows the real ones.
     let named = || match replace(setup, vec![(path.to_string(), Value::Float(1.0))]) {
         Err(e) => !e.to_string().contains("unknown field"),
@@ -350,15 +349,10 @@ fn arrays_are_not_sections<S: Setup>(
     for (key, value) in input {
         let p = join_path(path, key);
         let below = packaged.and_then(|t| t.get(key)).and_then(Value::as_table);
-        let section = || {
-            let prefix = format!("{p}.");
-            below.is_some()
-                || fields::docs(S::NAME)
-                    .iter()
-                    .any(|d| d.path.starts_with(&prefix))
-        };
         match value {
-            Value::Array(_) if section() => return Err(array_for_section(&p)),
+            Value::Array(_) if below.is_some() || fields::is_section(S::NAME, &p) => {
+                return Err(array_for_section(&p));
+            }
             Value::Table(t) => arrays_are_not_sections::<S>(&p, t, below)?,
             _ => {}
         }
@@ -637,13 +631,16 @@ mod tests {
         assert!(e.to_string().contains("sweep.reps"), "{e}");
     }
 
+    /// The message of a reach set-up file `text` that is refused.
+    fn reach_file_error(text: &str) -> String {
+        from_toml_str::<ReachSetup>(text, "test")
+            .unwrap_err()
+            .to_string()
+    }
+
     #[test]
     fn user_text_in_an_error_is_escaped_not_cut() {
-        let error = |text: &str| {
-            from_toml_str::<ReachSetup>(text, "test")
-                .unwrap_err()
-                .to_string()
-        };
+        let error = reach_file_error;
         // A value with a line break: the whole message, and the names the field takes.
         let e = error("[execution.mpc]\nwarm_start = \"a\\nb\"\n");
         assert_eq!(
@@ -675,11 +672,7 @@ mod tests {
 
     #[test]
     fn a_section_is_a_table_never_an_array_or_a_number() {
-        let err = |text: &str| {
-            from_toml_str::<ReachSetup>(text, "f.toml")
-                .unwrap_err()
-                .to_string()
-        };
+        let err = reach_file_error;
         let array = "invalid type: array, expected a table (a section names its fields)";
         // An array of the right length used to decode by position (n_d = 30 here).
         assert_eq!(
