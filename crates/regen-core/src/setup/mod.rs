@@ -292,6 +292,7 @@ fn decode<S: Setup>(table: Table) -> Result<S> {
         .expect("the packaged set-up is valid TOML (tested)");
     arrays_are_not_sections::<S>("", &table, Some(&packaged))?;
     let mut input = Value::Table(table);
+    no_dates("", &input)?;
     // `-0.0 == 0.0`, but their text differs: one set-up would get two settings keys.
     positive_zeros(&mut input);
     let setup: S = serde_path_to_error::deserialize(input.clone()).map_err(|e| {
@@ -320,6 +321,25 @@ fn positive_zeros(value: &mut Value) {
         Value::Table(t) => t.iter_mut().for_each(|(_, v)| positive_zeros(v)),
         Value::Array(a) => a.iter_mut().for_each(positive_zeros),
         _ => {}
+    }
+}
+
+/// Refuse a TOML date or time anywhere: no set-up field takes one, and serde would read it
+/// as a string (`invalid type: string "1979-05-27", expected a number`).
+fn no_dates(path: &str, value: &Value) -> Result<()> {
+    match value {
+        Value::Datetime(d) => Err(RegenError::Config(format!(
+            "{}: invalid type: date-time ({d}); no set-up field takes a date or a time",
+            escape_controls(path)
+        ))),
+        Value::Table(t) => t
+            .iter()
+            .try_for_each(|(k, v)| no_dates(&join_path(path, k), v)),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(n, v)| no_dates(&format!("{path}[{n}]"), v)),
+        _ => Ok(()),
     }
 }
 
@@ -668,6 +688,36 @@ mod tests {
             e,
             r#"execution.mode: invalid type: table, expected "open", "gains" or "mpc""#
         );
+    }
+
+    #[test]
+    fn a_date_or_time_is_refused_as_one_not_as_a_string() {
+        let err = reach_file_error;
+        let none = "no set-up field takes a date or a time";
+        for (file, path, shown) in [
+            (
+                "[plant]\ninertia = 1979-05-27",
+                "plant.inertia",
+                "1979-05-27",
+            ),
+            (
+                "damper = 1979-05-27T07:32:00Z",
+                "damper",
+                "1979-05-27T07:32:00Z",
+            ),
+            (
+                "[execution.mpc]\nwarm_start = 07:32:00",
+                "execution.mpc.warm_start",
+                "07:32:00",
+            ),
+            ("[task]\nx0 = [0.0, 1979-05-27]", "task.x0[1]", "1979-05-27"),
+        ] {
+            assert_eq!(
+                err(file),
+                format!("{path}: invalid type: date-time ({shown}); {none}"),
+                "{file}"
+            );
+        }
     }
 
     #[test]
