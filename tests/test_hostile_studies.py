@@ -317,6 +317,20 @@ def test_a_report_experiment_of_the_wrong_kind_names_its_file(tmp_path):
         report.load_config(tmp_path / "r.toml")
 
 
+def test_a_report_names_its_set_ups_as_a_study_base_does(tmp_path):
+    """`packaged`, a packaged cost variant (reach only) and a file, each as in `base`."""
+    from regendamp import report
+    from regendamp.studies import files
+
+    (tmp_path / "r.toml").write_text('reach = "both"\npendulum = "packaged"\ncircuit_test = "packaged"\n')
+    rs, ps, cs = report.load_config(tmp_path / "r.toml")
+    assert rs == files.variant("both") and rs != rd.ReachSetup.default()
+    assert ps == rd.PendulumSetup.default() and cs == rd.CircuitSetup.default()
+    (tmp_path / "r.toml").write_text('pendulum = "both"\n')
+    with pytest.raises(rd.ConfigError, match=r"report file .*r.toml: pendulum = 'both': .*both"):
+        report.load_config(tmp_path / "r.toml")
+
+
 @pytest.mark.parametrize(
     ("line", "message"),
     [

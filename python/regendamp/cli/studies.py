@@ -188,7 +188,8 @@ def report(
             "--config",
             dir_okay=False,
             help="Report file (TOML) with \\[reach], \\[pendulum] and \\[circuit_test] sections: each a table that "
-            "overrides the packaged set-up, or the name of an experiment file.",
+            "overrides the packaged set-up, or a name as a study's base: packaged, a cost variant (reach) or an "
+            "experiment file.",
         ),
     ] = None,
     figure_format: FormatOption = None,

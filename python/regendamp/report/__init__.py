@@ -12,7 +12,7 @@ import pandas as pd
 
 from .. import analysis, plots
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
-from ..errors import ConfigError, quoted
+from ..errors import ConfigError
 from ..experiments import circuit, pendulum, reach
 from ..experiments.base import Progress, check_jobs
 from ..store import Store, now
@@ -27,20 +27,21 @@ SECTIONS: dict[str, Any] = {"reach": ReachSetup, "pendulum": PendulumSetup, "cir
 def load_config(path: Path | str) -> tuple[ReachSetup, PendulumSetup, CircuitSetup]:
     """The three set-ups of a report file. Each of `[reach]`, `[pendulum]` and
     `[circuit_test]` is either a table that overrides the packaged set-up key by key (as
-    an experiment file would), or a string naming an experiment file (relative to the
-    report file); a missing section keeps the packaged set-up."""
+    an experiment file would), or a name as a study's `base` takes it: `packaged`, a
+    packaged cost variant (reach only) or an experiment file (relative to the report
+    file); a missing section keeps the packaged set-up."""
     spec, _, root = files.read(files.ReportFile, path, "report file")
+    origin = f"report file {path}"
     setups = []
     for name, cls in SECTIONS.items():
         value = getattr(spec, name)
+        if isinstance(value, str):
+            setups.append(files.base_setup(cls, value, root or Path(), origin, field=name))
+            continue
         try:
-            if isinstance(value, str):
-                setups.append(cls.from_toml((root or Path()) / value))
-            else:
-                setups.append(cls.from_dict(value))
+            setups.append(cls.from_dict(value))
         except ConfigError as exc:
-            what = f"{name} = {quoted(value)}: " if isinstance(value, str) else f"[{name}] "
-            raise ConfigError(f"report file {path}: {what}{exc}") from None
+            raise ConfigError(f"{origin}: [{name}] {exc}") from None
     rs, ps, cs = setups
     return rs, ps, cs
 

@@ -382,10 +382,11 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     raise ConfigError(f"no {what} {path} (and no packaged study of that name)")
 
 
-def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
-    """A study's base set-up: `packaged`, a packaged cost variant of the reach set-up
+def base_setup(cls: Any, base: str, root: Path | None, origin: str, field: str = "base") -> Any:
+    """The set-up a name stands for, in a study's `base` or a report file's section
+    (`field`, which errors name): `packaged`, a packaged cost variant of the reach set-up
     (`variants/both` or `both`, experiments/variants/), or an experiment file (relative to
-    the study file's folder)."""
+    the folder of the file that names it)."""
     if base == "packaged":
         return cls.default()
     name = base.removeprefix("variants/")
@@ -397,7 +398,7 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str) -> Any:
     try:
         return cls.from_toml(path)
     except ConfigError as exc:
-        raise ConfigError(f"{origin}: base = {quoted(base)}: {exc}") from None
+        raise ConfigError(f"{origin}: {field} = {quoted(base)}: {exc}") from None
 
 
 @dataclass(frozen=True)
