@@ -132,6 +132,33 @@ def test_warm_start_and_callback():
     assert watched.cost == cold.cost and watched.iterations == cold.iterations
 
 
+def test_a_policy_warm_start_replans_from_a_pushed_state():
+    """`warm_start_mode="policy"` plays the earlier plan's feedback law from `x0`: from a
+    push it starts lower than the controls open loop and needs fewer iterations for the
+    same optimum; from the plan's own start it is the plan."""
+    earlier = rd.plan(SETUP, "VSVD", 0.8)
+    pushed = earlier.states[0] + np.array([0.02, 0.3, 0, 0, 0, 0])
+    controls = rd.plan(SETUP, "VSVD", 0.8, x0=pushed, warm_start=earlier)
+    policy = rd.plan(SETUP, "VSVD", 0.8, x0=pushed, warm_start=earlier, warm_start_mode="policy")
+    assert policy.cost_history[0] < controls.cost_history[0]
+    assert policy.iterations < controls.iterations
+    assert policy.cost == pytest.approx(controls.cost, rel=1e-6)
+    again = rd.plan(SETUP, "VSVD", 0.8, warm_start=earlier, warm_start_mode="policy")
+    assert again.iterations == 0 and again.cost == earlier.cost
+    with pytest.raises(rd.InvalidInput, match="needs an earlier Plan"):
+        rd.plan(SETUP, "VSVD", 0.8, warm_start=earlier.controls, warm_start_mode="policy")
+    with pytest.raises(rd.InvalidInput, match='"controls" or "policy"'):
+        rd.plan(SETUP, "VSVD", 0.8, warm_start=earlier, warm_start_mode="feedback")
+    import dataclasses
+
+    cut = dataclasses.replace(earlier, gains=earlier.gains[:, :, :5])
+    with pytest.raises(rd.InvalidInput, match=r"warm_start\.gains.*\(n, 3, 6\)"):
+        rd.plan(SETUP, "VSVD", 0.8, warm_start=cut, warm_start_mode="policy")
+    short = dataclasses.replace(earlier, gains=earlier.gains[1:])
+    with pytest.raises(rd.InvalidInput, match="gains"):
+        rd.plan(SETUP, "VSVD", 0.8, warm_start=short, warm_start_mode="policy")
+
+
 def test_iteration_limit_is_a_status_not_an_error():
     setup = SETUP.replace({"solver.ilqr.max_iterations": 1})
     assert setup["solver.ilqr.max_iterations"] == 1

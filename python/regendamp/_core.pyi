@@ -159,6 +159,7 @@ def reach_plan(
     x0: _F64,
     target: float,
     warm_start: _F64 | None = None,
+    warm_policy: tuple[_F64, _F64] | None = None,
     callback: Callable[[dict[str, Any]], bool | None] | None = None,
 ) -> dict[str, Any]:
     """One plan: `status`, `message`, `iterations`, `J`, `cost_history`,

@@ -118,6 +118,7 @@ def plan(
     *,
     x0: npt.ArrayLike | None = None,
     warm_start: Plan | npt.ArrayLike | None = None,
+    warm_start_mode: str = "controls",
     callback: Callable[[dict[str, Any]], bool | None] | None = None,
 ) -> Plan:
     """Plan one reaching movement of MACCEPA-VD by iLQR.
@@ -136,6 +137,11 @@ def plan(
         Controls (N, 3) or an earlier `Plan` to start the solver from, instead of the
         condition's fixed-impedance strategy and the set-up's further starts
         (`starts.extra`; without a warm start the lowest of those plans is returned).
+    warm_start_mode
+        "controls" (default): the warm start's controls, played open loop from `x0`.
+        "policy": an earlier `Plan`'s feedback law `u = clamp(u*_k + K_k (x_k − x*_k))`,
+        played closed loop from `x0` (or its controls open loop where those cost less),
+        as MPC's `warm_start = "policy"` re-plans: the start for a state off that plan.
     callback
         Called after every iteration with a dict of `iteration, cost, regularization,
         step, expected_reduction, actual_reduction, projected_gradient`; returning
@@ -149,8 +155,15 @@ def plan(
     check_setup(setup, ReachSetup)
     cond = check_condition(condition)
     x = _floats(setup["task.x0"] if x0 is None else x0, "x0", 1)
+    if warm_start_mode not in ("controls", "policy"):
+        raise InvalidInput(f'warm_start_mode must be "controls" or "policy", got {warm_start_mode!r}')
+    policy = None
     if isinstance(warm_start, Plan):
         warm = np.ascontiguousarray(warm_start.controls, dtype=float)
+        if warm_start_mode == "policy":
+            policy = tuple(np.ascontiguousarray(a, dtype=float) for a in (warm_start.states, warm_start.gains))
+    elif warm_start_mode == "policy":
+        raise InvalidInput("warm_start_mode = \"policy\" needs an earlier Plan as warm_start (its states and gains)")
     elif warm_start is not None:
         warm = _floats(warm_start, "warm_start", 2)
     else:
@@ -158,7 +171,7 @@ def plan(
     if callback is not None and not callable(callback):
         raise InvalidInput(f"callback must be callable, got {type(callback).__name__}")
     t = float(_floats(target, "target", 0))
-    raw = _core.reach_plan(setup, cond, x, t, warm, callback)
+    raw = _core.reach_plan(setup, cond, x, t, warm, policy, callback)
     return _plan(raw, setup["task.dt"], cond, t)
 
 

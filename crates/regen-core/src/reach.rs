@@ -5,7 +5,7 @@
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3x6, Vector3};
 use rayon::prelude::*;
 
 use crate::condition::Condition;
@@ -13,7 +13,7 @@ use crate::costs::energy::POWER_SCALE;
 use crate::costs::{EnergyTerms, ReachCost, ReachProblem};
 use crate::error::{RegenError, Result};
 use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
-use crate::ilqr::{IterationInfo, Status, Workspace};
+use crate::ilqr::{self, IterationInfo, Policy, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::{Arrival, entered_to_stay, overshoot};
 use crate::models::maccepa::{Maccepa, State, flow};
@@ -25,13 +25,28 @@ use crate::simulate::Trajectory;
 use crate::setup::Setup;
 pub use crate::setup::{ExecutionMode, ReachSetup};
 
-/// A start state, a target and, optionally, the controls to start the planner from.
+/// A start state, a target and, optionally, what to start the planner from.
 #[derive(Debug, Clone)]
 pub struct PlanRequest {
     pub x0: State,
     pub target: f64,
-    /// Warm start (N controls); `None` starts from the condition's fixed-impedance strategy.
-    pub warm_start: Option<Vec<Vector3<f64>>>,
+    /// `None` starts from the condition's fixed-impedance strategy (and `starts.extra`).
+    pub warm_start: Option<WarmStart>,
+}
+
+/// What a plan starts from instead of the condition's cold starts (an earlier plan).
+#[derive(Debug, Clone)]
+pub enum WarmStart {
+    /// N controls, played open loop (clamped to the condition's bounds).
+    Controls(Vec<Vector3<f64>>),
+    /// An earlier plan's feedback law `u = clamp(u*_k + K_k (x_k − x*_k))` played closed
+    /// loop from `x0` (N controls, N or N + 1 states, N gains), or its controls open loop
+    /// where those cost less: [`ilqr::policy_start`], as MPC's `warm_start = "policy"`.
+    Policy {
+        u: Vec<Vector3<f64>>,
+        x: Vec<State>,
+        gains: Vec<Matrix3x6<f64>>,
+    },
 }
 
 impl ReachSetup {
@@ -160,22 +175,6 @@ impl ReachSetup {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(RegenError::NonFinite("start state x0".into()));
         }
-        let starts = match &request.warm_start {
-            None => self.cold_starts(condition, target)?,
-            Some(u) => {
-                if u.len() != self.task.steps {
-                    return Err(RegenError::InvalidInput(format!(
-                        "warm start has {} controls; the horizon has task.steps = {}",
-                        u.len(),
-                        self.task.steps
-                    )));
-                }
-                if u.iter().any(|v| v.iter().any(|c| !c.is_finite())) {
-                    return Err(RegenError::NonFinite("warm start".into()));
-                }
-                vec![u.iter().map(|v| exact.bounds.clamp(v)).collect()]
-            }
-        };
         // With fixed damping the damper's kink is never visited, and without the positive
         // servo power no term is smoothed: one exact solve suffices.
         let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 {
@@ -183,15 +182,30 @@ impl ReachSetup {
         } else {
             &[0.0]
         };
+        let build = |eps: f64| {
+            if eps == 0.0 {
+                exact.clone()
+            } else {
+                self.problem(condition, target, eps)
+                    .expect("the exact problem built, so this one does")
+            }
+        };
+        let starts = match &request.warm_start {
+            None => self.cold_starts(condition, target)?,
+            Some(WarmStart::Controls(u)) => {
+                self.check_warm_controls(u)?;
+                vec![u.iter().map(|v| exact.bounds.clamp(v)).collect()]
+            }
+            Some(WarmStart::Policy { u, x: xs, gains }) => {
+                self.check_warm_controls(u)?;
+                let policy = Policy { u, x: xs, gains };
+                // Played on the homotopy's first problem, the one it starts to solve.
+                let first = build(schedule.first().copied().unwrap_or(0.0));
+                vec![ilqr::policy_start(&first, x, &policy, workspace)?]
+            }
+        };
         let mut best = plan_best(
-            |eps| {
-                if eps == 0.0 {
-                    exact.clone()
-                } else {
-                    self.problem(condition, target, eps)
-                        .expect("the exact problem built, so this one does")
-                }
-            },
+            build,
             schedule,
             x,
             &starts,
@@ -225,6 +239,21 @@ impl ReachSetup {
             }
         }
         Ok(best)
+    }
+
+    /// A warm start's controls: one per interval of the horizon, finite.
+    fn check_warm_controls(&self, u: &[Vector3<f64>]) -> Result<()> {
+        if u.len() != self.task.steps {
+            return Err(RegenError::InvalidInput(format!(
+                "warm start has {} controls; the horizon has task.steps = {}",
+                u.len(),
+                self.task.steps
+            )));
+        }
+        if u.iter().any(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(RegenError::NonFinite("warm start".into()));
+        }
+        Ok(())
     }
 
     /// Plan many movements in parallel (`threads`, 0 = all cores); results in order.

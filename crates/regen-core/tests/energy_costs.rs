@@ -104,7 +104,7 @@ fn negative_energy_weights_are_refused_naming_the_field() {
 #[test]
 fn further_starts_are_clamped_deduplicated_and_the_lowest_plan_wins() {
     use nalgebra::Vector3;
-    use regen_core::reach::PlanRequest;
+    use regen_core::reach::{PlanRequest, WarmStart};
     let mut s = setup();
     s.weights.w_pos = 200.0;
     s.weights.w2 = 0.0;
@@ -145,7 +145,7 @@ fn further_starts_are_clamped_deduplicated_and_the_lowest_plan_wins() {
             let r = PlanRequest {
                 x0,
                 target,
-                warm_start: Some(u.clone()),
+                warm_start: Some(WarmStart::Controls(u.clone())),
             };
             s.plan_observed(Condition::Vsvd, &r, &mut ws, &mut |_| true)
                 .unwrap()

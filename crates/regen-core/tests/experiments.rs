@@ -276,3 +276,73 @@ fn a_plan_with_every_control_fixed_says_there_was_nothing_to_optimise() {
     let free = s.plan(Condition::Fsvd, &s.x0(), 0.6, &mut ws).unwrap();
     assert_eq!(free.solution.status, Status::Converged);
 }
+
+#[test]
+fn a_plan_warm_started_from_a_policy_is_solve_policy_on_the_exact_problem() {
+    use regen_core::ilqr::{Policy, Workspace, solve_policy};
+    use regen_core::reach::{PlanRequest, WarmStart};
+    let s = setup();
+    // π/3 as the file writes it (`FRAC_PI_3` lies 3e-16 above the bound).
+    let (c, target) = (Condition::Vsvd, s.bounds.u1[1]);
+    let mut ws = Workspace::new(s.task.steps);
+    let earlier = s.plan(c, &s.x0(), target, &mut ws).unwrap().solution;
+    // A start off the earlier plan: a push of 0.3 rad/s and 0.02 rad.
+    let mut x1 = s.x0();
+    x1[0] += 0.02;
+    x1[1] += 0.3;
+    let request = |warm| PlanRequest {
+        x0: x1,
+        target,
+        warm_start: Some(warm),
+    };
+    let policy = WarmStart::Policy {
+        u: earlier.u.clone(),
+        x: earlier.x.clone(),
+        gains: earlier.gains.clone(),
+    };
+    let from_policy = s
+        .plan_observed(c, &request(policy), &mut ws, &mut |_| true)
+        .unwrap();
+    let exact = s.problem(c, target, 0.0).unwrap();
+    let reference = Policy {
+        u: &earlier.u,
+        x: &earlier.x,
+        gains: &earlier.gains,
+    };
+    let direct = solve_policy(&exact, &x1, &reference, &s.solver.ilqr, &mut ws).unwrap();
+    assert_eq!(from_policy.solution, direct);
+    // From the controls open loop it starts higher and needs more iterations (13 against 7
+    // when this was written) for the same optimum.
+    let from_controls = s
+        .plan_observed(
+            c,
+            &request(WarmStart::Controls(earlier.u.clone())),
+            &mut ws,
+            &mut |_| true,
+        )
+        .unwrap()
+        .solution;
+    println!(
+        "from the push: policy {} iterations from {:.6}, controls {} from {:.6}",
+        direct.iterations,
+        direct.cost_history[0],
+        from_controls.iterations,
+        from_controls.cost_history[0]
+    );
+    assert!(direct.cost_history[0] < from_controls.cost_history[0]);
+    assert!(direct.iterations < from_controls.iterations);
+    assert!((direct.cost - from_controls.cost).abs() < 1e-6 * direct.cost);
+    // A policy of the wrong length is refused.
+    let short = WarmStart::Policy {
+        u: earlier.u.clone(),
+        x: earlier.x.clone(),
+        gains: earlier.gains[1..].to_vec(),
+    };
+    let e = s
+        .plan_observed(c, &request(short), &mut ws, &mut |_| true)
+        .unwrap_err();
+    assert!(
+        matches!(&e, RegenError::InvalidInput(m) if m.contains("gains")),
+        "{e}"
+    );
+}

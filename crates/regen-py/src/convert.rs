@@ -1,7 +1,10 @@
 //! Conversion between numpy arrays and the core's fixed-size vectors. No physics here.
 
-use nalgebra::SVector;
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use nalgebra::{SMatrix, SVector};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3,
+};
 use pyo3::prelude::*;
 
 use crate::errors::input_error;
@@ -51,4 +54,31 @@ pub fn matrix<'py, const N: usize>(
 
 pub fn array<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, v)
+}
+
+/// Feedback gains `K_k` (3×6) as an `(n, 3, 6)` array, each row-major.
+pub fn gain_array<'py>(
+    py: Python<'py>,
+    k: &[SMatrix<f64, 3, 6>],
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let flat: Vec<f64> = k
+        .iter()
+        .flat_map(|g| (0..3).flat_map(move |i| (0..6).map(move |j| g[(i, j)])))
+        .collect();
+    PyArray1::from_vec(py, flat).reshape([k.len(), 3, 6])
+}
+
+/// An `(n, 3, 6)` array of feedback gains, as [`gain_array`] writes them.
+pub fn gains(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<SMatrix<f64, 3, 6>>> {
+    let view = a.as_array();
+    let shape = view.shape();
+    if shape[1..] != [3, 6] {
+        return Err(input_error(format!(
+            "`{what}` must have shape (n, 3, 6), got {shape:?}"
+        )));
+    }
+    Ok(view
+        .outer_iter()
+        .map(|g| SMatrix::<f64, 3, 6>::from_fn(|i, j| g[(i, j)]))
+        .collect())
 }

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use nalgebra::SVector;
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use regen_core::RegenError;
@@ -13,10 +13,10 @@ use regen_core::condition::Condition;
 use regen_core::ilqr::{IterationInfo, Solution, Workspace};
 use regen_core::models::maccepa::flow;
 use regen_core::pendulum_study::{CaseOutcome, PendulumCase, run_many_controlled};
-use regen_core::reach::{Movement, PlanRequest, RunControl, run_trials};
+use regen_core::reach::{Movement, PlanRequest, RunControl, WarmStart, run_trials};
 use regen_core::setup::MAX_MOVEMENTS;
 
-use crate::convert::{array, matrix, rows, vector};
+use crate::convert::{array, gain_array, gains, matrix, rows, vector};
 use crate::errors::{IntoPyResult, detached, input_error, to_pyerr};
 use crate::setups::{PyCircuitSetup, PyPendulumSetup, PyReachSetup};
 
@@ -169,16 +169,7 @@ fn plan_dict<'py>(
     out.set_item("projected_gradient", s.projected_gradient_norm)?;
     out.set_item("states", matrix(py, &s.x)?)?;
     out.set_item("controls", matrix(py, &s.u)?)?;
-    // Gains K_k (3×6) row-major, shape (N, 3, 6).
-    let flat: Vec<f64> = s
-        .gains
-        .iter()
-        .flat_map(|k| (0..3).flat_map(move |i| (0..6).map(move |j| k[(i, j)])))
-        .collect();
-    out.set_item(
-        "gains",
-        PyArray1::from_vec(py, flat).reshape([s.gains.len(), 3, 6])?,
-    )?;
+    out.set_item("gains", gain_array(py, &s.gains)?)?;
     Ok(out)
 }
 
@@ -196,10 +187,12 @@ fn info_dict<'py>(py: Python<'py>, info: &IterationInfo) -> PyResult<Bound<'py, 
 }
 
 /// Plan one movement from `x0` to `target`. `warm_start` (N, 3) replaces the
-/// fixed-impedance initial controls; `callback(info: dict)` is called after every
-/// iteration, and returning `False` stops the solve (status "stopped").
+/// fixed-impedance initial controls; with `warm_policy = (states (N+1, 6), gains (N, 3, 6))`
+/// too, the start is that feedback law played from `x0`. `callback(info: dict)` is called
+/// after every iteration, and returning `False` stops the solve (status "stopped").
 #[pyfunction]
-#[pyo3(signature = (setup, condition, x0, target, warm_start = None, callback = None))]
+#[pyo3(signature = (setup, condition, x0, target, warm_start = None, warm_policy = None, callback = None))]
+#[allow(clippy::too_many_arguments)] // (the Python signature's keywords)
 fn reach_plan<'py>(
     py: Python<'py>,
     setup: PyReachSetup,
@@ -207,16 +200,29 @@ fn reach_plan<'py>(
     x0: PyReadonlyArray1<'py, f64>,
     target: f64,
     warm_start: Option<PyReadonlyArray2<'py, f64>>,
+    warm_policy: Option<(PyReadonlyArray2<'py, f64>, PyReadonlyArray3<'py, f64>)>,
     callback: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let setup = setup.inner;
     let condition = Condition::from_name(condition).py()?;
+    let warm_start = match (warm_start, warm_policy) {
+        (None, None) => None,
+        (Some(u), None) => Some(WarmStart::Controls(rows::<3>(&u, "warm_start")?)),
+        (Some(u), Some((x, k))) => Some(WarmStart::Policy {
+            u: rows::<3>(&u, "warm_start")?,
+            x: rows::<6>(&x, "warm_start.states")?,
+            gains: gains(&k, "warm_start.gains")?,
+        }),
+        (None, Some(_)) => {
+            return Err(input_error(
+                "warm_policy needs warm_start's controls".into(),
+            ));
+        }
+    };
     let request = PlanRequest {
         x0: vector::<6>(&x0, "x0")?,
         target,
-        warm_start: warm_start
-            .map(|w| rows::<3>(&w, "warm_start"))
-            .transpose()?,
+        warm_start,
     };
     let mut ws = Workspace::new(setup.task.steps);
     let plan = match callback {

@@ -31,8 +31,8 @@ pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
 pub use options::{IlqrOptions, SecondOrder, Status};
 pub(crate) use solver::solve_with;
 pub use solver::{
-    IterationInfo, Policy, Solution, Start, Workspace, cost_gradient, solve, solve_allocating,
-    solve_observed, solve_policy, solve_realtime,
+    IterationInfo, Policy, Solution, Start, Workspace, cost_gradient, policy_start, solve,
+    solve_allocating, solve_observed, solve_policy, solve_realtime,
 };
 
 /// Second-order expansion of a running cost at (x, u).

@@ -664,6 +664,22 @@ pub fn solve_policy<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usiz
     )
 }
 
+/// The controls a [`solve_policy`] starts from: `policy` played closed loop from `x0` on
+/// `problem` (clamped to its bounds), or its controls open loop where those cost less.
+/// [`solve`] from them makes [`solve_policy`]'s iterates, so a caller that plans by other
+/// means (a homotopy, several starts) can start from a policy too.
+pub fn policy_start<P: Problem<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
+    problem: &P,
+    x0: &SVector<f64, NX>,
+    policy: &Policy<'_, NX, NU>,
+    ws: &mut Workspace<NX, NU>,
+) -> Result<Vec<SVector<f64, NU>>> {
+    prepare(problem, x0, policy.u, ws, true)?;
+    ws.load_policy(policy)?;
+    ws.rollout_policy(problem, x0, false);
+    Ok(ws.u.clone())
+}
+
 /// A real-time-iteration re-plan (MPC): [`solve`] or [`solve_policy`] by `start`, except
 /// that a solve whose last permitted iteration (`max_iterations`) accepts a step returns
 /// that step at once, with [`Status::IterationLimit`], instead of linearising along it and

@@ -231,5 +231,34 @@ fn policies_are_checked_against_the_horizon_and_for_finite_values() {
             matches!(&e, RegenError::InvalidInput(m) if m.contains(needle)),
             "{needle}: {e}"
         );
+        let e = policy_start(&p, &x1, &policy, &mut ws).unwrap_err();
+        assert!(
+            matches!(&e, RegenError::InvalidInput(m) if m.contains(needle)),
+            "policy_start, {needle}: {e}"
+        );
     }
+}
+
+#[test]
+fn policy_start_is_where_solve_policy_starts() {
+    let (p, sol, x1) = swing_up();
+    let opts = IlqrOptions::default();
+    let mut ws = Workspace::new(p.n);
+    // Off the policy's trajectory: its closed-loop controls, and `solve` from them is
+    // `solve_policy`, bit for bit.
+    let policy = policy_of(&sol);
+    let start = policy_start(&p, &x1, &policy, &mut ws).unwrap();
+    assert_eq!(start, closed_loop(&p, &policy, &x1).0);
+    assert_ne!(start, sol.u);
+    assert_eq!(
+        solve(&p, &x1, &start, &opts, &mut ws).unwrap(),
+        solve_policy(&p, &x1, &policy, &opts, &mut ws).unwrap()
+    );
+    // A policy that would start higher gives way to its controls, there too.
+    let bad: Vec<_> = sol.gains.iter().map(|g| g * -3.0).collect();
+    let worse = Policy {
+        gains: &bad,
+        ..policy
+    };
+    assert_eq!(policy_start(&p, &x1, &worse, &mut ws).unwrap(), sol.u);
 }
