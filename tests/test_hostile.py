@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -1074,3 +1075,46 @@ def test_hypothesis_counts_add_up():
     per_test = [1300 * 3, 600, 2500, 2500, 500, 1100]
     assert sum(per_test) >= 10_000
     print(f"CLI outcomes of test_hypothesis_cli: {CLI_STATS}")
+
+
+def test_another_thread_of_the_process_is_refused_like_another_process(tmp_path):
+    """The lock is re-entrant in its thread only: while one thread writes into a folder, a
+    save from another thread is refused, and two saves racing leave one run's files whole."""
+    import threading
+
+    from regendamp.store import Store
+
+    s = rd.ReachSetup.default()
+    a, b = (rd.reach(s, "VSVD", trials=1, targets=2, seed=seed, jobs=1) for seed in (0, 1))
+    m = tmp_path / "M"
+    errors: list[BaseException] = []
+
+    def save(r):
+        try:
+            r.save(m)
+        except BaseException as exc:
+            errors.append(exc)
+
+    with Store(m).writing():
+        t = threading.Thread(target=save, args=(b,))
+        t.start()
+        t.join()
+    assert len(errors) == 1 and isinstance(errors[0], rd.InvalidInput), errors
+    assert "another regendamp run" in str(errors[0])
+    for rep in range(3):
+        errors.clear()
+        shutil.rmtree(m, ignore_errors=True)
+        threads = [threading.Thread(target=save, args=(r,)) for r in (a, b)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        # One wins; the other is refused (its lock was taken, or the folder holds the
+        # winner's results by then), never a stray exception or a mixed folder.
+        assert len(errors) == 1 and isinstance(errors[0], rd.InvalidInput), (rep, errors)
+        targets = pd.read_csv(m / "targets.csv")
+        moves = pd.read_csv(m / "reach_VSVD_movements.csv")
+        assert (targets["target"].to_numpy() == moves["target"].to_numpy()).all(), rep
+        seed = json.loads((m / "targets.json").read_text())["seed"]
+        assert json.loads((m / "reach_VSVD.json").read_text())["seed"] == seed
+        assert "**no**" not in rd.summary(m).markdown()

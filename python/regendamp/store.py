@@ -28,6 +28,7 @@ import platform
 import shutil
 import sys
 import tempfile
+import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -126,7 +127,15 @@ def jsonable(value: Any) -> Any:
 class Store:
     """A results folder (see the module's docstring)."""
 
-    _held: ClassVar[dict[Path, int]] = {}
+    # The folders whose lock this thread holds, with how often it took each: re-entrant in
+    # one thread only. Another thread of the process takes the file lock like another
+    # process would, and is refused while this one writes.
+    _local: ClassVar[threading.local] = threading.local()
+
+    @staticmethod
+    def _held() -> dict[Path, int]:
+        held: dict[Path, int] = Store._local.__dict__.setdefault("held", {})
+        return held
 
     def __init__(self, folder: Path | str) -> None:
         self.folder = Path(folder)
@@ -168,12 +177,13 @@ class Store:
         from filelock import FileLock, Timeout
 
         key = self.folder.resolve()
-        if Store._held.get(key):
-            Store._held[key] += 1
+        held = Store._held()
+        if held.get(key):
+            held[key] += 1
             try:
                 yield
             finally:
-                Store._held[key] -= 1
+                held[key] -= 1
             return
         lock = FileLock(key / LOCK_NAME, timeout=0, thread_local=False)
         try:
@@ -184,19 +194,19 @@ class Store:
             ) from None
         except OSError as exc:  # e.g. a folder where the lock file belongs
             raise InvalidInput(f"cannot take the lock {key / LOCK_NAME}: {exc.strerror or exc}") from None
-        Store._held[key] = 1
+        held[key] = 1
         try:
             gone = self.clean_leftovers()
             if gone:
                 log.info("removed %d temporary file(s) a killed run left in %s", len(gone), self.folder)
             yield
         finally:
-            del Store._held[key]
+            del held[key]
             lock.release()
 
     def holds_lock(self) -> bool:
-        """Whether this process holds the folder's lock (every writer must)."""
-        return bool(Store._held.get(self.folder.resolve()))
+        """Whether this thread holds the folder's lock (every writer must)."""
+        return bool(Store._held().get(self.folder.resolve()))
 
     def clean_leftovers(self) -> list[Path]:
         """Temporary files of runs that were killed before they could remove them."""
