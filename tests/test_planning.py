@@ -132,6 +132,13 @@ def test_warm_start_and_callback():
     assert watched.cost == cold.cost and watched.iterations == cold.iterations
 
 
+def test_a_callback_that_says_stop_stops_every_start():
+    extra = SETUP.replace({"starts.extra": [[0.2, 0.1], [0.9, 0.9]]})
+    seen = []
+    p = rd.plan(extra, "VSVD", 0.8, callback=lambda info: seen.append(info["iteration"]) or len(seen) < 5)
+    assert p.status == "stopped" and seen == [1, 2, 3, 4, 5] and p.iterations == 5
+
+
 def test_a_policy_warm_start_replans_from_a_pushed_state():
     """`warm_start_mode="policy"` plays the earlier plan's feedback law from `x0`: from a
     push it starts lower than the controls open loop and needs fewer iterations for the

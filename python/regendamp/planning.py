@@ -53,7 +53,9 @@ class Plan:
         iLQR iterations, over every start (`starts.extra`) and every stage of the
         smoothing homotopy.
     cost_history : list of float
-        The cost after every accepted iteration (the first entry is the start's).
+        The cost after every accepted iteration of the solve that made this plan (the first
+        entry is its start's): the best start's last smoothing stage, so with several
+        starts or stages it has fewer entries than `iterations`.
     projected_gradient : float
         Inf-norm of the projected gradient `∂J/∂u` at the plan.
     states : ndarray, shape (N+1, 6)
@@ -145,8 +147,9 @@ def plan(
     callback
         Called after every iteration with a dict of `iteration, cost, regularization,
         step, expected_reduction, actual_reduction, projected_gradient`; returning
-        False stops the solve (status "stopped"). Without a callback the solve runs
-        without the GIL.
+        False stops the plan (status "stopped": that solve's current iterate, with no
+        further start or smoothing stage). `iteration` counts from 1 in each start and
+        stage. Without a callback the solve runs without the GIL.
 
     Returns
     -------

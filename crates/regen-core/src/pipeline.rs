@@ -7,7 +7,7 @@ use nalgebra::SVector;
 
 pub use crate::control::RunControl;
 use crate::error::{RegenError, Result};
-use crate::ilqr::{IlqrOptions, IterationInfo, Problem, Workspace};
+use crate::ilqr::{IlqrOptions, IterationInfo, Problem, Status, Workspace};
 use crate::metrics::settling_index;
 use crate::ocp::{HomotopySolution, solve_homotopy_observed};
 use crate::setup::SettlingBands;
@@ -21,8 +21,9 @@ pub trait Observe<const NX: usize, const NU: usize> {
 }
 
 /// Plan from each of `starts` and keep the lowest finite cost (the first of equal ones);
-/// `iterations` counts every solve. `observer` sees every iteration of every
-/// solve and may stop them.
+/// `iterations` counts every solve. `observer` sees every iteration of every solve; when
+/// it returns `false` the plan stops there, returning that solve ([`Status::Stopped`]),
+/// and the starts after it are not tried.
 pub fn plan_best<P, F, const NX: usize, const NU: usize>(
     make: F,
     schedule: &[f64],
@@ -42,6 +43,10 @@ where
         let hs =
             solve_homotopy_observed(&make, schedule, x0, u_init, options, workspace, observer)?;
         iterations += hs.iterations;
+        if hs.solution.status == Status::Stopped {
+            best = Some(hs);
+            break;
+        }
         let better = best.as_ref().is_none_or(|b| {
             !b.solution.cost.is_finite()
                 || (hs.solution.cost.is_finite() && hs.solution.cost < b.solution.cost)

@@ -346,3 +346,37 @@ fn a_plan_warm_started_from_a_policy_is_solve_policy_on_the_exact_problem() {
         "{e}"
     );
 }
+
+#[test]
+fn an_observer_that_says_stop_stops_the_plan_not_only_its_start() {
+    use regen_core::ilqr::Workspace;
+    use regen_core::reach::PlanRequest;
+    let mut s = setup();
+    s.starts.extra = vec![[0.2, 0.1], [0.9, 0.9]];
+    let request = PlanRequest {
+        x0: s.x0(),
+        target: 0.8,
+        warm_start: None,
+    };
+    let mut ws = Workspace::new(s.task.steps);
+    let mut seen = Vec::new();
+    let plan = s
+        .plan_observed(Condition::Vsvd, &request, &mut ws, &mut |info| {
+            seen.push(info.iteration);
+            info.iteration < 3
+        })
+        .unwrap();
+    assert_eq!(seen, [1, 2, 3], "the later starts were not tried");
+    assert_eq!(plan.solution.status, Status::Stopped);
+    assert_eq!(plan.iterations, 3);
+    // Left alone, the plan tries all three starts.
+    let mut all = 0;
+    let whole = s
+        .plan_observed(Condition::Vsvd, &request, &mut ws, &mut |info| {
+            all += usize::from(info.iteration == 1);
+            true
+        })
+        .unwrap();
+    assert_eq!(all, 3);
+    assert!(whole.solution.status.is_converged());
+}
