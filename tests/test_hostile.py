@@ -1118,3 +1118,16 @@ def test_another_thread_of_the_process_is_refused_like_another_process(tmp_path)
         seed = json.loads((m / "targets.json").read_text())["seed"]
         assert json.loads((m / "reach_VSVD.json").read_text())["seed"] == seed
         assert "**no**" not in rd.summary(m).markdown()
+
+
+def test_a_forced_run_keeps_the_targets_it_writes_over_an_orphan(tmp_path):
+    """`targets.csv` without its manifest is an orphan; the run that replaces it (with
+    --force, or the report) must not then remove the file it has just written."""
+    m = tmp_path / "M"
+    assert cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(m)])[0] == 0
+    (m / "targets.json").unlink()
+    code, _, err = cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(m), "--force"])
+    assert code == 0, err
+    assert (m / "targets.csv").is_file() and (m / "targets.json").is_file()
+    assert "**no**" not in rd.summary(m).markdown()
+    assert not stray_tmp(m)

@@ -94,6 +94,27 @@ def test_an_aborted_transaction_leaves_nothing(tmp_path):
     assert {p.name for p in tmp_path.iterdir()} <= {LOCK_NAME}
 
 
+@pytest.mark.parametrize("where", ["sha256", "versions"])
+def test_a_ctrl_c_while_a_commit_prepares_leaves_nothing(tmp_path, monkeypatch, where):
+    """Before the renames (hashing the files, writing the manifest) a Ctrl-C is not held
+    back; it must leave neither the new files nor their temporary copies."""
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    s = Store(tmp_path)
+    with s.writing():
+        with s.transaction("a", command="t", key="k1") as tx:
+            tx.text("one", "a1.txt")
+        monkeypatch.setattr(st, where, interrupt)
+        with pytest.raises(KeyboardInterrupt), s.transaction("a", command="t", key="k2") as tx:
+            tx.text("two", "a1.txt")
+            tx.text("three", "a2.txt")
+    monkeypatch.undo()
+    assert {p.name for p in tmp_path.iterdir()} == {LOCK_NAME, "a.json", "a1.txt"}
+    assert s.fresh("a", "k1") and (tmp_path / "a1.txt").read_text() == "one"
+
+
 def test_leftovers_anywhere_are_cleaned_when_the_lock_is_taken(tmp_path):
     junk = [tmp_path / ".x.csv.1.tmp", tmp_path / CACHE_DIR / "study" / ".e.parquet.2.tmp"]
     for p in junk:

@@ -164,7 +164,10 @@ def plan(
     if isinstance(warm_start, Plan):
         warm = np.ascontiguousarray(warm_start.controls, dtype=float)
         if warm_start_mode == "policy":
-            policy = tuple(np.ascontiguousarray(a, dtype=float) for a in (warm_start.states, warm_start.gains))
+            policy = (
+                np.ascontiguousarray(warm_start.states, dtype=float),
+                np.ascontiguousarray(warm_start.gains, dtype=float),
+            )
     elif warm_start_mode == "policy":
         raise InvalidInput("warm_start_mode = \"policy\" needs an earlier Plan as warm_start (its states and gains)")
     elif warm_start is not None:

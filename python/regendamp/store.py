@@ -441,24 +441,30 @@ class Transaction:
         last; then the previous version's files that this one does not write, and every
         unit computed from another version of this one, are removed."""
         store, folder = self.store, self.store.folder
-        for name in [*self._files, f"{self.unit}.json"]:
-            target = folder / name
-            if target.is_dir() or (target.exists() and not target.is_file()):
-                self.abort()
-                raise InvalidInput(f"cannot write {target}: something other than a file is in the way")
-        files = {}
-        for name, (tmp, table, rows) in self._files.items():
-            files[name] = {"sha256": sha256(tmp), "bytes": tmp.stat().st_size, "rows": rows, "table": table}
-        meta = dict(self.manifest)
-        meta["files"] = files
-        meta["details"] = self.details
-        meta["argv"] = sys.argv
-        meta.update(versions())
-        meta["finished"] = now().isoformat(timespec="seconds")
-        manifest_tmp = _temporary(folder / f"{self.unit}.json")
-        manifest_tmp.write_text(json.dumps(meta, indent=2, default=jsonable, allow_nan=True) + "\n")
-        old = store.manifest(self.unit)
-        stale = store.dependents(self.unit, meta["key"])
+        manifest_tmp: Path | None = None
+        try:  # until the renames, a Ctrl-C (or any error) leaves no temporary file behind
+            for name in [*self._files, f"{self.unit}.json"]:
+                target = folder / name
+                if target.is_dir() or (target.exists() and not target.is_file()):
+                    raise InvalidInput(f"cannot write {target}: something other than a file is in the way")
+            files = {}
+            for name, (tmp, table, rows) in self._files.items():
+                files[name] = {"sha256": sha256(tmp), "bytes": tmp.stat().st_size, "rows": rows, "table": table}
+            meta = dict(self.manifest)
+            meta["files"] = files
+            meta["details"] = self.details
+            meta["argv"] = sys.argv
+            meta.update(versions())
+            meta["finished"] = now().isoformat(timespec="seconds")
+            manifest_tmp = _temporary(folder / f"{self.unit}.json")
+            manifest_tmp.write_text(json.dumps(meta, indent=2, default=jsonable, allow_nan=True) + "\n")
+            old = store.manifest(self.unit)
+            stale = store.dependents(self.unit, meta["key"])
+        except BaseException:
+            if manifest_tmp is not None:
+                manifest_tmp.unlink(missing_ok=True)
+            self.abort()
+            raise
         done: list[Path] = []
         with deferred_interrupts():
             try:

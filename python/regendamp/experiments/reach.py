@@ -367,7 +367,7 @@ def claim(
 ) -> list[Path]:
     """Make the folder one of this run's (its `targets` unit), before anything runs: the
     reach results of another run (other settings or targets), or files no unit vouches
-    for, are refused, or with `force` removed (in the same commit as the new targets).
+    for, are refused, or with `force` removed (right after the new targets' commit).
     Anything but a file at a name the run will write stops it before anything changes."""
     names = ["targets.csv", "targets.json", *(n for c in conditions for n in [*files(c).values(), f"{unit(c)}.json"])]
     for name in names:
@@ -404,8 +404,11 @@ def claim(
         seed=setup["targets.seed"] if source == "drawn" else None,
     ) as tx:
         tx.table(targets, "targets.csv")
+        written = set(tx.names())
+    # (`targets.csv` may have been one of them: it is this run's now.)
     for name in orphans:
-        store.path(name).unlink(missing_ok=True)
+        if name not in written:
+            store.path(name).unlink(missing_ok=True)
     return [store.path("targets.csv")]
 
 
