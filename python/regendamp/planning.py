@@ -169,7 +169,7 @@ def plan(
                 np.ascontiguousarray(warm_start.gains, dtype=float),
             )
     elif warm_start_mode == "policy":
-        raise InvalidInput("warm_start_mode = \"policy\" needs an earlier Plan as warm_start (its states and gains)")
+        raise InvalidInput('warm_start_mode = "policy" needs an earlier Plan as warm_start (its states and gains)')
     elif warm_start is not None:
         warm = _floats(warm_start, "warm_start", 2)
     else:
