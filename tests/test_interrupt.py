@@ -258,3 +258,29 @@ def test_ctrl_c_in_the_first_milliseconds(tmp_path):
         # nothing ran, nothing is printed.
         assert proc.returncode in (130, 0) or (proc.returncode == -2 and not err), (delay, proc.returncode, err[-400:])
         assert "Traceback" not in err, (delay, err[-400:])
+
+
+def test_ctrl_c_stops_a_long_plan_without_a_callback():
+    """`rd.plan` without a callback solves without the GIL; a Ctrl-C must still end it
+    promptly (`Cancelled`), not after the whole solve."""
+    code = (
+        "import signal, sys, time, regendamp as rd\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "s = rd.ReachSetup.default().replace({'task.steps': 20000, 'solver.ilqr.max_iterations': 1000})\n"
+        "print('ready', flush=True)\n"
+        "t0 = time.monotonic()\n"
+        "try:\n"
+        "    rd.plan(s, 'VSVD', 0.8)\n"
+        "    print('finished', time.monotonic() - t0)\n"
+        "except rd.Cancelled as e:\n"
+        "    print('cancelled', time.monotonic() - t0, e)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    # `Cancelled`, with the iterations made: the solve stopped where it was (the whole one
+    # takes ~6 s on the development machine; before, the KeyboardInterrupt came after it).
+    assert proc.returncode == 0 and out.startswith("cancelled"), (out, err[-300:])
+    assert "interrupted by Ctrl-C after" in out

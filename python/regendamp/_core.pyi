@@ -161,6 +161,7 @@ def reach_plan(
     warm_start: _F64 | None = None,
     warm_policy: tuple[_F64, _F64] | None = None,
     callback: Callable[[dict[str, Any]], bool | None] | None = None,
+    control: RunControl | None = None,
 ) -> dict[str, Any]:
     """One plan: `status`, `message`, `iterations`, `J`, `cost_history`,
     `projected_gradient`, `states` (N+1, 6), `controls` (N, 3), `gains` (N, 3, 6)."""

@@ -16,7 +16,8 @@ import pandas as pd
 
 from . import _core, schema
 from ._core import PendulumSetup, ReachSetup
-from .errors import InvalidInput
+from .errors import Cancelled, InvalidInput
+from .worker import run_in_worker
 
 
 def check_setup(setup: Any, kind: type | tuple[type, ...]) -> None:
@@ -149,7 +150,8 @@ def plan(
         step, expected_reduction, actual_reduction, projected_gradient`; returning
         False stops the plan (status "stopped": that solve's current iterate, with no
         further start or smoothing stage). `iteration` counts from 1 in each start and
-        stage. Without a callback the solve runs without the GIL.
+        stage. Without a callback the solve runs without the GIL, and a Ctrl-C stops it
+        after the iteration under way (`Cancelled`).
 
     Returns
     -------
@@ -177,7 +179,16 @@ def plan(
     if callback is not None and not callable(callback):
         raise InvalidInput(f"callback must be callable, got {type(callback).__name__}")
     t = float(_floats(target, "target", 0))
-    raw = _core.reach_plan(setup, cond, x, t, warm, policy, callback)
+    raw: dict[str, Any] | None
+    if callback is not None:  # (it runs here, with the GIL: a Ctrl-C interrupts it)
+        raw = _core.reach_plan(setup, cond, x, t, warm, policy, callback)
+    else:
+        raw, interrupted = run_in_worker(
+            "plan", lambda control: _core.reach_plan(setup, cond, x, t, warm, policy, None, control), 0
+        )
+        if interrupted or raw is None:
+            done = f" after {raw['iterations']} iterations" if raw is not None else ""
+            raise Cancelled(f"plan {cond} to {t:g}: interrupted by Ctrl-C{done}; nothing kept")
     return _plan(raw, setup["task.dt"], cond, t)
 
 

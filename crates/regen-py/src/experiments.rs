@@ -191,7 +191,7 @@ fn info_dict<'py>(py: Python<'py>, info: &IterationInfo) -> PyResult<Bound<'py, 
 /// too, the start is that feedback law played from `x0`. `callback(info: dict)` is called
 /// after every iteration, and returning `False` stops the solve (status "stopped").
 #[pyfunction]
-#[pyo3(signature = (setup, condition, x0, target, warm_start = None, warm_policy = None, callback = None))]
+#[pyo3(signature = (setup, condition, x0, target, warm_start = None, warm_policy = None, callback = None, control = None))]
 #[allow(clippy::too_many_arguments)] // (the Python signature's keywords)
 fn reach_plan<'py>(
     py: Python<'py>,
@@ -202,9 +202,11 @@ fn reach_plan<'py>(
     warm_start: Option<PyReadonlyArray2<'py, f64>>,
     warm_policy: Option<(PyReadonlyArray2<'py, f64>, PyReadonlyArray3<'py, f64>)>,
     callback: Option<Bound<'py, PyAny>>,
+    control: Option<&Bound<'py, PyRunControl>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let setup = setup.inner;
     let condition = Condition::from_name(condition).py()?;
+    let control = control.map(|c| Arc::clone(&c.get().inner));
     let warm_start = match (warm_start, warm_policy) {
         (None, None) => None,
         (Some(u), None) => Some(WarmStart::Controls(rows::<3>(&u, "warm_start")?)),
@@ -226,8 +228,11 @@ fn reach_plan<'py>(
     };
     let mut ws = Workspace::new(setup.task.steps);
     let plan = match callback {
+        // Without a callback the solve runs without the GIL; `control.cancel()` stops it
+        // after the iteration under way (status "stopped").
         None => detached(py, || {
-            setup.plan_observed(condition, &request, &mut ws, &mut |_| true)
+            let go_on = |_: &IterationInfo| RunControl::check(control.as_deref()).is_ok();
+            setup.plan_observed(condition, &request, &mut ws, &mut { go_on })
         })?,
         Some(cb) => {
             // The callback needs the GIL, so this solve keeps it. An exception in the
