@@ -151,7 +151,6 @@ impl RigParams {
         check_positive("pwm_hz", self.pwm_hz)?;
         check_non_negative("diode_drop", self.diode_drop)?;
         check_non_negative("blocking_voltage", self.blocking_voltage)?;
-        check_non_negative("settle_time", self.settle_time)?;
         check_positive("average_time", self.average_time)?;
         check_non_negative("noise_rel", self.noise_rel)?;
         check_non_negative("noise_abs", self.noise_abs)?;

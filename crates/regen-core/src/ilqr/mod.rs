@@ -28,7 +28,7 @@ mod tests;
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
-pub use options::{IlqrOptions, SecondOrder, Status};
+pub use options::{IlqrOptions, MAX_ITERATIONS, SecondOrder, Status};
 pub(crate) use solver::solve_with;
 pub use solver::{
     IterationInfo, Policy, Solution, Start, Workspace, cost_gradient, policy_start, solve,

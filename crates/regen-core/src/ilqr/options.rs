@@ -3,9 +3,7 @@
 use std::fmt;
 
 use super::boxqp::BoxQpOptions;
-use crate::error::{
-    RegenError, Result, check_finite, check_non_negative, check_positive, check_range,
-};
+use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
 
 /// Options of [`solve`](super::solve); the defaults follow `iLQG.m` except where noted.
 /// This `Default` is the one place of the solver's defaults (set-up files name only what
@@ -98,6 +96,14 @@ impl IlqrOptions {
                 reason: format!("must exceed mu_min = {}", self.mu_min),
             });
         }
+        if self.mu_init > self.mu_max {
+            // (the first regularised pass would give up at once)
+            return Err(RegenError::InvalidParameter {
+                name: "mu_init".into(),
+                value: self.mu_init,
+                reason: format!("must not exceed mu_max = {}", self.mu_max),
+            });
+        }
         if !(self.mu_factor > 1.0 && self.mu_factor.is_finite()) {
             return Err(RegenError::InvalidParameter {
                 name: "mu_factor".into(),
@@ -141,7 +147,13 @@ impl IlqrOptions {
         }
         check_non_negative("box_qp.min_grad", q.min_grad)?;
         check_non_negative("box_qp.min_rel_improve", q.min_rel_improve)?;
-        check_range("box_qp.armijo", q.armijo, 0.0, 1.0)?;
+        if !(q.armijo > 0.0 && q.armijo < 1.0) {
+            return Err(RegenError::InvalidParameter {
+                name: "box_qp.armijo".into(),
+                value: q.armijo,
+                reason: "must lie in (0, 1)".into(),
+            });
+        }
         check_positive("box_qp.min_step", q.min_step)?;
         if !(q.step_dec > 0.0 && q.step_dec < 1.0) || q.min_step >= 1.0 {
             return Err(RegenError::InvalidParameter {

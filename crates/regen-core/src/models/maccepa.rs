@@ -39,9 +39,9 @@ pub struct MaccepaParams {
 
 impl MaccepaParams {
     pub fn validate(&self) -> Result<()> {
-        check_positive("B", self.b_lever)?;
-        check_positive("C", self.c_lever)?;
-        check_positive("r", self.r_drum)?;
+        check_positive("b_lever", self.b_lever)?;
+        check_positive("c_lever", self.c_lever)?;
+        check_positive("r_drum", self.r_drum)?;
         check_positive("kappa", self.kappa)?;
         check_positive("inertia", self.inertia)?;
         check_non_negative("friction", self.friction)?;
@@ -49,9 +49,9 @@ impl MaccepaParams {
         check_finite("tau_ext", self.tau_ext)?;
         if self.b_lever == self.c_lever {
             return Err(RegenError::InvalidParameter {
-                name: "B".into(),
+                name: "b_lever".into(),
                 value: self.b_lever,
-                reason: "must differ from C (the spring length would reach zero)".into(),
+                reason: "must differ from c_lever (the spring length would reach zero)".into(),
             });
         }
         Ok(())

@@ -90,6 +90,21 @@ impl SolverSetup {
                 "must end at 0 (the exact, unsmoothed problem)",
             ));
         }
+        // The solver also takes 0 iterations (a rollout and its gains) and a ratio ≥ 1
+        // (which fails every step near the optimum, where actual / expected → 1): its
+        // tests drive those paths; a set-up plans.
+        check(
+            "solver.ilqr.min_reduction_ratio",
+            self.ilqr.min_reduction_ratio,
+            |r| (0.0..1.0).contains(&r),
+            "in [0, 1)",
+        )?;
+        check_count(
+            "solver.ilqr.max_iterations",
+            self.ilqr.max_iterations,
+            1,
+            crate::ilqr::MAX_ITERATIONS,
+        )?;
         self.ilqr.validate().map_err(|e| within("solver.ilqr", e))
     }
 }
@@ -852,6 +867,11 @@ mod tests {
             ("solver.smoothing", arr(&[-0.1, 0.0]), "solver.smoothing"),
             ("solver.smoothing", arr(&[0.0; 65]), "solver.smoothing"),
             ("solver.ilqr.mu_factor", f(1.0), "solver.ilqr.mu_factor"),
+            (
+                "plant.b_lever",
+                f(0.135),
+                "plant.b_lever = 0.135: must differ from c_lever",
+            ),
             ("weights.w1", f(-1e-9), "weights.w1"),
             ("weights.w4", f(-1.0), "weights.w4"),
             ("weights.terminal", f(-1.0), "weights.terminal"),
@@ -925,6 +945,37 @@ mod tests {
             ("initial.u3", Value::Array(vec![]), "initial.u3"),
             ("critical.stiffness", f(0.0), "critical.stiffness"),
             ("critical.damping", f(1e6), "critical.damping"),
+            ("critical.damping", f(0.0), "critical.damping"),
+            (
+                "task.u1",
+                f(1.5708),
+                "task.u1 = 1.5708: must be a finite number within ±π/2",
+            ),
+            (
+                "initial.u2",
+                f(1.01),
+                "initial.u2 = 1.01: must be a finite number within bounds.u2",
+            ),
+            (
+                "initial.u3",
+                arr(&[0.5, -0.01]),
+                "initial.u3 = -0.01: must be a finite number within bounds.u3",
+            ),
+            (
+                "task.tf",
+                f(2000.0),
+                "task.tf = 2000: must be a finite number in (0, 1000] s",
+            ),
+            (
+                "sweep.tf",
+                arr(&[1.0, 0.61]),
+                "sweep.tf: 0.61 s must be a whole number",
+            ),
+            (
+                "solver.ilqr.mu_init",
+                f(2e10),
+                "solver.ilqr.mu_init = 20000000000: must not exceed mu_max",
+            ),
             ("sweep.w4", Value::Array(vec![]), "sweep"),
             ("sweep.w4", arr(&[-1.0]), "sweep.w4"),
         ] {
@@ -1040,5 +1091,111 @@ mod tests {
         // A file's empty header changes nothing.
         let file: ReachSetup = from_toml_str("[plant]\n[execution.plant]\n", "f").unwrap();
         assert_eq!(file, s);
+    }
+}
+
+#[cfg(test)]
+mod documented_ranges {
+    //! Every range the field dictionary writes as numbers (`[1, 100000]`, `(0, 1)`,
+    //! `≥ 0`, `> 0`) is enforced by `validate`: a value just outside each end, and one well
+    //! outside, is refused, naming the field. (Inside, other fields' constraints apply too:
+    //! `plant.inertia` must exceed the rotor's share, `task.dt` divide the horizon.)
+    use super::*;
+
+    /// `(lo, lo_open, hi, hi_open)` of a range written with numbers only.
+    fn numeric_range(range: &str) -> Option<(f64, bool, f64, bool)> {
+        let r = range.trim();
+        if let Some(a) = r.strip_prefix("≥ ") {
+            return Some((a.parse().ok()?, false, f64::INFINITY, true));
+        }
+        if let Some(a) = r.strip_prefix("> ") {
+            return Some((a.parse().ok()?, true, f64::INFINITY, true));
+        }
+        let lo_open = match r.chars().next()? {
+            '[' => false,
+            '(' => true,
+            _ => return None,
+        };
+        let hi_open = match r.chars().last()? {
+            ']' => false,
+            ')' => true,
+            _ => return None,
+        };
+        let (a, b) = r[1..r.len() - 1].split_once(", ")?;
+        Some((a.parse().ok()?, lo_open, b.parse().ok()?, hi_open))
+    }
+
+    /// Values just outside `[lo, hi]` (or at an open end) of the field's type.
+    fn outside(v: &Value, (lo, lo_open, hi, hi_open): (f64, bool, f64, bool)) -> Vec<Value> {
+        let mut out = Vec::new();
+        match v {
+            Value::Integer(_) => {
+                let (lo, hi) = (lo as i64, hi);
+                out.push(Value::Integer(if lo_open { lo } else { lo - 1 }));
+                if hi.is_finite() {
+                    out.push(Value::Integer(if hi_open {
+                        hi as i64
+                    } else {
+                        hi as i64 + 1
+                    }));
+                }
+            }
+            Value::Float(_) => {
+                // Just outside, and well outside (a value just outside may be refused for
+                // another reason, as a horizon that is no whole number of intervals).
+                let eps = |x: f64| x.abs().max(1e-12) * 1e-6;
+                out.push(Value::Float(if lo_open { lo } else { lo - eps(lo) }));
+                out.push(Value::Float(lo - lo.abs().max(1.0)));
+                if hi.is_finite() {
+                    out.push(Value::Float(if hi_open { hi } else { hi + eps(hi) }));
+                    out.push(Value::Float(hi + hi.abs().max(1.0)));
+                }
+            }
+            _ => {}
+        }
+        out
+    }
+
+    fn check<S: Setup>(failures: &mut Vec<String>) -> usize {
+        let mut checked = 0;
+        for d in fields::docs(S::NAME) {
+            let Some(range) = numeric_range(d.range) else {
+                continue;
+            };
+            let Ok(v) = get_path(&S::packaged(), d.path) else {
+                continue; // an optional field, unset in the packaged file
+            };
+            for bad in outside(&v, range) {
+                let e = replace(&S::packaged(), vec![(d.path.into(), bad.clone())]);
+                match e {
+                    Ok(_) => failures.push(format!(
+                        "{}: {} = {bad} accepted ({})",
+                        S::NAME,
+                        d.path,
+                        d.range
+                    )),
+                    Err(e) if !e.to_string().contains(d.path) => {
+                        failures.push(format!(
+                            "{}: {} = {bad}: the message does not name the field: {e}",
+                            S::NAME,
+                            d.path
+                        ));
+                    }
+                    Err(_) => {}
+                }
+                checked += 1;
+            }
+        }
+        checked
+    }
+
+    #[test]
+    fn a_value_just_outside_a_documented_range_is_refused_naming_its_field() {
+        let mut failures = Vec::new();
+        let n = check::<ReachSetup>(&mut failures)
+            + check::<PendulumSetup>(&mut failures)
+            + check::<CircuitSetup>(&mut failures);
+        assert!(failures.is_empty(), "{}", failures.join("\n"));
+        assert!(n > 60, "{n} values checked");
     }
 }

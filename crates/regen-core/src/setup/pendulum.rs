@@ -107,20 +107,33 @@ pub struct PendulumSweep {
     pub tf: Vec<f64>,
 }
 
+/// The longest pendulum horizon, s.
+pub const MAX_TF: f64 = 1000.0;
+
 /// Number of control intervals for a horizon `tf` at `dt` (must divide evenly).
 pub fn horizon_steps(tf: f64, dt: f64) -> Result<usize> {
-    check("task.tf", tf, |v| v > 0.0, "> 0 s")?;
+    steps_of("task.tf", tf, dt)
+}
+
+/// [`horizon_steps`] of a horizon in the field `field` (`task.tf`, `sweep.tf`).
+fn steps_of(field: &str, tf: f64, dt: f64) -> Result<usize> {
+    check(
+        field,
+        tf,
+        |v| v > 0.0 && v <= MAX_TF,
+        &format!("in (0, {MAX_TF}] s"),
+    )?;
     check("task.dt", dt, |v| v > 0.0, "> 0 s")?;
     let n = (tf / dt).round();
     if n > MAX_STEPS as f64 {
         return Err(config(
-            "task.tf",
+            field,
             &format!("{tf} s is {n} control intervals of {dt} s; at most {MAX_STEPS} fit"),
         ));
     }
     if (n * dt - tf).abs() > 1e-9 * tf.max(1.0) || n < 1.0 {
         return Err(config(
-            "task.tf",
+            field,
             &format!("{tf} s must be a whole number of control intervals dt = {dt}"),
         ));
     }
@@ -137,13 +150,11 @@ impl Setup for PendulumSetup {
             .module(Scheme::Hybrid)
             .map_err(|e| within("damper", e))?;
         let t = &self.task;
-        for (name, v) in [
-            ("task.q0", t.q0),
-            ("task.target", t.target),
-            ("task.u1", t.u1),
-        ] {
+        for (name, v) in [("task.q0", t.q0), ("task.target", t.target)] {
             check(name, v, |_| true, "")?;
         }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        check("task.u1", t.u1, |v| v.abs() <= half_pi, "within ±π/2")?;
         let n = horizon_steps(t.tf, t.dt)?;
         check_count("task.substeps", t.substeps, 1, 1_000)?;
         let max = super::reach::MAX_INTEGRATION_STEPS;
@@ -168,12 +179,19 @@ impl Setup for PendulumSetup {
             check(name, b[0], |v| v >= 0.0, ">= 0")?;
             check(name, b[1], |v| v <= 1.0 && v >= b[0], "<= 1, with lo <= hi")?;
         }
-        check("initial.u2", self.initial.u2, |_| true, "")?;
+        // (The starts would be clamped to the bounds: a start outside them is not what runs.)
+        let within = |b: [f64; 2]| move |v: f64| (b[0]..=b[1]).contains(&v);
+        let [u2, u3] = [self.bounds.u2, self.bounds.u3];
+        let (in_u2, in_u3) = (
+            format!("within bounds.u2 = {u2:?}"),
+            format!("within bounds.u3 = {u3:?}"),
+        );
+        check("initial.u2", self.initial.u2, within(u2), &in_u2)?;
         if self.initial.u3.is_empty() || self.initial.u3.len() > 16 {
             return Err(config("initial.u3", "must hold 1 to 16 starting commands"));
         }
         for &u in &self.initial.u3 {
-            check("initial.u3", u, |_| true, "")?;
+            check("initial.u3", u, within(u3), &in_u3)?;
         }
         let c = &self.critical;
         check(
@@ -186,8 +204,8 @@ impl Setup for PendulumSetup {
         check(
             "critical.damping",
             c.damping,
-            |v| (0.0..=d_max).contains(&v),
-            &format!("in [0, {d_max}] (what the module can give)"),
+            |v| v > 0.0 && v <= d_max,
+            &format!("in (0, {d_max}] (what the module can give)"),
         )?;
         self.metrics.validate()?;
         self.solver.validate()?;
@@ -204,7 +222,7 @@ impl Setup for PendulumSetup {
             check("sweep.w4", w4, |v| v >= 0.0, ">= 0")?;
         }
         for &tf in &s.tf {
-            horizon_steps(tf, t.dt).map_err(|e| within("sweep", e))?;
+            steps_of("sweep.tf", tf, t.dt)?;
         }
         Ok(())
     }
