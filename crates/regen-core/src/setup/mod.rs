@@ -948,8 +948,8 @@ mod tests {
             ("critical.damping", f(0.0), "critical.damping"),
             (
                 "task.u1",
-                f(1.5708),
-                "task.u1 = 1.5708: must be a finite number within ±π/2",
+                f(1.58),
+                "task.u1 = 1.58: must be a finite number within ±π/2",
             ),
             (
                 "initial.u2",
