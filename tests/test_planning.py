@@ -174,3 +174,23 @@ def test_iteration_limit_is_a_status_not_an_error():
     assert np.isfinite(p.cost)
     (raw,) = _core.reach_plan_many(setup, "VSVD", X0[None, :], np.array([1.0]), 1)
     assert raw["status"] == "iteration_limit" and raw["J"] == p.cost
+
+
+@pytest.mark.parametrize(
+    ("call", "needle"),
+    [
+        (lambda: rd.plan(SETUP, "VSVD", "0.5"), "target must be numbers: got text"),
+        (lambda: rd.plan(SETUP, "VSVD", 0.5, x0=np.zeros(6, dtype=complex)), "x0 must be numbers: got complex"),
+        (lambda: rd.plan(SETUP, "VSVD", True), "target must be numbers: got booleans"),
+        (lambda: rd.plan(SETUP, "VSVD", None), "target must be numbers: got None"),
+        (lambda: rd.simulate(SETUP, np.full((75, 3), "0.5")), "must be numbers: got text"),
+        (lambda: rd.simulate(rd.PendulumSetup.default(), np.zeros((50, 3)), case=3), "case must be a damping case"),
+        (lambda: rd.ReachSetup.from_toml(None), r"from_toml\(\) takes a path .*got NoneType"),
+        (lambda: rd.ReachSetup.from_toml(3), r"from_toml\(\) takes a path .*got int"),
+        (lambda: rd.circuit_test(rd.CircuitSetup.default(), progress=1), "progress must be callable"),
+        (lambda: rd.pendulum(rd.PendulumSetup.default(), sweep="yes"), "sweep must be True or False"),
+    ],
+)
+def test_arguments_of_the_wrong_kind_are_regen_errors(call, needle):
+    with pytest.raises(rd.RegenError, match=needle):
+        call()

@@ -275,3 +275,16 @@ def test_rd_simulate_refuses_a_duty_cycle_outside_0_1():
     u[1, 2] = 100.0
     with pytest.raises(rd.InvalidInput, match=r"controls\[1, 2\] = u3 = 100: must lie in \[0, 1\]"):
         rd.simulate(s, u)
+
+
+@pytest.mark.parametrize(
+    ("folder", "needle"),
+    [(3, "got int"), (None, "got NoneType"), (b"d", "got bytes"), ("", "needs a name"), ("  ", "needs a name")],
+)
+def test_a_results_folder_is_a_named_path(tmp_path, monkeypatch, folder, needle):
+    monkeypatch.chdir(tmp_path)
+    res = rd.pendulum(rd.PendulumSetup.default(), cases="fixed")  # one name is one case
+    assert list(res.table["case"]) == ["fixed"]
+    with pytest.raises(rd.InvalidInput, match=needle):
+        res.save(folder)
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder

@@ -193,12 +193,14 @@ def plan(
 
 
 def _floats(value: Any, name: str, ndim: int) -> npt.NDArray[np.float64]:
-    """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it (None
-    and True/False are not numbers, though numpy would make NaN and 1.0 of them)."""
+    """`value` as a float array of `ndim` dimensions, or `InvalidInput` naming it (None,
+    booleans, text and complex numbers are not: numpy would make NaN of None, 1.0 of True,
+    0.5 of "0.5", and drop an imaginary part)."""
+    not_numbers = {"b": "booleans", "U": "text", "S": "bytes", "c": "complex numbers"}
     try:
         raw = np.asarray(value)
-        if value is None or raw.dtype.kind == "b":
-            raise TypeError(f"got {type(value).__name__}")
+        if value is None or raw.dtype.kind in not_numbers:
+            raise TypeError(f"got {'None' if value is None else not_numbers[raw.dtype.kind]}")
         a = np.asarray(value, dtype=float)  # (ascontiguousarray would make a scalar 1-D)
     except (TypeError, ValueError) as exc:
         raise InvalidInput(f"{name} must be numbers: {exc}") from None
@@ -288,6 +290,8 @@ def simulate(
                 + (" (a duty cycle)" if col == 2 else " (a stiffness fraction)")
             )
     x = None if x0 is None else _floats(x0, "x0", 1)
+    if case is not None and not isinstance(case, str):
+        raise InvalidInput(f"case must be a damping case's name, got {type(case).__name__}")
     raw = _core.simulate(setup, u, x, case)
     skip = {"states", "controls", "energies", "energy_names", "dt"}
     return Trajectory(

@@ -138,6 +138,10 @@ class Store:
         return held
 
     def __init__(self, folder: Path | str) -> None:
+        if not isinstance(folder, str | os.PathLike) or isinstance(folder, bytes):
+            raise InvalidInput(f"a results folder is a path (str or os.PathLike), got {type(folder).__name__}")
+        if not str(folder).strip():
+            raise InvalidInput("a results folder needs a name (use '.' for the current folder)")
         self.folder = Path(folder)
 
     def path(self, name: str) -> Path:

@@ -3,10 +3,21 @@
 
 use thiserror::Error;
 
+/// A number as a message shows it: as written (`0.5`, `-1`, `100`) unless that runs long,
+/// then in exponent form (`1e-300`, not three hundred digits).
+pub fn number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 16 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum RegenError {
     /// A parameter is out of its physical or numerical range (the caller's input is at fault).
-    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    #[error("invalid parameter `{name}` = {}: {reason}", number(*.value))]
     InvalidParameter {
         name: String,
         value: f64,
@@ -160,5 +171,28 @@ mod tests {
             escape_controls("x\u{2028}y\u{202E}z\u{200B}\u{FEFF}"),
             r"x\u{2028}y\u{202e}z\u{200b}\u{feff}"
         );
+    }
+}
+
+#[cfg(test)]
+mod number_tests {
+    use super::number;
+
+    #[test]
+    fn a_number_is_shown_as_written_unless_that_runs_long() {
+        for (x, shown) in [
+            (0.5, "0.5"),
+            (-1.0, "-1"),
+            (100.0, "100"),
+            (1e10, "10000000000"),
+            (0.0036, "0.0036"),
+            (-1e-300, "-1e-300"),
+            (1e300, "1e300"),
+            (9.999999999999999e-19, "9.999999999999999e-19"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            assert_eq!(number(x), shown, "{x:?}");
+        }
     }
 }

@@ -156,7 +156,13 @@ macro_rules! setup_class {
 
             /// A set-up from a TOML file; keys it does not name keep the packaged defaults.
             #[staticmethod]
-            fn from_toml(path: PathBuf) -> PyResult<Self> {
+            fn from_toml(path: &Bound<'_, PyAny>) -> PyResult<Self> {
+                let path: PathBuf = path.extract().map_err(|_| {
+                    config_error(format!(
+                        "from_toml() takes a path (str or os.PathLike), got {}",
+                        path.get_type().name().map_or("?".into(), |n| n.to_string())
+                    ))
+                })?;
                 Ok(Self {
                     inner: setup::from_toml_file(&path).py()?,
                 })

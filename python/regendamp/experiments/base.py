@@ -26,6 +26,12 @@ from ..schema import Column
 Progress = Callable[[str, int, int], None]
 
 
+def check_progress(progress: Any) -> None:
+    """A progress reporter: None or a callable `progress(stage, done, total)`."""
+    if progress is not None and not callable(progress):
+        raise InvalidInput(f"progress must be callable, got {type(progress).__name__}")
+
+
 def check_jobs(jobs: Any) -> int:
     """Core threads: an integer in [0, the core's maximum] (0 = all cores)."""
     if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or not 0 <= jobs <= _core.MAX_THREADS:

@@ -16,7 +16,7 @@ from .._core import CircuitSetup
 from ..errors import Cancelled, DamagedTable, InvalidInput
 from ..store import Store, log, now
 from ..worker import run_in_worker
-from .base import Experiment, Finding, PointOutcome, Progress
+from .base import Experiment, Finding, PointOutcome, Progress, check_progress
 
 TABLE = schema.table("circuit_test.csv")
 UNIT = "circuit_test"
@@ -83,6 +83,7 @@ def circuit_test(
         Override `sweep.reps` and `sweep.seed`.
     """
     CIRCUIT.check_setup(setup)
+    check_progress(progress)
     started = now()
     changes = {k: v for k, v in (("sweep.reps", reps), ("sweep.seed", seed)) if v is not None}
     if changes:

@@ -13,10 +13,10 @@ import pandas as pd
 
 from .. import _core, analysis, schema
 from .._core import PendulumSetup
-from ..errors import Cancelled
+from ..errors import Cancelled, InvalidInput
 from ..store import Store, now
 from ..worker import run_in_worker
-from .base import Experiment, Finding, PointOutcome, Progress, check_jobs
+from .base import Experiment, Finding, PointOutcome, Progress, check_jobs, check_progress
 
 #: The five cases, in the core's order.
 CASES: tuple[str, ...] = schema.CASES
@@ -128,7 +128,11 @@ def pendulum(
     """
     PENDULUM.check_setup(setup)
     check_jobs(jobs)
-    chosen = PENDULUM.parse_conditions(None if cases is None else list(cases))
+    check_progress(progress)
+    if not isinstance(sweep, bool | np.bool_):
+        raise InvalidInput(f"sweep must be True or False, got {sweep!r}")
+    # (A single name is one case, as rd.reach takes one condition; `list("hybrid")` is letters.)
+    chosen = PENDULUM.parse_conditions(None if cases is None else [cases] if isinstance(cases, str) else list(cases))
     started = now()
     raw = _run([setup] * len(chosen), list(chosen), jobs, "pendulum cases", progress)
     dt = setup["task.dt"]

@@ -24,7 +24,7 @@ from .._core import ReachSetup
 from ..errors import Cancelled, ConfigError, DamagedTable, InvalidInput, InvalidParameter, NonFiniteError
 from ..store import Cache, Store, log, now
 from ..worker import run_in_worker
-from .base import Experiment, PointOutcome, Progress, check_jobs
+from .base import Experiment, PointOutcome, Progress, check_jobs, check_progress
 from .reach_files import MOVEMENTS, TRAJECTORIES, TRIALS, context, files, unit, write_summary
 from .targets import check_targets, condition_key, draw_targets, run_key, targets_array
 
@@ -333,8 +333,7 @@ def reach(
     REACH.check_setup(setup)
     check_jobs(jobs)
     chosen = REACH.parse_conditions(condition)
-    if progress is not None and not callable(progress):
-        raise InvalidInput(f"progress must be callable, got {type(progress).__name__}")
+    check_progress(progress)
     if target_table is not None:
         if any(v is not None for v in (trials, targets, seed)):
             raise InvalidInput("trials, targets and seed describe drawn targets; give them or a target table, not both")

@@ -23,7 +23,7 @@ use serde::de::DeserializeOwned;
 use sha2::{Digest, Sha256};
 use toml::{Table, Value};
 
-use crate::error::{RegenError, Result, escape_controls};
+use crate::error::{RegenError, Result, escape_controls, number};
 
 pub use circuit::{CircuitSetup, CircuitSweep};
 pub use pendulum::{
@@ -552,7 +552,8 @@ pub(crate) fn check(field: &str, value: f64, ok: impl Fn(f64) -> bool, what: &st
         Ok(())
     } else {
         Err(RegenError::Config(format!(
-            "{field} = {value}: must be a finite number {what}"
+            "{field} = {}: must be a finite number {what}",
+            number(value)
         )))
     }
 }
@@ -585,7 +586,7 @@ pub(crate) fn within(section: &str, err: RegenError) -> RegenError {
             name,
             value,
             reason,
-        } => RegenError::Config(format!("{section}.{name} = {value}: {reason}")),
+        } => RegenError::Config(format!("{section}.{name} = {}: {reason}", number(value))),
         RegenError::Config(m) => RegenError::Config(format!("{section}.{m}")),
         RegenError::InvalidInput(m) | RegenError::NonFinite(m) => {
             RegenError::Config(format!("{section}: {m}"))
