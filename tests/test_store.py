@@ -202,11 +202,17 @@ def test_failures_of_how_a_study_ran_are_not_cached(tmp_path):
 def test_an_unreachable_scheduler_fails_fast_and_leaves_nothing(tmp_path):
     import time
 
-    out = tmp_path / "o"
+    out = tmp_path / "results" / "study" / "o"  # nor the parents made for it
     t0 = time.monotonic()
     with pytest.raises(rd.InvalidInput, match="cannot reach the Dask scheduler"):
         rd.sweep(TINY_SWEEP, executor="dask", scheduler="tcp://127.0.0.1:9", out=out)
-    assert time.monotonic() - t0 < 20 and not out.exists()
+    assert time.monotonic() - t0 < 20 and not (tmp_path / "results").exists()
+    # A parent that was there stays, with what it holds.
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "keep.txt").write_text("x")
+    with pytest.raises(rd.InvalidInput, match="cannot reach the Dask scheduler"):
+        rd.sweep(TINY_SWEEP, executor="dask", scheduler="tcp://127.0.0.1:9", out=out)
+    assert {p.name for p in (tmp_path / "results").iterdir()} == {"keep.txt"}
 
 
 def test_a_sweep_whose_points_all_fail_writes_its_errors_and_exits_1(tmp_path):

@@ -235,6 +235,11 @@ def test_cli_sweep(tmp_path):
     t = pd.read_parquet(out / "sweep.parquet")
     assert t["condition"].tolist() == ["VSVD", "VSVD"] and (t["movements"] == 2).all()
     assert (out / "sweep_metrics.png").exists()
+    # An empty list names no condition (it used to run the file's, here all of them).
+    for empty in ("", " , "):
+        r = CliRunner().invoke(app, ["sweep", str(f), "--conditions", empty, "--out", str(tmp_path / "e")])
+        assert r.exit_code == 2 and "names no condition" in r.output, r.output
+        assert not (tmp_path / "e").exists()
 
 
 # ------------------------------------------------------------------ Dask

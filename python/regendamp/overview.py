@@ -77,7 +77,8 @@ def render(s: Summary) -> str:
     lines = [f"# Results in {s.folder}", ""]
     if s.unreadable:
         lines += [
-            "Unreadable manifests (damaged, or not regendamp's; a rerun redoes their unit): "
+            "Unreadable manifests (damaged, or not regendamp's; a rerun redoes their unit, and `reach` asks "
+            "for --force first, since the files they listed may be another run's): "
             + ", ".join(f"`{n}`" for n in s.unreadable),
             "",
         ]

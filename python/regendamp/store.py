@@ -153,16 +153,19 @@ class Store:
     def writing(self) -> Iterator[Store]:
         """Make the folder (a writable folder, checked before any work), hold its lock
         while a command writes, and clean the leftovers of killed runs. A run that fails
-        before writing anything leaves no folder it made. Re-entrant in one process (a
-        report running the experiments)."""
-        created = not self.folder.exists()
+        before writing anything leaves no folder it made (nor the parents it made for it).
+        Re-entrant in one thread (a report running the experiments)."""
+        made = [p for p in (self.folder, *self.folder.parents) if not p.exists()]
         self._prepare()
         try:
             with self._lock():
                 yield self
         except BaseException:
-            if created and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
+            if made and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
                 shutil.rmtree(self.folder, ignore_errors=True)
+                for parent in made[1:]:  # innermost first; each only if nothing else came
+                    with contextlib.suppress(OSError):
+                        parent.rmdir()
             raise
 
     def _prepare(self) -> None:

@@ -281,7 +281,9 @@ def sweep(
     from ..studies import sweep as sw
 
     ex = make(executor.value, jobs=jobs, scheduler=scheduler, workers=workers)
-    chosen = [c.strip() for c in conditions.split(",") if c.strip()] if conditions else None
+    chosen = None if conditions is None else [c.strip() for c in conditions.split(",") if c.strip()]
+    if chosen == []:  # (`--conditions ''` is not "the file's": it names none)
+        raise typer.BadParameter("names no condition; give e.g. VSFD,VSVD, or leave it out", param_hint="--conditions")
     spec = sw.load(file, trials=trials, targets=targets, seed=seed, conditions=chosen)
     store = Store(out)
     with store.writing(), Reporter() as progress:
