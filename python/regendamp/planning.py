@@ -38,7 +38,7 @@ STATE_NAMES = ("q", "qdot", "theta1", "theta2", "theta1dot", "theta2dot")
 CONTROL_NAMES = ("u1", "u2", "u3")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # (arrays: == would be ambiguous; identity instead)
 class Plan:
     """An iLQR plan of one movement.
 
@@ -209,7 +209,7 @@ def _floats(value: Any, name: str, ndim: int) -> npt.NDArray[np.float64]:
     return np.ascontiguousarray(a) if ndim else a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # (arrays: == would be ambiguous; identity instead)
 class Trajectory:
     """An open-loop simulation: states, cumulative energies and per-sample observations.
 

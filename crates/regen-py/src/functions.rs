@@ -76,15 +76,26 @@ fn damping_coefficients<'py>(
             "commands must be finite numbers, got {bad}"
         )));
     }
-    let c: Vec<_> = u.iter().map(|&u| module.coefficients(u)).collect();
-    let duty: Vec<_> = u.iter().map(|&u| module.duty_cycles(u)).collect();
+    // (A copy: another Python thread may write to the array while the GIL is released.)
+    let u = u.to_vec();
+    let names = ["d", "d_u", "p0", "p0_u", "d_r", "d_d"];
+    let columns: Vec<Vec<f64>> = detached(py, || {
+        let mut columns = vec![Vec::with_capacity(u.len()); names.len()];
+        for &u in &u {
+            let (c, duty) = (module.coefficients(u), module.duty_cycles(u));
+            for (column, v) in columns
+                .iter_mut()
+                .zip([c.d, c.d_u, c.p0, c.p0_u, duty.d_r, duty.d_d])
+            {
+                column.push(v);
+            }
+        }
+        Ok(columns)
+    })?;
     let out = PyDict::new(py);
-    out.set_item("d", array(py, c.iter().map(|c| c.d).collect()))?;
-    out.set_item("d_u", array(py, c.iter().map(|c| c.d_u).collect()))?;
-    out.set_item("p0", array(py, c.iter().map(|c| c.p0).collect()))?;
-    out.set_item("p0_u", array(py, c.iter().map(|c| c.p0_u).collect()))?;
-    out.set_item("d_r", array(py, duty.iter().map(|d| d.d_r).collect()))?;
-    out.set_item("d_d", array(py, duty.iter().map(|d| d.d_d).collect()))?;
+    for (name, column) in names.into_iter().zip(columns) {
+        out.set_item(name, array(py, column))?;
+    }
     out.set_item("u_r", module.u_r)?;
     out.set_item("d2_bar", module.d2_bar)?;
     out.set_item("d3_bar", module.d3_bar)?;
@@ -105,6 +116,7 @@ fn simulated<'py, M, const NX: usize, const NQ: usize>(
 ) -> PyResult<Bound<'py, PyDict>>
 where
     M: EnergyFlows<NX, 3, NQ> + Observe<NX, 3> + Sync,
+    M::Observation: Send,
 {
     if u.is_empty() {
         return Err(input_error("controls must hold at least one row".into()));
@@ -116,13 +128,17 @@ where
             rk4.substeps
         )));
     }
-    let traj: Trajectory<NX, 3, NQ> = detached(py, || core_simulate(model, rk4, &x0, &u))?;
-    let obs: Vec<M::Observation> = traj
-        .states
-        .iter()
-        .enumerate()
-        .map(|(k, x)| model.observation(x, &control_at(&traj.controls, k)))
-        .collect();
+    // The run and every sample's observation without the GIL (a million samples take a while).
+    let (traj, obs): (Trajectory<NX, 3, NQ>, Vec<M::Observation>) = detached(py, || {
+        let traj = core_simulate(model, rk4, &x0, &u)?;
+        let obs = traj
+            .states
+            .iter()
+            .enumerate()
+            .map(|(k, x)| model.observation(x, &control_at(&traj.controls, k)))
+            .collect();
+        Ok((traj, obs))
+    })?;
     let out = PyDict::new(py);
     out.set_item("states", matrix(py, &traj.states)?)?;
     out.set_item("controls", matrix(py, &traj.controls)?)?;
