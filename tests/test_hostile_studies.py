@@ -374,3 +374,12 @@ def test_unquoted_dotted_keys_of_a_perturbation_are_its_fields():
     assert nested.points[0].setup["execution.plant_scale.inertia"] == 1.25
     with pytest.raises(rd.ConfigError, match=r"sets execution\.mode: list the modes in modes instead"):
         rb.load({"perturbations": {"x": {"execution": {"mode": "mpc"}}}})
+
+
+def test_target_table_messages_name_ids_as_integers_and_an_empty_table_as_empty(tmp_path):
+    dup = pd.DataFrame({"trial": [0, 0], "movement": [1, 1], "target": [0.1, 0.2]})
+    with pytest.raises(rd.InvalidInput, match=r"trial 0 lists movement 1 twice$"):
+        targets_mod.check_targets(dup)
+    (tmp_path / "t.csv").write_text("trial,movement,target\n")  # a header only: no types
+    with pytest.raises(rd.InvalidInput, match="holds no targets"):
+        targets_mod.check_targets(pd.read_csv(tmp_path / "t.csv"))

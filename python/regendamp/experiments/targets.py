@@ -38,6 +38,8 @@ def check_targets(df: Any, setup: ReachSetup | None = None, where: str = "target
     if missing:
         raise InvalidInput(f"{where} lacks column(s) {', '.join(missing)}")
     df = df[TARGETS.names]
+    if len(df) == 0:  # (before the types: an empty column read from a file has none)
+        raise InvalidInput(f"{where} holds no targets")
     for c in ("trial", "movement"):
         if not pd.api.types.is_integer_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]):
             raise InvalidInput(f"{where}: column {c} must hold integers")
@@ -48,14 +50,12 @@ def check_targets(df: Any, setup: ReachSetup | None = None, where: str = "target
         raise InvalidInput(f"{where}: column target must hold numbers")
     if not np.isfinite(t.to_numpy(dtype=float)).all():
         raise InvalidInput(f"{where} holds non-finite targets")
-    if len(df) == 0:
-        raise InvalidInput(f"{where} holds no targets")
     if len(df) > _core.MAX_MOVEMENTS:
         raise InvalidInput(f"{where} holds {len(df)} movements; at most {_core.MAX_MOVEMENTS} fit one run")
     dup = df.duplicated(["trial", "movement"])
     if dup.any():
-        r = df[dup].iloc[0]
-        raise InvalidInput(f"{where}: trial {r['trial']} lists movement {r['movement']} twice")
+        trial, movement = df.loc[dup, ["trial", "movement"]].iloc[0]  # (a row of its own would be floats)
+        raise InvalidInput(f"{where}: trial {trial} lists movement {movement} twice")
     df = df.sort_values(["trial", "movement"], kind="stable").reset_index(drop=True)
     counts = df.groupby("trial")["movement"].agg(list)
     n = len(counts.iloc[0])
