@@ -92,3 +92,21 @@ def test_extension_stubs_match_the_extension():
 
     r = subprocess.run([sys.executable, "-m", "mypy.stubtest", "regendamp._core"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_progress_lines_without_a_terminal_count_what_is_left(monkeypatch):
+    """Off a terminal one line per stage start and end; a stage that resumes finished work
+    says how much of it is left."""
+    from regendamp.cli import console
+
+    lines: list[str] = []
+    monkeypatch.setattr(console.note, "print", lambda text, **_: lines.append(text))
+    monkeypatch.setattr(console.note, "quiet", False)
+    with console.Reporter() as report:
+        assert not report.live
+        report("sweep (16 tasks)", 8, 16)
+        report("sweep (16 tasks)", 16, 16)
+        report("reach VSVD", 0, 5)
+    assert lines[0] == "sweep (16 tasks): 8 of 16 to do …"
+    assert lines[1].startswith("sweep (16 tasks): done (")
+    assert lines[2] == "reach VSVD: 5 to do …"

@@ -84,7 +84,8 @@ class Reporter:
             self.tasks[stage] = self.bar.add_task(stage, total=total)
             self.started[stage] = time.perf_counter()
             if not self.live and done < total:
-                note.print(f"{stage}: {total} to do …", markup=False, highlight=False)
+                left = f"{total - done} of {total}" if done else f"{total}"  # (finished ones resumed)
+                note.print(f"{stage}: {left} to do …", markup=False, highlight=False)
         if self.bar.tasks[self.tasks[stage]].finished:
             return
         self.bar.update(self.tasks[stage], completed=done, total=total)
