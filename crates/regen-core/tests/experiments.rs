@@ -380,3 +380,45 @@ fn an_observer_that_says_stop_stops_the_plan_not_only_its_start() {
     assert_eq!(all, 3);
     assert!(whole.solution.status.is_converged());
 }
+
+#[test]
+fn a_warm_start_of_the_wrong_length_or_not_finite_is_refused_before_any_solve() {
+    use regen_core::ilqr::Workspace;
+    use regen_core::reach::{PlanRequest, WarmStart};
+    let s = setup();
+    let mut ws = Workspace::new(s.task.steps);
+    let n = s.task.steps;
+    let mut nan = vec![Vector3::new(0.5, 0.5, 0.5); n];
+    nan[3][2] = f64::NAN;
+    for (u, needle) in [
+        (
+            vec![Vector3::new(0.5, 0.5, 0.5); n - 1],
+            "warm start has 74 controls; the horizon has task.steps = 75",
+        ),
+        (nan, "non-finite value: warm start"),
+    ] {
+        for warm in [
+            WarmStart::Controls(u.clone()),
+            WarmStart::Policy {
+                u: u.clone(),
+                x: vec![s.x0(); n + 1],
+                gains: vec![nalgebra::Matrix3x6::zeros(); n],
+            },
+        ] {
+            let request = PlanRequest {
+                x0: s.x0(),
+                target: 0.5,
+                warm_start: Some(warm),
+            };
+            let mut calls = 0;
+            let e = s
+                .plan_observed(Condition::Vsvd, &request, &mut ws, &mut |_| {
+                    calls += 1;
+                    true
+                })
+                .unwrap_err();
+            assert!(e.to_string().contains(needle), "{e}");
+            assert_eq!(calls, 0);
+        }
+    }
+}
