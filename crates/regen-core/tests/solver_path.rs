@@ -10,8 +10,8 @@
 use nalgebra::{SMatrix, Vector1, Vector2};
 use regen_core::RegenError;
 use regen_core::ilqr::{
-    IlqrOptions, Problem, RunningExpansion, SecondOrder, Solution, Status, StepHessian,
-    TerminalExpansion, Workspace, cost_gradient, solve_allocating, solve_observed,
+    BoxQpOptions, IlqrOptions, Problem, RunningExpansion, SecondOrder, Solution, Status,
+    StepHessian, TerminalExpansion, Workspace, cost_gradient, solve_allocating, solve_observed,
 };
 
 type V = Vector1<f64>;
@@ -249,6 +249,24 @@ fn every_option_is_validated() {
             min_reduction_ratio: f64::NAN,
             ..d.clone()
         },
+        IlqrOptions {
+            mu_init: 2.0 * d.mu_max,
+            ..d.clone()
+        },
+        IlqrOptions {
+            box_qp: BoxQpOptions {
+                armijo: 0.0,
+                ..d.box_qp.clone()
+            },
+            ..d.clone()
+        },
+        IlqrOptions {
+            box_qp: BoxQpOptions {
+                armijo: 1.0,
+                ..d.box_qp.clone()
+            },
+            ..d.clone()
+        },
     ];
     for o in &bad {
         assert!(o.validate().is_err(), "{o:?}");
@@ -269,6 +287,21 @@ fn every_option_is_validated() {
         IlqrOptions {
             mu_max: 2.0 * d.mu_min,
             mu_factor: 1.0 + 1e-9,
+            ..d.clone()
+        },
+        IlqrOptions {
+            mu_init: d.mu_max,
+            box_qp: BoxQpOptions {
+                armijo: 1e-9,
+                ..d.box_qp.clone()
+            },
+            ..d.clone()
+        },
+        IlqrOptions {
+            box_qp: BoxQpOptions {
+                armijo: 1.0 - 1e-9,
+                ..d.box_qp.clone()
+            },
             ..d.clone()
         },
     ];
