@@ -937,7 +937,11 @@ mod tests {
             accepted::<ReachSetup>(path, v);
         }
         for (path, v, needle) in [
-            ("task.tf", f(0.0), "task.tf"),
+            (
+                "task.tf",
+                f(0.0),
+                "task.tf = 0: must be a finite number in (0, 1000] s",
+            ),
             ("task.tf", f(1e9), "task.tf"),
             ("task.substeps", i(0), "task.substeps"),
             ("weights.w2", f(-1.0), "weights.w2"),
