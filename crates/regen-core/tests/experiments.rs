@@ -422,3 +422,28 @@ fn a_warm_start_of_the_wrong_length_or_not_finite_is_refused_before_any_solve() 
         }
     }
 }
+
+#[test]
+fn a_smoothing_schedule_plans_each_stage_on_its_smoothed_problem() {
+    use regen_core::ilqr::Workspace;
+    use regen_core::ocp::solve_homotopy;
+    let mut s = setup();
+    s.solver.smoothing = vec![0.05, 0.0];
+    let (c, target) = (Condition::Vsvd, 0.8);
+    let mut ws = Workspace::new(s.task.steps);
+    let plan = s.plan(c, &s.x0(), target, &mut ws).unwrap();
+    let cold = s.initial_controls(c, target).unwrap();
+    let direct = solve_homotopy(
+        |eps| s.problem(c, target, eps).unwrap(),
+        &[0.05, 0.0],
+        &s.x0(),
+        &cold,
+        &s.solver.ilqr,
+        &mut ws,
+    )
+    .unwrap();
+    assert_eq!(plan.solution, direct.solution);
+    assert_eq!(plan.stage_costs, direct.stage_costs);
+    // The first stage solved the smoothed problem, whose optimum is not the exact one's.
+    assert_ne!(plan.stage_costs[0], plan.stage_costs[1]);
+}
