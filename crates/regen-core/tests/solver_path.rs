@@ -256,14 +256,14 @@ fn every_option_is_validated() {
         IlqrOptions {
             box_qp: BoxQpOptions {
                 armijo: 0.0,
-                ..d.box_qp.clone()
+                ..d.box_qp
             },
             ..d.clone()
         },
         IlqrOptions {
             box_qp: BoxQpOptions {
                 armijo: 1.0,
-                ..d.box_qp.clone()
+                ..d.box_qp
             },
             ..d.clone()
         },
@@ -293,14 +293,14 @@ fn every_option_is_validated() {
             mu_init: d.mu_max,
             box_qp: BoxQpOptions {
                 armijo: 1e-9,
-                ..d.box_qp.clone()
+                ..d.box_qp
             },
             ..d.clone()
         },
         IlqrOptions {
             box_qp: BoxQpOptions {
                 armijo: 1.0 - 1e-9,
-                ..d.box_qp.clone()
+                ..d.box_qp
             },
             ..d.clone()
         },
