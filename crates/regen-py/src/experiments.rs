@@ -189,7 +189,8 @@ fn info_dict<'py>(py: Python<'py>, info: &IterationInfo) -> PyResult<Bound<'py, 
 /// Plan one movement from `x0` to `target`. `warm_start` (N, 3) replaces the
 /// fixed-impedance initial controls; with `warm_policy = (states (N+1, 6), gains (N, 3, 6))`
 /// too, the start is that feedback law played from `x0`. `callback(info: dict)` is called
-/// after every iteration, and returning `False` stops the solve (status "stopped").
+/// after every iteration, and returning `False` stops the plan (status "stopped"); without
+/// a callback, `control.cancel()` does.
 #[pyfunction]
 #[pyo3(signature = (setup, condition, x0, target, warm_start = None, warm_policy = None, callback = None, control = None))]
 #[allow(clippy::too_many_arguments)] // (the Python signature's keywords)
