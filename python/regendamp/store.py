@@ -138,7 +138,7 @@ class Store:
         return held
 
     def __init__(self, folder: Path | str) -> None:
-        if not isinstance(folder, str | os.PathLike) or isinstance(folder, bytes):
+        if not isinstance(folder, str | os.PathLike):
             raise InvalidInput(f"a results folder is a path (str or os.PathLike), got {type(folder).__name__}")
         if not str(folder).strip():
             raise InvalidInput("a results folder needs a name (use '.' for the current folder)")
