@@ -1120,6 +1120,58 @@ def test_another_thread_of_the_process_is_refused_like_another_process(tmp_path)
         assert "**no**" not in rd.summary(m).markdown()
 
 
+def test_a_run_refused_the_lock_leaves_the_folder_to_the_run_that_holds_it(tmp_path, monkeypatch):
+    """Run B finds no folder, then A makes it and takes its lock before B asks: B is refused
+    and must not remove the folder as one it made and failed in (A is writing there). And
+    a writer whose write-test probe the holder's clean-up removed meanwhile is not thereby
+    broken (CI once saw a bare FileNotFoundError from that race)."""
+    import threading
+
+    from regendamp import store as store_mod
+    from regendamp.store import Store
+
+    m = tmp_path / "new" / "M"
+    holding, release = threading.Event(), threading.Event()
+
+    def run_a():
+        with Store(m).writing() as st:
+            holding.set()
+            release.wait(30)
+            with st.transaction("probe", command="test", key="k") as tx:
+                tx.path("probe.txt").write_text("A")
+
+    real_prepare = Store._prepare
+    a = threading.Thread(target=run_a)
+
+    def prepare_after_a(self):
+        if threading.current_thread() is threading.main_thread() and not a.is_alive():
+            a.start()
+            assert holding.wait(30)
+        real_prepare(self)
+
+    monkeypatch.setattr(Store, "_prepare", prepare_after_a)
+    with pytest.raises(rd.InvalidInput, match="another regendamp run"):
+        with Store(m).writing():
+            pass
+    assert m.is_dir()
+    release.set()
+    a.join(30)
+    assert (m / "probe.txt").read_text() == "A" and Store(m).fresh("probe", "k") is not None
+    monkeypatch.setattr(Store, "_prepare", real_prepare)
+
+    real_mkstemp = store_mod.tempfile.mkstemp
+
+    def probe_removed_meanwhile(*args, **kwargs):
+        fd, name = real_mkstemp(*args, **kwargs)
+        if kwargs.get("prefix") == ".write-test-":
+            os.unlink(name)  # as the lock holder's clean_leftovers() would
+        return fd, name
+
+    monkeypatch.setattr(store_mod.tempfile, "mkstemp", probe_removed_meanwhile)
+    with Store(m).writing() as st:
+        assert st.holds_lock()
+
+
 def test_a_forced_run_keeps_the_targets_it_writes_over_an_orphan(tmp_path):
     """`targets.csv` without its manifest is an orphan; the run that replaces it (with
     --force, or the report) must not then remove the file it has just written."""

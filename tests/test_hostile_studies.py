@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import regendamp as rd
 from regendamp.experiments import reach
 from regendamp.experiments import targets as targets_mod
-from regendamp.store import Store
+from regendamp.store import Cache
 from regendamp.studies import files
 from regendamp.studies import robustness as rb
 from regendamp.studies import sweep as sw
@@ -207,7 +207,7 @@ def test_hypothesis_cache_entries(tmp_path_factory, df, damage):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    cache = Store(tmp_path_factory.mktemp("c")).cache("t")
+    cache = Cache(tmp_path_factory.mktemp("c") / "t")
     cache.save("k", df)
     p = cache.folder / "k.parquet"
     t = pq.read_table(p)

@@ -13,7 +13,7 @@ from regendamp import schema, worker
 from regendamp.cli import app
 from regendamp.errors import Cancelled
 from regendamp.experiments import reach as reaching
-from regendamp.store import CACHE_DIR, Store
+from regendamp.store import CACHE_DIR, Cache, Store
 
 
 def _files(out, cond):
@@ -148,7 +148,7 @@ def test_resume_in_memory_and_interrupt_without_cache(tmp_path, monkeypatch):
     with pytest.raises(Cancelled, match="interrupted") as info:
         reaching.run_condition(setup, "VSVD", targets, jobs=1, progress=interrupt)
     assert "resumes" not in str(info.value)
-    cache = Store(tmp_path).cache("reach")
+    cache = Cache(tmp_path / "reach")  # the cache alone, no folder lock
     with pytest.raises(Cancelled, match="resumes"):
         reaching.run_condition(setup, "VSVD", targets, jobs=1, progress=interrupt, cache=cache)
     cached = list(cache.folder.rglob("*-movements.parquet"))

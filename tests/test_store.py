@@ -16,7 +16,7 @@ import regendamp as rd
 from regendamp import store as st
 from regendamp.cli import app
 from regendamp.experiments import reach
-from regendamp.store import CACHE_DIR, LOCK_NAME, Store
+from regendamp.store import CACHE_DIR, LOCK_NAME, Cache, Store
 from regendamp.studies import engine
 
 runner = CliRunner()
@@ -130,7 +130,7 @@ def test_leftovers_anywhere_are_cleaned_when_the_lock_is_taken(tmp_path):
     ["zero rows", "a column less", "another key", "content changed", "not parquet"],
 )
 def test_a_cache_entry_that_is_not_what_it_says_is_recomputed(tmp_path, damage, caplog):
-    cache = Store(tmp_path).cache("t")
+    cache = Cache(tmp_path / "t")  # the cache alone, no folder lock
     df = pd.DataFrame({"a": [1.0, 2.0], "error": [None, None]})
     cache.save("k", df)
     p = cache.folder / "k.parquet"
@@ -168,8 +168,7 @@ def test_a_reach_trial_entry_cut_to_zero_rows_is_rerun(tmp_path, monkeypatch):
     monkeypatch.setattr(worker, "POLL_SECONDS", 0.001)
     setup = rd.ReachSetup.default().replace({"targets.trials": 3, "targets.per_trial": 2})
     targets = reach.draw_targets(setup)
-    store = Store(tmp_path)
-    cache = store.cache("reach")
+    cache = Cache(tmp_path / "reach")
 
     def stop(stage, done, total):
         if done >= 4:

@@ -157,16 +157,18 @@ class Store:
         Re-entrant in one thread (a report running the experiments)."""
         made = [p for p in (self.folder, *self.folder.parents) if not p.exists()]
         self._prepare()
-        try:
-            with self._lock():
+        # Refused the lock: the folder is another run's now, whoever made it.
+        with self._lock():
+            try:
                 yield self
-        except BaseException:
-            if made and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
-                shutil.rmtree(self.folder, ignore_errors=True)
-                for parent in made[1:]:  # innermost first; each only if nothing else came
-                    with contextlib.suppress(OSError):
-                        parent.rmdir()
-            raise
+            except BaseException:
+                # Still holding the lock, so that no other run can have begun writing here.
+                if made and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
+                    shutil.rmtree(self.folder, ignore_errors=True)
+                    for parent in made[1:]:  # innermost first; each only if nothing else came
+                        with contextlib.suppress(OSError):
+                            parent.rmdir()
+                raise
 
     def _prepare(self) -> None:
         path = self.folder
@@ -174,8 +176,11 @@ class Store:
             raise InvalidInput(f"output path {path} exists and is not a folder")
         try:
             path.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
-                pass
+            fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test-")
+            os.close(fd)
+            # Not holding the lock yet: the run that holds it may already have removed the
+            # probe as a killed run's leftover.
+            Path(probe).unlink(missing_ok=True)
         except OSError as exc:
             raise InvalidInput(f"cannot write to output folder {path}: {exc.strerror or exc}") from exc
 
@@ -201,6 +206,13 @@ class Store:
             ) from None
         except OSError as exc:  # e.g. a folder where the lock file belongs
             raise InvalidInput(f"cannot take the lock {key / LOCK_NAME}: {exc.strerror or exc}") from None
+        if not (key / LOCK_NAME).is_file():
+            # The run that held it removed the folder it had made (it failed) after this one
+            # opened the file: the lock taken is on a file no other run can see.
+            lock.release()
+            raise InvalidInput(
+                f"another regendamp run was writing into {self.folder} and removed it; run again"
+            ) from None
         held[key] = 1
         try:
             gone = self.clean_leftovers()
@@ -371,7 +383,10 @@ class Store:
     # ------------------------------------------------------------------ cache
 
     def cache(self, namespace: str) -> Cache:
-        """The cache entries under `namespace` (e.g. `reach-VSVD-<key>`, `study`)."""
+        """The cache entries under `namespace` (e.g. `reach-VSVD-<key>`, `study`): only for
+        the lock's holder, since loading an entry removes it when it is damaged."""
+        if not self.holds_lock():
+            raise InvalidInput(f"internal: using the cache of {self.folder} without holding its lock")
         return Cache(self.folder / CACHE_DIR / namespace)
 
     def prune_cache(self) -> None:
