@@ -1120,6 +1120,18 @@ def test_another_thread_of_the_process_is_refused_like_another_process(tmp_path)
         assert "**no**" not in rd.summary(m).markdown()
 
 
+@pytest.mark.parametrize("name", ["targets.csv", "reach_VSVD_movements.csv", "reach_VSVD.json", "summary.md"])
+def test_a_folder_where_a_reach_file_belongs_stops_the_run_before_it_writes(tmp_path, name):
+    d = tmp_path / "out"
+    (d / name).mkdir(parents=True)
+    before = snapshot(d)
+    code, _, err = cli(["-q", "reach", "-c", "VSVD", *TINY, "--out", str(d)])
+    assert code == 1 and one_line(err) and f"cannot write {d / name}" in err, err
+    after = snapshot(d) or {}
+    after.pop(".regendamp.lock")  # (the folder was there: its lock file stays)
+    assert after == before
+
+
 def test_a_run_refused_the_lock_leaves_the_folder_to_the_run_that_holds_it(tmp_path, monkeypatch):
     """Run B finds no folder, then A makes it and takes its lock before B asks: B is refused
     and must not remove the folder as one it made and failed in (A is writing there). And

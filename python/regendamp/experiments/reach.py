@@ -368,7 +368,8 @@ def claim(
     reach results of another run (other settings or targets), or files no unit vouches
     for, are refused, or with `force` removed (right after the new targets' commit).
     Anything but a file at a name the run will write stops it before anything changes."""
-    names = ["targets.csv", "targets.json", *(n for c in conditions for n in [*files(c).values(), f"{unit(c)}.json"])]
+    conditions_files = (n for c in conditions for n in [*files(c).values(), f"{unit(c)}.json"])
+    names = ["targets.csv", "targets.json", *conditions_files, "summary.md", "summary.json"]
     for name in names:
         p = store.path(name)
         if p.exists() and not p.is_file():
