@@ -31,6 +31,11 @@ class Summary:
     #: JSON files that are no readable manifest and no file of a unit: a damaged manifest,
     #: or something not regendamp's.
     unreadable: list[str] = field(default_factory=list)
+    #: Other visible files that no manifest lists: another program's, or a unit's whose
+    #: manifest is gone.
+    unlisted: list[str] = field(default_factory=list)
+    #: Units whose commit a killed run began: the next command that writes here finishes it.
+    pending: list[str] = field(default_factory=list)
 
     def markdown(self) -> str:
         return render(self)
@@ -46,7 +51,11 @@ def summary(folder: Path | str) -> Summary:
     store = Store(folder)
     out = Summary(folder)
     trials, moves = {}, {}
-    for name, meta in store.manifests().items():
+    # One listing, read once: the folder may be written meanwhile (a reader takes no lock).
+    entries = sorted(p for p in folder.iterdir() if p.is_file())
+    jsons = [p for p in entries if p.suffix == ".json"]
+    metas = {p.stem: m for p in jsons if (m := store.manifest(p.stem)) is not None}
+    for name, meta in metas.items():
         whole = store.fresh(name, meta["key"]) is not None
         out.units[name] = {
             "whole": whole,
@@ -66,7 +75,13 @@ def summary(folder: Path | str) -> Summary:
                 out.units[name]["whole"] = False
                 out.units[name]["problem"] = str(exc)
     listed = {f for u in out.units.values() for f in u["files"]}
-    out.unreadable = [p.name for p in sorted(folder.glob("*.json")) if p.stem not in out.units and p.name not in listed]
+    out.unreadable = [p.name for p in jsons if p.stem not in out.units and p.name not in listed]
+    out.unlisted = [
+        p.name for p in entries if p.suffix != ".json" and not p.name.startswith(".") and p.name not in listed
+    ]
+    out.pending = [
+        p.name[1 : -len(".commit")] for p in entries if p.name.startswith(".") and p.name.endswith(".commit")
+    ]
     if trials:
         out.table1, out.statuses = reach_files.summary_tables(trials, moves)
     return out
@@ -80,6 +95,19 @@ def render(s: Summary) -> str:
             "Unreadable manifests (damaged, or not regendamp's; a rerun redoes their unit, and `reach` asks "
             "for --force first, since the files they listed may be another run's): "
             + ", ".join(f"`{n}`" for n in s.unreadable),
+            "",
+        ]
+    if s.pending:
+        lines += [
+            "A killed run was committing "
+            + ", ".join(f"`{n}`" for n in s.pending)
+            + "; the next regendamp command that writes here finishes that commit.",
+            "",
+        ]
+    if s.unlisted:
+        lines += [
+            "Files no manifest lists (another program's, or a unit's whose manifest is gone; `reach` asks for "
+            "--force before it replaces such reach files): " + ", ".join(f"`{n}`" for n in s.unlisted),
             "",
         ]
     if not s.units:

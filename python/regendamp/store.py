@@ -6,10 +6,13 @@ manifest `<unit>.json` in one layout (docs/columns.md, "JSON manifests") with on
 the keys of the units it was computed from (`inputs`). The store
 
 - takes the folder's lock for every command that writes (`Store.writing`) and, on taking
-  it, removes what killed runs left behind (temporary files, in the cache too);
+  it, finishes the commits that killed runs began (from their journals) and removes the
+  temporary files they left (in the cache too); every write checks that the lock file is
+  still the folder's (a folder removed under a run stops it);
 - reuses a unit only when its key is the one asked for and every file matches its
   checksum and its table schema (`Store.fresh`, `Store.read_table`);
-- commits all of a unit's files and its manifest together (`Store.transaction`), removing
+- commits all of a unit's files and its manifest together (`Store.transaction`, through
+  a journal that lets a commit cut short by SIGKILL be finished), removing
   in the same commit the files of the unit's previous version that the new one does not
   write, and every unit that was computed from another version of it;
 - keeps a keyed cache (`Store.cache`) whose entries carry their key, schema, row count and
@@ -30,6 +33,7 @@ import sys
 import tempfile
 import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -40,6 +44,8 @@ from .interrupts import deferred_interrupts
 log = logging.getLogger("regendamp")
 
 MANIFEST_SCHEMA = "regendamp-manifest/1"
+#: A commit under way: what its renames are, so that a killed one can be finished.
+JOURNAL_SCHEMA = "regendamp-commit/1"
 #: The folder's lock file, held by every command while it writes.
 LOCK_NAME = ".regendamp.lock"
 #: Where cache entries live, inside the results folder.
@@ -61,11 +67,27 @@ def now() -> _dt.datetime:
 
 
 def _temporary(target: Path) -> Path:
-    target.parent.mkdir(parents=True, exist_ok=True)
+    """A new temporary file beside `target` (whose folder must exist: one removed under a
+    run is not made again)."""
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     os.close(fd)
     os.chmod(tmp, FILE_MODE)
     return Path(tmp)
+
+
+def _journal(folder: Path, unit: str) -> Path:
+    return folder / f".{unit}.commit"
+
+
+def _temporary_name(name: Any) -> bool:
+    """Whether a journal's name is of a temporary file in the folder itself."""
+    return (
+        isinstance(name, str)
+        and name.startswith(".")
+        and name.endswith(".tmp")
+        and "/" not in name
+        and "\x00" not in name
+    )
 
 
 def _plain_name(name: Any) -> bool:
@@ -88,6 +110,15 @@ def sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def _matches(path: Path, info: Any) -> bool:
+    """Whether `path` is a file with the checksum a manifest records for it (`info`). A
+    reader does not hold the lock: a file a writer removes meanwhile is simply no match."""
+    try:
+        return isinstance(info, dict) and path.is_file() and info.get("sha256") == sha256(path)
+    except OSError:
+        return False
 
 
 def versions() -> dict[str, Any]:
@@ -124,6 +155,20 @@ def jsonable(value: Any) -> Any:
 # ---------------------------------------------------------------------- the folder
 
 
+def _identity(path: Path) -> tuple[int, int]:
+    st = os.stat(path)
+    return st.st_dev, st.st_ino
+
+
+@dataclass
+class _Hold:
+    """A folder lock this thread holds: how often it took it, and the lock file's identity."""
+
+    lock: Any
+    identity: tuple[int, int]
+    count: int = 1
+
+
 class Store:
     """A results folder (see the module's docstring)."""
 
@@ -133,8 +178,8 @@ class Store:
     _local: ClassVar[threading.local] = threading.local()
 
     @staticmethod
-    def _held() -> dict[Path, int]:
-        held: dict[Path, int] = Store._local.__dict__.setdefault("held", {})
+    def _held() -> dict[Path, _Hold]:
+        held: dict[Path, _Hold] = Store._local.__dict__.setdefault("held", {})
         return held
 
     def __init__(self, folder: Path | str) -> None:
@@ -152,23 +197,31 @@ class Store:
     @contextlib.contextmanager
     def writing(self) -> Iterator[Store]:
         """Make the folder (a writable folder, checked before any work), hold its lock
-        while a command writes, and clean the leftovers of killed runs. A run that fails
-        before writing anything leaves no folder it made (nor the parents it made for it).
-        Re-entrant in one thread (a report running the experiments)."""
+        while a command writes, complete the commits and clean the leftovers of killed
+        runs. A run that fails (or is interrupted) before writing anything leaves no folder
+        it made (nor the parents it made for it). Re-entrant in one thread (a report
+        running the experiments)."""
         made = [p for p in (self.folder, *self.folder.parents) if not p.exists()]
-        self._prepare()
-        # Refused the lock: the folder is another run's now, whoever made it.
-        with self._lock():
-            try:
-                yield self
-            except BaseException:
-                # Still holding the lock, so that no other run can have begun writing here.
-                if made and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
-                    shutil.rmtree(self.folder, ignore_errors=True)
-                    for parent in made[1:]:  # innermost first; each only if nothing else came
-                        with contextlib.suppress(OSError):
-                            parent.rmdir()
-                raise
+        took = False
+        try:
+            # A Ctrl-C while the folder is made and its lock taken comes after, here, where
+            # the clean-up below sees it; a refusal leaves `took` False: the folder is
+            # another run's then, whoever made it.
+            with deferred_interrupts():
+                self._prepare()
+                took = self._acquire()
+            yield self
+        except BaseException:
+            # Still holding the lock, so that no other run can have begun writing here.
+            if took and made and self.folder.is_dir() and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
+                shutil.rmtree(self.folder, ignore_errors=True)
+                for parent in made[1:]:  # innermost first; each only if nothing else came
+                    with contextlib.suppress(OSError):
+                        parent.rmdir()
+            raise
+        finally:
+            if took:
+                self._release()
 
     def _prepare(self) -> None:
         path = self.folder
@@ -184,20 +237,18 @@ class Store:
         except OSError as exc:
             raise InvalidInput(f"cannot write to output folder {path}: {exc.strerror or exc}") from exc
 
-    @contextlib.contextmanager
-    def _lock(self) -> Iterator[None]:
+    def _acquire(self) -> bool:
+        """Take the folder's lock (or count one more hold of this thread's), then finish
+        what killed runs left; True once held. Refused: `InvalidInput`."""
         from filelock import FileLock, Timeout
 
         key = self.folder.resolve()
         held = Store._held()
-        if held.get(key):
-            held[key] += 1
-            try:
-                yield
-            finally:
-                held[key] -= 1
-            return
-        lock = FileLock(key / LOCK_NAME, timeout=0, thread_local=False)
+        if key in held:
+            held[key].count += 1
+            return True
+        path = key / LOCK_NAME
+        lock = FileLock(path, timeout=0, thread_local=False)
         try:
             lock.acquire()
         except Timeout:
@@ -205,27 +256,102 @@ class Store:
                 f"another regendamp run is writing into {self.folder}; wait for it to finish or use another --out"
             ) from None
         except OSError as exc:  # e.g. a folder where the lock file belongs
-            raise InvalidInput(f"cannot take the lock {key / LOCK_NAME}: {exc.strerror or exc}") from None
-        if not (key / LOCK_NAME).is_file():
+            raise InvalidInput(f"cannot take the lock {path}: {exc.strerror or exc}") from None
+        try:
+            identity = _identity(path)
+        except OSError:
             # The run that held it removed the folder it had made (it failed) after this one
             # opened the file: the lock taken is on a file no other run can see.
             lock.release()
             raise InvalidInput(
                 f"another regendamp run was writing into {self.folder} and removed it; run again"
             ) from None
-        held[key] = 1
+        held[key] = _Hold(lock, identity)
         try:
+            done = self.complete_commits()
             gone = self.clean_leftovers()
-            if gone:
-                log.info("removed %d temporary file(s) a killed run left in %s", len(gone), self.folder)
-            yield
-        finally:
+        except BaseException:
+            self._release()
+            raise
+        for unit in done:
+            log.info("completed the commit of %s that a killed run had begun in %s", unit, self.folder)
+        if gone:
+            log.info("removed %d temporary file(s) a killed run left in %s", len(gone), self.folder)
+        return True
+
+    def _release(self) -> None:
+        key = self.folder.resolve()
+        held = Store._held()
+        hold = held[key]
+        hold.count -= 1
+        if hold.count == 0:
             del held[key]
-            lock.release()
+            hold.lock.release()
+
+    def check_lock(self) -> None:
+        """That this thread holds the folder's lock, and that its lock file is still the
+        folder's: a folder removed or replaced under a run would otherwise be recreated by
+        its next write, unlocked, while another run takes a new lock there."""
+        hold = Store._held().get(self.folder.resolve())
+        if hold is None:
+            raise InvalidInput(f"internal: writing into {self.folder} without holding its lock")
+        try:
+            same = _identity(self.folder / LOCK_NAME) == hold.identity
+        except OSError:
+            same = False
+        if not same:
+            raise InvalidInput(
+                f"{self.folder} was removed or replaced while this run wrote into it; nothing more was written"
+            )
 
     def holds_lock(self) -> bool:
         """Whether this thread holds the folder's lock (every writer must)."""
-        return bool(Store._held().get(self.folder.resolve()))
+        return self.folder.resolve() in Store._held()
+
+    def complete_commits(self) -> list[str]:
+        """Finish the commits that killed runs began (their journal was written, so every
+        file of theirs was whole): the renames not yet made, then the manifest, then the
+        removals; the units done. A journal that is not one of ours is removed."""
+        done = []
+        for path in sorted(self.folder.glob(".*.commit")):
+            try:
+                rec = json.loads(path.read_text())
+                unit, files, manifest = rec["unit"], rec["files"], rec["manifest"]
+                dropped, stale = rec["dropped"], rec["stale"]
+                ok = (
+                    rec["schema"] == JOURNAL_SCHEMA
+                    and path == _journal(self.folder, unit)
+                    and isinstance(files, dict)
+                    and all(_plain_name(n) for n in [*files, *dropped])
+                    and all(_temporary_name(t) for t in [manifest, *files.values()])
+                    and all(isinstance(u, str) and _plain_name(f"{u}.json") for u in stale)
+                )
+            except (OSError, ValueError, KeyError, TypeError):
+                ok = False
+            if not ok:
+                path.unlink(missing_ok=True)
+                continue
+            with deferred_interrupts():
+                if (self.folder / manifest).is_file():  # cut short before its manifest
+                    (self.folder / f"{unit}.json").unlink(missing_ok=True)
+                    for name, tmp in files.items():
+                        if (self.folder / tmp).is_file():
+                            os.replace(self.folder / tmp, self.folder / name)
+                    os.replace(self.folder / manifest, self.folder / f"{unit}.json")
+                self._finish(unit, dropped, stale)
+            done.append(unit)
+        return done
+
+    def _finish(self, unit: str, dropped: Iterable[str], stale: Iterable[str]) -> None:
+        """A commit's last step: remove the files of the unit's previous version that the
+        new one does not write, the units computed from that version, then its journal."""
+        for name in dropped:
+            if (self.folder / name).is_file():
+                (self.folder / name).unlink()
+        for other in stale:
+            self.remove(other)
+            log.info("removed %s: it was computed from other results of %s", other, unit)
+        _journal(self.folder, unit).unlink(missing_ok=True)
 
     def clean_leftovers(self) -> list[Path]:
         """Temporary files of runs that were killed before they could remove them."""
@@ -256,8 +382,7 @@ class Store:
     ) -> Transaction:
         """A new version of `unit`: add its files, then `commit()` (or use it as a context
         manager, which commits on success and discards everything on an exception)."""
-        if not self.holds_lock():
-            raise InvalidInput(f"internal: writing {unit} into {self.folder} without holding its lock")
+        self.check_lock()
         return Transaction(
             self,
             unit,
@@ -308,10 +433,8 @@ class Store:
         files = meta["files"]
         if any(n not in files for n in need):
             return None
-        for name, info in files.items():
-            p = self.folder / name
-            if not p.is_file() or not isinstance(info, dict) or info.get("sha256") != sha256(p):
-                return None
+        if not all(_matches(self.folder / name, info) for name, info in files.items()):
+            return None
         return meta
 
     def read_table(
@@ -337,7 +460,7 @@ class Store:
         meta = self.manifest(unit)
         path = self.folder / name
         info = (meta or {}).get("files", {}).get(name)
-        if meta is None or not isinstance(info, dict) or not path.is_file() or info.get("sha256") != sha256(path):
+        if meta is None or not _matches(path, info):
             raise DamagedTable(f"{path} is missing, damaged or not listed by {unit}.json")
         try:
             if name.endswith(".parquet"):
@@ -385,8 +508,7 @@ class Store:
     def cache(self, namespace: str) -> Cache:
         """The cache entries under `namespace` (e.g. `reach-VSVD-<key>`, `study`): only for
         the lock's holder, since loading an entry removes it when it is damaged."""
-        if not self.holds_lock():
-            raise InvalidInput(f"internal: using the cache of {self.folder} without holding its lock")
+        self.check_lock()
         return Cache(self.folder / CACHE_DIR / namespace)
 
     def prune_cache(self) -> None:
@@ -421,6 +543,7 @@ class Transaction:
         """A temporary file that becomes `name` on commit."""
         if name in self._files:
             raise InvalidInput(f"internal: {name} is written twice in one commit")
+        self.store.check_lock()
         tmp = _temporary(self.store.folder / name)
         self._files[name] = (tmp, table, rows)
         return tmp
@@ -461,10 +584,14 @@ class Transaction:
         """Rename every file onto its name and write the manifest, with Ctrl-C held back:
         the old manifest goes first (so no reader pairs it with new files), the new one
         last; then the previous version's files that this one does not write, and every
-        unit computed from another version of this one, are removed."""
+        unit computed from another version of this one, are removed. A journal written
+        before the first rename lets the next run that takes the lock finish a commit that
+        a SIGKILL cut short (`Store.complete_commits`)."""
         store, folder = self.store, self.store.folder
         manifest_tmp: Path | None = None
+        journal_tmp: Path | None = None
         try:  # until the renames, a Ctrl-C (or any error) leaves no temporary file behind
+            store.check_lock()
             for name in [*self._files, f"{self.unit}.json"]:
                 target = folder / name
                 if target.is_dir() or (target.exists() and not target.is_file()):
@@ -482,14 +609,28 @@ class Transaction:
             manifest_tmp.write_text(json.dumps(meta, indent=2, default=jsonable, allow_nan=True) + "\n")
             old = store.manifest(self.unit)
             stale = store.dependents(self.unit, meta["key"])
+            dropped = [n for n in (old or {}).get("files", {}) if n not in files]
+            journal = {
+                "schema": JOURNAL_SCHEMA,
+                "unit": self.unit,
+                "manifest": manifest_tmp.name,
+                "files": {name: tmp.name for name, (tmp, _, _) in self._files.items()},
+                "dropped": dropped,
+                "stale": stale,
+            }
+            journal_tmp = _temporary(_journal(folder, self.unit))
+            journal_tmp.write_text(json.dumps(journal, indent=2) + "\n")
+            store.check_lock()  # (again: the hashing may have taken a while)
         except BaseException:
-            if manifest_tmp is not None:
-                manifest_tmp.unlink(missing_ok=True)
+            for leftover in (manifest_tmp, journal_tmp):
+                if leftover is not None:
+                    leftover.unlink(missing_ok=True)
             self.abort()
             raise
         done: list[Path] = []
         with deferred_interrupts():
             try:
+                os.replace(journal_tmp, _journal(folder, self.unit))
                 (folder / f"{self.unit}.json").unlink(missing_ok=True)
                 for name, (tmp, _, _) in self._files.items():
                     os.replace(tmp, folder / name)
@@ -498,17 +639,13 @@ class Transaction:
             except OSError as exc:
                 for p in done:
                     p.unlink(missing_ok=True)
-                manifest_tmp.unlink(missing_ok=True)
+                for leftover in (manifest_tmp, journal_tmp, _journal(folder, self.unit)):
+                    leftover.unlink(missing_ok=True)
                 self.abort()
                 raise InvalidInput(
                     f"could not write the result files into {folder} ({exc.strerror or exc}); none of this set was kept"
                 ) from exc
-            for name in (old or {}).get("files", {}):
-                if name not in files and (folder / name).is_file():
-                    (folder / name).unlink()
-            for unit in stale:
-                store.remove(unit)
-                log.info("removed %s: it was computed from other results of %s", unit, self.unit)
+            store._finish(self.unit, dropped, stale)
         self._files.clear()
         return [*done, folder / f"{self.unit}.json"]
 
@@ -583,7 +720,13 @@ class Cache:
         meta = {"key": key, "table": table, "rows": len(df), "checksum": self.checksum(df)}
         t = t.replace_schema_metadata({**(t.schema.metadata or {}), self.META: json.dumps(meta).encode()})
         target = self._path(key)
-        tmp = _temporary(target)
+        try:
+            # The cache's folders, inside a results folder that exists (never made again here).
+            for folder in (self.folder.parent, self.folder):
+                folder.mkdir(exist_ok=True)
+            tmp = _temporary(target)
+        except OSError as exc:
+            raise InvalidInput(f"cannot write the cache entry {target}: {exc.strerror or exc}") from None
         try:
             pq.write_table(t, tmp)
             os.replace(tmp, target)

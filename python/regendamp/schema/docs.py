@@ -80,6 +80,18 @@ MANIFEST_KEYS: tuple[ManifestKey, ...] = (
 )
 
 
+COMMITS = """
+A unit is committed by renaming its files onto their names and its manifest last. Just
+before, the commit writes a journal `.<unit>.commit` (`regendamp-commit/1`: the temporary
+name of each file and of the manifest, the old version's files to remove, the units made
+stale). A run killed during the renames leaves the journal. The next command that writes
+into the folder finishes that commit from it, since every file of the commit was already
+whole, and then removes the killed run's other temporary files. `regendamp summary` names
+a commit that is still pending, and any visible file that no manifest lists. Readers take
+no lock. While a command writes, `summary` may show one of its units as not whole.
+"""
+
+
 def markdown() -> str:
     """docs/columns.md."""
     out = [INTRO.rstrip(), ""]
@@ -103,6 +115,8 @@ def markdown() -> str:
         "| key | unit | meaning |",
         "|---|---|---|",
         *[f"| `{k.key}` | {k.unit} | {k.meaning} |" for k in MANIFEST_KEYS],
+        "",
+        COMMITS.strip(),
         "",
     ]
     return "\n".join(out).rstrip() + "\n"
