@@ -119,7 +119,8 @@ def test_a_killed_commit_of_a_new_version_is_finished_with_its_removals(tmp_path
         killed = subprocess.run([sys.executable, "-c", VERSIONS, str(folder), str(n)], capture_output=True, text=True)
         assert killed.returncode == -signal.SIGKILL, killed.stderr
         assert (folder / ".u.commit").is_file()
-        assert rd.summary(folder).pending == ["u"]
+        pending = rd.summary(folder)
+        assert pending.pending == ["u"] and not pending.unlisted and not pending.unreadable, pending.markdown()
         store = Store(folder)
         with store.writing():
             pass
@@ -162,6 +163,91 @@ def test_a_journal_that_is_not_ours_is_dropped_and_nothing_else_touched(tmp_path
     with store.writing():
         pass
     assert {p.name for p in tmp_path.iterdir()} == {LOCK_NAME, "keep.txt"}
+
+
+def test_journals_of_other_shapes_or_naming_other_units_files_are_dropped(tmp_path):
+    """Fields of the wrong type (a string is no list of names), a journal that would drop
+    another unit's file or remove a unit not computed from its own, and entries that are
+    no regular file (a folder, a FIFO that would block the read): nothing is touched but
+    the journal files themselves, and the writer neither fails nor hangs."""
+    import threading
+
+    store = Store(tmp_path)
+    with store.writing():
+        with store.transaction("other", command="test", key="o") as tx:
+            tx.path("o.txt").write_text("other's")
+    for name in ("t", "x", "keep.txt"):
+        (tmp_path / name).write_text("mine")
+
+    def journal(unit, **fields):
+        rec = {
+            "schema": st.JOURNAL_SCHEMA,
+            "unit": unit,
+            "manifest": f".{unit}.json.1.tmp",
+            "files": {},
+            "dropped": [],
+            "stale": [],
+            **fields,
+        }
+        (tmp_path / f".{unit}.commit").write_text(json.dumps(rec))
+
+    journal("a", dropped="tx")
+    journal("b", stale="tx")
+    journal("c", dropped=["o.txt"])
+    journal("d", stale=["other"])
+    (tmp_path / ".dir.commit").mkdir()
+    os.mkfifo(tmp_path / ".fifo.commit")
+    before = {p.name for p in tmp_path.iterdir()}
+    finished = []
+
+    def write():
+        with store.writing():
+            pass
+        finished.append(True)
+
+    t = threading.Thread(target=write, daemon=True)  # (a daemon: one that hangs must not hold pytest)
+    t.start()
+    t.join(20)
+    assert finished, "a writer hung, or failed, on a journal that is no regular file"
+    assert {p.name for p in tmp_path.iterdir()} == before - {".a.commit", ".b.commit", ".c.commit", ".d.commit"}
+    assert store.fresh("other", "o") is not None and (tmp_path / "t").read_text() == "mine"
+
+
+def test_a_folder_removed_as_a_file_is_made_names_the_cause(tmp_path, monkeypatch):
+    """Removed between the lock's check and a temporary file: the message says what
+    happened (the folder went), not an errno."""
+    real = st._temporary
+    folder = tmp_path / "out"
+
+    def after_removal(target):
+        shutil.rmtree(folder, ignore_errors=True)
+        return real(target)
+
+    for where in ("path", "commit"):
+        store = Store(folder)
+        with store.writing():
+            tx = store.transaction("u", command="test", key="k")
+            if where == "commit":
+                tx.path("a.txt").write_text("x")
+            monkeypatch.setattr(st, "_temporary", after_removal)
+            with pytest.raises(rd.InvalidInput, match="removed or replaced"):
+                tx.path("b.txt") if where == "path" else tx.commit()
+            monkeypatch.setattr(st, "_temporary", real)
+
+
+def test_summary_does_not_call_a_manifest_a_commit_replaces_unreadable(tmp_path, monkeypatch):
+    r = rd.reach(rd.ReachSetup.default(), "VSVD", trials=1, targets=2, seed=0, jobs=1)
+    r.save(tmp_path)
+    real, gone = Store.manifest, []
+
+    def replaced_meanwhile(self, unit):
+        if unit == "targets" and not gone:  # listed, then removed by a commit's first step
+            gone.append(unit)
+            (self.folder / "targets.json").unlink()
+        return real(self, unit)
+
+    monkeypatch.setattr(Store, "manifest", replaced_meanwhile)
+    assert rd.summary(tmp_path).unreadable == []
 
 
 def test_a_reader_never_crashes_on_a_file_a_writer_removes(tmp_path, monkeypatch):

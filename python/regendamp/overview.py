@@ -75,12 +75,18 @@ def summary(folder: Path | str) -> Summary:
                 out.units[name]["whole"] = False
                 out.units[name]["problem"] = str(exc)
     listed = {f for u in out.units.values() for f in u["files"]}
-    out.unreadable = [p.name for p in jsons if p.stem not in out.units and p.name not in listed]
+    # A commit a killed run began names its files; the next writer finishes it.
+    pending = {u: rec for u, rec in store.journals().items() if rec}
+    out.pending = sorted(pending)
+    listed |= {n for rec in pending.values() for n in [*rec["files"], *rec["dropped"]]}
+    # (A manifest that a commit replaces meanwhile is gone, or readable, at a second look.)
+    out.unreadable = [
+        p.name
+        for p in jsons
+        if p.stem not in out.units and p.name not in listed and p.exists() and store.manifest(p.stem) is None
+    ]
     out.unlisted = [
         p.name for p in entries if p.suffix != ".json" and not p.name.startswith(".") and p.name not in listed
-    ]
-    out.pending = [
-        p.name[1 : -len(".commit")] for p in entries if p.name.startswith(".") and p.name.endswith(".commit")
     ]
     if trials:
         out.table1, out.statuses = reach_files.summary_tables(trials, moves)

@@ -29,6 +29,7 @@ import logging
 import os
 import platform
 import shutil
+import stat
 import sys
 import tempfile
 import threading
@@ -308,29 +309,55 @@ class Store:
         """Whether this thread holds the folder's lock (every writer must)."""
         return self.folder.resolve() in Store._held()
 
-    def complete_commits(self) -> list[str]:
-        """Finish the commits that killed runs began (their journal was written, so every
-        file of theirs was whole): the renames not yet made, then the manifest, then the
-        removals; the units done. A journal that is not one of ours is removed."""
-        done = []
+    def journals(self) -> dict[str, dict[str, Any]]:
+        """The journals of commits that killed runs began, by unit, each one checked: a
+        regular file of our layout, its unit its name's, its files plain names of the
+        folder and its temporaries the folder's, no file it drops listed by another unit,
+        and each unit it makes stale (and not yet removed) computed from this one or
+        another it makes stale.
+        Reading changes nothing (a reader may call it)."""
+        out = {}
+        metas: dict[str, dict[str, Any]] | None = None
         for path in sorted(self.folder.glob(".*.commit")):
             try:
+                if not stat.S_ISREG(os.lstat(path).st_mode):
+                    continue  # not a file of ours (a FIFO would block the read)
                 rec = json.loads(path.read_text())
                 unit, files, manifest = rec["unit"], rec["files"], rec["manifest"]
                 dropped, stale = rec["dropped"], rec["stale"]
                 ok = (
                     rec["schema"] == JOURNAL_SCHEMA
+                    and isinstance(unit, str)
                     and path == _journal(self.folder, unit)
                     and isinstance(files, dict)
+                    and isinstance(dropped, list)
+                    and isinstance(stale, list)
                     and all(_plain_name(n) for n in [*files, *dropped])
                     and all(_temporary_name(t) for t in [manifest, *files.values()])
                     and all(isinstance(u, str) and _plain_name(f"{u}.json") for u in stale)
                 )
+                if ok:
+                    metas = self.manifests() if metas is None else metas
+                    others = {n for u, m in metas.items() if u != unit for n in m["files"]}
+                    ok = not others & set(dropped) and all(
+                        u not in metas or {unit, *stale} & set(metas[u].get("inputs") or {}) for u in stale
+                    )  # (a stale unit without a manifest any more: already removed)
             except (OSError, ValueError, KeyError, TypeError):
                 ok = False
-            if not ok:
-                path.unlink(missing_ok=True)
+            out[unit if ok else path.name] = rec if ok else {}
+        return out
+
+    def complete_commits(self) -> list[str]:
+        """Finish the commits that killed runs began (their journal was written, so every
+        file of theirs was whole): the renames not yet made, then the manifest, then the
+        removals; the units done. A journal that is not one of ours is removed."""
+        done = []
+        for unit, rec in self.journals().items():
+            if not rec:  # `unit` is the file's name then
+                with contextlib.suppress(OSError):
+                    (self.folder / unit).unlink()
                 continue
+            files, manifest = rec["files"], rec["manifest"]
             with deferred_interrupts():
                 if (self.folder / manifest).is_file():  # cut short before its manifest
                     (self.folder / f"{unit}.json").unlink(missing_ok=True)
@@ -338,7 +365,7 @@ class Store:
                         if (self.folder / tmp).is_file():
                             os.replace(self.folder / tmp, self.folder / name)
                     os.replace(self.folder / manifest, self.folder / f"{unit}.json")
-                self._finish(unit, dropped, stale)
+                self._finish(unit, rec["dropped"], rec["stale"])
             done.append(unit)
         return done
 
@@ -544,7 +571,11 @@ class Transaction:
         if name in self._files:
             raise InvalidInput(f"internal: {name} is written twice in one commit")
         self.store.check_lock()
-        tmp = _temporary(self.store.folder / name)
+        try:
+            tmp = _temporary(self.store.folder / name)
+        except OSError:
+            self.store.check_lock()
+            raise
         self._files[name] = (tmp, table, rows)
         return tmp
 
@@ -621,11 +652,13 @@ class Transaction:
             journal_tmp = _temporary(_journal(folder, self.unit))
             journal_tmp.write_text(json.dumps(journal, indent=2) + "\n")
             store.check_lock()  # (again: the hashing may have taken a while)
-        except BaseException:
+        except BaseException as exc:
             for leftover in (manifest_tmp, journal_tmp):
                 if leftover is not None:
                     leftover.unlink(missing_ok=True)
             self.abort()
+            if isinstance(exc, OSError):
+                store.check_lock()  # the folder went meanwhile: say so, not its errno
             raise
         done: list[Path] = []
         with deferred_interrupts():
@@ -642,6 +675,7 @@ class Transaction:
                 for leftover in (manifest_tmp, journal_tmp, _journal(folder, self.unit)):
                     leftover.unlink(missing_ok=True)
                 self.abort()
+                store.check_lock()
                 raise InvalidInput(
                     f"could not write the result files into {folder} ({exc.strerror or exc}); none of this set was kept"
                 ) from exc
