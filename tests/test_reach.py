@@ -270,3 +270,12 @@ def test_plans_that_did_not_converge_are_warned_about(tmp_path):
     assert "warning: VSVD: 2 of 2 plans did not converge (2 iteration_limit)" in r.output
     m = pd.read_csv(tmp_path / "o" / "reach_VSVD_movements.csv")
     assert (m["status"] == "iteration_limit").all()
+
+
+def test_a_fresh_runs_first_progress_report_is_of_nothing_done():
+    """The first report says what was done before the run (nothing here; resumed trials
+    otherwise), not what the core finished before the first poll: the command's "N of M
+    to do" note reads it as resumed work."""
+    seen = []
+    rd.reach(rd.ReachSetup.default(), "VSVD", trials=2, targets=3, seed=0, jobs=1, progress=lambda *a: seen.append(a))
+    assert seen[0] == ("reach VSVD", 0, 6) and seen[-1] == ("reach VSVD", 6, 6), seen

@@ -42,6 +42,10 @@ def run_in_worker(
     # Wait on an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread
     # reported as not alive while it still runs (CPython gh-90882).
     worker = threading.Thread(target=target, name=name, daemon=True)
+    if on_progress is not None:
+        # Before any work: the first report is of what was done before (resumed), not of
+        # what the core finished before the first poll.
+        on_progress(0, total)
     worker.start()
     interrupted = False
     while not finished.is_set():
