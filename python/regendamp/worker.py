@@ -44,8 +44,11 @@ def run_in_worker(
     worker = threading.Thread(target=target, name=name, daemon=True)
     if on_progress is not None:
         # Before any work: the first report is of what was done before (resumed), not of
-        # what the core finished before the first poll.
-        on_progress(0, total)
+        # what the core finished before the first poll. A Ctrl-C here stops it as later.
+        try:
+            on_progress(0, total)
+        except KeyboardInterrupt:
+            return None, True
     worker.start()
     interrupted = False
     while not finished.is_set():
