@@ -14,9 +14,9 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import regendamp as rd
+from regendamp.cache import Cache
 from regendamp.experiments import reach
 from regendamp.experiments import targets as targets_mod
-from regendamp.store import Cache
 from regendamp.studies import files
 from regendamp.studies import robustness as rb
 from regendamp.studies import sweep as sw

@@ -10,10 +10,11 @@ from typer.testing import CliRunner
 
 import regendamp as rd
 from regendamp import schema, worker
+from regendamp.cache import Cache
 from regendamp.cli import app
 from regendamp.errors import Cancelled
 from regendamp.experiments import reach as reaching
-from regendamp.store import CACHE_DIR, Cache, Store
+from regendamp.store import CACHE_DIR, Store
 
 
 def _files(out, cond):

@@ -14,9 +14,10 @@ from typer.testing import CliRunner
 
 import regendamp as rd
 from regendamp import store as st
+from regendamp.cache import Cache
 from regendamp.cli import app
 from regendamp.experiments import reach
-from regendamp.store import CACHE_DIR, LOCK_NAME, Cache, Store
+from regendamp.store import CACHE_DIR, LOCK_NAME, Store
 from regendamp.studies import engine
 
 runner = CliRunner()

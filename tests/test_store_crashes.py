@@ -24,23 +24,31 @@ from regendamp.store import LOCK_NAME, Store
 
 TINY = ["reach", "-c", "VSVD", "--trials", "1", "--targets", "2"]
 
-# Runs a command in a fresh interpreter that SIGKILLs itself right after its N-th
-# os.replace (N = 0: never; it prints the count): the moments inside a commit's renames.
-KILLER = """
+# Installed in a fresh interpreter: SIGKILL right after the N-th os.replace from now on
+# (N = 0: never; `count[0]` says how many there were): the moments inside a commit's renames.
+KILL_AFTER = """
 import os, signal, sys
-n, argv = int(sys.argv[1]), sys.argv[2:]
-real, count = os.replace, [0]
-def replace(a, b, *args, **kwargs):
-    real(a, b, *args, **kwargs)
-    count[0] += 1
-    if count[0] == n:
-        os.kill(os.getpid(), signal.SIGKILL)
-os.replace = replace
+def kill_after(n):
+    real, count = os.replace, [0]
+    def replace(a, b, *args, **kwargs):
+        real(a, b, *args, **kwargs)
+        count[0] += 1
+        if count[0] == n:
+            os.kill(os.getpid(), signal.SIGKILL)
+    os.replace = replace
+    return count
+"""
+# Runs a command that way (it prints the count).
+KILLER = (
+    KILL_AFTER
+    + """
+count = kill_after(int(sys.argv[1]))
 from regendamp.cli import main
-code = main(argv)
+code = main(sys.argv[2:])
 print(count[0])
 sys.exit(code)
 """
+)
 
 
 def _killed_at(n: int, argv: list[str]) -> subprocess.CompletedProcess:
@@ -81,8 +89,9 @@ def test_a_run_killed_at_any_rename_of_its_commits_is_completed_by_a_plain_rerun
             pd.testing.assert_frame_equal(got[name], want[name], check_exact=True, obj=f"{n}: {name}")
 
 
-VERSIONS = """
-import os, signal, sys
+VERSIONS = (
+    KILL_AFTER
+    + """
 from regendamp.store import Store
 folder, n = sys.argv[1], int(sys.argv[2])
 store = Store(folder)
@@ -92,18 +101,13 @@ with store.writing():
             tx.path(name).write_text("v1 " + name)
     with store.transaction("d", command="test", key="d1", inputs={"u": "v1"}) as tx:
         tx.path("d.txt").write_text("from v1")
-    real, count = os.replace, [0]
-    def replace(a, b, *args, **kwargs):
-        real(a, b, *args, **kwargs)
-        count[0] += 1
-        if count[0] == n:
-            os.kill(os.getpid(), signal.SIGKILL)
-    os.replace = replace
+    count = kill_after(n)
     with store.transaction("u", command="test", key="v2") as tx:
         for name in ("a.txt", "c.txt"):
             tx.path(name).write_text("v2 " + name)
 print(count[0])
 """
+)
 
 
 def test_a_killed_commit_of_a_new_version_is_finished_with_its_removals(tmp_path):

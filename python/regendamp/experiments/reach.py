@@ -21,8 +21,9 @@ import pandas as pd
 
 from .. import _core, analysis, schema
 from .._core import ReachSetup
+from ..cache import Cache
 from ..errors import Cancelled, ConfigError, DamagedTable, InvalidInput, InvalidParameter, NonFiniteError
-from ..store import Cache, Store, log, now
+from ..store import Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs, check_progress
 from .reach_files import MOVEMENTS, TRAJECTORIES, TRIALS, context, files, unit, write_summary
