@@ -82,7 +82,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     /// A component on its kink gets no second-order terms (zero row in `ux`, zero row and
     /// column in `uu`): its one-sided second derivatives differ, and with them removed the
     /// terms are the same for every combination of sides that `best_side_at_kink` tries.
-    fn second_terms(&self, k: usize) -> SecondTerms<NX, NU> {
+    pub(super) fn second_terms(&self, k: usize) -> SecondTerms<NX, NU> {
         let m = self.second_count;
         let lambda = &self.costate[k];
         let mut t: SecondTerms<NX, NU> = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());

@@ -152,7 +152,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 
     /// Cost expansion and `∂x_{k+1}/∂u_k` at step `k` with the components `right[i]` (on
     /// their kinks) taken from the right-sided linearisation.
-    fn side_expansion(
+    pub(super) fn side_expansion(
         &self,
         k: usize,
         right: &[bool; NU],

@@ -19,6 +19,7 @@
 
 mod backward;
 mod boxqp;
+mod horizon;
 mod kink;
 mod options;
 mod solver;
@@ -28,7 +29,7 @@ mod tests;
 use nalgebra::{SMatrix, SVector};
 
 pub use boxqp::{BoxQpOptions, BoxQpSolution, BoxQpStatus, box_qp};
-pub use options::{IlqrOptions, MAX_ITERATIONS, SecondOrder, Status};
+pub use options::{IlqrOptions, MAX_ITERATIONS, SecondOrder, Status, StepQp};
 pub(crate) use solver::solve_with;
 pub use solver::{
     IterationInfo, Policy, Solution, Start, Workspace, cost_gradient, policy_start, solve,

@@ -33,7 +33,10 @@ pub struct IlqrOptions {
     /// A step is accepted when actual / expected reduction exceeds this (`zMin`). Tassa
     /// uses 0; a small positive value keeps round-off-level "decreases" from counting.
     pub min_reduction_ratio: f64,
-    /// Options of the per-step box QP.
+    /// How the bound-constrained step is solved: one box QP over the whole horizon, or one
+    /// per time step inside the backward pass ([`StepQp`]).
+    pub step_qp: StepQp,
+    /// Options of the box QP's projected-Newton iteration (per step, or over the horizon).
     pub box_qp: BoxQpOptions,
     /// When the backward pass adds the dynamics' second-order terms, for a problem that
     /// provides them ([`Problem::second_order_outputs`](super::Problem::second_order_outputs)).
@@ -60,6 +63,25 @@ string_choice! {
         Tail = "tail",
         /// In every pass.
         Always = "always",
+        /// Tried in every pass on every step; a pass where they leave `Quu` indefinite is
+        /// made again Gauss–Newton (at the same `μ`), that pass only: Newton where the model
+        /// is convex, Gauss–Newton where it is not.
+        Newton = "newton",
+    }
+}
+
+string_choice! {
+    /// How the backward pass solves the step under the control bounds.
+    pub enum StepQp {
+        /// One box QP over every control of the horizon at once, on the Riccati structure
+        /// (projected Newton whose inner iterations are Riccati sweeps; `horizon.rs`): the
+        /// quadratic model's own minimiser under the bounds, so a full step is one the model
+        /// predicts.
+        Horizon = "horizon",
+        /// One box QP per time step, for the value function of the tail (Tassa, Mansard &
+        /// Todorov 2014): cheaper per pass, but the clamped steps together may raise the
+        /// model, and the line search then shortens them.
+        Stage = "stage",
     }
 }
 
@@ -75,6 +97,7 @@ impl Default for IlqrOptions {
             mu_factor: 1.6,
             line_search_steps: (0..11).map(|i| 10f64.powf(-0.3 * i as f64)).collect(),
             min_reduction_ratio: 1e-4,
+            step_qp: StepQp::Stage,
             box_qp: BoxQpOptions::default(),
             second_order: SecondOrder::Off,
             second_order_below: 1e-5,

@@ -7,7 +7,8 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::backward::Backward;
-use super::options::{IlqrOptions, SecondOrder, Status};
+use super::horizon::HorizonQp;
+use super::options::{IlqrOptions, SecondOrder, Status, StepQp};
 use super::{Problem, RunningExpansion, StepHessian, TerminalExpansion};
 use crate::error::{RegenError, Result};
 
@@ -140,6 +141,8 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     /// `λ_{k+1}`, the adjoint of the current trajectory after step `k` (by
     /// `adjoint_gradient`).
     pub(super) costate: Vec<SVector<f64, NX>>,
+    /// The buffers of the whole-horizon box QP (`horizon.rs`).
+    pub(super) hqp: HorizonQp<NX, NU>,
 }
 
 /// Clamp into the box, and put a control that lies within round-off of a bound onto it.
@@ -204,6 +207,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             hess_new: Vec::new(),
             second_until: 0,
             costate: Vec::new(),
+            hqp: HorizonQp::default(),
         };
         ws.resize(horizon);
         ws
@@ -242,6 +246,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         self.step_lo.resize(n, zu);
         self.step_hi.resize(n, zu);
         self.costate.resize(n, SVector::zeros());
+        self.hqp.resize(n);
     }
 
     /// Load the problem's second-order outputs and size the Hessian buffers for them (a
@@ -795,7 +800,11 @@ where
     // pass should add them (`SecondOrder::Always` from the first pass on).
     let has_second = ws.second_count > 0 && options.second_order != SecondOrder::Off;
     // (`want_second` with `second_until = 0` makes Gauss–Newton passes.)
-    let mut want_second = has_second && options.second_order == SecondOrder::Always;
+    let every_pass = matches!(
+        options.second_order,
+        SecondOrder::Always | SecondOrder::Newton
+    );
+    let mut want_second = has_second && every_pass;
     let mut cost = if feedback {
         ws.rollout_policy(problem, x0, want_second)
     } else {
@@ -846,19 +855,28 @@ where
 
         // Backward pass, raising μ until Quu + μI is positive definite. A failure (Quu
         // indefinite, or not finite) at a step with second-order terms shortens them to
-        // the steps before it, for this pass and the rest of the solve, and the pass is
-        // made again at the same μ: only a Gauss–Newton failure raises μ.
+        // the steps before it, for this pass and the rest of the solve (with `Newton`:
+        // drops them, for this pass only), and the pass is made again at the same μ: only
+        // a Gauss–Newton failure raises μ.
         let mut until = if want_second && have_hessians {
             ws.second_until
         } else {
             0
         };
         let dv = loop {
-            match ws.backward_pass(mu, &options.box_qp, until) {
+            let pass = match options.step_qp {
+                StepQp::Horizon => ws.horizon_pass(mu, &options.box_qp, until),
+                StepQp::Stage => ws.backward_pass(mu, &options.box_qp, until),
+            };
+            match pass {
                 Backward::Done(dv) => break dv,
                 Backward::NonFinite(k) | Backward::NotPositiveDefinite(k) if k < until => {
-                    until = k;
-                    ws.second_until = k;
+                    if options.second_order == SecondOrder::Newton {
+                        until = 0;
+                    } else {
+                        until = k;
+                        ws.second_until = k;
+                    }
                 }
                 Backward::NonFinite(_) => break 'outer Status::NonFinite,
                 Backward::NotPositiveDefinite(_) => {
@@ -905,7 +923,7 @@ where
         let second_next = has_second
             && ws.second_until > 0
             && match options.second_order {
-                SecondOrder::Always => true,
+                SecondOrder::Always | SecondOrder::Newton => true,
                 _ => {
                     mu <= options.mu_min
                         && -(dv[0] + dv[1]) <= options.second_order_below * cost.abs()
@@ -977,7 +995,7 @@ where
                 cost_converged = !truncated && old - cost <= options.tol_cost_rel * old.abs();
                 want_second = has_second
                     && match options.second_order {
-                        SecondOrder::Always => true,
+                        SecondOrder::Always | SecondOrder::Newton => true,
                         _ => {
                             !truncated
                                 && mu_pass <= options.mu_min
@@ -998,7 +1016,7 @@ where
             None => {
                 increase(&mut mu, &mut dmu);
                 // The next pass is regularised: a tail pass would not be second-order.
-                want_second = has_second && options.second_order == SecondOrder::Always;
+                want_second = has_second && every_pass;
                 stop = !observer(&IterationInfo {
                     iteration: iterations,
                     cost,

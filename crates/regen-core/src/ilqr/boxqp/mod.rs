@@ -86,15 +86,26 @@ impl<const N: usize> BoxQpSolution<N> {
     /// `H_ff⁻¹ b_f` on the free components, zero on the clamped ones.
     #[inline]
     pub fn solve_free<const C: usize>(&self, rhs: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
-        let mut b = *rhs;
-        for i in 0..N {
-            if !self.free[i] {
-                b.row_mut(i).fill(0.0);
-            }
-        }
-        chol_solve_in_place(&self.factor, &mut b);
-        b
+        solve_free(&self.factor, &self.free, rhs)
     }
+}
+
+/// `H_ff⁻¹ b_f` on the free components, zero on the clamped ones, by `factor_free`'s
+/// embedded factor of `H`.
+#[inline]
+pub(crate) fn solve_free<const N: usize, const C: usize>(
+    factor: &SMatrix<f64, N, N>,
+    free: &[bool; N],
+    rhs: &SMatrix<f64, N, C>,
+) -> SMatrix<f64, N, C> {
+    let mut b = *rhs;
+    for i in 0..N {
+        if !free[i] {
+            b.row_mut(i).fill(0.0);
+        }
+    }
+    chol_solve_in_place(factor, &mut b);
+    b
 }
 
 /// Objective `½xᵀHx + gᵀx`.
@@ -171,7 +182,7 @@ pub(crate) fn chol_solve_in_place<const N: usize, const C: usize>(
 
 /// `H` on the free block, identity on the clamped rows/columns, factorised in place.
 #[inline]
-fn factor_free<const N: usize>(
+pub(crate) fn factor_free<const N: usize>(
     h: &SMatrix<f64, N, N>,
     free: &[bool; N],
 ) -> Option<SMatrix<f64, N, N>> {
