@@ -1,27 +1,31 @@
-//! The box-constrained step over the whole horizon ([`StepQp::Horizon`](super::StepQp::Horizon)): the quadratic
-//! model of `J` along the trajectory, minimised over every control's step at once subject
-//! to the bounds,
+//! The box-constrained step over the whole horizon
+//! ([`StepQp::Horizon`](super::StepQp::Horizon)): the quadratic model of `J` along the
+//! trajectory, minimised over every control's step at once subject to the bounds,
 //!
 //! `min Σ_k [l_xᵀδx_k + l_uᵀδu_k + ½δx_kᵀL_xx δx_k + δu_kᵀL_ux δx_k + ½δu_kᵀ(L_uu + μI)δu_k]`
 //! `    + φ_xᵀδx_N + ½δx_Nᵀφ_xx δx_N`, `δx_0 = 0`, `δx_{k+1} = f_x δx_k + f_u δu_k`,
 //! `lo_k − u_k ≤ δu_k ≤ hi_k − u_k`
 //!
-//! (with the dynamics' second-order terms in the `L` of a Newton pass), by projected Newton
-//! (Bertsekas 1982; `boxQP.m` over the horizon instead of one step): a control on a bound
-//! whose gradient points out of the box is clamped there, and the Newton step on the free
-//! controls with the clamped ones held is the equality-constrained LQ problem's solution,
-//! one Riccati sweep (backward, with each step's free block of `Q_uu` factorised) and one
-//! forward pass on the linear model. A projected backtracking line search on the QP's own
-//! objective then takes it, and the clamped set is made again from the new gradient:
-//! bounds are released where their multiplier (the gradient) changes sign. A sweep whose
-//! clamped set is the last one's reuses its factors and gains and only recomputes the
-//! feed-forward terms (matrix–vector products). It starts at `δu = 0`, so every control
-//! already on a bound starts clamped: the last iteration's active set is the warm start.
+//! (with the dynamics' second-order terms in the `L` of a Newton pass), on the Riccati
+//! structure: with a set of controls clamped (held at a bound), the minimiser over the free
+//! ones is an equality-constrained LQ problem, one Riccati sweep backward (each step's free
+//! block of `Q_uu + μI` factorised) and its policy played forward on the linear model.
 //!
-//! Why: the per-stage box QP ([`StepQp::Stage`](super::StepQp::Stage)) clamps each step's control for the
-//! value function of the unconstrained tail, so the steps it takes together can raise the
-//! model (the default reach plan's first step predicted −42 and raised the model by 558);
-//! the whole-horizon step is the model's constrained minimiser, so full steps are accepted.
+//! The clamped set is found by a primal–dual active-set iteration (Hintermüller, Ito &
+//! Kunisch 2003): after each sweep, clamp every control the solution put outside the box,
+//! keep clamped those whose multiplier (the objective's gradient) holds them on their bound
+//! and release the others; a set that repeats is optimal (the first-order conditions with
+//! bound multipliers hold). It starts from the per-stage QP's clamped set (one backward
+//! pass of the other method), which about halves its sweeps. Where it does not settle in
+//! [`ACTIVE_SET_ITERATIONS`] sweeps, projected Newton (Bertsekas 1982; `boxQP.m` over the
+//! horizon) finishes from its iterate clamped into the box: a monotone descent whose
+//! sweeps reuse the factors while the clamped set is unchanged.
+//!
+//! Why: the per-stage box QP ([`StepQp::Stage`](super::StepQp::Stage)) clamps each step's
+//! control for the value function of the unconstrained tail, so the steps it takes together
+//! can raise the model (the default reach plan's first step predicted −42 and raised the
+//! model by 558), and the line search then cuts them short; the whole-horizon step is the
+//! model's constrained minimiser, so full steps are the rule.
 //!
 //! The result goes back in the form the forward pass plays: the gains `K_k` of the last
 //! sweep (zero rows at clamped controls) and `k_k = δu_k − K_k δx_k`, which on the linear
@@ -123,11 +127,32 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         options: &BoxQpOptions,
         second_until: usize,
     ) -> Backward {
+        // The active set's first guess: the per-stage QP's (one backward pass, in `k_ff`),
+        // where that pass succeeds. It about halves the sweeps of the first iterations.
+        let guess = matches!(
+            self.backward_pass(mu, options, second_until),
+            Backward::Done(_)
+        );
         self.load_horizon_model(second_until);
+        if guess {
+            let q = &mut self.hqp;
+            for k in 0..q.du.len() {
+                let (lo, hi, s) = (q.lo[k], q.hi[k], self.k_ff[k]);
+                q.du[k] = SVector::from_fn(|i, _| {
+                    if s[i] <= lo[i] {
+                        lo[i]
+                    } else if s[i] >= hi[i] {
+                        hi[i]
+                    } else {
+                        0.0
+                    }
+                });
+            }
+        }
         self.horizon_rollout(false, mu);
         self.hqp.iterations = 0;
         self.hqp.factorizations = 0;
-        if let Err(failed) = self.horizon_active_set(mu) {
+        if let Err(failed) = self.horizon_active_set(mu, guess) {
             return failed;
         }
         if !self.hqp.converged {
@@ -141,16 +166,28 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     }
 
     /// The primal–dual active-set iteration (Hintermüller, Ito & Kunisch 2003) from the
-    /// QP's start: clamp every control whose Newton point left the box and every control on
+    /// QP's start (with `guess`, from the clamped set that the start's `δu` puts on bounds):
+    /// clamp every control whose Newton point left the box and every control on
     /// a bound whose multiplier (the gradient) holds it there, release the others, and
     /// solve again, until the clamped set repeats: then the Newton point is feasible and
     /// the multipliers have their signs, the QP's first-order optimality conditions.
     /// Usually a few sweeps, but it may cycle: `converged` is false after
     /// [`ACTIVE_SET_ITERATIONS`] sweeps, and the iterate is then clamped into the box.
-    fn horizon_active_set(&mut self, mu: f64) -> Result<(), Backward> {
+    fn horizon_active_set(&mut self, mu: f64, guess: bool) -> Result<(), Backward> {
         self.hqp.converged = false;
         for iter in 0..=ACTIVE_SET_ITERATIONS {
-            let changed = self.horizon_primal_dual_set(mu);
+            let changed = if iter == 0 && guess {
+                // The guess: the controls that the per-stage step puts on a bound.
+                let q = &mut self.hqp;
+                for k in 0..q.du.len() {
+                    let (lo, hi, s) = (&q.lo[k], &q.hi[k], &self.k_ff[k]);
+                    q.clamped[k] =
+                        std::array::from_fn(|i| lo[i] == hi[i] || s[i] <= lo[i] || s[i] >= hi[i]);
+                }
+                true
+            } else {
+                self.horizon_primal_dual_set(mu)
+            };
             if iter > 0 && !changed {
                 self.hqp.converged = true;
                 return Ok(());
