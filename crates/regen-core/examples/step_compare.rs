@@ -42,7 +42,9 @@ fn main() {
             (Condition::Fsvd, FRAC_PI_3, 75),
         ]);
     }
-    println!("plan\tsteps\tmethod\titerations\tstatus\tcost\trel_to_stage_gn\tms_per_solve\tus_per_iter_step");
+    println!(
+        "plan\tsteps\tmethod\titerations\tstatus\tcost\trel_to_stage_gn\tms_per_solve\tus_per_iter_step"
+    );
     for (cond, target, steps) in plans {
         let mut setup = ReachSetup::default();
         let duration = setup.task.steps as f64 * setup.task.dt;

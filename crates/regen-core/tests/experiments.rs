@@ -447,3 +447,62 @@ fn a_smoothing_schedule_plans_each_stage_on_its_smoothed_problem() {
     // The first stage solved the smoothed problem, whose optimum is not the exact one's.
     assert_ne!(plan.stage_costs[0], plan.stage_costs[1]);
 }
+
+#[test]
+fn the_whole_horizon_newton_step_plans_the_default_reach_in_few_full_steps() {
+    // The default VSVD plan (rest → π/3), cold: today's per-stage Gauss–Newton planner ends
+    // at 197.6718749057944 after 22 iterations; the whole-horizon step with the exact terms
+    // where convex ends at or below it in 7, every step full.
+    use regen_core::ilqr::{IterationInfo, SecondOrder, StepQp, Workspace, solve_observed};
+    let s = setup();
+    let (c, target) = (Condition::Vsvd, s.bounds.u1[1]);
+    let p = s.problem(c, target, 0.0).unwrap();
+    let u0 = s.initial_controls(c, target).unwrap();
+    let solve = |step_qp, second_order| {
+        let o = regen_core::ilqr::IlqrOptions {
+            step_qp,
+            second_order,
+            ..s.solver.ilqr.clone()
+        };
+        let mut steps = Vec::new();
+        let sol = solve_observed(
+            &p,
+            &s.x0(),
+            &u0,
+            &o,
+            &mut Workspace::new(p.horizon()),
+            &mut |i: &IterationInfo| {
+                steps.push(i.step);
+                true
+            },
+        )
+        .unwrap();
+        (sol, steps)
+    };
+    let (old, _) = solve(StepQp::Stage, SecondOrder::Off);
+    assert_eq!((old.status, old.iterations), (Status::Converged, 22));
+    let (new, steps) = solve(StepQp::Horizon, SecondOrder::Newton);
+    assert_eq!((new.status, new.iterations), (Status::Converged, 7));
+    assert!(steps.iter().all(|&a| a == 1.0), "{steps:?}");
+    assert!(new.cost <= 197.6718749057944 * (1.0 + 1e-9), "{}", new.cost);
+    assert!(new.cost <= old.cost, "{} vs {}", new.cost, old.cost);
+    // Gauss–Newton with the whole-horizon step alone: 11.
+    let (gn, _) = solve(StepQp::Horizon, SecondOrder::Off);
+    assert_eq!((gn.status, gn.iterations), (Status::Converged, 11));
+}
+
+#[test]
+fn whole_horizon_reaching_trials_are_identical_whatever_the_thread_count() {
+    let mut s = setup();
+    s.solver.ilqr.step_qp = regen_core::ilqr::StepQp::Horizon;
+    s.solver.ilqr.second_order = regen_core::ilqr::SecondOrder::Newton;
+    let targets = vec![vec![0.8, -0.3], vec![-0.6, 0.4], vec![0.2, -0.9]];
+    let one = run_trials(&s, Condition::Vsvd, &targets, 1, None).unwrap();
+    let two = run_trials(&s, Condition::Vsvd, &targets, 2, None).unwrap();
+    for (a, b) in one.iter().zip(&two) {
+        for (ma, mb) in a.as_ref().unwrap().iter().zip(b.as_ref().unwrap()) {
+            assert_eq!((ma.cost, ma.iterations), (mb.cost, mb.iterations));
+            assert_eq!(ma.trajectory.states, mb.trajectory.states);
+        }
+    }
+}

@@ -1151,5 +1151,7 @@ fn line_search_edges() {
 
 // ------------------------------------------------------------------ second-order terms
 
+#[path = "solver_path/horizon.rs"]
+mod horizon;
 #[path = "solver_path/second_order.rs"]
 mod second_order;

@@ -241,7 +241,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 
     /// Projected Newton (`boxQP.m` over the horizon) from a feasible iterate, for a QP whose
     /// active-set iteration did not settle: a monotone descent that always ends.
-    fn horizon_projected_newton(&mut self, mu: f64, options: &BoxQpOptions) -> Result<(), Backward> {
+    fn horizon_projected_newton(
+        &mut self,
+        mu: f64,
+        options: &BoxQpOptions,
+    ) -> Result<(), Backward> {
         let mut value = self.horizon_rollout(false, mu);
         let mut old_value = 0.0;
         let mut have_factors = false;
@@ -309,7 +313,9 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let right: [bool; NU] = std::array::from_fn(|i| {
                 on_kink
                     && self.on_kink[k][i]
-                    && self.kink_slopes(k, i).is_some_and(|(left, right)| right > left)
+                    && self
+                        .kink_slopes(k, i)
+                        .is_some_and(|(left, right)| right > left)
             });
             let (lo, hi) = self.side_box(k, &right);
             let (mut e, fu) = if on_kink {

@@ -8,19 +8,19 @@ use super::*;
 /// `∂²x⁺/∂u² = 2e`, `∂²x⁺/∂u∂x = g`), `l = ½ r u² + s·|u − b|` (an optional kink, declared),
 /// terminal `½ w (x − t)²`, bounds `[lo, hi]`.
 #[derive(Clone)]
-struct Curved {
-    n: usize,
-    c: f64,
-    r: f64,
-    w: f64,
-    t: f64,
-    lo: f64,
-    hi: f64,
+pub(super) struct Curved {
+    pub(super) n: usize,
+    pub(super) c: f64,
+    pub(super) r: f64,
+    pub(super) w: f64,
+    pub(super) t: f64,
+    pub(super) lo: f64,
+    pub(super) hi: f64,
     /// Declare the output and give its Hessian (else the solver cannot add the terms).
-    declare: bool,
-    e: f64,
-    g: f64,
-    kink: Option<(f64, f64)>,
+    pub(super) declare: bool,
+    pub(super) e: f64,
+    pub(super) g: f64,
+    pub(super) kink: Option<(f64, f64)>,
 }
 
 impl Curved {
@@ -107,7 +107,7 @@ impl Problem<1, 1> for Curved {
     }
 }
 
-fn curved() -> Curved {
+pub(super) fn curved() -> Curved {
     Curved {
         n: 4,
         c: -0.2,
@@ -124,7 +124,7 @@ fn curved() -> Curved {
 }
 
 /// The solve of `p` from u = 0 and, per iteration, its step and second-order steps.
-fn run_second(p: &Curved, o: &IlqrOptions) -> (Solution<1, 1>, Vec<(f64, usize)>) {
+pub(super) fn run_second(p: &Curved, o: &IlqrOptions) -> (Solution<1, 1>, Vec<(f64, usize)>) {
     let mut steps = Vec::new();
     let s = solve_observed(
         p,
