@@ -129,10 +129,12 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
     ) -> Backward {
         // The active set's first guess: the per-stage QP's (one backward pass, in `k_ff`),
         // where that pass succeeds. It about halves the sweeps of the first iterations.
+        // (A Newton pass whose per-stage QP is indefinite takes the Gauss–Newton one's.)
         let guess = matches!(
             self.backward_pass(mu, options, second_until),
             Backward::Done(_)
-        );
+        ) || (second_until > 0
+            && matches!(self.backward_pass(mu, options, 0), Backward::Done(_)));
         self.load_horizon_model(second_until);
         if guess {
             let q = &mut self.hqp;
