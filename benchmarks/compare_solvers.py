@@ -348,8 +348,9 @@ def reach_problems(
     terminal_rest = float(getattr(w, "terminal_rest", 0.0))
     c_rege = alpha * d2  # P_rege = c_rege·(D_r − D_d)(u3)·q̇² for the hybrid scheme
     # An evaluator of any controls' cost in regendamp's own model: the exact problem
-    # (no smoothing stage), zero iterations, so the plan's cost is the start's.
-    evaluator = setup.replace({"solver.smoothing": [0.0], "solver.ilqr.max_iterations": 0})
+    # (no smoothing stage) started from them; the first entry of its cost history is the
+    # start's cost (one iteration, the fewest the set-up's validation allows: it refuses 0).
+    evaluator = setup.replace({"solver.smoothing": [0.0], "solver.ilqr.max_iterations": 1})
 
     def spring(x: Any) -> tuple[Any, Any]:
         phi = x[2] - x[0]
