@@ -43,7 +43,11 @@ fn main() {
     let t = &setup.targets;
     let targets = draw_targets(&t.spec(setup.task.x0[0]), t.seed, t.trials, t.per_trial).unwrap();
     if let Ok(file) = std::env::var("PEER_TARGETS") {
-        let lines: Vec<String> = targets.iter().flatten().map(|q| format!("{q:.17e}")).collect();
+        let lines: Vec<String> = targets
+            .iter()
+            .flatten()
+            .map(|q| format!("{q:.17e}"))
+            .collect();
         std::fs::write(file, lines.join("\n") + "\n").unwrap();
     }
     let mut ws = Workspace::new(setup.task.steps);

@@ -7,7 +7,7 @@
 //! (default 5 repeats; STEPS: horizons for the default VSVD plan, default 75 only, its
 //! duration kept). Prints per plan and method: iterations, cost, the relative difference
 //! to the per-stage Gauss–Newton plan's cost, the median time per solve and per
-//! iteration and step.
+//! iteration and step (the repeats take the methods in turn).
 
 use std::f64::consts::{FRAC_PI_3, FRAC_PI_4, FRAC_PI_6};
 use std::time::Instant;
@@ -54,28 +54,32 @@ fn main() {
         let x0 = setup.x0();
         let u0 = setup.initial_controls(cond, target).unwrap();
         let n = problem.horizon();
-        let mut base = f64::NAN;
-        for (name, step_qp, second_order) in methods {
-            let opts = IlqrOptions {
+        let options: Vec<IlqrOptions> = methods
+            .iter()
+            .map(|&(_, step_qp, second_order)| IlqrOptions {
                 step_qp,
                 second_order,
                 ..setup.solver.ilqr.clone()
-            };
-            let mut ws = Workspace::new(n);
-            let mut times = vec![];
-            let mut last = None;
-            for _ in 0..repeats {
+            })
+            .collect();
+        // The repeats take the methods in turn, so a change of the machine's load falls on
+        // every method alike.
+        let mut ws = Workspace::new(n);
+        let mut times = vec![Vec::new(); methods.len()];
+        let mut last = vec![None; methods.len()];
+        for _ in 0..repeats {
+            for (m, opts) in options.iter().enumerate() {
                 let t = Instant::now();
-                let s = ilqr::solve(&problem, &x0, &u0, &opts, &mut ws).unwrap();
-                times.push(t.elapsed().as_secs_f64());
-                last = Some(s);
+                let s = ilqr::solve(&problem, &x0, &u0, opts, &mut ws).unwrap();
+                times[m].push(t.elapsed().as_secs_f64());
+                last[m] = Some(s);
             }
-            times.sort_by(f64::total_cmp);
-            let t = times[times.len() / 2];
-            let s = last.unwrap();
-            if base.is_nan() {
-                base = s.cost;
-            }
+        }
+        let base = last[0].as_ref().unwrap().cost;
+        for (m, (name, _, _)) in methods.iter().enumerate() {
+            times[m].sort_by(f64::total_cmp);
+            let t = times[m][times[m].len() / 2];
+            let s = last[m].as_ref().unwrap();
             println!(
                 "{} {:.4}\t{n}\t{name}\t{}\t{}\t{:.13}\t{:+.2e}\t{:.3}\t{:.2}",
                 cond.name(),

@@ -72,6 +72,10 @@ pub(super) struct HorizonQp<const NX: usize, const NU: usize> {
     quu: Vec<SMatrix<f64, NU, NU>>,
     qux: Vec<SMatrix<f64, NU, NX>>,
     factor: Vec<SMatrix<f64, NU, NU>>,
+    /// `V_xx` after step `k` (of step `k + 1`) in the last sweep with factors there.
+    vxx: Vec<SMatrix<f64, NX, NX>>,
+    /// Whether the factors of every step belong to `factored` (false until a full sweep).
+    factors_valid: bool,
     ff: Vec<SVector<f64, NU>>,
     /// The Newton point: the last sweep's policy played on the linear model.
     point: Vec<SVector<f64, NU>>,
@@ -100,6 +104,7 @@ impl<const NX: usize, const NU: usize> HorizonQp<NX, NU> {
         self.quu.resize(n, SMatrix::zeros());
         self.qux.resize(n, SMatrix::zeros());
         self.factor.resize(n, SMatrix::identity());
+        self.vxx.resize(n, SMatrix::zeros());
         self.ff.resize(n, zu);
         self.point.resize(n, zu);
     }
@@ -207,7 +212,6 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         for k in 0..q.du.len() {
             let (lo, hi) = (&q.lo[k], &q.hi[k]);
             q.du[k] = SVector::from_fn(|i, _| q.du[k][i].max(lo[i]).min(hi[i]));
-            q.factored[k] = [false; NU];
         }
         self.horizon_rollout(false, mu);
         Ok(())
@@ -341,6 +345,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             q.du[k] = SVector::zeros();
             q.factored[k] = [false; NU];
         }
+        self.hqp.factors_valid = false;
     }
 
     /// The linear trajectory of `δu` (or of the candidate `δu_try`, with `candidate`) into
@@ -423,8 +428,18 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         let q = &mut self.hqp;
         let mut vx = self.terminal.lx;
         let mut vxx = symmetrize(&self.terminal.lxx);
-        if factor {
+        // The steps after the last one whose clamped set changed keep their factors: their
+        // matrices depend only on the clamped sets from them on.
+        let from = match (factor, q.factors_valid) {
+            (false, _) => None,
+            (true, false) => Some(n - 1),
+            (true, true) => (0..n).rev().find(|&k| q.clamped[k] != q.factored[k]),
+        };
+        if let Some(from) = from {
             q.factorizations += 1;
+            if from + 1 < n {
+                vxx = q.vxx[from];
+            }
         }
         for k in (0..n).rev() {
             let (e, fx, fu) = (&q.e[k], &self.fx[k], &q.fu[k]);
@@ -432,12 +447,14 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let free = free_of(&clamped);
             let qx = e.lx + fx.tr_mul(&vx);
             let qu = e.lu + fu.tr_mul(&vx);
-            if factor {
+            if from.is_some_and(|from| k <= from) {
+                q.vxx[k] = vxx;
                 let fu_vxx = fu.tr_mul(&vxx);
                 let qxx = e.lxx + fx.tr_mul(&(vxx * fx));
                 q.qux[k] = e.lux + fu_vxx * fx;
                 q.quu[k] = symmetrize(&(e.luu + fu_vxx * fu)) + eye * mu;
                 let Some(l) = factor_free(&q.quu[k], &free) else {
+                    q.factors_valid = false;
                     return Err(if all_finite(&q.quu[k]) {
                         Backward::NotPositiveDefinite(k)
                     } else {
@@ -460,9 +477,13 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             let ff = c - solve_free(&q.factor[k], &free, &(qu + quu * c));
             vx = qx + gain.tr_mul(&(quu * ff)) + gain.tr_mul(&qu) + qux.tr_mul(&ff);
             if !(all_finite(&ff) && all_finite(&vx) && all_finite(&vxx) && all_finite(gain)) {
+                q.factors_valid = false;
                 return Err(Backward::NonFinite(k));
             }
             q.ff[k] = ff;
+        }
+        if from.is_some() {
+            q.factors_valid = true;
         }
         Ok(())
     }
