@@ -162,9 +162,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
         if let Err(failed) = self.horizon_active_set(mu, guess) {
             return failed;
         }
-        if !self.hqp.converged {
-            // (An unsettled iterate clamped into the box is no solution: taken as a step, its
-            // small predicted reductions end solves early, 2e-6 above the optimum.)
+        // Projected Newton's step descends on the model but need not reach its minimiser
+        // within its iterations: then its small predicted reduction is no evidence of
+        // convergence (taken as such, solves at 600 steps ended 1e-4 above the optimum).
+        self.step_inexact = !self.hqp.converged;
+        if self.step_inexact {
             if let Err(failed) = self.horizon_projected_newton(mu, options) {
                 return failed;
             }

@@ -127,6 +127,10 @@ pub struct Workspace<const NX: usize, const NU: usize> {
     /// that it is not on: the step is cut short there, so its predicted reduction is no
     /// evidence of convergence.
     pub(super) step_meets_kink: bool,
+    /// Whether the last backward pass's step is not its QP's solution (a whole-horizon QP
+    /// that projected Newton ended short of it): like a step cut short, no evidence of
+    /// convergence.
+    pub(super) step_inexact: bool,
     /// `Problem::second_order_outputs`, and how many components it flags (`m`).
     pub(super) second_outputs: [bool; NX],
     pub(super) second_count: usize,
@@ -201,6 +205,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             step_lo: Vec::new(),
             step_hi: Vec::new(),
             step_meets_kink: false,
+            step_inexact: false,
             second_outputs: [false; NX],
             second_count: 0,
             hess: Vec::new(),
@@ -863,6 +868,7 @@ where
         } else {
             0
         };
+        ws.step_inexact = false;
         let dv = loop {
             let pass = match options.step_qp {
                 StepQp::Horizon => ws.horizon_pass(mu, &options.box_qp, until),
@@ -905,6 +911,7 @@ where
         // kink cuts its step short (a later step, from the kink, may make progress).
         if mu <= options.mu_min
             && !ws.step_meets_kink
+            && !ws.step_inexact
             && -(dv[0] + dv[1]) <= options.tol_cost_rel * cost.abs()
         {
             break Status::Converged;
@@ -972,7 +979,7 @@ where
                 let stopped_on_kink = ws.candidate_stopped_on_kink();
                 // A step cut short (on a kink, or by the line search) makes little progress
                 // by construction; only a later full step tells whether the cost converged.
-                let truncated = stopped_on_kink || !full;
+                let truncated = stopped_on_kink || !full || ws.step_inexact;
                 std::mem::swap(&mut ws.x, &mut ws.x_new);
                 std::mem::swap(&mut ws.u, &mut ws.u_new);
                 have_jacobians = candidate_jacobians;
