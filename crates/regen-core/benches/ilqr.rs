@@ -10,7 +10,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use regen_core::condition::Condition;
-use regen_core::ilqr::{self, IlqrOptions, SecondOrder, StepHessian, Workspace};
+use regen_core::ilqr::{self, IlqrOptions, SecondOrder, StepHessian, StepQp, Workspace};
 use regen_core::integrator::Rk4;
 use regen_core::models::maccepa::State;
 use regen_core::pendulum_study::{PendulumCase, PendulumSetup};
@@ -46,12 +46,15 @@ fn reach(c: &mut Criterion) {
     }
     group.finish();
     let mut group = c.benchmark_group("reach_plan_second_order");
-    for (name, mode) in [
-        ("VSVD_tail", SecondOrder::Tail),
-        ("VSVD_always", SecondOrder::Always),
+    for (name, mode, step_qp) in [
+        ("VSVD_tail", SecondOrder::Tail, StepQp::Stage),
+        ("VSVD_always", SecondOrder::Always, StepQp::Stage),
+        ("VSVD_horizon", SecondOrder::Off, StepQp::Horizon),
+        ("VSVD_horizon_newton", SecondOrder::Newton, StepQp::Horizon),
     ] {
         let mut setup = ReachSetup::default();
         setup.solver.ilqr.second_order = mode;
+        setup.solver.ilqr.step_qp = step_qp;
         let mut ws = Workspace::new(setup.task.steps);
         let sol = setup
             .plan(Condition::Vsvd, &setup.x0(), target, &mut ws)
