@@ -16,7 +16,7 @@ use crate::execution::{ExecutedPlant, MovementId, Sensor, execute_movement};
 use crate::ilqr::{self, IterationInfo, Policy, Status, Workspace};
 use crate::integrator::Rk4;
 use crate::metrics::{Arrival, entered_to_stay, overshoot};
-use crate::models::maccepa::{Maccepa, State, flow};
+use crate::models::maccepa::{Maccepa, Observation, State, flow};
 use crate::ocp::{Bounds, HomotopySolution, Ocp, solve_homotopy_observed};
 pub use crate::pipeline::RunControl;
 use crate::pipeline::{observe, plan_best, pool};
@@ -316,6 +316,12 @@ pub struct Movement {
     pub e_in: f64,
     pub e_in_pos: f64,
     pub e_rege: f64,
+    /// `Σ_{k<N} F_s(x_k)² dt`, N²·s, and `Σ_{k<N} τ_s(x_k)² dt`, N²·m²·s: the spring force
+    /// and torque the servos hold, in the quadrature of the paper's consumption proxy
+    /// `w2·F_s²` (the running cost's, at each interval's start). Losses that grow with the
+    /// servos' torque (copper, gears) grow with these; the mechanical E_in_pos does not see them.
+    pub spring_force_sq: f64,
+    pub spring_torque_sq: f64,
     pub final_error: f64,
     /// The joint's and the servos' speeds at the movement's end (what it hands the next
     /// movement), rad/s, and the last command jump `|u1_{N−1} − u1_{N−2}|`, rad (0 for a
@@ -402,6 +408,8 @@ pub fn run_movement(
         e_in: e[flow::P_IN1] + e[flow::P_IN2],
         e_in_pos: e[flow::P_IN_POS],
         e_rege: e[flow::P_REGE],
+        spring_force_sq: held_square(&obs, setup.task.dt, |o| o.spring_force),
+        spring_torque_sq: held_square(&obs, setup.task.dt, |o| o.spring_torque),
         final_error: (end[0] - target).abs(),
         qdot_end: end[1],
         theta1dot_end: end[4],
@@ -424,6 +432,12 @@ pub fn run_movement(
         qddot: obs.iter().map(|o| o.qddot).collect(),
         trajectory: traj,
     })
+}
+
+/// `Σ_{k<N} f(o_k)² dt` over a movement's samples but the last (the held intervals').
+fn held_square(obs: &[Observation], dt: f64, f: impl Fn(&Observation) -> f64) -> f64 {
+    let held = &obs[..obs.len().saturating_sub(1)];
+    held.iter().map(|o| f(o).powi(2)).sum::<f64>() * dt
 }
 
 /// One trial (number `trial` of its run): consecutive movements through `targets`, each

@@ -254,3 +254,19 @@ fn a_regeneration_plan_left_at_the_iteration_limit_is_polished_with_the_convex_r
         assert_eq!(p.stage_costs.len(), 1, "{name}");
     }
 }
+
+#[test]
+fn the_held_spring_force_is_the_papers_consumption_proxy() {
+    // With every weight but w2 at 0, the executed cost is Σ dt·w2·F_s², the running cost's
+    // quadrature, which is what spring_force_sq reports (w2 = 1): two independent paths.
+    let mut s = setup();
+    let w = &mut s.weights;
+    (w.w1, w.w2, w.w3, w.w4, w.terminal, w.terminal_rest) = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+    let m = movement(&s, Condition::Vsvd, 0.8);
+    assert!(m.spring_force_sq > 0.0);
+    assert!((m.cost - m.spring_force_sq).abs() <= 1e-12 * m.cost, "{} vs {}", m.cost, m.spring_force_sq);
+    // The paper's weights: the held force is part of the cost, never more than all of it.
+    let p = movement(&setup(), Condition::Vsvd, 0.8);
+    assert!(p.spring_force_sq > 0.0 && p.spring_force_sq < p.cost);
+    assert!(p.spring_torque_sq > 0.0);
+}

@@ -352,6 +352,8 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("E_in", scalar(|m| m.e_in))?;
     out.set_item("E_in_pos", scalar(|m| m.e_in_pos))?;
     out.set_item("E_rege", scalar(|m| m.e_rege))?;
+    out.set_item("F_s_sq", scalar(|m| m.spring_force_sq))?;
+    out.set_item("tau_s_sq", scalar(|m| m.spring_torque_sq))?;
     out.set_item("final_error", scalar(|m| m.final_error))?;
     // What the movement hands the next one (MODEL.md §6.2): its end speeds, rad/s, and
     // the last command jump |u1_{N−1} − u1_{N−2}|, rad.

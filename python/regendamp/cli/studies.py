@@ -148,7 +148,7 @@ def _reach_study(
     out: Path,
 ) -> None:
     """Run the robustness or energy study (`module`, packaged as `name`): print the findings
-    that start with `headline`, the files, and exit 1 if any row of the result's
+    that start with `headline`, the files, and exit 3 if any row of the result's
     `table_attr` failed."""
     from ..executors import executor as make
     from ..store import Store
@@ -159,14 +159,11 @@ def _reach_study(
     with store.writing(), Reporter() as progress:
         result = module.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     table = getattr(result, table_attr)
-    for line in module.findings_text(table):
+    for line in result.findings():
         if line.startswith(headline):
             note.print(line, markup=False)
     _paths(_unit_files(store, name))
-    failed = table[table["error"].notna()]
-    if len(failed):
-        err.print(f"[red]error:[/] {len(failed)} of {len(table)} rows failed; e.g. {escape(failed['error'].iloc[0])}")
-        raise typer.Exit(1)
+    _exit_on_failures(table, result.failures())
 
 
 @app.command()
@@ -274,7 +271,7 @@ def sweep(
 
     Writes sweep.parquet (one row per point × condition, failed rows with their error),
     sweep.json, sweep.md and figures; keeps finished points in OUT/.cache, so Ctrl-C and
-    a rerun resume (a finished sweep reruns as a no-op). Exits 1 when any row failed.
+    a rerun resume (a finished sweep reruns as a no-op). Exits 3 when any row is no result.
     """
     from ..executors import executor as make
     from ..store import Store
@@ -289,9 +286,22 @@ def sweep(
     with store.writing(), Reporter() as progress:
         result = sw.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     _paths(_unit_files(store, "sweep"))
-    if result.failed:
-        first = result.rows[result.rows["error"].notna()].iloc[0]
+    _exit_on_failures(result.rows, sw.failures(spec, result.rows))
+
+
+#: The exit status of a study that finished and wrote its files, but some of whose rows are
+#: no result (a failed task, a plan that gave up, a non-finite number): they are left out of
+#: its best points and findings, and counted there.
+EXIT_NOT_ALL_RESULTS = 3
+
+
+def _exit_on_failures(table: Any, reasons: Any) -> None:
+    bad = reasons.dropna()
+    if len(bad):
+        row = table.loc[bad.index[0]]
+        first = row["error"] if isinstance(row.get("error"), str) else bad.iloc[0]
         err.print(
-            f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}"
+            f"[yellow]warning:[/] {len(bad)} of {len(table)} rows are no result, left out of the findings; "
+            f"e.g. {escape(str(first))} (exit status {EXIT_NOT_ALL_RESULTS})"
         )
-        raise typer.Exit(1)
+        raise typer.Exit(EXIT_NOT_ALL_RESULTS)

@@ -84,6 +84,8 @@ class Experiment(ABC):
     shared_fields: ClassVar[tuple[str, ...]] = ()
     #: The schema of a point's movements, for experiments that have movements (else None).
     movements_table: ClassVar[str | None] = None
+    #: The schema of a point's per-trial table (`trials_of`), for experiments with trials.
+    trials_table: ClassVar[str | None] = None
 
     def check_setup(self, setup: Any) -> Any:
         if not isinstance(setup, self.setup_class):
@@ -136,6 +138,11 @@ class Experiment(ABC):
     def work_units(self, setup: Any, shared: Any) -> int:
         """Work items of one condition of one point (for progress and Dask chunk sizes)."""
         return 1
+
+    def trials_of(self, movements: Any) -> Any:
+        """Per trial, the metrics that comparisons pair (a DataFrame with `trial` first), from
+        one point's movements; None for an experiment without trials."""
+        return None
 
     @abstractmethod
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:

@@ -98,6 +98,8 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
             "E_in": g["E_in"].sum(),
             "E_in_pos": g["E_in_pos"].sum(),
             "E_rege": g["E_rege"].sum(),
+            "F_s_sq": g["F_s_sq"].sum(),
+            "tau_s_sq": g["tau_s_sq"].sum(),
         }
     ).reset_index()
     return out[TRIALS.names]
@@ -534,6 +536,7 @@ class ReachExperiment(Experiment):
     unit_seconds = 0.006
     shared_fields = ("targets",)
     movements_table = MOVEMENTS.name
+    trials_table = TRIALS.name
 
     def base_setup(self, setup: Any, trials: int | None, targets: int | None, seed: int | None) -> Any:
         return with_targets(setup, trials=trials, per_trial=targets, seed=seed)
@@ -546,6 +549,9 @@ class ReachExperiment(Experiment):
 
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)
+
+    def trials_of(self, movements: pd.DataFrame) -> pd.DataFrame:
+        return summarise_trials(movements)
 
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:
         return condition_key(setup, condition, targets_array(shared))

@@ -371,7 +371,6 @@ def render(d: ReportData) -> str:
 
 def robustness_section(result: Any) -> str:
     """The report's closed-loop section, from the study's numbers."""
-    from ..studies import robustness as rb
 
     spec, base = result.study.spec, result.study.base
     return "\n".join(
@@ -389,7 +388,7 @@ def robustness_section(result: Any) -> str:
             "",
             "Which of the paper's orderings survive each perturbation and execution mode:",
             "",
-            *rb.findings_text(result.summary),
+            *result.findings(),
             "",
         ]
     )
@@ -397,7 +396,6 @@ def robustness_section(result: Any) -> str:
 
 def energy_section(result: Any) -> str:
     """The report's section on planning on the model's powers, from the study's numbers."""
-    from ..studies import energy as en
 
     spec, base = result.study.spec, result.study.base
     return "\n".join(
@@ -416,7 +414,7 @@ def energy_section(result: Any) -> str:
             "",
             "![trade-off](energy_tradeoff.png)",
             "",
-            *en.findings_text(result.table),
+            *result.findings(),
             "",
         ]
     )

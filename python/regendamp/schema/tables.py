@@ -30,6 +30,8 @@ MOVEMENT_METRICS = (
     Column('E_in', 'float', 'J', "$\\int (P_\\mathrm{in1} + P_\\mathrm{in2})\\,dt$, signed servo work on the spring (the paper's)"),
     Column('E_in_pos', 'float', 'J', '$\\int ([P_\\mathrm{in1}]^+ + [P_\\mathrm{in2}]^+)\\,dt$, positive servo work only', 0.0),
     Column("E_rege", "float", "J", "$\\int P_\\mathrm{rege}\\,dt$", 0.0),
+    Column("F_s_sq", "float", "N²·s", "$\\sum_k F_s(x_k)^2\\,\\Delta t$, the spring force the servos hold, in the quadrature of the paper's consumption proxy $w_2 F_s^2$; servo losses that grow with torque (copper, gears) grow with it, which `E_in_pos` does not see", 0.0),
+    Column("tau_s_sq", "float", "N²·m²·s", "$\\sum_k \\tau_s(x_k)^2\\,\\Delta t$, the spring torque on the equilibrium servo, likewise", 0.0),
     Column("arrival_band", "float", "rad", "the arrival band $\\max(b_\\mathrm{rel}\\lvert q^* - q_0\\rvert, b_\\mathrm{abs})$ (`[metrics] band_rel`, `band_abs`; MODEL.md §5.4)", 0.0),
     Column("arrival_time", "float", "s", "first sample time from which on $\\lvert q - q^*\\rvert$ stays within the arrival band to the end; the duration if never (censored, like `settling_time`)", 0.0, "duration"),
     Column("arrived", "bool", "—", "whether the movement entered its arrival band before its end and stayed in it (position-aware, beside the paper's `settled`)"),
@@ -65,6 +67,8 @@ TRIAL_METRICS = (
     Column("E_in", "float", "J", "sum over the trial's movements (signed)"),
     Column("E_in_pos", "float", "J", "sum over the trial's movements (positive servo work)", 0.0),
     Column("E_rege", "float", "J", "sum over the trial's movements", 0.0),
+    Column("F_s_sq", "float", "N²·s", "sum over the trial's movements of the held spring force's square", 0.0),
+    Column("tau_s_sq", "float", "N²·m²·s", "sum over the trial's movements of the held spring torque's square", 0.0),
 )
 
 #: Table I's statistics, per condition (regendamp.analysis.table1); energies per trial.
@@ -326,6 +330,44 @@ _tables = [
         ),
     ),
     Table(
+        "study_trials.parquet",
+        "one row per trial of every point × condition of a reach study (`sweep_trials.parquet`, `energy_trials.parquet`): what its comparisons pair",
+        (
+            Column("point", "int", "—", "the study's point (as in the study's table)", 0),
+            Column("<labels>", "str", "—", "the point's labels, as in the study's table (swept fields; part, variant, perturbation, mode, weight)"),
+            Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
+            _trial,
+            *TRIAL_METRICS,
+        ),
+        "Every point replays the same trials (the same targets), so two points' rows of one trial and condition pair up.",
+        open_ended=True,
+    ),
+    Table(
+        "comparisons.csv",
+        "one row per paired comparison behind a finding (`comparisons.csv` of the report, `robustness_comparisons.csv`, `energy_comparisons.csv`, `sweep_comparisons.csv`; regendamp.comparisons)",
+        (
+            Column("context", "str", "—", "where the comparison is made (the plant and mode, the variant, the design point)"),
+            Column("metric", "str", "—", "the compared per-trial metric (`E_net`: `E_in_pos − E_rege`)"),
+            Column("unit", "str", "—", "the metric's unit (energies per trial)"),
+            Column("a", "str", "—", "the arm the claim is about"),
+            Column("b", "str", "—", "the arm it is compared with"),
+            Column("claim", "str", "—", "that a's metric is `lower` or `higher` than b's", choices=("lower", "higher")),
+            Column("n", "int", "1", "trials paired (both arms finite)", 0),
+            Column("mean_a", "float", "unit", "a's mean over the trials", nullable=True),
+            Column("mean_b", "float", "unit", "b's mean over the trials", nullable=True),
+            Column("difference", "float", "unit", "mean over trials of a − b (the same targets)", nullable=True),
+            Column("low", "float", "unit", "lower end of its 95 % interval", nullable=True),
+            Column("high", "float", "unit", "upper end of its 95 % interval", nullable=True),
+            Column("margin", "float", "unit", "the practical margin: a difference within ±margin is a tie", 0.0, nullable=True),
+            Column("method", "str", "—", "`bootstrap-BCa` (≥ 10 trials, seeded), `t` (fewer), `constant` (identical differences), `none`"),
+            Column("verdict", "str", "—", "`holds` (the interval on the claimed side of 0, beyond the margin), `fails` (on the other side), `tie`", choices=("holds", "tie", "fails")),
+            Column("relative", "float", "1", "difference / |mean_b|", nullable=True),
+            Column("relative_low", "float", "1", "low / |mean_b|", nullable=True),
+            Column("relative_high", "float", "1", "high / |mean_b|", nullable=True),
+        ),
+        "Columns in unit `unit` are in the row's `unit`.",
+    ),
+    Table(
         "Trajectory.to_frame()",
         "`rd.simulate(setup, controls).to_frame()` of a reaching set-up: one row per sample $k = 0 \\dots N$",
         (
@@ -369,6 +411,10 @@ def table(name: str) -> Table:
     their `reach_C_…` schema."""
     if name in TABLES:
         return TABLES[name]
+    if name.endswith("_comparisons.csv"):
+        return TABLES["comparisons.csv"]
+    if name.endswith("_trials.parquet"):
+        return TABLES["study_trials.parquet"]
     for c in CONDITIONS:
         if name.startswith(f"reach_{c}_"):
             return TABLES[name.replace(f"reach_{c}_", "reach_C_", 1)]

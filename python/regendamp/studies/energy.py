@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import plots
+from .. import comparisons as cmp
+from .. import plots, schema
 from .._core import ReachSetup
 from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
@@ -27,8 +28,8 @@ from ..experiments import REGISTRY
 from ..schema import Column, compact
 from ..schema.render import markdown_text
 from ..store import Store, now
-from . import files
-from .engine import Point, Study, StudyRun, describe
+from . import arms, files
+from .engine import Point, Study, StudyRun, describe, failures
 
 REACH = REGISTRY["reach"]
 LABELS = (
@@ -49,6 +50,20 @@ class Energy:
     base: ReachSetup
     conditions: tuple[str, ...]
     points: list[Point]
+    #: Each variant's arm: its cost fields that differ from the paper's (the packaged set-up).
+    arms: dict[str, dict[str, Any]]
+    #: The base's own cost fields that differ from the paper's: replaced in every arm.
+    base_cost: dict[str, Any]
+
+    def arms_record(self) -> dict[str, Any]:
+        """What the arms are, resolved, for the manifest: each variant's cost against the
+        paper's, each perturbation's fields, the modes, and the base's cost that no arm uses."""
+        return {
+            "variants": self.arms,
+            "perturbations": self.spec.perturbations,
+            "modes": list(self.spec.modes),
+            "base_cost_replaced": self.base_cost,
+        }
 
 
 def load(
@@ -65,12 +80,11 @@ def load(
     variants = {}
     for name in spec.variants:
         try:
-            # A variant's own fields, laid over the study's base (which holds its targets).
-            own = {path: value for path, value, _ in files.variant(name, root).differences()}
-            shared = [p for p in own if p.startswith("targets.") or p == "execution.mode"]
-            if shared:  # the study's targets and modes are shared by every variant: paired
-                raise ConfigError(f"{shared[0]}: a cost variant may not set the study's targets or modes")
-            variants[name] = base.replace(own) if own else base
+            # The arm of a variant is the base with the variant's whole cost (arms.py): a
+            # `paper` arm plans with the paper's cost whatever the base's is.
+            vsetup = files.variant(name, root)
+            arms.check_variant(name, {path: value for path, value, _ in vsetup.differences()})
+            variants[name] = arms.variant_arm(base, vsetup)
         except ConfigError as exc:
             raise ConfigError(f"{origin}: variant {quoted(name)}: {exc}") from None
     points: list[Point] = []
@@ -96,7 +110,9 @@ def load(
                 {f: float(w) for f in t.fields},
                 _labels("tradeoff", t.variant, "nominal", "open", float(w)),
             )
-    return Energy(spec, study.content, base, study.conditions, points)
+    paper = ReachSetup.default()
+    resolved = {name: arms.cost_differences(v, paper) for name, v in variants.items()}
+    return Energy(spec, study.content, base, study.conditions, points, resolved, arms.cost_differences(base, paper))
 
 
 def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float) -> dict[str, Any]:
@@ -109,14 +125,27 @@ def study(e: Energy) -> Study:
 
 @dataclass
 class EnergyResult:
-    """`table`: one row per point × condition (the labels, Table I's statistics, statuses)."""
+    """`table`: one row per point × condition (the labels, Table I's statistics, statuses);
+    `trials`: one row per trial of each (energy_trials.parquet), what comparisons pair."""
 
     study: Energy
     table: pd.DataFrame
+    trials: pd.DataFrame
     run: StudyRun | None = None
 
     def to_frame(self) -> pd.DataFrame:
         return self.table
+
+    def failures(self) -> pd.Series:
+        """Why each row of `table` is no result (None where it is one)."""
+        return failures(self.table, REACH.metrics)
+
+    def comparisons(self) -> pd.DataFrame:
+        """Every paired comparison behind the findings (energy_comparisons.csv)."""
+        return cmp.frame(comparisons(self.table, self.trials, self.failures()))
+
+    def findings(self) -> list[str]:
+        return findings_text(self.table, self.trials, self.failures(), self.study)
 
     def plot(self, path: Any) -> None:
         plots.energy_figure(self.table, path)
@@ -139,16 +168,26 @@ def run(
 
     s = study(e)
     spec = Table("energy.parquet", "", tuple(s.row_columns()))
+    trials_spec = s.trials_spec()
+    assert trials_spec is not None  # reach has trials
     stems = ["energy", *(["energy_tradeoff"] if e.spec.tradeoff is not None else [])]
-    need = ["energy.parquet", "energy.md", *(f"{n}.{f}" for n in stems for f in formats)]
+    need = [
+        "energy.parquet",
+        "energy_trials.parquet",
+        "energy_comparisons.csv",
+        "energy.md",
+        *(f"{n}.{f}" for n in stems for f in formats),
+    ]
     if store is not None and store.fresh("energy", s.key, need) is not None:
         table = store.read_table("energy", "energy.parquet", spec=spec)
+        trials = store.read_table("energy", "energy_trials.parquet", spec=trials_spec)
         if progress is not None:
             progress(f"energy ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return EnergyResult(e, table)
+        return EnergyResult(e, table, trials)
     started = now()
     out = s.run(store, executor, progress)
-    result = EnergyResult(e, out.rows, out)
+    assert out.trials is not None
+    result = EnergyResult(e, out.rows, out.trials, out)
     if store is not None:
         with store.transaction(
             "energy",
@@ -162,11 +201,20 @@ def run(
             tmp = tx.path("energy.parquet", "energy.parquet", len(out.rows))
             spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
             tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
+            tmp = tx.path("energy_trials.parquet", "study_trials.parquet", len(out.trials))
+            trials_spec.check(out.trials, where="energy_trials.parquet").to_parquet(tmp, index=False)
+            tx.manifest["units"]["energy_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
+            tx.table(result.comparisons(), "energy_comparisons.csv")
             tx.figure("energy", formats, result.plot)
             if e.spec.tradeoff is not None:
                 tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
-            tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
-            tx.details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
+            tx.text("# Energy-aware reaching\n\n" + "\n".join(result.findings()) + "\n", "energy.md")
+            tx.details = {
+                "resumed_tasks": out.resumed,
+                "errors": out.failed,
+                "energies_per": "trial",
+                "arms": e.arms_record(),
+            }
         s.clear_cache(store)
     return result
 
@@ -181,62 +229,171 @@ def _pick(t: pd.DataFrame, **where: Any) -> pd.DataFrame:
     return t[m].set_index("condition")
 
 
-def findings_text(table: pd.DataFrame) -> list[str]:
-    """The study's answers, from the numbers (energy.md and the report's section)."""
-    t = table[table["part"] == "variants"]
+def _trials_of(trials: pd.DataFrame, point: int, condition: str) -> pd.DataFrame:
+    return trials[(trials["point"] == point) & (trials["condition"] == condition)]
+
+
+#: What each variant is compared with the paper on: (metric, unit, claim).
+COMPARED = (
+    ("E_net", "J", "lower"),
+    ("F_s_sq", "N²·s", "lower"),
+    ("tau_s_sq", "N²·m²·s", "lower"),
+    ("arrival_time", "s", "lower"),
+    ("E_rege", "J", "higher"),
+)
+
+
+def comparisons(
+    table: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None
+) -> list[tuple[str, cmp.Comparison]]:
+    """Each variant against the paper's cost, per plant, mode and condition, paired per trial
+    (the same targets): only where both rows are results."""
+    ok = table if failed is None else table[failed.isna()]
+    t = ok[ok["part"] == "variants"]
+    out = []
+    papers = t[t["variant"] == "paper"]
+    for _, r in t[t["variant"] != "paper"].iterrows():
+        ref = papers[
+            (papers["perturbation"] == r["perturbation"])
+            & (papers["mode"] == r["mode"])
+            & (papers["condition"] == r["condition"])
+        ]
+        if ref.empty:
+            continue
+        mine = _trials_of(trials, int(r["point"]), r["condition"])
+        theirs = _trials_of(trials, int(ref["point"].iloc[0]), r["condition"])
+        ctx = f"{r['perturbation']}/{r['mode']}"
+        for metric, unit, claim in COMPARED:
+            c = cmp.between(
+                mine,
+                theirs,
+                metric,
+                a_name=f"{r['variant']} {r['condition']}",
+                b_name=f"paper {r['condition']}",
+                claim=claim,
+                unit=unit,  # type: ignore[arg-type]
+            )
+            out.append((ctx, c))
+    return out
+
+
+def _index(found: list[tuple[str, cmp.Comparison]]) -> dict[tuple[str, str, str], cmp.Comparison]:
+    """(context, metric, a) → comparison."""
+    return {(ctx, c.metric, c.a): c for ctx, c in found}
+
+
+def _cost_words(cost: dict[str, Any]) -> str:
+    if not cost:
+        return "the paper's cost"
+    return ", ".join(f"{k} = {compact(v) if isinstance(v, float) else v}" for k, v in cost.items())
+
+
+def findings_text(
+    table: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None, study: Energy | None = None
+) -> list[str]:
+    """The study's answers, from the numbers (energy.md and the report's section): every
+    variant against the paper's cost, paired per trial with its interval and verdict; rows
+    that are no result are left out and counted."""
     lines: list[str] = []
-    failed = table[table["error"].notna()]
-    if len(failed):
-        lines += [f"**{len(failed)} of {len(table)} rows failed**; e.g. {markdown_text(failed['error'].iloc[0])}", ""]
-    variants = list(dict.fromkeys(t["variant"]))
+    if failed is None:
+        failed = pd.Series([None] * len(table), index=table.index, dtype=object)
+    bad = table[failed.notna()]
+    if len(bad):
+        r = bad.iloc[0]
+        lines += [
+            f"**{len(bad)} of {len(table)} rows are no result** and are left out of every comparison below "
+            f"(a failed task, a plan that gave up, or a non-finite number); e.g. {markdown_text(str(r['variant']))}/"
+            f"{markdown_text(str(r['perturbation']))}/{r['mode']}/{r['condition']}: "
+            f"{markdown_text(str(r['error'] if isinstance(r['error'], str) else failed[bad.index[0]]))}",
+            "",
+        ]
+    ok = table[failed.isna()]
+    t = ok[ok["part"] == "variants"]
+    variants = list(dict.fromkeys(table[table["part"] == "variants"]["variant"]))
     nominal = {v: _pick(t, variant=v, perturbation="nominal", mode="open") for v in variants}
     if "paper" not in nominal or nominal["paper"].empty:
-        return [*lines, "The study has no `paper` variant on the nominal plant: nothing to compare with."]
-    paper = nominal["paper"]
+        return [*lines, "The study has no `paper` variant on the nominal plant with results: nothing to compare with."]
+    if study is not None:
+        lines += [
+            "Each arm plans with its variant's whole cost on the study's base (the cost against the paper's):",
+            "",
+        ]
+        lines += [f"- **{markdown_text(v)}**: {markdown_text(_cost_words(c))}" for v, c in study.arms.items()]
+        if study.base_cost:
+            lines += [
+                f"- The base's own cost ({markdown_text(_cost_words(study.base_cost))}) is not used: every arm "
+                "brings its whole cost."
+            ]
+        lines.append("")
+    found = comparisons(table, trials, failed)
+    idx = _index(found)
     lines += [
-        "Net energy `E_in_pos − E_rege` per trial (J) on the nominal plant, open loop:",
+        "Net energy `E_in_pos − E_rege` per trial (J) on the nominal plant, open loop (means; "
+        "`no result` where the row is none):",
         "",
         "| condition | " + " | ".join(markdown_text(v) for v in variants) + " |",
         "|---|" + "---|" * len(variants),
     ]
-    for c in paper.index:
-        cells = [compact(float(nominal[v].loc[c, "E_net_mean"])) if c in nominal[v].index else "—" for v in variants]
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    lines.append("")
+    for c in schema.CONDITIONS:
+        cells = []
+        for v in variants:
+            n = nominal.get(v)
+            cells.append(compact(float(n.loc[c, "E_net_mean"])) if n is not None and c in n.index else "no result")
+        if any(x != "no result" for x in cells) or c in set(table["condition"]):
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Each variant against the paper's cost, paired per trial (the same targets; difference of the means "
+        "with its 95 % interval and verdict, regendamp.comparisons):",
+        "",
+    ]
     for v in variants:
         if v == "paper" or nominal[v].empty:
             continue
         n = nominal[v]
-        best = n["E_net_mean"].idxmin()
-        gain = {c: n.loc[c, "E_net_mean"] / paper.loc[c, "E_net_mean"] - 1 for c in n.index if c in paper.index}
-        varied = [c for c in ("VSFD", "VSVD") if c in n.index]
-        harvest = ""
-        if "VSVD" in n.index and "VSFD" in n.index:
-            more = n.loc["VSVD", "E_rege_mean"] > n.loc["VSFD", "E_rege_mean"]
-            harvest = (
-                f" Variable damping then harvests {'more' if more else 'less'} than fixed damping "
-                f"(VSVD {compact(float(n.loc['VSVD', 'E_rege_mean']))} J against VSFD "
-                f"{compact(float(n.loc['VSFD', 'E_rege_mean']))} J)."
+        ctx = "nominal/open"
+
+        def get(metric: str, cond: str, v: str = v, ctx: str = ctx) -> cmp.Comparison | None:
+            return idx.get((ctx, metric, f"{v} {cond}"))
+
+        conds = [c for c in n.index if get("E_net", c) is not None]
+        if not conds:
+            continue
+        net = "; ".join(f"{c} {get('E_net', c).difference_text('J')}: {get('E_net', c).verdict}" for c in conds)  # type: ignore[union-attr]
+        held = [c for c in ("VSFD", "VSVD") if c in conds]
+        force = "; ".join(
+            f"{c} ∫F_s² dt {get('F_s_sq', c).difference_text('N²·s')}: {get('F_s_sq', c).verdict}, "  # type: ignore[union-attr]
+            f"∫τ_s² dt {get('tau_s_sq', c).difference_text('N²·m²·s')}: {get('tau_s_sq', c).verdict}"  # type: ignore[union-attr]
+            for c in held
+        )
+        more_force = [c for c in held if get("F_s_sq", c).verdict == "fails"]  # type: ignore[union-attr]
+        less_force = [c for c in held if get("F_s_sq", c).verdict == "holds"]  # type: ignore[union-attr]
+        if more_force:
+            losses = (
+                f"the plans hold more spring force ({', '.join(more_force)}), so copper and gear losses, which grow "
+                "with the servos' torque, would shrink the saving"
             )
-        cost = ", ".join(
-            f"{c} arrival {compact(float(paper.loc[c, 'arrival_time_mean']))} → "
-            f"{compact(float(n.loc[c, 'arrival_time_mean']))} s "
-            f"({100 * float(n.loc[c, 'arrived_share']):.0f} % arrived), final error "
-            f"{compact(1e3 * float(paper.loc[c, 'final_error_mean']))} → "
-            f"{compact(1e3 * float(n.loc[c, 'final_error_mean']))} mrad"
-            for c in varied
+        elif less_force:
+            losses = (
+                f"the plans hold less spring force ({', '.join(less_force)}), so copper and gear losses would "
+                "enlarge the saving"
+            )
+        else:
+            losses = "the held spring force ties, so the losses would move the saving little"
+        motion = "; ".join(
+            f"{c} {get('arrival_time', c).difference_text('ms', 1e3, percent=False)}: "  # type: ignore[union-attr]
+            f"{get('arrival_time', c).verdict}"  # type: ignore[union-attr]
+            for c in held
         )
         lines.append(
-            f"- **{markdown_text(v)}**: {best} needs the least net energy "
-            f"({compact(float(n.loc[best, 'E_net_mean']))} J per trial); "
-            "against the paper's proxies the net energy changes by "
-            + ", ".join(f"{c} {100 * g:+.0f} %" for c, g in gain.items())
-            + f".{harvest} What it costs in motion: {cost}.{_unconverged(t, v)}"
+            f"- **{markdown_text(v)}** against the paper's cost: net energy {net}. "
+            f"E_in_pos is the servos' mechanical positive work, a lower bound of their consumption; {losses} "
+            f"({force}). Arrival time: {motion}.{_unconverged(t, v)}"
         )
-    lines += ["", *_survival(t, variants)]
+    lines += ["", *_survival(t, variants, idx)]
     trade = table[table["part"] == "tradeoff"]
     if len(trade):
-        lines += ["", *_tradeoff_lines(trade)]
+        lines += ["", *_tradeoff_lines(trade, failed[trade.index])]
     return lines
 
 
@@ -268,10 +425,14 @@ def _unconverged(t: pd.DataFrame, variant: str) -> str:
     return f" Of its {total} open-loop plans {sum(bad.values())} did not converge ({parts}).{why}"
 
 
-def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
-    """Whether each variant's net-energy gain over the paper survives model error, open
-    loop and with MPC (the paper's warning, measured)."""
-    out = ["Net-energy change against the paper's proxies under each plant (VSVD; open loop / MPC):", ""]
+def _survival(t: pd.DataFrame, variants: list[str], idx: dict[tuple[str, str, str], cmp.Comparison]) -> list[str]:
+    """Whether each variant's net-energy change against the paper survives model error, open
+    loop and with MPC (the paper's warning, measured), paired per trial."""
+    out = [
+        "Net-energy change against the paper's cost under each plant (VSVD, paired per trial: relative "
+        "difference with its 95 % interval and verdict):",
+        "",
+    ]
     perts = list(dict.fromkeys(t["perturbation"]))
     modes = list(dict.fromkeys(t["mode"]))
     others = [v for v in variants if v != "paper"]
@@ -281,29 +442,33 @@ def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
         cells = []
         for v in others:
             for m in modes:
-                a, b = _pick(t, variant="paper", perturbation=p, mode=m), _pick(t, variant=v, perturbation=p, mode=m)
-                if "VSVD" in a.index and "VSVD" in b.index:
-                    g = b.loc["VSVD", "E_net_mean"] / a.loc["VSVD", "E_net_mean"] - 1
-                    cells.append("—" if not np.isfinite(g) else f"{100 * g:+.0f} %")
-                else:
+                c = idx.get((f"{p}/{m}", "E_net", f"{v} VSVD"))
+                if c is None or not np.isfinite(c.relative):
                     cells.append("—")
+                else:
+                    lo, hi = c.relative_interval
+                    cells.append(f"{100 * c.relative:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}] {c.verdict}")
         out.append(f"| {markdown_text(p)} | " + " | ".join(cells) + " |")
     return out
 
 
-def _tradeoff_lines(trade: pd.DataFrame) -> list[str]:
+def _tradeoff_lines(trade: pd.DataFrame, failed: pd.Series) -> list[str]:
     v = trade["variant"].iloc[0]
     out = [
         f"The trade-off ({markdown_text(v)}, nominal plant, open loop), net energy per trial and arrival time "
-        "as the weight grows:",
+        "as the weight grows (means; a value whose row is no result is marked so):",
         "",
     ]
     for c, g in trade.groupby("condition", sort=False):
         g = g.sort_values("weight")
         pts = "; ".join(
-            f"w = {compact(float(r['weight']))}: {compact(float(r['E_net_mean']))} J, "
-            f"arrival {compact(float(r['arrival_time_mean']))} s"
-            for _, r in g.iterrows()
+            f"w = {compact(float(r['weight']))}: "
+            + (
+                f"no result ({markdown_text(str(failed[i]))})"
+                if failed[i] is not None
+                else f"{compact(float(r['E_net_mean']))} J, arrival {compact(float(r['arrival_time_mean']))} s"
+            )
+            for i, r in g.iterrows()
         )
         out.append(f"- {c}: {pts}.")
     return out

@@ -96,6 +96,9 @@ class StudyRun:
 
     rows: pd.DataFrame
     movements: pd.DataFrame | None
+    #: Per trial of every task that has trials (labels, condition, `trial`, the metrics),
+    #: what comparisons pair; None for experiments without trials.
+    trials: pd.DataFrame | None
     ran: dict[str, Any]
     resumed: int
     failed: int
@@ -162,6 +165,18 @@ class Study:
         )
         return [point, *self.label_columns, cond, *self.experiment.metrics, wall, *extra]
 
+    def trial_columns(self) -> list[Column] | None:
+        """The columns of the study's per-trial table (`StudyRun.trials`), or None."""
+        if self.experiment.trials_table is None:
+            return None
+        row = self.row_columns()
+        front = row[: 2 + len(self.label_columns)]  # point, the labels, condition
+        return [*front, *schema.table(self.experiment.trials_table).columns]
+
+    def trials_spec(self) -> schema.Table | None:
+        cols = self.trial_columns()
+        return None if cols is None else schema.Table(f"{self.name}_trials.parquet", "", tuple(cols))
+
     def run(
         self,
         store: Store | None,
@@ -226,6 +241,7 @@ class Study:
             raise Cancelled(f"{self.name} interrupted: {len(results)} of {total} tasks had finished; {where}") from None
         rows = []
         moves = []
+        trials = []
         for i, t in enumerate(self.tasks):
             r = results[i]
             p = self.points[t.point]
@@ -237,14 +253,22 @@ class Study:
                 for col, v in list(front.items())[::-1]:
                     m.insert(0, col, v)
                 moves.append(m)
+                per_trial = self.experiment.trials_of(r.movements)
+                if per_trial is not None:
+                    trials.append(_in_front(per_trial, {"point": t.point, **front}))
         cols = [c.name for c in self.row_columns()]
         frame = pd.DataFrame.from_records(rows, columns=cols)
         frame = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
             frame, where=f"{self.name} frame"
         )
         movements = pd.concat(moves, ignore_index=True) if moves else None
-        failed = int(frame["error"].notna().sum())
-        return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
+        spec = self.trials_spec()
+        trial_table = None
+        if spec is not None:
+            joined = pd.concat(trials, ignore_index=True) if trials else pd.DataFrame(columns=spec.names)
+            trial_table = spec.check(joined[spec.names], where=f"{self.name} trials")
+        failed = int(failures(frame, self.experiment.metrics).notna().sum())
+        return StudyRun(frame, movements, trial_table, ran, resumed, failed, self.tasks)
 
     def clear_cache(self, store: Store) -> None:
         """Remove the tasks' cache entries (once the study's unit holds their results)."""
@@ -253,6 +277,40 @@ class Study:
             cache.remove(f"{t.key}-row")
             cache.remove(f"{t.key}-movements")
         store.prune_cache()
+
+
+def _in_front(table: pd.DataFrame, front: dict[str, Any]) -> pd.DataFrame:
+    """`table` with the columns of `front` (each one value) first."""
+    t = table.drop(columns=[c for c in front if c in table.columns])
+    for col, v in list(front.items())[::-1]:
+        t.insert(0, col, v)
+    return t
+
+
+#: Plan statuses that make a task's numbers no result: the solver gave up or blew up.
+#: (`line_search_failed` is not one: on the exact stage of a kinked cost it is how a plan at
+#: its local optimum ends, docs/MODEL.md §7.5; it is counted beside the numbers instead.)
+FAILED_STATUSES = ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+
+
+def failures(rows: pd.DataFrame, metrics: Sequence[Column]) -> pd.Series:
+    """Why each study row is not a result (None where it is one): its task failed (`error`),
+    a plan ended in a failure status (`FAILED_STATUSES`), or a metric is not finite.
+    Such rows are never a study's best point nor a finding's number."""
+    reasons: list[str | None] = []
+    floats = [c.name for c in metrics if c.dtype == "float" and not c.nullable and c.name in rows]
+    status = [f"status_{s}" for s in FAILED_STATUSES if f"status_{s}" in rows]
+    for _, r in rows.iterrows():
+        if r.get("error") is not None and not (isinstance(r["error"], float) and math.isnan(r["error"])):
+            reasons.append("the task failed")
+            continue
+        bad = {s.removeprefix("status_"): int(r[s]) for s in status if r[s] > 0}
+        if bad:
+            reasons.append("plans ended " + ", ".join(f"{n} × {k.replace('_', ' ')}" for k, n in bad.items()))
+            continue
+        nonfinite = [c for c in floats if not math.isfinite(float(r[c]))]
+        reasons.append(f"non-finite {', '.join(nonfinite)}" if nonfinite else None)
+    return pd.Series(reasons, index=rows.index, dtype=object)
 
 
 def _plain(v: Any) -> Any:

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .. import _core
 from ..errors import ConfigError, quoted, shown
 from ..schema import compact
+from .arms import check_perturbation, flat
 
 #: The most points a study may have (its set-ups are built before anything runs).
 MAX_POINTS = 20_000
@@ -118,19 +119,6 @@ class Design(_Model):
         return self
 
 
-def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables as dotted paths (`{"a": {"b": 1}}` → `{"a.b": 1}`); an empty table
-    stays a value (it unsets an optional section)."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        path = f"{prefix}.{k}" if prefix else str(k)
-        if isinstance(v, dict) and v:
-            out.update(_flat(v, path))
-        else:
-            out[path] = v
-    return out
-
-
 class _Study(_Model):
     description: str = ""
     base: Annotated[str, Field(min_length=1)] = "packaged"
@@ -199,31 +187,18 @@ class RobustnessFile(_Study):
     def _dotted(cls, v: Any) -> Any:
         # TOML reads an unquoted `execution.plant_scale.inertia = 1.25` as nested tables.
         if isinstance(v, dict):
-            return {name: _flat(fields) if isinstance(fields, dict) else fields for name, fields in v.items()}
+            return {name: flat(fields) if isinstance(fields, dict) else fields for name, fields in v.items()}
         return v
 
     @field_validator("perturbations")
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         _check_names("perturbation", list(v))
-        # Fields every point shares or the study sets itself would be silently overridden.
         for name, fields in v.items():
             for path in fields:
                 if not path.isprintable() or not all(path.split(".")):
                     raise ValueError(f"perturbation {name!r} sets {quoted(path)}: not a dotted field path")
-                if path == "targets" or path.startswith("targets."):
-                    raise ValueError(
-                        f"perturbation {name!r} sets {shown(path)}: the targets are drawn once for every point; "
-                        "set trials, targets and seed in the study instead"
-                    )
-                if path == "execution.mode":
-                    raise ValueError(f"perturbation {name!r} sets execution.mode: list the modes in modes instead")
-                # Anything else would change the planner too: no longer a model error.
-                if not path.startswith("execution."):
-                    raise ValueError(
-                        f"perturbation {name!r} sets {shown(path)}: a perturbation changes only the executed plant "
-                        "(execution.* fields); change the planner in the study's base instead"
-                    )
+            check_perturbation(name, fields)
         return v
 
 

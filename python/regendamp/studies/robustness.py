@@ -11,6 +11,7 @@ same targets, so the rows differ only by how the plans meet the plant. Writes on
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .. import comparisons as cmp
 from .. import plots, schema
 from .._core import ReachSetup
 from ..executors import Dask, Local
@@ -26,7 +28,7 @@ from ..schema import Column
 from ..schema.render import markdown_table, markdown_text
 from ..store import Store, now
 from . import files
-from .engine import Point, Study, StudyRun, build_points
+from .engine import FAILED_STATUSES, Point, Study, StudyRun, build_points
 
 REACH = REGISTRY["reach"]
 #: The summary's metrics: (column, movement column, how a trial aggregates it).
@@ -132,6 +134,22 @@ class RobustnessResult:
     def to_frame(self) -> pd.DataFrame:
         return self.summary
 
+    @property
+    def trials(self) -> pd.DataFrame:
+        """Per perturbation × mode × condition × trial: the metrics comparisons pair."""
+        return trial_table(self.movements)
+
+    def comparisons(self) -> pd.DataFrame:
+        """Every paired comparison behind the findings (robustness_comparisons.csv)."""
+        return cmp.frame(comparisons(self.summary, self.trials, self.failures()))
+
+    def findings(self) -> list[str]:
+        return findings_text(self.summary, self.trials, self.failures())
+
+    def failures(self) -> pd.Series:
+        """Why each summary row is no result (None where it is one)."""
+        return failures(self.summary, self.movements)
+
     def plot(self, path: Any) -> None:
         plots.robustness_figure(self.summary, path)
 
@@ -152,6 +170,7 @@ def run(
         "robustness.parquet",
         "robustness_movements.parquet",
         "robustness.md",
+        "robustness_comparisons.csv",
         *(f"robustness.{f}" for f in formats),
     ]
     if store is not None and store.fresh("robustness", s.key, need) is not None:
@@ -178,7 +197,8 @@ def run(
             tx.table(result.summary, "robustness.parquet", context=ctx)
             tx.table(result.movements, "robustness_movements.parquet", context=ctx)
             tx.figure("robustness", formats, result.plot)
-            tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
+            tx.table(result.comparisons(), "robustness_comparisons.csv")
+            tx.text("# Robustness\n\n" + "\n".join(result.findings()) + "\n", "robustness.md")
             tx.details = {
                 "points": [
                     {"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]}
@@ -186,6 +206,7 @@ def run(
                 ],
                 "resumed_tasks": out.resumed,
                 "errors": out.failed,
+                "arms": {"perturbations": r.spec.perturbations, "modes": list(r.spec.modes)},
             }
         s.clear_cache(store)
     return result
@@ -193,18 +214,50 @@ def run(
 
 # ---------------------------------------------------------------------- findings
 
-#: The paper's orderings, as tests on one (perturbation, mode)'s summary (index: condition)
-#: and the column that measures settling there (`motion`).
-ORDERINGS = (
-    ("VSVD settles fastest", lambda s, motion: s[motion].idxmin() == "VSVD"),
-    ("VSVD consumes the least (signed E_in)", lambda s, motion: s["E_in_mean"].idxmin() == "VSVD"),
-    ("FSFD harvests the most", lambda s, motion: s["E_rege_mean"].idxmax() == "FSFD"),
+#: The paper's orderings: (name, metric, claim, the pairs (a, b) of conditions that must all
+#: show it). `motion` is the settling measure of the (perturbation, mode): `motion_column`.
+ORDERINGS: tuple[tuple[str, str, cmp.Claim, tuple[tuple[str, str], ...]], ...] = (
+    ("VSVD settles fastest", "motion", "lower", tuple(("VSVD", c) for c in ("FSFD", "FSVD", "VSFD"))),
+    ("VSVD consumes the least (signed E_in)", "E_in", "lower", tuple(("VSVD", c) for c in ("FSFD", "FSVD", "VSFD"))),
+    ("FSFD harvests the most", "E_rege", "higher", tuple(("FSFD", c) for c in ("FSVD", "VSFD", "VSVD"))),
     (
         "variable stiffness settles faster than fixed",
-        lambda s, motion: max(s.loc[["VSFD", "VSVD"], motion]) < min(s.loc[["FSFD", "FSVD"], motion]),
+        "motion",
+        "lower",
+        tuple((v, f) for v in ("VSFD", "VSVD") for f in ("FSFD", "FSVD")),
     ),
-    ("VSVD ends closest to its targets", lambda s, motion: s["final_error_mean"].idxmin() == "VSVD"),
+    ("VSVD ends closest to its targets", "final_error", "lower", tuple(("VSVD", c) for c in ("FSFD", "FSVD", "VSFD"))),
 )
+#: The comparison a reader asks about first: does variable damping pay, on top of variable stiffness?
+FOCUS = ("VSVD", "VSFD")
+
+
+def trial_table(movements: pd.DataFrame) -> pd.DataFrame:
+    """Per perturbation × mode × condition × trial: the trial's metrics (as `reach_C_trials.csv`
+    aggregates them), what comparisons pair."""
+    per_trial = movements.groupby([*KEYS, "trial"], sort=False).agg(
+        **{n: (c, how) for n, c, how in METRICS}, F_s_sq=("F_s_sq", "sum"), tau_s_sq=("tau_s_sq", "sum")
+    )
+    return per_trial.reset_index()
+
+
+def failures(summary: pd.DataFrame, movements: pd.DataFrame) -> pd.Series:
+    """Why each summary row is no result (None where it is one): its task failed, a first
+    plan or a re-plan gave up (`engine.FAILED_STATUSES`), or a number is not finite."""
+    gave_up = movements[movements["status"].isin(FAILED_STATUSES)].groupby(KEYS, sort=False)["status"]
+    counts = {k: dict(g.value_counts()) for k, g in gave_up} if len(gave_up.size()) else {}
+    reasons: list[str | None] = []
+    for _, r in summary.iterrows():
+        key = (r["perturbation"], r["mode"], r["condition"])
+        if isinstance(r["error"], str):
+            reasons.append("the task failed")
+        elif key in counts:
+            reasons.append("plans ended " + ", ".join(f"{n} × {k.replace('_', ' ')}" for k, n in counts[key].items()))
+        elif not all(math.isfinite(float(r[c])) for c in ("final_error_mean", "E_in_pos_mean", "E_rege_mean")):
+            reasons.append("non-finite numbers")
+        else:
+            reasons.append(None)
+    return pd.Series(reasons, index=summary.index, dtype=object)
 
 
 def motion_column(s: pd.DataFrame) -> str:
@@ -214,24 +267,105 @@ def motion_column(s: pd.DataFrame) -> str:
     return "arrival_time_mean" if (s["arrived_share_mean"] < 1.0).any() else "settling_time_mean"
 
 
-def orderings(summary: pd.DataFrame) -> pd.DataFrame:
-    """Which of the paper's orderings hold under each perturbation and mode (needs all
-    four conditions, none failed); `settling by` names the measure used."""
-    rows = []
+def _unit(metric: str) -> str:
+    return schema.table("reach_C_trials.csv").column(metric).unit
+
+
+def _complete(summary: pd.DataFrame, failed: pd.Series | None) -> list[tuple[str, str, pd.DataFrame]]:
+    """The (perturbation, mode) groups whose four conditions are all results."""
+    ok = summary if failed is None else summary[failed.isna()]
+    out = []
     for (pert, mode), s in summary.groupby(["perturbation", "mode"], sort=False):
-        s = s.set_index("condition")
-        if set(s.index) != set(schema.CONDITIONS) or s["error"].notna().any():
-            continue
-        motion = motion_column(s)
-        rows.append(
-            {
-                "perturbation": pert,
-                "mode": mode,
-                "settling by": "arrival" if motion == "arrival_time_mean" else "settling time",
-                **{name: bool(test(s, motion)) for name, test in ORDERINGS},
-            }
-        )
+        good = ok[(ok["perturbation"] == pert) & (ok["mode"] == mode)]
+        if set(good["condition"]) == set(schema.CONDITIONS) and len(good) == len(s):
+            out.append((str(pert), str(mode), s.set_index("condition")))
+    return out
+
+
+def comparisons(
+    summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None
+) -> list[tuple[str, cmp.Comparison]]:
+    """Every paired comparison behind the findings, with its context (`perturbation/mode`);
+    only (perturbation, mode) pairs whose four conditions are all results."""
+    out = []
+    for pert, mode, s in _complete(summary, failed):
+        motion = motion_column(s).removesuffix("_mean")
+        t = trials[(trials["perturbation"] == pert) & (trials["mode"] == mode)]
+        by = {c: g for c, g in t.groupby("condition", sort=False)}
+        ctx = f"{pert}/{mode}"
+        done = set()
+        for _name, metric, claim, pairs in ORDERINGS:
+            m = motion if metric == "motion" else metric
+            for a, b in pairs:
+                if (m, a, b) not in done:
+                    done.add((m, a, b))
+                    out.append((ctx, cmp.between(by[a], by[b], m, a_name=a, b_name=b, claim=claim, unit=_unit(m))))
+        for m in ("arrival_time", "E_net"):
+            if (m, *FOCUS) not in done:
+                a, b = FOCUS
+                unit = "J" if m == "E_net" else _unit(m)
+                out.append((ctx, cmp.between(by[a], by[b], m, a_name=a, b_name=b, unit=unit)))
+    return out
+
+
+def orderings(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None) -> pd.DataFrame:
+    """The verdict (holds, tie, fails) of each of the paper's orderings under each
+    perturbation and mode (needs all four conditions, each a result): every pair of the
+    ordering paired per trial; `settling by` names the measure used."""
+    found = comparisons(summary, trials, failed)
+    index = {(ctx, c.metric, c.a, c.b): c for ctx, c in found}
+    rows = []
+    for pert, mode, s in _complete(summary, failed):
+        motion = motion_column(s).removesuffix("_mean")
+        ctx = f"{pert}/{mode}"
+        row: dict[str, Any] = {
+            "perturbation": pert,
+            "mode": mode,
+            "settling by": "arrival" if motion == "arrival_time" else "settling time",
+        }
+        for name, metric, _, pairs in ORDERINGS:
+            m = motion if metric == "motion" else metric
+            row[name] = cmp.combined(index[(ctx, m, a, b)].verdict for a, b in pairs)
+        rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _method_words() -> str:
+    return (
+        f"a seeded BCa bootstrap over trials from {cmp.BOOTSTRAP_MIN_TRIALS} trials on, a t interval below; "
+        f"margin {100 * cmp.MARGIN_RELATIVE:g} % of the reference or 1 ms, 1 mJ"
+    )
+
+
+def _focus_lines(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None) -> list[str]:
+    """Whether variable damping pays on top of variable stiffness: VSVD − VSFD per plant and mode."""
+    a, b = FOCUS
+    rows = []
+    for ctx, c in comparisons(summary, trials, failed):
+        if (c.a, c.b) == FOCUS and c.metric in ("arrival_time", "E_net"):
+            rows.append((ctx, c))
+    if not rows:
+        return []
+    out = [
+        f"Does variable damping pay on top of variable stiffness? {a} − {b}, paired per trial "
+        "(arrival time in ms; net energy E_in_pos − E_rege in J per trial):",
+        "",
+        "| plant/mode | arrival (ms) | verdict | net energy (J) | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    by_ctx: dict[str, dict[str, cmp.Comparison]] = {}
+    for ctx, c in rows:
+        by_ctx.setdefault(ctx, {})[c.metric] = c
+    for ctx, cs in by_ctx.items():
+        t, e = cs.get("arrival_time"), cs.get("E_net")
+        cells = [
+            (t.difference_text("", 1e3, percent=False), t.verdict) if t else ("—", "—"),
+            (e.difference_text("", 1.0), e.verdict) if e else ("—", "—"),
+        ]
+        out.append(f"| {markdown_text(ctx)} | {cells[0][0]} | {cells[0][1]} | {cells[1][0]} | {cells[1][1]} |")
+    verdicts = [c.verdict for ctx, c in rows if c.metric == "arrival_time"]
+    out += ["", f"- {a} arrives before {b} (lower arrival time): {cmp.counted(verdicts)} of {len(verdicts)} pairs."]
+    return out
 
 
 def closed_loop_cost(summary: pd.DataFrame) -> pd.DataFrame:
@@ -253,30 +387,48 @@ def closed_loop_cost(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def findings_text(summary: pd.DataFrame) -> list[str]:
-    """The study's findings, from the numbers (robustness.md and the report's section)."""
-    o = orderings(summary)
+def findings_text(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None) -> list[str]:
+    """The study's findings, from the numbers (robustness.md and the report's section):
+    each ordering's verdict per (perturbation, mode), counted with ties apart, and the
+    paired VSVD − VSFD differences with their intervals. Rows that are no result
+    (`failed`) are left out, and counted."""
+    o = orderings(summary, trials, failed)
     lines = []
-    failed = summary[summary["error"].notna()]
-    if len(failed):
-        lines += [f"**{len(failed)} of {len(summary)} rows failed**; e.g. {markdown_text(failed['error'].iloc[0])}", ""]
+    if failed is not None and failed.notna().any():
+        bad = summary[failed.notna()]
+        first = bad["error"].iloc[0] if isinstance(bad["error"].iloc[0], str) else failed.dropna().iloc[0]
+        lines += [
+            f"**{len(bad)} of {len(summary)} rows are no result** (left out of every ordering below); "
+            f"e.g. {markdown_text(str(bad['perturbation'].iloc[0]))}/{bad['mode'].iloc[0]}/{bad['condition'].iloc[0]}: "
+            f"{markdown_text(str(first))}",
+            "",
+        ]
     if not len(o):
         lines.append(
             f"No ordering of the paper's is checked: each needs all four conditions ({', '.join(schema.CONDITIONS)}) "
             "of a (perturbation, mode) pair without a failed row. The numbers are in robustness.parquet."
         )
     else:
-        names = [n for n, _ in ORDERINGS]
+        names = [n for n, *_ in ORDERINGS]
         table = o.copy()
         for n in names:
-            table[n] = table[n].map({True: "holds", False: "**fails**"})
-        lines += [markdown_table(table, escape=["perturbation"]), ""]
+            table[n] = table[n].map({"holds": "holds", "tie": "tie", "fails": "**fails**"})
+        lines += [
+            "Each ordering is the paired per-trial difference of every pair it names (the same targets), with its "
+            f"95 % interval (regendamp.comparisons: {_method_words()}); it **holds** when every pair's interval "
+            "lies on its side of zero beyond the practical margin, **fails** when one lies on the other side, and is a "
+            "**tie** otherwise (robustness_comparisons.csv has every pair).",
+            "",
+            markdown_table(table, escape=["perturbation"]),
+            "",
+        ]
         for n in names:
-            held = o[o[n]]
-            failing = o.loc[~o[n], ["perturbation", "mode"]].itertuples(index=False)
+            verdicts = list(o[n])
+            failing = o.loc[o[n] == "fails", ["perturbation", "mode"]].itertuples(index=False)
             bad = ", ".join(f"{markdown_text(p)}/{m}" for p, m in failing)
-            tail = f"; fails under {bad}" if len(held) < len(o) else ""
-            lines.append(f"- *{n}*: holds in {len(held)} of {len(o)} (perturbation, mode) pairs{tail}.")
+            tail = f"; fails under {bad}" if bad else ""
+            lines.append(f"- *{n}*: of {len(o)} (perturbation, mode) pairs, {cmp.counted(verdicts)}{tail}.")
+        lines += ["", *_focus_lines(summary, trials, failed)]
         by_arrival = o[o["settling by"] == "arrival"]
         if len(by_arrival):
             arriving = by_arrival[["perturbation", "mode"]].itertuples(index=False)
