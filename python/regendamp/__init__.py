@@ -51,6 +51,7 @@ _LAZY = {
     "simulate": (".planning", "simulate"),
     "sweep": (".api", "sweep"),
     "robustness": (".api", "robustness"),
+    "energy": (".api", "energy"),
     "summary": (".overview", "summary"),
 }
 

@@ -1,5 +1,7 @@
-"""The studies as library calls: `rd.sweep(...)` and `rd.robustness(...)`, what the
-`sweep` and `robustness` commands run, in memory or into a results folder."""
+"""The studies as library calls: `rd.sweep(...)`, `rd.robustness(...)` and `rd.energy(...)`,
+what the `sweep`, `robustness` and `energy` commands run, in memory or into a results
+folder. Every study's base may be given as a name (as a study file's `base` takes) or as a
+set-up object (`base=rd.ReachSetup...`, or a content dict's `"base"`), validated alike."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import pandas as pd
 from .errors import InvalidInput
 from .executors import executor as make_executor
 from .store import Store
+from .studies import energy as en
 from .studies import robustness as rb
 from .studies import sweep as sw
 
@@ -74,6 +77,7 @@ def sweep(
     chunk: int | None = None,
     progress: Any = None,
     formats: tuple[str, ...] = ("png",),
+    base: Any = None,
 ) -> pd.DataFrame:
     """Run a design study: every point of a sweep file (a path, a packaged study's name, or
     a file's content as a dict) under each of its conditions.
@@ -95,6 +99,9 @@ def sweep(
         Points per Dask task (default: enough for about 0.5 s of work).
     progress
         `progress(stage, done, total)`, called as tasks finish.
+    base
+        The set-up every point starts from, instead of the file's `base`: a name (`packaged`,
+        a cost variant, an experiment file) or a set-up object of the sweep's experiment.
 
     Returns
     -------
@@ -104,7 +111,7 @@ def sweep(
     """
     ex = _executor(executor, jobs, client, scheduler, workers, chunk)
     progress, formats = _progress(progress), _formats(formats)
-    s = sw.load(_spec(spec, "spec"))
+    s = sw.load(_spec(spec, "spec"), base=base)
     return _run_in(out, lambda store: sw.run(s, store, ex, progress=progress, formats=formats).rows)
 
 
@@ -121,10 +128,37 @@ def robustness(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: Any = None,
+    formats: tuple[str, ...] = ("png",),
+    base: Any = None,
 ) -> rb.RobustnessResult:
     """Run a robustness study (default: the packaged one) in memory or into `out`; see
-    `sweep` for the executor options. Returns `.summary` and `.movements`."""
+    `sweep` for the executor options and `base`. Returns `.summary` and `.movements`."""
     ex = _executor(executor, jobs, client, scheduler, workers, None)
-    progress = _progress(progress)
-    s = rb.load(_spec(spec, "spec"), trials=trials, targets=targets, seed=seed)
-    return _run_in(out, lambda store: rb.run(s, store, ex, progress=progress))
+    progress, formats = _progress(progress), _formats(formats)
+    s = rb.load(_spec(spec, "spec"), trials=trials, targets=targets, seed=seed, base=base)
+    return _run_in(out, lambda store: rb.run(s, store, ex, progress=progress, formats=formats))
+
+
+def energy(
+    spec: str | os.PathLike[str] | dict[str, Any] = "energy",
+    *,
+    trials: int | None = None,
+    targets: int | None = None,
+    seed: int | None = None,
+    executor: str = "local",
+    client: Any = None,
+    jobs: int = 0,
+    out: Path | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Any = None,
+    formats: tuple[str, ...] = ("png",),
+    base: Any = None,
+) -> en.EnergyResult:
+    """Run an energy-cost study (default: the packaged `experiments/energy.toml`), what
+    `regendamp energy` runs, in memory or into `out`; see `sweep` for the executor options
+    and `base`. Returns `.table` (energy.parquet's rows, docs/columns.md)."""
+    ex = _executor(executor, jobs, client, scheduler, workers, None)
+    progress, formats = _progress(progress), _formats(formats)
+    s = en.load(_spec(spec, "spec"), trials=trials, targets=targets, seed=seed, base=base)
+    return _run_in(out, lambda store: en.run(s, store, ex, progress=progress, formats=formats))

@@ -20,10 +20,11 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 
 from .. import _core, interrupts
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
-from .console import Notes, Reporter, _ClickException, _UsageError, handle_errors, note, quiet_exit
+from .console import Notes, Reporter, _ClickException, _UsageError, err, handle_errors, note, quiet_exit
 
 # The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
 _C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
@@ -423,12 +424,27 @@ def show(
 @handle_errors
 def summary(
     folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results"),
+    check: Annotated[
+        bool,
+        typer.Option(
+            "--check",
+            help="Exit 1 (after the summary, each problem on stderr) when any file is damaged, missing or "
+            "unlisted, a manifest unreadable or a commit unfinished.",
+        ),
+    ] = False,
 ) -> None:
-    """Print what a results folder holds: its units and whether their files are whole,
-    Table I of the reaching conditions, their solver statuses and every column's unit."""
+    """Print what a results folder holds: its units and whether their files are whole
+    (each damaged or missing file named, with why), what made each study, Table I of the
+    reaching conditions, their solver statuses and every column's unit."""
     from ..overview import summary as read
 
-    typer.echo(read(folder).markdown(), nl=False)
+    s = read(folder)
+    typer.echo(s.markdown(), nl=False)
+    problems = s.problems()
+    if check and problems:
+        for line in problems:
+            err.print(f"[red]error:[/] {escape(line)}", highlight=False)
+        raise typer.Exit(1)
 
 
 # The study commands (robustness, energy, report, sweep) live in studies.py; importing it

@@ -12,7 +12,7 @@ unit, `energy`: the table, the figures and the findings.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,8 @@ class Energy:
     base: ReachSetup
     conditions: tuple[str, ...]
     points: list[Point]
+    #: Where the base came from and what it is (`files.provenance`), for the manifest.
+    provenance: dict[str, Any] = field(default_factory=dict)
 
 
 def load(
@@ -57,10 +59,14 @@ def load(
     trials: int | None = None,
     targets: int | None = None,
     seed: int | None = None,
+    base: Any = None,
 ) -> Energy:
     """A study from a file (default: the packaged `experiments/energy.toml`) or a file's
-    content, with the flags' overrides; every point built and validated."""
-    study = files.read_study(files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed)
+    content, with the flags' overrides (`base`: a name or a `ReachSetup` instead of the
+    file's); every point built and validated."""
+    study = files.read_study(
+        files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed, base=base
+    )
     spec, root, origin, base = study.spec, study.root, study.origin, study.base
     variants = {}
     for name in spec.variants:
@@ -96,7 +102,7 @@ def load(
                 {f: float(w) for f in t.fields},
                 _labels("tradeoff", t.variant, "nominal", "open", float(w)),
             )
-    return Energy(spec, study.content, base, study.conditions, points)
+    return Energy(spec, study.content, base, study.conditions, points, study.provenance)
 
 
 def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float) -> dict[str, Any]:
@@ -104,7 +110,9 @@ def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float
 
 
 def study(e: Energy) -> Study:
-    return Study("energy", REACH, e.points, e.conditions, REACH.shared(e.base), LABELS)
+    return Study(
+        "energy", REACH, e.points, e.conditions, REACH.shared(e.base), LABELS, e.provenance.get("settings_key", "")
+    )
 
 
 @dataclass
@@ -154,7 +162,7 @@ def run(
             "energy",
             command="energy",
             key=s.key,
-            setup={"file": e.content, "effective": e.spec.model_dump(mode="json")},
+            setup={"file": e.content, "effective": e.spec.model_dump(mode="json"), "base": e.provenance, "conditions": list(e.conditions)},
             seed=e.base["targets.seed"],
             run=out.ran,
             started=started,

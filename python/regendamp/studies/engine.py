@@ -113,8 +113,11 @@ class Study:
         conditions: Sequence[str],
         shared: Any,
         label_columns: Sequence[Column],
+        base_key: str = "",
     ) -> None:
         self.name = name
+        #: The settings key of the study's resolved base set-up (`files.provenance`).
+        self.base_key = base_key
         self.experiment = experiment
         self.points = list(points)
         self.conditions = tuple(conditions)
@@ -136,13 +139,16 @@ class Study:
 
     @property
     def key(self) -> str:
-        """A digest of the whole study: every task's key, in order, with its labels."""
+        """A digest of the whole study: every task's key, in order, with its labels and
+        the base set-up's settings key (a changed base file is a new study even where
+        every point overrides what changed)."""
         text = json.dumps(
             {
                 "study": self.name,
                 "experiment": self.experiment.name,
                 "tasks": [[t.point, t.condition, t.key] for t in self.tasks],
                 "labels": [p.labels for p in self.points],
+                "base": self.base_key,
                 "version": _core.__version__,
             },
             sort_keys=True,

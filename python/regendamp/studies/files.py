@@ -401,11 +401,54 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str, field: str =
         raise ConfigError(f"{origin}: {field} = {quoted(base)}: {exc}") from None
 
 
+def base_source(cls: Any, base: str | Any, root: Path | None) -> dict[str, Any]:
+    """Where a study's base came from, for its manifest: `kind` (`packaged`, `variant`, `file`
+    or `object`, a set-up passed to the API), its `name` and, for a file, its resolved path
+    and the SHA-256 of its bytes (a colleague's copy of the folder names the file it was
+    made from and whether a file of that name is still the same)."""
+    if not isinstance(base, str):
+        return {"kind": "object", "name": type(base).__name__, "path": None, "sha256": None}
+    if base == "packaged":
+        return {"kind": "packaged", "name": "packaged", "path": None, "sha256": None}
+    name = base.removeprefix("variants/")
+    if cls.NAME == "reach" and f"variants/{name}" in _core.PACKAGED and not (root and (root / base).is_file()):
+        return {"kind": "variant", "name": name, "path": None, "sha256": None}
+    path = Path(base)
+    if not path.is_absolute() and root is not None:
+        path = root / path
+    from ..atomic import sha256
+
+    try:
+        digest = sha256(path) if path.is_file() else None
+    except OSError:
+        digest = None
+    return {"kind": "file", "name": base, "path": str(path.resolve()), "sha256": digest}
+
+
+def provenance(base: Any, source: dict[str, Any]) -> dict[str, Any]:
+    """A study's base, as its manifest records it: where it came from (`base_source`), its
+    settings key, every setting that differs from the packaged defaults, and the full
+    resolved set-up (with the study's targets), as a reach manifest records its own."""
+    from ..schema import compact
+
+    return {
+        **source,
+        "experiment": type(base).NAME,
+        "settings_key": base.settings_key(_core.__version__),
+        "differences_from_defaults": [
+            {"field": path, "value": value, "default": default} for path, value, default in base.differences()
+        ],
+        "setup": base.to_dict(),
+        "shown": {path: compact(value) for path, value, _ in base.differences()},
+    }
+
+
 @dataclass(frozen=True)
 class StudyFile:
     """A study's file, read and validated: its model, content as read, the folder its
     relative paths start from, the name its errors start with, the experiment it runs, its
-    base set-up (with the targets of the flags or the file) and its conditions."""
+    base set-up (with the targets of the flags or the file), its conditions and where the
+    base came from (`provenance`, for the manifest)."""
 
     spec: Any
     content: dict[str, Any]
@@ -414,6 +457,13 @@ class StudyFile:
     experiment: Any
     base: Any
     conditions: tuple[str, ...]
+    provenance: dict[str, Any]
+
+    @property
+    def base_key(self) -> str:
+        """The resolved base's settings key: part of the study's key, so that a changed
+        base file is a new study, whatever the points override."""
+        return str(self.provenance["settings_key"])
 
 
 def read_study(
@@ -426,23 +476,42 @@ def read_study(
     seed: int | None,
     conditions: list[str] | None = None,
     file_what: str | None = None,
+    base: Any = None,
 ) -> StudyFile:
     """A study from a file (`file_what`, default `what`, names it in errors), the name of a
     packaged one, or a file's content; `trials`, `targets`, `seed` and `conditions`
-    override the file's when given. It runs its `experiment` field's experiment, else reach."""
+    override the file's when given, and so does `base` (a name as the file's `base` takes,
+    or a set-up object of the study's experiment; a content dict may hold such an object as
+    its `base` too). It runs its `experiment` field's experiment, else reach."""
     from ..errors import InvalidInput
     from ..experiments import get
 
     if isinstance(source, dict):
+        if base is None and "base" in source and _is_setup(source["base"]):
+            base = source["base"]
+        if _is_setup(source.get("base")):
+            source = {**source, "base": "packaged"}  # (the object stands in for the name)
         spec, content, root, origin = parse(model, source, what), source, None, what
     else:
         spec, content, root = read(model, source, file_what or what)
         origin = f"{file_what or what} {source}"
     exp = get(getattr(spec, "experiment", "reach"))
-    base = base_setup(exp.setup_class, spec.base, root, origin)
+    if base is not None and not isinstance(base, str) and not isinstance(base, exp.setup_class):
+        kind = "a set-up object" if _is_setup(base) else f"a {type(base).__name__}"
+        raise ConfigError(
+            f"{origin}: base must be a name (packaged, a cost variant, an experiment file) or a "
+            f"{exp.setup_class.__name__} for a {exp.name} study, not {kind}"
+        )
+    if isinstance(base, str) and not base.strip():
+        raise ConfigError(f"{origin}: base must name a set-up, not be empty")
+    given = spec.base if base is None else base
+    source_info = base_source(exp.setup_class, given, root)
+    resolved = given if not isinstance(given, str) else base_setup(exp.setup_class, given, root, origin)
+    if not isinstance(given, str):
+        content = {**content, "base": f"<{type(given).__name__} object: see base.setup>"}
     try:
-        base = exp.base_setup(
-            base,
+        resolved = exp.base_setup(
+            resolved,
             trials if trials is not None else spec.trials,
             targets if targets is not None else spec.targets,
             seed if seed is not None else spec.seed,
@@ -450,7 +519,12 @@ def read_study(
         chosen = exp.parse_conditions(conditions if conditions else spec.conditions)
     except (InvalidInput, ConfigError) as exc:
         raise ConfigError(f"{origin}: {exc}") from None
-    return StudyFile(spec, content, root, origin, exp, base, chosen)
+    return StudyFile(spec, content, root, origin, exp, resolved, chosen, provenance(resolved, source_info))
+
+
+def _is_setup(value: Any) -> bool:
+    """Whether `value` is one of the core's set-up objects."""
+    return isinstance(value, _core.ReachSetup | _core.PendulumSetup | _core.CircuitSetup)
 
 
 def variant(name: str, root: Path | None = None) -> Any:

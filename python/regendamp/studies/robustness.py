@@ -11,7 +11,7 @@ same targets, so the rows differ only by how the plans meet the plant. Writes on
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +58,8 @@ class Robustness:
     base: ReachSetup
     conditions: tuple[str, ...]
     points: list[Point]
+    #: Where the base came from and what it is (`files.provenance`), for the manifest.
+    provenance: dict[str, Any] = field(default_factory=dict)
 
 
 def load(
@@ -66,11 +68,13 @@ def load(
     trials: int | None = None,
     targets: int | None = None,
     seed: int | None = None,
+    base: Any = None,
 ) -> Robustness:
     """A study from a file (default: the packaged `experiments/robustness.toml`) or a
-    file's content, with the flags' overrides; every point built and validated."""
+    file's content, with the flags' overrides (`base`: a name or a `ReachSetup` instead of
+    the file's); every point built and validated."""
     study = files.read_study(
-        files.RobustnessFile, source, "robustness study", trials=trials, targets=targets, seed=seed
+        files.RobustnessFile, source, "robustness study", trials=trials, targets=targets, seed=seed, base=base
     )
     spec, base = study.spec, study.base
     changes, labels = [], []
@@ -79,11 +83,13 @@ def load(
             changes.append({**fields, "execution.mode": mode})
             labels.append({"perturbation": name, "mode": mode})
     points = build_points(base, changes, labels, "robustness study")
-    return Robustness(spec, study.content, base, study.conditions, points)
+    return Robustness(spec, study.content, base, study.conditions, points, study.provenance)
 
 
 def study(r: Robustness) -> Study:
-    return Study("robustness", REACH, r.points, r.conditions, REACH.shared(r.base), LABELS)
+    return Study(
+        "robustness", REACH, r.points, r.conditions, REACH.shared(r.base), LABELS, r.provenance.get("settings_key", "")
+    )
 
 
 def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
@@ -170,7 +176,7 @@ def run(
             "robustness",
             command="robustness",
             key=s.key,
-            setup={"file": r.content, "effective": r.spec.model_dump(mode="json")},
+            setup={"file": r.content, "effective": r.spec.model_dump(mode="json"), "base": r.provenance, "conditions": list(r.conditions)},
             seed=r.base["targets.seed"],
             run=out.ran,
             started=started,

@@ -7,7 +7,7 @@ without work. Writes one unit, `sweep`: the table, its figures and its findings.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,8 @@ class Sweep:
     base: Any
     conditions: tuple[str, ...]
     points: list[Point]
+    #: Where the base came from and what it is (`files.provenance`), for the manifest.
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     @property
     def fields(self) -> list[str]:
@@ -49,9 +51,11 @@ def load(
     targets: int | None = None,
     seed: int | None = None,
     conditions: list[str] | None = None,
+    base: Any = None,
 ) -> Sweep:
     """A sweep from a file (or the name of a packaged study, or a file's content as a
-    dict), with the flags' overrides; every point built and validated."""
+    dict), with the flags' overrides (`base`: a name or a set-up object of the sweep's
+    experiment instead of the file's); every point built and validated."""
     study = files.read_study(
         files.SweepFile,
         source,
@@ -61,6 +65,7 @@ def load(
         seed=seed,
         conditions=conditions,
         file_what="sweep file",
+        base=base,
     )
     spec, content, origin = study.spec, study.content, study.origin
     exp, base, chosen = study.experiment, study.base, study.conditions
@@ -73,7 +78,7 @@ def load(
     values = _design(spec, base)
     labels = [dict(zip([f.path for f in spec.fields], v, strict=True)) for v in values]
     points = build_points(base, labels, labels, "sweep")
-    return Sweep(spec, content, exp, base, chosen, points)
+    return Sweep(spec, content, exp, base, chosen, points, study.provenance)
 
 
 def _design(spec: files.SweepFile, base: Any) -> list[tuple[Any, ...]]:
@@ -149,7 +154,13 @@ def _json(v: Any) -> str:
 def study(sweep: Sweep) -> Study:
     points = [Point(p.index, lab, p.setup) for p, lab in zip(sweep.points, _labels_as_text(sweep), strict=True)]
     return Study(
-        "sweep", sweep.experiment, points, sweep.conditions, sweep.experiment.shared(sweep.base), label_columns(sweep)
+        "sweep",
+        sweep.experiment,
+        points,
+        sweep.conditions,
+        sweep.experiment.shared(sweep.base),
+        label_columns(sweep),
+        sweep.provenance.get("settings_key", ""),
     )
 
 
@@ -215,7 +226,7 @@ def write(
         "sweep",
         command="sweep",
         key=s.key,
-        setup={"file": sweep.content, "effective": sweep.spec.model_dump(mode="json")},
+        setup={"file": sweep.content, "effective": sweep.spec.model_dump(mode="json"), "base": sweep.provenance, "conditions": list(sweep.conditions)},
         seed=_seed(sweep.base),
         run=result.ran,
         started=started,
