@@ -146,17 +146,22 @@ def test_every_study_takes_a_setup_object_as_its_base():
     e = en.load(SMALL_ENERGY, base=setup)
     assert all(p.setup["plant.inertia"] == 0.0045 for p in e.points)
     s = sw.load(
-        {"experiment": "reach", "trials": 1, "targets": 1, "fields": [{"path": "damper.circuit.r_l", "values": [40.0]}]},
+        {
+            "experiment": "reach",
+            "trials": 1,
+            "targets": 1,
+            "fields": [{"path": "damper.circuit.r_l", "values": [40.0]}],
+        },
         base=setup,
     )
     assert s.points[0].setup["plant.inertia"] == 0.0045
     # The same validation as a file's base: the wrong kind of set-up is refused by name.
-    with pytest.raises(rd.ConfigError, match="base must be .* ReachSetup for a reach study"):
+    with pytest.raises(rd.ConfigError, match=r"base must be .* ReachSetup for a reach study"):
         rb.load(_rob(), base=rd.PendulumSetup.default())
     with pytest.raises(rd.ConfigError, match="base must be"):
         rb.load(_rob(), base=3)
     # A file name still works, and a study's own points are still validated.
-    with pytest.raises(rd.ConfigError, match="no cost variant|base"):
+    with pytest.raises(rd.ConfigError, match=r"no cost variant|base"):
         rb.load(_rob(), base="no_such_file.toml")
 
 

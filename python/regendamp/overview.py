@@ -16,9 +16,9 @@ from typing import Any
 import pandas as pd
 
 from ._core import ReachSetup
+from .atomic import sha256
 from .errors import ConfigError, DamagedTable, InvalidInput
 from .experiments import reach, reach_files
-from .atomic import sha256
 from .schema import compact
 from .store import Store
 
@@ -150,10 +150,8 @@ def study_lines(meta: dict[str, Any]) -> list[str]:
     its base (where it came from, its checksum, whether that file is still the same, its
     settings key and every setting that differs from the packaged defaults), its sizes,
     conditions, modes, variants, perturbations and swept fields."""
-    setup = meta.get("setup") if isinstance(meta.get("setup"), dict) else {}
-    eff = setup.get("effective") if isinstance(setup.get("effective"), dict) else {}
-    base = setup.get("base") if isinstance(setup.get("base"), dict) else {}
-    details = meta.get("details") if isinstance(meta.get("details"), dict) else {}
+    setup = _table(meta, "setup")
+    eff, base, details = _table(setup, "effective"), _table(setup, "base"), _table(meta, "details")
     lines = [f"- **study**: {meta.get('command')} (`regendamp {meta.get('command')}`), key `{meta.get('key')}`"]
     if eff.get("description"):
         lines.append(f"- **description**: {_one_line(str(eff['description']))}")
@@ -186,8 +184,8 @@ def study_lines(meta: dict[str, Any]) -> list[str]:
         lines.append(f"- **differs from the packaged defaults in**: {shown}")
     else:
         lines.append("- **differs from the packaged defaults in**: nothing")
-    targets = (base.get("setup") or {}).get("targets") if isinstance(base.get("setup"), dict) else None
-    if isinstance(targets, dict) and "trials" in targets:
+    targets = _table(_table(base, "setup"), "targets")
+    if "trials" in targets:
         n, k = targets.get("trials"), targets.get("per_trial")
         points = details.get("points")
         tasks = f"; {len(points)} points × {len(setup.get('conditions') or [])} conditions" if points else ""
@@ -211,22 +209,29 @@ def study_lines(meta: dict[str, Any]) -> list[str]:
                 if isinstance(f, dict)
             )
         )
-    trade = eff.get("tradeoff")
-    if isinstance(trade, dict):
+    trade = _table(eff, "tradeoff")
+    if trade:
         lines.append(
             f"- **trade-off**: {trade.get('variant')}, {trade.get('field')} over "
             + ", ".join(_value(v) for v in trade.get("values") or [])
         )
     fields = eff.get("fields")
     if isinstance(fields, list):
-        design = eff.get("design") or {}
+        design = _table(eff, "design")
         points = details.get("points")
+        count = f", {len(points)} points" if isinstance(points, list) else ""
         lines.append(
             f"- **swept**: {eff.get('experiment')} over "
             + ", ".join(f"`{f.get('path')}`" for f in fields if isinstance(f, dict))
-            + f" ({design.get('kind', 'grid')}{', ' + str(len(points)) + ' points' if isinstance(points, list) else ''})"
+            + f" ({design.get('kind', 'grid')}{count})"
         )
     return lines
+
+
+def _table(d: dict[str, Any], key: str) -> dict[str, Any]:
+    """`d[key]` where it is a table (a manifest is read from disk: anything may be there)."""
+    v = d.get(key)
+    return v if isinstance(v, dict) else {}
 
 
 def _value(v: Any) -> str:

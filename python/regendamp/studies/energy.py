@@ -162,7 +162,12 @@ def run(
             "energy",
             command="energy",
             key=s.key,
-            setup={"file": e.content, "effective": e.spec.model_dump(mode="json"), "base": e.provenance, "conditions": list(e.conditions)},
+            setup={
+                "file": e.content,
+                "effective": e.spec.model_dump(mode="json"),
+                "base": e.provenance,
+                "conditions": list(e.conditions),
+            },
             seed=e.base["targets.seed"],
             run=out.ran,
             started=started,

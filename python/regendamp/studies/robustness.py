@@ -176,7 +176,12 @@ def run(
             "robustness",
             command="robustness",
             key=s.key,
-            setup={"file": r.content, "effective": r.spec.model_dump(mode="json"), "base": r.provenance, "conditions": list(r.conditions)},
+            setup={
+                "file": r.content,
+                "effective": r.spec.model_dump(mode="json"),
+                "base": r.provenance,
+                "conditions": list(r.conditions),
+            },
             seed=r.base["targets.seed"],
             run=out.ran,
             started=started,

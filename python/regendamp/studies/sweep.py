@@ -226,7 +226,12 @@ def write(
         "sweep",
         command="sweep",
         key=s.key,
-        setup={"file": sweep.content, "effective": sweep.spec.model_dump(mode="json"), "base": sweep.provenance, "conditions": list(sweep.conditions)},
+        setup={
+            "file": sweep.content,
+            "effective": sweep.spec.model_dump(mode="json"),
+            "base": sweep.provenance,
+            "conditions": list(sweep.conditions),
+        },
         seed=_seed(sweep.base),
         run=result.ran,
         started=started,
