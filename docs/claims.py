@@ -281,8 +281,8 @@ def _robustness_claims() -> None:
                 claim(f"{k}.final_error", f"robustness.parquet final_error_mean, {pert}, {mode}, {cond}, in mrad")(
                     lambda t, a=(pert, mode, cond): _mrad(_rb(t, *a)["final_error_mean"])
                 )
-                claim(f"{k}.arrived", f"robustness.parquet arrived_share_mean, {pert}, {mode}, {cond}")(
-                    lambda t, a=(pert, mode, cond): f"{100 * _rb(t, *a)['arrived_share_mean']:.0f} %"
+                claim(f"{k}.arrived", f"robustness.parquet arrived_share, {pert}, {mode}, {cond}")(
+                    lambda t, a=(pert, mode, cond): f"{100 * _rb(t, *a)['arrived_share']:.0f} %"
                 )
                 claim(f"{k}.arrival", f"robustness.parquet arrival_time_mean, {pert}, {mode}, {cond}")(
                     lambda t, a=(pert, mode, cond): f"{_rb(t, *a)['arrival_time_mean']:.2f} s"
@@ -549,8 +549,8 @@ def _rest_claims() -> None:
 def _robustness_table_claims() -> None:
     """The heavier link played open loop (docs/MODEL.md §7.4): settled and arrived shares."""
     for cond in ("FSFD", "FSVD", "VSFD", "VSVD"):
-        claim(f"rb.heavy_link.open.{cond}.settled", f"robustness.parquet settled_share_mean, heavy_link, open, {cond}")(
-            lambda t, c=cond: f"{100 * _rb(t, 'heavy_link', 'open', c)['settled_share_mean']:.0f} %"
+        claim(f"rb.heavy_link.open.{cond}.settled", f"robustness.parquet settled_share, heavy_link, open, {cond}")(
+            lambda t, c=cond: f"{100 * _rb(t, 'heavy_link', 'open', c)['settled_share']:.0f} %"
         )
 
 

@@ -78,7 +78,7 @@ def _pair(settling, arrival, arrived, final_error):
             "condition": conds,
             "settling_time_mean": settling,
             "arrival_time_mean": arrival,
-            "arrived_share_mean": arrived,
+            "arrived_share": arrived,
             "final_error_mean": final_error,
             "E_in_mean": [4.0, 3.9, 3.5, 3.2],
             "E_rege_mean": [1.3, 0.6, 1.2, 1.0],

@@ -69,9 +69,13 @@ def table1(trials: dict[str, pd.DataFrame], movements: dict[str, pd.DataFrame]) 
             v = t[col].dropna()
             row[f"{col}_mean"] = float(v.mean()) if len(v) else float("nan")
             row[f"{col}_std"] = float(v.std(ddof=1)) if len(v) > 1 else (0.0 if len(v) else float("nan"))
+        for e in ("E_in", "E_in_pos", "E_rege", "E_net"):  # beside per trial: comparable across --targets
+            row[f"{e}_per_movement"] = float(t[e].sum()) / len(m) if len(m) else float("nan")
         row["unconverged"] = int((~m["status"].isin(SUCCESS)).sum())
         rows.append(row)
-    return pd.DataFrame(rows).set_index("condition")
+    from .schema import table
+
+    return table("table1.csv").describe(pd.DataFrame(rows).set_index("condition"))
 
 
 def table1_file(t1: pd.DataFrame) -> pd.DataFrame:

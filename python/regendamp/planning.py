@@ -94,7 +94,15 @@ class Plan:
         data: dict[str, Any] = {"t": np.arange(n + 1) * self.dt}
         data.update({name: self.states[:, i] for i, name in enumerate(STATE_NAMES)})
         data.update({name: u[:, i] for i, name in enumerate(CONTROL_NAMES)})
-        return pd.DataFrame(data)
+        return _described(pd.DataFrame(data))
+
+
+def _described(df: pd.DataFrame) -> pd.DataFrame:
+    """A frame of samples with its units and meanings in `attrs` (docs/columns.md,
+    `Trajectory.to_frame()`; a pendulum's own columns are in the same table's note)."""
+    from . import schema
+
+    return schema.table("Trajectory.to_frame()").describe(df)
 
 
 def _plan(raw: dict[str, Any], dt: float, condition: str, target: float) -> Plan:
@@ -246,7 +254,7 @@ class Trajectory:
             data[_column(k)] = v
         for i, name in enumerate(self.energy_names):
             data[f"E_{name.removeprefix('P_')}"] = self.energies[:, i]
-        return pd.DataFrame(data)
+        return _described(pd.DataFrame(data))
 
 
 def _column(name: str) -> str:

@@ -244,7 +244,14 @@ class ReachResult:
         frames = {c: getattr(r, name) for c, r in self.by_condition.items()}
         if len(frames) == 1:
             return next(iter(frames.values()))
-        return pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        out = pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        first = next(iter(frames.values())).attrs  # the schema's units, and the condition's
+        out.attrs = {
+            "table": first.get("table"),
+            "units": {"condition": "—", **first.get("units", {})},
+            "columns": {"condition": "the reaching condition", **first.get("columns", {})},
+        }
+        return out
 
     @property
     def movements(self) -> pd.DataFrame:

@@ -58,6 +58,19 @@ class Table:
     def units(self) -> dict[str, str]:
         return {c.name: c.unit for c in self.columns}
 
+    def describe(self, df: Any, extra: Sequence[Column] = ()) -> Any:
+        """`df` with the schema in its `attrs` (the frames the API returns carry it):
+        `attrs["table"]` the table's name, `attrs["units"]` and `attrs["columns"]` the unit
+        and the meaning of each of its columns that the schema defines (docs/columns.md)."""
+        known = {c.name: c for c in (self.with_extra(extra) if extra else self.columns)}
+        cols = [known[n] for n in df.columns if n in known]
+        df.attrs = {
+            "table": self.name,
+            "units": {c.name: c.unit for c in cols},
+            "columns": {c.name: c.meaning for c in cols},
+        }
+        return df
+
     def check(
         self,
         df: Any,
@@ -136,7 +149,7 @@ class Table:
                 raise DamagedTable(
                     f"{place}: column {c.name} holds {compact(ok.max())} {c.unit}, above its range {range_text(c, ctx)}"
                 )
-        return pd.DataFrame(out, index=df.index)
+        return self.describe(pd.DataFrame(out, index=df.index), extra)
 
     def with_extra(self, extra: Sequence[Column]) -> list[Column]:
         """The columns with `extra` in place of the `<field path>` placeholder."""

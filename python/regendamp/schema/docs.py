@@ -18,6 +18,11 @@ N·m/rad (stiffness), N·m·s/rad (damping), W·s²/rad² (regeneration coeffici
 power per squared speed), J, W, s, rad²·s; "1" marks a dimensionless number and "—" a
 label or index. Planning and re-planning wall times are in ms, and the report prints
 Table I's overshoot in 1e-2 rad²·s, as the paper. Units are never part of a column's name.
+The frames the API returns carry the same dictionary in `df.attrs`: `attrs["table"]` (the
+table's name below), `attrs["units"]` and `attrs["columns"]` (each column's unit and
+meaning). A quantity has one name, unit and meaning in every table: `<x>_mean` and
+`<x>_std` are over trials (energies per trial), `<x>_share` over movements, and
+`E_*_per_movement` the energies per movement, comparable between runs of other sizes.
 The *range* is the physical range every value must lie in: a result file holding a value
 outside it is treated as damaged and recomputed. Symbols and definitions are those of
 [`MODEL.md`](MODEL.md), cited by section.

@@ -67,6 +67,16 @@ TRIAL_METRICS = (
     Column("E_rege", "float", "J", "sum over the trial's movements", 0.0),
 )
 
+#: The energies offered per movement beside per trial: (name, meaning, lower bound).
+_PER_MOVEMENT = (
+    ("E_in", "signed servo work", None),
+    ("E_in_pos", "positive servo work", 0.0),
+    ("E_rege", "regenerated energy", 0.0),
+    ("E_net", "net energy $E_\\mathrm{in,pos} - E_\\mathrm{rege}$", None),
+)
+#: Their names, in table order.
+PER_MOVEMENT = tuple(f"{e}_per_movement" for e, _, _ in _PER_MOVEMENT)
+
 #: Table I's statistics, per condition (regendamp.analysis.table1); energies per trial.
 TABLE1_METRICS = (
     Column("trials", "int", "1", "number of trials", 0),
@@ -84,6 +94,10 @@ TABLE1_METRICS = (
     Column("E_rege_std", "float", "J", "its standard deviation", 0.0),
     Column("E_net_mean", "float", "J", "mean over trials of the net energy $E_\\mathrm{in,pos} - E_\\mathrm{rege}$"),
     Column("E_net_std", "float", "J", "its standard deviation", 0.0),
+    *(
+        Column(f"{e}_per_movement", "float", "J", f"{what} per movement: the sum over every trial's movements divided by their number (`{e}_mean` is per trial, so it grows with `--targets`)", lo)
+        for e, what, lo in _PER_MOVEMENT
+    ),
     Column('settling_time_median', 'float', 's', 'median settling time over movements (robust to the censoring at the duration)', 0.0, 'duration'),
     Column('settling_time_settled_mean', 'float', 's', 'mean settling time of the movements that settled (NaN if none did)', 0.0, 'duration', nullable=True),
     Column("arrived_share", "float", "1", "share of the movements that arrived in their band (position-aware)", 0.0, 1.0),
@@ -102,8 +116,9 @@ REACH_ROW_METRICS = tuple(
     for n in (
         "trials", "movements", "settled_share", "settling_time_mean", "settling_time_std", "settling_time_median",
         "settling_time_settled_mean", "overshoot_mean", "overshoot_std", "E_in_mean", "E_in_std", "E_in_pos_mean",
-        "E_in_pos_std", "E_rege_mean", "E_rege_std", "E_net_mean", "E_net_std", "arrived_share", "arrival_time_mean",
+        "E_in_pos_std", "E_rege_mean", "E_rege_std", "E_net_mean", "E_net_std", *PER_MOVEMENT, "arrived_share", "arrival_time_mean",
         "arrival_time_std", "overshoot_arrived_mean", "overshoot_arrived_std", "final_error_mean", "final_error_std",
+        "unconverged",
     )
 )  # fmt: skip
 
@@ -242,7 +257,7 @@ _tables = [
     ),
     Table(
         "table1.csv",
-        "one row per condition (MODEL.md §5.5); energies per trial",
+        "one row per condition (MODEL.md §5.5); energies per trial (`_mean`, `_std`) and per movement (`_per_movement`)",
         (Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS), *TABLE1_METRICS),
     ),
     Table(
@@ -263,7 +278,7 @@ _tables = [
     ),
     Table(
         "sweep.parquet",
-        "one row per point × condition of `regendamp sweep` (docs/sweeps.md); energies per trial",
+        "one row per point × condition of `regendamp sweep` (docs/sweeps.md); energies per trial (`_mean`, `_std`) and per movement (`_per_movement`)",
         (
             _point,
             _field,
@@ -278,37 +293,60 @@ _tables = [
         open_ended=True,
     ),
     Table(
+        "energy.parquet",
+        "one row per point × condition of `regendamp energy` (MODEL.md §7.5): every cost variant × perturbation × mode (`part` = `variants`) and every trade-off weight (`tradeoff`); energies per trial (`_mean`, `_std`) and per movement (`_per_movement`)",
+        (
+            _point,
+            Column("part", "str", "—", "`variants` (every variant × plant × mode) or `tradeoff` (the weight sweep)", choices=("variants", "tradeoff")),
+            Column("variant", "str", "—", "the cost variant (experiments/variants/)"),
+            Column("perturbation", "str", "—", "the executed plant's perturbation (`nominal`: the planning model)"),
+            Column("mode", "str", "—", "the execution mode", choices=MODES),
+            Column("weight", "float", "1/J", "the trade-off's energy weight (NaN in the `variants` part)", 0.0, nullable=True),
+            Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
+            *_nullable(REACH_ROW_METRICS),
+            *STATUS_COUNTS,
+            _wall,
+            _key,
+            _error,
+        ),
+        "The manifest `energy.json` records the study file, the effective settings and the base set-up.",
+    ),
+    Table(
         "robustness.parquet",
-        "one row per perturbation × execution mode × condition (`regendamp robustness`, MODEL.md §7.3); energies per trial",
+        "one row per perturbation × execution mode × condition (`regendamp robustness`, MODEL.md §7.3); energies per trial (`_mean`, `_std`) and per movement (`_per_movement`)",
         (
             Column('perturbation', 'str', '—', "the perturbation's name in the study file (`nominal`: the planning model)"),
             Column("mode", "str", "—", "`open`, `gains` or `mpc`", choices=MODES),
             Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
-            Column('final_error_mean', 'float', 'rad', "mean over trials of the trial's mean final error", 0.0, nullable=True),
-            Column('settling_time_mean', 'float', 's', "mean over trials of the trial's mean settling time (censored at the duration)", 0.0, 'duration', nullable=True),
-            Column('settled_share_mean', 'float', '1', 'mean over trials of the share of movements that settled', 0.0, 1.0, nullable=True),
-            Column('overshoot_mean', 'float', 'rad²·s', "mean over trials of the trial's mean overshoot", 0.0, nullable=True),
-            Column('arrival_time_mean', 'float', 's', "mean over trials of the trial's mean arrival time (censored at the duration)", 0.0, 'duration', nullable=True),
-            Column('arrived_share_mean', 'float', '1', 'mean over trials of the share of movements that arrived', 0.0, 1.0, nullable=True),
-            Column('overshoot_arrived_mean', 'float', 'rad²·s', "mean over the trials with an arrived movement of the arrived movements' mean overshoot", 0.0, nullable=True),
-            Column("E_in_mean", "float", "J", "mean over trials of the trial's signed servo work", nullable=True),
-            Column('E_in_pos_mean', 'float', 'J', "mean over trials of the trial's positive servo work", 0.0, nullable=True),
-            Column('E_rege_mean', 'float', 'J', "mean over trials of the trial's regenerated energy", 0.0, nullable=True),
-            Column("final_error_std", "float", "rad", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("settling_time_std", "float", "s", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("settled_share_std", "float", "1", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("overshoot_std", "float", "rad²·s", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("arrival_time_std", "float", "s", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("arrived_share_std", "float", "1", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("overshoot_arrived_std", "float", "rad²·s", "sample standard deviation over the trials with an arrived movement", 0.0, nullable=True),
-            Column("E_in_std", "float", "J", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("E_in_pos_std", "float", "J", "sample standard deviation over trials", 0.0, nullable=True),
-            Column("E_rege_std", "float", "J", "sample standard deviation over trials", 0.0, nullable=True),
             Column("trials", "int", "1", "number of trials", 0),
+            Column("movements", "int", "1", "number of movements", 0),
+            Column('final_error_mean', 'float', 'rad', "mean over trials of the trial's mean final error", 0.0, nullable=True),
+            Column("final_error_std", "float", "rad", "its standard deviation over trials", 0.0, nullable=True),
+            Column('settled_share', 'float', '1', 'share of the movements that settled before their end (as in Table I; every trial has as many movements, so also the mean over trials of the trial\'s share)', 0.0, 1.0, nullable=True),
+            Column("settled_share_std", "float", "1", "standard deviation over trials of the trial's settled share", 0.0, nullable=True),
+            Column('settling_time_mean', 'float', 's', "mean over trials of the trial's mean settling time (censored at the duration)", 0.0, 'duration', nullable=True),
+            Column("settling_time_std", "float", "s", "its standard deviation over trials", 0.0, nullable=True),
+            Column('overshoot_mean', 'float', 'rad²·s', "mean over trials of the trial's mean overshoot", 0.0, nullable=True),
+            Column("overshoot_std", "float", "rad²·s", "its standard deviation over trials", 0.0, nullable=True),
+            Column('arrived_share', 'float', '1', 'share of the movements that arrived in their band (as in Table I; also the mean over trials of the trial\'s share)', 0.0, 1.0, nullable=True),
+            Column("arrived_share_std", "float", "1", "standard deviation over trials of the trial's arrived share", 0.0, nullable=True),
+            Column('arrival_time_mean', 'float', 's', "mean over trials of the trial's mean arrival time (censored at the duration)", 0.0, 'duration', nullable=True),
+            Column("arrival_time_std", "float", "s", "its standard deviation over trials", 0.0, nullable=True),
+            Column('overshoot_arrived_mean', 'float', 'rad²·s', "mean over the trials with an arrived movement of the arrived movements' mean overshoot", 0.0, nullable=True),
+            Column("overshoot_arrived_std", "float", "rad²·s", "its standard deviation over the trials with an arrived movement", 0.0, nullable=True),
+            Column("E_in_mean", "float", "J", "mean over trials of the trial's signed servo work (per trial)", nullable=True),
+            Column("E_in_std", "float", "J", "its standard deviation over trials", nullable=True),
+            Column('E_in_pos_mean', 'float', 'J', "mean over trials of the trial's positive servo work (per trial)", 0.0, nullable=True),
+            Column("E_in_pos_std", "float", "J", "its standard deviation over trials", 0.0, nullable=True),
+            Column('E_rege_mean', 'float', 'J', "mean over trials of the trial's regenerated energy (per trial)", 0.0, nullable=True),
+            Column("E_rege_std", "float", "J", "its standard deviation over trials", 0.0, nullable=True),
+            Column("E_net_mean", "float", "J", "mean over trials of the trial's net energy $E_\\mathrm{in,pos} - E_\\mathrm{rege}$ (per trial)", nullable=True),
+            Column("E_net_std", "float", "J", "its standard deviation over trials", 0.0, nullable=True),
+            *_nullable([c for c in TABLE1_METRICS if c.name in PER_MOVEMENT]),
             Column("replans_mean", "float", "1", "mean re-plans per movement (MPC)", 0.0, nullable=True),
             Column("replan_time_max", "float", "ms", "worst re-plan wall time (machine-dependent)", 0.0, nullable=True),
             Column("replan_failures", "int", "1", "re-plans that ended in a failure status, summed", 0),
-            Column('unconverged_plans', 'int', '1', 'first plans that did not converge (or were not the only admissible one)', 0),
+            Column("unconverged", "int", "1", "movements whose first plan did not converge (status other than `converged` or `nothing_to_optimise`), as in Table I", 0),
             _error,
         ),
         "`robustness_movements.parquet` holds every movement: `perturbation`, `mode`, `condition` and the columns of `reach_C_movements.csv`.",

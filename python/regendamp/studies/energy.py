@@ -19,25 +19,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import plots
+from .. import plots, schema
 from .._core import ReachSetup
 from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
-from ..schema import Column, compact
+from ..schema import compact
 from ..schema.render import markdown_text
 from ..store import Store, now
 from . import files
 from .engine import Point, Study, StudyRun, describe
 
 REACH = REGISTRY["reach"]
-LABELS = (
-    Column("part", "str", "—", "`variants` (every variant × plant × mode) or `tradeoff` (the weight sweep)"),
-    Column("variant", "str", "—", "the cost variant (experiments/variants/)"),
-    Column("perturbation", "str", "—", "the executed plant's perturbation (`nominal`: the planning model)"),
-    Column("mode", "str", "—", "the execution mode", choices=("open", "gains", "mpc")),
-    Column("weight", "float", "1/J", "the trade-off's energy weight (NaN in the `variants` part)", 0.0, nullable=True),
-)
+#: The label columns, as the schema defines them (energy.parquet, docs/columns.md).
+LABELS = tuple(schema.table("energy.parquet").column(n) for n in ("part", "variant", "perturbation", "mode", "weight"))
 
 
 @dataclass(frozen=True)

@@ -245,7 +245,7 @@ class Study:
                 moves.append(m)
         cols = [c.name for c in self.row_columns()]
         frame = pd.DataFrame.from_records(rows, columns=cols)
-        frame = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
+        frame = schema.Table(f"{self.name}.parquet", "", tuple(self.row_columns())).check(
             frame, where=f"{self.name} frame"
         )
         movements = pd.concat(moves, ignore_index=True) if moves else None

@@ -98,25 +98,32 @@ def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
     and sums its energies), their standard deviation, the re-plan statistics; a row that
     failed keeps its error and no numbers."""
     per_trial = movements.groupby([*KEYS, "trial"], sort=False).agg(**{n: (c, how) for n, c, how in METRICS})
+    per_trial["E_net"] = per_trial["E_in_pos"] - per_trial["E_rege"]
     g = per_trial.groupby(level=KEYS, sort=False)
     # A spread over one trial is 0; over none (no trial had an arrived movement) unknown.
     std = g.std(ddof=1).where(g.count() != 1, 0.0)
-    out = g.mean().add_suffix("_mean").join(std.add_suffix("_std"))
+    # Shares keep Table I's names (every trial has as many movements: the mean over trials
+    # of a trial's share is the share of all movements).
+    shares = {"settled_share_mean": "settled_share", "arrived_share_mean": "arrived_share"}
+    out = g.mean().add_suffix("_mean").rename(columns=shares).join(std.add_suffix("_std"))
     m = movements.groupby(KEYS, sort=False)
     out["trials"] = g.size()
+    out["movements"] = m.size()
+    for e in ("E_in", "E_in_pos", "E_rege", "E_net"):  # beside per trial: comparable across --targets
+        out[f"{e}_per_movement"] = g[e].sum() / out["movements"]
     out["replans_mean"] = m["replans"].mean()
     out["replan_time_max"] = m["replan_time_max"].max()
     out["replan_failures"] = m["replan_failures"].sum()
-    out["unconverged_plans"] = m["status"].apply(lambda s: int((~s.isin(("converged", "nothing_to_optimise"))).sum()))
+    out["unconverged"] = m["status"].apply(lambda s: int((~s.isin(("converged", "nothing_to_optimise"))).sum()))
     out = out.reset_index()
     keys = rows[KEYS].assign(error=rows["error"])
     out = keys.merge(out, on=KEYS, how="left")
-    for c in ("trials", "replan_failures", "unconverged_plans"):
+    for c in ("trials", "movements", "replan_failures", "unconverged"):
         out[c] = out[c].fillna(0).astype("int64")
     for col in SUMMARY.columns:  # every task failed: no movement gave the columns their type
         if col.dtype == "float":
             out[col.name] = pd.to_numeric(out[col.name], errors="coerce").astype("float64")
-    return out[SUMMARY.names]
+    return SUMMARY.describe(out[SUMMARY.names])
 
 
 def _no_movements() -> pd.DataFrame:
@@ -222,7 +229,7 @@ def motion_column(s: pd.DataFrame) -> str:
     """The settling measure of one (perturbation, mode): the paper's settling time while
     every movement of every condition arrives, else the arrival time (MODEL.md §7.4: a link
     that stops short of its target "settles" too, and must not count as fast)."""
-    return "arrival_time_mean" if (s["arrived_share_mean"] < 1.0).any() else "settling_time_mean"
+    return "arrival_time_mean" if (s["arrived_share"] < 1.0).any() else "settling_time_mean"
 
 
 def orderings(summary: pd.DataFrame) -> pd.DataFrame:
