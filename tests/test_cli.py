@@ -110,3 +110,52 @@ def test_progress_lines_without_a_terminal_count_what_is_left(monkeypatch):
     assert lines[0] == "sweep (16 tasks): 8 of 16 to do …"
     assert lines[1].startswith("sweep (16 tasks): done (")
     assert lines[2] == "reach VSVD: 5 to do …"
+
+
+def test_progress_off_a_terminal_shows_a_line_at_a_steady_interval(monkeypatch):
+    """A long stage shows signs of life in a log: done/total and the time left, every
+    `interval` seconds, between its first and its last line."""
+    import time
+
+    from regendamp.cli import console
+
+    lines: list[str] = []
+    monkeypatch.setattr(console.note, "print", lambda text, **_: lines.append(text))
+    monkeypatch.setattr(console.note, "quiet", False)
+    with console.Reporter(interval=0.05) as report:
+        report("energy (40 tasks)", 10, 40)  # 10 resumed
+        time.sleep(0.12)
+        report("energy (40 tasks)", 20, 40)
+        time.sleep(0.12)
+        report("energy (40 tasks)", 40, 40)
+        time.sleep(0.12)  # (nothing more once the stage is done)
+    assert lines[0] == "energy (40 tasks): 30 of 40 to do …"
+    assert lines[-1].startswith("energy (40 tasks): done (")
+    ticks = lines[1:-1]
+    assert len(ticks) >= 2, lines
+    assert "energy (40 tasks): 10 of 40 (25 %)" in ticks[0] and "time left not known yet" in ticks[0]
+    last = ticks[-1]
+    assert "20 of 40 (50 %)" in last and "so far, about" in last and last.endswith("left")
+    # 10 made in about 0.12 s: 20 more take about 0.25 s
+    assert " 0 s left" in last
+
+
+def test_a_root_option_after_the_command_says_where_it_goes(capsys):
+    from regendamp.cli import main
+
+    assert main(["report", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "No such option: -q" in err and "goes before the command: regendamp -q report" in err
+    assert main(["summary", "--quiet"]) == 2
+    assert "regendamp --quiet summary" in capsys.readouterr().err
+
+
+def test_a_study_name_typo_lists_the_packaged_studies(tmp_path, capsys):
+    from regendamp.cli import main
+
+    assert main(["sweep", "damper_desing", "--out", str(tmp_path / "s")]) == 1
+    err = capsys.readouterr().err
+    assert "did you mean damper_design?" in err
+    assert "packaged: damper_design, damper_rotor, switch_over, terminal_rest, weights" in err
+    assert main(["robustness", "robustnes", "--out", str(tmp_path / "r")]) == 1
+    assert "did you mean robustness?" in capsys.readouterr().err

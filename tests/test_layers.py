@@ -70,3 +70,42 @@ def test_no_module_cycle_in_the_rust_core():
             if used in top and used != module:
                 graph[module].add(used)
     assert _cycle(graph) is None, _cycle(graph)
+
+
+def test_the_command_modules_do_not_import_each_other():
+    """The study commands take the shared app and options from `cli.common`, not from the
+    package that registers them (which imports them)."""
+    grimp = pytest.importorskip("grimp")
+    g = grimp.build_graph("regendamp")
+    assert "regendamp.cli" not in g.find_modules_directly_imported_by("regendamp.cli.studies")
+    assert "regendamp.cli.common" in g.find_modules_directly_imported_by("regendamp.cli.studies")
+    assert not {"regendamp.cli", "regendamp.cli.studies"} & set(
+        g.find_modules_directly_imported_by("regendamp.cli.common")
+    )
+
+
+def _code_lines(path: Path) -> int:
+    """Lines of code: not blank, not a comment, not inside a docstring."""
+    import ast
+
+    src = path.read_text()
+    docs: set[int] = set()
+    for node in ast.walk(ast.parse(src)):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr):
+            first = body[0].value
+            if isinstance(first, ast.Constant) and isinstance(first.value, str):
+                docs |= set(range(body[0].lineno, (body[0].end_lineno or body[0].lineno) + 1))
+    return sum(
+        1
+        for i, line in enumerate(src.splitlines(), 1)
+        if line.strip() and not line.strip().startswith("#") and i not in docs
+    )
+
+
+def test_no_python_module_outgrows_one_concern():
+    """A module over ~550 lines of code holds more than one concern (store.py held the
+    folder, its commits and the cache at 654)."""
+    sizes = {p.relative_to(ROOT).as_posix(): _code_lines(p) for p in (ROOT / "python" / "regendamp").rglob("*.py")}
+    big = {p: n for p, n in sizes.items() if n > 550}
+    assert not big, big

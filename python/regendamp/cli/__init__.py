@@ -9,13 +9,12 @@ exit 2, Ctrl-C exit 130 with finished work kept.
 from __future__ import annotations
 
 import logging
-import math
 import os
+import re
 import signal
 import sys
 import threading
 import warnings
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,62 +23,27 @@ from rich.markup import escape
 
 from .. import _core, interrupts
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
-from .console import Notes, Reporter, _ClickException, _UsageError, err, handle_errors, note, quiet_exit
-
-# The packaged set-ups, for the defaults shown in --help (the TOML files are their source).
-_C, _P, _R = CircuitSetup.default(), PendulumSetup.default(), ReachSetup.default()
-
-app = typer.Typer(
-    name="regendamp",
-    no_args_is_help=True,
-    rich_markup_mode="markdown",  # a docstring's wrapped lines are one paragraph
-    add_completion=True,
-    help="Variable impedance actuators with hybrid dynamic/regenerative damping: "
-    "the experiments of Wu & Howard, simulated and planned by iLQR.",
+from .common import (
+    _C,
+    _P,
+    _R,
+    ConditionChoice,
+    ConfigOption,
+    ExecutionChoice,
+    ExperimentChoice,
+    ForceOption,
+    FormatOption,
+    JobsOption,
+    OutOption,
+    _formats,
+    _load,
+    _non_negative_finite,
+    _paths,
+    _positive_finite,
+    _unit_files,
+    app,
 )
-
-
-class ConditionChoice(str, Enum):
-    FSFD = "FSFD"
-    FSVD = "FSVD"
-    VSFD = "VSFD"
-    VSVD = "VSVD"
-    all = "all"
-
-
-class ExecutionChoice(str, Enum):
-    open = "open"
-    gains = "gains"
-    mpc = "mpc"
-
-
-class ExecutorChoice(str, Enum):
-    local = "local"
-    dask = "dask"
-
-
-class FigureFormat(str, Enum):
-    png = "png"
-    pdf = "pdf"
-    svg = "svg"
-
-
-class ExperimentChoice(str, Enum):
-    reach = "reach"
-    pendulum = "pendulum"
-    circuit_test = "circuit-test"
-
-
-def _positive_finite(value: float | None) -> float | None:
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise typer.BadParameter(f"must be a finite number > 0, got {value}")
-    return value
-
-
-def _non_negative_finite(value: float | None) -> float | None:
-    if value is not None and not (math.isfinite(value) and value >= 0):
-        raise typer.BadParameter(f"must be a finite number >= 0, got {value}")
-    return value
+from .console import Notes, Reporter, _ClickException, _UsageError, err, handle_errors, note, quiet_exit
 
 
 def _version(value: bool) -> None:
@@ -106,6 +70,10 @@ def _root(
 
 
 # ---------------------------------------------------------------------- running
+
+
+#: The options of `regendamp` itself, which go before the command (`regendamp -q report`).
+ROOT_OPTIONS = ("-q", "--quiet", "-V", "--version")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -151,6 +119,12 @@ def _app(argv: list[str] | None) -> int:
             return 0
         ctx = getattr(exc, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        root = next((o for o in ROOT_OPTIONS if re.match(f"No such option: {o}( |$)", message)), None)
+        if root is not None and ctx is not None:  # `regendamp report -q`: the option is the command's root's
+            hint = (
+                f"; {root} is an option of regendamp itself and goes before the command: "
+                f"regendamp {root} {ctx.info_name} …"
+            )
         sys.stderr.write(f"error: {message}{hint}\n")
         return 2
     except _ClickException as exc:
@@ -177,50 +151,6 @@ def entry() -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
-
-
-# ---------------------------------------------------------------------- options
-
-OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
-ConfigOption = Annotated[
-    Path | None,
-    typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),
-]
-JobsOption = Annotated[
-    int,
-    typer.Option("--jobs", "-j", min=0, max=_core.MAX_THREADS, help="Core threads (0 = all cores)."),
-]
-FormatOption = Annotated[
-    list[FigureFormat] | None,
-    typer.Option("--format", case_sensitive=False, help="Figure formats (repeat for several; png always)."),
-]
-
-
-ForceOption = Annotated[
-    bool, typer.Option("--force", help="Rerun even when the results in --out are whole and made with these settings.")
-]
-
-
-def _unit_files(store: Any, unit: str) -> list[Path]:
-    """A unit's files and its manifest, as the command reports them."""
-    meta = store.manifest(unit) or {"files": {}}
-    return [store.path(n) for n in meta["files"]] + [store.path(f"{unit}.json")]
-
-
-def _formats(figure_format: list[FigureFormat] | None) -> tuple[str, ...]:
-    return tuple(dict.fromkeys(["png", *(f.value for f in figure_format or [])]))
-
-
-def _load(cls: Any, config: Path | None, changes: dict[str, Any]) -> Any:
-    """The packaged set-up or `config`'s, with the flags' fields replaced (None: unset)."""
-    setup = cls.default() if config is None else cls.from_toml(config)
-    changes = {k: v for k, v in changes.items() if v is not None}
-    return setup.replace(changes) if changes else setup
-
-
-def _paths(paths: list[Path]) -> None:
-    for p in paths:
-        typer.echo(p)
 
 
 # ---------------------------------------------------------------------- commands

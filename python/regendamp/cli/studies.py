@@ -1,5 +1,6 @@
-"""The study commands: robustness, energy, report and sweep (registered on the app of
-`regendamp.cli`, which imports this module after its experiment commands)."""
+"""The study commands: robustness, energy, report and sweep (registered on the shared app
+of `regendamp.cli.common`; `regendamp.cli` imports this module after its experiment
+commands, so that --help lists them in that order)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Annotated, Any
 import typer
 from rich.markup import escape
 
-from . import (
+from .common import (
     _C,
     _P,
     _R,

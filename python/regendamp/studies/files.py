@@ -379,7 +379,18 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     for name in (f"sweeps/{p.stem}", p.stem):
         if p.parent == Path(".") and p.suffix in ("", ".toml") and name in _core.PACKAGED:
             return _core.PACKAGED[name], f"packaged {what} {p.stem}", None
-    raise ConfigError(f"no {what} {path} (and no packaged study of that name)")
+    raise ConfigError(f"no {what} {path} (and no packaged study of that name; {_packaged_hint(what, str(path))})")
+
+
+def _packaged_hint(what: str, name: str) -> str:
+    """The packaged studies a name may have meant, closest first (`damper_desing`)."""
+    import difflib
+
+    kinds = {"sweep": packaged_sweeps(), "robustness": ["robustness"], "energy": ["energy"]}
+    names = next((v for k, v in kinds.items() if what.startswith(k)), packaged_sweeps())
+    close = difflib.get_close_matches(Path(name).stem, names, n=1, cutoff=0.6)
+    mean = f"did you mean {close[0]}? " if close else ""
+    return f"{mean}packaged: {', '.join(names)}"
 
 
 def base_setup(cls: Any, base: str, root: Path | None, origin: str, field: str = "base") -> Any:
