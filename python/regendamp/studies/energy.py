@@ -12,7 +12,7 @@ unit, `energy`: the table, the figures and the findings.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,20 +25,15 @@ from .._core import ReachSetup
 from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import REGISTRY
-from ..schema import Column, compact
+from ..schema import compact
 from ..schema.render import markdown_text
 from ..store import Store, now
 from . import arms, files
 from .engine import Point, Study, StudyRun, describe, failures
 
 REACH = REGISTRY["reach"]
-LABELS = (
-    Column("part", "str", "—", "`variants` (every variant × plant × mode) or `tradeoff` (the weight sweep)"),
-    Column("variant", "str", "—", "the cost variant (experiments/variants/)"),
-    Column("perturbation", "str", "—", "the executed plant's perturbation (`nominal`: the planning model)"),
-    Column("mode", "str", "—", "the execution mode", choices=("open", "gains", "mpc")),
-    Column("weight", "float", "1/J", "the trade-off's energy weight (NaN in the `variants` part)", 0.0, nullable=True),
-)
+#: The label columns, as the schema defines them (energy.parquet, docs/columns.md).
+LABELS = tuple(schema.table("energy.parquet").column(n) for n in ("part", "variant", "perturbation", "mode", "weight"))
 
 
 @dataclass(frozen=True)
@@ -54,6 +49,8 @@ class Energy:
     arms: dict[str, dict[str, Any]]
     #: The base's own cost fields that differ from the paper's: replaced in every arm.
     base_cost: dict[str, Any]
+    #: Where the base came from and what it is (`files.provenance`), for the manifest.
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def arms_record(self) -> dict[str, Any]:
         """What the arms are, resolved, for the manifest: each variant's cost against the
@@ -72,10 +69,14 @@ def load(
     trials: int | None = None,
     targets: int | None = None,
     seed: int | None = None,
+    base: Any = None,
 ) -> Energy:
     """A study from a file (default: the packaged `experiments/energy.toml`) or a file's
-    content, with the flags' overrides; every point built and validated."""
-    study = files.read_study(files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed)
+    content, with the flags' overrides (`base`: a name or a `ReachSetup` instead of the
+    file's); every point built and validated."""
+    study = files.read_study(
+        files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed, base=base
+    )
     spec, root, origin, base = study.spec, study.root, study.origin, study.base
     variants = {}
     for name in spec.variants:
@@ -112,7 +113,16 @@ def load(
             )
     paper = ReachSetup.default()
     resolved = {name: arms.cost_differences(v, paper) for name, v in variants.items()}
-    return Energy(spec, study.content, base, study.conditions, points, resolved, arms.cost_differences(base, paper))
+    return Energy(
+        spec,
+        study.content,
+        base,
+        study.conditions,
+        points,
+        resolved,
+        arms.cost_differences(base, paper),
+        study.provenance,
+    )
 
 
 def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float) -> dict[str, Any]:
@@ -120,7 +130,9 @@ def _labels(part: str, variant: str, perturbation: str, mode: str, weight: float
 
 
 def study(e: Energy) -> Study:
-    return Study("energy", REACH, e.points, e.conditions, REACH.shared(e.base), LABELS)
+    return Study(
+        "energy", REACH, e.points, e.conditions, REACH.shared(e.base), LABELS, e.provenance.get("settings_key", "")
+    )
 
 
 @dataclass
@@ -193,7 +205,12 @@ def run(
             "energy",
             command="energy",
             key=s.key,
-            setup={"file": e.content, "effective": e.spec.model_dump(mode="json")},
+            setup={
+                "file": e.content,
+                "effective": e.spec.model_dump(mode="json"),
+                "base": e.provenance,
+                "conditions": list(e.conditions),
+            },
             seed=e.base["targets.seed"],
             run=out.ran,
             started=started,
