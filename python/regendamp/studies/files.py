@@ -141,6 +141,9 @@ class SweepFile(_Study):
     experiment: str
     fields: Annotated[list[FieldSpec], Field(min_length=1, max_length=16)]
     design: Design = Design()
+    #: The cost variant every point plans with (reach only; experiments/variants/ or a
+    #: partial reach file): its whole cost laid over the base (studies/arms.py).
+    variant: Annotated[str, Field(min_length=1)] | None = None
 
     @field_validator("experiment")
     @classmethod

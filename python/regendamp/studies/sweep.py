@@ -14,15 +14,17 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .. import comparisons as cmp
 from .. import plots
-from ..errors import ConfigError
+from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import Experiment
 from ..schema import Column, compact
 from ..schema.render import markdown_text
 from ..store import Store, now
-from . import files
+from . import arms, files
 from .engine import Point, Study, StudyRun, build_points, estimate
+from .engine import failures as task_failures
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,17 @@ def load(
     )
     spec, content, origin = study.spec, study.content, study.origin
     exp, base, chosen = study.experiment, study.base, study.conditions
+    provenance = study.provenance
+    if spec.variant is not None:
+        if exp.name != "reach":
+            raise ConfigError(f"{origin}: variant: a cost variant plans reaching; the {exp.name} experiment has none")
+        try:
+            vsetup = files.variant(spec.variant, study.root)
+            arms.check_variant(spec.variant, {path: value for path, value, _ in vsetup.differences()})
+        except ConfigError as exc:
+            raise ConfigError(f"{origin}: variant {quoted(spec.variant)}: {exc}") from None
+        base = arms.variant_arm(base, vsetup)
+        provenance = {**files.provenance(base, provenance), "variant": spec.variant}
     for f in spec.fields:
         if any(f.path == s or f.path.startswith(s + ".") for s in exp.shared_fields):
             raise ConfigError(
@@ -78,7 +91,7 @@ def load(
     values = _design(spec, base)
     labels = [dict(zip([f.path for f in spec.fields], v, strict=True)) for v in values]
     points = build_points(base, labels, labels, "sweep")
-    return Sweep(spec, content, exp, base, chosen, points, study.provenance)
+    return Sweep(spec, content, exp, base, chosen, points, provenance)
 
 
 def _design(spec: files.SweepFile, base: Any) -> list[tuple[Any, ...]]:
@@ -164,6 +177,15 @@ def study(sweep: Sweep) -> Study:
     )
 
 
+#: Held-out targets: the seed a sweep's chosen designs are re-evaluated on is its own plus this.
+HOLDOUT_SEED_OFFSET = 1
+
+
+def failures(sweep: Sweep, rows: pd.DataFrame) -> pd.Series:
+    """Why each row of a sweep's table is no result (None where it is one)."""
+    return task_failures(rows, sweep.experiment.metrics)
+
+
 def run(
     sweep: Sweep,
     store: Store | None,
@@ -173,24 +195,97 @@ def run(
     formats: tuple[str, ...] = ("png",),
 ) -> StudyRun:
     """Run the sweep (resuming from the store's cache) and, with a store, write its unit:
-    `sweep.parquet` (also when some rows failed: their errors are in it), `sweep.json`,
-    the figures and `sweep.md`. A finished sweep of the same key is read back, not rerun."""
+    `sweep.parquet` (also when some rows failed: their errors are in it), the per-trial
+    table and the paired comparisons behind sweep.md (experiments with trials), the
+    re-evaluation of the chosen designs on held-out targets, `sweep.json`, the figures and
+    `sweep.md`. A finished sweep of the same key is read back, not rerun."""
+    from ..schema import Table
+
     s = study(sweep)
     columns = s.row_columns()
+    trials_spec = s.trials_spec()
     need = ["sweep.parquet", *(f"{n}.{f}" for n in _figure_stems(sweep) for f in formats), "sweep.md"]
+    if trials_spec is not None:
+        need += ["sweep_trials.parquet", "sweep_comparisons.csv", "sweep_holdout.parquet"]
     if store is not None and store.fresh("sweep", s.key, need) is not None:
-        from ..schema import Table
-
         table = store.read_table("sweep", "sweep.parquet", spec=Table("sweep.parquet", "", tuple(columns)))
+        trials = None if trials_spec is None else store.read_table("sweep", "sweep_trials.parquet", spec=trials_spec)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return StudyRun(table, None, {}, len(s.tasks), int(table["error"].notna().sum()), s.tasks)
+        failed = int(failures(sweep, table).notna().sum())
+        return StudyRun(table, None, trials, {}, len(s.tasks), failed, s.tasks)
     started = now()
     result = s.run(store, executor, progress)
+    holdout = None
+    if result.trials is not None:
+        holdout = _holdout(sweep, result, store, executor, progress)
     if store is not None:
-        write(store, sweep, s, result, columns, formats, started)
+        write(store, sweep, s, result, columns, formats, started, holdout)
         s.clear_cache(store)
+        if holdout is not None:
+            holdout.study.clear_cache(store)
     return result
+
+
+@dataclass
+class Holdout:
+    """The chosen designs (each metric's best point, and the reference design) rerun on
+    held-out targets: the study, its rows and trials, and which point is the reference."""
+
+    study: Study
+    run: StudyRun
+    seed: int
+    #: The sweep's point index of each held-out point (None: the reference design).
+    points: list[int | None]
+
+
+def reference_labels(sweep: Sweep) -> dict[str, Any]:
+    """The reference design: the base set-up's values of the swept fields."""
+    return {f: sweep.base[f] for f in sweep.fields}
+
+
+def reference_point(sweep: Sweep) -> int | None:
+    """The sweep's point at the reference design, if the grid holds it."""
+    ref = reference_labels(sweep)
+    for p in sweep.points:
+        if all(_same(p.labels[f], ref[f]) for f in sweep.fields):
+            return p.index
+    return None
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, int | float) and isinstance(b, int | float) and not isinstance(a, bool):
+        return abs(float(a) - float(b)) <= 1e-9 * max(1.0, abs(float(b)))
+    return bool(a == b)
+
+
+def _holdout(
+    sweep: Sweep, result: StudyRun, store: Store | None, executor: Local | Dask, progress: Any
+) -> Holdout | None:
+    """Rerun each metric's best point and the reference design on held-out targets (the
+    sweep's seed + HOLDOUT_SEED_OFFSET): a grid's best of many noisy points is biased low,
+    so a sentence calls a design better only from targets it was not chosen on."""
+    chosen = best_points(sweep, result.rows)
+    picks = sorted({int(i) for i in chosen["point"]}) if len(chosen) else []
+    if not picks:
+        return None
+    seed = int(sweep.base["targets.seed"]) + HOLDOUT_SEED_OFFSET
+    base = sweep.base.replace({"targets.seed": seed})
+    ref = reference_labels(sweep)
+    points = [Point(0, dict(ref), base)]
+    for j, i in enumerate(picks, start=1):
+        p = sweep.points[i]
+        points.append(Point(j, dict(_labels_as_text(sweep)[i]), base.replace(p.labels) if p.labels else base))
+    h = Study(
+        "sweep-holdout",
+        sweep.experiment,
+        points,
+        sweep.conditions,
+        sweep.experiment.shared(base),
+        label_columns(sweep),
+        sweep.provenance.get("settings_key", ""),
+    )
+    return Holdout(h, h.run(store, executor, progress), seed, [None, *picks])
 
 
 def _figure_stems(sweep: Sweep) -> list[str]:
@@ -213,6 +308,7 @@ def write(
     columns: list[Column],
     formats: tuple[str, ...],
     started: Any,
+    holdout: Holdout | None = None,
 ) -> None:
     from ..schema import Table
 
@@ -221,7 +317,7 @@ def write(
     units = {c.name: c.unit for c in columns}
     per = f"energies per {exp.energies_per}"
     labels = {c.name: f"{c.name} ({c.unit}{', ' + per if c.unit == 'J' else ''})" for c in columns}
-    ok = result.rows[result.rows["error"].isna()]
+    ok = result.rows[failures(sweep, result.rows).isna()]
     with store.transaction(
         "sweep",
         command="sweep",
@@ -239,6 +335,16 @@ def write(
         tmp = tx.path("sweep.parquet", "sweep.parquet", len(result.rows))
         spec.check(result.rows, where="sweep.parquet").to_parquet(tmp, index=False)
         tx.manifest.setdefault("units", {})["sweep.parquet"] = units
+        trials_spec = s.trials_spec()
+        if trials_spec is not None and result.trials is not None:
+            tmp = tx.path("sweep_trials.parquet", "study_trials.parquet", len(result.trials))
+            trials_spec.check(result.trials, where="sweep_trials.parquet").to_parquet(tmp, index=False)
+            tx.manifest["units"]["sweep_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
+            tx.table(cmp.frame(design_comparisons(sweep, result, holdout)), "sweep_comparisons.csv")
+            held = holdout.run.rows if holdout is not None else result.rows.iloc[0:0]
+            tmp = tx.path("sweep_holdout.parquet", "sweep.parquet", len(held))
+            spec.check(held, where="sweep_holdout.parquet").to_parquet(tmp, index=False)
+            tx.manifest["units"]["sweep_holdout.parquet"] = units
         fields = sweep.fields
         if len(fields) == 1 and len(ok):
             tx.figure(
@@ -256,7 +362,7 @@ def write(
         if exp.pareto is not None and len(ok):
             x, y = exp.pareto
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p))
-        text = findings(sweep, result, units)
+        text = findings(sweep, result, units, holdout)
         tx.text(text, "sweep.md")
         tx.details = {
             "estimate": estimate(s),
@@ -264,6 +370,20 @@ def write(
             "resumed_tasks": result.resumed,
             "errors": result.failed,
             "energies_per": exp.energies_per,
+            "cost": {
+                "variant": sweep.spec.variant,
+                "differences_from_paper": arms.cost_differences(sweep.base, type(sweep.base).default())
+                if exp.name == "reach"
+                else {},
+            },
+            "holdout": None
+            if holdout is None
+            else {
+                "seed": holdout.seed,
+                "points": [
+                    {"point": i, "values": p.labels} for i, p in zip(holdout.points, holdout.study.points, strict=True)
+                ],
+            },
         }
 
 
@@ -277,50 +397,218 @@ def _seed(setup: Any) -> int | None:
             return None
 
 
+#: Metrics whose best value is the highest.
+HIGHER = {"E_rege_mean", "settled_share", "arrived_share", "eta", "E_rege"}
+
+
 def best_points(sweep: Sweep, table: pd.DataFrame) -> pd.DataFrame:
-    """Per figure metric and condition: the point with the best value (lowest, or highest
-    for regeneration, the settled share and η) and the value."""
-    higher = {"E_rege_mean", "settled_share", "arrived_share", "eta", "E_rege"}
+    """Per figure metric and condition: the point with the best mean (lowest, or highest
+    for regeneration, the settled share and η) among the rows that are results."""
     rows = []
-    ok = table[table["error"].isna()]
+    ok = table[failures(sweep, table).isna()]
     for m in sweep.experiment.figure_metrics:
         for cond, g in ok.groupby("condition", sort=False):
             v = g[m].astype(float)
             if not v.notna().any():
                 continue
-            i = v.idxmax() if m in higher else v.idxmin()
+            i = v.idxmax() if m in HIGHER else v.idxmin()
             rows.append(
-                {"metric": m, "condition": cond, "value": float(v[i]), **{f: g.loc[i, f] for f in sweep.fields}}
+                {
+                    "metric": m,
+                    "condition": cond,
+                    "value": float(v[i]),
+                    "point": int(g.loc[i, "point"]),
+                    **{f: g.loc[i, f] for f in sweep.fields},
+                }
             )
     return pd.DataFrame(rows)
 
 
-def findings(sweep: Sweep, result: StudyRun, units: dict[str, str]) -> str:
-    """sweep.md: what the sweep was, its best points per metric, and its failures."""
+def _trial_metric(metric: str) -> str:
+    """The per-trial metric behind a row metric (`E_net_mean` → `E_net`)."""
+    return metric.removesuffix("_mean")
+
+
+def _unit(sweep: Sweep, metric: str) -> str:
+    return next((c.unit for c in sweep.experiment.metrics if c.name == metric), "")
+
+
+def _trials(trials: pd.DataFrame, point: int, condition: str) -> pd.DataFrame:
+    return trials[(trials["point"] == point) & (trials["condition"] == condition)]
+
+
+def _at(sweep: Sweep, labels: Any) -> str:
+    return ", ".join(f"{f} = {_show(labels[f])}" for f in sweep.fields)
+
+
+def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) -> list[tuple[str, cmp.Comparison]]:
+    """Per figure metric and condition: every result point against the best (on the
+    sweep's targets; a tie is "indistinguishable from the best"), and the best against the
+    reference design, on the sweep's targets (when the grid holds it) and on held-out ones."""
+    if result.trials is None:
+        return []
+    out = []
+    ok = result.rows[failures(sweep, result.rows).isna()]
+    ref = reference_point(sweep)
+    for _, b in best_points(sweep, result.rows).iterrows():
+        m, cond, best = b["metric"], b["condition"], int(b["point"])
+        tm, unit = _trial_metric(m), _unit(sweep, m)
+        claim: cmp.Claim = "higher" if m in HIGHER else "lower"
+        mine = _trials(result.trials, best, cond)
+        label = f"best {m}"
+        for _, r in ok[ok["condition"] == cond].iterrows():
+            i = int(r["point"])
+            if i == best:
+                continue
+            c = cmp.between(
+                mine,
+                _trials(result.trials, i, cond),
+                tm,
+                a_name=f"point {best}",
+                b_name=f"point {i}",
+                claim=claim,
+                unit=unit,
+            )
+            out.append((f"{label}, {cond}: against every point", c))
+        if ref is not None and ref != best:
+            c = cmp.between(
+                mine,
+                _trials(result.trials, ref, cond),
+                tm,
+                a_name=f"point {best}",
+                b_name="reference",
+                claim=claim,
+                unit=unit,
+            )
+            out.append((f"{label}, {cond}: against the reference", c))
+        if holdout is not None and holdout.run.trials is not None and best in holdout.points:
+            j = holdout.points.index(best)
+            c = cmp.between(
+                _trials(holdout.run.trials, j, cond),
+                _trials(holdout.run.trials, 0, cond),
+                tm,
+                a_name=f"point {best}",
+                b_name="reference",
+                claim=claim,
+                unit=unit,
+            )
+            out.append((f"{label}, {cond}: held out (seed {holdout.seed})", c))
+    return out
+
+
+def findings(sweep: Sweep, result: StudyRun, units: dict[str, str], holdout: Holdout | None = None) -> str:
+    """sweep.md: what the sweep was and with which cost, its best points per metric (with
+    the points indistinguishable from each and the re-evaluation against the reference
+    design on held-out targets), and its rows that are no result."""
     exp = sweep.experiment
+    cost = ""
+    if exp.name == "reach":
+        diff = arms.cost_differences(sweep.base, type(sweep.base).default())
+        words = ", ".join(f"{k} = {_show(v)}" for k, v in diff.items()) or "the paper's proxies"
+        name = f"cost variant `{markdown_text(sweep.spec.variant)}`" if sweep.spec.variant else "the base's cost"
+        cost = f" Planned with {name}: {markdown_text(words)}."
     lines = [
         f"# Sweep: {exp.name} over {', '.join(sweep.fields)}",
         "",
-        *([sweep.spec.description.strip(), ""] if sweep.spec.description else []),
+        *([markdown_text(sweep.spec.description.strip()), ""] if sweep.spec.description else []),
         f"{len(sweep.points)} points ({sweep.spec.design.kind}) × {', '.join(sweep.conditions)}; "
-        f"energies are per {exp.energies_per}.",
+        f"energies are per {exp.energies_per}.{cost}",
         "",
         "## Best point of each metric",
         "",
-        "| metric | condition | best | at |",
-        "|---|---|---|---|",
     ]
+    found = design_comparisons(sweep, result, holdout)
+    ref = reference_labels(sweep)
+    if result.trials is None:
+        lines += [
+            "One run per point and no trials to pair: the best points below are exploratory (no interval).",
+            "",
+            "| metric | condition | best | at |",
+            "|---|---|---|---|",
+        ]
+    else:
+        lines += [
+            f"Each best point against every other point and the reference design ({markdown_text(_at(sweep, ref))}), "
+            "paired per trial on the same targets (regendamp.comparisons: 95 % interval, holds / tie / fails); "
+            "*indistinguishable* are the points whose difference from the best is a tie. The best of many noisy "
+            f"points is biased in its favour, so it is rerun with the reference on held-out targets (seed "
+            f"{holdout.seed if holdout else '—'}) before it is called better (sweep_comparisons.csv, "
+            "sweep_holdout.parquet).",
+            "",
+            "| metric | condition | best | at | indistinguishable | against the reference | held out |",
+            "|---|---|---|---|---|---|---|",
+        ]
     for _, r in best_points(sweep, result.rows).iterrows():
         at = ", ".join(f"{markdown_text(f)} = {markdown_text(_show(r[f]))}" for f in sweep.fields)
         unit = units.get(r["metric"], "")
         value = compact(r["value"]) + ("" if unit in ("", "1") else f" {unit}")  # "1": dimensionless
-        lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
-    failed = result.rows[result.rows["error"].notna()]
-    lines += ["", f"## Failures: {len(failed)} of {len(result.rows)} rows", ""]
-    lines += [f"- {markdown_text(e)}" for e in failed["error"].head(20)]
+        if result.trials is None:
+            lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
+            continue
+        label = f"best {r['metric']}, {r['condition']}"
+        every = [c for ctx, c in found if ctx == f"{label}: against every point"]
+        same = [c for c in every if c.verdict == "tie"]
+        spread = ""
+        if same:
+            vals = [c.mean_b for c in same]
+            spread = f" ({compact(min(vals))}–{compact(max(vals))})"
+        against = next((c for ctx, c in found if ctx == f"{label}: against the reference"), None)
+        held = next((c for ctx, c in found if ctx.startswith(f"{label}: held out")), None)
+        lines.append(
+            f"| {r['metric']} | {r['condition']} | {value} | {at} | {len(same)} of {len(every)}{spread} | "
+            f"{_verdict_cell(against, unit)} | {_verdict_cell(held, unit)} |"
+        )
+    if result.trials is not None:
+        lines += ["", *_design_sentences(sweep, result, found)]
+    bad = failures(sweep, result.rows)
+    failed = result.rows[bad.notna()]
+    lines += [
+        "",
+        f"## Rows that are no result: {len(failed)} of {len(result.rows)}",
+        "",
+        "A failed task, a plan that gave up (iteration limit, non-finite, regularisation limit) or a non-finite "
+        "number: left out of every best point above.",
+        "",
+    ]
+    for i, r in failed.head(20).iterrows():
+        why = r["error"] if isinstance(r["error"], str) else f"point {int(r['point'])}, {r['condition']}: {bad[i]}"
+        lines.append(f"- {markdown_text(str(why))}")
     if len(failed) > 20:
-        lines.append(f"- … and {len(failed) - 20} more (column `error` of sweep.parquet)")
+        lines.append(f"- … and {len(failed) - 20} more (column `error` and the status counts of sweep.parquet)")
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _verdict_cell(c: cmp.Comparison | None, unit: str) -> str:
+    if c is None:
+        return "—"
+    return f"{c.difference_text(unit)}: {c.verdict}"
+
+
+def _design_sentences(sweep: Sweep, result: StudyRun, found: list[tuple[str, cmp.Comparison]]) -> list[str]:
+    """One sentence per condition on the net energy, the design question: is the best
+    design better than the reference, on targets it was not chosen on?"""
+    out = []
+    for cond in sweep.conditions:
+        label = f"best E_net_mean, {cond}"
+        held = next((c for ctx, c in found if ctx.startswith(f"{label}: held out")), None)
+        every = [c for ctx, c in found if ctx == f"{label}: against every point"]
+        if not every and held is None:
+            continue
+        same = sum(c.verdict == "tie" for c in every)
+        if held is None:
+            out.append(f"- {cond}: the reference design is the least net energy's best point.")
+            continue
+        word = {
+            "holds": "needs less net energy than the reference design",
+            "tie": "is not distinguishable from the reference design",
+            "fails": "needs more net energy than the reference design",
+        }[held.verdict]
+        out.append(
+            f"- {cond}: the grid's least net energy, on held-out targets, {word} "
+            f"({held.difference_text('J')}, {held.n} trials: **{held.verdict}**); {same} of {len(every)} other "
+            "points are indistinguishable from it on the sweep's targets."
+        )
+    return out
 
 
 def _show(v: Any) -> str:
