@@ -221,12 +221,14 @@ def report(
     if with_robustness:
         from ..studies import robustness as rb
 
-        study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
+        # One set-up per report: the study is made from the report's reach set-up (its own
+        # trials and targets unless the flags give them).
+        study = rb.load("robustness", trials=trials, targets=targets, seed=seed, base=rs)
     energy_study = None
     if with_energy_costs:
         from ..studies import energy as en
 
-        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed)
+        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed, base=rs)
     with Reporter() as progress:
         path = rep.build(
             out,

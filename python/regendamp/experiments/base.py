@@ -41,12 +41,21 @@ def check_jobs(jobs: Any) -> int:
 
 @dataclass
 class Finding:
+    """One claim of the paper and whether the model reproduces it. A claim that compares
+    conditions carries its paired comparisons and their combined `verdict` (holds, tie,
+    fails: regendamp.comparisons); it is reproduced only when it holds."""
+
     claim: str
     reproduced: bool
     evidence: str
+    verdict: str | None = None
+    comparisons: tuple[Any, ...] = ()
 
     def line(self) -> str:
-        mark = "reproduced" if self.reproduced else "**not reproduced**"
+        if self.verdict == "tie":
+            mark = "**tie** (not reproduced: the model cannot tell them apart)"
+        else:
+            mark = "reproduced" if self.reproduced else "**not reproduced**"
         return f"- {self.claim} — {mark}. {self.evidence}"
 
 

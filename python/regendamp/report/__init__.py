@@ -11,6 +11,7 @@ from typing import Any
 import pandas as pd
 
 from .. import analysis, plots
+from .. import comparisons as cmp
 from .._core import CircuitSetup, PendulumSetup, ReachSetup
 from ..errors import ConfigError
 from ..experiments import circuit, pendulum, reach
@@ -131,12 +132,15 @@ def _build(
     positive = analysis.scores(t1, positive_axes)
     rel = analysis.relative_gain(t1, signed_axes)
     rel_pos = analysis.relative_gain(t1, positive_axes)
+    trials = {c: r.trials for c, r in results.items()}
     found = {
         "circuit": circuit.findings(ct.table, cs),
         "pendulum": pendulum.findings(pend.table),
-        "reach": fnd.reach_findings(t1, signed, rel),
+        "reach": fnd.reach_findings(t1, signed, rel, trials),
     }
-    accounting = fnd.accounting_table(t1, signed, positive, rel, rel_pos)
+    accounting = fnd.accounting_table(t1, signed, positive, rel, rel_pos, trials)
+    compared = [(ctx, c) for f in found["reach"] for c in f.comparisons for ctx in ["Table I: " + f.claim]]
+    compared += accounting.attrs["comparisons"]
     trial0 = {c: _trial0(store, c, results[c]) for c in reach.CONDITIONS}
     inputs = {
         u: m["key"]
@@ -160,6 +164,7 @@ def _build(
     ) as tx:
         tx.table(analysis.table1_file(t1), "table1.csv", context={"duration": _duration(rs)})
         tx.table(analysis.scores_file(t1), "scores.csv")
+        tx.table(cmp.frame(compared), "comparisons.csv")
         labels = analysis.LABELS
         tx.figure(
             "radar",
@@ -198,13 +203,16 @@ def _build(
         )
         text = render(data)
         if robust is not None:
-            text += robustness_section(robust)
+            text += robustness_section(robust, rs)
         if energy is not None:
-            text += energy_section(energy)
+            text += energy_section(energy, rs)
         tx.text(text, "report.md")
         tx.details = {
             "differences_from_defaults": _differences(rs, ps, cs),
-            "findings": {k: [{"claim": f.claim, "reproduced": f.reproduced} for f in v] for k, v in found.items()},
+            "findings": {
+                k: [{"claim": f.claim, "reproduced": f.reproduced, "verdict": f.verdict} for f in v]
+                for k, v in found.items()
+            },
             "accounting": accounting.to_dict(orient="records"),
         }
     return store.path("report.md")

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from .. import schema
+from .. import analysis, schema
+from .. import comparisons as cmp
 from ..experiments.base import Finding
 
 CONDITIONS = schema.CONDITIONS
@@ -63,166 +64,325 @@ def motion(t1: pd.DataFrame) -> Motion:
     return Motion(t1["settling_time_mean"], 100.0 * t1["overshoot_mean"], False)
 
 
-def _argmin(s: pd.Series) -> str:
-    v = s.dropna()
-    return str(v.idxmin()) if len(v) else "—"
+#: The units of the per-trial metrics the findings compare.
+UNITS = {
+    "settling_time": "s",
+    "arrival_time": "s",
+    "overshoot": "rad²·s",
+    "overshoot_arrived": "rad²·s",
+    "E_in": "J",
+    "E_in_pos": "J",
+    "E_rege": "J",
+    "E_net": "J",
+    "score": "1",
+    "gain": "1",
+}
+#: "About the same": a difference within this share of the reference is a tie (the paper's
+#: "not clearly lower", "close to").
+CLOSE = 0.10
 
 
-def _argmax(s: pd.Series) -> str:
-    v = s.dropna()
-    return str(v.idxmax()) if len(v) else "—"
+class Evidence:
+    """The paired comparisons of the report's findings over per-trial tables (one per
+    condition, the same trials): each comparison is kept for comparisons.csv."""
+
+    def __init__(self, trials: dict[str, pd.DataFrame], seed: int = 0) -> None:
+        self.trials = {c: t.assign(E_net=t["E_in_pos"] - t["E_rege"]) for c, t in trials.items()}
+        self.seed = seed
+        self.kept: list[tuple[str, cmp.Comparison]] = []
+
+    def compare(self, a: str, b: str, metric: str, claim: cmp.Claim, context: str = "Table I") -> cmp.Comparison:
+        c = cmp.between(
+            self.trials[a],
+            self.trials[b],
+            metric,
+            a_name=a,
+            b_name=b,
+            claim=claim,
+            unit=UNITS[metric],
+            seed=self.seed,
+        )
+        self.kept.append((context, c))
+        return c
+
+    def series(
+        self,
+        a: str,
+        b: str,
+        x: pd.Series,
+        y: pd.Series,
+        metric: str,
+        claim: cmp.Claim,
+        context: str,
+        margin: float | None = None,
+    ) -> cmp.Comparison:
+        """`paired` on two per-trial series (index: trial) computed from the trials."""
+        common = sorted(set(x.index) & set(y.index))
+        c = cmp.paired(
+            x.loc[common].to_numpy(float),
+            y.loc[common].to_numpy(float),
+            metric=metric,
+            a_name=a,
+            b_name=b,
+            claim=claim,
+            unit=UNITS.get(metric, "1"),
+            margin=margin,
+            seed=self.seed,
+        )
+        self.kept.append((context, c))
+        return c
+
+    def per_trial_table(self) -> dict[int, pd.DataFrame]:
+        """Per trial, a Table-I-like frame (index: condition, `<metric>_mean`): what the
+        scores and relative gains are computed from, trial by trial."""
+        out: dict[int, pd.DataFrame] = {}
+        trials = sorted(set.intersection(*(set(t["trial"]) for t in self.trials.values())))
+        for k in trials:
+            rows = {c: t[t["trial"] == k].iloc[0] for c, t in self.trials.items()}
+            out[k] = pd.DataFrame(
+                {
+                    f"{m}_mean": {c: float(r[m]) for c, r in rows.items()}
+                    for m in UNITS
+                    if m in next(iter(rows.values()))
+                }
+            )
+        return out
 
 
-def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) -> list[Finding]:
-    """The paper's claims about Table I, tested on the paper's (signed) accounting; the
+def _close(ev: Evidence, a: str, b: str, metric: str, context: str = "Table I") -> tuple[str, cmp.Comparison]:
+    """Whether a's metric is within CLOSE of b's (an equivalence claim): holds when the
+    whole interval lies within ±CLOSE·|b|, fails when it lies wholly outside, else a tie."""
+    c = ev.compare(a, b, metric, "lower", context)
+    m = CLOSE * abs(c.mean_b)
+    if -m <= c.low and c.high <= m:
+        return "holds", c
+    if c.high < -m or c.low > m:
+        return "fails", c
+    return "tie", c
+
+
+def _finding(claim: str, verdict: str, comparisons: list[cmp.Comparison], note: str = "") -> Finding:
+    ev = "; ".join(c.text(c.unit) for c in comparisons)
+    return Finding(claim, verdict == "holds", ev + "." + note, verdict, tuple(comparisons))
+
+
+def _all(ev: Evidence, a: str, others: list[str], metric: str, claim: cmp.Claim) -> tuple[str, list[cmp.Comparison]]:
+    cs = [ev.compare(a, b, metric, claim) for b in others]
+    return cmp.combined(c.verdict for c in cs), cs
+
+
+def reach_findings(
+    t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame, trials: dict[str, pd.DataFrame] | None = None
+) -> list[Finding]:
+    """The paper's claims about Table I, tested on the paper's (signed) accounting, each as
+    paired per-trial comparisons of the conditions (the same targets) with its verdict; the
     claims about settling and overshoot on the measures of `motion` (said when they are
-    the position-aware ones)."""
+    the position-aware ones). `scores` and `rel` are Table I's (the scores of means);
+    the score and headline claims are paired on the per-trial scores and gains."""
+    if trials is None:
+        raise ValueError("the report's findings need each condition's per-trial table")
+    return _reach_findings(t1, Evidence(trials))
+
+
+def _reach_findings(t1: pd.DataFrame, ev: Evidence) -> list[Finding]:
     mo = motion(t1)
-    st, os_ = mo.settling, mo.overshoot
-    ein, er = t1["E_in_mean"], t1["E_rege_mean"]
-    comb = scores.mean(axis=1)
-
-    def lt(a: float, b: float) -> bool:
-        return bool(math.isfinite(a) and math.isfinite(b) and a < b)
-
-    f = [
-        Finding(
-            "FSFD harvests the most energy",
-            bool(_argmax(er) == "FSFD"),
-            "E_rege: " + ", ".join(f"{c} {_n(er[c], 'J')}" for c in er.index) + ".",
-        ),
-        Finding(
-            "FSFD is worst in settling time and overshoot",
-            bool(_argmax(st) == "FSFD" and _argmax(os_) == "FSFD"),
-            f"{mo.words} max at {_argmax(st)} ({_n(st.max(), 's')}), "
-            f"overshoot max at {_argmax(os_)} ({_n(os_.max())}e-2 rad² s){mo.note}.",
-        ),
-        Finding(
-            "FSVD settles faster and overshoots less than FSFD",
-            lt(st["FSVD"], st["FSFD"]) and lt(os_["FSVD"], os_["FSFD"]),
-            f"{mo.words} {_n(st['FSVD'])} vs {_n(st['FSFD'], 's')}; "
-            f"overshoot {_n(os_['FSVD'])} vs {_n(os_['FSFD'])}e-2 rad² s{mo.note}.",
-        ),
-        Finding(
-            "FSVD regenerates the least energy",
-            bool(_argmin(er) == "FSVD"),
-            f"minimum E_rege at {_argmin(er)} ({_n(er.min(), 'J')}).",
-        ),
-        Finding(
-            "FSVD's consumption is not clearly lower than FSFD's",
-            bool(abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * abs(ein["FSFD"])),
-            f"E_in {_n(ein['FSVD'])} vs {_n(ein['FSFD'], 'J')} ({100 * (ein['FSVD'] / ein['FSFD'] - 1):+.1f} %).",
-        ),
-        Finding(
-            "VSFD beats FSVD on every metric",
-            lt(st["VSFD"], st["FSVD"])
-            and lt(os_["VSFD"], os_["FSVD"])
-            and lt(ein["VSFD"], ein["FSVD"])
-            and lt(er["FSVD"], er["VSFD"]),
-            f"{mo.words} {_n(st['VSFD'])}/{_n(st['FSVD'], 's')}, overshoot {_n(os_['VSFD'])}/{_n(os_['FSVD'])}, "
-            f"E_in {_n(ein['VSFD'])}/{_n(ein['FSVD'], 'J')}, E_rege {_n(er['VSFD'])}/{_n(er['FSVD'], 'J')}{mo.note}.",
-        ),
-        Finding(
-            "VSVD consumes the least energy",
-            bool(_argmin(ein) == "VSVD"),
-            "E_in: " + ", ".join(f"{c} {_n(ein[c], 'J')}" for c in ein.index) + ".",
-        ),
-        Finding(
-            "VSVD regenerates more than VSFD and FSVD",
-            lt(er["VSFD"], er["VSVD"]) and lt(er["FSVD"], er["VSVD"]),
-            f"E_rege VSVD {_n(er['VSVD'])}, VSFD {_n(er['VSFD'])}, FSVD {_n(er['FSVD'], 'J')}.",
-        ),
-        Finding(
-            "VSVD has the lowest overshoot, with settling time close to VSFD's",
-            bool(_argmin(os_) == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
-            f"overshoot min at {_argmin(os_)} ({_n(os_.min())}e-2 rad² s); "
-            f"{mo.words} VSVD {_n(st['VSVD'])} vs VSFD {_n(st['VSFD'], 's')}{mo.note}.",
-        ),
-        Finding(
-            "VSVD has the best combined score",
-            bool(_argmax(comb) == "VSVD"),
-            "combined: " + ", ".join(f"{c} {comb[c]:.2f}" for c in comb.index) + ".",
-        ),
-    ]
-    r = rel.set_index("vs")["mean"]
-    gains = ", ".join(f"{c} {100 * r[c]:+.1f} %" for c in r.index)
-    fixed_stiffness = [c for c in ("FSFD", "FSVD") if c in r.index]
+    st = "arrival_time" if mo.aware else "settling_time"
+    os_ = "overshoot_arrived" if mo.aware else "overshoot"
+    others = list(CONDITIONS)
+    f: list[Finding] = []
+    v, cs = _all(ev, "FSFD", [c for c in others if c != "FSFD"], "E_rege", "higher")
+    f.append(_finding("FSFD harvests the most energy", v, cs))
+    v1, c1 = _all(ev, "FSFD", [c for c in others if c != "FSFD"], st, "higher")
+    v2, c2 = _all(ev, "FSFD", [c for c in others if c != "FSFD"], os_, "higher")
+    f.append(_finding("FSFD is worst in settling time and overshoot", cmp.combined([v1, v2]), c1 + c2, mo.note))
+    a, b = ev.compare("FSVD", "FSFD", st, "lower"), ev.compare("FSVD", "FSFD", os_, "lower")
     f.append(
-        Finding(
-            "VSVD improves on the fixed-stiffness conditions by 25 % or more (paper's headline)",
-            bool(min(r[c] for c in fixed_stiffness) >= 0.25),
-            f"mean relative gain of VSVD over the four metrics: {gains}.",
+        _finding(
+            "FSVD settles faster and overshoots less than FSFD", cmp.combined([a.verdict, b.verdict]), [a, b], mo.note
         )
     )
+    v, cs = _all(ev, "FSVD", [c for c in others if c != "FSVD"], "E_rege", "lower")
+    f.append(_finding("FSVD regenerates the least energy", v, cs))
+    c = ev.compare("FSVD", "FSFD", "E_in", "lower")
+    m = CLOSE * abs(c.mean_b)
+    verdict = "fails" if c.high < -m else ("holds" if c.low >= -m else "tie")
     f.append(
-        Finding(
+        _finding(
+            "FSVD's consumption is not clearly lower than FSFD's",
+            verdict,
+            [c],
+            f" (it holds unless FSVD is lower by more than {100 * CLOSE:g} % of FSFD's, wholly)",
+        )
+    )
+    parts = [
+        ev.compare("VSFD", "FSVD", st, "lower"),
+        ev.compare("VSFD", "FSVD", os_, "lower"),
+        ev.compare("VSFD", "FSVD", "E_in", "lower"),
+        ev.compare("VSFD", "FSVD", "E_rege", "higher"),
+    ]
+    f.append(_finding("VSFD beats FSVD on every metric", cmp.combined(x.verdict for x in parts), parts, mo.note))
+    v, cs = _all(ev, "VSVD", [c for c in others if c != "VSVD"], "E_in", "lower")
+    f.append(_finding("VSVD consumes the least energy", v, cs))
+    v, cs = _all(ev, "VSVD", ["VSFD", "FSVD"], "E_rege", "higher")
+    f.append(_finding("VSVD regenerates more than VSFD and FSVD", v, cs))
+    v1, c1 = _all(ev, "VSVD", [c for c in others if c != "VSVD"], os_, "lower")
+    v2, c2 = _close(ev, "VSVD", "VSFD", st)
+    f.append(
+        _finding(
+            "VSVD has the lowest overshoot, with settling time close to VSFD's",
+            cmp.combined([v1, v2]),
+            [*c1, c2],
+            f" (close: within {100 * CLOSE:g} % of VSFD's){mo.note}",
+        )
+    )
+    # The scores and gains, trial by trial (each trial's Table I scored on its own).
+    per = ev.per_trial_table()
+    axes = analysis.motion_axes(t1, analysis.SIGNED_AXES)
+    combined = pd.DataFrame({k: analysis.scores(t, axes).mean(axis=1) for k, t in per.items()}).T
+    cs = [
+        ev.series("VSVD", c, combined["VSVD"], combined[c], "score", "higher", "combined score (signed)")
+        for c in others
+        if c != "VSVD"
+    ]
+    f.append(
+        _finding(
+            "VSVD has the best combined score",
+            cmp.combined(x.verdict for x in cs),
+            cs,
+            " (each trial's combined score, min–max over the four conditions)",
+        )
+    )
+    gains = pd.DataFrame({k: analysis.relative_gain(t, axes).set_index("vs")["mean"] for k, t in per.items()}).T
+    fixed = [c for c in ("FSFD", "FSVD") if c in gains]
+    quarter = pd.Series(0.25, index=gains.index)
+    cs = [
+        ev.series(f"gain over {c}", "25 %", gains[c], quarter, "gain", "higher", "headline", margin=0.0) for c in fixed
+    ]
+    f.append(
+        _finding(
+            "VSVD improves on the fixed-stiffness conditions by 25 % or more (paper's headline)",
+            cmp.combined(x.verdict for x in cs),
+            cs,
+            " (VSVD's mean relative gain over the four metrics, per trial)",
+        )
+    )
+    zero = pd.Series(0.0, index=gains.index)
+    cs = [
+        ev.series(f"gain over {c}", "0", gains[c], zero, "gain", "higher", "headline", margin=0.0)
+        for c in gains.columns
+    ]
+    f.append(
+        _finding(
             "VSVD improves on every other condition, VSFD included (paper's headline)",
-            bool(r.min() > 0),
-            f"smallest mean relative gain: {r.idxmin()} {100 * r.min():+.1f} %.",
+            cmp.combined(x.verdict for x in cs),
+            cs,
         )
     )
     return f
 
 
 def accounting_table(
-    t1: pd.DataFrame, signed: pd.DataFrame, positive: pd.DataFrame, rel: pd.DataFrame, rel_pos: pd.DataFrame
+    t1: pd.DataFrame,
+    signed: pd.DataFrame,
+    positive: pd.DataFrame,
+    rel: pd.DataFrame,
+    rel_pos: pd.DataFrame,
+    trials: dict[str, pd.DataFrame] | None = None,
 ) -> pd.DataFrame:
     """The paper's energy-dependent conclusions, tested under both accountings: the signed
     servo work `E_in` (the paper's) and the positive work `E_in_pos` (what a servo that
-    cannot recover energy spends), with the net energy `E_in_pos − E_rege`."""
+    cannot recover energy spends), with the net energy `E_in_pos − E_rege`; each a paired
+    per-trial verdict (holds, tie, fails)."""
+    if trials is None:
+        raise ValueError("the accounting table needs each condition's per-trial table")
+    ev = Evidence(trials)
     rows = []
 
-    def claim(text: str, signed_holds: bool, positive_holds: bool, evidence: str) -> None:
+    def claim(text: str, signed_v: str, positive_v: str, evidence: list[cmp.Comparison]) -> None:
         rows.append(
-            {"claim": text, "signed": bool(signed_holds), "positive": bool(positive_holds), "evidence": evidence}
+            {
+                "claim": text,
+                "signed": signed_v,
+                "positive": positive_v,
+                "evidence": "; ".join(f"{c.a} − {c.b} {c.metric} {c.difference_text(c.unit)}" for c in evidence),
+            }
         )
 
-    ein, epos, enet = t1["E_in_mean"], t1["E_in_pos_mean"], t1["E_net_mean"]
-    claim(
-        "VSVD consumes the least energy",
-        ein.idxmin() == "VSVD",
-        epos.idxmin() == "VSVD",
-        f"least E_in: {ein.idxmin()} ({ein.min():.2f} J); least E_in_pos: {epos.idxmin()} ({epos.min():.2f} J)",
+    def least(a: str, metric: str, context: str) -> tuple[str, list[cmp.Comparison]]:
+        cs = [ev.compare(a, b, metric, "lower", context) for b in CONDITIONS if b != a]
+        return cmp.combined(c.verdict for c in cs), cs
+
+    s_v, s_c = least("VSVD", "E_in", "accounting")
+    p_v, p_c = least("VSVD", "E_in_pos", "accounting")
+    claim("VSVD consumes the least energy", s_v, p_v, [*s_c, *p_c])
+
+    def not_lower(metric: str) -> tuple[str, cmp.Comparison]:
+        c = ev.compare("FSVD", "FSFD", metric, "lower", "accounting")
+        m = CLOSE * abs(c.mean_b)
+        return ("fails" if c.high < -m else ("holds" if c.low >= -m else "tie")), c
+
+    (sv, sc), (pv, pc) = not_lower("E_in"), not_lower("E_in_pos")
+    claim("FSVD's consumption is not clearly lower than FSFD's", sv, pv, [sc, pc])
+    sc, pc = (
+        ev.compare("VSFD", "FSVD", "E_in", "lower", "accounting"),
+        ev.compare("VSFD", "FSVD", "E_in_pos", "lower", "accounting"),
     )
-    claim(
-        "FSVD's consumption is not clearly lower than FSFD's",
-        abs(ein["FSVD"] - ein["FSFD"]) < 0.1 * ein["FSFD"],
-        abs(epos["FSVD"] - epos["FSFD"]) < 0.1 * epos["FSFD"],
-        f"FSVD/FSFD: E_in {ein['FSVD']:.2f}/{ein['FSFD']:.2f} J, E_in_pos {epos['FSVD']:.2f}/{epos['FSFD']:.2f} J",
-    )
-    claim(
-        "VSFD consumes less than FSVD",
-        ein["VSFD"] < ein["FSVD"],
-        epos["VSFD"] < epos["FSVD"],
-        f"VSFD/FSVD: E_in {ein['VSFD']:.2f}/{ein['FSVD']:.2f} J, E_in_pos {epos['VSFD']:.2f}/{epos['FSVD']:.2f} J",
-    )
-    vs, fs = epos[["VSFD", "VSVD"]], epos[["FSFD", "FSVD"]]
+    claim("VSFD consumes less than FSVD", sc.verdict, pc.verdict, [sc, pc])
+    pairs = [(v, f) for v in ("VSFD", "VSVD") for f in ("FSFD", "FSVD")]
+    s_c = [ev.compare(v, f, "E_in", "lower", "accounting") for v, f in pairs]
+    p_c = [ev.compare(v, f, "E_in_pos", "lower", "accounting") for v, f in pairs]
     claim(
         "variable stiffness saves energy over fixed stiffness",
-        max(ein["VSFD"], ein["VSVD"]) < min(ein["FSFD"], ein["FSVD"]),
-        vs.max() < fs.min(),
-        f"E_in_pos VSFD/VSVD {vs['VSFD']:.2f}/{vs['VSVD']:.2f} J vs FSFD/FSVD {fs['FSFD']:.2f}/{fs['FSVD']:.2f} J "
-        f"(×{vs.min() / epos['FSFD']:.2f}–{vs.max() / epos['FSFD']:.2f} of FSFD)",
+        cmp.combined(c.verdict for c in s_c),
+        cmp.combined(c.verdict for c in p_c),
+        p_c,
     )
-    sc, pc = signed.mean(axis=1), positive.mean(axis=1)
-    claim(
-        "VSVD has the best combined score",
-        sc.idxmax() == "VSVD",
-        pc.idxmax() == "VSVD",
-        f"best combined: {sc.idxmax()} ({sc.max():.2f}) signed, {pc.idxmax()} ({pc.max():.2f}) positive",
-    )
-    r, rp = rel.set_index("vs")["mean"], rel_pos.set_index("vs")["mean"]
-    fixed = [c for c in ("FSFD", "FSVD") if c in r.index]
-    claim(
-        "VSVD improves on the fixed-stiffness conditions by 25 % or more (the headline)",
-        min(r[c] for c in fixed) >= 0.25,
-        min(rp[c] for c in fixed) >= 0.25,
-        "mean relative gain over " + ", ".join(f"{c}: {100 * r[c]:+.0f} % / {100 * rp[c]:+.0f} %" for c in fixed),
-    )
-    claim(
-        "VSVD needs the least net energy (E_in_pos − E_rege)",
-        (ein - t1["E_rege_mean"]).idxmin() == "VSVD",
-        enet.idxmin() == "VSVD",
-        "E_in_pos − E_rege: " + ", ".join(f"{c} {enet[c]:.2f} J" for c in enet.index),
-    )
-    return pd.DataFrame(rows)
+    per = ev.per_trial_table()
+    verdicts = []
+    evidence = []
+    for axes in (analysis.SIGNED_AXES, analysis.POSITIVE_AXES):
+        ax = analysis.motion_axes(t1, axes)
+        combined = pd.DataFrame({k: analysis.scores(t, ax).mean(axis=1) for k, t in per.items()}).T
+        cs = [
+            ev.series("VSVD", c, combined["VSVD"], combined[c], "score", "higher", "accounting: combined score")
+            for c in CONDITIONS
+            if c != "VSVD"
+        ]
+        verdicts.append(cmp.combined(c.verdict for c in cs))
+        evidence += cs
+    claim("VSVD has the best combined score", verdicts[0], verdicts[1], evidence[-3:])
+    verdicts, evidence = [], []
+    for axes in (analysis.SIGNED_AXES, analysis.POSITIVE_AXES):
+        ax = analysis.motion_axes(t1, axes)
+        gains = pd.DataFrame({k: analysis.relative_gain(t, ax).set_index("vs")["mean"] for k, t in per.items()}).T
+        quarter = pd.Series(0.25, index=gains.index)
+        cs = [
+            ev.series(f"gain over {c}", "25 %", gains[c], quarter, "gain", "higher", "accounting: headline", margin=0.0)
+            for c in ("FSFD", "FSVD")
+        ]
+        verdicts.append(cmp.combined(c.verdict for c in cs))
+        evidence += cs
+    claim("VSVD improves on the fixed-stiffness conditions by 25 % or more (the headline)", *verdicts, evidence)
+    net_signed = {c: t.assign(E_signed_net=t["E_in"] - t["E_rege"]) for c, t in ev.trials.items()}
+    cs_signed = [
+        ev.series(
+            "VSVD",
+            b,
+            _by_trial(net_signed["VSVD"], "E_signed_net"),
+            _by_trial(net_signed[b], "E_signed_net"),
+            "E_net",
+            "lower",
+            "accounting: E_in − E_rege",
+        )
+        for b in CONDITIONS
+        if b != "VSVD"
+    ]
+    p_v, p_c = least("VSVD", "E_net", "accounting")
+    claim("VSVD needs the least net energy (E_in_pos − E_rege)", cmp.combined(c.verdict for c in cs_signed), p_v, p_c)
+    out = pd.DataFrame(rows)
+    out.attrs["comparisons"] = ev.kept
+    return out
+
+
+def _by_trial(t: pd.DataFrame, col: str) -> pd.Series:
+    return t.set_index("trial")[col]

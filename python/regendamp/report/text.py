@@ -231,22 +231,25 @@ def render(d: ReportData) -> str:
             else f"— ({(analysis.gain_gap(t1, cols[c], vs) if c in cols else None) or 'not computed'})"
             for vs, v in zip(relp["vs"], relp[c], strict=True)
         ]
+    shown = {"holds": "holds", "tie": "tie", "fails": "**fails**"}
     acc = pd.DataFrame(
         {
             "paper's conclusion": accounting["claim"],
-            "signed E_in (paper)": ["holds" if v else "**fails**" for v in accounting["signed"]],
-            "positive work E_in_pos": ["holds" if v else "**fails**" for v in accounting["positive"]],
-            "numbers": accounting["evidence"],
+            "signed E_in (paper)": [shown[v] for v in accounting["signed"]],
+            "positive work E_in_pos": [shown[v] for v in accounting["positive"]],
+            "paired differences (95 % CI)": accounting["evidence"],
         }
     )
-    survive = accounting[accounting["signed"] & accounting["positive"]]["claim"].tolist()
-    lost = accounting[accounting["signed"] & ~accounting["positive"]]["claim"].tolist()
+    holds_signed = accounting["signed"] == "holds"
+    survive = accounting[holds_signed & (accounting["positive"] == "holds")]["claim"].tolist()
+    lost = accounting[holds_signed & (accounting["positive"] != "holds")]["claim"].tolist()
     epos = t1["E_in_pos_mean"]
     eta = float(pend.set_index("case").loc["hybrid", "eta"])
     sw = sweep.pivot(index="w4", columns="tf", values="eta").sort_index()
     sw.columns = [f"t_f = {c:g} s" for c in sw.columns]
     sw = sw.map(lambda v: f"{100 * v:.1f} %").reset_index()
     n_repro = sum(f.reproduced for v in findings.values() for f in v)
+    n_tie = sum(f.verdict == "tie" for v in findings.values() for f in v)
     n_all = sum(len(v) for v in findings.values())
     vector = [f for f in formats if f != "png"]
     lines = [
@@ -263,9 +266,14 @@ def render(d: ReportData) -> str:
         "",
         *_settings_header(rs, ps, cs),
         "",
-        f"**{n_repro} of {n_all} findings of the paper reproduced** (details in each section), on the paper's "
-        "accounting of servo work; the section on energy accounting says which survive when only positive servo "
-        "work is counted.",
+        f"**{n_repro} of {n_all} findings of the paper reproduced**, {n_tie} "
+        f"{'tie' if n_tie == 1 else 'ties'} (the model cannot tell the conditions apart) and "
+        f"{n_all - n_repro - n_tie} not reproduced (details in each section), on the paper's accounting of servo "
+        "work; the section on energy accounting says which survive when only positive servo work is counted. "
+        "A claim that compares conditions is the paired per-trial difference over the same targets with its 95 % "
+        "interval (a seeded BCa bootstrap over trials from 10 trials on, a t interval below; comparisons.csv): "
+        "it is reproduced when it *holds* (the interval on the claimed side of zero, beyond a practical margin of "
+        "1 % of the reference), a *tie* when the interval contains zero or lies within the margin.",
         "",
         "## Consecutive reaching (paper §V, Table I)",
         "",
