@@ -263,8 +263,12 @@ def frame(rows: Iterable[tuple[str, Comparison]]) -> pd.DataFrame:
     """A comparisons table (schema `comparisons.csv`) from (context, comparison) pairs."""
     from .schema import table
 
-    names = table("comparisons.csv").names
-    return pd.DataFrame([c.row(ctx) for ctx, c in rows], columns=names)
+    spec = table("comparisons.csv")
+    out = pd.DataFrame([c.row(ctx) for ctx, c in rows], columns=spec.names)
+    if out.empty:  # typed as the schema says, so that an empty study's table checks
+        types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
+        out = pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in spec.columns})
+    return out
 
 
 def combined(verdicts: Iterable[str]) -> str:

@@ -377,16 +377,36 @@ def render(d: ReportData) -> str:
     return "\n".join(lines)
 
 
-def robustness_section(result: Any) -> str:
-    """The report's closed-loop section, from the study's numbers."""
+def same_setup(a: ReachSetup, b: ReachSetup) -> bool:
+    """Whether two reach set-ups are the same but for their targets (a study draws its own)."""
+    da, db = a.to_dict(), b.to_dict()
+    da.pop("targets", None)
+    db.pop("targets", None)
+    return bool(da == db)
 
+
+def _made_from(base: ReachSetup, report: ReachSetup | None) -> str:
+    """The section's first sentence: which set-up made it."""
+    if report is None or same_setup(base, report):
+        return "Made from the report's reach set-up (with the study's own targets). "
+    diff = "; ".join(f"{p} = {schema.compact(v) if isinstance(v, float) else v}" for p, v, _ in base.differences())
+    return (
+        "**Made from another set-up than the report's** (the study given to the report has its own base, which "
+        f"differs from the packaged defaults in: {diff or 'nothing'}). "
+    )
+
+
+def robustness_section(result: Any, report_setup: ReachSetup | None = None) -> str:
+    """The report's closed-loop section, from the study's numbers; its first sentence says
+    which set-up made it (`report_setup`: the report's)."""
     spec, base = result.study.spec, result.study.base
     return "\n".join(
         [
             "",
             "## Closed loop under model error (beyond the paper)",
             "",
-            f"Every condition under {', '.join(spec.modes)} execution, on {len(spec.perturbations)} plants "
+            _made_from(base, report_setup)
+            + f"Every condition under {', '.join(spec.modes)} execution, on {len(spec.perturbations)} plants "
             f"({', '.join(spec.perturbations)}), {base['targets.trials']} trials × {base['targets.per_trial']} targets "
             f"(seed {base['targets.seed']}), "
             "the same targets throughout; the planner always uses the nominal model "
@@ -402,16 +422,17 @@ def robustness_section(result: Any) -> str:
     )
 
 
-def energy_section(result: Any) -> str:
-    """The report's section on planning on the model's powers, from the study's numbers."""
-
+def energy_section(result: Any, report_setup: ReachSetup | None = None) -> str:
+    """The report's section on planning on the model's powers, from the study's numbers;
+    its first sentence says which set-up made it."""
     spec, base = result.study.spec, result.study.base
     return "\n".join(
         [
             "",
             "## Planning on the model's powers (beyond the paper, §V-B)",
             "",
-            f"Every condition planned with the cost variants {', '.join(spec.variants)} (experiments/variants/: "
+            _made_from(base, report_setup)
+            + f"Every condition planned with the cost variants {', '.join(spec.variants)} (experiments/variants/: "
             "the paper's proxies; the predicted regenerated power instead of the u3 term; the servos' positive power "
             "instead of F_s²; both) and executed "
             f"{' and '.join(spec.modes)} on {len(spec.perturbations)} plants ({', '.join(spec.perturbations)}), "
