@@ -156,6 +156,6 @@ def test_a_study_name_typo_lists_the_packaged_studies(tmp_path, capsys):
     assert main(["sweep", "damper_desing", "--out", str(tmp_path / "s")]) == 1
     err = capsys.readouterr().err
     assert "did you mean damper_design?" in err
-    assert "packaged: damper_design, damper_rotor, switch_over, terminal_rest, weights" in err
+    assert "packaged: damper_design, damper_design_check, damper_design_energy, damper_rotor, switch_over, " in err
     assert main(["robustness", "robustnes", "--out", str(tmp_path / "r")]) == 1
     assert "did you mean robustness?" in capsys.readouterr().err

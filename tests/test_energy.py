@@ -59,10 +59,13 @@ def test_positive_work_plans_spend_less_and_the_findings_say_so(small):
         assert pos["E_in_pos_mean"] < 0.8 * paper["E_in_pos_mean"], c
     trade = small.table[small.table["part"] == "tradeoff"].set_index(["condition", "weight"])
     assert trade.loc[("VSVD", 500.0), "E_in_pos_mean"] < trade.loc[("VSVD", 20.0), "E_in_pos_mean"]
-    text = "\n".join(en.findings_text(small.table))
-    assert "**positive_work**" in text and "needs the least net energy" in text and "The trade-off" in text
+    text = "\n".join(small.findings())
+    assert "**positive_work** against the paper's cost: net energy" in text and "The trade-off" in text
+    # Each comparison is paired per trial, with its interval and verdict; the held spring
+    # force and torque stand beside it, with which way the unmodelled losses would move it.
+    assert "95 % interval" in text and "∫F_s² dt" in text and "∫τ_s² dt" in text and "lower bound" in text
     # What energy costs in motion is said by position (the paper's settling is blind to it).
-    assert "arrival" in text and "final error" in text and "settling" not in text
+    assert "Arrival time" in text and "settling" not in text
 
 
 def test_the_findings_count_the_plans_that_did_not_converge(small):
@@ -71,24 +74,30 @@ def test_the_findings_count_the_plans_that_did_not_converge(small):
     t.loc[rows, "status_line_search_failed"] = 1
     t.loc[rows, "status_converged"] -= 1
     n = int(rows.sum())
-    text = "\n".join(en.findings_text(t))
+    text = "\n".join(en.findings_text(t, small.trials))
     assert f"{n} did not converge ({n} line search failed)" in text
     clean = small.table.copy()
     clean[[c for c in clean if c.startswith("status_") and c != "status_converged"]] = 0
-    assert "did not converge" not in "\n".join(en.findings_text(clean))
+    assert "did not converge" not in "\n".join(en.findings_text(clean, small.trials))
 
 
 def test_the_command_writes_its_unit(tmp_path):
     study = tmp_path / "e.toml"
     study.write_text(
-        'conditions = ["VSVD"]\nvariants = ["paper", "both"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n'
+        'conditions = ["VSVD"]\nvariants = ["paper", "regeneration"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n'
         "[perturbations.nominal]\n"
     )
     out = tmp_path / "o"
     r = runner.invoke(app, ["energy", str(study), "--out", str(out)])
     assert r.exit_code == 0, r.output
     meta = json.loads((out / "energy.json").read_text())
-    assert set(meta["files"]) == {"energy.parquet", "energy.md", "energy.png"}  # no trade-off: no figure of it
+    assert set(meta["files"]) == {  # no trade-off: no figure of it
+        "energy.parquet",
+        "energy_trials.parquet",
+        "energy_comparisons.csv",
+        "energy.md",
+        "energy.png",
+    }
     assert meta["units"]["energy.parquet"]["E_net_mean"] == "J"
     assert not (out / ".cache").exists()
 
@@ -142,5 +151,5 @@ def test_a_variant_may_not_change_the_shared_targets(tmp_path):
         'conditions = ["VSVD"]\nvariants = ["paper", "mine.toml"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n'
         "[perturbations.nominal]\n"
     )
-    with pytest.raises(rd.ConfigError, match=r"variant 'mine.toml'.*targets.trials.*may not set"):
+    with pytest.raises(rd.ConfigError, match=r"variant 'mine.toml'.*sets targets.trials: a cost variant changes only"):
         en.load(study)

@@ -183,7 +183,7 @@ def test_a_run_that_leaves_the_tables_ranges_is_one_line_naming_the_condition(tm
 
 
 def test_a_robustness_point_that_fails_is_a_row_with_its_error(tmp_path):
-    """Like a sweep's: the study writes its unit with the failed row, and exits 1. It died
+    """Like a sweep's: the study writes its unit with the failed row, and exits 3. It died
     with 'robustness.parquet: column final_error_mean must hold numbers'."""
     study = {**ROBUST, "perturbations": {"a": PUSH}}
     r = rd.robustness(study, jobs=1, out=tmp_path / "o")
@@ -195,14 +195,15 @@ def test_a_robustness_point_that_fails_is_a_row_with_its_error(tmp_path):
     assert again["error"].tolist() == r.summary["error"].tolist()
 
 
-def test_a_robustness_point_failure_through_the_cli_exits_1(tmp_path):
+def test_a_robustness_point_failure_through_the_cli_exits_3(tmp_path):
     f = tmp_path / "r.toml"
     f.write_text(
         'conditions = ["VSVD"]\nmodes = ["open"]\ntrials = 1\ntargets = 2\n[perturbations.a]\n'
         '"execution.disturbance.pulses" = [{ start = 0.1, duration = 0.5, torque = 10.0 }]\n'
     )
     code, err = cli(["-q", "robustness", str(f), "--jobs", "1", "--out", str(tmp_path / "o")])
-    assert code == 1 and one_line(err) and "1 of 1 rows failed" in err, err
+    # 3: the study finished and wrote its files, but a row is no result (distinct from 1, bad input).
+    assert code == 3 and one_line(err) and "1 of 1 rows are no result" in err, err
 
 
 def test_an_energy_weight_that_overflows_the_cost_is_a_failed_row(tmp_path):

@@ -65,8 +65,12 @@ def test_a_stall_is_not_arrival_and_not_fast(report):
     assert "**Arrival.** Movements that never reach" in text
     # The findings that compare settling use the arrival time, and say so.
     worst = next(line for line in text.splitlines() if line.startswith("- FSFD is worst in settling time"))
-    assert "arrival max at" in worst and "position-aware" in worst
+    assert "position-aware" in worst and " s [" in worst
+    compared = pd.read_csv(out / "comparisons.csv")
+    rows = compared[compared["context"] == "Table I: FSFD is worst in settling time and overshoot"]
+    assert set(rows["metric"]) == {"arrival_time", "overshoot_arrived"}
     if name == "heavy":
         m = pd.read_csv(out / "reach_VSVD_movements.csv")
         assert m["settled"].any() and not m["arrived"].any()  # stalls the paper's test calls settled
-        assert "- VSVD has the lowest overshoot, with settling time close to VSFD's — **not reproduced**" in text
+        line = next(x for x in text.splitlines() if x.startswith("- VSVD has the lowest overshoot"))
+        assert "— reproduced" not in line and ("**not reproduced**" in line or "**tie**" in line)

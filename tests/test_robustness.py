@@ -63,10 +63,36 @@ def test_every_point_replays_the_same_targets(small):
 
 def test_orderings_and_costs_follow_the_numbers(small):
     full = pd.concat([small.summary.assign(condition=c) for c in rd.CONDITIONS]).reset_index(drop=True)
-    # Only complete condition sets are judged.
-    assert rb.orderings(small.summary).empty and len(rb.orderings(full)) == 6
+    trials = pd.concat([small.trials.assign(condition=c) for c in rd.CONDITIONS]).reset_index(drop=True)
+    # Only complete condition sets are judged; identical conditions tie on every ordering.
+    assert rb.orderings(small.summary, small.trials).empty
+    o = rb.orderings(full, trials)
+    assert len(o) == 6 and set(o[[n for n, *_ in rb.ORDERINGS]].to_numpy().ravel()) == {"tie"}
     c = rb.closed_loop_cost(small.summary)
     assert {"E_in_pos_mpc_vs_open", "final_error_mpc"} <= set(c.columns) and len(c) == 4
+
+
+def _trials_of(summary, n=5):
+    """Per-trial tables whose means are the summary's: each trial the mean plus the same
+    small offset in every condition (paired differences are then exactly the means')."""
+    rows = []
+    for _, r in summary.iterrows():
+        for k in range(n):
+            eps = 1e-3 * (k - (n - 1) / 2)
+            rows.append(
+                {
+                    "perturbation": r["perturbation"],
+                    "mode": r["mode"],
+                    "condition": r["condition"],
+                    "trial": k,
+                    **{
+                        m: r[f"{m}_mean"] + eps
+                        for m in ("settling_time", "arrival_time", "final_error", "E_in", "E_rege", "E_in_pos")
+                        if f"{m}_mean" in r
+                    },
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 def _pair(settling, arrival, arrived, final_error):
@@ -82,6 +108,7 @@ def _pair(settling, arrival, arrived, final_error):
             "final_error_mean": final_error,
             "E_in_mean": [4.0, 3.9, 3.5, 3.2],
             "E_rege_mean": [1.3, 0.6, 1.2, 1.0],
+            "E_in_pos_mean": [4.1, 4.0, 7.5, 7.2],
             "error": None,
         }
     )
@@ -92,16 +119,17 @@ def test_a_stall_does_not_settle_fast():
     stop short and 'settle' at 0.8 s, the fixed ones arrive late; the orderings compare by
     arrival there, and say so, while a pair where all arrive keeps the paper's measure."""
     stall = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 1.5, 1.5], [1.0, 1.0, 0.0, 0.0], [0.01, 0.006, 0.12, 0.12])
-    o = rb.orderings(stall).iloc[0]
+    o = rb.orderings(stall, _trials_of(stall)).iloc[0]
     assert o["settling by"] == "arrival"
-    assert not o["VSVD settles fastest"] and not o["variable stiffness settles faster than fixed"]
-    assert not o["VSVD ends closest to its targets"]
-    fine = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 0.5, 0.45], [1.0] * 4, [0.01, 0.006, 0.001, 0.0009])
-    o = rb.orderings(fine).iloc[0]
-    assert o["settling by"] == "settling time" and o["VSVD settles fastest"]
-    assert any(
-        "compared by arrival time in 1 of 1" in line for line in rb.findings_text(stall.assign(E_in_pos_mean=1.0))
-    )
+    # VSVD and VSFD both never arrive (1.5 s): a tie between them; slower than fixed: fails.
+    assert o["VSVD settles fastest"] == "fails" and o["variable stiffness settles faster than fixed"] == "fails"
+    assert o["VSVD ends closest to its targets"] == "fails"
+    fine = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 0.5, 0.45], [1.0] * 4, [0.01, 0.006, 0.001, 0.00095])
+    o = rb.orderings(fine, _trials_of(fine)).iloc[0]
+    assert o["settling by"] == "settling time" and o["VSVD settles fastest"] == "holds"
+    # VSVD ends 0.05 mrad closer than VSFD: inside the practical margin (1e-4 rad), a tie.
+    assert o["VSVD ends closest to its targets"] == "tie"
+    assert any("compared by arrival time in 1 of 1" in line for line in rb.findings_text(stall, _trials_of(stall)))
 
 
 @pytest.mark.parametrize(
@@ -170,11 +198,11 @@ def test_findings_say_why_no_ordering_is_checked():
     """With fewer than four conditions the orderings cannot be checked: robustness.md says
     so instead of holding its title alone."""
     pair = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 0.5, 0.45], [1.0] * 4, [0.01, 0.006, 0.001, 0.0009])
-    two = pair[pair["condition"].isin(["FSFD", "VSVD"])].assign(E_in_pos_mean=1.0)
-    assert rb.orderings(two).empty
-    text = rb.findings_text(two)
+    two = pair[pair["condition"].isin(["FSFD", "VSVD"])]
+    assert rb.orderings(two, _trials_of(two)).empty
+    text = rb.findings_text(two, _trials_of(two))
     assert text and text[0].startswith("No ordering of the paper's is checked: each needs all four conditions"), text
-    assert not rb.findings_text(pair.assign(E_in_pos_mean=1.0))[0].startswith("No ordering")
+    assert not rb.findings_text(pair, _trials_of(pair))[0].startswith("No ordering")
 
 
 def test_a_name_with_markdown_is_shown_as_written():
@@ -182,12 +210,16 @@ def test_a_name_with_markdown_is_shown_as_written():
     robustness.md, so it renders as its name; the study's own markup (**fails**) stays."""
     name = "*bold* <b>x</b> [l](u) _lone_ heavy_link"
     stall = _pair([1.5, 1.5, 0.8, 0.75], [1.2, 1.1, 1.5, 1.5], [1.0, 1.0, 0.0, 0.0], [0.01, 0.006, 0.12, 0.12])
-    text = "\n".join(rb.findings_text(stall.assign(perturbation=name, E_in_pos_mean=1.0)))
+    named = stall.assign(perturbation=name)
+    text = "\n".join(rb.findings_text(named, _trials_of(named)))
     shown = r"\*bold\* \<b\>x\</b\> \[l\](u) \_lone\_ heavy_link"
     assert f"| {shown} | open |" in text and f"fails under {shown}/open" in text
     assert name not in text and "<b>" not in text
     assert "| **fails** |" in text
     # A failed row's message names the point, and so the perturbation: escaped too.
-    failed = stall.assign(perturbation=name, E_in_pos_mean=1.0, error=f"point 0 (perturbation = {name}): boom")
-    first = rb.findings_text(failed)[0]
-    assert first.startswith("**4 of 4 rows failed**; e.g. point 0 (perturbation = " + shown) and "<b>" not in first
+    failed = named.assign(error=f"point 0 (perturbation = {name}): boom")
+    first = rb.findings_text(
+        failed, _trials_of(failed), rb.failures(failed, _trials_of(failed).assign(status="converged"))
+    )[0]
+    assert first.startswith("**4 of 4 rows are no result**") and "point 0 (perturbation = " + shown in first
+    assert "<b>" not in first

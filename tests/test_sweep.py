@@ -105,9 +105,27 @@ def test_every_point_is_validated_before_anything_runs(out):
 
 
 def test_packaged_studies_parse_and_validate():
-    assert files.packaged_sweeps() == ["damper_design", "damper_rotor", "switch_over", "terminal_rest", "weights"]
+    assert files.packaged_sweeps() == [
+        "damper_design",
+        "damper_design_check",
+        "damper_design_energy",
+        "damper_rotor",
+        "switch_over",
+        "terminal_rest",
+        "weights",
+    ]
     sizes = {n: len(sw.load(n).points) for n in files.packaged_sweeps()}
-    assert sizes == {"damper_design": 100, "damper_rotor": 48, "switch_over": 10, "terminal_rest": 3, "weights": 9}
+    assert sizes == {
+        "damper_design": 100,
+        "damper_design_check": 9,
+        "damper_design_energy": 9,
+        "damper_rotor": 63,
+        "switch_over": 10,
+        "terminal_rest": 3,
+        "weights": 9,
+    }
+    energy = sw.load("damper_design_energy")
+    assert energy.spec.variant == "positive_work" and all(p.setup["weights.w_pos"] == 200.0 for p in energy.points)
     pts = points("damper_design")
     assert {"damper.circuit.n_d": 40.0, "damper.circuit.r_l": 25.3} in pts  # the paper's design
 
@@ -137,13 +155,18 @@ def test_tiny_sweep_equals_reach_point_by_point(out):
                 assert row[col] == want[col], (n_d, r_l, row["condition"], col)
             assert row["status_converged"] == (res[row["condition"]].movements["status"] == "converged").sum()
     # the files: the table, its manifest (units from the column dictionary), the figures
-    assert sorted(p.name for p in out.glob("sweep*")) == [
-        "sweep.json",
-        "sweep.md",
-        "sweep.parquet",
-        *sorted(f"sweep_heatmap_{m}.png" for m in REGISTRY["reach"].figure_metrics),
-        "sweep_pareto.png",
-    ]
+    assert sorted(p.name for p in out.glob("sweep*")) == sorted(
+        [
+            "sweep.json",
+            "sweep.md",
+            "sweep.parquet",
+            "sweep_comparisons.csv",
+            "sweep_holdout.parquet",
+            "sweep_trials.parquet",
+            *(f"sweep_heatmap_{m}.png" for m in REGISTRY["reach"].figure_metrics),
+            "sweep_pareto.png",
+        ]
+    )
     same(pd.read_parquet(out / "sweep.parquet"), table, check_dtype=False)
     meta = pd.read_json(out / "sweep.json", typ="series")
     assert meta["units"]["sweep.parquet"]["E_net_mean"] == "J" and len(meta["details"]["points"]) == 4
@@ -174,7 +197,10 @@ def test_interrupted_sweep_resumes_and_a_finished_one_is_a_no_op(out):
     engine.run_task = counting
     try:
         table = rd.sweep(tiny(), out=out)
-        assert len(calls) == 6 and (0, "VSFD") not in calls  # only the unfinished tasks ran
+        # Only the unfinished tasks of the sweep ran, then the held-out re-evaluation (its own
+        # points, numbered from 0: the reference design first).
+        held = pd.read_json(out / "sweep.json", typ="series")["details"]["holdout"]["points"]
+        assert len(calls) == 6 + 2 * len(held) and (0, "VSFD") not in calls[:6]
         same(table, want)
         stamp = (out / "sweep.parquet").stat().st_mtime_ns
         calls.clear()

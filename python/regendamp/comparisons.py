@@ -134,8 +134,10 @@ def interval(d: np.ndarray, seed: int = 0) -> tuple[float, float, str]:
     n = len(d)
     if n == 0:
         return math.nan, math.nan, "none"
-    if np.ptp(d) == 0.0:
-        return float(d[0]), float(d[0]), "constant"
+    # Differences equal to round-off (identical arms, a shift by a constant) have no spread
+    # to estimate: the interval is the mean itself.
+    if np.ptp(d) <= 1e-12 * max(1.0, float(np.max(np.abs(d)))):
+        return float(d.mean()), float(d.mean()), "constant"
     if n < 2:
         return -math.inf, math.inf, "none"
     from scipy import stats
@@ -265,10 +267,7 @@ def frame(rows: Iterable[tuple[str, Comparison]]) -> pd.DataFrame:
 
     spec = table("comparisons.csv")
     out = pd.DataFrame([c.row(ctx) for ctx, c in rows], columns=spec.names)
-    if out.empty:  # typed as the schema says, so that an empty study's table checks
-        types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
-        out = pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in spec.columns})
-    return out
+    return spec.empty() if out.empty else out  # typed, so that an empty study's table checks
 
 
 def combined(verdicts: Iterable[str]) -> str:

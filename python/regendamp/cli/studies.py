@@ -252,7 +252,8 @@ def sweep(
         Path,
         typer.Argument(
             help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
-            "damper_design, damper_rotor, switch_over, terminal_rest, weights.",
+            "damper_design, damper_design_check, damper_design_energy, damper_rotor, switch_over, "
+            "terminal_rest, weights.",
             dir_okay=False,
         ),
     ],

@@ -76,6 +76,45 @@ def summary_lines(table1: pd.DataFrame, statuses: pd.DataFrame) -> list[str]:
     return lines
 
 
+#: What summary.md pairs: (metric, unit, claim that the first condition is …).
+PAIRED = (
+    ("arrival_time", "s", "lower"),
+    ("E_in_pos", "J", "lower"),
+    ("E_rege", "J", "higher"),
+    ("E_net", "J", "lower"),
+)
+
+
+def paired_lines(trials: dict[str, pd.DataFrame]) -> list[str]:
+    """VSVD (else the last condition) against each other condition of the folder, paired per
+    trial over their shared targets: the difference, its 95 % interval and the verdict."""
+    from .. import comparisons as cmp
+
+    order = [c for c in CONDITIONS if c in trials]
+    if len(order) < 2:
+        return []
+    ref = "VSVD" if "VSVD" in order else order[-1]
+    lines = [
+        "",
+        f"## {ref} against each condition, paired per trial (the same targets)",
+        "",
+        "Difference of the means with its 95 % interval (regendamp.comparisons) and the verdict of the claim "
+        f"that {ref} arrives sooner, spends less positive servo work, harvests more and needs less net energy.",
+        "",
+        "| against | " + " | ".join(f"{m} ({u})" for m, u, _ in PAIRED) + " |",
+        "|---|" + "---|" * len(PAIRED),
+    ]
+    for other in order:
+        if other == ref:
+            continue
+        cells = []
+        for m, u, claim in PAIRED:
+            c = cmp.between(trials[ref], trials[other], m, a_name=ref, b_name=other, claim=claim, unit=u)  # type: ignore[arg-type]
+            cells.append(f"{c.difference_text(u)}: {c.verdict}")
+        lines.append(f"| {other} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _pm(r: pd.Series, col: str) -> str:
     return f"{schema.compact(float(r[f'{col}_mean']))} ± {schema.compact(float(r[f'{col}_std']))}"
 
@@ -96,6 +135,7 @@ def write_summary(store: Store, command: str) -> Path:
     text = ["# Reaching results", ""]
     if trials:
         text += summary_lines(*summary_tables(trials, moves))
+        text += paired_lines(trials)
     key = hashlib.sha256(repr(sorted(inputs.items())).encode()).hexdigest()[:16]
     with store.transaction("summary", command=command, key=key, inputs=inputs) as tx:
         tx.text("\n".join(text).rstrip() + "\n", "summary.md")

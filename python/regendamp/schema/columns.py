@@ -58,6 +58,14 @@ class Table:
     def units(self) -> dict[str, str]:
         return {c.name: c.unit for c in self.columns}
 
+    def empty(self) -> Any:
+        """A DataFrame of these columns with no row, typed as the columns say (a study
+        whose every task failed still writes its tables)."""
+        import pandas as pd
+
+        types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
+        return pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in self.columns})
+
     def describe(self, df: Any, extra: Sequence[Column] = ()) -> Any:
         """`df` with the schema in its `attrs` (the frames the API returns carry it):
         `attrs["table"]` the table's name, `attrs["units"]` and `attrs["columns"]` the unit

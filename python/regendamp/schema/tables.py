@@ -160,6 +160,36 @@ CIRCUIT_METRICS = (
     Column('P0_true_rel_err', 'float', '1', 'mean over the commands of $\\lvert P_{0,\\mathrm{true}} - P_0\\rvert$ / max $P_0$', 0.0),
 )
 
+#: A reach study's per-trial table (the labels, open-ended, as in the study's own table).
+_STUDY_TRIALS = (
+            Column("point", "int", "—", "the study's point (as in the study's table)", 0),
+            Column("<labels>", "str", "—", "the point's labels, as in the study's table (swept fields; part, variant, perturbation, mode, weight)"),
+            Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
+            _trial,
+            *TRIAL_METRICS,
+)
+#: A paired comparison (regendamp.comparisons.Comparison.row).
+_COMPARISONS = (
+            Column("context", "str", "—", "where the comparison is made (the plant and mode, the variant, the design point)"),
+            Column("metric", "str", "—", "the compared per-trial metric (`E_net`: `E_in_pos − E_rege`)"),
+            Column("unit", "str", "—", "the metric's unit (energies per trial)"),
+            Column("a", "str", "—", "the arm the claim is about"),
+            Column("b", "str", "—", "the arm it is compared with"),
+            Column("claim", "str", "—", "that a's metric is `lower` or `higher` than b's", choices=("lower", "higher")),
+            Column("n", "int", "1", "trials paired (both arms finite)", 0),
+            Column("mean_a", "float", "unit", "a's mean over the trials", nullable=True),
+            Column("mean_b", "float", "unit", "b's mean over the trials", nullable=True),
+            Column("difference", "float", "unit", "mean over trials of a − b (the same targets)", nullable=True),
+            Column("low", "float", "unit", "lower end of its 95 % interval", nullable=True),
+            Column("high", "float", "unit", "upper end of its 95 % interval", nullable=True),
+            Column("margin", "float", "unit", "the practical margin: a difference within ±margin is a tie", 0.0, nullable=True),
+            Column("method", "str", "—", "`bootstrap-BCa` (≥ 10 trials, seeded), `t` (fewer), `constant` (identical differences), `none`"),
+            Column("verdict", "str", "—", "`holds` (the interval on the claimed side of 0, beyond the margin), `fails` (on the other side), `tie`", choices=("holds", "tie", "fails")),
+            Column("relative", "float", "1", "difference / |mean_b|", nullable=True),
+            Column("relative_low", "float", "1", "low / |mean_b|", nullable=True),
+            Column("relative_high", "float", "1", "high / |mean_b|", nullable=True),
+)
+
 _tables = [
     Table(
         "circuit_test.csv",
@@ -367,43 +397,29 @@ _tables = [
             *(c for c in MOVEMENT_METRICS if c.name != "mode"),
         ),
     ),
-    Table(
-        "study_trials.parquet",
-        "one row per trial of every point × condition of a reach study (`sweep_trials.parquet`, `energy_trials.parquet`): what its comparisons pair",
-        (
-            Column("point", "int", "—", "the study's point (as in the study's table)", 0),
-            Column("<labels>", "str", "—", "the point's labels, as in the study's table (swept fields; part, variant, perturbation, mode, weight)"),
-            Column("condition", "str", "—", "FSFD, FSVD, VSFD, VSVD", choices=CONDITIONS),
-            _trial,
-            *TRIAL_METRICS,
-        ),
-        "Every point replays the same trials (the same targets), so two points' rows of one trial and condition pair up.",
-        open_ended=True,
+    *(
+        Table(
+            name,
+            f"one row per trial of every point × condition of {what}: what its comparisons pair",
+            _STUDY_TRIALS,
+            "Every point replays the same trials (the same targets), so two points' rows of one trial and condition pair up.",
+            open_ended=True,
+        )
+        for name, what in (("sweep_trials.parquet", "`regendamp sweep` (a reach sweep)"), ("energy_trials.parquet", "`regendamp energy`"))
     ),
-    Table(
-        "comparisons.csv",
-        "one row per paired comparison behind a finding (`comparisons.csv` of the report, `robustness_comparisons.csv`, `energy_comparisons.csv`, `sweep_comparisons.csv`; regendamp.comparisons)",
-        (
-            Column("context", "str", "—", "where the comparison is made (the plant and mode, the variant, the design point)"),
-            Column("metric", "str", "—", "the compared per-trial metric (`E_net`: `E_in_pos − E_rege`)"),
-            Column("unit", "str", "—", "the metric's unit (energies per trial)"),
-            Column("a", "str", "—", "the arm the claim is about"),
-            Column("b", "str", "—", "the arm it is compared with"),
-            Column("claim", "str", "—", "that a's metric is `lower` or `higher` than b's", choices=("lower", "higher")),
-            Column("n", "int", "1", "trials paired (both arms finite)", 0),
-            Column("mean_a", "float", "unit", "a's mean over the trials", nullable=True),
-            Column("mean_b", "float", "unit", "b's mean over the trials", nullable=True),
-            Column("difference", "float", "unit", "mean over trials of a − b (the same targets)", nullable=True),
-            Column("low", "float", "unit", "lower end of its 95 % interval", nullable=True),
-            Column("high", "float", "unit", "upper end of its 95 % interval", nullable=True),
-            Column("margin", "float", "unit", "the practical margin: a difference within ±margin is a tie", 0.0, nullable=True),
-            Column("method", "str", "—", "`bootstrap-BCa` (≥ 10 trials, seeded), `t` (fewer), `constant` (identical differences), `none`"),
-            Column("verdict", "str", "—", "`holds` (the interval on the claimed side of 0, beyond the margin), `fails` (on the other side), `tie`", choices=("holds", "tie", "fails")),
-            Column("relative", "float", "1", "difference / |mean_b|", nullable=True),
-            Column("relative_low", "float", "1", "low / |mean_b|", nullable=True),
-            Column("relative_high", "float", "1", "high / |mean_b|", nullable=True),
-        ),
-        "Columns in unit `unit` are in the row's `unit`.",
+    *(
+        Table(
+            name,
+            f"one row per paired comparison behind the findings of {what} (regendamp.comparisons)",
+            _COMPARISONS,
+            "Columns in unit `unit` are in the row's `unit`.",
+        )
+        for name, what in (
+            ("comparisons.csv", "`regendamp report` (report.md)"),
+            ("robustness_comparisons.csv", "`regendamp robustness` (robustness.md)"),
+            ("energy_comparisons.csv", "`regendamp energy` (energy.md)"),
+            ("sweep_comparisons.csv", "`regendamp sweep` (sweep.md): each best point against every point, the reference design and, held out, the reference again"),
+        )
     ),
     Table(
         "Trajectory.to_frame()",
@@ -441,6 +457,15 @@ _tables = [
     ),
 ]
 
+_sweep = next(t for t in _tables if t.name == "sweep.parquet")
+_tables.append(
+    replace(
+        _sweep,
+        name="sweep_holdout.parquet",
+        description="the chosen designs of a reach sweep rerun on held-out targets (the sweep's seed + 1): its best arrival time and net energy and the reference design (the base's values of the swept fields, point 0); columns as `sweep.parquet`",
+    )
+)
+
 TABLES: dict[str, Table] = {t.name: t for t in _tables}
 
 
@@ -449,10 +474,6 @@ def table(name: str) -> Table:
     their `reach_C_…` schema."""
     if name in TABLES:
         return TABLES[name]
-    if name.endswith("_comparisons.csv"):
-        return TABLES["comparisons.csv"]
-    if name.endswith("_trials.parquet"):
-        return TABLES["study_trials.parquet"]
     for c in CONDITIONS:
         if name.startswith(f"reach_{c}_"):
             return TABLES[name.replace(f"reach_{c}_", "reach_C_", 1)]

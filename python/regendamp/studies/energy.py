@@ -218,7 +218,7 @@ def run(
             tmp = tx.path("energy.parquet", "energy.parquet", len(out.rows))
             spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
             tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
-            tmp = tx.path("energy_trials.parquet", "study_trials.parquet", len(out.trials))
+            tmp = tx.path("energy_trials.parquet", "energy_trials.parquet", len(out.trials))
             trials_spec.check(out.trials, where="energy_trials.parquet").to_parquet(tmp, index=False)
             tx.manifest["units"]["energy_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
             tx.table(result.comparisons(), "energy_comparisons.csv")

@@ -271,7 +271,7 @@ class Study:
         spec = self.trials_spec()
         trial_table = None
         if spec is not None:
-            joined = pd.concat(trials, ignore_index=True) if trials else pd.DataFrame(columns=spec.names)
+            joined = pd.concat(trials, ignore_index=True) if trials else spec.empty()
             trial_table = spec.check(joined[spec.names], where=f"{self.name} trials")
         failed = int(failures(frame, self.experiment.metrics).notna().sum())
         return StudyRun(frame, movements, trial_table, ran, resumed, failed, self.tasks)

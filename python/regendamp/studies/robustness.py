@@ -130,8 +130,7 @@ def summarise(movements: pd.DataFrame, rows: pd.DataFrame) -> pd.DataFrame:
 
 def _no_movements() -> pd.DataFrame:
     """The movements table with no row (every task failed), typed as its schema says."""
-    types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
-    return pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in MOVEMENTS.columns})
+    return MOVEMENTS.empty()
 
 
 @dataclass
@@ -157,7 +156,8 @@ class RobustnessResult:
         return cmp.frame(comparisons(self.summary, self.trials, self.failures()))
 
     def findings(self) -> list[str]:
-        return findings_text(self.summary, self.trials, self.failures())
+        """The arms (each perturbation's fields) and the findings, as robustness.md's lines."""
+        return [*arms_lines(self.study), *findings_text(self.summary, self.trials, self.failures())]
 
     def failures(self) -> pd.Series:
         """Why each summary row is no result (None where it is one)."""
@@ -257,6 +257,16 @@ def trial_table(movements: pd.DataFrame) -> pd.DataFrame:
         **{n: (c, how) for n, c, how in METRICS}, F_s_sq=("F_s_sq", "sum"), tau_s_sq=("tau_s_sq", "sum")
     )
     return per_trial.reset_index()
+
+
+def arms_lines(r: Robustness) -> list[str]:
+    """What each arm is: a perturbation changes the executed plant only (studies/arms.py);
+    the planner plans on the study's base in every arm, under each execution mode."""
+    out = [f"The arms: {', '.join(r.spec.modes)} execution of plans made on the study's base, on these plants:", ""]
+    for name, fields in r.spec.perturbations.items():
+        shown = ", ".join(f"{k} = {v}" for k, v in fields.items()) or "the planning model itself"
+        out.append(f"- **{markdown_text(name)}**: {markdown_text(shown)}")
+    return [*out, ""]
 
 
 def failures(summary: pd.DataFrame, movements: pd.DataFrame) -> pd.Series:
@@ -460,13 +470,46 @@ def findings_text(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series
     if len(c) and "E_in_pos_mpc_vs_open" in c:
         lines += [
             "",
-            "What the closed loop costs (positive servo work relative to open loop, and final error in rad):",
+            "What the closed loop costs: the positive servo work of each closed-loop mode against open loop, "
+            "paired per trial (relative difference, its 95 % interval and whether the closed loop spends more), "
+            "and the final error in rad:",
             "",
         ]
         show = c.copy()
-        for col in [k for k in show.columns if k.endswith("_vs_open")]:
-            show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{100 * v:+.1f} %")
+        paired = _closed_loop_pairs(summary, trials, failed)
+        for mode in ("gains", "mpc"):
+            col = f"E_in_pos_{mode}_vs_open"
+            if col in show:
+                show[col] = [
+                    _relative_cell(paired.get((p, cond, mode)))
+                    for p, cond in zip(show["perturbation"], show["condition"], strict=True)
+                ]
         for col in [k for k in show.columns if k.startswith("final_error")]:
             show[col] = show[col].map(lambda v: "—" if not np.isfinite(v) else f"{v:.2e}")
         lines += [markdown_table(show, escape=["perturbation"])]
     return lines
+
+
+def _closed_loop_pairs(
+    summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None
+) -> dict[tuple[str, str, str], cmp.Comparison]:
+    """E_in_pos of each closed-loop mode against open loop, per plant and condition, paired
+    per trial (claim: the closed loop spends more), where both rows are results."""
+    ok = summary if failed is None else summary[failed.isna()]
+    have = {(r.perturbation, r.condition, r.mode) for r in ok[["perturbation", "condition", "mode"]].itertuples()}
+    out = {}
+    for (pert, cond, mode), t in trials.groupby(["perturbation", "condition", "mode"], sort=False):
+        if mode == "open" or (pert, cond, mode) not in have or (pert, cond, "open") not in have:
+            continue
+        base = trials[(trials["perturbation"] == pert) & (trials["condition"] == cond) & (trials["mode"] == "open")]
+        out[(pert, cond, mode)] = cmp.between(
+            t, base, "E_in_pos", a_name=f"{cond} {mode}", b_name=f"{cond} open", claim="higher", unit="J"
+        )
+    return out
+
+
+def _relative_cell(c: cmp.Comparison | None) -> str:
+    if c is None or not np.isfinite(c.relative):
+        return "—"
+    lo, hi = c.relative_interval
+    return f"{100 * c.relative:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}] {c.verdict}"

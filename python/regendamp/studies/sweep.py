@@ -262,10 +262,13 @@ def _same(a: Any, b: Any) -> bool:
 def _holdout(
     sweep: Sweep, result: StudyRun, store: Store | None, executor: Local | Dask, progress: Any
 ) -> Holdout | None:
-    """Rerun each metric's best point and the reference design on held-out targets (the
-    sweep's seed + HOLDOUT_SEED_OFFSET): a grid's best of many noisy points is biased low,
-    so a sentence calls a design better only from targets it was not chosen on."""
+    """Rerun the best point of each of the design question's metrics (the experiment's
+    Pareto pair: arrival time and net energy) and the reference design on held-out targets
+    (the sweep's seed + HOLDOUT_SEED_OFFSET): a grid's best of many noisy points is biased
+    low, so a sentence calls a design better only from targets it was not chosen on."""
     chosen = best_points(sweep, result.rows)
+    if len(chosen) and sweep.experiment.pareto is not None:  # the design question: time and energy
+        chosen = chosen[chosen["metric"].isin(sweep.experiment.pareto)]
     picks = sorted({int(i) for i in chosen["point"]}) if len(chosen) else []
     if not picks:
         return None
@@ -337,7 +340,7 @@ def write(
         tx.manifest.setdefault("units", {})["sweep.parquet"] = units
         trials_spec = s.trials_spec()
         if trials_spec is not None and result.trials is not None:
-            tmp = tx.path("sweep_trials.parquet", "study_trials.parquet", len(result.trials))
+            tmp = tx.path("sweep_trials.parquet", "sweep_trials.parquet", len(result.trials))
             trials_spec.check(result.trials, where="sweep_trials.parquet").to_parquet(tmp, index=False)
             tx.manifest["units"]["sweep_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
             tx.table(cmp.frame(design_comparisons(sweep, result, holdout)), "sweep_comparisons.csv")
@@ -531,9 +534,9 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str], holdout: Hol
             f"Each best point against every other point and the reference design ({markdown_text(_at(sweep, ref))}), "
             "paired per trial on the same targets (regendamp.comparisons: 95 % interval, holds / tie / fails); "
             "*indistinguishable* are the points whose difference from the best is a tie. The best of many noisy "
-            f"points is biased in its favour, so it is rerun with the reference on held-out targets (seed "
-            f"{holdout.seed if holdout else '—'}) before it is called better (sweep_comparisons.csv, "
-            "sweep_holdout.parquet).",
+            "points is biased in its favour, so the best arrival time and the best net energy (the design "
+            f"question) are rerun with the reference on held-out targets (seed {holdout.seed if holdout else '—'}) "
+            "before a sentence calls one better (sweep_comparisons.csv, sweep_holdout.parquet).",
             "",
             "| metric | condition | best | at | indistinguishable | against the reference | held out |",
             "|---|---|---|---|---|---|---|",

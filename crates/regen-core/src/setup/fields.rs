@@ -63,7 +63,7 @@ pub const REACH: &[FieldDoc] = &[
     f("plant.c_lever", "m", "> 0, ≠ B", "distance from the joint to the spring's fixed point C",),
     f("plant.r_drum", "m", "> 0", "radius r of the pretension drum",),
     f("plant.kappa", "N/m", "> 0", "linear spring constant κ"),
-    f("plant.inertia", "kg·m²", "> 0", "link inertia m (the paper's measured value)",),
+    f("plant.inertia", "kg·m²", "> 0", "inertia m at the joint: the paper's \"link inertia\", read as the total measured with the damper at plant_includes_rotor_at (an assumption; 0 reads it as the link's alone)",),
     f("plant.friction", "N·m·s/rad", "≥ 0", "joint viscous friction b",),
     f("plant.beta", "1/s", "> 0", "servo bandwidth β (critically damped second-order servos)",),
     f("plant.tau_ext", "N·m", "finite", "constant external torque on the joint",),

@@ -22,6 +22,14 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../experiments/sweeps/damper_design.toml"),
     ),
     (
+        "sweeps/damper_design_check",
+        include_str!("../../experiments/sweeps/damper_design_check.toml"),
+    ),
+    (
+        "sweeps/damper_design_energy",
+        include_str!("../../experiments/sweeps/damper_design_energy.toml"),
+    ),
+    (
         "sweeps/damper_rotor",
         include_str!("../../experiments/sweeps/damper_rotor.toml"),
     ),
