@@ -1,12 +1,22 @@
 """Files that appear whole: temporary files beside their target, with the mode `open()`
-would give, renamed onto it; and the checksum every manifest and reader compares."""
+would give, renamed onto it; the checksum every manifest and reader compares; and how a
+reader opens what a folder holds (only regular files, never blocking, with a size bound)."""
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
+import stat
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import BinaryIO
+
+#: The largest manifest or journal a reader reads (ours are some kilobytes): a huge file
+#: named `*.json` is refused, not read into memory.
+MAX_JSON_BYTES = 64 << 20
 
 
 def _umask() -> int:
@@ -28,9 +38,50 @@ def temporary(target: Path) -> Path:
     return Path(tmp)
 
 
-def sha256(path: Path) -> str:
+@contextmanager
+def open_regular(path: Path, *, size: int | None = None, limit: int | None = None) -> Iterator[BinaryIO]:
+    """`path` opened for reading if it is a regular file (not a link, FIFO, device or
+    socket) of `size` bytes exactly or at most `limit`; `OSError` otherwise. It never
+    blocks: the name is checked with lstat before it is opened, and opened without
+    following a link and without waiting for a writer (a FIFO put there meanwhile), then
+    checked again on what was opened."""
+    st = os.lstat(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise OSError(errno.EINVAL, "not a regular file", str(path))
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0)
+    fd = os.open(path, flags)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(errno.EINVAL, "not a regular file", str(path))
+        if size is not None and st.st_size != size:
+            raise OSError(errno.EINVAL, f"{st.st_size} bytes, not the {size} recorded", str(path))
+        if limit is not None and st.st_size > limit:
+            raise OSError(errno.EFBIG, f"{st.st_size} bytes, more than the {limit} a reader takes", str(path))
+        os.set_blocking(fd, True)  # a regular file: reads never wait anyway
+        f = os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+    with f:
+        yield f
+
+
+def read_regular(path: Path, limit: int = MAX_JSON_BYTES) -> bytes:
+    """The content of `path`, a regular file of at most `limit` bytes (`open_regular`);
+    a file that grows past `limit` while it is read is refused too."""
+    with open_regular(path, limit=limit) as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(errno.EFBIG, f"more than the {limit} bytes a reader takes", str(path))
+    return data
+
+
+def sha256(path: Path, size: int | None = None) -> str:
+    """The checksum of `path`, a regular file (of `size` bytes exactly, when given: a
+    reader checks the size a manifest records before hashing a huge file)."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with open_regular(path, size=size) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .atomic import temporary
+from .atomic import open_regular, temporary
 from .errors import DamagedTable, InvalidInput
 
 log = logging.getLogger("regendamp")
@@ -48,10 +48,11 @@ class Cache:
         from . import schema
 
         p = self._path(key)
-        if not p.is_file():
+        if not p.is_file() and not p.is_symlink():
             return None
         try:
-            t = pq.read_table(p)
+            with open_regular(p) as f:  # not a FIFO, device or link put in its place
+                t = pq.read_table(f)
             meta = json.loads((t.schema.metadata or {})[self.META])
             df = t.to_pandas()
             if meta.get("key") != key:

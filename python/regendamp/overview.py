@@ -6,6 +6,7 @@ verified files."""
 from __future__ import annotations
 
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,7 +53,8 @@ def summary(folder: Path | str) -> Summary:
     out = Summary(folder)
     trials, moves = {}, {}
     # One listing, read once: the folder may be written meanwhile (a reader takes no lock).
-    entries = sorted(p for p in folder.iterdir() if p.is_file())
+    # Everything but folders: a FIFO, a device or a link is named too (and never read).
+    entries = sorted(p for p in folder.iterdir() if not stat.S_ISDIR(_lstat_mode(p)))
     jsons = [p for p in entries if p.suffix == ".json"]
     metas = {p.stem: m for p in jsons if (m := store.manifest(p.stem)) is not None}
     for name, meta in metas.items():
@@ -83,7 +85,7 @@ def summary(folder: Path | str) -> Summary:
     out.unreadable = [
         p.name
         for p in jsons
-        if p.stem not in out.units and p.name not in listed and p.exists() and store.manifest(p.stem) is None
+        if p.stem not in out.units and p.name not in listed and os.path.lexists(p) and store.manifest(p.stem) is None
     ]
     out.unlisted = [
         p.name for p in entries if p.suffix != ".json" and not p.name.startswith(".") and p.name not in listed
@@ -92,6 +94,12 @@ def summary(folder: Path | str) -> Summary:
         out.table1, out.statuses = reach_files.summary_tables(trials, moves)
     return out
 
+
+def _lstat_mode(p: Path) -> int:
+    try:
+        return os.lstat(p).st_mode
+    except OSError:  # removed meanwhile: a reader takes no lock
+        return stat.S_IFDIR
 
 def render(s: Summary) -> str:
     """The summary as Markdown."""

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from . import _core
-from .atomic import sha256
+from .atomic import read_regular, sha256
 from .atomic import temporary as _temporary
 from .cache import Cache
 from .errors import DamagedTable, InvalidInput
@@ -89,10 +89,13 @@ def _plain_name(name: Any) -> bool:
 
 
 def _matches(path: Path, info: Any) -> bool:
-    """Whether `path` is a file with the checksum a manifest records for it (`info`). A
-    reader does not hold the lock: a file a writer removes meanwhile is simply no match."""
+    """Whether `path` is a regular file with the size and checksum a manifest records for
+    it (`info`; the size is compared first, so a huge file is not hashed). A reader does
+    not hold the lock: a file a writer removes meanwhile is simply no match."""
+    if not (isinstance(info, dict) and isinstance(info.get("bytes"), int) and isinstance(info.get("sha256"), str)):
+        return False
     try:
-        return isinstance(info, dict) and path.is_file() and info.get("sha256") == sha256(path)
+        return bool(info["sha256"] == sha256(path, size=info["bytes"]))
     except OSError:
         return False
 
@@ -297,7 +300,7 @@ class Store:
             try:
                 if not stat.S_ISREG(os.lstat(path).st_mode):
                     continue  # not a file of ours (a FIFO would block the read)
-                rec = json.loads(path.read_text())
+                rec = json.loads(read_regular(path))
                 unit, files, manifest = rec["unit"], rec["files"], rec["manifest"]
                 dropped, stale = rec["dropped"], rec["stale"]
                 ok = (
@@ -317,7 +320,7 @@ class Store:
                     ok = not others & set(dropped) and all(
                         u not in metas or {unit, *stale} & set(metas[u].get("inputs") or {}) for u in stale
                     )  # (a stale unit without a manifest any more: already removed)
-            except (OSError, ValueError, KeyError, TypeError):
+            except (OSError, ValueError, KeyError, TypeError, RecursionError):
                 ok = False
             out[unit if ok else path.name] = rec if ok else {}
         return out
@@ -404,10 +407,12 @@ class Store:
     # ------------------------------------------------------------------ reading
 
     def manifest(self, unit: str) -> dict[str, Any] | None:
-        """The unit's manifest, or None if it has none in this layout."""
+        """The unit's manifest, or None if it has none in this layout. Only a regular file
+        of at most `MAX_JSON_BYTES` is read, without blocking: a FIFO, a device, a link or
+        a huge file named `<unit>.json` is no manifest (and cannot hang or fill a reader)."""
         try:
-            meta = json.loads((self.folder / f"{unit}.json").read_text())
-        except (OSError, ValueError):
+            meta = json.loads(read_regular(self.folder / f"{unit}.json"))
+        except (OSError, ValueError, RecursionError):
             return None
         if not isinstance(meta, dict) or meta.get("schema") != MANIFEST_SCHEMA or meta.get("unit") != unit:
             return None

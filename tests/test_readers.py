@@ -1,0 +1,166 @@
+"""Readers that cannot be made to hang or fill memory (issue #29, item 4): whatever a
+results folder holds under a name the store reads — a FIFO, a link to an endless device,
+a huge sparse file — every writer and reader goes on, and a manifest is only ever a
+regular file of bounded size.
+
+Each case runs in a child process with a time limit and an address-space limit, so that
+the code before the fix (which blocked on the FIFO and read /dev/zero until memory ran
+out) fails the test instead of hanging it or the machine."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from regendamp import atomic
+from regendamp.cache import Cache
+from regendamp.store import CACHE_DIR, Store
+
+#: Seconds a child may take (its imports included; the machine is shared and slow).
+LIMIT = 90
+#: Address space a child may use: far more than it needs, far less than /dev/zero gives.
+MEMORY = 3 << 30
+#: A sparse file's apparent size: more than MEMORY, nothing on disk.
+HUGE = 8 << 30
+
+WRITER = textwrap.dedent(
+    """
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, ({memory}, {memory}))
+    import regendamp as rd
+    from regendamp.store import Store
+
+    folder = sys.argv[1]
+    s = Store(folder)
+    with s.writing():  # takes the lock: finishes journals, reads every manifest
+        try:
+            with s.transaction("a", command="t", key="k") as tx:
+                tx.text("x", "a.txt")
+            assert s.fresh("a", "k"), "the unit just written is not fresh"
+            assert set(s.manifests()) == {{"a"}}, s.manifests()
+        except rd.InvalidInput as exc:  # something not a file where its manifest belongs
+            print("REFUSED", exc)
+        s.cache("study").load("entry")
+    print(rd.summary(folder).markdown())
+    print("DONE")
+    """
+).format(memory=MEMORY)
+
+
+def _hostile(folder: Path, kind: str, name: str) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / name
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "dev-zero":
+        p.symlink_to("/dev/zero")
+    elif kind == "huge":
+        with open(p, "wb") as f:
+            f.truncate(HUGE)
+    else:  # pragma: no cover
+        raise AssertionError(kind)
+
+
+def _run_child(script: str, *args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    try:
+        return subprocess.run(
+            [sys.executable, "-c", script, *args], capture_output=True, text=True, timeout=LIMIT, env=env
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"the writer hung: still running after {LIMIT} s")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "huge"])
+@pytest.mark.parametrize("name", ["other.json", "a.json", ".a.commit"])
+def test_a_special_or_huge_file_in_a_results_folder_cannot_hang_or_fill_a_writer(tmp_path, kind, name):
+    folder = tmp_path / "out"
+    _hostile(folder, kind, name)
+    r = _run_child(WRITER, str(folder))
+    assert r.returncode == 0 and "DONE" in r.stdout, r.stderr[-3000:]
+    # Only a FIFO or a link where the unit's own manifest belongs stops its commit, with
+    # the store's refusal of anything in the way (a huge file there is replaced).
+    refused = name == "a.json" and kind != "huge"
+    assert ("REFUSED" in r.stdout) == refused, r.stdout
+    if refused:
+        assert "something other than a file is in the way" in r.stdout
+    if name == "other.json":  # not a manifest: summary names it, the writer left it alone
+        assert "`other.json`" in r.stdout
+        assert os.path.lexists(folder / name)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "huge"])
+def test_a_special_or_huge_file_in_a_results_folder_cannot_hang_a_command(tmp_path, kind):
+    """A whole command (a reach run, then `summary`) into a folder holding one."""
+    folder = tmp_path / "out"
+    _hostile(folder, kind, "reach_FSFD.json")  # another unit's manifest name
+    script = textwrap.dedent(
+        f"""
+        import resource, sys
+        resource.setrlimit(resource.RLIMIT_AS, ({MEMORY}, {MEMORY}))
+        from regendamp.cli import main
+        argv = ["-q", "reach", "-c", "VSVD", "--trials", "1", "--targets", "1", "--jobs", "1", "--out", sys.argv[1]]
+        print("reach", main(argv))
+        print("summary", main(["summary", sys.argv[1]]))
+        """
+    )
+    r = _run_child(script, str(folder))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "reach 0" in r.stdout and "summary 0" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    assert Store(folder).manifest("reach_VSVD") is not None
+    assert "`reach_FSFD.json`" in r.stdout  # named by summary, left where it was
+    assert os.path.lexists(folder / "reach_FSFD.json")
+
+
+def test_a_file_not_what_its_manifest_records_is_not_hashed(tmp_path, monkeypatch):
+    """A listed file replaced by a huge one is no match by its size alone: a reader never
+    hashes gigabytes to find that out."""
+    s = Store(tmp_path)
+    with s.writing(), s.transaction("a", command="t", key="k") as tx:
+        tx.text("x", "a.txt")
+    (tmp_path / "a.txt").unlink()
+    with open(tmp_path / "a.txt", "wb") as f:
+        f.truncate(256 << 20)
+    hashed = []
+    real = atomic.hashlib.sha256
+
+    class Counting:
+        def __init__(self):
+            self.h = real()
+
+        def update(self, block):
+            hashed.append(len(block))
+            self.h.update(block)
+
+        def hexdigest(self):
+            return self.h.hexdigest()
+
+    monkeypatch.setattr(atomic.hashlib, "sha256", Counting)
+    assert s.fresh("a", "k") is None
+    assert sum(hashed) == 0
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "huge"])
+def test_the_regular_file_reader_refuses_what_is_not_one(tmp_path, kind):
+    _hostile(tmp_path, kind, "x.json")
+    with pytest.raises(OSError):
+        atomic.read_regular(tmp_path / "x.json")
+    with pytest.raises(OSError):
+        atomic.sha256(tmp_path / "x.json", size=1)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero"])
+def test_a_cache_entry_that_is_a_special_file_is_recomputed(tmp_path, kind):
+    s = Store(tmp_path)
+    with s.writing():
+        _hostile(tmp_path / CACHE_DIR / "study", kind, "entry.parquet")
+        assert s.cache("study").load("entry") is None
+        import pandas as pd
+
+        Cache(tmp_path / CACHE_DIR / "study").save("entry", pd.DataFrame({"a": [1.0]}))
+        assert s.cache("study").load("entry") is not None
