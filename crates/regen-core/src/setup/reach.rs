@@ -227,6 +227,12 @@ pub struct PlannerStarts {
 /// At most this many further starts: each multiplies a plan's time.
 pub const MAX_EXTRA_STARTS: usize = 16;
 
+/// At most this many integration steps of re-planning per MPC movement, bounded as
+/// `⌈steps / replan_every⌉ × window × max_iterations × substeps` (the window: `horizon_steps`,
+/// or `steps` for a shrinking horizon): about a minute of one core at most, so that no
+/// single movement outlasts a Ctrl-C by more.
+pub const MAX_MPC_WORK: usize = 100_000_000;
+
 /// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu − w_rege P_rege
 /// + w_pos Σ max(P_in,i, 0)] + terminal·(q_N − q*)² + terminal_rest·(q̇_N² + θ̇1_N² + θ̇2_N²)`
 /// (the power terms are the model's, MODEL.md §7.5; zero in the paper's cost).
@@ -565,6 +571,30 @@ impl ExecutionSetup {
         check_count("execution.mpc.replan_every", m.replan_every, 1, MAX_STEPS)?;
         check_count("execution.mpc.horizon_steps", m.horizon_steps, 0, MAX_STEPS)?;
         check_count("execution.mpc.max_iterations", m.max_iterations, 1, 100_000)?;
+        if self.mode == ExecutionMode::Mpc {
+            let t = &setup.task;
+            let window = if m.horizon_steps == 0 {
+                t.steps
+            } else {
+                m.horizon_steps
+            };
+            let work = (t.steps.div_ceil(m.replan_every) as u128)
+                * window as u128
+                * m.max_iterations as u128
+                * t.substeps as u128;
+            if work > MAX_MPC_WORK as u128 {
+                return Err(config(
+                    "execution.mpc",
+                    &format!(
+                        "⌈task.steps / replan_every⌉ × window × max_iterations × task.substeps = \
+                         ⌈{} / {}⌉ × {window} × {} × {} = {work} integration steps of re-planning \
+                         per movement; at most {MAX_MPC_WORK} (about a minute of one core): \
+                         re-plan less often, or with a shorter window or fewer iterations",
+                        t.steps, m.replan_every, m.max_iterations, t.substeps
+                    ),
+                ));
+            }
+        }
         for (name, a, b) in [("plant", self.plant.fields(), self.plant_scale.fields())] {
             for ((field, x), (_, y)) in a.iter().zip(b.iter()) {
                 if x.is_some() && y.is_some() {
@@ -820,6 +850,12 @@ impl Setup for ReachSetup {
             ));
         }
         for (k, start) in extra.iter().enumerate() {
+            if let Some(j) = extra[..k].iter().position(|s| s == start) {
+                return Err(config(
+                    &format!("starts.extra[{k}]"),
+                    &format!("[{}, {}] is starts.extra[{j}] again", start[0], start[1]),
+                ));
+            }
             for (v, i) in [(start[0], 1), (start[1], 2)] {
                 check(
                     &format!("starts.extra[{k}]"),
@@ -875,6 +911,25 @@ impl Setup for ReachSetup {
             .validate()
             .map_err(|e| within("targets", e))?;
         self.metrics.validate()?;
+        // A band as wide as the smallest step lets a link that never moves "arrive".
+        let (limit, why) = if g.s_min > 0.0 {
+            (
+                g.s_min,
+                format!("targets.s_min = {} rad (the smallest step)", g.s_min),
+            )
+        } else {
+            let half = 0.5 * (g.hi - g.lo);
+            (
+                half,
+                format!("{half} rad (half the target range; targets.s_min = 0)"),
+            )
+        };
+        check(
+            "metrics.band_abs",
+            self.metrics.band_abs,
+            |v| v < limit,
+            &format!("below {why}: a wider band lets a link that does not move arrive"),
+        )?;
         self.solver.validate()?;
         self.execution.validate(self)
     }

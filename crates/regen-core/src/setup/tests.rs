@@ -603,3 +603,105 @@ mod documented_ranges {
         assert!(n > 60, "{n} values checked");
     }
 }
+
+#[test]
+fn an_arrival_band_as_wide_as_the_smallest_step_is_refused() {
+    // A band of 1e300 rad let every movement "arrive", a link that never moves included.
+    let s = ReachSetup::packaged();
+    let set = |changes: Vec<(&str, Value)>| {
+        replace(
+            &s,
+            changes
+                .into_iter()
+                .map(|(p, v)| (p.to_string(), v))
+                .collect(),
+        )
+    };
+    for band in [1e300, s.targets.s_min, 1.0] {
+        let e = set(vec![("metrics.band_abs", Value::Float(band))]).unwrap_err();
+        assert!(
+            e.to_string().contains("metrics.band_abs") && e.to_string().contains("targets.s_min"),
+            "{band}: {e}"
+        );
+    }
+    assert!(
+        set(vec![(
+            "metrics.band_abs",
+            Value::Float(0.99 * s.targets.s_min)
+        )])
+        .is_ok()
+    );
+    // Without a smallest step, half the target range bounds it.
+    let e = set(vec![
+        ("targets.s_min", Value::Float(0.0)),
+        ("metrics.band_abs", Value::Float(2.0)),
+    ])
+    .unwrap_err();
+    assert!(e.to_string().contains("half the target range"), "{e}");
+    assert!(
+        set(vec![
+            ("targets.s_min", Value::Float(0.0)),
+            ("metrics.band_abs", Value::Float(0.5)),
+        ])
+        .is_ok()
+    );
+}
+
+#[test]
+fn an_extra_start_listed_twice_is_refused() {
+    let s = ReachSetup::packaged();
+    let start = || Value::Array(vec![Value::Float(0.6), Value::Float(0.2)]);
+    let other = Value::Array(vec![Value::Float(0.7), Value::Float(0.2)]);
+    let e = replace(
+        &s,
+        vec![(
+            "starts.extra".into(),
+            Value::Array(vec![start(), other.clone(), start()]),
+        )],
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("starts.extra[2]: [0.6, 0.2] is starts.extra[0] again"),
+        "{e}"
+    );
+    assert!(
+        replace(
+            &s,
+            vec![("starts.extra".into(), Value::Array(vec![start(), other]))]
+        )
+        .is_ok()
+    );
+}
+
+#[test]
+fn an_mpc_whose_movements_would_take_minutes_is_refused() {
+    let s = ReachSetup::packaged();
+    let mpc = |horizon: i64, iterations: i64, mode: &str| {
+        replace(
+            &s,
+            vec![
+                ("execution.mode".into(), Value::String(mode.into())),
+                (
+                    "execution.mpc.horizon_steps".into(),
+                    Value::Integer(horizon),
+                ),
+                (
+                    "execution.mpc.max_iterations".into(),
+                    Value::Integer(iterations),
+                ),
+            ],
+        )
+    };
+    // 75 re-plans × a window of 100000 steps × 3 iterations × 5 substeps.
+    let e = mpc(100_000, 3, "mpc").unwrap_err();
+    assert!(
+        e.to_string().contains("execution.mpc:") && e.to_string().contains("at most 100000000"),
+        "{e}"
+    );
+    assert!(mpc(0, 100_000, "mpc").is_err());
+    assert!(mpc(0, 3, "mpc").is_ok());
+    assert!(mpc(150, 30, "mpc").is_ok()); // 75 × 150 × 30 × 5 = 1.7e6
+    // Settings of a mode not used bound nothing.
+    assert!(mpc(100_000, 3, "open").is_ok());
+}
