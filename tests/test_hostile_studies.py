@@ -261,7 +261,7 @@ def test_hypothesis_cache_entries(tmp_path_factory, df, damage):
         ({"experiment": "reach", "fields": [{"path": "weights.w3", "linspace": [1, 2, 2000]}] * 1}, None),
         (
             {"experiment": "reach", "fields": [{"path": f"weights.w{i}", "linspace": [1, 2, 200]} for i in (1, 2)]},
-            "the grid has 40,000 points; at most 20,000",
+            "the grid's 200 values of weights.w1 × 200 values of weights.w2 = 40,000 points; at most 20,000",
         ),
     ],
 )

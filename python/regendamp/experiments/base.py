@@ -137,6 +137,12 @@ class Experiment(ABC):
         """Work items of one condition of one point (for progress and Dask chunk sizes)."""
         return 1
 
+    def task_seconds(self, setup: Any, shared: Any) -> float:
+        """Rough single-thread seconds of one condition of one point with `setup` (for
+        Dask chunk sizes and the size estimates of studies); default: `unit_seconds` per
+        work unit."""
+        return self.unit_seconds * self.work_units(setup, shared)
+
     @abstractmethod
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:
         """A digest of everything that determines one condition's row of one point."""

@@ -547,12 +547,39 @@ class ReachExperiment(Experiment):
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)
 
+    def task_seconds(self, setup: Any, shared: Any) -> float:
+        return movement_seconds(setup) * self.work_units(setup, shared)
+
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:
         return condition_key(setup, condition, targets_array(shared))
 
     def run_point(self, setup: Any, condition: str, shared: Any, jobs: int) -> PointOutcome:
         r = run_condition(setup, condition, shared, jobs)
         return PointOutcome(_row(r.movements, r.trials), r.movements)
+
+
+#: Single-thread seconds of one integration step of one iLQR iteration (re-planning, MPC).
+STEP_ITERATION_SECONDS = 3e-7
+#: The packaged movement's integration steps (75 × 5), which `unit_seconds` was measured on.
+PACKAGED_STEPS = 375
+
+
+def movement_seconds(setup: Any) -> float:
+    """Rough single-thread seconds of one movement of `setup`: its plan (`unit_seconds` per
+    packaged movement, scaled by its integration steps, its starts and its smoothing
+    stages) and, under MPC, its re-plans (an upper bound: every re-plan spends all of its
+    iterations over the whole window)."""
+    if setup is None:
+        return ReachExperiment.unit_seconds
+    steps, substeps = int(setup["task.steps"]), int(setup["task.substeps"])
+    starts = 1 + len(setup["starts.extra"])
+    stages = len(setup["solver.smoothing"])
+    seconds = ReachExperiment.unit_seconds * steps * substeps / PACKAGED_STEPS * starts * stages
+    if setup["execution.mode"] == "mpc":
+        horizon = int(setup["execution.mpc.horizon_steps"]) or steps
+        replans = -(-steps // int(setup["execution.mpc.replan_every"]))
+        seconds += STEP_ITERATION_SECONDS * replans * horizon * int(setup["execution.mpc.max_iterations"]) * substeps
+    return seconds
 
 
 REACH = ReachExperiment()

@@ -29,6 +29,7 @@ from ..schema.render import markdown_text
 from ..store import Store, now
 from . import files
 from .engine import Point, Study, StudyRun, describe
+from .robustness import point_seconds as robustness_point_seconds
 
 REACH = REGISTRY["reach"]
 LABELS = (
@@ -62,6 +63,16 @@ def load(
     content, with the flags' overrides; every point built and validated."""
     study = files.read_study(files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed)
     spec, root, origin, base = study.spec, study.root, study.origin, study.base
+    trade = len(spec.tradeoff.values) if spec.tradeoff is not None else 0
+    files.check_size(
+        origin,
+        f"{len(spec.variants)} variants × {len(spec.perturbations):,} perturbations × {len(spec.modes)} modes"
+        f" + {trade:,} trade-off values",
+        len(spec.variants) * len(spec.perturbations) * len(spec.modes) + trade,
+        len(study.conditions),
+        lambda: robustness_point_seconds(base, spec.modes),
+        "study fewer perturbations or trade-off values",
+    )
     variants = {}
     for name in spec.variants:
         try:

@@ -208,9 +208,9 @@ class Study:
         if progress is not None:
             progress(stage, len(results), total)
         pending = [i for i in range(total) if i not in results]
-        seconds = self.experiment.unit_seconds * self.experiment.work_units(
-            self.points[0].setup if self.points else None, self.shared
-        )
+        # Dask chunks are sized by the costliest point (an MPC point costs many open ones):
+        # a chunk's results come back only when all of it is done.
+        seconds = max((self.experiment.task_seconds(p.setup, self.shared) for p in self.points), default=0.0)
         ran = executor.describe()
         try:
             if pending:
@@ -277,8 +277,7 @@ def build_points(
 
 def estimate(study: Study) -> str:
     """The study's size in words, before it runs."""
-    units = study.experiment.work_units(study.points[0].setup if study.points else None, study.shared)
-    seconds = len(study.tasks) * units * study.experiment.unit_seconds
+    seconds = len(study.conditions) * sum(study.experiment.task_seconds(p.setup, study.shared) for p in study.points)
     return (
         f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
         f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 import unicodedata
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -19,7 +20,10 @@ from .. import _core
 from ..errors import ConfigError, quoted, shown
 from ..schema import compact
 
-#: The most points a study may have (its set-ups are built before anything runs).
+#: The most points any study may have — a sweep's grid or design, a robustness study's
+#: perturbations × modes, an energy study's variants × perturbations × modes plus its
+#: trade-off values (every point's set-up is built before anything runs, and each runs
+#: every condition on every target). `check_size` refuses more, with the estimated time.
 MAX_POINTS = 20_000
 #: The most values one grid field may list or generate.
 MAX_VALUES = 10_000
@@ -106,7 +110,7 @@ class Design(_Model):
     `n` points drawn in the fields' ranges with `seed`."""
 
     kind: Literal["grid", "random", "latin_hypercube"] = "grid"
-    n: Annotated[int, Field(ge=1, le=MAX_POINTS)] | None = None
+    n: Annotated[int, Field(ge=1)] | None = None  # at most MAX_POINTS: `check_size`
     seed: Seed = 0
 
     @model_validator(mode="after")
@@ -173,11 +177,13 @@ class SweepFile(_Study):
                 raise ValueError(f"fields[{i}] ({f.path}): a {self.design.kind} design needs range = [lo, hi]")
             if not sampled and f.range is not None:
                 raise ValueError(f"fields[{i}] ({f.path}): range is for sampled designs; a grid needs values")
-        if not sampled:
-            size = math.prod(len(f.grid()) for f in self.fields)
-            if size > MAX_POINTS:
-                raise ValueError(f"the grid has {size:,} points; at most {MAX_POINTS:,} (use a sampled design)")
         return self
+
+    def size(self) -> int:
+        """The number of points: the grid's combinations, or the sampled design's n."""
+        if self.design.kind != "grid":
+            return self.design.n or 0
+        return math.prod(len(f.grid()) for f in self.fields)
 
 
 class RobustnessFile(_Study):
@@ -269,6 +275,28 @@ class EnergyFile(RobustnessFile):
             raise ValueError("a variant is listed twice")
         _check_names("variant", v)
         return v
+
+
+def duration(seconds: float) -> str:
+    """A run time in words: `40 s`, `12 min`, `3.5 h`, `9.1 days`."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.2g} {unit}" if seconds < 10 * size else f"{seconds / size:.0f} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def check_size(
+    origin: str, made: str, points: int, conditions: int, point_seconds: Callable[[], float], hint: str
+) -> None:
+    """Refuse a study of more than `MAX_POINTS` points (`made`: how its points are made,
+    `a × b`), before any point is built, naming its size and its estimated single-core
+    run time (`point_seconds()`: one point under one condition, roughly)."""
+    if points > MAX_POINTS:
+        seconds = points * conditions * point_seconds()
+        raise ConfigError(
+            f"{origin}: {made} = {points:,} points; at most {MAX_POINTS:,} "
+            f"({points * conditions:,} tasks would take about {duration(seconds)} of single-core work); {hint}"
+        )
 
 
 def _check_names(kind: str, names: list[str]) -> None:

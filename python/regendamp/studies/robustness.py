@@ -73,6 +73,14 @@ def load(
         files.RobustnessFile, source, "robustness study", trials=trials, targets=targets, seed=seed
     )
     spec, base = study.spec, study.base
+    files.check_size(
+        study.origin,
+        f"{len(spec.perturbations):,} perturbations × {len(spec.modes)} modes",
+        len(spec.perturbations) * len(spec.modes),
+        len(study.conditions),
+        lambda: point_seconds(base, spec.modes),
+        "study fewer perturbations",
+    )
     changes, labels = [], []
     for name, fields in spec.perturbations.items():
         for mode in spec.modes:
@@ -80,6 +88,12 @@ def load(
             labels.append({"perturbation": name, "mode": mode})
     points = build_points(base, changes, labels, "robustness study")
     return Robustness(spec, study.content, base, study.conditions, points)
+
+
+def point_seconds(base: ReachSetup, modes: list[str]) -> float:
+    """Rough seconds of one point under one condition, averaged over `modes`."""
+    shared = REACH.shared(base)
+    return sum(REACH.task_seconds(base.replace({"execution.mode": m}), shared) for m in modes) / len(modes)
 
 
 def study(r: Robustness) -> Study:

@@ -70,6 +70,17 @@ def load(
                 f"{origin}: field {f.path} changes the {f.path.split('.')[0]}, drawn once for every point; "
                 "set trials, targets and seed in the sweep file instead"
             )
+    grid = spec.design.kind == "grid"
+    files.check_size(
+        origin,
+        "the grid's " + " × ".join(f"{len(f.grid())} values of {f.path}" for f in spec.fields)
+        if grid
+        else "design.n",
+        spec.size(),
+        len(chosen),
+        lambda: exp.task_seconds(base, exp.shared(base)),
+        "use a sampled design" if grid else "sample fewer points",
+    )
     values = _design(spec, base)
     labels = [dict(zip([f.path for f in spec.fields], v, strict=True)) for v in values]
     points = build_points(base, labels, labels, "sweep")
