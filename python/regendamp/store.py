@@ -444,6 +444,18 @@ class Store:
             return None
         return meta
 
+    def holds(self, unit: str, key: str, names: Iterable[str]) -> dict[str, Any] | None:
+        """The unit's manifest if its key is `key` and it lists every file of `names`,
+        each present with its recorded checksum (its other files may be missing, as a
+        deleted figure that is redrawn from the tables); else None."""
+        meta = self.manifest(unit)
+        if meta is None or meta["key"] != key:
+            return None
+        files = meta["files"]
+        if not all(n in files and _matches(self.folder / n, files[n]) for n in names):
+            return None
+        return meta
+
     def read_table(
         self,
         unit: str,

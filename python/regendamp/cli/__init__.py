@@ -180,7 +180,15 @@ def entry() -> None:
 
 # ---------------------------------------------------------------------- options
 
-OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
+def _folder(value: str | Path) -> Path:
+    """An output folder's name as given: an empty one is refused (click would make it the
+    current folder, where the API refuses `save("")`)."""
+    if not str(value).strip():
+        raise typer.BadParameter("a results folder needs a name (use '.' for the current folder)")
+    return Path(value)
+
+
+OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", parser=_folder)]
 ConfigOption = Annotated[
     Path | None,
     typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),
@@ -422,7 +430,7 @@ def show(
 @app.command()
 @handle_errors
 def summary(
-    folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results"),
+    folder: Annotated[Path, typer.Argument(help="A results folder.", parser=_folder)] = Path("results"),
 ) -> None:
     """Print what a results folder holds: its units and whether their files are whole,
     Table I of the reaching conditions, their solver statuses and every column's unit."""

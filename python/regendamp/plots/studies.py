@@ -69,7 +69,7 @@ def sweep_lines_figure(
         ax.set_visible(False)
     _panel_letters(axes.ravel()[:n])
     handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=min(len(conds), 5), title="condition")
+    fig.legend(handles, names, loc="outside lower center", ncol=max(min(len(conds), 5), 1), title="condition")
     _finish(fig, path)
 
 
@@ -205,7 +205,7 @@ def robustness_figure(summary: pd.DataFrame, path: PathArg) -> None:
     for j, mode in enumerate(modes):  # panel letters sit left; the mode goes right
         axes[0, j].set_title(f"mode: {mode}", loc="right", fontsize=9)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(conds), frameon=True, bbox_to_anchor=(0.5, 1.0))
+    fig.legend(handles, labels, loc="upper center", ncol=max(len(conds), 1), frameon=True, bbox_to_anchor=(0.5, 1.0))
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     _finish(fig, path)
 
@@ -221,9 +221,13 @@ ENERGY_METRICS = (
 
 
 @_styled
-def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -> None:
+def energy_figure(table: pd.DataFrame, path: PathArg, condition: str | None = None) -> None:
     """The cost variants under every plant (columns: execution modes; rows: metrics) for one
-    condition: bars per variant, hatched, side by side for every perturbation."""
+    condition (default VSVD, else the study's last): bars per variant, hatched, side by
+    side for every perturbation."""
+    if condition is None:
+        present = list(dict.fromkeys(table["condition"]))
+        condition = "VSVD" if "VSVD" in present or not present else present[-1]
     t = table[(table["part"] == "variants") & (table["condition"] == condition)]
     modes = list(dict.fromkeys(t["mode"]))
     perts = list(dict.fromkeys(t["perturbation"]))
@@ -268,7 +272,7 @@ def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -
         handles,
         labels,
         loc="upper center",
-        ncol=len(variants),
+        ncol=max(len(variants), 1),
         frameon=True,
         bbox_to_anchor=(0.5, 1.0),
         title="cost variant",

@@ -26,9 +26,9 @@ from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column, compact
 from ..schema.render import markdown_text
-from ..store import Store, now
+from ..store import Store, log, now
 from . import files
-from .engine import Point, Study, StudyRun, describe
+from .engine import Point, Study, StudyRun, describe, redraw
 from .robustness import point_seconds as robustness_point_seconds
 
 REACH = REGISTRY["reach"]
@@ -151,35 +151,60 @@ def run(
     s = study(e)
     spec = Table("energy.parquet", "", tuple(s.row_columns()))
     stems = ["energy", *(["energy_tradeoff"] if e.spec.tradeoff is not None else [])]
-    need = ["energy.parquet", "energy.md", *(f"{n}.{f}" for n in stems for f in formats)]
-    if store is not None and store.fresh("energy", s.key, need) is not None:
+    meta = store.holds("energy", s.key, ["energy.parquet"]) if store is not None else None
+    if store is not None and meta is not None:
         table = store.read_table("energy", "energy.parquet", spec=spec)
+        result = EnergyResult(e, table)
+        done = redraw(store, "energy", meta, stems, ["energy.md"], formats)
+        if done.redraw is not None:  # a figure or the findings deleted, or another format asked for
+            log.info("energy: redrawing its figures and findings from energy.parquet (nothing is recomputed)")
+            details = {k: done.detail(k) for k in ("resumed_tasks", "errors", "energies_per")}
+            _write(store, e, s, result, meta.get("run"), done.started, details, done.redraw)
+        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"energy ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return EnergyResult(e, table)
+        return result
     started = now()
     out = s.run(store, executor, progress)
     result = EnergyResult(e, out.rows, out)
     if store is not None:
-        with store.transaction(
-            "energy",
-            command="energy",
-            key=s.key,
-            setup={"file": e.content, "effective": e.spec.model_dump(mode="json")},
-            seed=e.base["targets.seed"],
-            run=out.ran,
-            started=started,
-        ) as tx:
-            tmp = tx.path("energy.parquet", "energy.parquet", len(out.rows))
-            spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
-            tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
-            tx.figure("energy", formats, result.plot)
-            if e.spec.tradeoff is not None:
-                tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
-            tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
-            tx.details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
+        details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
+        _write(store, e, s, result, out.ran, started, details, formats)
         s.clear_cache(store)
     return result
+
+
+def _write(
+    store: Store,
+    e: Energy,
+    s: Study,
+    result: EnergyResult,
+    ran: Any,
+    started: Any,
+    details: dict[str, Any],
+    formats: tuple[str, ...],
+) -> None:
+    """The unit `energy`: the table, the figures in `formats` and the findings."""
+    from ..schema import Table
+
+    spec = Table("energy.parquet", "", tuple(s.row_columns()))
+    with store.transaction(
+        "energy",
+        command="energy",
+        key=s.key,
+        setup={"file": e.content, "effective": e.spec.model_dump(mode="json")},
+        seed=e.base["targets.seed"],
+        run=ran if isinstance(ran, dict) else {},
+        started=started,
+    ) as tx:
+        tmp = tx.path("energy.parquet", "energy.parquet", len(result.table))
+        spec.check(result.table, where="energy.parquet").to_parquet(tmp, index=False)
+        tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
+        tx.figure("energy", formats, result.plot)
+        if e.spec.tradeoff is not None:
+            tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
+        tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
+        tx.details = details
 
 
 # ---------------------------------------------------------------------- findings

@@ -247,12 +247,56 @@ class Study:
         return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
 
     def clear_cache(self, store: Store) -> None:
-        """Remove the tasks' cache entries (once the study's unit holds their results)."""
+        """Remove the tasks' cache entries (once the study's unit holds their results:
+        after its commit, and whenever it is found finished, since a run killed between
+        the two left them)."""
         cache = store.cache("study")
-        for t in self.tasks:
-            cache.remove(f"{t.key}-row")
-            cache.remove(f"{t.key}-movements")
+        if cache.folder.is_dir():
+            for t in self.tasks:
+                cache.remove(f"{t.key}-row")
+                cache.remove(f"{t.key}-movements")
         store.prune_cache()
+
+
+#: Every figure format a study may have been drawn in (a redraw keeps those present).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A study's unit found whole with the study's key (its tables verified): its
+    manifest, and the formats to redraw its figures and texts in, from its tables, or
+    None when every file asked for is there."""
+
+    meta: dict[str, Any]
+    redraw: tuple[str, ...] | None
+
+    @property
+    def started(self) -> Any:
+        import datetime as _dt
+
+        try:
+            return _dt.datetime.fromisoformat(self.meta["started"])
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def detail(self, name: str, default: Any = None) -> Any:
+        details = self.meta.get("details")
+        return details.get(name, default) if isinstance(details, dict) else default
+
+
+def redraw(
+    store: Store, unit: str, meta: dict[str, Any], stems: Sequence[str], texts: Sequence[str], formats: Sequence[str]
+) -> Finished:
+    """What a finished unit (`meta`, its manifest) lacks of `texts` and of the figures
+    `stems` in `formats`: a figure or a text deleted or damaged, or a format asked for
+    later, is redrawn from the tables (in `formats` and every format the unit already
+    had), never recomputed."""
+    files = meta["files"]
+    have = [f for f in FIGURE_FORMATS if any(f"{stem}.{f}" in files for stem in stems)]
+    want = tuple(dict.fromkeys([*formats, *have]))
+    need = [*texts, *(f"{stem}.{f}" for stem in stems for f in want)]
+    return Finished(meta, None if store.holds(unit, meta["key"], need) is not None else want)
 
 
 def _plain(v: Any) -> Any:

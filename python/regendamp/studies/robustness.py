@@ -24,9 +24,9 @@ from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import Column
 from ..schema.render import markdown_table, markdown_text
-from ..store import Store, now
+from ..store import Store, log, now
 from . import files
-from .engine import Point, Study, StudyRun, build_points
+from .engine import Point, Study, StudyRun, build_points, redraw
 
 REACH = REGISTRY["reach"]
 #: The summary's metrics: (column, movement column, how a trial aggregates it).
@@ -162,47 +162,66 @@ def run(
     a finished study of the same key is read back, not rerun."""
     s = study(r)
     ctx = {"duration": r.base["task.steps"] * r.base["task.dt"]}
-    need = [
-        "robustness.parquet",
-        "robustness_movements.parquet",
-        "robustness.md",
-        *(f"robustness.{f}" for f in formats),
-    ]
-    if store is not None and store.fresh("robustness", s.key, need) is not None:
+    tables = ["robustness.parquet", "robustness_movements.parquet"]
+    meta = store.holds("robustness", s.key, tables) if store is not None else None
+    if store is not None and meta is not None:
         summary = store.read_table("robustness", "robustness.parquet", rows=len(s.tasks), context=ctx)
         moves = store.read_table("robustness", "robustness_movements.parquet", context=ctx)
+        result = RobustnessResult(r, summary, moves)
+        done = redraw(store, "robustness", meta, ["robustness"], ["robustness.md"], formats)
+        if done.redraw is not None:  # the figure or the findings deleted, or another format asked for
+            log.info("robustness: redrawing its figure and findings from its tables (nothing is recomputed)")
+            counts = (done.detail("resumed_tasks"), done.detail("errors"))
+            _write(store, r, s, result, meta.get("run"), done.started, counts, done.redraw)
+        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"robustness ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return RobustnessResult(r, summary, moves)
+        return result
     started = now()
     out = s.run(store, executor, progress)
     movements = out.movements if out.movements is not None and len(out.movements) else _no_movements()
     movements = movements[MOVEMENTS.names]
     result = RobustnessResult(r, summarise(movements, out.rows), movements, out)
     if store is not None:
-        with store.transaction(
-            "robustness",
-            command="robustness",
-            key=s.key,
-            setup={"file": r.content, "effective": r.spec.model_dump(mode="json")},
-            seed=r.base["targets.seed"],
-            run=out.ran,
-            started=started,
-        ) as tx:
-            tx.table(result.summary, "robustness.parquet", context=ctx)
-            tx.table(result.movements, "robustness_movements.parquet", context=ctx)
-            tx.figure("robustness", formats, result.plot)
-            tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
-            tx.details = {
-                "points": [
-                    {"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]}
-                    for p in r.points
-                ],
-                "resumed_tasks": out.resumed,
-                "errors": out.failed,
-            }
+        _write(store, r, s, result, out.ran, started, (out.resumed, out.failed), formats)
         s.clear_cache(store)
     return result
+
+
+def _write(
+    store: Store,
+    r: Robustness,
+    s: Study,
+    result: RobustnessResult,
+    ran: Any,
+    started: Any,
+    counts: tuple[Any, Any],
+    formats: tuple[str, ...],
+) -> None:
+    """The unit `robustness`: both tables, the figure in `formats` and the findings;
+    `counts`: the tasks resumed and failed."""
+    ctx = {"duration": r.base["task.steps"] * r.base["task.dt"]}
+    with store.transaction(
+        "robustness",
+        command="robustness",
+        key=s.key,
+        setup={"file": r.content, "effective": r.spec.model_dump(mode="json")},
+        seed=r.base["targets.seed"],
+        run=ran if isinstance(ran, dict) else {},
+        started=started,
+    ) as tx:
+        tx.table(result.summary, "robustness.parquet", context=ctx)
+        tx.table(result.movements, "robustness_movements.parquet", context=ctx)
+        tx.figure("robustness", formats, result.plot)
+        tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
+        tx.details = {
+            "points": [
+                {"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]}
+                for p in r.points
+            ],
+            "resumed_tasks": counts[0],
+            "errors": counts[1],
+        }
 
 
 # ---------------------------------------------------------------------- findings

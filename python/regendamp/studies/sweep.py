@@ -20,9 +20,9 @@ from ..executors import Dask, Local
 from ..experiments import Experiment
 from ..schema import Column, compact
 from ..schema.render import markdown_text
-from ..store import Store, now
+from ..store import Store, log, now
 from . import files
-from .engine import Point, Study, StudyRun, build_points, estimate
+from .engine import Point, Study, StudyRun, build_points, estimate, redraw
 
 
 @dataclass(frozen=True)
@@ -177,14 +177,23 @@ def run(
     the figures and `sweep.md`. A finished sweep of the same key is read back, not rerun."""
     s = study(sweep)
     columns = s.row_columns()
-    need = ["sweep.parquet", *(f"{n}.{f}" for n in _figure_stems(sweep) for f in formats), "sweep.md"]
-    if store is not None and store.fresh("sweep", s.key, need) is not None:
+    meta = store.holds("sweep", s.key, ["sweep.parquet"]) if store is not None else None
+    if store is not None and meta is not None:
         from ..schema import Table
 
         table = store.read_table("sweep", "sweep.parquet", spec=Table("sweep.parquet", "", tuple(columns)))
+        failed = int(table["error"].notna().sum())
+        stems = _figure_stems(sweep) if failed < len(table) else []  # (no figure of failed rows only)
+        done = redraw(store, "sweep", meta, stems, ["sweep.md"], formats)
+        if done.redraw is not None:  # a figure or the findings deleted, or another format asked for
+            log.info("sweep: redrawing its figures and findings from sweep.parquet (nothing is recomputed)")
+            ran = meta.get("run") if isinstance(meta.get("run"), dict) else {}
+            before = StudyRun(table, None, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
+            write(store, sweep, s, before, columns, done.redraw, done.started)
+        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return StudyRun(table, None, {}, len(s.tasks), int(table["error"].notna().sum()), s.tasks)
+        return StudyRun(table, None, {}, len(s.tasks), failed, s.tasks)
     started = now()
     result = s.run(store, executor, progress)
     if store is not None:
