@@ -11,7 +11,6 @@ import pytest
 
 import regendamp as rd
 from regendamp.errors import ConfigError
-from regendamp.experiments.reach import movement_seconds
 from regendamp.studies import energy as en
 from regendamp.studies import files
 from regendamp.studies import robustness as rb
@@ -72,6 +71,8 @@ def test_a_sweep_of_too_many_points_is_refused_with_its_run_time(design, needle)
 
 def test_the_run_time_estimate_counts_mpc_starts_and_smoothing():
     """They multiply a movement's cost; Dask chunk sizes and the size messages use it."""
+    from regendamp.experiments.reach import movement_seconds
+
     s = rd.ReachSetup.default()
     base = movement_seconds(s)
     assert movement_seconds(s.replace({"starts.extra": [[0.2, 0.1], [0.9, 0.9]]})) == pytest.approx(3 * base)

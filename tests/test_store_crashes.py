@@ -259,9 +259,9 @@ def test_a_reader_never_crashes_on_a_file_a_writer_removes(tmp_path, monkeypatch
     r.save(tmp_path)
     real = st.sha256
 
-    def removed_first(path):
+    def removed_first(path, *args, **kwargs):
         Path(path).unlink(missing_ok=True)  # as a concurrent commit dropping it would
-        return real(path)
+        return real(path, *args, **kwargs)
 
     monkeypatch.setattr(st, "sha256", removed_first)
     assert Store(tmp_path).fresh("reach_VSVD", Store(tmp_path).manifest("reach_VSVD")["key"]) is None

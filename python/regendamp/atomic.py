@@ -39,16 +39,19 @@ def temporary(target: Path) -> Path:
 
 
 @contextmanager
-def open_regular(path: Path, *, size: int | None = None, limit: int | None = None) -> Iterator[BinaryIO]:
-    """`path` opened for reading if it is a regular file (not a link, FIFO, device or
-    socket) of `size` bytes exactly or at most `limit`; `OSError` otherwise. It never
-    blocks: the name is checked with lstat before it is opened, and opened without
-    following a link and without waiting for a writer (a FIFO put there meanwhile), then
-    checked again on what was opened."""
-    st = os.lstat(path)
+def open_regular(
+    path: Path, *, size: int | None = None, limit: int | None = None, follow: bool = False
+) -> Iterator[BinaryIO]:
+    """`path` opened for reading if it is a regular file (not a link, unless `follow`,
+    nor a FIFO, device or socket) of `size` bytes exactly or at most `limit`; `OSError`
+    otherwise. It never blocks: the name is checked with lstat (stat if `follow`) before
+    it is opened, and opened without following a link and without waiting for a writer
+    (a FIFO put there meanwhile), then checked again on what was opened."""
+    st = os.stat(path) if follow else os.lstat(path)
     if not stat.S_ISREG(st.st_mode):
         raise OSError(errno.EINVAL, "not a regular file", str(path))
-    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0)
+    nofollow = 0 if follow else getattr(os, "O_NOFOLLOW", 0)
+    flags = os.O_RDONLY | os.O_NONBLOCK | nofollow | getattr(os, "O_NOCTTY", 0)
     fd = os.open(path, flags)
     try:
         st = os.fstat(fd)
@@ -67,10 +70,10 @@ def open_regular(path: Path, *, size: int | None = None, limit: int | None = Non
         yield f
 
 
-def read_regular(path: Path, limit: int = MAX_JSON_BYTES) -> bytes:
+def read_regular(path: Path, limit: int = MAX_JSON_BYTES, follow: bool = False) -> bytes:
     """The content of `path`, a regular file of at most `limit` bytes (`open_regular`);
     a file that grows past `limit` while it is read is refused too."""
-    with open_regular(path, limit=limit) as f:
+    with open_regular(path, limit=limit, follow=follow) as f:
         data = f.read(limit + 1)
     if len(data) > limit:
         raise OSError(errno.EFBIG, f"more than the {limit} bytes a reader takes", str(path))

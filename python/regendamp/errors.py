@@ -65,6 +65,8 @@ def read_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
         raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"{what} {path} is not valid TOML: tables or arrays nest too deeply") from None
 
 
 class DamagedTable(InvalidInput):

@@ -57,6 +57,7 @@ def summary(folder: Path | str) -> Summary:
     entries = sorted(p for p in folder.iterdir() if not stat.S_ISDIR(_lstat_mode(p)))
     jsons = [p for p in entries if p.suffix == ".json"]
     metas = {p.stem: m for p in jsons if (m := store.manifest(p.stem)) is not None}
+    stale = _stale(metas)
     for name, meta in metas.items():
         whole = store.fresh(name, meta["key"]) is not None
         out.units[name] = {
@@ -65,6 +66,11 @@ def summary(folder: Path | str) -> Summary:
             "files": sorted(meta["files"]),
             "finished": meta.get("finished"),
         }
+        if whole and name in stale:
+            whole = out.units[name]["whole"] = False
+            out.units[name]["problem"] = "computed from another version of " + ", ".join(
+                f"{u}" + ("" if u in metas else " (not in the folder)") for u in stale[name]
+            )
         out.columns.update(meta.get("units") or {})
         cond = (meta.get("details") or {}).get("condition")
         if whole and name.startswith("reach_") and cond in reach.CONDITIONS:
@@ -95,11 +101,30 @@ def summary(folder: Path | str) -> Summary:
     return out
 
 
+def _stale(metas: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
+    """The units computed from another version of one of their inputs (e.g. targets copied
+    in from another run), or from a unit that is itself stale, with those inputs: a unit
+    is what it was computed from, however whole its own files are."""
+    stale: dict[str, list[str]] = {}
+    grew = True
+    while grew:
+        grew = False
+        for name, meta in metas.items():
+            inputs = meta.get("inputs")
+            inputs = inputs if isinstance(inputs, dict) else {}
+            bad = [u for u, k in inputs.items() if u not in metas or metas[u]["key"] != k or u in stale]
+            if bad and name not in stale:
+                stale[name] = bad
+                grew = True
+    return stale
+
+
 def _lstat_mode(p: Path) -> int:
     try:
         return os.lstat(p).st_mode
     except OSError:  # removed meanwhile: a reader takes no lock
         return stat.S_IFDIR
+
 
 def render(s: Summary) -> str:
     """The summary as Markdown."""

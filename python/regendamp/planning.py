@@ -164,11 +164,13 @@ def plan(
         raise InvalidInput(f'warm_start_mode must be "controls" or "policy", got {warm_start_mode!r}')
     policy = None
     if isinstance(warm_start, Plan):
-        warm = np.ascontiguousarray(warm_start.controls, dtype=float)
+        # A Plan is a plain dataclass: one rebuilt without gains (or states) is named, not
+        # a TypeError from the extension.
+        warm = _floats(warm_start.controls, "warm_start.controls", 2)
         if warm_start_mode == "policy":
             policy = (
-                np.ascontiguousarray(warm_start.states, dtype=float),
-                np.ascontiguousarray(warm_start.gains, dtype=float),
+                _floats(warm_start.states, "warm_start.states", 2),
+                _floats(warm_start.gains, "warm_start.gains", 3),
             )
     elif warm_start_mode == "policy":
         raise InvalidInput('warm_start_mode = "policy" needs an earlier Plan as warm_start (its states and gains)')

@@ -180,6 +180,7 @@ def entry() -> None:
 
 # ---------------------------------------------------------------------- options
 
+
 def _folder(value: str | Path) -> Path:
     """An output folder's name as given: an empty one is refused (click would make it the
     current folder, where the API refuses `save("")`)."""

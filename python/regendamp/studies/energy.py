@@ -84,6 +84,11 @@ def load(
             variants[name] = base.replace(own) if own else base
         except ConfigError as exc:
             raise ConfigError(f"{origin}: variant {quoted(name)}: {exc}") from None
+    names = list(variants)
+    for i, a in enumerate(names):
+        for b in names[:i]:
+            if variants[a].settings_key("") == variants[b].settings_key(""):
+                raise ConfigError(f"{origin}: variants {quoted(b)} and {quoted(a)} are the same cost variant")
     points: list[Point] = []
 
     def add(setup: ReachSetup, changes: dict[str, Any], labels: dict[str, Any]) -> None:

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import _core
+from ..atomic import read_regular
 from ..errors import ConfigError, quoted, shown
 from ..schema import compact
 
@@ -29,8 +30,28 @@ MAX_POINTS = 20_000
 MAX_VALUES = 10_000
 #: The longest perturbation name (it heads table rows).
 NAME_MAX = 80
+#: How deep a study file's tables and arrays may nest (the deepest of ours is 4).
+MAX_DEPTH = 32
+#: The largest study file read (a huge one is refused, not read into memory).
+MAX_FILE_BYTES = 16 << 20
 
+
+def _one_name(v: Any) -> Any:
+    """A field that takes one name: a list of names is named as such (pydantic would say
+    only "Input should be a valid string")."""
+    if isinstance(v, list):
+        hint = f" (write {quoted(v[0])} without the brackets)" if len(v) == 1 and isinstance(v[0], str) else ""
+        raise ValueError(f"takes one name, not an array of them{hint}")
+    if not isinstance(v, str):
+        raise ValueError(f"takes one name (a string), not {_toml_kind(v)}")
+    return v
+
+
+#: A field that takes one name (a path, an experiment, a set-up, a variant).
+Name = Annotated[str, Field(min_length=1), BeforeValidator(_one_name)]
 Count = Annotated[int, Field(ge=1)]
+#: Characters that reorder the text around them (a description may not hold them).
+BIDI_CONTROLS = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
 Seed = Annotated[int, Field(ge=0, le=2**63 - 1)]
 Scalar = bool | int | float | str
 #: A set-up field's value inside a study: a scalar, a list, or a table (a pulse).
@@ -51,7 +72,7 @@ class FieldSpec(_Model):
     """One swept field: a dotted set-up path and its grid values (`values`, or `linspace` /
     `logspace` = [lo, hi, n]) or, for a sampled design, its `range` = [lo, hi]."""
 
-    path: Annotated[str, Field(min_length=1)]
+    path: Name
     values: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_VALUES)] | None = None
     linspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
     logspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
@@ -88,6 +109,10 @@ class FieldSpec(_Model):
                 raise ValueError(f"range = [{compact(lo)}, {compact(hi)}] needs lo <= hi")
         if self.values is not None:
             _finite([v for v in self.values if isinstance(v, float)], "values")
+        for kind in ("linspace", "logspace"):
+            spec = getattr(self, kind)
+            if spec is not None and spec[0] == spec[1] and spec[2] > 1:
+                raise ValueError(f"{kind} = [lo, hi, n] with lo = hi gives {spec[2]} equal values; list it once")
         return self
 
     def grid(self) -> list[Any]:
@@ -137,7 +162,18 @@ def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 class _Study(_Model):
     description: str = ""
-    base: Annotated[str, Field(min_length=1)] = "packaged"
+    base: Name = "packaged"
+
+    @field_validator("description")
+    @classmethod
+    def _text(cls, v: str) -> str:
+        # It is written into the study's Markdown as it is: lines of text, no terminal
+        # escapes, NULs or direction overrides.
+        for c in v:
+            if c not in "\n\t" and (unicodedata.category(c) == "Cc" or c in BIDI_CONTROLS):
+                raise ValueError(f"must be text (lines and tabs), not control characters such as {quoted(c)}")
+        return v
+
     conditions: Annotated[list[str], Field(min_length=1)] | None = None
     trials: Count | None = None
     targets: Count | None = None
@@ -154,7 +190,7 @@ class _Study(_Model):
 class SweepFile(_Study):
     """A design study (docs/sweeps.md)."""
 
-    experiment: str
+    experiment: Name
     fields: Annotated[list[FieldSpec], Field(min_length=1, max_length=16)]
     design: Design = Design()
 
@@ -213,7 +249,13 @@ class RobustnessFile(_Study):
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         _check_names("perturbation", list(v))
         # Fields every point shares or the study sets itself would be silently overridden.
+        seen: dict[str, str] = {}
         for name, fields in v.items():
+            same = seen.setdefault(repr(sorted(fields.items())), name)
+            if same != name:
+                raise ValueError(
+                    f"perturbations {quoted(same)} and {quoted(name)} are the same plant (the same fields)"
+                )
             for path in fields:
                 if not path.isprintable() or not all(path.split(".")):
                     raise ValueError(f"perturbation {name!r} sets {quoted(path)}: not a dotted field path")
@@ -237,7 +279,7 @@ class Tradeoff(_Model):
     """The energy weight's sweep: one variant, the field(s) set to each value (several
     fields take the same value), on the nominal plant and open loop."""
 
-    variant: Annotated[str, Field(min_length=1)]
+    variant: Name
     field: (
         Annotated[str, Field(min_length=1)]
         | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1, max_length=4)]
@@ -275,6 +317,24 @@ class EnergyFile(RobustnessFile):
             raise ValueError("a variant is listed twice")
         _check_names("variant", v)
         return v
+
+
+def repeated(values: list[Any]) -> Any:
+    """The first value of `values` given again (as a set-up field takes it: 1 and 1.0 are
+    one number, true is not 1), or None."""
+    seen = set()
+    for v in values:
+        key = (
+            ("bool", v)
+            if isinstance(v, bool)
+            else ("number", float(v))
+            if isinstance(v, int | float)
+            else ("", repr(v))
+        )
+        if key in seen:
+            return v
+        seen.add(key)
+    return None
 
 
 def duration(seconds: float) -> str:
@@ -356,10 +416,25 @@ def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
     return out
 
 
+def _check_depth(data: Any, origin: str) -> None:
+    """Refuse tables or arrays nested more than `MAX_DEPTH` deep (validating them would
+    recurse until Python gives up), naming where."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ConfigError(f"{origin}: {where}: tables and arrays nest more than {MAX_DEPTH} deep")
+        if isinstance(node, dict):
+            stack += [(v, f"{where}.{shown(str(k))}" if where else shown(str(k)), depth + 1) for k, v in node.items()]
+        elif isinstance(node, list):
+            stack += [(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(node)]
+
+
 def parse(model: type[_Model], data: Any, origin: str) -> Any:
     """`data` as `model`, or a one-line `ConfigError` naming `origin` and the field."""
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: must be a table of keys")
+    _check_depth(data, origin)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -388,6 +463,8 @@ def read(model: type[_Model], path: str | Path, what: str) -> tuple[Any, dict[st
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{origin} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{origin} is not valid TOML: tables or arrays nest too deeply") from None
     return parse(model, data, origin), data, root
 
 
@@ -397,7 +474,7 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     p = Path(path)
     if p.is_file():
         try:
-            return p.read_text(), f"{what} {p}", p.parent
+            return read_regular(p, MAX_FILE_BYTES, follow=True).decode(), f"{what} {p}", p.parent
         except UnicodeDecodeError:
             raise ConfigError(f"{what} {p} is not valid TOML: not UTF-8 text") from None
         except OSError as exc:

@@ -73,14 +73,18 @@ def load(
     grid = spec.design.kind == "grid"
     files.check_size(
         origin,
-        "the grid's " + " × ".join(f"{len(f.grid())} values of {f.path}" for f in spec.fields)
-        if grid
-        else "design.n",
+        "the grid's " + " × ".join(f"{len(f.grid())} values of {f.path}" for f in spec.fields) if grid else "design.n",
         spec.size(),
         len(chosen),
         lambda: exp.task_seconds(base, exp.shared(base)),
         "use a sampled design" if grid else "sample fewer points",
     )
+    if grid:  # a value given twice would be one point run twice, as two
+        for i, f in enumerate(spec.fields):
+            again = files.repeated([_coerce(base, f.path, v) for v in f.grid()])
+            if again is not None:
+                shown_value = compact(again) if isinstance(again, float | bool) else repr(again)
+                raise ConfigError(f"{origin}: fields[{i}] ({f.path}): the value {shown_value} is given twice")
     values = _design(spec, base)
     labels = [dict(zip([f.path for f in spec.fields], v, strict=True)) for v in values]
     points = build_points(base, labels, labels, "sweep")
@@ -187,7 +191,8 @@ def run(
         done = redraw(store, "sweep", meta, stems, ["sweep.md"], formats)
         if done.redraw is not None:  # a figure or the findings deleted, or another format asked for
             log.info("sweep: redrawing its figures and findings from sweep.parquet (nothing is recomputed)")
-            ran = meta.get("run") if isinstance(meta.get("run"), dict) else {}
+            ran = meta.get("run")
+            ran = ran if isinstance(ran, dict) else {}
             before = StudyRun(table, None, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
             write(store, sweep, s, before, columns, done.redraw, done.started)
         s.clear_cache(store)  # (a run killed after its commit left them)
