@@ -168,6 +168,15 @@ def test_a_list_where_one_name_belongs_is_named_as_a_list(load, data, where):
             "lo = hi gives 3 equal values",
         ),
         (
+            en.load,
+            {
+                "variants": ["paper"],
+                "perturbations": {"n": {}},
+                "tradeoff": {"variant": "paper", "field": "weights.w_pos", "values": [0.5, 1, 1.0]},
+            },
+            "tradeoff: the value 1 is given twice",
+        ),
+        (
             rb.load,
             {
                 "perturbations": {

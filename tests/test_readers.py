@@ -164,3 +164,69 @@ def test_a_cache_entry_that_is_a_special_file_is_recomputed(tmp_path, kind):
 
         Cache(tmp_path / CACHE_DIR / "study").save("entry", pd.DataFrame({"a": [1.0]}))
         assert s.cache("study").load("entry") is not None
+
+
+@pytest.mark.parametrize("name", ["x.json", "a.json", ".a.commit"])
+def test_a_manifest_or_journal_nested_too_deeply_is_no_unit_not_a_recursion_error(tmp_path, name):
+    (tmp_path / name).write_text("[" * 100_000 + "]" * 100_000)
+    s = Store(tmp_path)
+    with s.writing(), s.transaction("a", command="t", key="k") as tx:
+        tx.text("x", "a.txt")
+    assert s.fresh("a", "k") is not None
+    import regendamp as rd
+
+    assert rd.summary(tmp_path).units["a"]["whole"]
+
+
+READ_USER_FILE = textwrap.dedent(
+    f"""
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, ({MEMORY}, {MEMORY}))
+    from regendamp.cli import main
+    sys.exit(main(sys.argv[1:]))
+    """
+)
+
+
+@pytest.mark.parametrize("kind", ["dev-zero", "huge"])
+@pytest.mark.parametrize("what", ["--config", "--targets-file", "sweep"])
+def test_a_file_a_user_names_is_read_to_a_bound_not_until_memory_runs_out(tmp_path, kind, what):
+    """A set-up file, a targets file or a study file that is /dev/zero or huge: refused
+    after a bounded read, one line naming the file (before, /dev/zero filled memory)."""
+    _hostile(tmp_path, kind, "f.toml")
+    f = str(tmp_path / "f.toml")
+    argv = ["sweep", f] if what == "sweep" else ["reach", "-c", "VSVD", what, f]
+    r = _run_child(READ_USER_FILE, *argv, "--out", str(tmp_path / "o"))
+    assert r.returncode == 1, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    bounded = "more than" in lines[-1] and "bytes" in lines[-1]
+    assert len(lines) == 1 and (bounded or "is not a file" in lines[0]), r.stderr[-2000:]
+    assert "memory" not in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("inputs", ["targets"]), ("inputs", {"targets": 5}), ("details", [1]), ("units", [1]), ("units", {"a.txt": [1]})],
+)
+def test_a_manifest_of_another_shape_is_no_unit_not_a_foreign_exception(tmp_path, field, value):
+    """A list where a manifest has a table made the next commit raise TypeError and
+    summary AttributeError."""
+    import json
+
+    import regendamp as rd
+
+    s = Store(tmp_path)
+    with s.writing():
+        with s.transaction("targets", command="t", key="k0") as tx:
+            tx.text("x", "t.txt")
+        with s.transaction("a", command="t", key="k1", inputs={"targets": "k0"}) as tx:
+            tx.text("x", "a.txt")
+    meta = json.loads((tmp_path / "a.json").read_text())
+    meta[field] = value
+    (tmp_path / "a.json").write_text(json.dumps(meta))
+    assert s.manifest("a") is None
+    assert "`a.json`" in rd.summary(tmp_path).markdown()  # named unreadable
+    with s.writing(), s.transaction("targets", command="t", key="k2") as tx:
+        tx.text("y", "t.txt")
+    assert s.fresh("targets", "k2") is not None

@@ -80,6 +80,17 @@ def read_regular(path: Path, limit: int = MAX_JSON_BYTES, follow: bool = False) 
     return data
 
 
+def read_bounded(path: Path | str, limit: int) -> bytes:
+    """At most `limit` bytes of a file a user names (a regular file, or a pipe such as a
+    shell's `<(…)`); `OSError` for more: a huge file or an endless device (/dev/zero) is
+    refused, not read into memory."""
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(errno.EFBIG, f"more than the {limit} bytes a reader takes", str(path))
+    return data
+
+
 def sha256(path: Path, size: int | None = None) -> str:
     """The checksum of `path`, a regular file (of `size` bytes exactly, when given: a
     reader checks the size a manifest records before hashing a huge file)."""

@@ -418,6 +418,15 @@ class Store:
             return None
         if not isinstance(meta.get("files"), dict) or not isinstance(meta.get("key"), str):
             return None
+        # The parts readers walk have our shapes, or it is no manifest of ours (a list of
+        # inputs made a commit raise TypeError, a list of details summary AttributeError).
+        inputs, units = meta.get("inputs"), meta.get("units")
+        if not (inputs is None or (isinstance(inputs, dict) and all(isinstance(k, str) for k in inputs.values()))):
+            return None
+        if not (units is None or (isinstance(units, dict) and all(isinstance(u, dict) for u in units.values()))):
+            return None
+        if not isinstance(meta.get("details"), dict | None) or not isinstance(meta.get("run"), dict | None):
+            return None
         if not all(_plain_name(n) and n != f"{unit}.json" for n in meta["files"]):
             return None  # names outside the folder (or hidden, or its own): no unit of ours
         return meta

@@ -5,6 +5,7 @@ that tie a run's results to its set-up and targets."""
 from __future__ import annotations
 
 import hashlib
+import io
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,7 @@ import pandas as pd
 
 from .. import _core, schema
 from .._core import ReachSetup
+from ..atomic import read_bounded
 from ..errors import InvalidInput
 
 TARGETS = schema.table("targets.csv")
@@ -79,10 +81,14 @@ def check_targets(df: Any, setup: ReachSetup | None = None, where: str = "target
     return df.astype({"trial": "int64", "movement": "int64", "target": "float64"})
 
 
+#: The largest targets file read (the most movements a run holds take some megabytes).
+MAX_TARGETS_FILE_BYTES = 64 << 20
+
+
 def read_targets(path: Path | str, setup: ReachSetup | None = None) -> pd.DataFrame:
     """Read a `trial, movement, target` file (e.g. a hardware session's targets)."""
     try:
-        df = pd.read_csv(path)
+        df = pd.read_csv(io.BytesIO(read_bounded(path, MAX_TARGETS_FILE_BYTES)))
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InvalidInput(f"cannot read targets file {path}: {exc}") from exc
     return check_targets(df, setup, f"targets file {path}")

@@ -312,7 +312,9 @@ def _unconverged(t: pd.DataFrame, variant: str) -> str:
 def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
     """Whether each variant's net-energy gain over the paper survives model error, open
     loop and with MPC (the paper's warning, measured)."""
-    out = ["Net-energy change against the paper's proxies under each plant (VSVD; open loop / MPC):", ""]
+    present = list(dict.fromkeys(t["condition"]))
+    cond = "VSVD" if "VSVD" in present or not present else present[-1]  # (a study without VSVD: its own)
+    out = [f"Net-energy change against the paper's proxies under each plant ({cond}; open loop / MPC):", ""]
     perts = list(dict.fromkeys(t["perturbation"]))
     modes = list(dict.fromkeys(t["mode"]))
     others = [v for v in variants if v != "paper"]
@@ -323,8 +325,8 @@ def _survival(t: pd.DataFrame, variants: list[str]) -> list[str]:
         for v in others:
             for m in modes:
                 a, b = _pick(t, variant="paper", perturbation=p, mode=m), _pick(t, variant=v, perturbation=p, mode=m)
-                if "VSVD" in a.index and "VSVD" in b.index:
-                    g = b.loc["VSVD", "E_net_mean"] / a.loc["VSVD", "E_net_mean"] - 1
+                if cond in a.index and cond in b.index:
+                    g = b.loc[cond, "E_net_mean"] / a.loc[cond, "E_net_mean"] - 1
                     cells.append("—" if not np.isfinite(g) else f"{100 * g:+.0f} %")
                 else:
                     cells.append("—")

@@ -296,6 +296,9 @@ class Tradeoff(_Model):
         _finite([float(v) for v in self.values], "values")
         if any(v < 0 for v in self.values):
             raise ValueError("values are weights: they must be >= 0")
+        again = repeated(list(self.values))
+        if again is not None:
+            raise ValueError(f"the value {compact(float(again))} is given twice")
         return self
 
     @property

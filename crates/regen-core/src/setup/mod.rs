@@ -156,11 +156,27 @@ pub fn from_toml_str<S: Setup>(text: &str, origin: &str) -> Result<S> {
     from_table(user)
 }
 
+/// The largest set-up file read (ours are some kilobytes): a huge file, or an endless
+/// device such as /dev/zero, is refused after this many bytes instead of filling memory.
+pub const MAX_SETUP_FILE_BYTES: u64 = 16 << 20;
+
 /// A set-up read from a TOML file (missing keys keep the packaged defaults).
 pub fn from_toml_file<S: Setup>(path: &Path) -> Result<S> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    use std::io::Read;
+    let cannot = |e: &dyn std::fmt::Display| {
         RegenError::Config(format!("cannot read set-up file {}: {e}", path.display()))
-    })?;
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_SETUP_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| cannot(&e))?;
+    if bytes.len() as u64 > MAX_SETUP_FILE_BYTES {
+        return Err(cannot(&format!(
+            "more than {MAX_SETUP_FILE_BYTES} bytes (a set-up file is some kilobytes)"
+        )));
+    }
+    let text =
+        String::from_utf8(bytes).map_err(|_| cannot(&"stream did not contain valid UTF-8"))?;
     from_toml_str(&text, &format!("set-up file {}", path.display()))
 }
 
