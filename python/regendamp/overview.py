@@ -9,6 +9,7 @@ and verified files. `Summary.problems()` lists what a script should not trust
 from __future__ import annotations
 
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,9 +78,11 @@ def summary(folder: Path | str) -> Summary:
     out = Summary(folder)
     trials, moves = {}, {}
     # One listing, read once: the folder may be written meanwhile (a reader takes no lock).
-    entries = sorted(p for p in folder.iterdir() if p.is_file())
+    # Everything but folders: a FIFO, a device or a link is named too (and never read).
+    entries = sorted(p for p in folder.iterdir() if not stat.S_ISDIR(_lstat_mode(p)))
     jsons = [p for p in entries if p.suffix == ".json"]
     metas = {p.stem: m for p in jsons if (m := store.manifest(p.stem)) is not None}
+    stale = _stale(metas)
     for name, meta in metas.items():
         whole = store.fresh(name, meta["key"]) is not None
         if not whole:
@@ -92,6 +95,11 @@ def summary(folder: Path | str) -> Summary:
             "files": sorted(meta["files"]),
             "finished": meta.get("finished"),
         }
+        if whole and name in stale:
+            whole = out.units[name]["whole"] = False
+            out.units[name]["problem"] = "computed from another version of " + ", ".join(
+                f"{u}" + ("" if u in metas else " (not in the folder)") for u in stale[name]
+            )
         out.columns.update(meta.get("units") or {})
         cond = (meta.get("details") or {}).get("condition")
         if whole and name.startswith("reach_") and cond in reach.CONDITIONS:
@@ -113,7 +121,7 @@ def summary(folder: Path | str) -> Summary:
     out.unreadable = [
         p.name
         for p in jsons
-        if p.stem not in out.units and p.name not in listed and p.exists() and store.manifest(p.stem) is None
+        if p.stem not in out.units and p.name not in listed and os.path.lexists(p) and store.manifest(p.stem) is None
     ]
     out.unlisted = [
         p.name for p in entries if p.suffix != ".json" and not p.name.startswith(".") and p.name not in listed
@@ -242,6 +250,31 @@ def _one_line(text: str) -> str:
     from .errors import one_line
 
     return one_line(text).replace("|", "\\|")
+
+
+def _stale(metas: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
+    """The units computed from another version of one of their inputs (e.g. targets copied
+    in from another run), or from a unit that is itself stale, with those inputs: a unit
+    is what it was computed from, however whole its own files are."""
+    stale: dict[str, list[str]] = {}
+    grew = True
+    while grew:
+        grew = False
+        for name, meta in metas.items():
+            inputs = meta.get("inputs")
+            inputs = inputs if isinstance(inputs, dict) else {}
+            bad = [u for u, k in inputs.items() if u not in metas or metas[u]["key"] != k or u in stale]
+            if bad and name not in stale:
+                stale[name] = bad
+                grew = True
+    return stale
+
+
+def _lstat_mode(p: Path) -> int:
+    try:
+        return os.lstat(p).st_mode
+    except OSError:  # removed meanwhile: a reader takes no lock
+        return stat.S_IFDIR
 
 
 def render(s: Summary) -> str:

@@ -35,6 +35,7 @@ from .common import (
     FormatOption,
     JobsOption,
     OutOption,
+    _folder,
     _formats,
     _load,
     _non_negative_finite,
@@ -353,7 +354,7 @@ def show(
 @app.command()
 @handle_errors
 def summary(
-    folder: Annotated[Path, typer.Argument(help="A results folder.", file_okay=False)] = Path("results"),
+    folder: Annotated[Path, typer.Argument(help="A results folder.", parser=_folder)] = Path("results"),
     check: Annotated[
         bool,
         typer.Option(

@@ -71,7 +71,15 @@ def _non_negative_finite(value: float | None) -> float | None:
     return value
 
 
-OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)]
+def _folder(value: str | Path) -> Path:
+    """An output folder's name as given: an empty one is refused (click would make it the
+    current folder, where the API refuses `save("")`)."""
+    if not str(value).strip():
+        raise typer.BadParameter("a results folder needs a name (use '.' for the current folder)")
+    return Path(value)
+
+
+OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.", parser=_folder)]
 ConfigOption = Annotated[
     Path | None,
     typer.Option("--config", help="Experiment file (TOML) to use instead of the packaged one.", dir_okay=False),

@@ -405,7 +405,15 @@ _tables = [
             "Every point replays the same trials (the same targets), so two points' rows of one trial and condition pair up.",
             open_ended=True,
         )
-        for name, what in (("sweep_trials.parquet", "`regendamp sweep` (a reach sweep)"), ("energy_trials.parquet", "`regendamp energy`"))
+        for name, what in (
+            ("sweep_trials.parquet", "`regendamp sweep` (a reach sweep)"),
+            ("energy_trials.parquet", "`regendamp energy`"),
+            (
+                "sweep_holdout.parquet",
+                "a reach sweep's chosen designs rerun on held-out targets (the sweep's seed + 1): the best arrival "
+                "time and net energy, and the reference design (the base's values of the swept fields) as point 0",
+            ),
+        )
     ),
     *(
         Table(
@@ -456,15 +464,6 @@ _tables = [
         "A pendulum set-up's frame has `t, q, qdot, u1, u2, u3, qddot, stiffness, d, P_rege`, the\nactuator's power on the link `P_actuator` and the energies `E_actuator, E_rege, E_damper,\nE_friction`. Integrals are the integrator's quadrature.",
     ),
 ]
-
-_sweep = next(t for t in _tables if t.name == "sweep.parquet")
-_tables.append(
-    replace(
-        _sweep,
-        name="sweep_holdout.parquet",
-        description="the chosen designs of a reach sweep rerun on held-out targets (the sweep's seed + 1): its best arrival time and net energy and the reference design (the base's values of the swept fields, point 0); columns as `sweep.parquet`",
-    )
-)
 
 TABLES: dict[str, Table] = {t.name: t for t in _tables}
 

@@ -27,9 +27,10 @@ from ..executors import Dask, Local
 from ..experiments import REGISTRY
 from ..schema import compact
 from ..schema.render import markdown_text
-from ..store import Store, now
+from ..store import Store, log, now
 from . import arms, files
-from .engine import Point, Study, StudyRun, describe, failures
+from .engine import Point, Study, StudyRun, describe, failures, redraw
+from .robustness import point_seconds as robustness_point_seconds
 
 REACH = REGISTRY["reach"]
 #: The label columns, as the schema defines them (energy.parquet, docs/columns.md).
@@ -78,6 +79,16 @@ def load(
         files.EnergyFile, source, "energy study", trials=trials, targets=targets, seed=seed, base=base
     )
     spec, root, origin, base = study.spec, study.root, study.origin, study.base
+    trade = len(spec.tradeoff.values) if spec.tradeoff is not None else 0
+    files.check_size(
+        origin,
+        f"{len(spec.variants)} variants × {len(spec.perturbations):,} perturbations × {len(spec.modes)} modes"
+        f" + {trade:,} trade-off values",
+        len(spec.variants) * len(spec.perturbations) * len(spec.modes) + trade,
+        len(study.conditions),
+        lambda: robustness_point_seconds(base, spec.modes),
+        "study fewer perturbations or trade-off values",
+    )
     variants = {}
     for name in spec.variants:
         try:
@@ -88,6 +99,11 @@ def load(
             variants[name] = arms.variant_arm(base, vsetup)
         except ConfigError as exc:
             raise ConfigError(f"{origin}: variant {quoted(name)}: {exc}") from None
+    names = list(variants)
+    for i, a in enumerate(names):
+        for b in names[:i]:
+            if variants[a].settings_key("") == variants[b].settings_key(""):
+                raise ConfigError(f"{origin}: variants {quoted(b)} and {quoted(a)} are the same cost variant")
     points: list[Point] = []
 
     def add(setup: ReachSetup, changes: dict[str, Any], labels: dict[str, Any]) -> None:
@@ -183,57 +199,74 @@ def run(
     trials_spec = s.trials_spec()
     assert trials_spec is not None  # reach has trials
     stems = ["energy", *(["energy_tradeoff"] if e.spec.tradeoff is not None else [])]
-    need = [
-        "energy.parquet",
-        "energy_trials.parquet",
-        "energy_comparisons.csv",
-        "energy.md",
-        *(f"{n}.{f}" for n in stems for f in formats),
-    ]
-    if store is not None and store.fresh("energy", s.key, need) is not None:
+    meta = store.holds("energy", s.key, ["energy.parquet", "energy_trials.parquet"]) if store is not None else None
+    if store is not None and meta is not None:
         table = store.read_table("energy", "energy.parquet", spec=spec)
         trials = store.read_table("energy", "energy_trials.parquet", spec=trials_spec)
+        result = EnergyResult(e, table, trials)
+        done = redraw(store, "energy", meta, stems, ["energy.md", "energy_comparisons.csv"], formats)
+        if done.redraw is not None:  # a figure or the findings deleted, or another format asked for
+            log.info("energy: redrawing its figures and findings from its tables (nothing is recomputed)")
+            details = {k: done.detail(k) for k in ("resumed_tasks", "errors", "energies_per")}
+            _write(store, e, s, result, meta.get("run"), done.started, details, done.redraw)
+        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"energy ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        return EnergyResult(e, table, trials)
+        return result
     started = now()
     out = s.run(store, executor, progress)
     assert out.trials is not None
     result = EnergyResult(e, out.rows, out.trials, out)
     if store is not None:
-        with store.transaction(
-            "energy",
-            command="energy",
-            key=s.key,
-            setup={
-                "file": e.content,
-                "effective": e.spec.model_dump(mode="json"),
-                "base": e.provenance,
-                "conditions": list(e.conditions),
-            },
-            seed=e.base["targets.seed"],
-            run=out.ran,
-            started=started,
-        ) as tx:
-            tmp = tx.path("energy.parquet", "energy.parquet", len(out.rows))
-            spec.check(out.rows, where="energy.parquet").to_parquet(tmp, index=False)
-            tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
-            tmp = tx.path("energy_trials.parquet", "energy_trials.parquet", len(out.trials))
-            trials_spec.check(out.trials, where="energy_trials.parquet").to_parquet(tmp, index=False)
-            tx.manifest["units"]["energy_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
-            tx.table(result.comparisons(), "energy_comparisons.csv")
-            tx.figure("energy", formats, result.plot)
-            if e.spec.tradeoff is not None:
-                tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
-            tx.text("# Energy-aware reaching\n\n" + "\n".join(result.findings()) + "\n", "energy.md")
-            tx.details = {
-                "resumed_tasks": out.resumed,
-                "errors": out.failed,
-                "energies_per": "trial",
-                "arms": e.arms_record(),
-            }
+        details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
+        _write(store, e, s, result, out.ran, started, details, formats)
         s.clear_cache(store)
     return result
+
+
+def _write(
+    store: Store,
+    e: Energy,
+    s: Study,
+    result: EnergyResult,
+    ran: Any,
+    started: Any,
+    details: dict[str, Any],
+    formats: tuple[str, ...],
+) -> None:
+    """The unit `energy`: the table, the per-trial table, the paired comparisons, the
+    figures in `formats` and the findings."""
+    from ..schema import Table
+
+    spec = Table("energy.parquet", "", tuple(s.row_columns()))
+    trials_spec = s.trials_spec()
+    assert trials_spec is not None  # reach has trials
+    with store.transaction(
+        "energy",
+        command="energy",
+        key=s.key,
+        setup={
+            "file": e.content,
+            "effective": e.spec.model_dump(mode="json"),
+            "base": e.provenance,
+            "conditions": list(e.conditions),
+        },
+        seed=e.base["targets.seed"],
+        run=ran if isinstance(ran, dict) else {},
+        started=started,
+    ) as tx:
+        tmp = tx.path("energy.parquet", "energy.parquet", len(result.table))
+        spec.check(result.table, where="energy.parquet").to_parquet(tmp, index=False)
+        tx.manifest.setdefault("units", {})["energy.parquet"] = {c.name: c.unit for c in spec.columns}
+        tmp = tx.path("energy_trials.parquet", "energy_trials.parquet", len(result.trials))
+        trials_spec.check(result.trials, where="energy_trials.parquet").to_parquet(tmp, index=False)
+        tx.manifest["units"]["energy_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
+        tx.table(result.comparisons(), "energy_comparisons.csv")
+        tx.figure("energy", formats, result.plot)
+        if e.spec.tradeoff is not None:
+            tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
+        tx.text("# Energy-aware reaching\n\n" + "\n".join(result.findings()) + "\n", "energy.md")
+        tx.details = {**details, "arms": e.arms_record()}
 
 
 # ---------------------------------------------------------------------- findings
@@ -445,8 +478,10 @@ def _unconverged(t: pd.DataFrame, variant: str) -> str:
 def _survival(t: pd.DataFrame, variants: list[str], idx: dict[tuple[str, str, str], cmp.Comparison]) -> list[str]:
     """Whether each variant's net-energy change against the paper survives model error, open
     loop and with MPC (the paper's warning, measured), paired per trial."""
+    present = list(dict.fromkeys(t["condition"]))
+    cond = "VSVD" if "VSVD" in present or not present else present[-1]  # (a study without VSVD: its own)
     out = [
-        "Net-energy change against the paper's cost under each plant (VSVD, paired per trial: relative "
+        f"Net-energy change against the paper's cost under each plant ({cond}, paired per trial: relative "
         "difference with its 95 % interval and verdict):",
         "",
     ]
@@ -459,7 +494,7 @@ def _survival(t: pd.DataFrame, variants: list[str], idx: dict[tuple[str, str, st
         cells = []
         for v in others:
             for m in modes:
-                c = idx.get((f"{p}/{m}", "E_net", f"{v} VSVD"))
+                c = idx.get((f"{p}/{m}", "E_net", f"{v} {cond}"))
                 if c is None or not np.isfinite(c.relative):
                     cells.append("—")
                 else:

@@ -229,9 +229,9 @@ class Study:
         if progress is not None:
             progress(stage, len(results), total)
         pending = [i for i in range(total) if i not in results]
-        seconds = self.experiment.unit_seconds * self.experiment.work_units(
-            self.points[0].setup if self.points else None, self.shared
-        )
+        # Dask chunks are sized by the costliest point (an MPC point costs many open ones):
+        # a chunk's results come back only when all of it is done.
+        seconds = max((self.experiment.task_seconds(p.setup, self.shared) for p in self.points), default=0.0)
         ran = executor.describe()
         try:
             if pending:
@@ -277,11 +277,14 @@ class Study:
         return StudyRun(frame, movements, trial_table, ran, resumed, failed, self.tasks)
 
     def clear_cache(self, store: Store) -> None:
-        """Remove the tasks' cache entries (once the study's unit holds their results)."""
+        """Remove the tasks' cache entries (once the study's unit holds their results:
+        after its commit, and whenever it is found finished, since a run killed between
+        the two left them)."""
         cache = store.cache("study")
-        for t in self.tasks:
-            cache.remove(f"{t.key}-row")
-            cache.remove(f"{t.key}-movements")
+        if cache.folder.is_dir():
+            for t in self.tasks:
+                cache.remove(f"{t.key}-row")
+                cache.remove(f"{t.key}-movements")
         store.prune_cache()
 
 
@@ -319,6 +322,47 @@ def failures(rows: pd.DataFrame, metrics: Sequence[Column]) -> pd.Series:
     return pd.Series(reasons, index=rows.index, dtype=object)
 
 
+#: Every figure format a study may have been drawn in (a redraw keeps those present).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A study's unit found whole with the study's key (its tables verified): its
+    manifest, and the formats to redraw its figures and texts in, from its tables, or
+    None when every file asked for is there."""
+
+    meta: dict[str, Any]
+    redraw: tuple[str, ...] | None
+
+    @property
+    def started(self) -> Any:
+        import datetime as _dt
+
+        try:
+            return _dt.datetime.fromisoformat(self.meta["started"])
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def detail(self, name: str, default: Any = None) -> Any:
+        details = self.meta.get("details")
+        return details.get(name, default) if isinstance(details, dict) else default
+
+
+def redraw(
+    store: Store, unit: str, meta: dict[str, Any], stems: Sequence[str], texts: Sequence[str], formats: Sequence[str]
+) -> Finished:
+    """What a finished unit (`meta`, its manifest) lacks of `texts` and of the figures
+    `stems` in `formats`: a figure or a text deleted or damaged, or a format asked for
+    later, is redrawn from the tables (in `formats` and every format the unit already
+    had), never recomputed."""
+    files = meta["files"]
+    have = [f for f in FIGURE_FORMATS if any(f"{stem}.{f}" in files for stem in stems)]
+    want = tuple(dict.fromkeys([*formats, *have]))
+    need = [*texts, *(f"{stem}.{f}" for stem in stems for f in want)]
+    return Finished(meta, None if store.holds(unit, meta["key"], need) is not None else want)
+
+
 def _plain(v: Any) -> Any:
     """A cached cell as a plain Python value."""
     return v.item() if hasattr(v, "item") else v
@@ -341,8 +385,7 @@ def build_points(
 
 def estimate(study: Study) -> str:
     """The study's size in words, before it runs."""
-    units = study.experiment.work_units(study.points[0].setup if study.points else None, study.shared)
-    seconds = len(study.tasks) * units * study.experiment.unit_seconds
+    seconds = len(study.conditions) * sum(study.experiment.task_seconds(p.setup, study.shared) for p in study.points)
     return (
         f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
         f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"

@@ -9,25 +9,50 @@ from __future__ import annotations
 import math
 import tomllib
 import unicodedata
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import _core
+from ..atomic import read_regular
 from ..errors import ConfigError, quoted, shown
 from ..schema import compact
 from .arms import check_perturbation, flat
 
-#: The most points a study may have (its set-ups are built before anything runs).
+#: The most points any study may have — a sweep's grid or design, a robustness study's
+#: perturbations × modes, an energy study's variants × perturbations × modes plus its
+#: trade-off values (every point's set-up is built before anything runs, and each runs
+#: every condition on every target). `check_size` refuses more, with the estimated time.
 MAX_POINTS = 20_000
 #: The most values one grid field may list or generate.
 MAX_VALUES = 10_000
 #: The longest perturbation name (it heads table rows).
 NAME_MAX = 80
+#: How deep a study file's tables and arrays may nest (the deepest of ours is 4).
+MAX_DEPTH = 32
+#: The largest study file read (a huge one is refused, not read into memory).
+MAX_FILE_BYTES = 16 << 20
 
+
+def _one_name(v: Any) -> Any:
+    """A field that takes one name: a list of names is named as such (pydantic would say
+    only "Input should be a valid string")."""
+    if isinstance(v, list):
+        hint = f" (write {quoted(v[0])} without the brackets)" if len(v) == 1 and isinstance(v[0], str) else ""
+        raise ValueError(f"takes one name, not an array of them{hint}")
+    if not isinstance(v, str):
+        raise ValueError(f"takes one name (a string), not {_toml_kind(v)}")
+    return v
+
+
+#: A field that takes one name (a path, an experiment, a set-up, a variant).
+Name = Annotated[str, Field(min_length=1), BeforeValidator(_one_name)]
 Count = Annotated[int, Field(ge=1)]
+#: Characters that reorder the text around them (a description may not hold them).
+BIDI_CONTROLS = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
 Seed = Annotated[int, Field(ge=0, le=2**63 - 1)]
 Scalar = bool | int | float | str
 #: A set-up field's value inside a study: a scalar, a list, or a table (a pulse).
@@ -48,7 +73,7 @@ class FieldSpec(_Model):
     """One swept field: a dotted set-up path and its grid values (`values`, or `linspace` /
     `logspace` = [lo, hi, n]) or, for a sampled design, its `range` = [lo, hi]."""
 
-    path: Annotated[str, Field(min_length=1)]
+    path: Name
     values: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_VALUES)] | None = None
     linspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
     logspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
@@ -85,6 +110,10 @@ class FieldSpec(_Model):
                 raise ValueError(f"range = [{compact(lo)}, {compact(hi)}] needs lo <= hi")
         if self.values is not None:
             _finite([v for v in self.values if isinstance(v, float)], "values")
+        for kind in ("linspace", "logspace"):
+            spec = getattr(self, kind)
+            if spec is not None and spec[0] == spec[1] and spec[2] > 1:
+                raise ValueError(f"{kind} = [lo, hi, n] with lo = hi gives {spec[2]} equal values; list it once")
         return self
 
     def grid(self) -> list[Any]:
@@ -107,7 +136,7 @@ class Design(_Model):
     `n` points drawn in the fields' ranges with `seed`."""
 
     kind: Literal["grid", "random", "latin_hypercube"] = "grid"
-    n: Annotated[int, Field(ge=1, le=MAX_POINTS)] | None = None
+    n: Annotated[int, Field(ge=1)] | None = None  # at most MAX_POINTS: `check_size`
     seed: Seed = 0
 
     @model_validator(mode="after")
@@ -121,7 +150,18 @@ class Design(_Model):
 
 class _Study(_Model):
     description: str = ""
-    base: Annotated[str, Field(min_length=1)] = "packaged"
+    base: Name = "packaged"
+
+    @field_validator("description")
+    @classmethod
+    def _text(cls, v: str) -> str:
+        # It is written into the study's Markdown as it is: lines of text, no terminal
+        # escapes, NULs or direction overrides.
+        for c in v:
+            if c not in "\n\t" and (unicodedata.category(c) == "Cc" or c in BIDI_CONTROLS):
+                raise ValueError(f"must be text (lines and tabs), not control characters such as {quoted(c)}")
+        return v
+
     conditions: Annotated[list[str], Field(min_length=1)] | None = None
     trials: Count | None = None
     targets: Count | None = None
@@ -138,7 +178,7 @@ class _Study(_Model):
 class SweepFile(_Study):
     """A design study (docs/sweeps.md)."""
 
-    experiment: str
+    experiment: Name
     fields: Annotated[list[FieldSpec], Field(min_length=1, max_length=16)]
     design: Design = Design()
     #: The cost variant every point plans with (reach only; experiments/variants/ or a
@@ -164,11 +204,13 @@ class SweepFile(_Study):
                 raise ValueError(f"fields[{i}] ({f.path}): a {self.design.kind} design needs range = [lo, hi]")
             if not sampled and f.range is not None:
                 raise ValueError(f"fields[{i}] ({f.path}): range is for sampled designs; a grid needs values")
-        if not sampled:
-            size = math.prod(len(f.grid()) for f in self.fields)
-            if size > MAX_POINTS:
-                raise ValueError(f"the grid has {size:,} points; at most {MAX_POINTS:,} (use a sampled design)")
         return self
+
+    def size(self) -> int:
+        """The number of points: the grid's combinations, or the sampled design's n."""
+        if self.design.kind != "grid":
+            return self.design.n or 0
+        return math.prod(len(f.grid()) for f in self.fields)
 
 
 class RobustnessFile(_Study):
@@ -197,7 +239,15 @@ class RobustnessFile(_Study):
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         _check_names("perturbation", list(v))
+        # Two perturbations of the same fields are the same arm twice (studies/arms.py says
+        # which fields a perturbation may set).
+        seen: dict[str, str] = {}
         for name, fields in v.items():
+            same = seen.setdefault(repr(sorted(fields.items())), name)
+            if same != name:
+                raise ValueError(
+                    f"perturbations {quoted(same)} and {quoted(name)} are the same plant (the same fields)"
+                )
             for path in fields:
                 if not path.isprintable() or not all(path.split(".")):
                     raise ValueError(f"perturbation {name!r} sets {quoted(path)}: not a dotted field path")
@@ -209,7 +259,7 @@ class Tradeoff(_Model):
     """The energy weight's sweep: one variant, the field(s) set to each value (several
     fields take the same value), on the nominal plant and open loop."""
 
-    variant: Annotated[str, Field(min_length=1)]
+    variant: Name
     field: (
         Annotated[str, Field(min_length=1)]
         | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1, max_length=4)]
@@ -226,6 +276,9 @@ class Tradeoff(_Model):
         _finite([float(v) for v in self.values], "values")
         if any(v < 0 for v in self.values):
             raise ValueError("values are weights: they must be >= 0")
+        again = repeated(list(self.values))
+        if again is not None:
+            raise ValueError(f"the value {compact(float(again))} is given twice")
         return self
 
     @property
@@ -247,6 +300,46 @@ class EnergyFile(RobustnessFile):
             raise ValueError("a variant is listed twice")
         _check_names("variant", v)
         return v
+
+
+def repeated(values: list[Any]) -> Any:
+    """The first value of `values` given again (as a set-up field takes it: 1 and 1.0 are
+    one number, true is not 1), or None."""
+    seen = set()
+    for v in values:
+        key = (
+            ("bool", v)
+            if isinstance(v, bool)
+            else ("number", float(v))
+            if isinstance(v, int | float)
+            else ("", repr(v))
+        )
+        if key in seen:
+            return v
+        seen.add(key)
+    return None
+
+
+def duration(seconds: float) -> str:
+    """A run time in words: `40 s`, `12 min`, `3.5 h`, `9.1 days`."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.2g} {unit}" if seconds < 10 * size else f"{seconds / size:.0f} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def check_size(
+    origin: str, made: str, points: int, conditions: int, point_seconds: Callable[[], float], hint: str
+) -> None:
+    """Refuse a study of more than `MAX_POINTS` points (`made`: how its points are made,
+    `a × b`), before any point is built, naming its size and its estimated single-core
+    run time (`point_seconds()`: one point under one condition, roughly)."""
+    if points > MAX_POINTS:
+        seconds = points * conditions * point_seconds()
+        raise ConfigError(
+            f"{origin}: {made} = {points:,} points; at most {MAX_POINTS:,} "
+            f"({points * conditions:,} tasks would take about {duration(seconds)} of single-core work); {hint}"
+        )
 
 
 def _check_names(kind: str, names: list[str]) -> None:
@@ -306,10 +399,25 @@ def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
     return out
 
 
+def _check_depth(data: Any, origin: str) -> None:
+    """Refuse tables or arrays nested more than `MAX_DEPTH` deep (validating them would
+    recurse until Python gives up), naming where."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ConfigError(f"{origin}: {where}: tables and arrays nest more than {MAX_DEPTH} deep")
+        if isinstance(node, dict):
+            stack += [(v, f"{where}.{shown(str(k))}" if where else shown(str(k)), depth + 1) for k, v in node.items()]
+        elif isinstance(node, list):
+            stack += [(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(node)]
+
+
 def parse(model: type[_Model], data: Any, origin: str) -> Any:
     """`data` as `model`, or a one-line `ConfigError` naming `origin` and the field."""
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: must be a table of keys")
+    _check_depth(data, origin)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -338,6 +446,8 @@ def read(model: type[_Model], path: str | Path, what: str) -> tuple[Any, dict[st
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{origin} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{origin} is not valid TOML: tables or arrays nest too deeply") from None
     return parse(model, data, origin), data, root
 
 
@@ -347,7 +457,7 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     p = Path(path)
     if p.is_file():
         try:
-            return p.read_text(), f"{what} {p}", p.parent
+            return read_regular(p, MAX_FILE_BYTES, follow=True).decode(), f"{what} {p}", p.parent
         except UnicodeDecodeError:
             raise ConfigError(f"{what} {p} is not valid TOML: not UTF-8 text") from None
         except OSError as exc:

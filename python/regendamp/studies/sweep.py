@@ -19,11 +19,11 @@ from .. import plots
 from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import Experiment
-from ..schema import Column, compact
+from ..schema import Column, Table, compact
 from ..schema.render import markdown_text
-from ..store import Store, now
+from ..store import Store, log, now
 from . import arms, files
-from .engine import Point, Study, StudyRun, build_points, estimate
+from .engine import Point, Study, StudyRun, build_points, estimate, redraw
 from .engine import failures as task_failures
 
 
@@ -88,6 +88,21 @@ def load(
                 f"{origin}: field {f.path} changes the {f.path.split('.')[0]}, drawn once for every point; "
                 "set trials, targets and seed in the sweep file instead"
             )
+    grid = spec.design.kind == "grid"
+    files.check_size(
+        origin,
+        "the grid's " + " × ".join(f"{len(f.grid())} values of {f.path}" for f in spec.fields) if grid else "design.n",
+        spec.size(),
+        len(chosen),
+        lambda: exp.task_seconds(base, exp.shared(base)),
+        "use a sampled design" if grid else "sample fewer points",
+    )
+    if grid:  # a value given twice would be one point run twice, as two
+        for i, f in enumerate(spec.fields):
+            again = files.repeated([_coerce(base, f.path, v) for v in f.grid()])
+            if again is not None:
+                shown_value = compact(again) if isinstance(again, float | bool) else repr(again)
+                raise ConfigError(f"{origin}: fields[{i}] ({f.path}): the value {shown_value} is given twice")
     values = _design(spec, base)
     labels = [dict(zip([f.path for f in spec.fields], v, strict=True)) for v in values]
     points = build_points(base, labels, labels, "sweep")
@@ -199,20 +214,28 @@ def run(
     table and the paired comparisons behind sweep.md (experiments with trials), the
     re-evaluation of the chosen designs on held-out targets, `sweep.json`, the figures and
     `sweep.md`. A finished sweep of the same key is read back, not rerun."""
-    from ..schema import Table
-
     s = study(sweep)
     columns = s.row_columns()
     trials_spec = s.trials_spec()
-    need = ["sweep.parquet", *(f"{n}.{f}" for n in _figure_stems(sweep) for f in formats), "sweep.md"]
-    if trials_spec is not None:
-        need += ["sweep_trials.parquet", "sweep_comparisons.csv", "sweep_holdout.parquet"]
-    if store is not None and store.fresh("sweep", s.key, need) is not None:
+    tables = ["sweep.parquet", *(["sweep_trials.parquet", "sweep_holdout.parquet"] if trials_spec else [])]
+    meta = store.holds("sweep", s.key, tables) if store is not None else None
+    if store is not None and meta is not None:
         table = store.read_table("sweep", "sweep.parquet", spec=Table("sweep.parquet", "", tuple(columns)))
         trials = None if trials_spec is None else store.read_table("sweep", "sweep_trials.parquet", spec=trials_spec)
+        holdout = None if trials_spec is None else _read_holdout(store, meta, trials_spec)
+        failed = int(failures(sweep, table).notna().sum())
+        stems = _figure_stems(sweep) if failed < len(table) else []  # (no figure of failed rows only)
+        texts = ["sweep.md", *(["sweep_comparisons.csv"] if trials_spec else [])]
+        done = redraw(store, "sweep", meta, stems, texts, formats)
+        if done.redraw is not None:  # a figure or the findings deleted, or another format asked for
+            log.info("sweep: redrawing its figures and findings from its tables (nothing is recomputed)")
+            ran = meta.get("run")
+            ran = ran if isinstance(ran, dict) else {}
+            before = StudyRun(table, None, trials, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
+            write(store, sweep, s, before, columns, done.redraw, done.started, holdout)
+        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
-        failed = int(failures(sweep, table).notna().sum())
         return StudyRun(table, None, trials, {}, len(s.tasks), failed, s.tasks)
     started = now()
     result = s.run(store, executor, progress)
@@ -222,21 +245,36 @@ def run(
     if store is not None:
         write(store, sweep, s, result, columns, formats, started, holdout)
         s.clear_cache(store)
-        if holdout is not None:
+        if holdout is not None and holdout.study is not None:
             holdout.study.clear_cache(store)
     return result
 
 
 @dataclass
 class Holdout:
-    """The chosen designs (each metric's best point, and the reference design) rerun on
-    held-out targets: the study, its rows and trials, and which point is the reference."""
+    """The chosen designs (the best arrival time and net energy, and the reference design)
+    rerun on held-out targets: their per-trial table (sweep_holdout.parquet, numbered by
+    held-out point, the reference first), the seed, and the sweep's point each one is."""
 
-    study: Study
-    run: StudyRun
+    trials: pd.DataFrame
     seed: int
     #: The sweep's point index of each held-out point (None: the reference design).
     points: list[int | None]
+    #: Its labels per held-out point, for the manifest.
+    labels: list[dict[str, Any]]
+    #: The study that ran it (None when read back), whose cache entries go after the commit.
+    study: Study | None = None
+
+
+def _read_holdout(store: Store, meta: dict[str, Any], spec: Any) -> Holdout | None:
+    """The held-out re-evaluation of a finished sweep, from its table and manifest."""
+    details = meta.get("details")
+    held = details.get("holdout") if isinstance(details, dict) else None
+    if not isinstance(held, dict):
+        return None
+    trials = store.read_table("sweep", "sweep_holdout.parquet", spec=Table("sweep_holdout.parquet", "", spec.columns))
+    points = [p.get("point") for p in held.get("points", [])]
+    return Holdout(trials, int(held.get("seed", 0)), points, [p.get("values", {}) for p in held.get("points", [])])
 
 
 def reference_labels(sweep: Sweep) -> dict[str, Any]:
@@ -288,7 +326,9 @@ def _holdout(
         label_columns(sweep),
         sweep.provenance.get("settings_key", ""),
     )
-    return Holdout(h, h.run(store, executor, progress), seed, [None, *picks])
+    run = h.run(store, executor, progress)
+    assert run.trials is not None  # (a reach study has trials)
+    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in points], h)
 
 
 def _figure_stems(sweep: Sweep) -> list[str]:
@@ -313,8 +353,6 @@ def write(
     started: Any,
     holdout: Holdout | None = None,
 ) -> None:
-    from ..schema import Table
-
     exp = sweep.experiment
     spec = Table("sweep.parquet", "", tuple(columns))
     units = {c.name: c.unit for c in columns}
@@ -344,10 +382,10 @@ def write(
             trials_spec.check(result.trials, where="sweep_trials.parquet").to_parquet(tmp, index=False)
             tx.manifest["units"]["sweep_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
             tx.table(cmp.frame(design_comparisons(sweep, result, holdout)), "sweep_comparisons.csv")
-            held = holdout.run.rows if holdout is not None else result.rows.iloc[0:0]
-            tmp = tx.path("sweep_holdout.parquet", "sweep.parquet", len(held))
-            spec.check(held, where="sweep_holdout.parquet").to_parquet(tmp, index=False)
-            tx.manifest["units"]["sweep_holdout.parquet"] = units
+            held = holdout.trials if holdout is not None else trials_spec.empty()
+            tmp = tx.path("sweep_holdout.parquet", "sweep_holdout.parquet", len(held))
+            trials_spec.check(held, where="sweep_holdout.parquet").to_parquet(tmp, index=False)
+            tx.manifest["units"]["sweep_holdout.parquet"] = {c.name: c.unit for c in trials_spec.columns}
         fields = sweep.fields
         if len(fields) == 1 and len(ok):
             tx.figure(
@@ -383,9 +421,7 @@ def write(
             if holdout is None
             else {
                 "seed": holdout.seed,
-                "points": [
-                    {"point": i, "values": p.labels} for i, p in zip(holdout.points, holdout.study.points, strict=True)
-                ],
+                "points": [{"point": i, "values": v} for i, v in zip(holdout.points, holdout.labels, strict=True)],
             },
         }
 
@@ -484,11 +520,11 @@ def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) 
                 unit=unit,
             )
             out.append((f"{label}, {cond}: against the reference", c))
-        if holdout is not None and holdout.run.trials is not None and best in holdout.points:
+        if holdout is not None and best in holdout.points:
             j = holdout.points.index(best)
             c = cmp.between(
-                _trials(holdout.run.trials, j, cond),
-                _trials(holdout.run.trials, 0, cond),
+                _trials(holdout.trials, j, cond),
+                _trials(holdout.trials, 0, cond),
                 tm,
                 a_name=f"point {best}",
                 b_name="reference",
