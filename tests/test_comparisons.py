@@ -83,5 +83,19 @@ def test_a_comparisons_table_has_the_schema_columns_and_units():
 
     assert list(t.columns) == schema.table("comparisons.csv").names
     assert t.loc[0, "context"] == "nominal/open" and t.loc[0, "verdict"] == c.verdict
-    assert schema.table("robustness_comparisons.csv").name == "comparisons.csv"
+    assert schema.table("robustness_comparisons.csv").names == schema.table("comparisons.csv").names
     assert "[" in c.text("J") and c.text("J").endswith(f"**{c.verdict}**")
+
+
+def test_a_crossover_is_interpolated_with_its_interval():
+    def c(d, lo, hi):
+        return cmp.Comparison("E_net", "J", "a", "b", "lower", 20, 1.0, 1.0, d, lo, hi, 0.01, "t", "tie")
+
+    found = [c(-0.70, -0.75, -0.65), c(-0.14, -0.18, -0.11), c(0.10, 0.08, 0.13), c(0.32, 0.30, 0.34)]
+    mid, lo, hi = cmp.crossover([0.0, 2.0, 3.0, 4.0], found)
+    assert mid == pytest.approx(2.0 + 0.14 / 0.24) and lo == pytest.approx(2.0 + 0.11 / 0.24)
+    assert hi == pytest.approx(2.0 + 0.18 / 0.26) and lo < mid < hi
+    assert cmp.crossover([0.0, 1.0], [c(-1.0, -1.1, -0.9), c(-0.5, -0.6, -0.4)]) is None
+    # Falling through zero: the interval's ends swap.
+    down = [c(-x.difference, -x.high, -x.low) for x in found]
+    assert cmp.crossover([0.0, 2.0, 3.0, 4.0], down) == pytest.approx((mid, lo, hi))

@@ -270,6 +270,30 @@ def frame(rows: Iterable[tuple[str, Comparison]]) -> pd.DataFrame:
     return spec.empty() if out.empty else out  # typed, so that an empty study's table checks
 
 
+def crossover(xs: Sequence[float], found: Sequence[Comparison]) -> tuple[float, float, float] | None:
+    """Where a paired difference that changes sign along a swept value `xs` (ascending) is
+    zero, and the 95 % interval of that place: the zero of the difference and of each end of
+    its interval, each interpolated linearly between the two values it crosses between
+    (None where the difference does not change sign). An end that never crosses inside the
+    range leaves that side of the interval open (±inf)."""
+
+    def zero(values: Sequence[float]) -> float | None:
+        for (x0, v0), (x1, v1) in zip(zip(xs, values, strict=True), zip(xs[1:], values[1:], strict=True), strict=False):
+            if v0 == 0.0:
+                return float(x0)
+            if (v0 < 0.0) != (v1 < 0.0):
+                return float(x0 + (x1 - x0) * (0.0 - v0) / (v1 - v0))
+        return None
+
+    mid = zero([c.difference for c in found])
+    if mid is None:
+        return None
+    a, b = zero([c.high for c in found]), zero([c.low for c in found])
+    rising = found[-1].difference > found[0].difference
+    lo, hi = (a, b) if rising else (b, a)
+    return mid, -math.inf if lo is None else lo, math.inf if hi is None else hi
+
+
 def combined(verdicts: Iterable[str]) -> str:
     """The verdict of a claim made of several comparisons that must all hold (an ordering:
     "VSVD is the lowest" = VSVD below each other arm): fails if any fails, else a tie if
