@@ -9,6 +9,8 @@ folders that these commands write (they reuse whatever is already there and whol
 
     regendamp report --with-robustness --with-energy-costs --out results
     regendamp sweep damper_design --out results/damper_design
+    regendamp sweep damper_design_check --out results/damper_design_check
+    regendamp sweep damper_design_energy --out results/damper_design_energy
     regendamp sweep damper_rotor --out results/damper_rotor
     regendamp sweep terminal_rest --out results/terminal_rest
 
@@ -38,6 +40,8 @@ MARK = re.compile(r"<!--c:([A-Za-z0-9_.:\-]+)-->(.*?)<!--/c-->", re.S)
 COMMANDS = [
     ["report", "--with-robustness", "--with-energy-costs", "--out", "{results}"],
     ["sweep", "damper_design", "--out", "{results}/damper_design"],
+    ["sweep", "damper_design_check", "--out", "{results}/damper_design_check"],
+    ["sweep", "damper_design_energy", "--out", "{results}/damper_design_energy"],
     ["sweep", "damper_rotor", "--out", "{results}/damper_rotor"],
     ["sweep", "terminal_rest", "--out", "{results}/terminal_rest"],
 ]
@@ -75,10 +79,14 @@ def _tables(results: Path) -> dict[str, Any]:
         p = results / f"{name}.parquet"
         if p.exists():
             t[name] = pd.read_parquet(p)
-    for name in ("damper_design", "damper_rotor", "terminal_rest"):
+    for name in ("damper_design", "damper_design_check", "damper_design_energy", "damper_rotor", "terminal_rest"):
         p = results / name / "sweep.parquet"
         if p.exists():
             t[name] = pd.read_parquet(p)
+        for part, read in (("trials", pd.read_parquet), ("comparisons", pd.read_csv)):
+            q = results / name / (f"sweep_{part}.parquet" if part == "trials" else f"sweep_{part}.csv")
+            if q.exists():
+                t[f"{name}.{part}"] = read(q)
     return t
 
 
@@ -94,6 +102,51 @@ def _reproduced(results: Path) -> str:
     r = json.loads((results / "report.json").read_text())
     found = [f for group in r["details"]["findings"].values() for f in group]
     return f"{sum(1 for f in found if f['reproduced'])} of the paper's {len(found)}"
+
+
+def _report_comparisons(results: Path) -> dict[str, tuple[str, str]]:
+    """The report's paired comparisons (comparisons.csv, Table I's findings): `rc.A.B.METRIC`,
+    the difference with its 95 % interval, and `….verdict`."""
+    import re
+
+    import pandas as pd
+
+    from regendamp import comparisons as cmp
+
+    path = results / "comparisons.csv"
+    if not path.exists():
+        return {}
+    out = {}
+    for _, r in pd.read_csv(path).iterrows():
+        if not str(r["context"]).startswith("Table I"):
+            continue
+        slug = [re.sub(r"[^A-Za-z0-9]+", "_", str(x)).strip("_") for x in (r["a"], r["b"])]
+        key = f"rc.{slug[0]}.{slug[1]}.{r['metric']}"
+        c = cmp.Comparison(
+            r["metric"],
+            r["unit"],
+            r["a"],
+            r["b"],
+            r["claim"],
+            int(r["n"]),
+            r["mean_a"],
+            r["mean_b"],
+            r["difference"],
+            r["low"],
+            r["high"],
+            r["margin"],
+            r["method"],
+            r["verdict"],
+        )
+        unit = "" if r["unit"] == "1" else str(r["unit"])
+        out[key] = (c.difference_text(unit), f"comparisons.csv: {r['a']} − {r['b']}, {r['metric']}, 95 % interval")
+        out[f"{key}.verdict"] = (str(r["verdict"]), "comparisons.csv: its verdict")
+    return out
+
+
+def _ties(results: Path) -> str:
+    r = json.loads((results / "report.json").read_text())
+    return f"{sum(1 for group in r['details']['findings'].values() for f in group if f.get('verdict') == 'tie')}"
 
 
 def claims(results: Path) -> dict[str, dict[str, str]]:
@@ -128,6 +181,9 @@ def claims(results: Path) -> dict[str, dict[str, str]]:
         )
         add(f"t1.{c}.unconverged", f"{int(t1.loc[c, 'unconverged'])}", "table1.csv unconverged")
     add("report.reproduced", _reproduced(results), "report.json: findings reproduced of those checked")
+    add("report.ties", _ties(results), "report.json: findings whose paired comparisons tie")
+    for key, (value, source) in _report_comparisons(results).items():
+        add(key, value, source)
     for key, fn in EXTRA.items():
         try:
             value = fn(t)
@@ -349,47 +405,137 @@ def _sweep_eta(t: dict[str, Any], w4: float) -> float:
     return float(row["eta"].iloc[0])
 
 
-# -- the rotor's size (results/damper_rotor/sweep.parquet)
+# -- the design answers, paired per trial (results/damper_design_check, damper_design_energy,
+#    damper_rotor: sweep_trials.parquet, sweep_comparisons.csv; docs/sweeps.md)
 
 J_R = "damper.drivetrain.rotor_inertia"
+#: The designs the design answers compare: name → (n_d, R_l).
+COMPARED = {"26_40": (26.666666666666668, 40.0), "80_75": (80.0, 75.0), "80_25": (80.0, 25.3), "40_75": (40.0, 75.0)}
 
 
-def _rotor_at(t: dict[str, Any], cond: str, j_r: float, n_d: float, r_l: float) -> Any:
+def _design_trials(t: dict[str, Any], study: str, cond: str, n_d: float, r_l: float, j_r: float | None = None) -> Any:
     import numpy as np
 
-    d = t["damper_rotor"]
-    d = d[(d["condition"] == cond) & d["error"].isna()]
-    row = d[np.isclose(d[J_R], j_r, rtol=1e-9, atol=1e-15) & np.isclose(d[N_D], n_d) & np.isclose(d[R_L], r_l)]
+    d = t[f"{study}.trials"]
+    m = (d["condition"] == cond) & np.isclose(d[N_D], n_d) & np.isclose(d[R_L], r_l)
+    if j_r is not None:
+        m &= np.isclose(d[J_R], j_r, rtol=1e-9, atol=1e-15)
+    if not m.any():
+        raise KeyError(f"no {study} trials at n_d = {n_d}, R_l = {r_l}, J_r = {j_r}")
+    return d[m]
+
+
+def _versus_paper(
+    t: dict[str, Any], study: str, cond: str, design: tuple[float, float], j_r: float | None = None
+) -> Any:
+    from regendamp import comparisons as cmp
+
+    a = _design_trials(t, study, cond, *design, j_r)
+    b = _design_trials(t, study, cond, 40.0, 25.3, j_r)
+    return cmp.between(a, b, "E_net", a_name="design", b_name="paper", unit="J")
+
+
+def _rel_ci(c: Any) -> str:
+    """A relative difference with its 95 % interval: `−1.6 % [−1.9, −1.3]`."""
+    lo, hi = c.relative_interval
+
+    def pct(x: float) -> str:
+        return f"{'+' if x >= 0 else '−'}{abs(100 * x):.1f}"
+
+    return f"{pct(c.relative)} % [{pct(lo)}, {pct(hi)}]"
+
+
+def _held_out(t: dict[str, Any], study: str, cond: str) -> Any:
+    from regendamp import comparisons as cmp
+
+    d = t[f"{study}.comparisons"]
+    row = d[d["context"].str.startswith(f"best E_net_mean, {cond}: held out")]
     if len(row) != 1:
-        raise KeyError(f"no rotor point J_r = {j_r}, n_d = {n_d}, R_l = {r_l}")
-    return row.iloc[0]
+        raise KeyError(f"no held-out comparison in {study}")
+    r = row.iloc[0]
+    return cmp.Comparison(
+        r["metric"],
+        r["unit"],
+        r["a"],
+        r["b"],
+        r["claim"],
+        int(r["n"]),
+        r["mean_a"],
+        r["mean_b"],
+        r["difference"],
+        r["low"],
+        r["high"],
+        r["margin"],
+        r["method"],
+        r["verdict"],
+    )
 
 
-def _rotor_best(t: dict[str, Any], cond: str, j_r: float) -> Any:
-    import numpy as np
-
-    d = t["damper_rotor"]
-    d = d[(d["condition"] == cond) & d["error"].isna() & np.isclose(d[J_R], j_r, rtol=1e-9, atol=1e-15)]
+def _best(t: dict[str, Any], study: str, cond: str) -> Any:
+    d = t[study]
+    d = d[(d["condition"] == cond) & d["error"].isna()]
+    bad = [
+        c
+        for c in d
+        if c.startswith("status_")
+        and c.split("_", 1)[1] in ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+    ]
+    d = d[(d[bad].sum(axis=1) == 0)] if bad else d
     return d.loc[d["E_net_mean"].idxmin()]
 
 
+def _answers(study: str, conds: tuple[str, ...]) -> None:
+    key = {"damper_design_check": "ddc", "damper_design_energy": "dde"}[study]
+    for cond in conds:
+        for name, design in COMPARED.items():
+            claim(f"{key}.{cond}.{name}.vs_paper", f"{study}: E_net of {name} against 40:1, 25.3 Ω, paired per trial")(
+                lambda t, c=cond, d=design: _rel_ci(_versus_paper(t, study, c, d))
+            )
+            claim(
+                f"{key}.{cond}.{name}.verdict", f"{study}: verdict of {name} needing less net energy than the paper's"
+            )(lambda t, c=cond, d=design: _versus_paper(t, study, c, d).verdict)
+        claim(f"{key}.{cond}.best.at", f"{study}: the design of least E_net_mean (a result)")(
+            lambda t, c=cond: _where(_best(t, study, c))
+        )
+        claim(f"{key}.{cond}.best.held", f"{study}: the best design against the paper's on held-out targets")(
+            lambda t, c=cond: _rel_ci(_held_out(t, study, c))
+        )
+        claim(f"{key}.{cond}.best.held.verdict", f"{study}: its verdict")(
+            lambda t, c=cond: _held_out(t, study, c).verdict
+        )
+        claim(f"{key}.{cond}.best.held.trials", f"{study}: held-out trials")(
+            lambda t, c=cond: f"{_held_out(t, study, c).n}"
+        )
+
+
 def _rotor_claims() -> None:
-    for j_r, name in ((0.0, "0"), (2e-7, "2"), (4e-7, "4"), (8e-7, "8")):
-        for cond in ("VSFD", "VSVD"):
-            k = f"ddr.{cond}.J{name}"
-            claim(f"{k}.80_75.vs_paper", f"damper_rotor E_net_mean at 80:1, 75 Ω against 40:1, 25.3 Ω, J_r = {j_r}")(
-                lambda t, a=(cond, j_r): _rel(
-                    _rotor_at(t, *a, 80.0, 75.0)["E_net_mean"], _rotor_at(t, *a, 40.0, 25.3)["E_net_mean"]
-                )
-            )
-            claim(f"{k}.best.at", f"damper_rotor: the design of least E_net_mean, J_r = {j_r}")(
-                lambda t, a=(cond, j_r): _where(_rotor_best(t, *a))
-            )
-            claim(f"{k}.best.vs_paper", f"damper_rotor: least E_net_mean against 40:1, 25.3 Ω, J_r = {j_r}")(
-                lambda t, a=(cond, j_r): _rel(
-                    _rotor_best(t, *a)["E_net_mean"], _rotor_at(t, *a, 40.0, 25.3)["E_net_mean"]
-                )
-            )
+    for j_r, name in ((0.0, "0"), (1e-7, "1"), (2e-7, "2"), (3e-7, "3"), (4e-7, "4"), (6e-7, "6"), (8e-7, "8")):
+        k = f"ddr.VSVD.J{name}"
+        claim(f"{k}.80_75.vs_paper", f"damper_rotor: E_net at 80:1, 75 Ω against 40:1, 25.3 Ω, J_r = {j_r}, paired")(
+            lambda t, j=j_r: _rel_ci(_versus_paper(t, "damper_rotor", "VSVD", (80.0, 75.0), j))
+        )
+        claim(f"{k}.80_75.verdict", f"damper_rotor: its verdict, J_r = {j_r}")(
+            lambda t, j=j_r: _versus_paper(t, "damper_rotor", "VSVD", (80.0, 75.0), j).verdict
+        )
+
+    def crossover(t: dict[str, Any]) -> str:
+        from regendamp import comparisons as cmp
+
+        xs = sorted(float(x) for x in t["damper_rotor.trials"][J_R].unique())
+        found = [_versus_paper(t, "damper_rotor", "VSVD", (80.0, 75.0), x) for x in xs]
+        got = cmp.crossover([1e7 * x for x in xs], found)
+        if got is None:
+            raise KeyError("80:1 / 75 Ω never changes sign against the paper's design")
+        mid, lo, hi = got
+        return f"{mid:.2f} g·cm² [{lo:.2f}, {hi:.2f}]"
+
+    claim(
+        "ddr.VSVD.crossover", "damper_rotor: the J_r where 80:1, 75 Ω stops needing less net energy than 40:1, 25.3 Ω"
+    )(crossover)
+
+
+_answers("damper_design_check", ("VSFD", "VSVD"))
+_answers("damper_design_energy", ("VSVD",))
 
 
 # -- energy-aware reaching (results/energy.parquet; README "Planning on the model's powers")
@@ -571,12 +717,24 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", type=Path, default=ROOT / "results", help="the results folder (default results/)")
     ap.add_argument("--no-run", action="store_true", help="only read the folders, run no command")
+    ap.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        metavar="PREFIX",
+        help="recompute only the claims whose key starts with PREFIX (repeatable); the others keep the value and "
+        "source claims.json has, which the last full run wrote (implies --no-run)",
+    )
     args = ap.parse_args()
-    if not args.no_run:
+    if not args.no_run and not args.only:
         for cmd in COMMANDS:
             argv = [sys.executable, "-m", "regendamp.cli", "-q", *(a.format(results=args.results) for a in cmd)]
             subprocess.run(argv, check=True)
     found = claims(args.results)
+    if args.only:
+        kept = json.loads(CLAIMS.read_text())
+        fresh = {k: v for k, v in found.items() if any(k.startswith(p) for p in args.only)}
+        found = {**{k: v for k, v in kept.items() if not any(k.startswith(p) for p in args.only)}, **fresh}
     CLAIMS.write_text(json.dumps(found, indent=2, ensure_ascii=False, sort_keys=True) + "\n")
     for doc in DOCUMENTS:
         text = doc.read_text()

@@ -88,9 +88,9 @@ def test_an_mpc_that_makes_one_movement_take_minutes_is_refused():
     with pytest.raises(ConfigError, match=r"^execution\.mpc: "):
         s.replace({"execution.mode": "mpc", "execution.mpc.max_iterations": 100_000})
     s.replace({"execution.mode": "mpc", "execution.mpc.horizon_steps": 150})  # a window past the end: fine
-    # In a robustness study the perturbation that asks for it is named.
+    # A perturbation may not change the controller (studies/arms.py): it is refused as such.
     data = {**TINY, "modes": ["mpc"], "perturbations": {"long": {"execution.mpc.horizon_steps": 100_000}}}
-    with pytest.raises(ConfigError, match=r"point 0 \(perturbation = long, mode = mpc\).*execution\.mpc: "):
+    with pytest.raises(ConfigError, match=r"perturbation 'long' sets execution\.mpc\.horizon_steps: a perturbation"):
         rb.load(data)
 
 
