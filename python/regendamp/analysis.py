@@ -164,3 +164,40 @@ def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         if ok[i] and y[i] < best:
             mask[i], best = True, y[i]
     return mask
+
+
+def paired_differences(
+    movements: pd.DataFrame,
+    metric: str,
+    a: str,
+    b: str,
+    by: tuple[str, ...] = ("perturbation", "mode"),
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Per group of `by`: the paired difference `a − b` of two conditions in `metric`, per
+    trial (each trial's mean over its movements; the same targets, so paired), its mean and
+    a 95 % percentile-bootstrap interval over trials (scipy.stats.bootstrap, seeded; NaN
+    with fewer than two trials). Columns: `by`, `n` (trials), `diff`, `lo`, `hi`.
+
+    The hook of the figures' difference panels: the statistics layer of issue 30 gives the
+    report's comparisons; this is the same paired, per-trial difference."""
+    from scipy import stats
+
+    rows = []
+    keys = list(by)
+    for group, g in movements.groupby(keys, sort=False) if keys else [((), movements)]:
+        per = g.groupby(["condition", "trial"], sort=False)[metric].mean().unstack("condition")
+        if a not in per or b not in per:
+            continue
+        d = (per[a] - per[b]).dropna().to_numpy(dtype=float)
+        lo = hi = math.nan
+        if len(d) >= 2 and np.ptp(d) > 0:
+            ci = stats.bootstrap(
+                (d,), np.mean, confidence_level=0.95, n_resamples=2000, method="percentile", random_state=seed
+            ).confidence_interval
+            lo, hi = float(ci.low), float(ci.high)
+        elif len(d) >= 2:  # every trial the same difference: the interval is that point
+            lo = hi = float(d[0])
+        labels = dict(zip(keys, group if isinstance(group, tuple) else (group,), strict=True))
+        rows.append({**labels, "n": len(d), "diff": float(d.mean()) if len(d) else math.nan, "lo": lo, "hi": hi})
+    return pd.DataFrame(rows, columns=[*keys, "n", "diff", "lo", "hi"])

@@ -150,63 +150,132 @@ def sweep_pareto_figure(
     _finish(fig, path)
 
 
-#: The robustness figure's rows: (summary column, axis label, scale for display).
+#: The robustness figure's rows: (summary column, axis label, scale for display). Energies
+#: per movement, so that runs of other sizes read alike.
 ROBUSTNESS_METRICS = (
-    ("final_error_mean", "final error (mrad)", 1e3),
-    ("arrival_time_mean", "arrival time (s; ±2 % band)", 1.0),  # the paper's settling is blind to position
-    ("overshoot_arrived_mean", "overshoot, arrived (1e-2 rad²·s)", 100.0),
-    ("E_in_mean", "E_in, signed (J)", 1.0),
-    ("E_in_pos_mean", "E_in_pos (J)", 1.0),
-    ("E_rege_mean", "E_rege (J)", 1.0),
+    ("final_error_mean", "final error\n(mrad)", 1e3),
+    ("arrival_time_mean", "arrival time\n(s, mean over trials)", 1.0),  # the paper's settling is blind to position
+    ("overshoot_arrived_mean", "overshoot of arrived\nmovements (1e-2 rad²·s)", 100.0),
+    ("E_net_per_movement", "net energy\n(J per movement)", 1.0),
 )
+HATCHES = {"FSFD": "//", "FSVD": "..", "VSFD": "xx", "VSVD": ""}
+
+
+def _bars(
+    ax: plt.Axes, rows: pd.DataFrame, col: str, scale: float, x: np.ndarray, k: int, n: int, cond: str, per: float
+) -> None:
+    """One condition's bars of `col` (× `scale`) across the perturbations, ± one s.d. over
+    trials (an energy per movement: the trial's s.d. over its `per` movements)."""
+    std_col = col.replace("_mean", "_std").replace("_per_movement", "_std")
+    std = rows[std_col] * scale / (per if col.endswith("_per_movement") else 1.0) if std_col in rows else None
+    ax.bar(
+        x + (k - (n - 1) / 2) * (0.8 / n),
+        rows[col] * scale,
+        0.8 / n,
+        yerr=std,
+        color=CONDITION_STYLE[cond]["color"],
+        hatch=HATCHES.get(cond, ""),
+        edgecolor="black",
+        linewidth=0.4,
+        error_kw={"elinewidth": 0.6, "capsize": 1.5},
+        label=cond,
+    )
+
+
+def _mark_not_arrived(ax: plt.Axes, rows: pd.DataFrame, x: np.ndarray, k: int, n: int) -> bool:
+    """Over each arrival-time bar whose movements did not all arrive, a marker: `x` where
+    none arrived, `o` where some did not (their arrival time is the movement's duration:
+    the bar is censored). True if any was marked."""
+    share = rows["arrived_share"].to_numpy(dtype=float) if "arrived_share" in rows else np.ones(len(x))
+    xpos = x + (k - (n - 1) / 2) * (0.8 / n)
+    top = rows["arrival_time_mean"].to_numpy(dtype=float)
+    none, some = share == 0, (share > 0) & (share < 1)
+    ax.plot(xpos[none], top[none], "x", color="black", ms=4, mew=1.0, ls="none", zorder=5)
+    ax.plot(xpos[some], top[some], "o", color="black", mfc="white", ms=3.5, mew=0.8, ls="none", zorder=5)
+    return bool(none.any() or some.any())
 
 
 @_styled
-def robustness_figure(summary: pd.DataFrame, path: PathArg) -> None:
+def robustness_figure(
+    summary: pd.DataFrame,
+    path: PathArg,
+    *,
+    title: str | None = None,
+    differences: pd.DataFrame | None = None,
+    difference: tuple[str, str] = ("VSVD", "VSFD"),
+) -> None:
     """For each metric (rows) and execution mode (columns): the conditions side by side
-    (bars, hatched per condition, ± one s.d. over trials) for every perturbation."""
+    (bars, hatched per condition, ± one s.d. over trials) for every perturbation; a number
+    over an arrival bar is the share (%) of movements that arrived (the rest did not: their
+    arrival time is the movement's duration). The last row, with `differences` (per
+    perturbation and mode: `diff`, `lo`, `hi`, as `analysis.paired_differences`), is the
+    paired difference of the comparison the study is about (`difference`, in arrival time)
+    with its 95 % interval."""
     modes = list(dict.fromkeys(summary["mode"]))
     perts = list(dict.fromkeys(summary["perturbation"]))
     conds = [c for c in CONDITION_STYLE if c in set(summary["condition"])]
-    hatches = {"FSFD": "//", "FSVD": "..", "VSFD": "xx", "VSVD": ""}
+    with_diff = differences is not None and len(differences) > 0
+    nrow = len(ROBUSTNESS_METRICS) + int(with_diff)
     fig, axes = plt.subplots(
-        len(ROBUSTNESS_METRICS),
+        nrow,
         len(modes),
-        figsize=(3.2 * len(modes) + 0.6, 1.9 * len(ROBUSTNESS_METRICS)),
+        figsize=(3.3 * len(modes) + 1.0, 1.75 * nrow + 1.2),
         sharex=True,
         squeeze=False,
         sharey="row",
+        layout="constrained",
     )
-    width = 0.8 / max(len(conds), 1)
     x = np.arange(len(perts))
+    per = float((summary["movements"] / summary["trials"]).replace(0, np.nan).max()) if "movements" in summary else 1.0
+    marked = False
     for j, mode in enumerate(modes):
         for i, (col, label, scale) in enumerate(ROBUSTNESS_METRICS):
             ax = axes[i, j]
             for k, cond in enumerate(conds):
                 rows = summary[(summary["mode"] == mode) & (summary["condition"] == cond)].set_index("perturbation")
                 rows = rows.reindex(perts)
-                std = rows[col.replace("_mean", "_std")] * scale if col.replace("_mean", "_std") in rows else None
-                ax.bar(
-                    x + (k - (len(conds) - 1) / 2) * width,
-                    rows[col] * scale,
-                    width,
-                    yerr=std,
-                    color=CONDITION_STYLE[cond]["color"],
-                    hatch=hatches.get(cond, ""),
-                    edgecolor="black",
-                    linewidth=0.4,
-                    error_kw={"elinewidth": 0.6, "capsize": 1.5},
-                    label=cond,
-                )
+                _bars(ax, rows, col, scale, x, k, len(conds), cond, per)
+                if col == "arrival_time_mean":
+                    marked |= _mark_not_arrived(ax, rows, x, k, len(conds))
             if j == 0:
                 ax.set_ylabel(label)
-            ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+        if with_diff:
+            ax = axes[-1, j]
+            d = differences[differences["mode"] == mode].set_index("perturbation").reindex(perts)  # type: ignore[index]
+            diff = 1e3 * d["diff"].to_numpy(dtype=float)
+            lo, hi = 1e3 * d["lo"].to_numpy(dtype=float), 1e3 * d["hi"].to_numpy(dtype=float)
+            err = np.vstack([np.where(np.isfinite(lo), diff - lo, 0), np.where(np.isfinite(hi), hi - diff, 0)])
+            tie = ~((lo > 0) | (hi < 0))  # the interval contains 0 (or is not known)
+            ax.bar(
+                x, diff, 0.5, color=np.where(tie, "0.75", CONDITION_STYLE[difference[0]]["color"]), ec="black", lw=0.4
+            )
+            ax.errorbar(x, diff, yerr=err, fmt="none", ecolor="black", elinewidth=0.8, capsize=2.5)
+            ax.axhline(0.0, color="black", lw=0.6)
+            if j == 0:
+                ax.set_ylabel(f"{difference[0]} − {difference[1]}\narrival time (ms)")
+    for ax in axes[-1]:
+        ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+    fig.align_ylabels(axes[:, 0])
     _panel_letters(axes)
     for j, mode in enumerate(modes):  # panel letters sit left; the mode goes right
         axes[0, j].set_title(f"mode: {mode}", loc="right", fontsize=9)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(conds), frameon=True, bbox_to_anchor=(0.5, 1.0))
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    if marked:
+        from matplotlib.lines import Line2D
+
+        handles += [
+            Line2D([], [], marker="x", color="black", ls="none", ms=4),
+            Line2D([], [], marker="o", color="black", mfc="white", ls="none", ms=3.5),
+        ]
+        labels += ["none arrived", "some did not arrive"]
+    notes = "bars: mean ± 1 s.d. over trials; arrival time of a movement that did not arrive: its duration (censored)"
+    if with_diff:
+        notes += (
+            f"\nlast row: paired per-trial difference {difference[0]} − {difference[1]}, 95 % bootstrap interval "
+            "(grey: the interval contains 0, a tie)"
+        )
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=True, title=notes)
+    fig.suptitle(title or "Robustness study", fontsize=10)
     _finish(fig, path)
 
 

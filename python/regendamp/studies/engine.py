@@ -289,3 +289,24 @@ def estimate(study: Study) -> str:
         f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
         f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"
     )
+
+
+def design_title(study: str, base: Any, provenance: dict[str, Any]) -> str:
+    """A figure's title: the study, where its base came from and the damper design it ran
+    on, with its size (`Robustness study, base my_reach.toml: damper 40:1, R_l 25.3 Ω,
+    J_r 4 g·cm²; 20 trials × 25 targets`)."""
+    where = {"packaged": "packaged set-up", "object": "set-up from the API"}.get(
+        str(provenance.get("kind")), f"base {provenance.get('name')}"
+    )
+    try:
+        design = (
+            f"damper {compact(base['damper.circuit.n_d'])}:1, R_l {compact(base['damper.circuit.r_l'])} Ω, "
+            f"J_r {compact(1e7 * base['damper.drivetrain.rotor_inertia'])} g·cm²; "
+            f"{base['targets.trials']} trials × {base['targets.per_trial']} targets"
+        )
+    except (KeyError, ValueError, TypeError):
+        design = ""
+    diffs = provenance.get("differences_from_defaults") or []
+    changed = sum(1 for d in diffs if not str(d.get("field", "")).startswith("targets."))  # (the size is shown)
+    more = f" ({changed} other setting{'s' if changed > 1 else ''} differ from the defaults)" if changed else ""
+    return f"{study}, {where}" + (f": {design}" if design else "") + more

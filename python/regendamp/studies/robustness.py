@@ -26,7 +26,7 @@ from ..schema import Column
 from ..schema.render import markdown_table, markdown_text
 from ..store import Store, now
 from . import files
-from .engine import Point, Study, StudyRun, build_points
+from .engine import Point, Study, StudyRun, build_points, design_title
 
 REACH = REGISTRY["reach"]
 #: The summary's metrics: (column, movement column, how a trial aggregates it).
@@ -146,7 +146,14 @@ class RobustnessResult:
         return self.summary
 
     def plot(self, path: Any) -> None:
-        plots.robustness_figure(self.summary, path)
+        """robustness.png: the study's metrics per mode and plant, and the paired
+        difference VSVD − VSFD in arrival time with its interval (variable against fixed
+        damping, the comparison the study is about)."""
+        from ..analysis import paired_differences
+
+        diffs = paired_differences(self.movements, "arrival_time", "VSVD", "VSFD") if len(self.movements) else None
+        title = design_title("Robustness study", self.study.base, self.study.provenance)
+        plots.robustness_figure(self.summary, path, title=title, differences=diffs)
 
 
 def run(
