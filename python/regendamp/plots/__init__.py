@@ -7,7 +7,7 @@ per entry, in the format named by the key (PNG at 150 dpi; PDF and SVG as vector
 graphics).
 """
 
-from ._style import CASE_STYLE, CONDITION_STYLE, OKABE_ITO, STYLE
+from ._style import CASE_STYLE, CONDITION_STYLE, OKABE_ITO, STYLE, quantity_label
 from .paper import circuit_figure, multireach_figure, pendulum_figure, radar_figure, strategies_figure, sweep_figure
 from .studies import (
     energy_figure,
@@ -27,6 +27,7 @@ __all__ = [
     "energy_figure",
     "multireach_figure",
     "pendulum_figure",
+    "quantity_label",
     "radar_figure",
     "robustness_figure",
     "strategies_figure",

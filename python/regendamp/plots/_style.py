@@ -103,6 +103,36 @@ _FALLBACK_STYLE: list[dict[str, Any]] = [
 _MARK_STEP = 0.14  # marker spacing along a curve, as a fraction of the axes diagonal
 
 PathArg = Path | str | Mapping[str, Path | str]
+
+#: What a column measures, as an axis says it (its unit follows).
+QUANTITIES: dict[str, str] = {
+    "E_net_mean": "net energy E_in_pos − E_rege",
+    "E_in_pos_mean": "positive servo work",
+    "E_in_mean": "signed servo work E_in",
+    "E_rege_mean": "regenerated energy",
+    "E_net_per_movement": "net energy E_in_pos − E_rege",
+    "E_in_pos_per_movement": "positive servo work",
+    "E_rege_per_movement": "regenerated energy",
+    "arrival_time_mean": "arrival time, mean over trials",
+    "settling_time_mean": "settling time, mean over trials",
+    "overshoot_mean": "overshoot, mean over trials",
+    "overshoot_arrived_mean": "overshoot of arrived movements",
+    "final_error_mean": "final error, mean over trials",
+    "arrived_share": "share of movements that arrived",
+    "settled_share": "share of movements that settled",
+}
+
+
+def quantity_label(name: str, unit: str, energies_per: str = "trial") -> str:
+    """An axis label: what `name` measures and its unit, an energy's with what it is per
+    (`net energy E_in_pos − E_rege (J per trial)`); a dimensionless one without "(1)"."""
+    what = QUANTITIES.get(name, name)
+    if unit == "J":
+        per = "movement" if name.endswith("_per_movement") else energies_per
+        return f"{what} (J per {per})"
+    return what if unit in ("1", "—", "") else f"{what} ({unit})"
+
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 

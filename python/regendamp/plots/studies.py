@@ -37,7 +37,12 @@ def _is_log(v: np.ndarray) -> bool:
 
 @_styled
 def sweep_lines_figure(
-    table: pd.DataFrame, field: str, metrics: tuple[str, ...], labels: Mapping[str, str], path: PathArg
+    table: pd.DataFrame,
+    field: str,
+    metrics: tuple[str, ...],
+    labels: Mapping[str, str],
+    path: PathArg,
+    title: str | None = None,
 ) -> None:
     """A 1-D sweep: each metric against the swept value, one line per condition."""
     n = len(metrics)
@@ -70,12 +75,25 @@ def sweep_lines_figure(
     _panel_letters(axes.ravel()[:n])
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncol=min(len(conds), 5), title="condition")
+    if title:
+        fig.suptitle(title, fontsize=10)
     _finish(fig, path)
+
+
+#: The most cells a heatmap writes every value of.
+HEATMAP_VALUES = 36
 
 
 @_styled
 def sweep_heatmap_figure(
-    table: pd.DataFrame, x: str, y: str, metric: str, label: str, path: PathArg, labels: Mapping[str, str] | None = None
+    table: pd.DataFrame,
+    x: str,
+    y: str,
+    metric: str,
+    label: str,
+    path: PathArg,
+    labels: Mapping[str, str] | None = None,
+    title: str | None = None,
 ) -> None:
     """A 2-D grid: `metric` over (`x`, `y`), one panel per condition on a shared colour
     scale, each cell with its value and the best cell of each panel outlined."""
@@ -95,11 +113,18 @@ def sweep_heatmap_figure(
         z = grid.to_numpy(dtype=float)
         mesh = ax.imshow(z, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
         mid = (vmin + vmax) / 2
+        # Every cell's value while they stay legible on a slide; on a larger grid the colour
+        # scale carries them and only the best cell is written.
+        legible = z.size <= HEATMAP_VALUES
+        best = (
+            np.unravel_index(np.nanargmax(z) if higher else np.nanargmin(z), z.shape) if np.isfinite(z).any() else None
+        )
         for (i, j), v in np.ndenumerate(z):
-            if np.isfinite(v):
-                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=4.5, color="black" if v > mid else "white")
-        if np.isfinite(z).any():
-            i, j = np.unravel_index(np.nanargmax(z) if higher else np.nanargmin(z), z.shape)
+            if np.isfinite(v) and (legible or (i, j) == best):
+                color = "black" if v > mid else "white"
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=6 if legible else 7, color=color)
+        if best is not None:
+            i, j = best
             ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=1.5))
         ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
         ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys])
@@ -108,46 +133,72 @@ def sweep_heatmap_figure(
         ax.set_title(f"{cond} (best outlined)")
         ax.grid(False)
     if mesh is not None:
-        fig.colorbar(mesh, ax=axes[0].tolist(), label=label)
+        fig.colorbar(mesh, ax=axes[0].tolist(), label=label.replace(" (", "\n(", 1) if len(label) > 28 else label)
+    if title:
+        fig.suptitle(title, fontsize=10)
     _finish(fig, path)
+
+
+#: The most front points labelled by name (more: the front is drawn, unlabelled).
+PARETO_LABELS = 12
 
 
 @_styled
 def sweep_pareto_figure(
-    table: pd.DataFrame, x: str, y: str, fields: list[str], labels: Mapping[str, str], path: PathArg
+    table: pd.DataFrame,
+    x: str,
+    y: str,
+    fields: list[str],
+    labels: Mapping[str, str],
+    path: PathArg,
+    title: str | None = None,
 ) -> None:
     """Every point × condition in (`x`, `y`), both minimised, with the Pareto front across
-    all of them; the front's points are labelled with their swept values when few."""
+    all of them; when few, the front's points are named (condition and swept values) in a
+    column beside the axes, in the order of their `y`, each tied to its point by a thin
+    line, so that no two labels overlap however the points cluster."""
     from ..analysis import pareto_front
 
-    fig, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
+    fig, ax = plt.subplots(figsize=(7.6, 4.2), layout="constrained")
     conds = list(dict.fromkeys(table["condition"]))
     for i, cond in enumerate(conds):
         g = table[table["condition"] == cond]
         st = _style({**CONDITION_STYLE, **CASE_STYLE}, cond, i)
-        ax.plot(g[x], g[y], ls="none", marker=st["marker"], color=st["color"], mfc="none", alpha=0.6, label=str(cond))
+        ax.plot(g[x], g[y], ls="none", marker=st["marker"], color=st["color"], mfc="none", alpha=0.5, label=str(cond))
     front = pareto_front(table[x].to_numpy(), table[y].to_numpy())
     f = table[front].sort_values(x)
-    ax.plot(f[x], f[y], "-", color="black", lw=1.0, drawstyle="steps-post", zorder=1, label="Pareto front")
+    ax.plot(f[x], f[y], "-", color="black", lw=1.0, drawstyle="steps-post", zorder=3, label="Pareto front")
     ax.plot(f[x], f[y], "o", color="black", ms=3, zorder=4)
-    if 0 < len(f) <= 12:
-        for k, (_, r) in enumerate(f.iterrows()):
-            text = ", ".join(
-                f"{p.split('.')[-1]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p.split('.')[-1]}={r[p]}"
-                for p in fields
-            )
-            ax.annotate(
-                f"{r['condition']}: {text} → ({r[x]:.3g}, {r[y]:.3g})",
-                (r[x], r[y]),
-                fontsize=5.5,
-                xytext=(5, 5 + 7 * (k % 3)),
-                textcoords="offset points",
-                arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.4"},
-            )
     ax.set_xlabel(labels.get(x, x))
     ax.set_ylabel(labels.get(y, y))
+    if 0 < len(f) <= PARETO_LABELS:
+        fig.canvas.draw()  # final limits: the labels' column is placed in axes coordinates
+        rows = f.sort_values(y, ascending=False)
+        slots = np.linspace(0.97, 0.03, len(rows)) if len(rows) > 1 else np.array([0.5])
+        for slot, (_, r) in zip(slots, rows.iterrows(), strict=True):
+            text = ", ".join(f"{p.split('.')[-1]} = {_short(r[p])}" for p in fields)
+            ax.annotate(
+                f"{r['condition']}: {text}",
+                (r[x], r[y]),
+                xytext=(1.03, slot),
+                textcoords="axes fraction",
+                fontsize=7,
+                va="center",
+                ha="left",
+                arrowprops={"arrowstyle": "-", "lw": 0.35, "color": "0.6", "shrinkA": 0, "shrinkB": 2},
+                annotation_clip=False,
+            )
+        ax.text(1.03, 1.02, "Pareto-optimal points", transform=ax.transAxes, fontsize=7, fontweight="bold")
+    elif len(f):
+        ax.text(0.98, 0.98, f"{len(f)} Pareto-optimal points", transform=ax.transAxes, ha="right", va="top", fontsize=7)
     ax.legend(loc="best")
-    _finish(fig, path)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _finish(fig, path, tight_bbox=True)
+
+
+def _short(v: object) -> str:
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
 #: The robustness figure's rows: (summary column, axis label, scale for display). Energies

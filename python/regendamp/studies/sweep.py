@@ -219,8 +219,11 @@ def write(
     exp = sweep.experiment
     spec = Table("sweep.parquet", "", tuple(columns))
     units = {c.name: c.unit for c in columns}
-    per = f"energies per {exp.energies_per}"
-    labels = {c.name: f"{c.name} ({c.unit}{', ' + per if c.unit == 'J' else ''})" for c in columns}
+    labels = {c.name: plots.quantity_label(c.name, c.unit, exp.energies_per) for c in columns}
+    desc = " ".join(sweep.spec.description.split())
+    title = f"Sweep of {' × '.join(sweep.fields)}: {exp.name}, {len(sweep.points)} points" + (
+        f" ({desc[:60]}{'…' if len(desc) > 60 else ''})" if desc else ""
+    )
     ok = result.rows[result.rows["error"].isna()]
     with store.transaction(
         "sweep",
@@ -244,18 +247,18 @@ def write(
             tx.figure(
                 "sweep_metrics",
                 formats,
-                lambda p: plots.sweep_lines_figure(ok, fields[0], exp.figure_metrics, labels, p),
+                lambda p: plots.sweep_lines_figure(ok, fields[0], exp.figure_metrics, labels, p, title),
             )
         elif len(fields) == 2 and sweep.spec.design.kind == "grid" and len(ok):
             for m in exp.figure_metrics:
 
                 def heatmap(p: Any, m: str = m) -> None:
-                    plots.sweep_heatmap_figure(ok, fields[0], fields[1], m, labels[m], p, labels)
+                    plots.sweep_heatmap_figure(ok, fields[0], fields[1], m, labels[m], p, labels, title)
 
                 tx.figure(f"sweep_heatmap_{m}", formats, heatmap)
         if exp.pareto is not None and len(ok):
             x, y = exp.pareto
-            tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p))
+            tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p, title))
         text = findings(sweep, result, units)
         tx.text(text, "sweep.md")
         tx.details = {
