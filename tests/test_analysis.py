@@ -1,5 +1,7 @@
 """The numbers the report states, on small tables whose answers are known by hand."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -106,4 +108,7 @@ def test_findings_print_overshoot_as_the_paper_does():
         t1, analysis.scores(t1, analysis.SIGNED_AXES), analysis.relative_gain(t1, analysis.SIGNED_AXES)
     )
     worst = next(x for x in f if x.claim.startswith("FSFD is worst"))
-    assert "(2.1e-2 rad² s)" in worst.evidence
+    assert "(2.100 × 1e-2 rad²·s)" in worst.evidence
+    # One scale for every overshoot of a sentence: never "0.8221 vs 2.12e-2" nor "0.009016e-2".
+    pair = next(x for x in f if x.claim.startswith("FSVD settles faster"))
+    assert "e-2 rad² s" not in pair.evidence and re.search(r"overshoot \d\.\d{3} vs \d\.\d{3} \(× 1e-2", pair.evidence)

@@ -32,6 +32,15 @@ def _n(x: float, unit: str = "") -> str:
     return f"{schema.compact(float(x))}{' ' + unit if unit else ''}"
 
 
+#: Overshoot in prose: one scale for every number, the paper's (1e-2 rad²·s, three decimals).
+OVERSHOOT_UNIT = "× 1e-2 rad²·s"
+
+
+def _os(x: float) -> str:
+    """An overshoot (already in 1e-2 rad²·s) as every finding writes it: `0.822`, `0.009`."""
+    return "—" if x is None or not math.isfinite(float(x)) else f"{float(x):.3f}"
+
+
 @dataclass(frozen=True)
 class Motion:
     """The settling time and overshoot that orderings of conditions compare: the paper's,
@@ -95,13 +104,13 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
             "FSFD is worst in settling time and overshoot",
             bool(_argmax(st) == "FSFD" and _argmax(os_) == "FSFD"),
             f"{mo.words} max at {_argmax(st)} ({_n(st.max(), 's')}), "
-            f"overshoot max at {_argmax(os_)} ({_n(os_.max())}e-2 rad² s){mo.note}.",
+            f"overshoot max at {_argmax(os_)} ({_os(os_.max())} {OVERSHOOT_UNIT}){mo.note}.",
         ),
         Finding(
             "FSVD settles faster and overshoots less than FSFD",
             lt(st["FSVD"], st["FSFD"]) and lt(os_["FSVD"], os_["FSFD"]),
             f"{mo.words} {_n(st['FSVD'])} vs {_n(st['FSFD'], 's')}; "
-            f"overshoot {_n(os_['FSVD'])} vs {_n(os_['FSFD'])}e-2 rad² s{mo.note}.",
+            f"overshoot {_os(os_['FSVD'])} vs {_os(os_['FSFD'])} ({OVERSHOOT_UNIT}){mo.note}.",
         ),
         Finding(
             "FSVD regenerates the least energy",
@@ -119,7 +128,8 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
             and lt(os_["VSFD"], os_["FSVD"])
             and lt(ein["VSFD"], ein["FSVD"])
             and lt(er["FSVD"], er["VSFD"]),
-            f"{mo.words} {_n(st['VSFD'])}/{_n(st['FSVD'], 's')}, overshoot {_n(os_['VSFD'])}/{_n(os_['FSVD'])}, "
+            f"{mo.words} {_n(st['VSFD'])}/{_n(st['FSVD'], 's')}, "
+            f"overshoot {_os(os_['VSFD'])}/{_os(os_['FSVD'])} ({OVERSHOOT_UNIT}), "
             f"E_in {_n(ein['VSFD'])}/{_n(ein['FSVD'], 'J')}, E_rege {_n(er['VSFD'])}/{_n(er['FSVD'], 'J')}{mo.note}.",
         ),
         Finding(
@@ -135,7 +145,7 @@ def reach_findings(t1: pd.DataFrame, scores: pd.DataFrame, rel: pd.DataFrame) ->
         Finding(
             "VSVD has the lowest overshoot, with settling time close to VSFD's",
             bool(_argmin(os_) == "VSVD" and abs(st["VSVD"] - st["VSFD"]) < 0.1 * st["VSFD"]),
-            f"overshoot min at {_argmin(os_)} ({_n(os_.min())}e-2 rad² s); "
+            f"overshoot min at {_argmin(os_)} ({_os(os_.min())} {OVERSHOOT_UNIT}); "
             f"{mo.words} VSVD {_n(st['VSVD'])} vs VSFD {_n(st['VSFD'], 's')}{mo.note}.",
         ),
         Finding(
