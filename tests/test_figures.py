@@ -129,3 +129,31 @@ def test_axis_labels_say_what_energies_are_per():
     assert plots.quantity_label("E_net_per_movement", "J") == "net energy E_in_pos − E_rege (J per movement)"
     assert plots.quantity_label("arrival_time_mean", "s") == "arrival time, mean over trials (s)"
     assert plots.quantity_label("damper.circuit.n_d", "1") == "damper.circuit.n_d"
+
+
+def test_the_energy_figure_is_legible_and_compares_with_the_paper(drawn):
+    from regendamp.studies import energy as en
+
+    spec = en.load(
+        {
+            "trials": 1,
+            "targets": 2,
+            "conditions": ["VSVD"],
+            "variants": ["paper", "positive_work"],
+            "modes": ["open"],
+            "perturbations": {"nominal": {}, "heavy_link": {"execution.plant_scale.inertia": 1.5}},
+        }
+    )
+    res = en.run(spec, None, Local())
+    res.plot("unused.png")
+    fig = drawn[-1]
+    assert not _overlaps(fig), _overlaps(fig)
+    assert fig.get_suptitle().startswith("Energy-cost study, packaged set-up: damper 40:1")
+    assert "1 trial × 2 targets" in fig.get_suptitle()
+    labels = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+    assert "net energy vs\npaper (%)" in labels and any("(J per movement)" in lab for lab in labels)
+    bars = [p.get_height() for p in fig.axes[-1].patches]
+    t = res.table.set_index("variant")
+    nominal = t[t["perturbation"] == "nominal"]
+    expect = 100 * (nominal.loc["positive_work", "E_net_per_movement"] / nominal.loc["paper", "E_net_per_movement"] - 1)
+    assert bars[0] == pytest.approx(expect)

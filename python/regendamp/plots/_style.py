@@ -171,6 +171,13 @@ def _panel_letters(axes: Any) -> None:
         ax.set_title(f"({letter})", loc="left", fontweight="bold", fontsize=9, pad=4)
 
 
+def _title(fig: plt.Figure, title: str) -> None:
+    """The figure's title, wrapped to its width (a one-column figure is narrow)."""
+    import textwrap
+
+    fig.suptitle("\n".join(textwrap.wrap(title, max(40, int(fig.get_figwidth() * 12)))), fontsize=10)
+
+
 def _targets(path: PathArg) -> list[tuple[str, Path]]:
     if isinstance(path, Mapping):
         return [(str(fmt).lower().lstrip("."), Path(p)) for fmt, p in path.items()]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import textwrap
 from collections.abc import Mapping
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -18,6 +19,7 @@ from ._style import (
     _panel_letters,
     _style,
     _styled,
+    _title,
 )
 
 
@@ -76,7 +78,7 @@ def sweep_lines_figure(
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncol=min(len(conds), 5), title="condition")
     if title:
-        fig.suptitle(title, fontsize=10)
+        _title(fig, title)
     _finish(fig, path)
 
 
@@ -135,7 +137,7 @@ def sweep_heatmap_figure(
     if mesh is not None:
         fig.colorbar(mesh, ax=axes[0].tolist(), label=label.replace(" (", "\n(", 1) if len(label) > 28 else label)
     if title:
-        fig.suptitle(title, fontsize=10)
+        _title(fig, title)
     _finish(fig, path)
 
 
@@ -193,7 +195,7 @@ def sweep_pareto_figure(
         ax.text(0.98, 0.98, f"{len(f)} Pareto-optimal points", transform=ax.transAxes, ha="right", va="top", fontsize=7)
     ax.legend(loc="best")
     if title:
-        fig.suptitle(title, fontsize=10)
+        _title(fig, title)
     _finish(fig, path, tight_bbox=True)
 
 
@@ -244,6 +246,17 @@ def _mark_not_arrived(ax: plt.Axes, rows: pd.DataFrame, x: np.ndarray, k: int, n
     ax.plot(xpos[none], top[none], "x", color="black", ms=4, mew=1.0, ls="none", zorder=5)
     ax.plot(xpos[some], top[some], "o", color="black", mfc="white", ms=3.5, mew=0.8, ls="none", zorder=5)
     return bool(none.any() or some.any())
+
+
+def _not_arrived_legend(handles: list[Any], labels: list[str]) -> tuple[list[Any], list[str]]:
+    """The legend's entries with the two markers of `_mark_not_arrived`."""
+    from matplotlib.lines import Line2D
+
+    marks = [
+        Line2D([], [], marker="x", color="black", ls="none", ms=4),
+        Line2D([], [], marker="o", color="black", mfc="white", ls="none", ms=3.5),
+    ]
+    return [*handles, *marks], [*labels, "none arrived", "some did not arrive"]
 
 
 @_styled
@@ -312,13 +325,7 @@ def robustness_figure(
         axes[0, j].set_title(f"mode: {mode}", loc="right", fontsize=9)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     if marked:
-        from matplotlib.lines import Line2D
-
-        handles += [
-            Line2D([], [], marker="x", color="black", ls="none", ms=4),
-            Line2D([], [], marker="o", color="black", mfc="white", ls="none", ms=3.5),
-        ]
-        labels += ["none arrived", "some did not arrive"]
+        handles, labels = _not_arrived_legend(handles, labels)
     notes = "bars: mean ± 1 s.d. over trials; arrival time of a movement that did not arrive: its duration (censored)"
     if with_diff:
         notes += (
@@ -326,50 +333,67 @@ def robustness_figure(
             "(grey: the interval contains 0, a tie)"
         )
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=True, title=notes)
-    fig.suptitle(title or "Robustness study", fontsize=10)
+    _title(fig, title or "Robustness study")
     _finish(fig, path)
 
 
-#: The energy figure's rows: (column, axis label).
+#: The energy figure's rows: (column, axis label, scale). Energies per movement, so that
+#: runs of other sizes read alike.
 ENERGY_METRICS = (
-    ("E_net_mean", "net energy E_in_pos − E_rege (J per trial)"),
-    ("E_in_pos_mean", "positive servo work (J per trial)"),
-    ("E_rege_mean", "regenerated (J per trial)"),
-    ("arrival_time_mean", "arrival time (s; ±2 % band)"),
-    ("final_error_mean", "final error (rad)"),
+    ("E_net_per_movement", "net energy\n(J per movement)", 1.0),
+    ("E_in_pos_per_movement", "positive servo work\n(J per movement)", 1.0),
+    ("E_rege_per_movement", "regenerated\n(J per movement)", 1.0),
+    ("arrival_time_mean", "arrival time\n(s, mean over trials)", 1.0),
+    ("final_error_mean", "final error\n(mrad)", 1e3),
 )
 
 
 @_styled
-def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -> None:
+def energy_figure(
+    table: pd.DataFrame, path: PathArg, condition: str = "VSVD", *, title: str | None = None, reference: str = "paper"
+) -> None:
     """The cost variants under every plant (columns: execution modes; rows: metrics) for one
-    condition: bars per variant, hatched, side by side for every perturbation."""
+    condition: bars per variant, hatched, side by side for every perturbation (energies per
+    movement, ± one s.d. over trials). The last row is the comparison the study is about:
+    each variant's net energy per movement relative to the `reference` variant's (the
+    paper's proxies) on the same plant and mode, in %; a difference of means — the study's
+    table holds no per-trial rows to pair (the statistics layer gives their intervals)."""
     t = table[(table["part"] == "variants") & (table["condition"] == condition)]
     modes = list(dict.fromkeys(t["mode"]))
     perts = list(dict.fromkeys(t["perturbation"]))
     variants = list(dict.fromkeys(t["variant"]))
+    others = [v for v in variants if v != reference]
+    with_diff = reference in variants and bool(others)
     hatches = ["", "//", "..", "xx", "\\\\", "++"]
+    nrow = len(ENERGY_METRICS) + int(with_diff)
+    ncol = max(len(modes), 1)
     fig, axes = plt.subplots(
-        len(ENERGY_METRICS),
-        max(len(modes), 1),
-        figsize=(3.4 * max(len(modes), 1) + 0.6, 1.9 * len(ENERGY_METRICS)),
+        nrow,
+        ncol,
+        figsize=(3.5 * ncol + 1.0, 1.7 * nrow + 1.1),
         sharex=True,
         squeeze=False,
         sharey="row",
+        layout="constrained",
     )
     width = 0.8 / max(len(variants), 1)
     x = np.arange(len(perts))
+    per = float((t["movements"] / t["trials"]).replace(0, np.nan).max()) if len(t) else 1.0
+    marked = False
     for j, mode in enumerate(modes):
-        for i, (col, label) in enumerate(ENERGY_METRICS):
+        for i, (col, label, scale) in enumerate(ENERGY_METRICS):
             ax = axes[i, j]
             for k, v in enumerate(variants):
                 rows = t[(t["mode"] == mode) & (t["variant"] == v)].set_index("perturbation").reindex(perts)
-                std = col.replace("_mean", "_std")
+                std_col = col.replace("_per_movement", "_std").replace("_mean", "_std")
+                std = (
+                    rows[std_col] * scale / (per if col.endswith("_per_movement") else 1.0) if std_col in rows else None
+                )
                 ax.bar(
                     x + (k - (len(variants) - 1) / 2) * width,
-                    rows[col],
+                    rows[col] * scale,
                     width,
-                    yerr=rows[std] if std in rows else None,
+                    yerr=std,
                     color=_style({}, v, k)["color"],
                     hatch=hatches[k % len(hatches)],
                     edgecolor="black",
@@ -377,28 +401,56 @@ def energy_figure(table: pd.DataFrame, path: PathArg, condition: str = "VSVD") -
                     error_kw={"elinewidth": 0.6, "capsize": 1.5},
                     label=v,
                 )
+                if col == "arrival_time_mean":
+                    marked |= _mark_not_arrived(ax, rows, x, k, len(variants))
             if j == 0:
                 ax.set_ylabel(label)
-            ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+        if with_diff:
+            ax = axes[-1, j]
+            ref = t[(t["mode"] == mode) & (t["variant"] == reference)].set_index("perturbation").reindex(perts)
+            w = 0.8 / len(others)
+            for k, v in enumerate(others):
+                rows = t[(t["mode"] == mode) & (t["variant"] == v)].set_index("perturbation").reindex(perts)
+                rel = 100 * (rows["E_net_per_movement"] / ref["E_net_per_movement"] - 1)
+                k_all = variants.index(v)
+                ax.bar(
+                    x + (k - (len(others) - 1) / 2) * w,
+                    rel,
+                    w,
+                    color=_style({}, v, k_all)["color"],
+                    hatch=hatches[k_all % len(hatches)],
+                    edgecolor="black",
+                    linewidth=0.4,
+                )
+            ax.axhline(0.0, color="black", lw=0.6)
+            if j == 0:
+                ax.set_ylabel(f"net energy vs\n{reference} (%)")
+    for ax in axes[-1]:
+        ax.set_xticks(x, [p.replace("_", " ") for p in perts], rotation=35, ha="right")
+    fig.align_ylabels(axes[:, 0])
     _panel_letters(axes)
     for j, mode in enumerate(modes):
         axes[0, j].set_title(f"{condition}, mode: {mode}", loc="right", fontsize=9)
     handles, labels = axes[0, 0].get_legend_handles_labels()
+    if marked:
+        handles, labels = _not_arrived_legend(handles, labels)
+    notes = "bars: mean ± 1 s.d. over trials (an energy per movement: the trial's, over its movements)"
+    if with_diff:
+        notes += f"\nlast row: each variant's net energy per movement relative to {reference}'s, same plant and mode"
     fig.legend(
         handles,
         labels,
-        loc="upper center",
+        loc="outside lower center",
         ncol=len(variants),
         frameon=True,
-        bbox_to_anchor=(0.5, 1.0),
-        title="cost variant",
+        title=f"cost variant — {notes}",
     )
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    _title(fig, title or "Energy-cost study")
     _finish(fig, path)
 
 
 @_styled
-def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
+def tradeoff_figure(table: pd.DataFrame, path: PathArg, title: str | None = None) -> None:
     """The energy weight's trade-off per condition: (a) net energy against arrival time (the
     position-aware settling), each point labelled with its weight; (b) net energy and (c)
     arrival time against the weight."""
@@ -412,7 +464,7 @@ def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
         if cond == "VSVD":
             for _, r in g.iterrows():
                 axes[0].annotate(
-                    f"{r['weight']:.3g}",
+                    f"{r['weight']:g}",
                     (r["arrival_time_mean"], r["E_net_mean"]),
                     fontsize=6,
                     xytext=(3, 3),
@@ -422,7 +474,7 @@ def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
         shown = np.where(w > 0, w, np.nan)
         axes[1].plot(shown, g["E_net_mean"], label=cond, mfc=mfc, **st)
         axes[2].plot(shown, g["arrival_time_mean"], label=cond, mfc=mfc, **st)
-    axes[0].set_xlabel("arrival time (s; ±2 % band)")
+    axes[0].set_xlabel("arrival time, mean over trials (s)")
     axes[0].set_ylabel("net energy E_in_pos − E_rege (J per trial)")
     for ax, label in ((axes[1], "net energy (J per trial)"), (axes[2], "arrival time (s)")):
         ax.set_xscale("log")
@@ -430,4 +482,6 @@ def tradeoff_figure(table: pd.DataFrame, path: PathArg) -> None:
         ax.set_ylabel(label)
     axes[0].legend(title="condition")
     _panel_letters(axes)
+    if title:
+        _title(fig, title)
     _finish(fig, path)

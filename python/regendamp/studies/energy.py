@@ -28,7 +28,7 @@ from ..schema import compact
 from ..schema.render import markdown_text
 from ..store import Store, now
 from . import files
-from .engine import Point, Study, StudyRun, describe
+from .engine import Point, Study, StudyRun, describe, design_title
 
 REACH = REGISTRY["reach"]
 #: The label columns, as the schema defines them (energy.parquet, docs/columns.md).
@@ -122,10 +122,15 @@ class EnergyResult:
         return self.table
 
     def plot(self, path: Any) -> None:
-        plots.energy_figure(self.table, path)
+        """energy.png: VSVD's cost variants on every plant and mode, and each variant's net
+        energy against the paper's proxies (the comparison the study is about)."""
+        plots.energy_figure(
+            self.table, path, title=design_title("Energy-cost study", self.study.base, self.study.provenance)
+        )
 
     def plot_tradeoff(self, path: Any) -> None:
-        plots.tradeoff_figure(self.table[self.table["part"] == "tradeoff"], path)
+        title = design_title("Energy-cost study, the energy weight's trade-off", self.study.base, self.study.provenance)
+        plots.tradeoff_figure(self.table[self.table["part"] == "tradeoff"], path, title)
 
 
 def run(

@@ -302,7 +302,7 @@ def design_title(study: str, base: Any, provenance: dict[str, Any]) -> str:
         design = (
             f"damper {compact(base['damper.circuit.n_d'])}:1, R_l {compact(base['damper.circuit.r_l'])} Ω, "
             f"J_r {compact(1e7 * base['damper.drivetrain.rotor_inertia'])} g·cm²; "
-            f"{base['targets.trials']} trials × {base['targets.per_trial']} targets"
+            f"{_count(base['targets.trials'], 'trial')} × {_count(base['targets.per_trial'], 'target')}"
         )
     except (KeyError, ValueError, TypeError):
         design = ""
@@ -310,3 +310,7 @@ def design_title(study: str, base: Any, provenance: dict[str, Any]) -> str:
     changed = sum(1 for d in diffs if not str(d.get("field", "")).startswith("targets."))  # (the size is shown)
     more = f" ({changed} other setting{'s' if changed > 1 else ''} differ from the defaults)" if changed else ""
     return f"{study}, {where}" + (f": {design}" if design else "") + more
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
