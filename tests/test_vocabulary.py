@@ -119,6 +119,8 @@ def test_the_api_frames_carry_their_units(robustness):
     r = rd.reach(setup, ["VSFD", "VSVD"], trials=1, targets=1)
     assert r.to_frame().attrs["units"]["E_in_pos"] == "J" and r.to_frame().attrs["units"]["condition"] == "—"
     assert r.table1().attrs["units"]["E_net_per_movement"] == "J"
+    assert rd.pendulum(rd.PendulumSetup.default()).table.attrs["units"]["E_rege"] == "J"
+    assert rd.circuit_test(rd.CircuitSetup.default(), reps=2).table.attrs["table"] == "circuit_test.csv"
     assert robustness.summary.attrs["table"] == "robustness.parquet"
     assert robustness.summary.attrs["units"]["overshoot_mean"] == "rad²·s"
     e = en.run(

@@ -98,7 +98,7 @@ def circuit_test(
     )
     if interrupted or raw is None:
         raise Cancelled("circuit test: interrupted before it finished; nothing was written")
-    return CircuitResult(setup, table(raw, setup["sweep.reps"]), raw, started)
+    return CircuitResult(setup, TABLE.describe(table(raw, setup["sweep.reps"])), raw, started)
 
 
 def table(raw: dict[str, Any], reps: int) -> pd.DataFrame:

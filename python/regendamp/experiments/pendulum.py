@@ -158,8 +158,9 @@ def pendulum(
             )
         )
     table = pd.DataFrame(rows, columns=SUMMARY.names)
-    swept = sweep_eta(setup, jobs=jobs, progress=progress) if sweep else None
-    return PendulumResult(setup, table, pd.concat(traj, ignore_index=True), raw, swept, started)
+    swept = SWEEP.describe(sweep_eta(setup, jobs=jobs, progress=progress)) if sweep else None
+    traj_frame = TRAJECTORIES.describe(pd.concat(traj, ignore_index=True))
+    return PendulumResult(setup, SUMMARY.describe(table), traj_frame, raw, swept, started)
 
 
 def findings(p: pd.DataFrame) -> list[Finding]:
