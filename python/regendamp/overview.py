@@ -212,7 +212,7 @@ def study_lines(meta: dict[str, Any]) -> list[str]:
     trade = _table(eff, "tradeoff")
     if trade:
         lines.append(
-            f"- **trade-off**: {trade.get('variant')}, {trade.get('field')} over "
+            f"- **trade-off**: {trade.get('variant')}, {_fields(trade.get('field'))} over "
             + ", ".join(_value(v) for v in trade.get("values") or [])
         )
     fields = eff.get("fields")
@@ -226,6 +226,11 @@ def study_lines(meta: dict[str, Any]) -> list[str]:
             + f" ({design.get('kind', 'grid')}{count})"
         )
     return lines
+
+
+def _fields(v: Any) -> str:
+    """A trade-off's field or fields (several take the same value)."""
+    return " = ".join(f"`{f}`" for f in v) if isinstance(v, list) else f"`{v}`"
 
 
 def _table(d: dict[str, Any], key: str) -> dict[str, Any]:
