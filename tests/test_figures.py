@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from matplotlib.text import Text
 
-from regendamp import analysis, plots
+from regendamp import plots
 from regendamp.executors import Local
 from regendamp.plots import studies as figures
 from regendamp.studies import robustness as rb
@@ -73,7 +73,7 @@ def test_the_robustness_figure_is_legible_and_shows_the_difference(study, drawn)
     assert any(lab.startswith("VSVD − VSFD") for lab in labels)  # the difference row
     assert len(fig.axes) == 5 * 2
     legend = fig.legends[0]
-    assert "95 % bootstrap interval" in legend.get_title().get_text()
+    assert "95 % interval" in legend.get_title().get_text()
 
 
 def test_did_not_arrive_is_marked(study, drawn):
@@ -85,19 +85,15 @@ def test_did_not_arrive_is_marked(study, drawn):
     assert "none arrived" in legend and "some did not arrive" in legend
 
 
-def test_paired_differences_are_per_trial_with_an_interval(study):
-    d = analysis.paired_differences(study.movements, "arrival_time", "VSVD", "VSFD")
-    assert list(d.columns) == ["perturbation", "mode", "n", "diff", "lo", "hi"] and len(d) == 4
+def test_the_difference_row_is_the_statistics_layers_comparison(study):
+    d = rb.arrival_differences(study.trials)
+    assert list(d.columns) == ["perturbation", "mode", "diff", "lo", "hi", "verdict"] and len(d) == 4
     m = study.movements
     g = m[(m["perturbation"] == "nominal") & (m["mode"] == "open")]
     per = g.groupby(["condition", "trial"])["arrival_time"].mean().unstack("condition")
     row = d[(d["perturbation"] == "nominal") & (d["mode"] == "open")].iloc[0]
-    assert row["n"] == 3 and row["diff"] == pytest.approx((per["VSVD"] - per["VSFD"]).mean())
-    assert row["lo"] <= row["diff"] <= row["hi"] or row["lo"] == row["hi"]
-    # A known case: a constant shift gives that shift, and a point interval.
-    same = m.assign(arrival_time=np.where(m["condition"] == "VSVD", 1.0, 0.75))
-    known = analysis.paired_differences(same, "arrival_time", "VSVD", "VSFD").iloc[0]
-    assert known["diff"] == known["lo"] == known["hi"] == pytest.approx(0.25)
+    assert row["diff"] == pytest.approx((per["VSVD"] - per["VSFD"]).mean())
+    assert row["lo"] <= row["diff"] <= row["hi"] and row["verdict"] in ("holds", "tie", "fails")
 
 
 def test_pareto_labels_do_not_collide(drawn):

@@ -272,9 +272,10 @@ def robustness_figure(
     (bars, hatched per condition, ± one s.d. over trials) for every perturbation; a number
     over an arrival bar is the share (%) of movements that arrived (the rest did not: their
     arrival time is the movement's duration). The last row, with `differences` (per
-    perturbation and mode: `diff`, `lo`, `hi`, as `analysis.paired_differences`), is the
-    paired difference of the comparison the study is about (`difference`, in arrival time)
-    with its 95 % interval."""
+    perturbation and mode: `diff`, `lo`, `hi` in s and a `verdict`, as
+    `robustness.arrival_differences` gives them from the statistics layer), is the paired
+    difference of the comparison the study is about (`difference`, in arrival time) with
+    its 95 % interval, grey where it is a tie."""
     modes = list(dict.fromkeys(summary["mode"]))
     perts = list(dict.fromkeys(summary["perturbation"]))
     conds = [c for c in CONDITION_STYLE if c in set(summary["condition"])]
@@ -309,7 +310,10 @@ def robustness_figure(
             diff = 1e3 * d["diff"].to_numpy(dtype=float)
             lo, hi = 1e3 * d["lo"].to_numpy(dtype=float), 1e3 * d["hi"].to_numpy(dtype=float)
             err = np.vstack([np.where(np.isfinite(lo), diff - lo, 0), np.where(np.isfinite(hi), hi - diff, 0)])
-            tie = ~((lo > 0) | (hi < 0))  # the interval contains 0 (or is not known)
+            if "verdict" in d:  # the statistics layer's verdict (a tie: within the margin, or 0 inside)
+                tie = (d["verdict"] == "tie").to_numpy()
+            else:
+                tie = ~((lo > 0) | (hi < 0))  # the interval contains 0 (or is not known)
             ax.bar(
                 x, diff, 0.5, color=np.where(tie, "0.75", CONDITION_STYLE[difference[0]]["color"]), ec="black", lw=0.4
             )
@@ -329,8 +333,8 @@ def robustness_figure(
     notes = "bars: mean ± 1 s.d. over trials; arrival time of a movement that did not arrive: its duration (censored)"
     if with_diff:
         notes += (
-            f"\nlast row: paired per-trial difference {difference[0]} − {difference[1]}, 95 % bootstrap interval "
-            "(grey: the interval contains 0, a tie)"
+            f"\nlast row: paired per-trial difference {difference[0]} − {difference[1]}, 95 % interval "
+            "(grey: a tie, the interval contains 0 or lies within the practical margin)"
         )
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=True, title=notes)
     _title(fig, title or "Robustness study")
