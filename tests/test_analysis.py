@@ -161,4 +161,4 @@ def test_findings_write_overshoot_in_one_scale_as_the_paper_does():
     # rad²·s number beside a 1e-2 one ("0.8221 vs 2.12e-2", "0.009016e-2").
     pair = next(x for x in f if x.claim.startswith("FSVD settles faster"))
     assert "FSVD − FSFD = -1.3 × 1e-2 rad²·s [-1.3, -1.3]" in pair.evidence
-    assert not re.search(r"e-0?\d rad²·s|e-2 rad² s", pair.evidence)
+    assert not re.search(r"(?<!× )\b\d+(?:\.\d+)?e-\d+ rad²·s|e-2 rad² s", pair.evidence)
