@@ -1,5 +1,7 @@
 """The numbers the report states, on small tables whose answers are known by hand."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -141,10 +143,22 @@ def test_findings_are_paired_differences_with_their_interval_and_verdict():
         _trials(close),
     )
     assert next(x for x in tied if x.claim.startswith("FSFD is worst")).verdict == "tie"
-    assert "FSFD − FSVD = +0.013 rad²·s [+0.013, +0.013]" in worst.evidence and "5 trials: **holds**" in worst.evidence
+    assert "FSFD − FSVD = +1.3 × 1e-2 rad²·s [+1.3, +1.3]" in worst.evidence and "5 trials: **holds**" in worst.evidence
     # VSVD regenerates less than VSFD here: the claim fails; its settling is within 1 % of
     # VSFD's (a tie) but its overshoot is not the lowest (VSFD's 9e-5 < 1e-4): fails.
     more = next(x for x in f if x.claim.startswith("VSVD regenerates more"))
     assert more.verdict == "fails" and not more.reproduced
     # FSVD's consumption 3.6 against FSFD's 3.7: within 10 %, "not clearly lower" holds.
     assert next(x for x in f if x.claim.startswith("FSVD's consumption")).verdict == "holds"
+
+
+def test_findings_write_overshoot_in_one_scale_as_the_paper_does():
+    t1 = _t1(ein=[3.7, 3.6, 3.4, 3.2], epos=[3.7, 3.6, 7.6, 7.4], erege=[1.3, 0.6, 1.2, 1.0])
+    f = report.reach_findings(
+        t1, analysis.scores(t1, analysis.SIGNED_AXES), analysis.relative_gain(t1, analysis.SIGNED_AXES), _trials(t1)
+    )
+    # Overshoot differences in Table I's scale (1e-2 rad²·s) in every sentence: never a raw
+    # rad²·s number beside a 1e-2 one ("0.8221 vs 2.12e-2", "0.009016e-2").
+    pair = next(x for x in f if x.claim.startswith("FSVD settles faster"))
+    assert "FSVD − FSFD = -1.3 × 1e-2 rad²·s [-1.3, -1.3]" in pair.evidence
+    assert not re.search(r"(?<!× )\b\d+(?:\.\d+)?e-\d+ rad²·s|e-2 rad² s", pair.evidence)

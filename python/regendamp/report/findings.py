@@ -161,8 +161,13 @@ def _close(ev: Evidence, a: str, b: str, metric: str, context: str = "Table I") 
     return "tie", c
 
 
+#: How prose writes a unit: one scale per quantity in every sentence, the paper's for
+#: overshoot (Table I's 1e-2 rad²·s), so that no sentence mixes `0.8221` with `2.12e-2`.
+PROSE_SCALE = {"rad²·s": ("× 1e-2 rad²·s", 100.0)}
+
+
 def _finding(claim: str, verdict: str, comparisons: list[cmp.Comparison], note: str = "") -> Finding:
-    ev = "; ".join(c.text(c.unit) for c in comparisons)
+    ev = "; ".join(c.text(*PROSE_SCALE.get(c.unit, (c.unit, 1.0))) for c in comparisons)
     return Finding(claim, verdict == "holds", ev + "." + note, verdict, tuple(comparisons))
 
 

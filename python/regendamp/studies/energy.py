@@ -29,7 +29,7 @@ from ..schema import compact
 from ..schema.render import markdown_text
 from ..store import Store, log, now
 from . import arms, files
-from .engine import Point, Study, StudyRun, describe, failures, redraw
+from .engine import Point, Study, StudyRun, describe, design_title, failures, redraw
 from .robustness import point_seconds as robustness_point_seconds
 
 REACH = REGISTRY["reach"]
@@ -176,10 +176,15 @@ class EnergyResult:
         return findings_text(self.table, self.trials, self.failures(), self.study)
 
     def plot(self, path: Any) -> None:
-        plots.energy_figure(self.table, path)
+        """energy.png: VSVD's cost variants on every plant and mode, and each variant's net
+        energy against the paper's proxies (the comparison the study is about)."""
+        plots.energy_figure(
+            self.table, path, title=design_title("Energy-cost study", self.study.base, self.study.provenance)
+        )
 
     def plot_tradeoff(self, path: Any) -> None:
-        plots.tradeoff_figure(self.table[self.table["part"] == "tradeoff"], path)
+        title = design_title("Energy-cost study, the energy weight's trade-off", self.study.base, self.study.provenance)
+        plots.tradeoff_figure(self.table[self.table["part"] == "tradeoff"], path, title)
 
 
 def run(

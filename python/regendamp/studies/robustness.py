@@ -28,7 +28,7 @@ from ..schema import Column
 from ..schema.render import markdown_table, markdown_text
 from ..store import Store, log, now
 from . import files
-from .engine import FAILED_STATUSES, Point, Study, StudyRun, build_points, redraw
+from .engine import FAILED_STATUSES, Point, Study, StudyRun, build_points, design_title, redraw
 
 REACH = REGISTRY["reach"]
 #: The summary's metrics: (column, movement column, how a trial aggregates it).
@@ -178,7 +178,11 @@ class RobustnessResult:
         return failures(self.summary, self.movements)
 
     def plot(self, path: Any) -> None:
-        plots.robustness_figure(self.summary, path)
+        """robustness.png: the study's metrics per mode and plant, and the paired
+        difference VSVD − VSFD in arrival time with its interval (variable against fixed
+        damping, the comparison the study is about)."""
+        title = design_title("Robustness study", self.study.base, self.study.provenance)
+        plots.robustness_figure(self.summary, path, title=title, differences=arrival_differences(self.trials))
 
 
 def run(
@@ -291,6 +295,28 @@ def trial_table(movements: pd.DataFrame) -> pd.DataFrame:
         **{n: (c, how) for n, c, how in METRICS}, F_s_sq=("F_s_sq", "sum"), tau_s_sq=("tau_s_sq", "sum")
     )
     return per_trial.reset_index()
+
+
+def arrival_differences(trials: pd.DataFrame, a: str = "VSVD", b: str = "VSFD") -> pd.DataFrame:
+    """Per perturbation × mode: the paired comparison of `a` and `b` in arrival time (the
+    statistics layer, `comparisons.between`), for the figure's difference row: `diff`,
+    `lo`, `hi` (s) and the `verdict` of "a arrives first"."""
+    rows = []
+    for (pert, mode), g in trials.groupby(["perturbation", "mode"], sort=False):
+        arms = {c: t for c, t in g.groupby("condition", sort=False)}
+        if a in arms and b in arms:
+            c = cmp.between(arms[a], arms[b], "arrival_time", a_name=a, b_name=b, claim="lower", unit="s")
+            rows.append(
+                {
+                    "perturbation": pert,
+                    "mode": mode,
+                    "diff": c.difference,
+                    "lo": c.low,
+                    "hi": c.high,
+                    "verdict": c.verdict,
+                }
+            )
+    return pd.DataFrame(rows, columns=["perturbation", "mode", "diff", "lo", "hi", "verdict"])
 
 
 def arms_lines(r: Robustness) -> list[str]:
