@@ -122,22 +122,7 @@ def _report_comparisons(results: Path) -> dict[str, tuple[str, str]]:
             continue
         slug = [re.sub(r"[^A-Za-z0-9]+", "_", str(x)).strip("_") for x in (r["a"], r["b"])]
         key = f"rc.{slug[0]}.{slug[1]}.{r['metric']}"
-        c = cmp.Comparison(
-            r["metric"],
-            r["unit"],
-            r["a"],
-            r["b"],
-            r["claim"],
-            int(r["n"]),
-            r["mean_a"],
-            r["mean_b"],
-            r["difference"],
-            r["low"],
-            r["high"],
-            r["margin"],
-            r["method"],
-            r["verdict"],
-        )
+        c = cmp.Comparison.from_row(r)
         unit = "" if r["unit"] == "1" else str(r["unit"])
         out[key] = (c.difference_text(unit), f"comparisons.csv: {r['a']} − {r['b']}, {r['metric']}, 95 % interval")
         out[f"{key}.verdict"] = (str(r["verdict"]), "comparisons.csv: its verdict")
@@ -452,23 +437,7 @@ def _held_out(t: dict[str, Any], study: str, cond: str) -> Any:
     row = d[d["context"].str.startswith(f"best E_net_mean, {cond}: held out")]
     if len(row) != 1:
         raise KeyError(f"no held-out comparison in {study}")
-    r = row.iloc[0]
-    return cmp.Comparison(
-        r["metric"],
-        r["unit"],
-        r["a"],
-        r["b"],
-        r["claim"],
-        int(r["n"]),
-        r["mean_a"],
-        r["mean_b"],
-        r["difference"],
-        r["low"],
-        r["high"],
-        r["margin"],
-        r["method"],
-        r["verdict"],
-    )
+    return cmp.Comparison.from_row(row.iloc[0])
 
 
 def _best(t: dict[str, Any], study: str, cond: str) -> Any:

@@ -160,6 +160,8 @@ def test_a_report_with_both_sections_makes_them_from_the_reports_set_up(tmp_path
     for unit in ("robustness", "energy"):
         meta = json.loads((tmp_path / f"{unit}.json").read_text())
         assert meta["setup"]["base"]["setup"]["plant"]["inertia"] == 0.0045, unit
+        assert meta["details"]["arms"]["perturbations"] == {"nominal": {}}, unit
+    assert "**nominal**: the planning model itself" in (tmp_path / "robustness.md").read_text()
     text = (tmp_path / "report.md").read_text()
     assert text.count("Made from the report's reach set-up") == 2
     # A study made from another set-up says so in its section's first sentence.

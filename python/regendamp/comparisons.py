@@ -107,6 +107,26 @@ class Comparison:
             f"95 % CI, {self.n} trials: **{self.verdict}**"
         )
 
+    @classmethod
+    def from_row(cls, row: Any) -> Comparison:
+        """A comparison read back from a row of a comparisons table."""
+        return cls(
+            str(row["metric"]),
+            str(row["unit"]),
+            str(row["a"]),
+            str(row["b"]),
+            str(row["claim"]),
+            int(row["n"]),
+            float(row["mean_a"]),
+            float(row["mean_b"]),
+            float(row["difference"]),
+            float(row["low"]),
+            float(row["high"]),
+            float(row["margin"]),
+            str(row["method"]),
+            str(row["verdict"]),
+        )
+
     def row(self, context: str = "") -> dict[str, Any]:
         """As a row of a comparisons table (schema `comparisons.csv`)."""
         lo, hi = self.relative_interval
@@ -145,31 +165,27 @@ def interval(d: np.ndarray, seed: int = 0) -> tuple[float, float, str]:
     if n < BOOTSTRAP_MIN_TRIALS:
         lo, hi = stats.ttest_1samp(d, 0.0).confidence_interval(CONFIDENCE)
         return float(lo), float(hi), "t"
-    with warnings.catch_warnings():
-        # BCa on a few distinct values can be degenerate: scipy warns and gives NaN; the
-        # percentile interval below stands in then.
-        warnings.simplefilter("ignore")
+
+    def resampled(method: str) -> tuple[float, float]:
         res = stats.bootstrap(
             (d,),
             np.mean,
             confidence_level=CONFIDENCE,
             n_resamples=RESAMPLES,
-            method="BCa",
+            method=method,
             rng=np.random.default_rng(seed),
         )
-        lo, hi = res.confidence_interval
+        return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    with warnings.catch_warnings():
+        # BCa on a few distinct values can be degenerate: scipy warns and gives NaN; the
+        # percentile interval stands in then.
+        warnings.simplefilter("ignore")
+        lo, hi = resampled("BCa")
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            res = stats.bootstrap(
-                (d,),
-                np.mean,
-                confidence_level=CONFIDENCE,
-                n_resamples=RESAMPLES,
-                method="percentile",
-                rng=np.random.default_rng(seed),
-            )
-            lo, hi = res.confidence_interval
-            return float(lo), float(hi), "bootstrap-percentile"
-    return float(lo), float(hi), "bootstrap-BCa"
+            lo, hi = resampled("percentile")
+            return lo, hi, "bootstrap-percentile"
+    return lo, hi, "bootstrap-BCa"
 
 
 def verdict(low: float, high: float, margin: float, claim: Claim) -> str:
