@@ -153,3 +153,10 @@ def test_the_energy_figure_is_legible_and_compares_with_the_paper(drawn):
     nominal = t[t["perturbation"] == "nominal"]
     expect = 100 * (nominal.loc["positive_work", "E_net_per_movement"] / nominal.loc["paper", "E_net_per_movement"] - 1)
     assert bars[0] == pytest.approx(expect)
+
+
+def test_a_wrapped_label_keeps_its_unit_whole():
+    from regendamp.plots._style import wrapped
+
+    assert wrapped("positive servo work (J per trial)", 24) == "positive servo work\n(J per trial)"
+    assert wrapped("final error (mrad)", 24) == "final error (mrad)"

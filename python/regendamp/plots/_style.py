@@ -123,6 +123,17 @@ QUANTITIES: dict[str, str] = {
 }
 
 
+def wrapped(label: str, width: int) -> str:
+    """An axis label on lines of about `width` characters, its unit `(…)` kept whole on
+    the last line (`positive servo work` / `(J per trial)`)."""
+    import textwrap
+
+    what, sep, unit = label.rpartition(" (")
+    if not sep or len(label) <= width:
+        return "\n".join(textwrap.wrap(label, width)) or label
+    return "\n".join([*textwrap.wrap(what, width), "(" + unit])
+
+
 def quantity_label(name: str, unit: str, energies_per: str = "trial") -> str:
     """An axis label: what `name` measures and its unit, an energy's with what it is per
     (`net energy E_in_pos − E_rege (J per trial)`); a dimensionless one without "(1)"."""

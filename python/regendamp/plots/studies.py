@@ -3,7 +3,6 @@ of every point, and the robustness study's bars."""
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,6 +19,7 @@ from ._style import (
     _style,
     _styled,
     _title,
+    wrapped,
 )
 
 
@@ -66,7 +66,7 @@ def sweep_lines_figure(
                 **st,
             )
         # A panel is 2.5 in tall: a long label (name and unit) is wrapped to fit it.
-        ax.set_ylabel("\n".join(textwrap.wrap(labels.get(m, m), 24)))
+        ax.set_ylabel(wrapped(labels.get(m, m), 24))
         ax.set_xlabel(labels.get(field, field))
         if ticks is not None:
             ax.set_xticks(range(len(ticks)), ticks)
