@@ -79,6 +79,17 @@ def _tables(results: Path) -> dict[str, Any]:
         p = results / f"{name}.parquet"
         if p.exists():
             t[name] = pd.read_parquet(p)
+    if (results / "robustness_movements.parquet").exists():
+        from regendamp.studies import robustness
+
+        moves = pd.read_parquet(results / "robustness_movements.parquet")
+        t["robustness.movements"] = moves
+        t["robustness.trials"] = robustness.trial_table(moves)
+    for name in ("robustness", "energy"):
+        for part, read in (("trials", pd.read_parquet), ("comparisons", pd.read_csv)):
+            q = results / (f"{name}_{part}.parquet" if part == "trials" else f"{name}_{part}.csv")
+            if q.exists() and f"{name}.{part}" not in t:
+                t[f"{name}.{part}"] = read(q)
     for name in ("damper_design", "damper_design_check", "damper_design_energy", "damper_rotor", "terminal_rest"):
         p = results / name / "sweep.parquet"
         if p.exists():
@@ -129,6 +140,37 @@ def _report_comparisons(results: Path) -> dict[str, tuple[str, str]]:
     return out
 
 
+def _energy_comparisons(results: Path) -> dict[str, tuple[str, str]]:
+    """Each cost variant against the paper's, paired per trial (energy_comparisons.csv):
+    `ec.VARIANT.CONDITION.PLANT.MODE.METRIC`, the relative difference with its 95 % interval,
+    and `….verdict`; `ec.VARIANT.CONDITION.E_net.range`, the span over plants and modes."""
+    import pandas as pd
+
+    from regendamp import comparisons as cmp
+
+    path = results / "energy_comparisons.csv"
+    if not path.exists():
+        return {}
+    out: dict[str, tuple[str, str]] = {}
+    spans: dict[str, list[float]] = {}
+    for _, r in pd.read_csv(path).iterrows():
+        variant, cond = str(r["a"]).rsplit(" ", 1)
+        pert, mode = str(r["context"]).split("/")
+        c = cmp.Comparison.from_row(r)
+        key = f"ec.{variant}.{cond}.{pert}.{mode}.{r['metric']}"
+        out[key] = (_rel_ci(c), f"energy_comparisons.csv: {variant} − paper, {cond}, {pert}/{mode}, {r['metric']}")
+        out[f"{key}.verdict"] = (str(r["verdict"]), "energy_comparisons.csv: its verdict")
+        if r["metric"] == "E_net":
+            spans.setdefault(f"ec.{variant}.{cond}.E_net.range", []).append(100 * c.relative)
+    for key, v in spans.items():
+        lo, hi = min(v), max(v)
+        out[key] = (
+            f"{'+' if lo >= 0 else '−'}{abs(lo):.1f} to {'+' if hi >= 0 else '−'}{abs(hi):.1f} %",
+            "energy_comparisons.csv: the net-energy change against the paper over every plant and mode",
+        )
+    return out
+
+
 def _ties(results: Path) -> str:
     r = json.loads((results / "report.json").read_text())
     return f"{sum(1 for group in r['details']['findings'].values() for f in group if f.get('verdict') == 'tie')}"
@@ -168,6 +210,8 @@ def claims(results: Path) -> dict[str, dict[str, str]]:
     add("report.reproduced", _reproduced(results), "report.json: findings reproduced of those checked")
     add("report.ties", _ties(results), "report.json: findings whose paired comparisons tie")
     for key, (value, source) in _report_comparisons(results).items():
+        add(key, value, source)
+    for key, (value, source) in _energy_comparisons(results).items():
         add(key, value, source)
     for key, fn in EXTRA.items():
         try:
@@ -306,12 +350,23 @@ def _rb(t: dict[str, Any], pert: str, mode: str, cond: str) -> Any:
 def _orderings(t: dict[str, Any]) -> Any:
     from regendamp.studies import robustness
 
-    return robustness.orderings(t["robustness"])
+    failed = robustness.failures(t["robustness"], t["robustness.movements"])
+    return robustness.orderings(t["robustness"], t["robustness.trials"], failed)
 
 
-def _count(t: dict[str, Any], name: str, mode: str) -> str:
+def _count(t: dict[str, Any], name: str, mode: str | None = None, verdict: str = "holds") -> str:
     o = _orderings(t)
-    return f"{int(o.loc[o['mode'] == mode, name].sum())}"
+    o = o if mode is None else o[o["mode"] == mode]
+    return f"{int((o[name] == verdict).sum())}"
+
+
+def _closed_loop(t: dict[str, Any], pert: str, mode: str, cond: str) -> Any:
+    from regendamp.studies import robustness
+
+    pairs = robustness._closed_loop_pairs(t["robustness"], t["robustness.trials"], None)
+    if (pert, cond, mode) not in pairs:
+        raise KeyError(f"no closed-loop pair {pert}/{cond}/{mode}")
+    return pairs[(pert, cond, mode)]
 
 
 def _robustness_claims() -> None:
@@ -328,13 +383,11 @@ def _robustness_claims() -> None:
                 claim(f"{k}.arrival", f"robustness.parquet arrival_time_mean, {pert}, {mode}, {cond}")(
                     lambda t, a=(pert, mode, cond): f"{_rb(t, *a)['arrival_time_mean']:.2f} s"
                 )
-                claim(
-                    f"{k}.E_in_pos_vs_open", f"robustness.parquet E_in_pos_mean, {pert}, {mode} against open, {cond}"
-                )(
-                    lambda t, a=(pert, mode, cond): _rel(
-                        _rb(t, *a)["E_in_pos_mean"], _rb(t, a[0], "open", a[2])["E_in_pos_mean"]
-                    )
-                )
+                if mode != "open":
+                    claim(
+                        f"{k}.E_in_pos_vs_open",
+                        f"robustness: E_in_pos, {pert}, {mode} against open, {cond}, paired per trial",
+                    )(lambda t, a=(pert, mode, cond): _rel_ci(_closed_loop(t, *a)))
     claim("rb.pairs", "robustness orderings: the (perturbation, mode) pairs compared")(
         lambda t: f"{len(_orderings(t))}"
     )
@@ -344,14 +397,42 @@ def _robustness_claims() -> None:
         ("VSVD consumes the least (signed E_in)", "vsvd_least_signed"),
         ("VSVD ends closest to its targets", "vsvd_closest"),
     ):
-        claim(f"rb.{key}", f"robustness orderings: pairs where '{name}' holds")(
-            lambda t, name=name: f"{int(_orderings(t)[name].sum())}"
-        )
-        claim(f"rb.{key}.open", f"robustness orderings: open-loop plants where '{name}' holds")(
-            lambda t, name=name: _count(t, name, "open")
-        )
-        claim(f"rb.{key}.mpc", f"robustness orderings: MPC plants where '{name}' holds")(
-            lambda t, name=name: _count(t, name, "mpc")
+        for verdict, word in (("holds", ""), ("tie", ".ties"), ("fails", ".fails")):
+            claim(f"rb.{key}{word}", f"robustness orderings: pairs where '{name}' {verdict} (paired per trial)")(
+                lambda t, name=name, v=verdict: _count(t, name, None, v)
+            )
+            for mode in ("open", "mpc"):
+                claim(f"rb.{key}.{mode}{word}", f"robustness orderings: {mode} plants where '{name}' {verdict}")(
+                    lambda t, name=name, m=mode, v=verdict: _count(t, name, m, v)
+                )
+
+    def focus(t: dict[str, Any], pert: str | None = None, mode: str | None = None) -> Any:
+        from regendamp.studies import robustness
+
+        failed = robustness.failures(t["robustness"], t["robustness.movements"])
+        found = [
+            (ctx, c)
+            for ctx, c in robustness.comparisons(t["robustness"], t["robustness.trials"], failed)
+            if (c.a, c.b) == robustness.FOCUS and c.metric == "arrival_time"
+        ]
+        if pert is None:
+            return found
+        hit = [c for ctx, c in found if ctx == f"{pert}/{mode}"]
+        if not hit:
+            raise KeyError(f"no VSVD − VSFD arrival at {pert}/{mode}")
+        return hit[0]
+
+    for pert in PERTURBATIONS:
+        for mode in MODES:
+            claim(f"rb.focus.{pert}.{mode}", f"robustness: VSVD − VSFD arrival time, {pert}/{mode}, paired, in ms")(
+                lambda t, a=(pert, mode): focus(t, *a).difference_text("ms", 1e3, percent=False)
+            )
+            claim(f"rb.focus.{pert}.{mode}.verdict", f"robustness: its verdict, {pert}/{mode}")(
+                lambda t, a=(pert, mode): focus(t, *a).verdict
+            )
+    for verdict in ("holds", "tie", "fails"):
+        claim(f"rb.focus.{verdict}", f"robustness: (plant, mode) pairs where VSVD arrives before VSFD: {verdict}")(
+            lambda t, v=verdict: f"{sum(c.verdict == v for _, c in focus(t))}"
         )
     claim("rb.by_arrival", "robustness orderings: pairs where settling is compared by arrival")(
         lambda t: f"{int((_orderings(t)['settling by'] == 'arrival').sum())}"

@@ -233,7 +233,10 @@ def run(
             ran = ran if isinstance(ran, dict) else {}
             before = StudyRun(table, None, trials, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
             write(store, sweep, s, before, columns, done.redraw, done.started, holdout)
-        s.clear_cache(store)  # (a run killed after its commit left them)
+        s.clear_cache(store)  # (a run killed after its commit left them, the held-out study's too)
+        if holdout is not None:
+            picks = [i for i in holdout.points if isinstance(i, int)]
+            holdout_study(sweep, picks)[0].clear_cache(store)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
         return StudyRun(table, None, trials, {}, len(s.tasks), failed, s.tasks)
@@ -310,14 +313,22 @@ def _holdout(
     picks = sorted({int(i) for i in chosen["point"]}) if len(chosen) else []
     if not picks:
         return None
+    h, seed = holdout_study(sweep, picks)
+    run = h.run(store, executor, progress)
+    assert run.trials is not None  # (a reach study has trials)
+    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in h.points], h)
+
+
+def holdout_study(sweep: Sweep, picks: list[int]) -> tuple[Study, int]:
+    """The study that reruns the reference design (its point 0) and the sweep's points
+    `picks` (1, 2, …) on held-out targets, and that seed."""
     seed = int(sweep.base["targets.seed"]) + HOLDOUT_SEED_OFFSET
     base = sweep.base.replace({"targets.seed": seed})
-    ref = reference_labels(sweep)
-    points = [Point(0, dict(ref), base)]
+    points = [Point(0, dict(reference_labels(sweep)), base)]
     for j, i in enumerate(picks, start=1):
         p = sweep.points[i]
         points.append(Point(j, dict(_labels_as_text(sweep)[i]), base.replace(p.labels) if p.labels else base))
-    h = Study(
+    study = Study(
         "sweep-holdout",
         sweep.experiment,
         points,
@@ -326,9 +337,7 @@ def _holdout(
         label_columns(sweep),
         sweep.provenance.get("settings_key", ""),
     )
-    run = h.run(store, executor, progress)
-    assert run.trials is not None  # (a reach study has trials)
-    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in points], h)
+    return study, seed
 
 
 def _figure_stems(sweep: Sweep) -> list[str]:
