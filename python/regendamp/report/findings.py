@@ -231,12 +231,12 @@ def _reach_findings(t1: pd.DataFrame, ev: Evidence) -> list[Finding]:
     v, cs = _all(ev, "VSVD", ["VSFD", "FSVD"], "E_rege", "higher")
     f.append(_finding("VSVD regenerates more than VSFD and FSVD", v, cs))
     v1, c1 = _all(ev, "VSVD", [c for c in others if c != "VSVD"], os_, "lower")
-    v2, c2 = _close(ev, "VSVD", "VSFD", st)
+    v2, close = _close(ev, "VSVD", "VSFD", st)
     f.append(
         _finding(
             "VSVD has the lowest overshoot, with settling time close to VSFD's",
             cmp.combined([v1, v2]),
-            [*c1, c2],
+            [*c1, close],
             f" (close: within {100 * CLOSE:g} % of VSFD's){mo.note}",
         )
     )
@@ -367,7 +367,12 @@ def accounting_table(
         ]
         verdicts.append(cmp.combined(c.verdict for c in cs))
         evidence += cs
-    claim("VSVD improves on the fixed-stiffness conditions by 25 % or more (the headline)", *verdicts, evidence)
+    claim(
+        "VSVD improves on the fixed-stiffness conditions by 25 % or more (the headline)",
+        verdicts[0],
+        verdicts[1],
+        evidence,
+    )
     net_signed = {c: t.assign(E_signed_net=t["E_in"] - t["E_rege"]) for c, t in ev.trials.items()}
     cs_signed = [
         ev.series(

@@ -289,7 +289,7 @@ def _trials_of(trials: pd.DataFrame, point: int, condition: str) -> pd.DataFrame
 
 
 #: What each variant is compared with the paper on: (metric, unit, claim).
-COMPARED = (
+COMPARED: tuple[tuple[str, str, cmp.Claim], ...] = (
     ("E_net", "J", "lower"),
     ("F_s_sq", "N²·s", "lower"),
     ("tau_s_sq", "N²·m²·s", "lower"),
