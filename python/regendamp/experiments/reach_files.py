@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Literal
 
 import pandas as pd
 
@@ -77,7 +78,7 @@ def summary_lines(table1: pd.DataFrame, statuses: pd.DataFrame) -> list[str]:
 
 
 #: What summary.md pairs: (metric, unit, claim that the first condition is …).
-PAIRED = (
+PAIRED: tuple[tuple[str, str, Literal["lower", "higher"]], ...] = (
     ("arrival_time", "s", "lower"),
     ("E_in_pos", "J", "lower"),
     ("E_rege", "J", "higher"),
@@ -109,7 +110,7 @@ def paired_lines(trials: dict[str, pd.DataFrame]) -> list[str]:
             continue
         cells = []
         for m, u, claim in PAIRED:
-            c = cmp.between(trials[ref], trials[other], m, a_name=ref, b_name=other, claim=claim, unit=u)  # type: ignore[arg-type]
+            c = cmp.between(trials[ref], trials[other], m, a_name=ref, b_name=other, claim=claim, unit=u)
             cells.append(f"{c.difference_text(u)}: {c.verdict}")
         lines.append(f"| {other} | " + " | ".join(cells) + " |")
     return lines

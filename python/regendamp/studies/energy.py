@@ -326,7 +326,7 @@ def comparisons(
                 a_name=f"{r['variant']} {r['condition']}",
                 b_name=f"paper {r['condition']}",
                 claim=claim,
-                unit=unit,  # type: ignore[arg-type]
+                unit=unit,
             )
             out.append((ctx, c))
     return out
@@ -408,21 +408,21 @@ def findings_text(
         n = nominal[v]
         ctx = "nominal/open"
 
-        def get(metric: str, cond: str, v: str = v, ctx: str = ctx) -> cmp.Comparison | None:
-            return idx.get((ctx, metric, f"{v} {cond}"))
+        def get(metric: str, cond: str, v: str = v, ctx: str = ctx) -> cmp.Comparison:
+            return idx[(ctx, metric, f"{v} {cond}")]  # (every metric of a compared condition is there)
 
-        conds = [c for c in n.index if get("E_net", c) is not None]
+        conds = [c for c in n.index if (ctx, "E_net", f"{v} {c}") in idx]
         if not conds:
             continue
-        net = "; ".join(f"{c} {get('E_net', c).difference_text('J')}: {get('E_net', c).verdict}" for c in conds)  # type: ignore[union-attr]
+        net = "; ".join(f"{c} {get('E_net', c).difference_text('J')}: {get('E_net', c).verdict}" for c in conds)
         held = [c for c in ("VSFD", "VSVD") if c in conds]
         force = "; ".join(
-            f"{c} ∫F_s² dt {get('F_s_sq', c).difference_text('N²·s')}: {get('F_s_sq', c).verdict}, "  # type: ignore[union-attr]
-            f"∫τ_s² dt {get('tau_s_sq', c).difference_text('N²·m²·s')}: {get('tau_s_sq', c).verdict}"  # type: ignore[union-attr]
+            f"{c} ∫F_s² dt {get('F_s_sq', c).difference_text('N²·s')}: {get('F_s_sq', c).verdict}, "
+            f"∫τ_s² dt {get('tau_s_sq', c).difference_text('N²·m²·s')}: {get('tau_s_sq', c).verdict}"
             for c in held
         )
-        more_force = [c for c in held if get("F_s_sq", c).verdict == "fails"]  # type: ignore[union-attr]
-        less_force = [c for c in held if get("F_s_sq", c).verdict == "holds"]  # type: ignore[union-attr]
+        more_force = [c for c in held if get("F_s_sq", c).verdict == "fails"]
+        less_force = [c for c in held if get("F_s_sq", c).verdict == "holds"]
         if more_force:
             losses = (
                 f"the plans hold more spring force ({', '.join(more_force)}), so copper and gear losses, which grow "
@@ -436,8 +436,7 @@ def findings_text(
         else:
             losses = "the held spring force ties, so the losses would move the saving little"
         motion = "; ".join(
-            f"{c} {get('arrival_time', c).difference_text('ms', 1e3, percent=False)}: "  # type: ignore[union-attr]
-            f"{get('arrival_time', c).verdict}"  # type: ignore[union-attr]
+            f"{c} {get('arrival_time', c).difference_text('ms', 1e3, percent=False)}: {get('arrival_time', c).verdict}"
             for c in held
         )
         lines.append(
