@@ -447,3 +447,30 @@ fn a_smoothing_schedule_plans_each_stage_on_its_smoothed_problem() {
     // The first stage solved the smoothed problem, whose optimum is not the exact one's.
     assert_ne!(plan.stage_costs[0], plan.stage_costs[1]);
 }
+
+#[test]
+fn a_longer_whole_horizon_plan_is_not_stopped_short_of_its_optimum() {
+    // At 150 steps (the same 1.5 s movement) some whole-horizon QPs do not settle and
+    // projected Newton ends them short of their solution; taken as evidence of
+    // convergence, their small predicted reductions had stopped the plan 2.2e-6 above the
+    // per-stage planner's optimum after 5 iterations.
+    use regen_core::ilqr::{StepQp, Workspace, solve};
+    let mut s = setup();
+    s.task.dt *= s.task.steps as f64 / 150.0;
+    s.task.steps = 150;
+    let (c, target) = (Condition::Vsvd, s.bounds.u1[1]);
+    let p = s.problem(c, target, 0.0).unwrap();
+    let u0 = s.initial_controls(c, target).unwrap();
+    let run = |step_qp| {
+        let o = regen_core::ilqr::IlqrOptions {
+            step_qp,
+            ..s.solver.ilqr.clone()
+        };
+        solve(&p, &s.x0(), &u0, &o, &mut Workspace::new(150)).unwrap()
+    };
+    let (stage, horizon) = (run(StepQp::Stage), run(StepQp::Horizon));
+    assert_eq!(stage.status, Status::Converged);
+    assert_eq!(horizon.status, Status::Converged);
+    assert!(horizon.cost <= stage.cost * (1.0 + 1e-9), "{} vs {}", horizon.cost, stage.cost);
+    assert!(horizon.iterations < stage.iterations, "{} vs {}", horizon.iterations, stage.iterations);
+}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -160,18 +161,23 @@ class RobustnessResult:
     def to_frame(self) -> pd.DataFrame:
         return self.summary
 
-    @property
+    @cached_property
     def trials(self) -> pd.DataFrame:
         """Per perturbation × mode × condition × trial: the metrics comparisons pair."""
         return trial_table(self.movements)
 
+    @cached_property
+    def found(self) -> list[tuple[str, cmp.Comparison]]:
+        """Every paired comparison behind the findings, with its context (computed once)."""
+        return comparisons(self.summary, self.trials, self.failures())
+
     def comparisons(self) -> pd.DataFrame:
         """Every paired comparison behind the findings (robustness_comparisons.csv)."""
-        return cmp.frame(comparisons(self.summary, self.trials, self.failures()))
+        return cmp.frame(self.found)
 
     def findings(self) -> list[str]:
         """The arms (each perturbation's fields) and the findings, as robustness.md's lines."""
-        return [*arms_lines(self.study), *findings_text(self.summary, self.trials, self.failures())]
+        return [*arms_lines(self.study), *findings_text(self.summary, self.trials, self.failures(), self.found)]
 
     def failures(self) -> pd.Series:
         """Why each summary row is no result (None where it is one)."""
@@ -396,11 +402,16 @@ def comparisons(
     return out
 
 
-def orderings(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None) -> pd.DataFrame:
+def orderings(
+    summary: pd.DataFrame,
+    trials: pd.DataFrame,
+    failed: pd.Series | None = None,
+    found: list[tuple[str, cmp.Comparison]] | None = None,
+) -> pd.DataFrame:
     """The verdict (holds, tie, fails) of each of the paper's orderings under each
     perturbation and mode (needs all four conditions, each a result): every pair of the
     ordering paired per trial; `settling by` names the measure used."""
-    found = comparisons(summary, trials, failed)
+    found = comparisons(summary, trials, failed) if found is None else found
     index = {(ctx, c.metric, c.a, c.b): c for ctx, c in found}
     rows = []
     for pert, mode, s in _complete(summary, failed):
@@ -425,11 +436,11 @@ def _method_words() -> str:
     )
 
 
-def _focus_lines(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None) -> list[str]:
+def _focus_lines(found: list[tuple[str, cmp.Comparison]]) -> list[str]:
     """Whether variable damping pays on top of variable stiffness: VSVD − VSFD per plant and mode."""
     a, b = FOCUS
     rows = []
-    for ctx, c in comparisons(summary, trials, failed):
+    for ctx, c in found:
         if (c.a, c.b) == FOCUS and c.metric in ("arrival_time", "E_net"):
             rows.append((ctx, c))
     if not rows:
@@ -475,12 +486,19 @@ def closed_loop_cost(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def findings_text(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series | None = None) -> list[str]:
+def findings_text(
+    summary: pd.DataFrame,
+    trials: pd.DataFrame,
+    failed: pd.Series | None = None,
+    found: list[tuple[str, cmp.Comparison]] | None = None,
+) -> list[str]:
     """The study's findings, from the numbers (robustness.md and the report's section):
     each ordering's verdict per (perturbation, mode), counted with ties apart, and the
     paired VSVD − VSFD differences with their intervals. Rows that are no result
     (`failed`) are left out, and counted."""
-    o = orderings(summary, trials, failed)
+    if found is None:  # (computed once: every paired comparison is a bootstrap)
+        found = comparisons(summary, trials, failed)
+    o = orderings(summary, trials, failed, found)
     lines = []
     if failed is not None and failed.notna().any():
         bad = summary[failed.notna()]
@@ -516,7 +534,7 @@ def findings_text(summary: pd.DataFrame, trials: pd.DataFrame, failed: pd.Series
             bad = ", ".join(f"{markdown_text(p)}/{m}" for p, m in failing)
             tail = f"; fails under {bad}" if bad else ""
             lines.append(f"- *{n}*: of {len(o)} (perturbation, mode) pairs, {cmp.counted(verdicts)}{tail}.")
-        lines += ["", *_focus_lines(summary, trials, failed)]
+        lines += ["", *_focus_lines(found)]
         by_arrival = o[o["settling by"] == "arrival"]
         if len(by_arrival):
             arriving = by_arrival[["perturbation", "mode"]].itertuples(index=False)
