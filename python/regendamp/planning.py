@@ -94,7 +94,15 @@ class Plan:
         data: dict[str, Any] = {"t": np.arange(n + 1) * self.dt}
         data.update({name: self.states[:, i] for i, name in enumerate(STATE_NAMES)})
         data.update({name: u[:, i] for i, name in enumerate(CONTROL_NAMES)})
-        return pd.DataFrame(data)
+        return _described(pd.DataFrame(data))
+
+
+def _described(df: pd.DataFrame) -> pd.DataFrame:
+    """A frame of samples with its units and meanings in `attrs` (docs/columns.md,
+    `Trajectory.to_frame()`; a pendulum's own columns are in the same table's note)."""
+    from . import schema
+
+    return schema.table("Trajectory.to_frame()").describe(df)
 
 
 def _plan(raw: dict[str, Any], dt: float, condition: str, target: float) -> Plan:
@@ -164,11 +172,13 @@ def plan(
         raise InvalidInput(f'warm_start_mode must be "controls" or "policy", got {warm_start_mode!r}')
     policy = None
     if isinstance(warm_start, Plan):
-        warm = np.ascontiguousarray(warm_start.controls, dtype=float)
+        # A Plan is a plain dataclass: one rebuilt without gains (or states) is named, not
+        # a TypeError from the extension.
+        warm = _floats(warm_start.controls, "warm_start.controls", 2)
         if warm_start_mode == "policy":
             policy = (
-                np.ascontiguousarray(warm_start.states, dtype=float),
-                np.ascontiguousarray(warm_start.gains, dtype=float),
+                _floats(warm_start.states, "warm_start.states", 2),
+                _floats(warm_start.gains, "warm_start.gains", 3),
             )
     elif warm_start_mode == "policy":
         raise InvalidInput('warm_start_mode = "policy" needs an earlier Plan as warm_start (its states and gains)')
@@ -246,7 +256,7 @@ class Trajectory:
             data[_column(k)] = v
         for i, name in enumerate(self.energy_names):
             data[f"E_{name.removeprefix('P_')}"] = self.energies[:, i]
-        return pd.DataFrame(data)
+        return _described(pd.DataFrame(data))
 
 
 def _column(name: str) -> str:

@@ -41,12 +41,21 @@ def check_jobs(jobs: Any) -> int:
 
 @dataclass
 class Finding:
+    """One claim of the paper and whether the model reproduces it. A claim that compares
+    conditions carries its paired comparisons and their combined `verdict` (holds, tie,
+    fails: regendamp.comparisons); it is reproduced only when it holds."""
+
     claim: str
     reproduced: bool
     evidence: str
+    verdict: str | None = None
+    comparisons: tuple[Any, ...] = ()
 
     def line(self) -> str:
-        mark = "reproduced" if self.reproduced else "**not reproduced**"
+        if self.verdict == "tie":
+            mark = "**tie** (not reproduced: the model cannot tell them apart)"
+        else:
+            mark = "reproduced" if self.reproduced else "**not reproduced**"
         return f"- {self.claim} — {mark}. {self.evidence}"
 
 
@@ -84,6 +93,8 @@ class Experiment(ABC):
     shared_fields: ClassVar[tuple[str, ...]] = ()
     #: The schema of a point's movements, for experiments that have movements (else None).
     movements_table: ClassVar[str | None] = None
+    #: The schema of a point's per-trial table (`trials_of`), for experiments with trials.
+    trials_table: ClassVar[str | None] = None
 
     def check_setup(self, setup: Any) -> Any:
         if not isinstance(setup, self.setup_class):
@@ -136,6 +147,17 @@ class Experiment(ABC):
     def work_units(self, setup: Any, shared: Any) -> int:
         """Work items of one condition of one point (for progress and Dask chunk sizes)."""
         return 1
+
+    def trials_of(self, movements: Any) -> Any:
+        """Per trial, the metrics that comparisons pair (a DataFrame with `trial` first), from
+        one point's movements; None for an experiment without trials."""
+        return None
+
+    def task_seconds(self, setup: Any, shared: Any) -> float:
+        """Rough single-thread seconds of one condition of one point with `setup` (for
+        Dask chunk sizes and the size estimates of studies); default: `unit_seconds` per
+        work unit."""
+        return self.unit_seconds * self.work_units(setup, shared)
 
     @abstractmethod
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:

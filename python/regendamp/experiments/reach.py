@@ -98,6 +98,8 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
             "E_in": g["E_in"].sum(),
             "E_in_pos": g["E_in_pos"].sum(),
             "E_rege": g["E_rege"].sum(),
+            "F_s_sq": g["F_s_sq"].sum(),
+            "tau_s_sq": g["tau_s_sq"].sum(),
         }
     ).reset_index()
     return out[TRIALS.names]
@@ -244,7 +246,14 @@ class ReachResult:
         frames = {c: getattr(r, name) for c, r in self.by_condition.items()}
         if len(frames) == 1:
             return next(iter(frames.values()))
-        return pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        out = pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        first = next(iter(frames.values())).attrs  # the schema's units, and the condition's
+        out.attrs = {
+            "table": first.get("table"),
+            "units": {"condition": "—", **first.get("units", {})},
+            "columns": {"condition": "the reaching condition", **first.get("columns", {})},
+        }
+        return out
 
     @property
     def movements(self) -> pd.DataFrame:
@@ -534,6 +543,7 @@ class ReachExperiment(Experiment):
     unit_seconds = 0.006
     shared_fields = ("targets",)
     movements_table = MOVEMENTS.name
+    trials_table = TRIALS.name
 
     def base_setup(self, setup: Any, trials: int | None, targets: int | None, seed: int | None) -> Any:
         return with_targets(setup, trials=trials, per_trial=targets, seed=seed)
@@ -547,12 +557,42 @@ class ReachExperiment(Experiment):
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)
 
+    def trials_of(self, movements: pd.DataFrame) -> pd.DataFrame:
+        return summarise_trials(movements)
+
+    def task_seconds(self, setup: Any, shared: Any) -> float:
+        return movement_seconds(setup) * self.work_units(setup, shared)
+
     def point_key(self, setup: Any, condition: str, shared: Any) -> str:
         return condition_key(setup, condition, targets_array(shared))
 
     def run_point(self, setup: Any, condition: str, shared: Any, jobs: int) -> PointOutcome:
         r = run_condition(setup, condition, shared, jobs)
         return PointOutcome(_row(r.movements, r.trials), r.movements)
+
+
+#: Single-thread seconds of one integration step of one iLQR iteration (re-planning, MPC).
+STEP_ITERATION_SECONDS = 3e-7
+#: The packaged movement's integration steps (75 × 5), which `unit_seconds` was measured on.
+PACKAGED_STEPS = 375
+
+
+def movement_seconds(setup: Any) -> float:
+    """Rough single-thread seconds of one movement of `setup`: its plan (`unit_seconds` per
+    packaged movement, scaled by its integration steps, its starts and its smoothing
+    stages) and, under MPC, its re-plans (an upper bound: every re-plan spends all of its
+    iterations over the whole window)."""
+    if setup is None:
+        return ReachExperiment.unit_seconds
+    steps, substeps = int(setup["task.steps"]), int(setup["task.substeps"])
+    starts = 1 + len(setup["starts.extra"])
+    stages = len(setup["solver.smoothing"])
+    seconds = ReachExperiment.unit_seconds * steps * substeps / PACKAGED_STEPS * starts * stages
+    if setup["execution.mode"] == "mpc":
+        horizon = int(setup["execution.mpc.horizon_steps"]) or steps
+        replans = -(-steps // int(setup["execution.mpc.replan_every"]))
+        seconds += STEP_ITERATION_SECONDS * replans * horizon * int(setup["execution.mpc.max_iterations"]) * substeps
+    return seconds
 
 
 REACH = ReachExperiment()

@@ -96,6 +96,9 @@ class StudyRun:
 
     rows: pd.DataFrame
     movements: pd.DataFrame | None
+    #: Per trial of every task that has trials (labels, condition, `trial`, the metrics),
+    #: what comparisons pair; None for experiments without trials.
+    trials: pd.DataFrame | None
     ran: dict[str, Any]
     resumed: int
     failed: int
@@ -113,8 +116,11 @@ class Study:
         conditions: Sequence[str],
         shared: Any,
         label_columns: Sequence[Column],
+        base_key: str = "",
     ) -> None:
         self.name = name
+        #: The settings key of the study's resolved base set-up (`files.provenance`).
+        self.base_key = base_key
         self.experiment = experiment
         self.points = list(points)
         self.conditions = tuple(conditions)
@@ -136,13 +142,16 @@ class Study:
 
     @property
     def key(self) -> str:
-        """A digest of the whole study: every task's key, in order, with its labels."""
+        """A digest of the whole study: every task's key, in order, with its labels and
+        the base set-up's settings key (a changed base file is a new study even where
+        every point overrides what changed)."""
         text = json.dumps(
             {
                 "study": self.name,
                 "experiment": self.experiment.name,
                 "tasks": [[t.point, t.condition, t.key] for t in self.tasks],
                 "labels": [p.labels for p in self.points],
+                "base": self.base_key,
                 "version": _core.__version__,
             },
             sort_keys=True,
@@ -161,6 +170,18 @@ class Study:
             "condition", "str", "—", f"the {self.experiment.condition_word}", choices=self.experiment.conditions
         )
         return [point, *self.label_columns, cond, *self.experiment.metrics, wall, *extra]
+
+    def trial_columns(self) -> list[Column] | None:
+        """The columns of the study's per-trial table (`StudyRun.trials`), or None."""
+        if self.experiment.trials_table is None:
+            return None
+        row = self.row_columns()
+        front = row[: 2 + len(self.label_columns)]  # point, the labels, condition
+        return [*front, *schema.table(self.experiment.trials_table).columns]
+
+    def trials_spec(self) -> schema.Table | None:
+        cols = self.trial_columns()
+        return None if cols is None else schema.Table(f"{self.name}_trials.parquet", "", tuple(cols))
 
     def run(
         self,
@@ -208,9 +229,9 @@ class Study:
         if progress is not None:
             progress(stage, len(results), total)
         pending = [i for i in range(total) if i not in results]
-        seconds = self.experiment.unit_seconds * self.experiment.work_units(
-            self.points[0].setup if self.points else None, self.shared
-        )
+        # Dask chunks are sized by the costliest point (an MPC point costs many open ones):
+        # a chunk's results come back only when all of it is done.
+        seconds = max((self.experiment.task_seconds(p.setup, self.shared) for p in self.points), default=0.0)
         ran = executor.describe()
         try:
             if pending:
@@ -226,6 +247,7 @@ class Study:
             raise Cancelled(f"{self.name} interrupted: {len(results)} of {total} tasks had finished; {where}") from None
         rows = []
         moves = []
+        trials = []
         for i, t in enumerate(self.tasks):
             r = results[i]
             p = self.points[t.point]
@@ -237,22 +259,108 @@ class Study:
                 for col, v in list(front.items())[::-1]:
                     m.insert(0, col, v)
                 moves.append(m)
+                per_trial = self.experiment.trials_of(r.movements)
+                if per_trial is not None:
+                    trials.append(_in_front(per_trial, {"point": t.point, **front}))
         cols = [c.name for c in self.row_columns()]
         frame = pd.DataFrame.from_records(rows, columns=cols)
-        frame = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
+        frame = schema.Table(f"{self.name}.parquet", "", tuple(self.row_columns())).check(
             frame, where=f"{self.name} frame"
         )
         movements = pd.concat(moves, ignore_index=True) if moves else None
-        failed = int(frame["error"].notna().sum())
-        return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
+        spec = self.trials_spec()
+        trial_table = None
+        if spec is not None:
+            joined = pd.concat(trials, ignore_index=True) if trials else spec.empty()
+            trial_table = spec.check(joined[spec.names], where=f"{self.name} trials")
+        failed = int(failures(frame, self.experiment.metrics).notna().sum())
+        return StudyRun(frame, movements, trial_table, ran, resumed, failed, self.tasks)
 
     def clear_cache(self, store: Store) -> None:
-        """Remove the tasks' cache entries (once the study's unit holds their results)."""
+        """Remove the tasks' cache entries (once the study's unit holds their results:
+        after its commit, and whenever it is found finished, since a run killed between
+        the two left them)."""
         cache = store.cache("study")
-        for t in self.tasks:
-            cache.remove(f"{t.key}-row")
-            cache.remove(f"{t.key}-movements")
+        if cache.folder.is_dir():
+            for t in self.tasks:
+                cache.remove(f"{t.key}-row")
+                cache.remove(f"{t.key}-movements")
         store.prune_cache()
+
+
+def _in_front(table: pd.DataFrame, front: dict[str, Any]) -> pd.DataFrame:
+    """`table` with the columns of `front` (each one value) first."""
+    t = table.drop(columns=[c for c in front if c in table.columns])
+    for col, v in list(front.items())[::-1]:
+        t.insert(0, col, v)
+    return t
+
+
+#: Plan statuses that make a task's numbers no result: the solver gave up or blew up.
+#: (`line_search_failed` is not one: on the exact stage of a kinked cost it is how a plan at
+#: its local optimum ends, docs/MODEL.md §7.5; it is counted beside the numbers instead.)
+FAILED_STATUSES = ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+
+
+def failures(rows: pd.DataFrame, metrics: Sequence[Column]) -> pd.Series:
+    """Why each study row is not a result (None where it is one): its task failed (`error`),
+    a plan ended in a failure status (`FAILED_STATUSES`), or a metric is not finite.
+    Such rows are never a study's best point nor a finding's number."""
+    reasons: list[str | None] = []
+    floats = [c.name for c in metrics if c.dtype == "float" and not c.nullable and c.name in rows]
+    status = [f"status_{s}" for s in FAILED_STATUSES if f"status_{s}" in rows]
+    for _, r in rows.iterrows():
+        if r.get("error") is not None and not (isinstance(r["error"], float) and math.isnan(r["error"])):
+            reasons.append("the task failed")
+            continue
+        bad = {s.removeprefix("status_"): int(r[s]) for s in status if r[s] > 0}
+        if bad:
+            reasons.append("plans ended " + ", ".join(f"{n} × {k.replace('_', ' ')}" for k, n in bad.items()))
+            continue
+        nonfinite = [c for c in floats if not math.isfinite(float(r[c]))]
+        reasons.append(f"non-finite {', '.join(nonfinite)}" if nonfinite else None)
+    return pd.Series(reasons, index=rows.index, dtype=object)
+
+
+#: Every figure format a study may have been drawn in (a redraw keeps those present).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A study's unit found whole with the study's key (its tables verified): its
+    manifest, and the formats to redraw its figures and texts in, from its tables, or
+    None when every file asked for is there."""
+
+    meta: dict[str, Any]
+    redraw: tuple[str, ...] | None
+
+    @property
+    def started(self) -> Any:
+        import datetime as _dt
+
+        try:
+            return _dt.datetime.fromisoformat(self.meta["started"])
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def detail(self, name: str, default: Any = None) -> Any:
+        details = self.meta.get("details")
+        return details.get(name, default) if isinstance(details, dict) else default
+
+
+def redraw(
+    store: Store, unit: str, meta: dict[str, Any], stems: Sequence[str], texts: Sequence[str], formats: Sequence[str]
+) -> Finished:
+    """What a finished unit (`meta`, its manifest) lacks of `texts` and of the figures
+    `stems` in `formats`: a figure or a text deleted or damaged, or a format asked for
+    later, is redrawn from the tables (in `formats` and every format the unit already
+    had), never recomputed."""
+    files = meta["files"]
+    have = [f for f in FIGURE_FORMATS if any(f"{stem}.{f}" in files for stem in stems)]
+    want = tuple(dict.fromkeys([*formats, *have]))
+    need = [*texts, *(f"{stem}.{f}" for stem in stems for f in want)]
+    return Finished(meta, None if store.holds(unit, meta["key"], need) is not None else want)
 
 
 def _plain(v: Any) -> Any:
@@ -277,9 +385,33 @@ def build_points(
 
 def estimate(study: Study) -> str:
     """The study's size in words, before it runs."""
-    units = study.experiment.work_units(study.points[0].setup if study.points else None, study.shared)
-    seconds = len(study.tasks) * units * study.experiment.unit_seconds
+    seconds = len(study.conditions) * sum(study.experiment.task_seconds(p.setup, study.shared) for p in study.points)
     return (
         f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
         f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"
     )
+
+
+def design_title(study: str, base: Any, provenance: dict[str, Any]) -> str:
+    """A figure's title: the study, where its base came from and the damper design it ran
+    on, with its size (`Robustness study, base my_reach.toml: damper 40:1, R_l 25.3 Ω,
+    J_r 4 g·cm²; 20 trials × 25 targets`)."""
+    where = {"packaged": "packaged set-up", "object": "set-up from the API"}.get(
+        str(provenance.get("kind")), f"base {provenance.get('name')}"
+    )
+    try:
+        design = (
+            f"damper {compact(base['damper.circuit.n_d'])}:1, R_l {compact(base['damper.circuit.r_l'])} Ω, "
+            f"J_r {compact(1e7 * base['damper.drivetrain.rotor_inertia'])} g·cm²; "
+            f"{_count(base['targets.trials'], 'trial')} × {_count(base['targets.per_trial'], 'target')}"
+        )
+    except (KeyError, ValueError, TypeError):
+        design = ""
+    diffs = provenance.get("differences_from_defaults") or []
+    changed = sum(1 for d in diffs if not str(d.get("field", "")).startswith("targets."))  # (the size is shown)
+    more = f" ({changed} other setting{'s' if changed > 1 else ''} differ from the defaults)" if changed else ""
+    return f"{study}, {where}" + (f": {design}" if design else "") + more
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"

@@ -9,24 +9,50 @@ from __future__ import annotations
 import math
 import tomllib
 import unicodedata
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import _core
+from ..atomic import read_regular
 from ..errors import ConfigError, quoted, shown
 from ..schema import compact
+from .arms import check_perturbation, flat
 
-#: The most points a study may have (its set-ups are built before anything runs).
+#: The most points any study may have — a sweep's grid or design, a robustness study's
+#: perturbations × modes, an energy study's variants × perturbations × modes plus its
+#: trade-off values (every point's set-up is built before anything runs, and each runs
+#: every condition on every target). `check_size` refuses more, with the estimated time.
 MAX_POINTS = 20_000
 #: The most values one grid field may list or generate.
 MAX_VALUES = 10_000
 #: The longest perturbation name (it heads table rows).
 NAME_MAX = 80
+#: How deep a study file's tables and arrays may nest (the deepest of ours is 4).
+MAX_DEPTH = 32
+#: The largest study file read (a huge one is refused, not read into memory).
+MAX_FILE_BYTES = 16 << 20
 
+
+def _one_name(v: Any) -> Any:
+    """A field that takes one name: a list of names is named as such (pydantic would say
+    only "Input should be a valid string")."""
+    if isinstance(v, list):
+        hint = f" (write {quoted(v[0])} without the brackets)" if len(v) == 1 and isinstance(v[0], str) else ""
+        raise ValueError(f"takes one name, not an array of them{hint}")
+    if not isinstance(v, str):
+        raise ValueError(f"takes one name (a string), not {_toml_kind(v)}")
+    return v
+
+
+#: A field that takes one name (a path, an experiment, a set-up, a variant).
+Name = Annotated[str, Field(min_length=1), BeforeValidator(_one_name)]
 Count = Annotated[int, Field(ge=1)]
+#: Characters that reorder the text around them (a description may not hold them).
+BIDI_CONTROLS = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
 Seed = Annotated[int, Field(ge=0, le=2**63 - 1)]
 Scalar = bool | int | float | str
 #: A set-up field's value inside a study: a scalar, a list, or a table (a pulse).
@@ -47,7 +73,7 @@ class FieldSpec(_Model):
     """One swept field: a dotted set-up path and its grid values (`values`, or `linspace` /
     `logspace` = [lo, hi, n]) or, for a sampled design, its `range` = [lo, hi]."""
 
-    path: Annotated[str, Field(min_length=1)]
+    path: Name
     values: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_VALUES)] | None = None
     linspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
     logspace: Annotated[list[float | int], Field(min_length=3, max_length=3)] | None = None
@@ -84,6 +110,10 @@ class FieldSpec(_Model):
                 raise ValueError(f"range = [{compact(lo)}, {compact(hi)}] needs lo <= hi")
         if self.values is not None:
             _finite([v for v in self.values if isinstance(v, float)], "values")
+        for kind in ("linspace", "logspace"):
+            spec = getattr(self, kind)
+            if spec is not None and spec[0] == spec[1] and spec[2] > 1:
+                raise ValueError(f"{kind} = [lo, hi, n] with lo = hi gives {spec[2]} equal values; list it once")
         return self
 
     def grid(self) -> list[Any]:
@@ -106,7 +136,7 @@ class Design(_Model):
     `n` points drawn in the fields' ranges with `seed`."""
 
     kind: Literal["grid", "random", "latin_hypercube"] = "grid"
-    n: Annotated[int, Field(ge=1, le=MAX_POINTS)] | None = None
+    n: Annotated[int, Field(ge=1)] | None = None  # at most MAX_POINTS: `check_size`
     seed: Seed = 0
 
     @model_validator(mode="after")
@@ -118,22 +148,20 @@ class Design(_Model):
         return self
 
 
-def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables as dotted paths (`{"a": {"b": 1}}` → `{"a.b": 1}`); an empty table
-    stays a value (it unsets an optional section)."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        path = f"{prefix}.{k}" if prefix else str(k)
-        if isinstance(v, dict) and v:
-            out.update(_flat(v, path))
-        else:
-            out[path] = v
-    return out
-
-
 class _Study(_Model):
     description: str = ""
-    base: Annotated[str, Field(min_length=1)] = "packaged"
+    base: Name = "packaged"
+
+    @field_validator("description")
+    @classmethod
+    def _text(cls, v: str) -> str:
+        # It is written into the study's Markdown as it is: lines of text, no terminal
+        # escapes, NULs or direction overrides.
+        for c in v:
+            if c not in "\n\t" and (unicodedata.category(c) == "Cc" or c in BIDI_CONTROLS):
+                raise ValueError(f"must be text (lines and tabs), not control characters such as {quoted(c)}")
+        return v
+
     conditions: Annotated[list[str], Field(min_length=1)] | None = None
     trials: Count | None = None
     targets: Count | None = None
@@ -150,9 +178,12 @@ class _Study(_Model):
 class SweepFile(_Study):
     """A design study (docs/sweeps.md)."""
 
-    experiment: str
+    experiment: Name
     fields: Annotated[list[FieldSpec], Field(min_length=1, max_length=16)]
     design: Design = Design()
+    #: The cost variant every point plans with (reach only; experiments/variants/ or a
+    #: partial reach file): its whole cost laid over the base (studies/arms.py).
+    variant: Annotated[str, Field(min_length=1)] | None = None
 
     @field_validator("experiment")
     @classmethod
@@ -173,11 +204,13 @@ class SweepFile(_Study):
                 raise ValueError(f"fields[{i}] ({f.path}): a {self.design.kind} design needs range = [lo, hi]")
             if not sampled and f.range is not None:
                 raise ValueError(f"fields[{i}] ({f.path}): range is for sampled designs; a grid needs values")
-        if not sampled:
-            size = math.prod(len(f.grid()) for f in self.fields)
-            if size > MAX_POINTS:
-                raise ValueError(f"the grid has {size:,} points; at most {MAX_POINTS:,} (use a sampled design)")
         return self
+
+    def size(self) -> int:
+        """The number of points: the grid's combinations, or the sampled design's n."""
+        if self.design.kind != "grid":
+            return self.design.n or 0
+        return math.prod(len(f.grid()) for f in self.fields)
 
 
 class RobustnessFile(_Study):
@@ -199,31 +232,26 @@ class RobustnessFile(_Study):
     def _dotted(cls, v: Any) -> Any:
         # TOML reads an unquoted `execution.plant_scale.inertia = 1.25` as nested tables.
         if isinstance(v, dict):
-            return {name: _flat(fields) if isinstance(fields, dict) else fields for name, fields in v.items()}
+            return {name: flat(fields) if isinstance(fields, dict) else fields for name, fields in v.items()}
         return v
 
     @field_validator("perturbations")
     @classmethod
     def _own_fields(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         _check_names("perturbation", list(v))
-        # Fields every point shares or the study sets itself would be silently overridden.
+        # Two perturbations of the same fields are the same arm twice (studies/arms.py says
+        # which fields a perturbation may set).
+        seen: dict[str, str] = {}
         for name, fields in v.items():
+            same = seen.setdefault(repr(sorted(fields.items())), name)
+            if same != name:
+                raise ValueError(
+                    f"perturbations {quoted(same)} and {quoted(name)} are the same plant (the same fields)"
+                )
             for path in fields:
                 if not path.isprintable() or not all(path.split(".")):
                     raise ValueError(f"perturbation {name!r} sets {quoted(path)}: not a dotted field path")
-                if path == "targets" or path.startswith("targets."):
-                    raise ValueError(
-                        f"perturbation {name!r} sets {shown(path)}: the targets are drawn once for every point; "
-                        "set trials, targets and seed in the study instead"
-                    )
-                if path == "execution.mode":
-                    raise ValueError(f"perturbation {name!r} sets execution.mode: list the modes in modes instead")
-                # Anything else would change the planner too: no longer a model error.
-                if not path.startswith("execution."):
-                    raise ValueError(
-                        f"perturbation {name!r} sets {shown(path)}: a perturbation changes only the executed plant "
-                        "(execution.* fields); change the planner in the study's base instead"
-                    )
+            check_perturbation(name, fields)
         return v
 
 
@@ -231,7 +259,7 @@ class Tradeoff(_Model):
     """The energy weight's sweep: one variant, the field(s) set to each value (several
     fields take the same value), on the nominal plant and open loop."""
 
-    variant: Annotated[str, Field(min_length=1)]
+    variant: Name
     field: (
         Annotated[str, Field(min_length=1)]
         | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1, max_length=4)]
@@ -248,6 +276,9 @@ class Tradeoff(_Model):
         _finite([float(v) for v in self.values], "values")
         if any(v < 0 for v in self.values):
             raise ValueError("values are weights: they must be >= 0")
+        again = repeated(list(self.values))
+        if again is not None:
+            raise ValueError(f"the value {compact(float(again))} is given twice")
         return self
 
     @property
@@ -269,6 +300,46 @@ class EnergyFile(RobustnessFile):
             raise ValueError("a variant is listed twice")
         _check_names("variant", v)
         return v
+
+
+def repeated(values: list[Any]) -> Any:
+    """The first value of `values` given again (as a set-up field takes it: 1 and 1.0 are
+    one number, true is not 1), or None."""
+    seen = set()
+    for v in values:
+        key = (
+            ("bool", v)
+            if isinstance(v, bool)
+            else ("number", float(v))
+            if isinstance(v, int | float)
+            else ("", repr(v))
+        )
+        if key in seen:
+            return v
+        seen.add(key)
+    return None
+
+
+def duration(seconds: float) -> str:
+    """A run time in words: `40 s`, `12 min`, `3.5 h`, `9.1 days`."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.2g} {unit}" if seconds < 10 * size else f"{seconds / size:.0f} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def check_size(
+    origin: str, made: str, points: int, conditions: int, point_seconds: Callable[[], float], hint: str
+) -> None:
+    """Refuse a study of more than `MAX_POINTS` points (`made`: how its points are made,
+    `a × b`), before any point is built, naming its size and its estimated single-core
+    run time (`point_seconds()`: one point under one condition, roughly)."""
+    if points > MAX_POINTS:
+        seconds = points * conditions * point_seconds()
+        raise ConfigError(
+            f"{origin}: {made} = {points:,} points; at most {MAX_POINTS:,} "
+            f"({points * conditions:,} tasks would take about {duration(seconds)} of single-core work); {hint}"
+        )
 
 
 def _check_names(kind: str, names: list[str]) -> None:
@@ -328,10 +399,25 @@ def _where(loc: tuple[Any, ...], data: Any, missing: bool = False) -> str:
     return out
 
 
+def _check_depth(data: Any, origin: str) -> None:
+    """Refuse tables or arrays nested more than `MAX_DEPTH` deep (validating them would
+    recurse until Python gives up), naming where."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ConfigError(f"{origin}: {where}: tables and arrays nest more than {MAX_DEPTH} deep")
+        if isinstance(node, dict):
+            stack += [(v, f"{where}.{shown(str(k))}" if where else shown(str(k)), depth + 1) for k, v in node.items()]
+        elif isinstance(node, list):
+            stack += [(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(node)]
+
+
 def parse(model: type[_Model], data: Any, origin: str) -> Any:
     """`data` as `model`, or a one-line `ConfigError` naming `origin` and the field."""
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: must be a table of keys")
+    _check_depth(data, origin)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -360,6 +446,8 @@ def read(model: type[_Model], path: str | Path, what: str) -> tuple[Any, dict[st
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{origin} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{origin} is not valid TOML: tables or arrays nest too deeply") from None
     return parse(model, data, origin), data, root
 
 
@@ -369,7 +457,7 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     p = Path(path)
     if p.is_file():
         try:
-            return p.read_text(), f"{what} {p}", p.parent
+            return read_regular(p, MAX_FILE_BYTES, follow=True).decode(), f"{what} {p}", p.parent
         except UnicodeDecodeError:
             raise ConfigError(f"{what} {p} is not valid TOML: not UTF-8 text") from None
         except OSError as exc:
@@ -379,7 +467,18 @@ def load_text(path: str | Path, what: str) -> tuple[str, str, Path | None]:
     for name in (f"sweeps/{p.stem}", p.stem):
         if p.parent == Path(".") and p.suffix in ("", ".toml") and name in _core.PACKAGED:
             return _core.PACKAGED[name], f"packaged {what} {p.stem}", None
-    raise ConfigError(f"no {what} {path} (and no packaged study of that name)")
+    raise ConfigError(f"no {what} {path} (and no packaged study of that name; {_packaged_hint(what, str(path))})")
+
+
+def _packaged_hint(what: str, name: str) -> str:
+    """The packaged studies a name may have meant, closest first (`damper_desing`)."""
+    import difflib
+
+    kinds = {"sweep": packaged_sweeps(), "robustness": ["robustness"], "energy": ["energy"]}
+    names = next((v for k, v in kinds.items() if what.startswith(k)), packaged_sweeps())
+    close = difflib.get_close_matches(Path(name).stem, names, n=1, cutoff=0.6)
+    mean = f"did you mean {close[0]}? " if close else ""
+    return f"{mean}packaged: {', '.join(names)}"
 
 
 def base_setup(cls: Any, base: str, root: Path | None, origin: str, field: str = "base") -> Any:
@@ -401,11 +500,54 @@ def base_setup(cls: Any, base: str, root: Path | None, origin: str, field: str =
         raise ConfigError(f"{origin}: {field} = {quoted(base)}: {exc}") from None
 
 
+def base_source(cls: Any, base: str | Any, root: Path | None) -> dict[str, Any]:
+    """Where a study's base came from, for its manifest: `kind` (`packaged`, `variant`, `file`
+    or `object`, a set-up passed to the API), its `name` and, for a file, its resolved path
+    and the SHA-256 of its bytes (a colleague's copy of the folder names the file it was
+    made from and whether a file of that name is still the same)."""
+    if not isinstance(base, str):
+        return {"kind": "object", "name": type(base).__name__, "path": None, "sha256": None}
+    if base == "packaged":
+        return {"kind": "packaged", "name": "packaged", "path": None, "sha256": None}
+    name = base.removeprefix("variants/")
+    if cls.NAME == "reach" and f"variants/{name}" in _core.PACKAGED and not (root and (root / base).is_file()):
+        return {"kind": "variant", "name": name, "path": None, "sha256": None}
+    path = Path(base)
+    if not path.is_absolute() and root is not None:
+        path = root / path
+    from ..atomic import sha256
+
+    try:
+        digest = sha256(path) if path.is_file() else None
+    except OSError:
+        digest = None
+    return {"kind": "file", "name": base, "path": str(path.resolve()), "sha256": digest}
+
+
+def provenance(base: Any, source: dict[str, Any]) -> dict[str, Any]:
+    """A study's base, as its manifest records it: where it came from (`base_source`), its
+    settings key, every setting that differs from the packaged defaults, and the full
+    resolved set-up (with the study's targets), as a reach manifest records its own."""
+    from ..schema import compact
+
+    return {
+        **source,
+        "experiment": type(base).NAME,
+        "settings_key": base.settings_key(_core.__version__),
+        "differences_from_defaults": [
+            {"field": path, "value": value, "default": default} for path, value, default in base.differences()
+        ],
+        "setup": base.to_dict(),
+        "shown": {path: compact(value) for path, value, _ in base.differences()},
+    }
+
+
 @dataclass(frozen=True)
 class StudyFile:
     """A study's file, read and validated: its model, content as read, the folder its
     relative paths start from, the name its errors start with, the experiment it runs, its
-    base set-up (with the targets of the flags or the file) and its conditions."""
+    base set-up (with the targets of the flags or the file), its conditions and where the
+    base came from (`provenance`, for the manifest)."""
 
     spec: Any
     content: dict[str, Any]
@@ -414,6 +556,13 @@ class StudyFile:
     experiment: Any
     base: Any
     conditions: tuple[str, ...]
+    provenance: dict[str, Any]
+
+    @property
+    def base_key(self) -> str:
+        """The resolved base's settings key: part of the study's key, so that a changed
+        base file is a new study, whatever the points override."""
+        return str(self.provenance["settings_key"])
 
 
 def read_study(
@@ -426,23 +575,42 @@ def read_study(
     seed: int | None,
     conditions: list[str] | None = None,
     file_what: str | None = None,
+    base: Any = None,
 ) -> StudyFile:
     """A study from a file (`file_what`, default `what`, names it in errors), the name of a
     packaged one, or a file's content; `trials`, `targets`, `seed` and `conditions`
-    override the file's when given. It runs its `experiment` field's experiment, else reach."""
+    override the file's when given, and so does `base` (a name as the file's `base` takes,
+    or a set-up object of the study's experiment; a content dict may hold such an object as
+    its `base` too). It runs its `experiment` field's experiment, else reach."""
     from ..errors import InvalidInput
     from ..experiments import get
 
     if isinstance(source, dict):
+        if base is None and "base" in source and _is_setup(source["base"]):
+            base = source["base"]
+        if _is_setup(source.get("base")):
+            source = {**source, "base": "packaged"}  # (the object stands in for the name)
         spec, content, root, origin = parse(model, source, what), source, None, what
     else:
         spec, content, root = read(model, source, file_what or what)
         origin = f"{file_what or what} {source}"
     exp = get(getattr(spec, "experiment", "reach"))
-    base = base_setup(exp.setup_class, spec.base, root, origin)
+    if base is not None and not isinstance(base, str) and not isinstance(base, exp.setup_class):
+        kind = "a set-up object" if _is_setup(base) else f"a {type(base).__name__}"
+        raise ConfigError(
+            f"{origin}: base must be a name (packaged, a cost variant, an experiment file) or a "
+            f"{exp.setup_class.__name__} for a {exp.name} study, not {kind}"
+        )
+    if isinstance(base, str) and not base.strip():
+        raise ConfigError(f"{origin}: base must name a set-up, not be empty")
+    given = spec.base if base is None else base
+    source_info = base_source(exp.setup_class, given, root)
+    resolved = given if not isinstance(given, str) else base_setup(exp.setup_class, given, root, origin)
+    if not isinstance(given, str):
+        content = {**content, "base": f"<{type(given).__name__} object: see base.setup>"}
     try:
-        base = exp.base_setup(
-            base,
+        resolved = exp.base_setup(
+            resolved,
             trials if trials is not None else spec.trials,
             targets if targets is not None else spec.targets,
             seed if seed is not None else spec.seed,
@@ -450,7 +618,12 @@ def read_study(
         chosen = exp.parse_conditions(conditions if conditions else spec.conditions)
     except (InvalidInput, ConfigError) as exc:
         raise ConfigError(f"{origin}: {exc}") from None
-    return StudyFile(spec, content, root, origin, exp, base, chosen)
+    return StudyFile(spec, content, root, origin, exp, resolved, chosen, provenance(resolved, source_info))
+
+
+def _is_setup(value: Any) -> bool:
+    """Whether `value` is one of the core's set-up objects."""
+    return isinstance(value, _core.ReachSetup | _core.PendulumSetup | _core.CircuitSetup)
 
 
 def variant(name: str, root: Path | None = None) -> Any:
