@@ -218,6 +218,8 @@ def claims(results: Path) -> dict[str, dict[str, str]]:
             value = fn(t)
         except KeyError:  # a result folder the claim needs is missing
             continue
+        except NoResult:  # a compared row is no result: never a number
+            value = "no result"
         add(key, value, fn.__doc__ or "")
     return out
 
@@ -491,11 +493,31 @@ def _design_trials(t: dict[str, Any], study: str, cond: str, n_d: float, r_l: fl
     return d[m]
 
 
+class NoResult(Exception):
+    """A compared design's row is no result (a plan that gave up, a failed task)."""
+
+
+def _gave_up(t: dict[str, Any], study: str, cond: str, n_d: float, r_l: float, j_r: float | None) -> int:
+    import numpy as np
+
+    d = t[study]
+    m = (d["condition"] == cond) & np.isclose(d[N_D], n_d) & np.isclose(d[R_L], r_l)
+    if j_r is not None:
+        m &= np.isclose(d[J_R], j_r, rtol=1e-9, atol=1e-15)
+    gave_up = ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+    cols = [f"status_{x}" for x in gave_up if f"status_{x}" in d]
+    rows = d[m]
+    return int(rows[cols].to_numpy().sum()) + int(rows["error"].notna().sum())
+
+
 def _versus_paper(
     t: dict[str, Any], study: str, cond: str, design: tuple[float, float], j_r: float | None = None
 ) -> Any:
     from regendamp import comparisons as cmp
 
+    for n_d, r_l in (design, (40.0, 25.3)):
+        if _gave_up(t, study, cond, n_d, r_l, j_r):
+            raise NoResult(f"{n_d}:1, {r_l} Ω")
     a = _design_trials(t, study, cond, *design, j_r)
     b = _design_trials(t, study, cond, 40.0, 25.3, j_r)
     return cmp.between(a, b, "E_net", a_name="design", b_name="paper", unit="J")
