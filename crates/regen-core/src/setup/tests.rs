@@ -705,3 +705,16 @@ fn an_mpc_whose_movements_would_take_minutes_is_refused() {
     // Settings of a mode not used bound nothing.
     assert!(mpc(100_000, 3, "open").is_ok());
 }
+
+#[test]
+fn a_huge_set_up_file_is_refused_after_a_bounded_read() {
+    let path = std::env::temp_dir().join(format!("regendamp-huge-{}.toml", std::process::id()));
+    let f = std::fs::File::create(&path).unwrap();
+    f.set_len(MAX_SETUP_FILE_BYTES + 1).unwrap(); // sparse: nothing on disk
+    let e = from_toml_file::<ReachSetup>(&path).unwrap_err();
+    std::fs::remove_file(&path).unwrap();
+    assert!(e.to_string().contains("more than 16777216 bytes"), "{e}");
+    // An endless device is read only as far as the bound.
+    let e = from_toml_file::<ReachSetup>(Path::new("/dev/zero")).unwrap_err();
+    assert!(e.to_string().contains("more than 16777216 bytes"), "{e}");
+}
