@@ -230,3 +230,28 @@ def test_a_manifest_of_another_shape_is_no_unit_not_a_foreign_exception(tmp_path
     with s.writing(), s.transaction("targets", command="t", key="k2") as tx:
         tx.text("y", "t.txt")
     assert s.fresh("targets", "k2") is not None
+
+
+@pytest.mark.parametrize("link", [".cache", ".cache/study"])
+def test_a_cache_folder_that_is_a_link_is_refused_and_its_target_left_alone(tmp_path, link):
+    """A `.cache` linked to a folder elsewhere: every writer removed the `.*.tmp` files
+    anywhere under it (as a killed run's leftovers) and wrote its cache entries there."""
+    victim, out = tmp_path / "victim", tmp_path / "out"
+    (victim / "deep").mkdir(parents=True)
+    for name in (".precious.tmp", "deep/.other.tmp", "x.parquet"):
+        (victim / name).write_text("keep")
+    (out / link).parent.mkdir(parents=True, exist_ok=True)
+    (out / link).symlink_to(victim)
+    s = Store(out)
+    with s.writing():  # cleaning leftovers does not go through the link
+        import regendamp as rd
+
+        with pytest.raises(rd.InvalidInput, match=r"\.cache.* is a link or not a folder"):
+            s.cache("study")
+        s.prune_cache()
+    assert sorted(str(p.relative_to(victim)) for p in victim.rglob("*") if p.is_file()) == [
+        ".precious.tmp",
+        "deep/.other.tmp",
+        "x.parquet",
+    ]
+    assert (out / link).is_symlink()

@@ -88,6 +88,22 @@ def _plain_name(name: Any) -> bool:
     )
 
 
+def _real_folder(path: Path) -> bool:
+    """Whether `path` is a folder itself, not a link to one."""
+    try:
+        return stat.S_ISDIR(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _regular(path: Path) -> bool:
+    """Whether `path` is a regular file itself, not a link to one."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
 def _matches(path: Path, info: Any) -> bool:
     """Whether `path` is a regular file with the size and checksum a manifest records for
     it (`info`; the size is compared first, so a huge file is not hashed). A reader does
@@ -366,11 +382,13 @@ class Store:
                 p.unlink(missing_ok=True)
                 gone.append(p)
         cache = self.folder / CACHE_DIR
-        if cache.is_dir():
-            for p in cache.rglob(".*.tmp"):
-                if p.is_file():
-                    p.unlink(missing_ok=True)
-                    gone.append(p)
+        if _real_folder(cache):  # (never through a link: its target is not ours to clean)
+            for root, _, names in os.walk(cache, followlinks=False):
+                for name in names:
+                    p = Path(root) / name
+                    if name.startswith(".") and name.endswith(".tmp") and _regular(p):
+                        p.unlink(missing_ok=True)
+                        gone.append(p)
         return gone
 
     def transaction(
@@ -535,15 +553,27 @@ class Store:
 
     def cache(self, namespace: str) -> Cache:
         """The cache entries under `namespace` (e.g. `reach-VSVD-<key>`, `study`): only for
-        the lock's holder, since loading an entry removes it when it is damaged."""
+        the lock's holder, since loading an entry removes it when it is damaged. The cache
+        and its namespace are folders of this results folder: a link there (to a folder
+        elsewhere, whose files the cache would write, clean and remove) is refused."""
         self.check_lock()
+        for path in (self.folder / CACHE_DIR, self.folder / CACHE_DIR / namespace):
+            if os.path.lexists(path) and not _real_folder(path):
+                raise InvalidInput(
+                    f"{path} is a link or not a folder; the cache lives in a folder of its own: "
+                    "remove it and run again"
+                )
         return Cache(self.folder / CACHE_DIR / namespace)
 
     def prune_cache(self) -> None:
-        """Remove the cache folder once no entry is left in it."""
+        """Remove the cache folder once no entry is left in it (a link there is left)."""
         root = self.folder / CACHE_DIR
-        if root.is_dir() and not any(p.is_file() for p in root.rglob("*")):
-            shutil.rmtree(root, ignore_errors=True)
+        if not _real_folder(root):
+            return
+        for top, folders, files in os.walk(root, followlinks=False):
+            if files or not all(_real_folder(Path(top) / f) for f in folders):
+                return  # an entry, or something not ours, is left
+        shutil.rmtree(root, ignore_errors=True)
 
 
 class Transaction:
