@@ -560,8 +560,7 @@ class Store:
         for path in (self.folder / CACHE_DIR, self.folder / CACHE_DIR / namespace):
             if os.path.lexists(path) and not _real_folder(path):
                 raise InvalidInput(
-                    f"{path} is a link or not a folder; the cache lives in a folder of its own: "
-                    "remove it and run again"
+                    f"{path} is a link or not a folder; the cache lives in a folder of its own: remove it and run again"
                 )
         return Cache(self.folder / CACHE_DIR / namespace)
 
