@@ -266,3 +266,45 @@ def test_a_study_without_vsvd_is_written_and_a_rerun_recomputes_nothing(tmp_path
     monkeypatch.setattr(engine, "run_task", lambda *a: pytest.fail("recomputed"))
     with store.writing():
         en.run(e, store, Local(jobs=1))
+
+
+# ------------------------------------------------------------------ set-up values through the API
+
+
+def test_a_set_up_value_nested_too_deeply_is_a_config_error_not_a_crash():
+    """A list 100,000 deep (or one that holds itself) overflowed the extension's stack:
+    the process died with SIGSEGV. Run in a child, so that such a death fails the test."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(
+        """
+        import regendamp as rd
+        deep = []
+        for _ in range(100_000):
+            deep = [deep]
+        itself = []
+        itself.append(itself)
+        table = {}
+        node = table
+        for _ in range(100_000):
+            node["a"] = {}
+            node = node["a"]
+        for call in (
+            lambda: rd.ReachSetup.default().replace({"plant.kappa": deep}),
+            lambda: rd.ReachSetup.default().replace({"plant.kappa": itself}),
+            lambda: rd.ReachSetup.from_dict({"plant": table}),
+            lambda: rd.PendulumSetup.default().replace({"task.tf": deep}),
+        ):
+            try:
+                call()
+                print("accepted")
+            except rd.ConfigError as exc:
+                print("refused", exc)
+        """
+    )
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    lines = r.stdout.splitlines()
+    assert len(lines) == 4 and all(ln.startswith("refused") and "nest more than 32 deep" in ln for ln in lines), lines

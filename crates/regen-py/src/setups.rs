@@ -40,8 +40,22 @@ fn field_docs<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyList>> 
     Ok(out)
 }
 
+/// How deep a set-up value may nest (the packaged ones nest 4 deep): a deeper one, or a
+/// list that holds itself, is a config error, not a stack overflow.
+const MAX_DEPTH: usize = 32;
+
 /// A Python value as TOML (numbers, strings, booleans, lists, dicts).
 pub fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    to_toml_at(v, path, 0)
+}
+
+fn to_toml_at(v: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
+    if depth > MAX_DEPTH {
+        let at = if path.is_empty() { "the set-up" } else { path };
+        return Err(config_error(format!(
+            "{at}: tables and lists nest more than {MAX_DEPTH} deep"
+        )));
+    }
     if v.is_instance_of::<PyBool>() {
         return Ok(Value::Boolean(v.extract()?));
     }
@@ -68,19 +82,19 @@ pub fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
             } else {
                 format!("{path}.{k}")
             };
-            t.insert(k, to_toml(&item, &p)?);
+            t.insert(k, to_toml_at(&item, &p, depth + 1)?);
         }
         return Ok(Value::Table(t));
     }
     // A numpy array or scalar: its `tolist()` is the nested lists (or the scalar) it holds.
     if !v.is_instance_of::<PyList>() && !v.is_instance_of::<PyTuple>() && v.hasattr("tolist")? {
-        return to_toml(&v.call_method0("tolist")?, path);
+        return to_toml_at(&v.call_method0("tolist")?, path, depth + 1);
     }
     if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
         let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
         return items
             .iter()
-            .map(|i| to_toml(i, path))
+            .map(|i| to_toml_at(i, path, depth + 1))
             .collect::<PyResult<Vec<_>>>()
             .map(Value::Array);
     }
