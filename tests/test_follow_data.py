@@ -88,14 +88,46 @@ def test_a_missing_figure_or_text_is_redrawn_from_the_table_not_recomputed(tmp_p
     assert after["details"].get("resumed_tasks") == before["details"].get("resumed_tasks")
 
 
+# In a fresh interpreter: SIGKILL right after the unit's manifest is renamed into place
+# (the commit's last rename; its removals, cache entries included, not yet done).
+KILL_AT_MANIFEST = """
+import os, signal, sys
+real = os.replace
+def replace(a, b, *args, **kwargs):
+    real(a, b, *args, **kwargs)
+    if os.path.basename(b) == sys.argv[1] + ".json":
+        os.kill(os.getpid(), signal.SIGKILL)
+os.replace = replace
+from regendamp.executors import Local
+from regendamp.store import Store
+from regendamp.studies import energy, robustness, sweep
+module = {"energy": energy, "robustness": robustness, "sweep": sweep}[sys.argv[1]]
+store = Store(sys.argv[2])
+with store.writing():
+    module.run(module.load(eval(sys.argv[3])), store, Local(jobs=1))
+"""
+
+
 @pytest.mark.parametrize("name", list(STUDIES))
 def test_cache_entries_left_by_a_kill_after_the_commit_are_removed(tmp_path, monkeypatch, name):
-    """A SIGKILL between a study's commit and the removal of its cache entries left them
-    for good: a rerun found the study finished and returned."""
-    with monkeypatch.context() as m:
-        m.setattr(engine.Study, "clear_cache", lambda self, store: None)  # killed right after the commit
-        _run(name, tmp_path)
-    assert _entries(tmp_path)
+    """A SIGKILL between a study's last rename and the removal of its cache entries left
+    them for good: a rerun found the study finished and returned. The commit's journal
+    names them now, and the next writer finishes the commit."""
+    import subprocess
+    import sys
+
+    _, data, _, _ = STUDIES[name]
+    r = subprocess.run([sys.executable, "-c", KILL_AT_MANIFEST, name, str(tmp_path), repr(data)], capture_output=True)
+    assert r.returncode == -9, r.stderr.decode()[-2000:]
+    assert _entries(tmp_path) and (tmp_path / f".{name}.commit").exists()
     _no_task_may_run(monkeypatch)
+    _run(name, tmp_path)
+    assert _entries(tmp_path) == [] and not (tmp_path / CACHE_DIR).exists()
+    assert not (tmp_path / f".{name}.commit").exists()
+    assert Store(tmp_path).fresh(name, Store(tmp_path).manifest(name)["key"]) is not None
+
+
+@pytest.mark.parametrize("name", list(STUDIES))
+def test_a_finished_study_leaves_no_cache_entry(tmp_path, name):
     _run(name, tmp_path)
     assert _entries(tmp_path) == [] and not (tmp_path / CACHE_DIR).exists()

@@ -88,6 +88,19 @@ def _plain_name(name: Any) -> bool:
     )
 
 
+def _cache_name(name: Any) -> bool:
+    """Whether a journal's name is of a cache entry: `.cache/<namespace>/<entry>.parquet`."""
+    if not isinstance(name, str):
+        return False
+    parts = name.split("/")
+    return (
+        len(parts) == 3
+        and parts[0] == CACHE_DIR
+        and all(_plain_name(n) for n in parts[1:])
+        and parts[2].endswith(".parquet")
+    )
+
+
 def _real_folder(path: Path) -> bool:
     """Whether `path` is a folder itself, not a link to one."""
     try:
@@ -319,6 +332,7 @@ class Store:
                 rec = json.loads(read_regular(path))
                 unit, files, manifest = rec["unit"], rec["files"], rec["manifest"]
                 dropped, stale = rec["dropped"], rec["stale"]
+                forget = rec.setdefault("cache", [])  # (journals of earlier versions have none)
                 ok = (
                     rec["schema"] == JOURNAL_SCHEMA
                     and isinstance(unit, str)
@@ -329,6 +343,8 @@ class Store:
                     and all(_plain_name(n) for n in [*files, *dropped])
                     and all(_temporary_name(t) for t in [manifest, *files.values()])
                     and all(isinstance(u, str) and _plain_name(f"{u}.json") for u in stale)
+                    and isinstance(forget, list)
+                    and all(_cache_name(n) for n in forget)
                 )
                 if ok:
                     metas = self.manifests() if metas is None else metas
@@ -359,19 +375,28 @@ class Store:
                         if (self.folder / tmp).is_file():
                             os.replace(self.folder / tmp, self.folder / name)
                     os.replace(self.folder / manifest, self.folder / f"{unit}.json")
-                self._finish(unit, rec["dropped"], rec["stale"])
+                self._finish(unit, rec["dropped"], rec["stale"], rec["cache"])
             done.append(unit)
         return done
 
-    def _finish(self, unit: str, dropped: Iterable[str], stale: Iterable[str]) -> None:
+    def _finish(self, unit: str, dropped: Iterable[str], stale: Iterable[str], cache: Iterable[str] = ()) -> None:
         """A commit's last step: remove the files of the unit's previous version that the
-        new one does not write, the units computed from that version, then its journal."""
+        new one does not write, the units computed from that version, the cache entries
+        whose results the unit now holds (`cache`: `.cache/<namespace>/<entry>`), then its
+        journal (so a kill before that is finished by the next writer)."""
         for name in dropped:
             if (self.folder / name).is_file():
                 (self.folder / name).unlink()
         for other in stale:
             self.remove(other)
             log.info("removed %s: it was computed from other results of %s", other, unit)
+        cache = list(cache)
+        if cache and _real_folder(self.folder / CACHE_DIR):
+            for name in cache:
+                p = self.folder / name
+                if _real_folder(p.parent):  # (never through a link)
+                    p.unlink(missing_ok=True)
+            self.prune_cache()
         _journal(self.folder, unit).unlink(missing_ok=True)
 
     def clean_leftovers(self) -> list[Path]:
@@ -585,6 +610,9 @@ class Transaction:
         self.manifest = manifest
         #: What the unit adds to its manifest (`details`).
         self.details: dict[str, Any] = {}
+        #: Cache entries (`.cache/<namespace>/<entry>`) that the commit removes once the
+        #: unit holds their results: in its journal, so that a kill cannot leave them.
+        self.forget: list[str] = []
         self._files: dict[str, tuple[Path, str | None, int | None]] = {}
 
     def __enter__(self) -> Transaction:
@@ -678,6 +706,7 @@ class Transaction:
                 "files": {name: tmp.name for name, (tmp, _, _) in self._files.items()},
                 "dropped": dropped,
                 "stale": stale,
+                "cache": self.forget,
             }
             journal_tmp = _temporary(_journal(folder, self.unit))
             journal_tmp.write_text(json.dumps(journal, indent=2) + "\n")
@@ -709,7 +738,7 @@ class Transaction:
                 raise InvalidInput(
                     f"could not write the result files into {folder} ({exc.strerror or exc}); none of this set was kept"
                 ) from exc
-            store._finish(self.unit, dropped, stale)
+            store._finish(self.unit, dropped, stale, self.forget)
         self._files.clear()
         return [*done, folder / f"{self.unit}.json"]
 

@@ -165,7 +165,6 @@ def run(
             log.info("energy: redrawing its figures and findings from energy.parquet (nothing is recomputed)")
             details = {k: done.detail(k) for k in ("resumed_tasks", "errors", "energies_per")}
             _write(store, e, s, result, meta.get("run"), done.started, details, done.redraw)
-        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"energy ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
         return result
@@ -175,7 +174,6 @@ def run(
     if store is not None:
         details = {"resumed_tasks": out.resumed, "errors": out.failed, "energies_per": "trial"}
         _write(store, e, s, result, out.ran, started, details, formats)
-        s.clear_cache(store)
     return result
 
 
@@ -209,6 +207,7 @@ def _write(
         if e.spec.tradeoff is not None:
             tx.figure("energy_tradeoff", formats, result.plot_tradeoff)
         tx.text("# Energy-aware reaching\n\n" + "\n".join(findings_text(result.table)) + "\n", "energy.md")
+        tx.forget = s.cache_names(store)  # the tasks' entries go with the commit
         tx.details = details
 
 

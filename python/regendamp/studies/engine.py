@@ -27,7 +27,7 @@ from ..errors import Cancelled, ConfigError, InvalidInput, InvalidParameter, Non
 from ..executors import Dask, Local
 from ..experiments import Experiment, get
 from ..schema import Column, compact
-from ..store import Store, log
+from ..store import CACHE_DIR, Store, log
 
 
 @dataclass(frozen=True)
@@ -246,16 +246,13 @@ class Study:
         failed = int(frame["error"].notna().sum())
         return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
 
-    def clear_cache(self, store: Store) -> None:
-        """Remove the tasks' cache entries (once the study's unit holds their results:
-        after its commit, and whenever it is found finished, since a run killed between
-        the two left them)."""
-        cache = store.cache("study")
-        if cache.folder.is_dir():
-            for t in self.tasks:
-                cache.remove(f"{t.key}-row")
-                cache.remove(f"{t.key}-movements")
-        store.prune_cache()
+    def cache_names(self, store: Store) -> list[str]:
+        """The tasks' cache entries in `store`, as a commit's `forget` names them: the
+        commit of the study's unit removes them as its last step (from its journal, so
+        that a kill after the renames cannot leave them for good)."""
+        root = store.cache("study").folder
+        names = [f"{t.key}-{part}.parquet" for t in self.tasks for part in ("row", "movements")]
+        return [f"{CACHE_DIR}/study/{n}" for n in names if (root / n).is_file()] if root.is_dir() else []
 
 
 #: Every figure format a study may have been drawn in (a redraw keeps those present).

@@ -173,7 +173,6 @@ def run(
             log.info("robustness: redrawing its figure and findings from its tables (nothing is recomputed)")
             counts = (done.detail("resumed_tasks"), done.detail("errors"))
             _write(store, r, s, result, meta.get("run"), done.started, counts, done.redraw)
-        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"robustness ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
         return result
@@ -184,7 +183,6 @@ def run(
     result = RobustnessResult(r, summarise(movements, out.rows), movements, out)
     if store is not None:
         _write(store, r, s, result, out.ran, started, (out.resumed, out.failed), formats)
-        s.clear_cache(store)
     return result
 
 
@@ -214,6 +212,7 @@ def _write(
         tx.table(result.movements, "robustness_movements.parquet", context=ctx)
         tx.figure("robustness", formats, result.plot)
         tx.text("# Robustness\n\n" + "\n".join(findings_text(result.summary)) + "\n", "robustness.md")
+        tx.forget = s.cache_names(store)  # the tasks' entries go with the commit
         tx.details = {
             "points": [
                 {"point": p.index, **p.labels, "changes": r.spec.perturbations[p.labels["perturbation"]]}

@@ -195,7 +195,6 @@ def run(
             ran = ran if isinstance(ran, dict) else {}
             before = StudyRun(table, None, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
             write(store, sweep, s, before, columns, done.redraw, done.started)
-        s.clear_cache(store)  # (a run killed after its commit left them)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
         return StudyRun(table, None, {}, len(s.tasks), failed, s.tasks)
@@ -203,7 +202,6 @@ def run(
     result = s.run(store, executor, progress)
     if store is not None:
         write(store, sweep, s, result, columns, formats, started)
-        s.clear_cache(store)
     return result
 
 
@@ -267,6 +265,7 @@ def write(
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p))
         text = findings(sweep, result, units)
         tx.text(text, "sweep.md")
+        tx.forget = s.cache_names(store)  # the tasks' entries go with the commit
         tx.details = {
             "estimate": estimate(s),
             "points": [{"point": p.index, "values": p.labels} for p in sweep.points],
