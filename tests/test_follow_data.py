@@ -131,3 +131,35 @@ def test_cache_entries_left_by_a_kill_after_the_commit_are_removed(tmp_path, mon
 def test_a_finished_study_leaves_no_cache_entry(tmp_path, name):
     _run(name, tmp_path)
     assert _entries(tmp_path) == [] and not (tmp_path / CACHE_DIR).exists()
+
+
+def test_a_reach_run_killed_after_a_conditions_commit_leaves_no_cache_entry(tmp_path):
+    """The same for `reach`: the trials an interrupted run kept were removed after the
+    condition's commit, and a kill between the two left them for good."""
+    import subprocess
+    import sys
+
+    import regendamp as rd
+    from regendamp.cli import main
+    from regendamp.errors import Cancelled
+    from regendamp.experiments import reach
+
+    argv = ["-q", "reach", "-c", "VSVD", "--trials", "4", "--targets", "2", "--seed", "0", "--jobs", "1"]
+    setup = reach.with_targets(rd.ReachSetup.default(), trials=4, per_trial=2, seed=0)
+
+    def stop(stage, done, total):
+        if done >= 2:  # once a trial is done: it is kept in the cache
+            raise KeyboardInterrupt
+
+    store = Store(tmp_path)
+    with store.writing(), pytest.raises(Cancelled):
+        reach.ensure(store, setup, ["VSVD"], reach.draw_targets(setup), jobs=1, progress=stop)
+    assert _entries(tmp_path)
+    script = KILL_AT_MANIFEST.split("from regendamp.executors")[0] + (
+        "from regendamp.cli import main\nmain([*sys.argv[3:], '--out', sys.argv[2]])\n"
+    )
+    r = subprocess.run([sys.executable, "-c", script, "reach_VSVD", str(tmp_path), *argv], capture_output=True)
+    assert r.returncode == -9, r.stderr.decode()[-2000:]
+    assert _entries(tmp_path)  # the resumed run's commit was cut short before their removal
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert _entries(tmp_path) == [] and not (tmp_path / CACHE_DIR).exists()

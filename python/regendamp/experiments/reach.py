@@ -23,7 +23,7 @@ from .. import _core, analysis, schema
 from .._core import ReachSetup
 from ..cache import Cache
 from ..errors import Cancelled, ConfigError, DamagedTable, InvalidInput, InvalidParameter, NonFiniteError
-from ..store import Store, log, now
+from ..store import CACHE_DIR, Store, log, now
 from ..worker import run_in_worker
 from .base import Experiment, PointOutcome, Progress, check_jobs, check_progress
 from .reach_files import MOVEMENTS, TRAJECTORIES, TRIALS, context, files, unit, write_summary
@@ -413,8 +413,11 @@ def claim(
     return [store.path("targets.csv")]
 
 
-def write_condition(store: Store, r: ConditionResult, setup: ReachSetup, command: str) -> list[Path]:
-    """A condition's files and manifest, all or none."""
+def write_condition(
+    store: Store, r: ConditionResult, setup: ReachSetup, command: str, forget: Sequence[str] = ()
+) -> list[Path]:
+    """A condition's files and manifest, all or none; the commit removes the cache
+    entries `forget` (`.cache/reach/<entry>`) as its last step, from its journal."""
     names = files(r.condition)
     ctx = context(setup)
     targets = store.manifest("targets")
@@ -431,6 +434,7 @@ def write_condition(store: Store, r: ConditionResult, setup: ReachSetup, command
         tx.table(r.movements, names["movements"], context=ctx)
         tx.table(r.trials, names["trials"], context=ctx)
         tx.table(r.trajectories, names["traj"], context=ctx)
+        tx.forget = list(forget)
         tx.details = {
             "condition": r.condition,
             "resumed_trials": r.resumed_trials,
@@ -492,10 +496,12 @@ def ensure(
             continue
         log.info("running reach %s …", cond)
         r = run_condition(setup, cond, targets, jobs, progress, cache)
-        write_condition(store, r, setup, command)
-        for i in range(arr.shape[0]):
-            for what in ("movements", "traj"):
-                cache.remove(f"{r.key}-trial{i:05d}-{what}")
+        # The trials' entries go with the commit (a kill between the two left one for good).
+        entries = [
+            f"{r.key}-trial{i:05d}-{what}.parquet" for i in range(arr.shape[0]) for what in ("movements", "traj")
+        ]
+        forget = [f"{CACHE_DIR}/reach/{n}" for n in entries if (cache.folder / n).is_file()]
+        write_condition(store, r, setup, command, forget)
         r.trajectories = r.trajectories.iloc[0:0]
         out[cond] = r
     store.prune_cache()
