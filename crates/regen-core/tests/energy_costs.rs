@@ -179,6 +179,10 @@ fn further_starts_are_checked_against_the_bounds_and_counted() {
             "17 starts; at most 16",
         ),
         (
+            Value::Array(vec![pair(0.5, 0.5), pair(0.5, 0.5)]),
+            "starts.extra[1]: [0.5, 0.5] is starts.extra[0] again",
+        ),
+        (
             Value::Array(vec![Value::Array(vec![Value::Float(0.5)])]),
             "starts.extra",
         ),
@@ -191,7 +195,8 @@ fn further_starts_are_checked_against_the_bounds_and_counted() {
         &setup(),
         vec![(
             "starts.extra".into(),
-            Value::Array(vec![pair(0.0, 1.0); 16]),
+            // (16 different starts: one given twice is refused)
+            Value::Array((0..16).map(|k| pair(0.0, k as f64 / 15.0)).collect()),
         )],
     )
     .unwrap();
