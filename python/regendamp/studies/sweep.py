@@ -233,10 +233,6 @@ def run(
             ran = ran if isinstance(ran, dict) else {}
             before = StudyRun(table, None, trials, ran, done.detail("resumed_tasks", 0), failed, s.tasks)
             write(store, sweep, s, before, columns, done.redraw, done.started, holdout)
-        s.clear_cache(store)  # (a run killed after its commit left them, the held-out study's too)
-        if holdout is not None:
-            picks = [i for i in holdout.points if isinstance(i, int)]
-            holdout_study(sweep, picks)[0].clear_cache(store)
         if progress is not None:
             progress(f"sweep ({len(s.tasks)} tasks)", len(s.tasks), len(s.tasks))
         return StudyRun(table, None, trials, {}, len(s.tasks), failed, s.tasks)
@@ -247,9 +243,6 @@ def run(
         holdout = _holdout(sweep, result, store, executor, progress)
     if store is not None:
         write(store, sweep, s, result, columns, formats, started, holdout)
-        s.clear_cache(store)
-        if holdout is not None and holdout.study is not None:
-            holdout.study.clear_cache(store)
     return result
 
 
@@ -417,6 +410,9 @@ def write(
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p, title))
         text = findings(sweep, result, units, holdout)
         tx.text(text, "sweep.md")
+        # The tasks' entries go with the commit, the held-out study's too.
+        held_study = holdout.study if holdout is not None else None
+        tx.forget = s.cache_names(store) + (held_study.cache_names(store) if held_study is not None else [])
         tx.details = {
             "estimate": estimate(s),
             "points": [{"point": p.index, "values": p.labels} for p in sweep.points],
