@@ -1,5 +1,6 @@
-"""The study commands: robustness, energy, report and sweep (registered on the app of
-`regendamp.cli`, which imports this module after its experiment commands)."""
+"""The study commands: robustness, energy, report and sweep (registered on the shared app
+of `regendamp.cli.common`; `regendamp.cli` imports this module after its experiment
+commands, so that --help lists them in that order)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Annotated, Any
 import typer
 from rich.markup import escape
 
-from . import (
+from .common import (
     _C,
     _P,
     _R,
@@ -148,7 +149,7 @@ def _reach_study(
     out: Path,
 ) -> None:
     """Run the robustness or energy study (`module`, packaged as `name`): print the findings
-    that start with `headline`, the files, and exit 1 if any row of the result's
+    that start with `headline`, the files, and exit 3 if any row of the result's
     `table_attr` failed."""
     from ..executors import executor as make
     from ..store import Store
@@ -159,14 +160,11 @@ def _reach_study(
     with store.writing(), Reporter() as progress:
         result = module.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     table = getattr(result, table_attr)
-    for line in module.findings_text(table):
+    for line in result.findings():
         if line.startswith(headline):
             note.print(line, markup=False)
     _paths(_unit_files(store, name))
-    failed = table[table["error"].notna()]
-    if len(failed):
-        err.print(f"[red]error:[/] {len(failed)} of {len(table)} rows failed; e.g. {escape(failed['error'].iloc[0])}")
-        raise typer.Exit(1)
+    _exit_on_failures(table, result.failures())
 
 
 @app.command()
@@ -223,12 +221,14 @@ def report(
     if with_robustness:
         from ..studies import robustness as rb
 
-        study = rb.load("robustness", trials=trials, targets=targets, seed=seed)
+        # One set-up per report: the study is made from the report's reach set-up (its own
+        # trials and targets unless the flags give them).
+        study = rb.load("robustness", trials=trials, targets=targets, seed=seed, base=rs)
     energy_study = None
     if with_energy_costs:
         from ..studies import energy as en
 
-        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed)
+        energy_study = en.load("energy", trials=trials, targets=targets, seed=seed, base=rs)
     with Reporter() as progress:
         path = rep.build(
             out,
@@ -252,7 +252,8 @@ def sweep(
         Path,
         typer.Argument(
             help="Sweep file (TOML, docs/sweeps.md), or the name of a packaged study: "
-            "damper_design, damper_rotor, switch_over, terminal_rest, weights.",
+            "damper_design, damper_design_check, damper_design_energy, damper_rotor, switch_over, "
+            "terminal_rest, weights.",
             dir_okay=False,
         ),
     ],
@@ -274,7 +275,7 @@ def sweep(
 
     Writes sweep.parquet (one row per point × condition, failed rows with their error),
     sweep.json, sweep.md and figures; keeps finished points in OUT/.cache, so Ctrl-C and
-    a rerun resume (a finished sweep reruns as a no-op). Exits 1 when any row failed.
+    a rerun resume (a finished sweep reruns as a no-op). Exits 3 when any row is no result.
     """
     from ..executors import executor as make
     from ..store import Store
@@ -289,9 +290,22 @@ def sweep(
     with store.writing(), Reporter() as progress:
         result = sw.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     _paths(_unit_files(store, "sweep"))
-    if result.failed:
-        first = result.rows[result.rows["error"].notna()].iloc[0]
+    _exit_on_failures(result.rows, sw.failures(spec, result.rows))
+
+
+#: The exit status of a study that finished and wrote its files, but some of whose rows are
+#: no result (a failed task, a plan that gave up, a non-finite number): they are left out of
+#: its best points and findings, and counted there.
+EXIT_NOT_ALL_RESULTS = 3
+
+
+def _exit_on_failures(table: Any, reasons: Any) -> None:
+    bad = reasons.dropna()
+    if len(bad):
+        row = table.loc[bad.index[0]]
+        first = row["error"] if isinstance(row.get("error"), str) else bad.iloc[0]
         err.print(
-            f"[red]error:[/] {result.failed} of {len(result.rows)} rows failed; e.g. {escape(str(first['error']))}"
+            f"[yellow]warning:[/] {len(bad)} of {len(table)} rows are no result, left out of the findings; "
+            f"e.g. {escape(str(first))} (exit status {EXIT_NOT_ALL_RESULTS})"
         )
-        raise typer.Exit(1)
+        raise typer.Exit(EXIT_NOT_ALL_RESULTS)

@@ -98,6 +98,8 @@ def summarise_trials(moves: pd.DataFrame) -> pd.DataFrame:
             "E_in": g["E_in"].sum(),
             "E_in_pos": g["E_in_pos"].sum(),
             "E_rege": g["E_rege"].sum(),
+            "F_s_sq": g["F_s_sq"].sum(),
+            "tau_s_sq": g["tau_s_sq"].sum(),
         }
     ).reset_index()
     return out[TRIALS.names]
@@ -244,7 +246,14 @@ class ReachResult:
         frames = {c: getattr(r, name) for c, r in self.by_condition.items()}
         if len(frames) == 1:
             return next(iter(frames.values()))
-        return pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        out = pd.concat(frames, names=["condition", None]).reset_index(level=0).reset_index(drop=True)
+        first = next(iter(frames.values())).attrs  # the schema's units, and the condition's
+        out.attrs = {
+            "table": first.get("table"),
+            "units": {"condition": "—", **first.get("units", {})},
+            "columns": {"condition": "the reaching condition", **first.get("columns", {})},
+        }
+        return out
 
     @property
     def movements(self) -> pd.DataFrame:
@@ -540,6 +549,7 @@ class ReachExperiment(Experiment):
     unit_seconds = 0.006
     shared_fields = ("targets",)
     movements_table = MOVEMENTS.name
+    trials_table = TRIALS.name
 
     def base_setup(self, setup: Any, trials: int | None, targets: int | None, seed: int | None) -> Any:
         return with_targets(setup, trials=trials, per_trial=targets, seed=seed)
@@ -552,6 +562,9 @@ class ReachExperiment(Experiment):
 
     def work_units(self, setup: Any, shared: Any) -> int:
         return len(shared)
+
+    def trials_of(self, movements: pd.DataFrame) -> pd.DataFrame:
+        return summarise_trials(movements)
 
     def task_seconds(self, setup: Any, shared: Any) -> float:
         return movement_seconds(setup) * self.work_units(setup, shared)

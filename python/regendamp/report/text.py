@@ -231,22 +231,25 @@ def render(d: ReportData) -> str:
             else f"— ({(analysis.gain_gap(t1, cols[c], vs) if c in cols else None) or 'not computed'})"
             for vs, v in zip(relp["vs"], relp[c], strict=True)
         ]
+    shown = {"holds": "holds", "tie": "tie", "fails": "**fails**"}
     acc = pd.DataFrame(
         {
             "paper's conclusion": accounting["claim"],
-            "signed E_in (paper)": ["holds" if v else "**fails**" for v in accounting["signed"]],
-            "positive work E_in_pos": ["holds" if v else "**fails**" for v in accounting["positive"]],
-            "numbers": accounting["evidence"],
+            "signed E_in (paper)": [shown[v] for v in accounting["signed"]],
+            "positive work E_in_pos": [shown[v] for v in accounting["positive"]],
+            "paired differences (95 % CI)": accounting["evidence"],
         }
     )
-    survive = accounting[accounting["signed"] & accounting["positive"]]["claim"].tolist()
-    lost = accounting[accounting["signed"] & ~accounting["positive"]]["claim"].tolist()
+    holds_signed = accounting["signed"] == "holds"
+    survive = accounting[holds_signed & (accounting["positive"] == "holds")]["claim"].tolist()
+    lost = accounting[holds_signed & (accounting["positive"] != "holds")]["claim"].tolist()
     epos = t1["E_in_pos_mean"]
     eta = float(pend.set_index("case").loc["hybrid", "eta"])
     sw = sweep.pivot(index="w4", columns="tf", values="eta").sort_index()
     sw.columns = [f"t_f = {c:g} s" for c in sw.columns]
     sw = sw.map(lambda v: f"{100 * v:.1f} %").reset_index()
     n_repro = sum(f.reproduced for v in findings.values() for f in v)
+    n_tie = sum(f.verdict == "tie" for v in findings.values() for f in v)
     n_all = sum(len(v) for v in findings.values())
     vector = [f for f in formats if f != "png"]
     lines = [
@@ -263,9 +266,14 @@ def render(d: ReportData) -> str:
         "",
         *_settings_header(rs, ps, cs),
         "",
-        f"**{n_repro} of {n_all} findings of the paper reproduced** (details in each section), on the paper's "
-        "accounting of servo work; the section on energy accounting says which survive when only positive servo "
-        "work is counted.",
+        f"**{n_repro} of {n_all} findings of the paper reproduced**, {n_tie} "
+        f"{'tie' if n_tie == 1 else 'ties'} (the model cannot tell the conditions apart) and "
+        f"{n_all - n_repro - n_tie} not reproduced (details in each section), on the paper's accounting of servo "
+        "work; the section on energy accounting says which survive when only positive servo work is counted. "
+        "A claim that compares conditions is the paired per-trial difference over the same targets with its 95 % "
+        "interval (a seeded BCa bootstrap over trials from 10 trials on, a t interval below; comparisons.csv): "
+        "it is reproduced when it *holds* (the interval on the claimed side of zero, beyond a practical margin of "
+        "1 % of the reference), a *tie* when the interval contains zero or lies within the margin.",
         "",
         "## Consecutive reaching (paper §V, Table I)",
         "",
@@ -369,17 +377,36 @@ def render(d: ReportData) -> str:
     return "\n".join(lines)
 
 
-def robustness_section(result: Any) -> str:
-    """The report's closed-loop section, from the study's numbers."""
-    from ..studies import robustness as rb
+def same_setup(a: ReachSetup, b: ReachSetup) -> bool:
+    """Whether two reach set-ups are the same but for their targets (a study draws its own)."""
+    da, db = a.to_dict(), b.to_dict()
+    da.pop("targets", None)
+    db.pop("targets", None)
+    return bool(da == db)
 
+
+def _made_from(base: ReachSetup, report: ReachSetup | None) -> str:
+    """The section's first sentence: which set-up made it."""
+    if report is None or same_setup(base, report):
+        return "Made from the report's reach set-up (with the study's own targets). "
+    diff = "; ".join(f"{p} = {schema.compact(v) if isinstance(v, float) else v}" for p, v, _ in base.differences())
+    return (
+        "**Made from another set-up than the report's** (the study given to the report has its own base, which "
+        f"differs from the packaged defaults in: {diff or 'nothing'}). "
+    )
+
+
+def robustness_section(result: Any, report_setup: ReachSetup | None = None) -> str:
+    """The report's closed-loop section, from the study's numbers; its first sentence says
+    which set-up made it (`report_setup`: the report's)."""
     spec, base = result.study.spec, result.study.base
     return "\n".join(
         [
             "",
             "## Closed loop under model error (beyond the paper)",
             "",
-            f"Every condition under {', '.join(spec.modes)} execution, on {len(spec.perturbations)} plants "
+            _made_from(base, report_setup)
+            + f"Every condition under {', '.join(spec.modes)} execution, on {len(spec.perturbations)} plants "
             f"({', '.join(spec.perturbations)}), {base['targets.trials']} trials × {base['targets.per_trial']} targets "
             f"(seed {base['targets.seed']}), "
             "the same targets throughout; the planner always uses the nominal model "
@@ -389,23 +416,23 @@ def robustness_section(result: Any) -> str:
             "",
             "Which of the paper's orderings survive each perturbation and execution mode:",
             "",
-            *rb.findings_text(result.summary),
+            *result.findings(),
             "",
         ]
     )
 
 
-def energy_section(result: Any) -> str:
-    """The report's section on planning on the model's powers, from the study's numbers."""
-    from ..studies import energy as en
-
+def energy_section(result: Any, report_setup: ReachSetup | None = None) -> str:
+    """The report's section on planning on the model's powers, from the study's numbers;
+    its first sentence says which set-up made it."""
     spec, base = result.study.spec, result.study.base
     return "\n".join(
         [
             "",
             "## Planning on the model's powers (beyond the paper, §V-B)",
             "",
-            f"Every condition planned with the cost variants {', '.join(spec.variants)} (experiments/variants/: "
+            _made_from(base, report_setup)
+            + f"Every condition planned with the cost variants {', '.join(spec.variants)} (experiments/variants/: "
             "the paper's proxies; the predicted regenerated power instead of the u3 term; the servos' positive power "
             "instead of F_s²; both) and executed "
             f"{' and '.join(spec.modes)} on {len(spec.perturbations)} plants ({', '.join(spec.perturbations)}), "
@@ -416,7 +443,7 @@ def energy_section(result: Any) -> str:
             "",
             "![trade-off](energy_tradeoff.png)",
             "",
-            *en.findings_text(result.table),
+            *result.findings(),
             "",
         ]
     )

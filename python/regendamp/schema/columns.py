@@ -58,6 +58,27 @@ class Table:
     def units(self) -> dict[str, str]:
         return {c.name: c.unit for c in self.columns}
 
+    def empty(self) -> Any:
+        """A DataFrame of these columns with no row, typed as the columns say (a study
+        whose every task failed still writes its tables)."""
+        import pandas as pd
+
+        types = {"float": "float64", "int": "int64", "bool": "bool", "str": object}
+        return pd.DataFrame({c.name: pd.Series(dtype=types[c.dtype]) for c in self.columns})
+
+    def describe(self, df: Any, extra: Sequence[Column] = ()) -> Any:
+        """`df` with the schema in its `attrs` (the frames the API returns carry it):
+        `attrs["table"]` the table's name, `attrs["units"]` and `attrs["columns"]` the unit
+        and the meaning of each of its columns that the schema defines (docs/columns.md)."""
+        known = {c.name: c for c in (self.with_extra(extra) if extra else self.columns)}
+        cols = [known[n] for n in df.columns if n in known]
+        df.attrs = {
+            "table": self.name,
+            "units": {c.name: c.unit for c in cols},
+            "columns": {c.name: c.meaning for c in cols},
+        }
+        return df
+
     def check(
         self,
         df: Any,
@@ -136,7 +157,7 @@ class Table:
                 raise DamagedTable(
                     f"{place}: column {c.name} holds {compact(ok.max())} {c.unit}, above its range {range_text(c, ctx)}"
                 )
-        return pd.DataFrame(out, index=df.index)
+        return self.describe(pd.DataFrame(out, index=df.index), extra)
 
     def with_extra(self, extra: Sequence[Column]) -> list[Column]:
         """The columns with `extra` in place of the `<field path>` placeholder."""

@@ -96,6 +96,9 @@ class StudyRun:
 
     rows: pd.DataFrame
     movements: pd.DataFrame | None
+    #: Per trial of every task that has trials (labels, condition, `trial`, the metrics),
+    #: what comparisons pair; None for experiments without trials.
+    trials: pd.DataFrame | None
     ran: dict[str, Any]
     resumed: int
     failed: int
@@ -113,8 +116,11 @@ class Study:
         conditions: Sequence[str],
         shared: Any,
         label_columns: Sequence[Column],
+        base_key: str = "",
     ) -> None:
         self.name = name
+        #: The settings key of the study's resolved base set-up (`files.provenance`).
+        self.base_key = base_key
         self.experiment = experiment
         self.points = list(points)
         self.conditions = tuple(conditions)
@@ -136,13 +142,16 @@ class Study:
 
     @property
     def key(self) -> str:
-        """A digest of the whole study: every task's key, in order, with its labels."""
+        """A digest of the whole study: every task's key, in order, with its labels and
+        the base set-up's settings key (a changed base file is a new study even where
+        every point overrides what changed)."""
         text = json.dumps(
             {
                 "study": self.name,
                 "experiment": self.experiment.name,
                 "tasks": [[t.point, t.condition, t.key] for t in self.tasks],
                 "labels": [p.labels for p in self.points],
+                "base": self.base_key,
                 "version": _core.__version__,
             },
             sort_keys=True,
@@ -161,6 +170,18 @@ class Study:
             "condition", "str", "—", f"the {self.experiment.condition_word}", choices=self.experiment.conditions
         )
         return [point, *self.label_columns, cond, *self.experiment.metrics, wall, *extra]
+
+    def trial_columns(self) -> list[Column] | None:
+        """The columns of the study's per-trial table (`StudyRun.trials`), or None."""
+        if self.experiment.trials_table is None:
+            return None
+        row = self.row_columns()
+        front = row[: 2 + len(self.label_columns)]  # point, the labels, condition
+        return [*front, *schema.table(self.experiment.trials_table).columns]
+
+    def trials_spec(self) -> schema.Table | None:
+        cols = self.trial_columns()
+        return None if cols is None else schema.Table(f"{self.name}_trials.parquet", "", tuple(cols))
 
     def run(
         self,
@@ -226,6 +247,7 @@ class Study:
             raise Cancelled(f"{self.name} interrupted: {len(results)} of {total} tasks had finished; {where}") from None
         rows = []
         moves = []
+        trials = []
         for i, t in enumerate(self.tasks):
             r = results[i]
             p = self.points[t.point]
@@ -237,14 +259,22 @@ class Study:
                 for col, v in list(front.items())[::-1]:
                     m.insert(0, col, v)
                 moves.append(m)
+                per_trial = self.experiment.trials_of(r.movements)
+                if per_trial is not None:
+                    trials.append(_in_front(per_trial, {"point": t.point, **front}))
         cols = [c.name for c in self.row_columns()]
         frame = pd.DataFrame.from_records(rows, columns=cols)
-        frame = schema.Table(f"{self.name} rows", "", tuple(self.row_columns())).check(
+        frame = schema.Table(f"{self.name}.parquet", "", tuple(self.row_columns())).check(
             frame, where=f"{self.name} frame"
         )
         movements = pd.concat(moves, ignore_index=True) if moves else None
-        failed = int(frame["error"].notna().sum())
-        return StudyRun(frame, movements, ran, resumed, failed, self.tasks)
+        spec = self.trials_spec()
+        trial_table = None
+        if spec is not None:
+            joined = pd.concat(trials, ignore_index=True) if trials else spec.empty()
+            trial_table = spec.check(joined[spec.names], where=f"{self.name} trials")
+        failed = int(failures(frame, self.experiment.metrics).notna().sum())
+        return StudyRun(frame, movements, trial_table, ran, resumed, failed, self.tasks)
 
     def cache_names(self, store: Store) -> list[str]:
         """The tasks' cache entries in `store`, as a commit's `forget` names them: the
@@ -253,6 +283,40 @@ class Study:
         root = store.cache("study").folder
         names = [f"{t.key}-{part}.parquet" for t in self.tasks for part in ("row", "movements")]
         return [f"{CACHE_DIR}/study/{n}" for n in names if (root / n).is_file()] if root.is_dir() else []
+
+
+def _in_front(table: pd.DataFrame, front: dict[str, Any]) -> pd.DataFrame:
+    """`table` with the columns of `front` (each one value) first."""
+    t = table.drop(columns=[c for c in front if c in table.columns])
+    for col, v in list(front.items())[::-1]:
+        t.insert(0, col, v)
+    return t
+
+
+#: Plan statuses that make a task's numbers no result: the solver gave up or blew up.
+#: (`line_search_failed` is not one: on the exact stage of a kinked cost it is how a plan at
+#: its local optimum ends, docs/MODEL.md §7.5; it is counted beside the numbers instead.)
+FAILED_STATUSES = ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+
+
+def failures(rows: pd.DataFrame, metrics: Sequence[Column]) -> pd.Series:
+    """Why each study row is not a result (None where it is one): its task failed (`error`),
+    a plan ended in a failure status (`FAILED_STATUSES`), or a metric is not finite.
+    Such rows are never a study's best point nor a finding's number."""
+    reasons: list[str | None] = []
+    floats = [c.name for c in metrics if c.dtype == "float" and not c.nullable and c.name in rows]
+    status = [f"status_{s}" for s in FAILED_STATUSES if f"status_{s}" in rows]
+    for _, r in rows.iterrows():
+        if r.get("error") is not None and not (isinstance(r["error"], float) and math.isnan(r["error"])):
+            reasons.append("the task failed")
+            continue
+        bad = {s.removeprefix("status_"): int(r[s]) for s in status if r[s] > 0}
+        if bad:
+            reasons.append("plans ended " + ", ".join(f"{n} × {k.replace('_', ' ')}" for k, n in bad.items()))
+            continue
+        nonfinite = [c for c in floats if not math.isfinite(float(r[c]))]
+        reasons.append(f"non-finite {', '.join(nonfinite)}" if nonfinite else None)
+    return pd.Series(reasons, index=rows.index, dtype=object)
 
 
 #: Every figure format a study may have been drawn in (a redraw keeps those present).
@@ -323,3 +387,28 @@ def estimate(study: Study) -> str:
         f"{len(study.points)} points × {len(study.conditions)} {study.experiment.condition_word}s = "
         f"{len(study.tasks)} tasks, about {compact(seconds)} s of single-core work"
     )
+
+
+def design_title(study: str, base: Any, provenance: dict[str, Any]) -> str:
+    """A figure's title: the study, where its base came from and the damper design it ran
+    on, with its size (`Robustness study, base my_reach.toml: damper 40:1, R_l 25.3 Ω,
+    J_r 4 g·cm²; 20 trials × 25 targets`)."""
+    where = {"packaged": "packaged set-up", "object": "set-up from the API"}.get(
+        str(provenance.get("kind")), f"base {provenance.get('name')}"
+    )
+    try:
+        design = (
+            f"damper {compact(base['damper.circuit.n_d'])}:1, R_l {compact(base['damper.circuit.r_l'])} Ω, "
+            f"J_r {compact(1e7 * base['damper.drivetrain.rotor_inertia'])} g·cm²; "
+            f"{_count(base['targets.trials'], 'trial')} × {_count(base['targets.per_trial'], 'target')}"
+        )
+    except (KeyError, ValueError, TypeError):
+        design = ""
+    diffs = provenance.get("differences_from_defaults") or []
+    changed = sum(1 for d in diffs if not str(d.get("field", "")).startswith("targets."))  # (the size is shown)
+    more = f" ({changed} other setting{'s' if changed > 1 else ''} differ from the defaults)" if changed else ""
+    return f"{study}, {where}" + (f": {design}" if design else "") + more
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
