@@ -215,16 +215,23 @@ def test_an_unreachable_scheduler_fails_fast_and_leaves_nothing(tmp_path):
     assert {p.name for p in (tmp_path / "results").iterdir()} == {"keep.txt"}
 
 
-def test_a_sweep_whose_points_all_fail_writes_its_errors_and_exits_1(tmp_path):
+def test_a_sweep_whose_points_all_fail_writes_its_errors_and_exits_3(tmp_path):
     data = {**TINY_SWEEP, "fields": [{"path": "plant.beta", "values": [1.0e6, 2.0e6]}]}
     out = tmp_path / "o"
     r = runner.invoke(app, ["sweep", str(_write(tmp_path, data)), "--out", str(out)])
-    assert r.exit_code == 1 and "2 of 2 rows failed" in r.output
+    assert r.exit_code == 3 and "2 of 2 rows are no result" in r.output
     t = pd.read_parquet(out / "sweep.parquet")
     assert t["error"].str.contains("NonFiniteError").all() and t["E_net_mean"].isna().all()
-    assert "Failures: 2 of 2" in (out / "sweep.md").read_text()
+    assert "Rows that are no result: 2 of 2" in (out / "sweep.md").read_text()
     meta = json.loads((out / "sweep.json").read_text())
-    assert set(meta["files"]) == {"sweep.parquet", "sweep.md"}  # no figure of nothing
+    # no figure of nothing; the (empty) per-trial, comparison and held-out tables are written
+    assert set(meta["files"]) == {
+        "sweep.parquet",
+        "sweep.md",
+        "sweep_trials.parquet",
+        "sweep_comparisons.csv",
+        "sweep_holdout.parquet",
+    }
 
 
 def test_a_one_dimensional_sweep_replaces_a_two_dimensional_one(tmp_path):
@@ -239,6 +246,9 @@ def test_a_one_dimensional_sweep_replaces_a_two_dimensional_one(tmp_path):
         "sweep.md",
         "sweep_metrics.png",
         "sweep_pareto.png",
+        "sweep_trials.parquet",
+        "sweep_comparisons.csv",
+        "sweep_holdout.parquet",
     }
 
 

@@ -410,9 +410,9 @@ def write(
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p, title))
         text = findings(sweep, result, units, holdout)
         tx.text(text, "sweep.md")
-        # The tasks' entries go with the commit, the held-out study's too.
+        # The tasks' entries, the held-out study's too, go with the commit (from its journal).
         held_study = holdout.study if holdout is not None else None
-        tx.forget = s.cache_names(store) + (held_study.cache_names(store) if held_study is not None else [])
+        tx.forget = [*s.cache_names(store), *(held_study.cache_names(store) if held_study is not None else [])]
         tx.details = {
             "estimate": estimate(s),
             "points": [{"point": p.index, "values": p.labels} for p in sweep.points],
