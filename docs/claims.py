@@ -176,8 +176,8 @@ def _ties(results: Path) -> str:
     return f"{sum(1 for group in r['details']['findings'].values() for f in group if f.get('verdict') == 'tie')}"
 
 
-def claims(results: Path) -> dict[str, dict[str, str]]:
-    """Every claim: KEY → {value, source}."""
+def claims(results: Path, only: list[str] | None = None) -> dict[str, dict[str, str]]:
+    """Every claim (or those whose key starts with one of `only`): KEY → {value, source}."""
     t = _tables(results)
     out: dict[str, dict[str, str]] = {}
 
@@ -214,6 +214,8 @@ def claims(results: Path) -> dict[str, dict[str, str]]:
     for key, (value, source) in _energy_comparisons(results).items():
         add(key, value, source)
     for key, fn in EXTRA.items():
+        if only and not any(key.startswith(p) for p in only):
+            continue
         try:
             value = fn(t)
         except KeyError:  # a result folder the claim needs is missing
@@ -802,7 +804,7 @@ def main() -> int:
         for cmd in COMMANDS:
             argv = [sys.executable, "-m", "regendamp.cli", "-q", *(a.format(results=args.results) for a in cmd)]
             subprocess.run(argv, check=True)
-    found = claims(args.results)
+    found = claims(args.results, args.only or None)
     if args.only:
         kept = json.loads(CLAIMS.read_text())
         fresh = {k: v for k, v in found.items() if any(k.startswith(p) for p in args.only)}

@@ -438,10 +438,16 @@ def findings_text(
             f"{c} {get('arrival_time', c).difference_text('ms', 1e3, percent=False)}: {get('arrival_time', c).verdict}"
             for c in held
         )
-        lines.append(
-            f"- **{markdown_text(v)}** against the paper's cost: net energy {net}. "
+        # The held force and the arrival are the variable-stiffness conditions' question (the
+        # fixed-stiffness servos hold what the fixed pretension sets).
+        held_words = (
             f"E_in_pos is the servos' mechanical positive work, a lower bound of their consumption; {losses} "
-            f"({force}). Arrival time: {motion}.{_unconverged(t, v)}"
+            f"({force}). Arrival time: {motion}."
+            if held
+            else "E_in_pos is the servos' mechanical positive work, a lower bound of their consumption."
+        )
+        lines.append(
+            f"- **{markdown_text(v)}** against the paper's cost: net energy {net}. {held_words}{_unconverged(t, v)}"
         )
     lines += ["", *_survival(t, variants, idx)]
     trade = table[table["part"] == "tradeoff"]
