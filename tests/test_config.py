@@ -51,7 +51,11 @@ def test_wrong_type_is_rejected(tmp_path):
         ("execution.mpc.warm_start", {"policy": {}}, r'invalid type: table, expected "controls" or "policy"$'),
         ("execution.mode", {"mpc": []}, r'invalid type: table, expected "open", "gains" or "mpc"$'),
         ("damper.scheme", 1, r'invalid type: integer `1`, expected "hybrid", "dynamic" or "regenerative"$'),
-        ("solver.ilqr.second_order", True, r'invalid type: boolean `true`, expected "off", "tail", "always" or "newton"$'),
+        (
+            "solver.ilqr.second_order",
+            True,
+            r'invalid type: boolean `true`, expected "off", "tail", "always" or "newton"$',
+        ),
         ("execution.mpc.warm_start", "Policy", r'must be "controls" or "policy" \(got "Policy"\)$'),
         # A line break in the value is escaped: the names that follow it are not cut off.
         ("execution.mpc.warm_start", "a\nb", r'must be "controls" or "policy" \(got "a\\nb"\)$'),
