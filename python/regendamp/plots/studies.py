@@ -3,6 +3,7 @@ of every point, and the robustness study's bars."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping
 from typing import Any
 
@@ -360,6 +361,7 @@ def energy_figure(
     *,
     title: str | None = None,
     reference: str = "paper",
+    comparisons: pd.DataFrame | None = None,
 ) -> None:
     """The cost variants under every plant (columns: execution modes; rows: metrics) for one
     condition (default VSVD, else the study's last): bars per variant, hatched, side by side
@@ -376,6 +378,16 @@ def energy_figure(
     variants = list(dict.fromkeys(t["variant"]))
     others = [v for v in variants if v != reference]
     with_diff = reference in variants and bool(others)
+    # The energy study's paired comparisons (energy_comparisons.csv): (variant, plant, mode) →
+    # (relative change, its 95 % interval's ends) of the net energy, for `condition`.
+    paired: dict[tuple[str, str, str], tuple[float, float, float]] | None = None
+    if comparisons is not None:
+        c = comparisons[(comparisons["metric"] == "E_net") & comparisons["a"].str.endswith(f" {condition}")]
+        paired = {}
+        for _, r in c.iterrows():
+            pert, mode = str(r["context"]).split("/")
+            variant = str(r["a"]).rsplit(" ", 1)[0]
+            paired[(variant, pert, mode)] = (float(r["relative"]), float(r["relative_low"]), float(r["relative_high"]))
     hatches = ["", "//", "..", "xx", "\\\\", "++"]
     nrow = len(ENERGY_METRICS) + int(with_diff)
     ncol = max(len(modes), 1)
@@ -425,10 +437,22 @@ def energy_figure(
                 rows = t[(t["mode"] == mode) & (t["variant"] == v)].set_index("perturbation").reindex(perts)
                 rel = 100 * (rows["E_net_per_movement"] / ref["E_net_per_movement"] - 1)
                 k_all = variants.index(v)
+                err = None
+                if paired is not None:  # the paired per-trial change and its 95 % interval
+                    got = [paired.get((v, p, mode)) for p in perts]
+                    rel = np.array([100 * g[0] if g else np.nan for g in got])
+                    err = np.array(
+                        [
+                            [100 * (g[0] - g[1]) if g else 0.0 for g in got],
+                            [100 * (g[2] - g[0]) if g else 0.0 for g in got],
+                        ]
+                    )
                 ax.bar(
                     x + (k - (len(others) - 1) / 2) * w,
                     rel,
                     w,
+                    yerr=err,
+                    capsize=2,
                     color=_style({}, v, k_all)["color"],
                     hatch=hatches[k_all % len(hatches)],
                     edgecolor="black",
@@ -448,14 +472,22 @@ def energy_figure(
         handles, labels = _not_arrived_legend(handles, labels)
     notes = "bars: mean ± 1 s.d. over trials (an energy per movement: the trial's, over its movements)"
     if with_diff:
-        notes += f"\nlast row: each variant's net energy per movement relative to {reference}'s, same plant and mode"
+        notes += (
+            f"\nlast row: each variant's net energy against {reference}'s, same plant and mode, paired per trial "
+            "with its 95 % interval (a missing bar: a row that is no result)"
+            if paired is not None
+            else f"\nlast row: each variant's net energy per movement relative to {reference}'s, same plant and mode"
+        )
+    # The notes wrap to the figure's width (a one-mode study is narrow).
+    width = max(int(fig.get_figwidth() * 12), 40)
+    wrapped = "\n".join(textwrap.fill(line, width) for line in f"cost variant — {notes}".split("\n"))
     fig.legend(
         handles,
         labels,
         loc="outside lower center",
-        ncol=max(len(variants), 1),
+        ncol=max(min(len(variants), int(fig.get_figwidth() // 1.6)), 1),
         frameon=True,
-        title=f"cost variant — {notes}",
+        title=wrapped,
     )
     _title(fig, title or "Energy-cost study")
     _finish(fig, path)

@@ -179,7 +179,10 @@ class EnergyResult:
         """energy.png: VSVD's cost variants on every plant and mode, and each variant's net
         energy against the paper's proxies (the comparison the study is about)."""
         plots.energy_figure(
-            self.table, path, title=design_title("Energy-cost study", self.study.base, self.study.provenance)
+            self.table,
+            path,
+            title=design_title("Energy-cost study", self.study.base, self.study.provenance),
+            comparisons=self.comparisons(),
         )
 
     def plot_tradeoff(self, path: Any) -> None:
