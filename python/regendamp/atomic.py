@@ -1,6 +1,7 @@
 """Files that appear whole: temporary files beside their target, with the mode `open()`
 would give, renamed onto it; the checksum every manifest and reader compares; and how a
-reader opens what a folder holds (only regular files, never blocking, with a size bound)."""
+reader opens what a folder holds (only regular files, never blocking, with a size bound) and
+tells what a path is (a regular file, a real folder, the bytes a manifest records)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 #: The largest manifest or journal a reader reads (ours are some kilobytes): a huge file
 #: named `*.json` is refused, not read into memory.
@@ -99,3 +100,31 @@ def sha256(path: Path, size: int | None = None) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def is_real_folder(path: Path) -> bool:
+    """Whether `path` is a folder itself, not a link to one."""
+    try:
+        return stat.S_ISDIR(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def is_regular(path: Path) -> bool:
+    """Whether `path` is a regular file itself, not a link to one."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def matches(path: Path, info: Any) -> bool:
+    """Whether `path` is a regular file with the size and checksum a manifest records for
+    it (`info`; the size is compared first, so a huge file is not hashed). A reader does
+    not hold the lock: a file a writer removes meanwhile is simply no match."""
+    if not (isinstance(info, dict) and isinstance(info.get("bytes"), int) and isinstance(info.get("sha256"), str)):
+        return False
+    try:
+        return bool(info["sha256"] == sha256(path, size=info["bytes"]))
+    except OSError:
+        return False

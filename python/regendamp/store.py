@@ -38,6 +38,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from . import _core
+from .atomic import is_real_folder as _real_folder
+from .atomic import is_regular as _regular
+from .atomic import matches as _matches
 from .atomic import read_regular, sha256
 from .atomic import temporary as _temporary
 from .cache import Cache
@@ -99,34 +102,6 @@ def _cache_name(name: Any) -> bool:
         and all(_plain_name(n) for n in parts[1:])
         and parts[2].endswith(".parquet")
     )
-
-
-def _real_folder(path: Path) -> bool:
-    """Whether `path` is a folder itself, not a link to one."""
-    try:
-        return stat.S_ISDIR(os.lstat(path).st_mode)
-    except OSError:
-        return False
-
-
-def _regular(path: Path) -> bool:
-    """Whether `path` is a regular file itself, not a link to one."""
-    try:
-        return stat.S_ISREG(os.lstat(path).st_mode)
-    except OSError:
-        return False
-
-
-def _matches(path: Path, info: Any) -> bool:
-    """Whether `path` is a regular file with the size and checksum a manifest records for
-    it (`info`; the size is compared first, so a huge file is not hashed). A reader does
-    not hold the lock: a file a writer removes meanwhile is simply no match."""
-    if not (isinstance(info, dict) and isinstance(info.get("bytes"), int) and isinstance(info.get("sha256"), str)):
-        return False
-    try:
-        return bool(info["sha256"] == sha256(path, size=info["bytes"]))
-    except OSError:
-        return False
 
 
 def versions() -> dict[str, Any]:
