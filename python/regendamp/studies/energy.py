@@ -29,7 +29,7 @@ from ..schema import compact
 from ..schema.render import markdown_text
 from ..store import Store, log, now
 from . import arms, files
-from .engine import Point, Study, StudyRun, describe, design_title, failures, redraw
+from .engine import Point, Study, StudyRun, describe, design_title, failures, redraw, setup_record
 from .robustness import point_seconds as robustness_point_seconds
 
 REACH = REGISTRY["reach"]
@@ -251,12 +251,7 @@ def _write(
         "energy",
         command="energy",
         key=s.key,
-        setup={
-            "file": e.content,
-            "effective": e.spec.model_dump(mode="json"),
-            "base": e.provenance,
-            "conditions": list(e.conditions),
-        },
+        setup=setup_record(e),
         seed=e.base["targets.seed"],
         run=ran if isinstance(ran, dict) else {},
         started=started,

@@ -380,6 +380,18 @@ def build_points(
     return points
 
 
+def setup_record(study: Any) -> dict[str, Any]:
+    """What a study manifest's `setup` records of a resolved study (an energy, robustness or
+    sweep study): the file as read, as validated, its resolved base (`files.provenance`)
+    and its conditions."""
+    return {
+        "file": study.content,
+        "effective": study.spec.model_dump(mode="json"),
+        "base": study.provenance,
+        "conditions": list(study.conditions),
+    }
+
+
 def estimate(study: Study) -> str:
     """The study's size in words, before it runs."""
     seconds = len(study.conditions) * sum(study.experiment.task_seconds(p.setup, study.shared) for p in study.points)

@@ -29,7 +29,7 @@ from ..schema import Column
 from ..schema.render import markdown_table, markdown_text
 from ..store import Store, log, now
 from . import files
-from .engine import FAILED_STATUSES, Point, Study, StudyRun, build_points, design_title, redraw
+from .engine import FAILED_STATUSES, Point, Study, StudyRun, build_points, design_title, redraw, setup_record
 
 REACH = REGISTRY["reach"]
 #: The summary's metrics: (column, movement column, how a trial aggregates it).
@@ -246,12 +246,7 @@ def _write(
         "robustness",
         command="robustness",
         key=s.key,
-        setup={
-            "file": r.content,
-            "effective": r.spec.model_dump(mode="json"),
-            "base": r.provenance,
-            "conditions": list(r.conditions),
-        },
+        setup=setup_record(r),
         seed=r.base["targets.seed"],
         run=ran if isinstance(ran, dict) else {},
         started=started,

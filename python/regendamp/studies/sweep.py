@@ -23,7 +23,7 @@ from ..schema import Column, Table, compact
 from ..schema.render import markdown_text
 from ..store import Store, log, now
 from . import arms, files
-from .engine import Point, Study, StudyRun, build_points, estimate, redraw
+from .engine import Point, Study, StudyRun, build_points, estimate, redraw, setup_record
 from .engine import failures as task_failures
 
 
@@ -368,12 +368,7 @@ def write(
         "sweep",
         command="sweep",
         key=s.key,
-        setup={
-            "file": sweep.content,
-            "effective": sweep.spec.model_dump(mode="json"),
-            "base": sweep.provenance,
-            "conditions": list(sweep.conditions),
-        },
+        setup=setup_record(sweep),
         seed=_seed(sweep.base),
         run=result.ran,
         started=started,
