@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 
 import regendamp as rd
+from regendamp import atomic
 from regendamp import store as st
 from regendamp.experiments import reach
 from regendamp.store import LOCK_NAME, Store
@@ -264,6 +265,7 @@ def test_a_reader_never_crashes_on_a_file_a_writer_removes(tmp_path, monkeypatch
         return real(path, *args, **kwargs)
 
     monkeypatch.setattr(st, "sha256", removed_first)
+    monkeypatch.setattr(atomic, "sha256", removed_first)  # (the manifest's file checks live there)
     assert Store(tmp_path).fresh("reach_VSVD", Store(tmp_path).manifest("reach_VSVD")["key"]) is None
     with pytest.raises(rd.DamagedTable):
         Store(tmp_path).read_table("reach_VSVD", "reach_VSVD_trials.csv")
