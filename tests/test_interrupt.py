@@ -284,3 +284,30 @@ def test_ctrl_c_stops_a_long_plan_without_a_callback():
     # takes ~6 s on the development machine; before, the KeyboardInterrupt came after it).
     assert proc.returncode == 0 and out.startswith("cancelled"), (out, err[-300:])
     assert "interrupted by Ctrl-C after" in out
+
+
+def test_an_error_raised_by_the_interrupt_is_told_as_the_interrupt():
+    """A Ctrl-C that lands while a C extension initialises (scipy's, imported lazily by the
+    paired comparisons) surfaces as `ImportError: initialization failed`, not as a
+    KeyboardInterrupt (seen in CI). After Ctrl-C, such an error is the interrupt's: one line
+    and 130, never a traceback; without Ctrl-C the same error is a bug and propagates."""
+    import pytest
+    import typer
+
+    from regendamp import interrupts
+    from regendamp.cli.console import handle_errors
+
+    @handle_errors
+    def failing_import() -> None:
+        raise ImportError("initialization failed")
+
+    interrupts.reset()
+    with pytest.raises(ImportError):
+        failing_import()
+    interrupts._requested.set()
+    try:
+        with pytest.raises(typer.Exit) as stop:
+            failing_import()
+        assert stop.value.exit_code == 130
+    finally:
+        interrupts.reset()

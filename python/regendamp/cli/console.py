@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from .. import interrupts
 from ..errors import Cancelled, RegenError, one_line
 
 err = Console(stderr=True, soft_wrap=True, emoji=False)
@@ -34,7 +35,10 @@ class Notes(logging.Handler):
 
 
 def handle_errors(fn: F) -> F:
-    """Domain errors → a one-line message and exit 1; Ctrl-C → exit 130, work kept."""
+    """Domain errors → a one-line message and exit 1; Ctrl-C → exit 130, work kept. An
+    error raised after Ctrl-C is its consequence (a KeyboardInterrupt inside a C
+    extension's import surfaces as `ImportError: initialization failed`), so it is told
+    as the interrupt it is."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -46,7 +50,12 @@ def handle_errors(fn: F) -> F:
         except KeyboardInterrupt:
             err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
             raise typer.Exit(130) from None
-        except (RegenError, ValueError, OSError) as exc:
+        except Exception as exc:
+            if interrupts.requested():
+                err.print("[yellow]interrupted[/]; no result files were written for the unfinished step")
+                raise typer.Exit(130) from None
+            if not isinstance(exc, (RegenError, ValueError, OSError)):
+                raise
             err.print(f"[red]error:[/] {escape(one_line(str(exc)))}")
             raise typer.Exit(1) from None
 
