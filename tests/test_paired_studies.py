@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 import regendamp as rd
 from regendamp.cli import app
 from regendamp.errors import ConfigError
+from regendamp.studies import designs
 from regendamp.studies import energy as en
 from regendamp.studies import robustness as rb
 from regendamp.studies import sweep as sw
@@ -126,7 +127,7 @@ def test_a_point_whose_plans_hit_the_iteration_limit_is_never_the_best_and_the_c
     s = sw.load(path)
     table = pd.read_parquet(tmp_path / "out" / "sweep.parquet")
     assert int(table.loc[table["solver.ilqr.max_iterations"] == 1, "status_iteration_limit"].iloc[0]) > 0
-    best = sw.best_points(s, table)
+    best = designs.best_points(s, table)
     assert set(best["solver.ilqr.max_iterations"]) == {300}
     md = (tmp_path / "out" / "sweep.md").read_text()
     assert "Rows that are no result: 1 of 2" in md and "iteration limit" in md

@@ -290,7 +290,7 @@ def sweep(
     with store.writing(), Reporter() as progress:
         result = sw.run(spec, store, ex, progress=progress, formats=_formats(figure_format))
     _paths(_unit_files(store, "sweep"))
-    _exit_on_failures(result.rows, sw.failures(spec, result.rows))
+    _exit_on_failures(result.rows, spec.failures(result.rows))
 
 
 #: The exit status of a study that finished and wrote its files, but some of whose rows are

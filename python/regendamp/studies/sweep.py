@@ -20,9 +20,8 @@ from ..errors import ConfigError, quoted
 from ..executors import Dask, Local
 from ..experiments import Experiment
 from ..schema import Column, Table, compact
-from ..schema.render import markdown_text
 from ..store import Store, log, now
-from . import arms, files
+from . import arms, designs, files
 from .engine import Point, Study, StudyRun, build_points, estimate, redraw, setup_record
 from .engine import failures as task_failures
 
@@ -44,6 +43,36 @@ class Sweep:
     @property
     def fields(self) -> list[str]:
         return [f.path for f in self.spec.fields]
+
+    def label_columns(self) -> list[Column]:
+        """The swept fields as columns (numbers, or text where the values mix text and numbers)."""
+        out = []
+        for f in self.fields:
+            vals = [p.labels[f] for p in self.points]
+            if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+                kind = "int"
+            elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
+                kind = "float"
+            else:
+                kind = "str"
+            out.append(Column(f, kind, _field_unit(self.experiment, f), "swept set-up field"))
+        return out
+
+    def labels_as_text(self) -> list[dict[str, Any]]:
+        """Each point's labels as its table row holds them (text columns as JSON text)."""
+        cols = self.label_columns()
+        out = []
+        for p in self.points:
+            lab = {}
+            for c in cols:
+                v = p.labels[c.name]
+                lab[c.name] = (v if isinstance(v, str) else _json(v)) if c.dtype == "str" else v
+            out.append(lab)
+        return out
+
+    def failures(self, rows: pd.DataFrame) -> pd.Series:
+        """Why each row of the sweep's table is no result (None where it is one)."""
+        return task_failures(rows, self.experiment.metrics)
 
 
 def load(
@@ -140,37 +169,10 @@ def _coerce(base: Any, path: str, value: Any, rounding: bool = False) -> Any:
     return value
 
 
-def label_columns(sweep: Sweep) -> list[Column]:
-    """The swept fields as columns (numbers, or text where the values mix text and numbers)."""
-    out = []
-    for f in sweep.fields:
-        vals = [p.labels[f] for p in sweep.points]
-        if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
-            kind = "int"
-        elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
-            kind = "float"
-        else:
-            kind = "str"
-        out.append(Column(f, kind, _field_unit(sweep.experiment, f), "swept set-up field"))
-    return out
-
-
 def _field_unit(exp: Experiment, path: str) -> str:
     from ..fields import unit
 
     return unit(exp.setup_class, path)
-
-
-def _labels_as_text(sweep: Sweep) -> list[dict[str, Any]]:
-    cols = label_columns(sweep)
-    out = []
-    for p in sweep.points:
-        lab = {}
-        for c in cols:
-            v = p.labels[c.name]
-            lab[c.name] = (v if isinstance(v, str) else _json(v)) if c.dtype == "str" else v
-        out.append(lab)
-    return out
 
 
 def _json(v: Any) -> str:
@@ -180,25 +182,16 @@ def _json(v: Any) -> str:
 
 
 def study(sweep: Sweep) -> Study:
-    points = [Point(p.index, lab, p.setup) for p, lab in zip(sweep.points, _labels_as_text(sweep), strict=True)]
+    points = [Point(p.index, lab, p.setup) for p, lab in zip(sweep.points, sweep.labels_as_text(), strict=True)]
     return Study(
         "sweep",
         sweep.experiment,
         points,
         sweep.conditions,
         sweep.experiment.shared(sweep.base),
-        label_columns(sweep),
+        sweep.label_columns(),
         sweep.provenance.get("settings_key", ""),
     )
-
-
-#: Held-out targets: the seed a sweep's chosen designs are re-evaluated on is its own plus this.
-HOLDOUT_SEED_OFFSET = 1
-
-
-def failures(sweep: Sweep, rows: pd.DataFrame) -> pd.Series:
-    """Why each row of a sweep's table is no result (None where it is one)."""
-    return task_failures(rows, sweep.experiment.metrics)
 
 
 def run(
@@ -222,8 +215,8 @@ def run(
     if store is not None and meta is not None:
         table = store.read_table("sweep", "sweep.parquet", spec=Table("sweep.parquet", "", tuple(columns)))
         trials = None if trials_spec is None else store.read_table("sweep", "sweep_trials.parquet", spec=trials_spec)
-        holdout = None if trials_spec is None else _read_holdout(store, meta, trials_spec)
-        failed = int(failures(sweep, table).notna().sum())
+        holdout = None if trials_spec is None else designs.read_holdout(store, meta, trials_spec)
+        failed = int(sweep.failures(table).notna().sum())
         stems = _figure_stems(sweep) if failed < len(table) else []  # (no figure of failed rows only)
         texts = ["sweep.md", *(["sweep_comparisons.csv"] if trials_spec else [])]
         done = redraw(store, "sweep", meta, stems, texts, formats)
@@ -240,97 +233,10 @@ def run(
     result = s.run(store, executor, progress)
     holdout = None
     if result.trials is not None:
-        holdout = _holdout(sweep, result, store, executor, progress)
+        holdout = designs.rerun_held_out(sweep, result, store, executor, progress)
     if store is not None:
         write(store, sweep, s, result, columns, formats, started, holdout)
     return result
-
-
-@dataclass
-class Holdout:
-    """The chosen designs (the best arrival time and net energy, and the reference design)
-    rerun on held-out targets: their per-trial table (sweep_holdout.parquet, numbered by
-    held-out point, the reference first), the seed, and the sweep's point each one is."""
-
-    trials: pd.DataFrame
-    seed: int
-    #: The sweep's point index of each held-out point (None: the reference design).
-    points: list[int | None]
-    #: Its labels per held-out point, for the manifest.
-    labels: list[dict[str, Any]]
-    #: The study that ran it (None when read back), whose cache entries go after the commit.
-    study: Study | None = None
-
-
-def _read_holdout(store: Store, meta: dict[str, Any], spec: Any) -> Holdout | None:
-    """The held-out re-evaluation of a finished sweep, from its table and manifest."""
-    details = meta.get("details")
-    held = details.get("holdout") if isinstance(details, dict) else None
-    if not isinstance(held, dict):
-        return None
-    trials = store.read_table("sweep", "sweep_holdout.parquet", spec=Table("sweep_holdout.parquet", "", spec.columns))
-    points = [p.get("point") for p in held.get("points", [])]
-    return Holdout(trials, int(held.get("seed", 0)), points, [p.get("values", {}) for p in held.get("points", [])])
-
-
-def reference_labels(sweep: Sweep) -> dict[str, Any]:
-    """The reference design: the base set-up's values of the swept fields."""
-    return {f: sweep.base[f] for f in sweep.fields}
-
-
-def reference_point(sweep: Sweep) -> int | None:
-    """The sweep's point at the reference design, if the grid holds it."""
-    ref = reference_labels(sweep)
-    for p in sweep.points:
-        if all(_same(p.labels[f], ref[f]) for f in sweep.fields):
-            return p.index
-    return None
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, int | float) and isinstance(b, int | float) and not isinstance(a, bool):
-        return abs(float(a) - float(b)) <= 1e-9 * max(1.0, abs(float(b)))
-    return bool(a == b)
-
-
-def _holdout(
-    sweep: Sweep, result: StudyRun, store: Store | None, executor: Local | Dask, progress: Any
-) -> Holdout | None:
-    """Rerun the best point of each of the design question's metrics (the experiment's
-    Pareto pair: arrival time and net energy) and the reference design on held-out targets
-    (the sweep's seed + HOLDOUT_SEED_OFFSET): a grid's best of many noisy points is biased
-    low, so a sentence calls a design better only from targets it was not chosen on."""
-    chosen = best_points(sweep, result.rows)
-    if len(chosen) and sweep.experiment.pareto is not None:  # the design question: time and energy
-        chosen = chosen[chosen["metric"].isin(sweep.experiment.pareto)]
-    picks = sorted({int(i) for i in chosen["point"]}) if len(chosen) else []
-    if not picks:
-        return None
-    h, seed = holdout_study(sweep, picks)
-    run = h.run(store, executor, progress)
-    assert run.trials is not None  # (a reach study has trials)
-    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in h.points], h)
-
-
-def holdout_study(sweep: Sweep, picks: list[int]) -> tuple[Study, int]:
-    """The study that reruns the reference design (its point 0) and the sweep's points
-    `picks` (1, 2, …) on held-out targets, and that seed."""
-    seed = int(sweep.base["targets.seed"]) + HOLDOUT_SEED_OFFSET
-    base = sweep.base.replace({"targets.seed": seed})
-    points = [Point(0, dict(reference_labels(sweep)), base)]
-    for j, i in enumerate(picks, start=1):
-        p = sweep.points[i]
-        points.append(Point(j, dict(_labels_as_text(sweep)[i]), base.replace(p.labels) if p.labels else base))
-    study = Study(
-        "sweep-holdout",
-        sweep.experiment,
-        points,
-        sweep.conditions,
-        sweep.experiment.shared(base),
-        label_columns(sweep),
-        sweep.provenance.get("settings_key", ""),
-    )
-    return study, seed
 
 
 def _figure_stems(sweep: Sweep) -> list[str]:
@@ -353,7 +259,7 @@ def write(
     columns: list[Column],
     formats: tuple[str, ...],
     started: Any,
-    holdout: Holdout | None = None,
+    holdout: designs.Holdout | None = None,
 ) -> None:
     exp = sweep.experiment
     spec = Table("sweep.parquet", "", tuple(columns))
@@ -363,7 +269,7 @@ def write(
     title = f"Sweep of {' × '.join(sweep.fields)}: {exp.name}, {len(sweep.points)} points" + (
         f" ({desc[:60]}{'…' if len(desc) > 60 else ''})" if desc else ""
     )
-    ok = result.rows[failures(sweep, result.rows).isna()]
+    ok = result.rows[sweep.failures(result.rows).isna()]
     with store.transaction(
         "sweep",
         command="sweep",
@@ -381,7 +287,7 @@ def write(
             tmp = tx.path("sweep_trials.parquet", "sweep_trials.parquet", len(result.trials))
             trials_spec.check(result.trials, where="sweep_trials.parquet").to_parquet(tmp, index=False)
             tx.manifest["units"]["sweep_trials.parquet"] = {c.name: c.unit for c in trials_spec.columns}
-            tx.table(cmp.frame(design_comparisons(sweep, result, holdout)), "sweep_comparisons.csv")
+            tx.table(cmp.frame(designs.design_comparisons(sweep, result, holdout)), "sweep_comparisons.csv")
             held = holdout.trials if holdout is not None else trials_spec.empty()
             tmp = tx.path("sweep_holdout.parquet", "sweep_holdout.parquet", len(held))
             trials_spec.check(held, where="sweep_holdout.parquet").to_parquet(tmp, index=False)
@@ -403,7 +309,7 @@ def write(
         if exp.pareto is not None and len(ok):
             x, y = exp.pareto
             tx.figure("sweep_pareto", formats, lambda p: plots.sweep_pareto_figure(ok, x, y, fields, labels, p, title))
-        text = findings(sweep, result, units, holdout)
+        text = designs.findings(sweep, result, units, holdout)
         tx.text(text, "sweep.md")
         # The tasks' entries, the held-out study's too, go with the commit (from its journal).
         held_study = holdout.study if holdout is not None else None
@@ -437,221 +343,3 @@ def _seed(setup: Any) -> int | None:
             return int(setup["sweep.seed"])
         except Exception:
             return None
-
-
-#: Metrics whose best value is the highest.
-HIGHER = {"E_rege_mean", "settled_share", "arrived_share", "eta", "E_rege"}
-
-
-def best_points(sweep: Sweep, table: pd.DataFrame) -> pd.DataFrame:
-    """Per figure metric and condition: the point with the best mean (lowest, or highest
-    for regeneration, the settled share and η) among the rows that are results."""
-    rows = []
-    ok = table[failures(sweep, table).isna()]
-    for m in sweep.experiment.figure_metrics:
-        for cond, g in ok.groupby("condition", sort=False):
-            v = g[m].astype(float)
-            if not v.notna().any():
-                continue
-            i = v.idxmax() if m in HIGHER else v.idxmin()
-            rows.append(
-                {
-                    "metric": m,
-                    "condition": cond,
-                    "value": float(v[i]),
-                    "point": int(g.loc[i, "point"]),
-                    **{f: g.loc[i, f] for f in sweep.fields},
-                }
-            )
-    return pd.DataFrame(rows)
-
-
-def _trial_metric(metric: str) -> str:
-    """The per-trial metric behind a row metric (`E_net_mean` → `E_net`)."""
-    return metric.removesuffix("_mean")
-
-
-def _unit(sweep: Sweep, metric: str) -> str:
-    return next((c.unit for c in sweep.experiment.metrics if c.name == metric), "")
-
-
-def _trials(trials: pd.DataFrame, point: int, condition: str) -> pd.DataFrame:
-    return trials[(trials["point"] == point) & (trials["condition"] == condition)]
-
-
-def _at(sweep: Sweep, labels: Any) -> str:
-    return ", ".join(f"{f} = {_show(labels[f])}" for f in sweep.fields)
-
-
-def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) -> list[tuple[str, cmp.Comparison]]:
-    """Per figure metric and condition: every result point against the best (on the
-    sweep's targets; a tie is "indistinguishable from the best"), and the best against the
-    reference design, on the sweep's targets (when the grid holds it) and on held-out ones."""
-    if result.trials is None:
-        return []
-    out = []
-    ok = result.rows[failures(sweep, result.rows).isna()]
-    ref = reference_point(sweep)
-    for _, b in best_points(sweep, result.rows).iterrows():
-        m, cond, best = b["metric"], b["condition"], int(b["point"])
-        tm, unit = _trial_metric(m), _unit(sweep, m)
-        claim: cmp.Claim = "higher" if m in HIGHER else "lower"
-        mine = _trials(result.trials, best, cond)
-        label = f"best {m}"
-        for _, r in ok[ok["condition"] == cond].iterrows():
-            i = int(r["point"])
-            if i == best:
-                continue
-            c = cmp.between(
-                mine,
-                _trials(result.trials, i, cond),
-                tm,
-                a_name=f"point {best}",
-                b_name=f"point {i}",
-                claim=claim,
-                unit=unit,
-            )
-            out.append((f"{label}, {cond}: against every point", c))
-        if ref is not None and ref != best:
-            c = cmp.between(
-                mine,
-                _trials(result.trials, ref, cond),
-                tm,
-                a_name=f"point {best}",
-                b_name="reference",
-                claim=claim,
-                unit=unit,
-            )
-            out.append((f"{label}, {cond}: against the reference", c))
-        if holdout is not None and best in holdout.points:
-            j = holdout.points.index(best)
-            c = cmp.between(
-                _trials(holdout.trials, j, cond),
-                _trials(holdout.trials, 0, cond),
-                tm,
-                a_name=f"point {best}",
-                b_name="reference",
-                claim=claim,
-                unit=unit,
-            )
-            out.append((f"{label}, {cond}: held out (seed {holdout.seed})", c))
-    return out
-
-
-def findings(sweep: Sweep, result: StudyRun, units: dict[str, str], holdout: Holdout | None = None) -> str:
-    """sweep.md: what the sweep was and with which cost, its best points per metric (with
-    the points indistinguishable from each and the re-evaluation against the reference
-    design on held-out targets), and its rows that are no result."""
-    exp = sweep.experiment
-    cost = ""
-    if exp.name == "reach":
-        diff = arms.cost_differences(sweep.base, type(sweep.base).default())
-        words = ", ".join(f"{k} = {_show(v)}" for k, v in diff.items()) or "the paper's proxies"
-        name = f"cost variant `{markdown_text(sweep.spec.variant)}`" if sweep.spec.variant else "the base's cost"
-        cost = f" Planned with {name}: {markdown_text(words)}."
-    lines = [
-        f"# Sweep: {exp.name} over {', '.join(sweep.fields)}",
-        "",
-        *([markdown_text(sweep.spec.description.strip()), ""] if sweep.spec.description else []),
-        f"{len(sweep.points)} points ({sweep.spec.design.kind}) × {', '.join(sweep.conditions)}; "
-        f"energies are per {exp.energies_per}.{cost}",
-        "",
-        "## Best point of each metric",
-        "",
-    ]
-    found = design_comparisons(sweep, result, holdout)
-    ref = reference_labels(sweep)
-    if result.trials is None:
-        lines += [
-            "One run per point and no trials to pair: the best points below are exploratory (no interval).",
-            "",
-            "| metric | condition | best | at |",
-            "|---|---|---|---|",
-        ]
-    else:
-        lines += [
-            f"Each best point against every other point and the reference design ({markdown_text(_at(sweep, ref))}), "
-            "paired per trial on the same targets (regendamp.comparisons: 95 % interval, holds / tie / fails); "
-            "*indistinguishable* are the points whose difference from the best is a tie. The best of many noisy "
-            "points is biased in its favour, so the best arrival time and the best net energy (the design "
-            f"question) are rerun with the reference on held-out targets (seed {holdout.seed if holdout else '—'}) "
-            "before a sentence calls one better (sweep_comparisons.csv, sweep_holdout.parquet).",
-            "",
-            "| metric | condition | best | at | indistinguishable | against the reference | held out |",
-            "|---|---|---|---|---|---|---|",
-        ]
-    for _, r in best_points(sweep, result.rows).iterrows():
-        at = ", ".join(f"{markdown_text(f)} = {markdown_text(_show(r[f]))}" for f in sweep.fields)
-        unit = units.get(r["metric"], "")
-        value = compact(r["value"]) + ("" if unit in ("", "1") else f" {unit}")  # "1": dimensionless
-        if result.trials is None:
-            lines.append(f"| {r['metric']} | {r['condition']} | {value} | {at} |")
-            continue
-        label = f"best {r['metric']}, {r['condition']}"
-        every = [c for ctx, c in found if ctx == f"{label}: against every point"]
-        same = [c for c in every if c.verdict == "tie"]
-        spread = ""
-        if same:
-            vals = [c.mean_b for c in same]
-            spread = f" ({compact(min(vals))}–{compact(max(vals))})"
-        against = next((c for ctx, c in found if ctx == f"{label}: against the reference"), None)
-        held = next((c for ctx, c in found if ctx.startswith(f"{label}: held out")), None)
-        lines.append(
-            f"| {r['metric']} | {r['condition']} | {value} | {at} | {len(same)} of {len(every)}{spread} | "
-            f"{_verdict_cell(against, unit)} | {_verdict_cell(held, unit)} |"
-        )
-    if result.trials is not None:
-        lines += ["", *_design_sentences(sweep, result, found)]
-    bad = failures(sweep, result.rows)
-    failed = result.rows[bad.notna()]
-    lines += [
-        "",
-        f"## Rows that are no result: {len(failed)} of {len(result.rows)}",
-        "",
-        "A failed task, a plan that gave up (iteration limit, non-finite, regularisation limit) or a non-finite "
-        "number: left out of every best point above.",
-        "",
-    ]
-    for i, r in failed.head(20).iterrows():
-        why = r["error"] if isinstance(r["error"], str) else f"point {int(r['point'])}, {r['condition']}: {bad[i]}"
-        lines.append(f"- {markdown_text(str(why))}")
-    if len(failed) > 20:
-        lines.append(f"- … and {len(failed) - 20} more (column `error` and the status counts of sweep.parquet)")
-    return "\n".join(lines).rstrip() + "\n"
-
-
-def _verdict_cell(c: cmp.Comparison | None, unit: str) -> str:
-    if c is None:
-        return "—"
-    return f"{c.difference_text(unit)}: {c.verdict}"
-
-
-def _design_sentences(sweep: Sweep, result: StudyRun, found: list[tuple[str, cmp.Comparison]]) -> list[str]:
-    """One sentence per condition on the net energy, the design question: is the best
-    design better than the reference, on targets it was not chosen on?"""
-    out = []
-    for cond in sweep.conditions:
-        label = f"best E_net_mean, {cond}"
-        held = next((c for ctx, c in found if ctx.startswith(f"{label}: held out")), None)
-        every = [c for ctx, c in found if ctx == f"{label}: against every point"]
-        if not every and held is None:
-            continue
-        same = sum(c.verdict == "tie" for c in every)
-        if held is None:
-            out.append(f"- {cond}: the reference design is the least net energy's best point.")
-            continue
-        word = {
-            "holds": "needs less net energy than the reference design",
-            "tie": "is not distinguishable from the reference design",
-            "fails": "needs more net energy than the reference design",
-        }[held.verdict]
-        out.append(
-            f"- {cond}: the grid's least net energy, on held-out targets, {word} "
-            f"({held.difference_text('J')}, {held.n} trials: **{held.verdict}**); {same} of {len(every)} other "
-            "points are indistinguishable from it on the sweep's targets."
-        )
-    return out
-
-
-def _show(v: Any) -> str:
-    return compact(v) if isinstance(v, float | bool) else str(v)
