@@ -4,6 +4,7 @@ the report's section and bad input."""
 
 import json
 
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -153,3 +154,34 @@ def test_a_variant_may_not_change_the_shared_targets(tmp_path):
     )
     with pytest.raises(rd.ConfigError, match=r"variant 'mine.toml'.*sets targets.trials: a cost variant changes only"):
         en.load(study)
+
+
+def test_the_tradeoff_pairs_each_condition_with_fsfd_at_the_same_weight(small):
+    """At each weight, VSVD against FSFD on the same targets: here VSFD's trade-off rows
+    stand in for FSFD's (one trial); a copy of them shifted by −0.1 J is a paired difference of exactly
+    −0.1 J (holds), and the findings say where a condition beats FSFD on both counts."""
+    table, trials = small.table.copy(), small.trials.copy()
+    trade = table["part"] == "tradeoff"
+    table.loc[trade & (table["condition"] == "VSFD"), "condition"] = "FSFD"
+    points = set(table.loc[trade, "point"])
+    trials.loc[trials["point"].isin(points) & (trials["condition"] == "VSFD"), "condition"] = "FSFD"
+    found = en.tradeoff_comparisons(table, trials)
+    assert sorted({ctx for ctx, _ in found}) == ["tradeoff/w20", "tradeoff/w500"]
+    for ctx, c in found:
+        w = float(ctx.removeprefix("tradeoff/w"))
+        row = table[trade & (table["weight"] == w) & (table["condition"] == "VSVD")].iloc[0]
+        assert c.a == "positive_work VSVD" and c.b == "positive_work FSFD" and c.n == 1
+        if c.metric == "E_net":
+            assert c.mean_a == pytest.approx(row["E_net_mean"], rel=1e-12)
+    # VSVD's trials replaced by FSFD's minus 0.1 J and 10 ms faster: holds on both counts.
+    ref = trials[trials["point"].isin(points) & (trials["condition"] == "FSFD")].copy()
+    vsvd = trials["point"].isin(points) & (trials["condition"] == "VSVD")
+    shifted = ref.assign(condition="VSVD", E_in_pos=ref["E_in_pos"] - 0.1, arrival_time=ref["arrival_time"] - 0.01)
+    trials = pd.concat([trials[~vsvd], shifted], ignore_index=True)
+    found = en.tradeoff_comparisons(table, trials)
+    for _, c in found:
+        assert c.verdict == "holds"
+        assert c.difference == pytest.approx(-0.1 if c.metric == "E_net" else -0.01, abs=1e-12)
+        assert c.low == c.high == c.difference  # a constant difference: a point, not an interval
+    text = "\n".join(en._tradeoff_verdicts(found))
+    assert "w = 500, positive_work VSVD: net energy -0.1 J" in text and "better on both counts" in text

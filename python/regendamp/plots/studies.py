@@ -382,7 +382,11 @@ def energy_figure(
     # (relative change, its 95 % interval's ends) of the net energy, for `condition`.
     paired: dict[tuple[str, str, str], tuple[float, float, float]] | None = None
     if comparisons is not None:
-        c = comparisons[(comparisons["metric"] == "E_net") & comparisons["a"].str.endswith(f" {condition}")]
+        c = comparisons[
+            (comparisons["metric"] == "E_net")
+            & comparisons["a"].str.endswith(f" {condition}")
+            & comparisons["b"].str.startswith("paper ")
+        ]
         paired = {}
         for _, r in c.iterrows():
             pert, mode = str(r["context"]).split("/")

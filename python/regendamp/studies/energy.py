@@ -326,6 +326,39 @@ def comparisons(
                 unit=unit,
             )
             out.append((ctx, c))
+    return out + tradeoff_comparisons(ok, trials)
+
+
+#: The trade-off's question: does the energy weight let a condition beat the reference on
+#: both counts? (metric, unit, claim), and the condition it is paired against.
+TRADEOFF_COMPARED: tuple[tuple[str, str, cmp.Claim], ...] = (("E_net", "J", "lower"), ("arrival_time", "s", "lower"))
+TRADEOFF_REFERENCE = "FSFD"
+
+
+def tradeoff_comparisons(ok: pd.DataFrame, trials: pd.DataFrame) -> list[tuple[str, cmp.Comparison]]:
+    """At each weight of the trade-off, every condition against FSFD at the same weight,
+    paired per trial (the same targets; context `tradeoff/w<weight>`): only rows that are
+    results."""
+    t = ok[ok["part"] == "tradeoff"]
+    out = []
+    for w, g in t.groupby("weight", sort=True):
+        ref = g[g["condition"] == TRADEOFF_REFERENCE]
+        if ref.empty:
+            continue
+        theirs = _trials_of(trials, int(ref["point"].iloc[0]), TRADEOFF_REFERENCE)
+        for _, r in g[g["condition"] != TRADEOFF_REFERENCE].iterrows():
+            mine = _trials_of(trials, int(r["point"]), r["condition"])
+            for metric, unit, claim in TRADEOFF_COMPARED:
+                c = cmp.between(
+                    mine,
+                    theirs,
+                    metric,
+                    a_name=f"{r['variant']} {r['condition']}",
+                    b_name=f"{r['variant']} {TRADEOFF_REFERENCE}",
+                    claim=claim,
+                    unit=unit,
+                )
+                out.append((f"tradeoff/w{compact(float(w))}", c))
     return out
 
 
@@ -450,7 +483,7 @@ def findings_text(
     lines += ["", *_survival(t, variants, idx)]
     trade = table[table["part"] == "tradeoff"]
     if len(trade):
-        lines += ["", *_tradeoff_lines(trade, failed[trade.index])]
+        lines += ["", *_tradeoff_lines(trade, failed[trade.index]), *_tradeoff_verdicts(found)]
     return lines
 
 
@@ -530,4 +563,26 @@ def _tradeoff_lines(trade: pd.DataFrame, failed: pd.Series) -> list[str]:
             for i, r in g.iterrows()
         )
         out.append(f"- {c}: {pts}.")
+    return out
+
+
+def _tradeoff_verdicts(found: list[tuple[str, cmp.Comparison]]) -> list[str]:
+    """Per weight, each condition against FSFD at that weight (paired): net energy and
+    arrival, and whether it beats FSFD on both counts."""
+    by: dict[tuple[str, str], dict[str, cmp.Comparison]] = {}
+    for ctx, c in found:
+        if ctx.startswith("tradeoff/"):
+            by.setdefault((ctx.removeprefix("tradeoff/"), c.a), {})[c.metric] = c
+    if not by:
+        return []
+    out = ["", f"Against {TRADEOFF_REFERENCE} at the same weight, paired per trial (95 % interval and verdict):", ""]
+    for (w, a), cs in by.items():
+        e, t = cs.get("E_net"), cs.get("arrival_time")
+        if e is None or t is None:
+            continue
+        both = " — better on both counts" if e.verdict == "holds" and t.verdict == "holds" else ""
+        out.append(
+            f"- {w.replace('w', 'w = ', 1)}, {markdown_text(a)}: net energy {e.difference_text('J')}: {e.verdict}; "
+            f"arrival {t.difference_text('ms', 1e3, percent=False)}: {t.verdict}{both}."
+        )
     return out
