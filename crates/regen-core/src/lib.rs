@@ -7,6 +7,7 @@
 //! - [`damping`]: the damping module (schemes, duty cycles, `d(u)`, `P_rege`).
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
+//! - [`identify`]: segment sensitivities (states, parameters) for fitting the plant to logs.
 //! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
 //! - [`setup`]: the experiments' typed set-ups, whose defaults are the packaged TOML files
 //!   (`experiments/`, compiled in: [`setup::packaged`]).
@@ -24,6 +25,7 @@ pub mod costs;
 pub mod damping;
 pub mod error;
 pub mod execution;
+pub mod identify;
 pub mod ilqr;
 pub mod integrator;
 pub mod metrics;

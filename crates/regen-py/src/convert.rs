@@ -68,6 +68,18 @@ pub fn gain_array<'py>(
     PyArray1::from_vec(py, flat).reshape([k.len(), 3, 6])
 }
 
+/// Matrices `M_k` (R×C) as an `(n, R, C)` array, each row-major.
+pub fn matrices<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &[SMatrix<f64, R, C>],
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let flat: Vec<f64> = m
+        .iter()
+        .flat_map(|g| (0..R).flat_map(move |i| (0..C).map(move |j| g[(i, j)])))
+        .collect();
+    PyArray1::from_vec(py, flat).reshape([m.len(), R, C])
+}
+
 /// An `(n, 3, 6)` array of feedback gains, as [`gain_array`] writes them.
 pub fn gains(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<SMatrix<f64, 3, 6>>> {
     let view = a.as_array();

@@ -15,7 +15,7 @@ use regen_core::pipeline::Observe;
 use regen_core::simulate::{Trajectory, control_at, simulate as core_simulate};
 use regen_core::targets::draw_targets as core_draw_targets;
 
-use crate::convert::{array, matrix, rows, vector};
+use crate::convert::{array, matrices, matrix, rows, vector};
 use crate::errors::{IntoPyResult, detached, input_error};
 use crate::setups::{PyPendulumSetup, PyReachSetup};
 
@@ -23,6 +23,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(damping_coefficients, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(draw_targets, m)?)?;
+    m.add_function(wrap_pyfunction!(segment_sensitivities, m)?)?;
     Ok(())
 }
 
@@ -222,4 +223,37 @@ fn draw_targets<'py>(py: Python<'py>, setup: PyReachSetup) -> PyResult<Bound<'py
     })?;
     let flat: Vec<f64> = t.into_iter().flatten().collect();
     numpy::PyArray1::from_vec(py, flat).reshape([g.trials, g.per_trial])
+}
+
+/// A logged segment for the plant fit (regen_core::identify): the states `x_0 … x_L` from
+/// `x0` under `controls` (L, 3) with the set-up's planning plant, damper and integrator,
+/// and their exact Jacobians `d_state` (L+1, 6, 6) = ∂x_k/∂x0 and `d_params`
+/// (L+1, 6, P) = ∂x_k/∂p for the parameters named in `params` (fields of `[plant]`, as
+/// the planner's model uses them: the drivetrain already reflected).
+#[pyfunction]
+fn segment_sensitivities<'py>(
+    py: Python<'py>,
+    setup: PyReachSetup,
+    x0: PyReadonlyArray1<'py, f64>,
+    controls: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use regen_core::identify::segment_sensitivities as core_segment;
+    use regen_core::models::maccepa::PlantParam;
+    let s = &setup.inner;
+    let x0 = vector::<6>(&x0, "x0")?;
+    let u = rows::<3>(&controls, "controls")?;
+    if u.len().saturating_mul(s.task.substeps) > MAX_SAMPLES {
+        return Err(input_error(format!(
+            "at most {MAX_SAMPLES} integration steps per segment"
+        )));
+    }
+    let model = Maccepa::new(s.planning_plant(), s.damper.module().py()?).py()?;
+    let rk4 = Rk4::new(s.task.dt, s.task.substeps).py()?;
+    let seg = detached(py, || core_segment(&model, &rk4, &x0, &u))?;
+    let out = PyDict::new(py);
+    out.set_item("states", matrix(py, &seg.states)?)?;
+    out.set_item("d_state", matrices(py, &seg.d_state)?)?;
+    out.set_item("d_params", matrices(py, &seg.d_params)?)?;
+    out.set_item("params", PlantParam::ALL.map(|p| p.name()).to_vec())?;
+    Ok(out)
 }

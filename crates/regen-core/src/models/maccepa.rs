@@ -486,6 +486,85 @@ impl Maccepa {
     }
 }
 
+/// The physical parameters of [`MaccepaParams`] that a fit to measurements may adjust,
+/// in the column order of [`Maccepa::parameter_jacobian`]. Adding one is one entry here,
+/// one arm in each `match` below and one column in `parameter_jacobian`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantParam {
+    /// Link inertia `m` (with the reflected rotor), kg·m².
+    Inertia,
+    /// Joint viscous friction `b`, N·m·s/rad.
+    Friction,
+    /// Spring constant `κ`, N/m.
+    Kappa,
+    /// Servo bandwidth `β`, 1/s.
+    Beta,
+}
+
+impl PlantParam {
+    pub const ALL: [PlantParam; 4] = [Self::Inertia, Self::Friction, Self::Kappa, Self::Beta];
+
+    /// The field's name in `[plant]`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Inertia => "inertia",
+            Self::Friction => "friction",
+            Self::Kappa => "kappa",
+            Self::Beta => "beta",
+        }
+    }
+
+    pub fn get(self, p: &MaccepaParams) -> f64 {
+        match self {
+            Self::Inertia => p.inertia,
+            Self::Friction => p.friction,
+            Self::Kappa => p.kappa,
+            Self::Beta => p.beta,
+        }
+    }
+
+    pub fn set(self, p: &mut MaccepaParams, v: f64) {
+        match self {
+            Self::Inertia => p.inertia = v,
+            Self::Friction => p.friction = v,
+            Self::Kappa => p.kappa = v,
+            Self::Beta => p.beta = v,
+        }
+    }
+}
+
+/// How many [`PlantParam`]s there are.
+pub const N_PLANT_PARAMS: usize = PlantParam::ALL.len();
+
+impl Maccepa {
+    /// `∂f/∂p` at `(x, u)` for the parameters [`PlantParam::ALL`], column by column:
+    ///
+    /// - `m`: only `q̈ = (τ_s − (d + b) q̇ − τ_ext)/m` depends on it, `∂q̈/∂m = −q̈/m`;
+    /// - `b`: `∂q̈/∂b = −q̇/m`;
+    /// - `κ`: `τ_s` is proportional to `κ`, so `∂q̈/∂κ = τ_s/(κ m)`;
+    /// - `β`: the servo rows `β²(u_i − θ_i) − 2β θ̇_i` give `2β(u_i − θ_i) − 2θ̇_i`.
+    pub fn parameter_jacobian(&self, x: &State, u: &Control) -> SMatrix<f64, 6, N_PLANT_PARAMS> {
+        let p = &self.params;
+        let sp = self.spring_at(x);
+        let d = self.damper.coefficients(u[2]).d;
+        let inv = 1.0 / p.inertia;
+        let qddot = (sp.torque - (d + p.friction) * x[1] - p.tau_ext) * inv;
+        let mut j = SMatrix::<f64, 6, N_PLANT_PARAMS>::zeros();
+        for (col, param) in PlantParam::ALL.iter().enumerate() {
+            match param {
+                PlantParam::Inertia => j[(1, col)] = -qddot * inv,
+                PlantParam::Friction => j[(1, col)] = -x[1] * inv,
+                PlantParam::Kappa => j[(1, col)] = sp.torque / p.kappa * inv,
+                PlantParam::Beta => {
+                    j[(4, col)] = 2.0 * p.beta * (u[0] - x[2]) - 2.0 * x[4];
+                    j[(5, col)] = 2.0 * p.beta * (u[1] - x[3]) - 2.0 * x[5];
+                }
+            }
+        }
+        j
+    }
+}
+
 impl EnergyFlows<6, 3, 7> for Maccepa {
     const NAMES: [&'static str; 7] = [
         "P_in1",
