@@ -53,6 +53,8 @@ _LAZY = {
     "robustness": (".api", "robustness"),
     "energy": (".api", "energy"),
     "summary": (".overview", "summary"),
+    "identify_plant": (".identification", "identify_plant"),
+    "identify_circuit": (".identification", "identify_circuit"),
 }
 
 

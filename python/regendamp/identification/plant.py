@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from .. import _core
 from .._core import ReachSetup
@@ -231,10 +232,15 @@ class PlantProblem:
         lo = np.full(len(v0), -np.inf)
         hi = np.full(len(v0), np.inf)
         lo[:npar], hi[:npar] = -3.0, 3.0  # a factor e³ ≈ 20 either way of the prior
-        return least_squares(
-            self.residuals, v0, jac=self.jacobian, bounds=(lo, hi), method="trf", x_scale="jac",
-            max_nfev=max_nfev, xtol=1e-12, ftol=1e-12, gtol=1e-10,
-        )
+        # dogbox: with bounds on a handful of the hundreds of variables, trf's reflective
+        # scaling took ten times the evaluations (80 against 7 on the 2 × 10-movement test).
+        # The dense solves are a few hundred columns wide, where BLAS threads on a shared
+        # machine cost more than they give (10× slower on 2 loaded cores): one thread.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return least_squares(
+                self.residuals, v0, jac=self.jacobian, bounds=(lo, hi), method="dogbox", x_scale="jac",
+                max_nfev=max_nfev, xtol=1e-12, ftol=1e-12, gtol=1e-10,
+            )
 
 
 def _predict(setup: ReachSetup, m: Movement, sigma: dict[str, float], fit_samples: int = 5) -> dict[str, Any]:
@@ -335,7 +341,8 @@ def identify_plant(
     r, jac = problem._evaluate(sol.x)
     if not np.all(np.isfinite(r)):
         raise NonFiniteError("identify plant: the fit ended on a plant that cannot be simulated")
-    result = summarize(list(fields), problem.p0, sol.x[:npar], jac, r)
+    with threadpool_limits(limits=1, user_api="blas"):
+        result = summarize(list(fields), problem.p0, sol.x[:npar], jac, r)
 
     # Bootstrap over movements: refit on resampled movements, warm-started at the estimate.
     samples = []
