@@ -48,6 +48,11 @@ REQUIRED = ("trial", "movement", "t", "q", "theta1", "theta2", "u1", "u2", "u3")
 SIGNALS = (("q", 0, 1e-3), ("theta1", 2, 1e-3), ("theta2", 3, 1e-3), ("qdot", 1, 0.05))
 #: Scale of the continuity defects (rad, rad/s): near-constraints beside mrad-level data.
 DEFECT_SCALE = np.array([1e-6, 1e-5, 1e-6, 1e-6, 1e-5, 1e-5])
+#: A weak pull of every `z = log(p / p_prior)` towards 0, σ = 3 (a factor e³ ≈ 20): it only
+#: steers the solver along directions the data leave free (a rotor at one gear ratio);
+#: the data's information dwarfs it elsewhere, and the estimates' uncertainty and the
+#: undetermined directions are computed from the data's residuals alone.
+PRIOR_SPREAD = 3.0
 #: The fewest movements: at least one for the fit and one held out.
 MIN_MOVEMENTS = 3
 
@@ -222,10 +227,13 @@ class PlantProblem:
         return r, j
 
     def residuals(self, v: np.ndarray) -> np.ndarray:
-        return self._evaluate(v)[0]
+        return np.concatenate([self._evaluate(v)[0], v[: len(self.fields)] / PRIOR_SPREAD])
 
     def jacobian(self, v: np.ndarray) -> np.ndarray:
-        return self._evaluate(v)[1]
+        n = len(self.fields)
+        anchor = np.zeros((n, len(v)))
+        anchor[:, :n] = np.eye(n) / PRIOR_SPREAD
+        return np.vstack([self._evaluate(v)[1], anchor])
 
     def solve(self, v0: np.ndarray, max_nfev: int = 50) -> Any:
         npar = len(self.fields)
