@@ -28,8 +28,13 @@ def reference() -> str:
         "Run `regendamp COMMAND --help` for the same text in the terminal.",
         "",
     ]
+    # A command group (`identify`) is listed by its sub-commands (`identify plant`).
+    commands = []
     for name in sorted(group.commands):  # type: ignore[attr-defined]
         cmd = group.commands[name]  # type: ignore[attr-defined]
+        subs = getattr(cmd, "commands", None)
+        commands += [(f"{name} {s}", subs[s]) for s in sorted(subs)] if subs else [(name, cmd)]
+    for name, cmd in commands:
         lines += [
             f"## `regendamp {name}`",
             "",
@@ -48,7 +53,10 @@ def reference() -> str:
             if hasattr(default, "value"):
                 default = default.value
             help_text = (getattr(p, "help", "") or "").replace("|", "\\|")
-            shown = "from the experiment file" if default is None else f"`{default}`"
+            if getattr(p, "param_type_name", "") == "argument":
+                opts, shown = f"`{p.name.upper()}`", "required"
+            else:
+                shown = "from the experiment file" if default is None else f"`{default}`"
             lines.append(f"| {opts} | {shown} | {help_text} |")
         lines.append("")
     return "\n".join(lines)

@@ -40,6 +40,7 @@ __all__ = [
     "reach_plan",
     "reach_plan_many",
     "reach_run",
+    "segment_sensitivities",
     "simulate",
 ]
 __version__: str
@@ -136,6 +137,10 @@ def simulate(
     setup: ReachSetup | PendulumSetup, controls: _F64, x0: _F64 | None = None, case: str | None = None
 ) -> dict[str, Any]:
     """`states`, `controls`, cumulative `energies`, `energy_names`, `dt` and per-sample observations."""
+
+def segment_sensitivities(setup: ReachSetup, x0: _F64, controls: _F64) -> dict[str, Any]:
+    """`states` (L+1, 6) from `x0` under `controls` (L, 3), `d_state` (L+1, 6, 6) = ∂x_k/∂x0,
+    `d_params` (L+1, 6, P) = ∂x_k/∂p and `params`, the P parameter names (of `[plant]`)."""
 
 def field_docs(name: str) -> list[dict[str, str]]:
     """Every field of the set-up `name`: `path`, `unit`, `range`, `meaning`."""

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from .._core import CircuitSetup, ReachSetup
-from .common import ConfigOption, FormatOption, OutOption, _formats, _load, _paths, app
+from .common import FormatOption, OutOption, _formats, _load, _paths, app
 from .console import handle_errors
 
 identify_app = typer.Typer(
@@ -20,6 +20,10 @@ app.add_typer(identify_app, name="identify")
 
 SeedOption = Annotated[int, typer.Option(min=0, help="Seed of the held-out split and the bootstrap.")]
 BootstrapOption = Annotated[int, typer.Option(min=0, help="Bootstrap refits (0: none).")]
+PriorOption = Annotated[
+    Path | None,
+    typer.Option("--config", help="The prior set-up (TOML) the fit starts from and keeps every other field of; default packaged.", dir_okay=False),
+]
 
 
 @identify_app.command("plant")
@@ -32,7 +36,7 @@ def plant(
     seed: SeedOption = 0,
     bootstrap: BootstrapOption = 20,
     figure_format: FormatOption = None,
-    config: ConfigOption = None,
+    config: PriorOption = None,
     out: OutOption = Path("results/identify"),
 ) -> None:
     """Fit the link and drivetrain (inertia, friction, κ, β, the damper's rotor) to LOG.
@@ -54,10 +58,10 @@ def plant(
 @handle_errors
 def circuit(
     table: Annotated[Path, typer.Argument(help="Circuit-test measurements in the shape of circuit_test.csv.", dir_okay=False)],
-    seed: SeedOption = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the (parametric) bootstrap.")] = 0,
     bootstrap: BootstrapOption = 200,
     figure_format: FormatOption = None,
-    config: ConfigOption = None,
+    config: PriorOption = None,
     out: OutOption = Path("results/identify"),
 ) -> None:
     """Fit the damper motor's k_t, R_m and the load R_l to a circuit test.
