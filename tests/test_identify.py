@@ -104,7 +104,13 @@ def test_held_out_movements_are_predicted_better_by_the_fit(plant_result):
 
 def test_one_gear_ratio_reports_the_rotor_as_undetermined():
     log = make_log(gears=(60.0,), targets=6)
+    # By default the rotor is not fitted from one gear ratio, and says why.
     r = rd.identify_plant(log, BASE, bootstrap=0)
+    assert "damper.drivetrain.rotor_inertia" in r.summary["not_fitted"]
+    assert "damper.drivetrain.rotor_inertia" not in r.summary["estimates"]
+    assert r.summary["estimates"]["plant.inertia"]["determined"]
+    # Asked to fit it anyway, it and the link's inertia are reported as undetermined.
+    r = rd.identify_plant(log, BASE, bootstrap=0, fields=PLANT_FIELDS)
     e = r.summary["estimates"]
     rotor, inertia = e["damper.drivetrain.rotor_inertia"], e["plant.inertia"]
     assert not rotor["determined"] and rotor["estimate"] is None and rotor["interval_95"] is None

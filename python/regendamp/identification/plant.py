@@ -300,7 +300,7 @@ def identify_plant(
     bootstrap: int = 20,
     segment: int = 25,
     sigma: dict[str, float] | None = None,
-    fields: tuple[FittedField, ...] = PLANT_FIELDS,
+    fields: tuple[FittedField, ...] | None = None,
 ) -> PlantIdentification:
     """Fit the plant's fields (`fields`, default `PLANT_FIELDS`) to a log of movements.
 
@@ -322,6 +322,11 @@ def identify_plant(
     sigma
         Noise σ per signal (`q`, `theta1`, `theta2` in rad, `qdot` in rad/s): the residuals'
         units; the covariance is rescaled by the residuals' own variance.
+    fields
+        The fields to fit (default `PLANT_FIELDS`, less the rotor's inertia when every
+        movement has the same gear ratio: there it only adds to the link's, and the total
+        is fitted as `plant.inertia` with the prior's rotor). A field the data cannot
+        determine is reported as such and left out of `identified`.
     """
     prior = prior if prior is not None else ReachSetup.default()
     sigma = dict(sigma or {})
@@ -337,6 +342,19 @@ def identify_plant(
     if bootstrap < 0 or segment < 1:
         raise InvalidInput("bootstrap must be >= 0 and segment >= 1")
     moves = movements(frame, prior, segment)
+    not_fitted: dict[str, str] = {}
+    if fields is None:
+        fields = PLANT_FIELDS
+        gears = sorted({m.n_d for m in moves})
+        if len(gears) < 2:
+            for f in fields:
+                if any(kind == "reflected" for _, kind in f.model):
+                    not_fitted[f.path] = (
+                        f"every movement has the gear ratio n_d = {gears[0]:g}, where the rotor's inertia only adds "
+                        "to the link's: the total is fitted as plant.inertia with the prior's rotor "
+                        "(log movements at a second gear ratio, column n_d, to separate them)"
+                    )
+            fields = tuple(f for f in fields if f.path not in not_fitted)
     rng = np.random.default_rng(seed)
     n_out = max(1, int(round(held_out * len(moves))))
     out_idx = set(rng.choice(len(moves), size=n_out, replace=False).tolist())
@@ -412,6 +430,7 @@ def identify_plant(
         "solver": {"status": int(sol.status), "message": str(sol.message), "evaluations": int(sol.nfev), "cost": float(sol.cost)},
         "max_defect": float(np.max(np.abs(r[_defect_mask(problem)]))) * float(DEFECT_SCALE.max()) if problem.n_seg > len(fit_moves) else 0.0,
         "residual_rms": rms,
+        "not_fitted": not_fitted,
         **result,
         "validation": validation,
         "prior_setup": prior.to_dict(),
