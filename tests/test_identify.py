@@ -205,3 +205,27 @@ def test_circuit_table_without_the_static_topologies_is_refused(other_motor_tabl
     t.to_csv(path, index=False)
     r = runner.invoke(app, ["identify", "circuit", str(path), "--out", str(tmp_path / "o")])
     assert r.exit_code == 1 and "omega_mean" in r.output
+
+
+# ---------------------------------------------------------------------------- the document
+
+
+def test_the_identification_document_runs():
+    """docs/identification.md's Python blocks, in order: the fit recovers the hidden plant,
+    and MPC and the energy predictions on the fitted model beat the nominal model's."""
+    import re
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "identification.md"
+    ns: dict = {}
+    for code in re.findall(r"```python\n(.*?)```", doc.read_text(), re.S):
+        exec(compile(code, str(doc), "exec"), ns)
+    truth, fit = ns["truth"], ns["fit"]
+    for path, e in fit.summary["estimates"].items():
+        true = truth[path.split(".")[1]]
+        assert abs(e["estimate"] / true - 1) < 0.02 and e["interval_95"][0] <= true <= e["interval_95"][1], (path, e)
+    for row in fit.summary["validation"]:
+        assert row["fitted"]["q_rms"] < 0.2 * row["prior"]["q_rms"]
+        assert abs(row["fitted"]["E_rege"] - row["log"]["E_rege"]) < abs(row["prior"]["E_rege"] - row["log"]["E_rege"])
+    assert ns["errors"]["fitted"] < ns["errors"]["nominal"]
+    assert (ns["energy_error"]["fitted"] < 0.2 * ns["energy_error"]["nominal"]).all()
