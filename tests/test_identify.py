@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 import regendamp as rd
 from regendamp.cli import app
-from regendamp.identification import PLANT_FIELDS, plant as plant_fit
+from regendamp.identification import PLANT_FIELDS
 
 runner = CliRunner()
 
@@ -78,8 +78,10 @@ def test_plant_files_load_and_name_only_the_fitted_fields(plant_result):
     text = (plant_result / "identified.toml").read_text()
     fitted = rd.ReachSetup.from_toml(plant_result / "identified.toml")
     s = json.loads((plant_result / "identification.json").read_text())
-    assert {p for p, _, _ in fitted.differences()} == set(s["identified"]) == set(TRUTH) - {"plant.beta"} | (
-        {"plant.beta"} if fitted["plant.beta"] != BASE["plant.beta"] else set()
+    assert (
+        {p for p, _, _ in fitted.differences()}
+        == set(s["identified"])
+        == set(TRUTH) - {"plant.beta"} | ({"plant.beta"} if fitted["plant.beta"] != BASE["plant.beta"] else set())
     )
     assert "n_d" not in text and "b_lever" not in text
     for path, v in s["identified"].items():
@@ -150,8 +152,19 @@ def _small_log():
         u = np.column_stack([np.full(20, 0.3 * (mv + 1)), np.full(20, 0.5), np.full(20, 0.5)])
         st = rd._core.simulate(BASE, u)["states"]
         for k in range(20):
-            rows.append({"trial": 0, "movement": mv, "t": 0.02 * k, "q": st[k, 0], "theta1": st[k, 2],
-                         "theta2": st[k, 3], "u1": u[k, 0], "u2": u[k, 1], "u3": u[k, 2]})
+            rows.append(
+                {
+                    "trial": 0,
+                    "movement": mv,
+                    "t": 0.02 * k,
+                    "q": st[k, 0],
+                    "theta1": st[k, 2],
+                    "theta2": st[k, 3],
+                    "u1": u[k, 0],
+                    "u2": u[k, 1],
+                    "u3": u[k, 2],
+                }
+            )
     return pd.DataFrame(rows)
 
 

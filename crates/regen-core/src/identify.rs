@@ -196,7 +196,9 @@ mod tests {
             let run = |v: f64| {
                 let mut p = p0;
                 param.set(&mut p, v);
-                segment_sensitivities(&model(p), &rk4, &x0, &u).unwrap().states
+                segment_sensitivities(&model(p), &rk4, &x0, &u)
+                    .unwrap()
+                    .states
             };
             let (plus, minus) = (run(v + h), run(v - h));
             let mut largest = 0.0_f64;
@@ -222,7 +224,10 @@ mod tests {
         let p0 = params();
         let (x0, u) = inputs();
         let m0 = model(p0);
-        for (x, u) in [(x0, u[3]), (State::new(-0.4, -2.0, 0.2, 0.9, 3.0, -1.0), u[20])] {
+        for (x, u) in [
+            (x0, u[3]),
+            (State::new(-0.4, -2.0, 0.2, 0.9, 3.0, -1.0), u[20]),
+        ] {
             let j = m0.parameter_jacobian(&x, &u);
             for (col, param) in PlantParam::ALL.iter().enumerate() {
                 let v = param.get(&p0);

@@ -22,15 +22,26 @@ SeedOption = Annotated[int, typer.Option(min=0, help="Seed of the held-out split
 BootstrapOption = Annotated[int, typer.Option(min=0, help="Bootstrap refits (0: none).")]
 PriorOption = Annotated[
     Path | None,
-    typer.Option("--config", help="The prior set-up (TOML) the fit starts from and keeps every other field of; default packaged.", dir_okay=False),
+    typer.Option(
+        "--config",
+        help="The prior set-up (TOML) the fit starts from and keeps every other field of; default packaged.",
+        dir_okay=False,
+    ),
 ]
 
 
 @identify_app.command("plant")
 @handle_errors
 def plant(
-    log: Annotated[Path, typer.Argument(help="Logged movements (Parquet or CSV) in the shape of reach_<C>_traj.parquet.", dir_okay=False)],
-    held_out: Annotated[float, typer.Option("--held-out", min=0.0, max=1.0, help="Share of the movements kept out of the fit.")] = 0.2,
+    log: Annotated[
+        Path,
+        typer.Argument(
+            help="Logged movements (Parquet or CSV) in the shape of reach_<C>_traj.parquet.", dir_okay=False
+        ),
+    ],
+    held_out: Annotated[
+        float, typer.Option("--held-out", min=0.0, max=1.0, help="Share of the movements kept out of the fit.")
+    ] = 0.2,
     segment: Annotated[int, typer.Option(min=1, help="Control intervals per shooting segment.")] = 25,
     noise: Annotated[float, typer.Option(min=0.0, help="Noise σ of the measured angles q, θ1, θ2, rad.")] = 1e-3,
     seed: SeedOption = 0,
@@ -48,7 +59,12 @@ def plant(
 
     prior = _load(ReachSetup, config, {})
     r = ident.identify_plant(
-        log, prior, held_out=held_out, seed=seed, bootstrap=bootstrap, segment=segment,
+        log,
+        prior,
+        held_out=held_out,
+        seed=seed,
+        bootstrap=bootstrap,
+        segment=segment,
         sigma={"q": noise, "theta1": noise, "theta2": noise},
     )
     _paths(ident.save(r, out, formats=_formats(figure_format)))
@@ -57,7 +73,9 @@ def plant(
 @identify_app.command("circuit")
 @handle_errors
 def circuit(
-    table: Annotated[Path, typer.Argument(help="Circuit-test measurements in the shape of circuit_test.csv.", dir_okay=False)],
+    table: Annotated[
+        Path, typer.Argument(help="Circuit-test measurements in the shape of circuit_test.csv.", dir_okay=False)
+    ],
     seed: Annotated[int, typer.Option(min=0, help="Seed of the (parametric) bootstrap.")] = 0,
     bootstrap: BootstrapOption = 200,
     figure_format: FormatOption = None,

@@ -76,8 +76,7 @@ def save(
     from ..plots import identification as figures
 
     s = result.summary
-    is_plant = isinstance(result, PlantIdentification)
-    unit = "identify_plant" if is_plant else "identify_circuit"
+    unit = "identify_plant" if isinstance(result, PlantIdentification) else "identify_circuit"
     checksum = s.get("log_sha256") or s.get("table_sha256") or ""
     header = (
         f"regendamp {s['command']}: the fitted fields only (every other field keeps the prior's);\n"
@@ -98,9 +97,13 @@ def save(
         ) as tx:
             tx.text(toml, "identified.toml")
             tx.text(text, "identification.json")
-            if is_plant:
+            if isinstance(result, PlantIdentification):
                 series = _plant_series(result)
-                tx.figure("identification_fit", formats, lambda paths: figures.plant_fit_figure(series, paths, "identify plant"))
+                tx.figure(
+                    "identification_fit",
+                    formats,
+                    lambda paths: figures.plant_fit_figure(series, paths, "identify plant"),
+                )
             else:
                 d = result.plot_data
                 t = d["table"]
@@ -108,8 +111,12 @@ def save(
                     "identification_fit",
                     formats,
                     lambda paths: figures.circuit_fit_figure(
-                        t["u"].to_numpy(float), t["d_hat_mean"].to_numpy(float), t["d_hat_std"].to_numpy(float),
-                        d["fit"]["d"], d["static"], paths,
+                        t["u"].to_numpy(float),
+                        t["d_hat_mean"].to_numpy(float),
+                        t["d_hat_std"].to_numpy(float),
+                        d["fit"]["d"],
+                        d["static"],
+                        paths,
                     ),
                 )
             names = tx.names()

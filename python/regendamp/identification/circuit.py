@@ -65,7 +65,10 @@ def check_table(t: pd.DataFrame) -> np.ndarray:
         raise InvalidInput("circuit table: column u is not sorted")
     dr, dd = t["D_r"].to_numpy(float), t["D_d"].to_numpy(float)
     static = (np.isclose(dr, 0) | np.isclose(dr, 1)) & (np.isclose(dd, 0) | np.isclose(dd, 1))
-    kinds = {("open" if np.isclose(a, 0) else "short" if np.isclose(b, 1) else "load") for a, b in zip(dr[static], dd[static])}
+    kinds = {
+        ("open" if np.isclose(a, 0) else "short" if np.isclose(b, 1) else "load")
+        for a, b in zip(dr[static], dd[static], strict=True)
+    }
     if not {"load", "short"} <= kinds:
         raise InvalidInput(
             "circuit table: the commands must include the load topology (D_r = 1, D_d = 0, u = u_r) and the "
@@ -114,7 +117,7 @@ def identify_circuit(
             t = pd.read_csv(table)
         except FileNotFoundError:
             raise InvalidInput(f"circuit table {table}: no such file") from None
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             raise InvalidInput(f"circuit table {table}: cannot be read ({exc})") from None
         checksum = hashlib.sha256(Path(table).read_bytes()).hexdigest()
     else:
@@ -147,7 +150,9 @@ def identify_circuit(
 
     meas = (t["d_hat_mean"].to_numpy(float), t["P0_hat_mean"].to_numpy(float), t["omega_mean"].to_numpy(float))
     res = residuals_for(*meas)
-    sol = least_squares(res, np.zeros(3), jac="3-point", method="trf", bounds=(-5, 5), x_scale=1.0, xtol=1e-14, ftol=1e-14)
+    sol = least_squares(
+        res, np.zeros(3), jac="3-point", method="trf", bounds=(-5, 5), x_scale=1.0, xtol=1e-14, ftol=1e-14
+    )
     result = summarize(fields, p0, sol.x, sol.jac, sol.fun)
     rng = np.random.default_rng(seed)
     samples = []
@@ -166,7 +171,9 @@ def identify_circuit(
     fit = _model(prior, values, u)
     with np.errstate(invalid="ignore", divide="ignore"):
         switching = np.where(fit["d"] > 0, meas[0] / fit["d"] - 1.0, np.nan)
-    identified = {f.path: float(v) for f, v in zip(fields, values) if result["estimates"][f.path]["determined"]}
+    identified = {
+        f.path: float(v) for f, v in zip(fields, values, strict=True) if result["estimates"][f.path]["determined"]
+    }
     from .. import __version__
 
     summary = {
@@ -178,7 +185,12 @@ def identify_circuit(
         "bootstrap_refits": bootstrap,
         "bootstrap_kind": "parametric: each reading redrawn from its mean and standard deviation",
         "fitted_commands": [float(x) for x in u[static]],
-        "known": {"rig.v_bb": prior["rig.v_bb"], "rig.motor.n_d": prior["rig.motor.n_d"], "rig.friction": prior["rig.friction"], "rig.u_r": prior["rig.u_r"]},
+        "known": {
+            "rig.v_bb": prior["rig.v_bb"],
+            "rig.motor.n_d": prior["rig.motor.n_d"],
+            "rig.friction": prior["rig.friction"],
+            "rig.u_r": prior["rig.u_r"],
+        },
         "solver": {"status": int(sol.status), "message": str(sol.message), "evaluations": int(sol.nfev)},
         "residual_rms": {
             "d_hat": float(np.sqrt(np.mean((fit["d"] - meas[0])[moving] ** 2))),
@@ -195,4 +207,6 @@ def identify_circuit(
         "prior_setup": prior.to_dict(),
         "identified": identified,
     }
-    return CircuitIdentification(summary, prior.replace(identified), identified, {"table": t, "fit": fit, "static": static})
+    return CircuitIdentification(
+        summary, prior.replace(identified), identified, {"table": t, "fit": fit, "static": static}
+    )

@@ -142,7 +142,7 @@ def bootstrap_summary(fields: list[FittedField], samples: np.ndarray) -> dict[st
             {
                 "standard_error": float(col.std(ddof=1)) if len(col) > 1 else None,
                 "interval_95": [float(np.percentile(col, 2.5)), float(np.percentile(col, 97.5))],
-                "refits": int(len(col)),
+                "refits": len(col),
             }
             if len(col)
             else {"standard_error": None, "interval_95": None, "refits": 0}

@@ -37,7 +37,8 @@ PLANT_FIELDS: tuple[FittedField, ...] = (
     FittedField(
         "damper.drivetrain.rotor_inertia",
         "kg·m²",
-        "damper rotor inertia at the motor shaft (seen as (n_d² − n_ref²)·J_r); separable from the link's only with movements at two gear ratios",
+        "damper rotor inertia at the motor shaft (seen as (n_d² − n_ref²)·J_r); "
+        "separable from the link's only with movements at two gear ratios",
         (("inertia", "reflected"),),
     ),
 )
@@ -87,7 +88,7 @@ def read_log(path: Path | str) -> pd.DataFrame:
         return pd.read_csv(path)
     except FileNotFoundError:
         raise InvalidInput(f"log {path}: no such file") from None
-    except Exception as exc:  # noqa: BLE001 (any reader failure is the file's fault)
+    except Exception as exc:
         raise InvalidInput(f"log {path}: cannot be read ({exc})") from None
 
 
@@ -102,13 +103,18 @@ def check_log(log: pd.DataFrame, setup: ReachSetup, held_out: float) -> None:
         col = pd.to_numeric(log[c], errors="coerce")
         bad = ~np.isfinite(col.to_numpy(float))
         if bad.any():
-            raise InvalidInput(f"log: column {c} has {int(bad.sum())} missing or non-finite value(s) (first at row {int(np.flatnonzero(bad)[0])})")
+            raise InvalidInput(
+                f"log: column {c} has {int(bad.sum())} missing or non-finite value(s) "
+                f"(first at row {int(np.flatnonzero(bad)[0])})"
+            )
     if "n_d" in log.columns and (log["n_d"] <= 0).any():
         raise InvalidInput("log: column n_d must be > 0 (the damper's gear ratio)")
     dt = setup["task.dt"]
     groups = log.groupby(["trial", "movement"], sort=False)
     if groups.ngroups < MIN_MOVEMENTS:
-        raise InvalidInput(f"log: {groups.ngroups} movement(s) (trial, movement); the fit needs at least {MIN_MOVEMENTS}")
+        raise InvalidInput(
+            f"log: {groups.ngroups} movement(s) (trial, movement); the fit needs at least {MIN_MOVEMENTS}"
+        )
     for (trial, mv), g in groups:
         t = g["t"].to_numpy(float)
         if len(t) < 3:
@@ -152,7 +158,9 @@ class PlantProblem:
 
     Decision vector: `z` (one per fitted field), then 6 states per segment."""
 
-    def __init__(self, prior: ReachSetup, moves: list[Movement], fields: tuple[FittedField, ...], sigma: dict[str, float]):
+    def __init__(
+        self, prior: ReachSetup, moves: list[Movement], fields: tuple[FittedField, ...], sigma: dict[str, float]
+    ):
         self.prior, self.moves, self.fields = prior, moves, fields
         self.p0 = np.array([prior[f.path] for f in fields], float)
         self.n_ref = prior["damper.drivetrain.plant_includes_rotor_at"]
@@ -166,7 +174,7 @@ class PlantProblem:
 
     def setup_at(self, z: np.ndarray, n_d: float) -> ReachSetup:
         values = self.p0 * np.exp(z)
-        changes: dict[str, Any] = {f.path: float(v) for f, v in zip(self.fields, values)}
+        changes: dict[str, Any] = {f.path: float(v) for f, v in zip(self.fields, values, strict=True)}
         changes["damper.circuit.n_d"] = n_d
         return self.prior.replace(changes)
 
@@ -246,8 +254,16 @@ class PlantProblem:
         # machine cost more than they give (10× slower on 2 loaded cores): one thread.
         with threadpool_limits(limits=1, user_api="blas"):
             return least_squares(
-                self.residuals, v0, jac=self.jacobian, bounds=(lo, hi), method="dogbox", x_scale="jac",
-                max_nfev=max_nfev, xtol=1e-12, ftol=1e-12, gtol=1e-10,
+                self.residuals,
+                v0,
+                jac=self.jacobian,
+                bounds=(lo, hi),
+                method="dogbox",
+                x_scale="jac",
+                max_nfev=max_nfev,
+                xtol=1e-12,
+                ftol=1e-12,
+                gtol=1e-10,
             )
 
 
@@ -356,7 +372,7 @@ def identify_plant(
                     )
             fields = tuple(f for f in fields if f.path not in not_fitted)
     rng = np.random.default_rng(seed)
-    n_out = max(1, int(round(held_out * len(moves))))
+    n_out = max(1, round(held_out * len(moves)))
     out_idx = set(rng.choice(len(moves), size=n_out, replace=False).tolist())
     fit_moves = [m for i, m in enumerate(moves) if i not in out_idx]
     test_moves = [m for i, m in enumerate(moves) if i in out_idx]
@@ -375,7 +391,7 @@ def identify_plant(
     for _ in range(bootstrap):
         pick = rng.integers(0, len(fit_moves), len(fit_moves))
         sub = PlantProblem(prior, [fit_moves[i] for i in pick], fields, sigma)
-        starts = {i: sol.x[npar + 6 * sum(len(m.segments) for m in fit_moves[:i]):] for i in range(len(fit_moves))}
+        starts = {i: sol.x[npar + 6 * sum(len(m.segments) for m in fit_moves[:i]) :] for i in range(len(fit_moves))}
         v0 = np.concatenate([sol.x[:npar], *[starts[i][: 6 * len(fit_moves[i].segments)] for i in pick]])
         b = sub.solve(v0, max_nfev=15)
         samples.append(problem.p0 * np.exp(b.x[:npar]))
@@ -384,7 +400,9 @@ def identify_plant(
         e["bootstrap"] = boot[path] if e["determined"] else None
 
     values = problem.p0 * np.exp(sol.x[:npar])
-    identified = {f.path: float(v) for f, v in zip(fields, values) if result["estimates"][f.path]["determined"]}
+    identified = {
+        f.path: float(v) for f, v in zip(fields, values, strict=True) if result["estimates"][f.path]["determined"]
+    }
     fitted = prior.replace(identified)
 
     # Residual RMS per signal, in the signal's units.
@@ -423,12 +441,22 @@ def identify_plant(
         "version": __version__,
         "seed": seed,
         "held_out_share": held_out,
-        "movements": {"fit": [[m.trial, m.movement] for m in fit_moves], "held_out": [[m.trial, m.movement] for m in test_moves]},
+        "movements": {
+            "fit": [[m.trial, m.movement] for m in fit_moves],
+            "held_out": [[m.trial, m.movement] for m in test_moves],
+        },
         "segment_steps": segment,
         "bootstrap_refits": bootstrap,
         "sigma": {c: sg for c, _, sg in problem.signals},
-        "solver": {"status": int(sol.status), "message": str(sol.message), "evaluations": int(sol.nfev), "cost": float(sol.cost)},
-        "max_defect": float(np.max(np.abs(r[_defect_mask(problem)]))) * float(DEFECT_SCALE.max()) if problem.n_seg > len(fit_moves) else 0.0,
+        "solver": {
+            "status": int(sol.status),
+            "message": str(sol.message),
+            "evaluations": int(sol.nfev),
+            "cost": float(sol.cost),
+        },
+        "max_defect": float(np.max(np.abs(r[_defect_mask(problem)]))) * float(DEFECT_SCALE.max())
+        if problem.n_seg > len(fit_moves)
+        else 0.0,
         "residual_rms": rms,
         "not_fitted": not_fitted,
         **result,
@@ -436,7 +464,9 @@ def identify_plant(
         "prior_setup": prior.to_dict(),
         "identified": identified,
     }
-    return PlantIdentification(summary, fitted, identified, {"problem": problem, "x": sol.x, "test": test_moves, "prior": prior})
+    return PlantIdentification(
+        summary, fitted, identified, {"problem": problem, "x": sol.x, "test": test_moves, "prior": prior}
+    )
 
 
 def _defect_mask(problem: PlantProblem) -> np.ndarray:

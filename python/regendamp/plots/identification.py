@@ -18,10 +18,23 @@ def plant_fit_figure(series: list[dict[str, Any]], path: PathArg, title: str = "
     for i, s in enumerate(series):
         label = i == 0
         a.plot(s["t"], s["y"][:, 0], ".", color=OKABE_ITO["black"], ms=2, label="measured q" if label else None)
-        a.plot(s["t"], s["pred"][:, 0], "-", color=OKABE_ITO["blue"], lw=1.0, label="fitted model (segments)" if label else None)
+        a.plot(
+            s["t"],
+            s["pred"][:, 0],
+            "-",
+            color=OKABE_ITO["blue"],
+            lw=1.0,
+            label="fitted model (segments)" if label else None,
+        )
         for j, name in enumerate(s["signals"]):
-            b.plot(s["t"], 1e3 * (s["pred"][:, j] - s["y"][:, j]), ".", ms=1.5,
-                   color=list(OKABE_ITO.values())[1 + j], label=name if label else None)
+            b.plot(
+                s["t"],
+                1e3 * (s["pred"][:, j] - s["y"][:, j]),
+                ".",
+                ms=1.5,
+                color=list(OKABE_ITO.values())[1 + j],
+                label=name if label else None,
+            )
     a.set_ylabel("q (rad)")
     a.legend(loc="upper left")
     b.set_xlabel("time along the fitted movements (s)")
@@ -34,12 +47,29 @@ def plant_fit_figure(series: list[dict[str, Any]], path: PathArg, title: str = "
 
 
 @_styled
-def circuit_fit_figure(u: np.ndarray, d_hat: np.ndarray, d_std: np.ndarray, d_fit: np.ndarray, static: np.ndarray, path: PathArg) -> None:
+def circuit_fit_figure(
+    u: np.ndarray, d_hat: np.ndarray, d_std: np.ndarray, d_fit: np.ndarray, static: np.ndarray, path: PathArg
+) -> None:
     """Measured d̂ (fitted commands filled) against the fitted d(u), and the relative misfit."""
     fig, (a, b) = plt.subplots(2, 1, figsize=(4.8, 5.4), sharex=True, layout="constrained")
     a.plot(u, 1e3 * d_fit, "-", color=OKABE_ITO["black"], lw=1.2, label="fitted model $d(u)$")
-    a.errorbar(u[static], 1e3 * d_hat[static], yerr=1e3 * d_std[static], fmt="o", color=OKABE_ITO["blue"], label="fitted (no switching)")
-    a.errorbar(u[~static], 1e3 * d_hat[~static], yerr=1e3 * d_std[~static], fmt="o", mfc="none", color=OKABE_ITO["orange"], label="not fitted (PWM)")
+    a.errorbar(
+        u[static],
+        1e3 * d_hat[static],
+        yerr=1e3 * d_std[static],
+        fmt="o",
+        color=OKABE_ITO["blue"],
+        label="fitted (no switching)",
+    )
+    a.errorbar(
+        u[~static],
+        1e3 * d_hat[~static],
+        yerr=1e3 * d_std[~static],
+        fmt="o",
+        mfc="none",
+        color=OKABE_ITO["orange"],
+        label="not fitted (PWM)",
+    )
     a.set_ylabel("damping $d$ (mN·m·s/rad)")
     a.legend(loc="upper left")
     with np.errstate(invalid="ignore", divide="ignore"):
