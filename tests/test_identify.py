@@ -75,18 +75,25 @@ def test_plant_recovers_the_hidden_parameters_within_2_percent(plant_result):
 
 
 def test_plant_files_load_and_name_only_the_fitted_fields(plant_result):
+    from regendamp.studies.files import base_setup
+
     text = (plant_result / "identified.toml").read_text()
-    fitted = rd.ReachSetup.from_toml(plant_result / "identified.toml")
     s = json.loads((plant_result / "identification.json").read_text())
-    assert (
-        {p for p, _, _ in fitted.differences()}
-        == set(s["identified"])
-        == set(TRUTH) - {"plant.beta"} | ({"plant.beta"} if fitted["plant.beta"] != BASE["plant.beta"] else set())
-    )
+    assert set(s["identified"]) == set(TRUTH)
+    # As --config takes it, and as a study's `base` (relative to the study file's folder).
+    for fitted in (
+        rd.ReachSetup.from_toml(plant_result / "identified.toml"),
+        base_setup(rd.ReachSetup, "identified.toml", plant_result, "study"),
+    ):
+        assert {p for p, _, _ in fitted.differences()} <= set(s["identified"])
+        for path, v in s["identified"].items():
+            assert fitted[path] == v
     assert "n_d" not in text and "b_lever" not in text
-    for path, v in s["identified"].items():
-        assert fitted[path] == v
     assert len(s["log_sha256"]) == 64 and s["seed"] == 0 and s["version"] == rd.__version__
+    assert s["prior_setup"]["plant"]["inertia"] == BASE["plant.inertia"]
+    corr = np.array(s["correlation"]["matrix"], float)
+    np.testing.assert_allclose(np.diag(corr), 1.0)
+    assert set(s["residual_rms"]) == {"q", "theta1", "theta2"}
     assert (plant_result / "identification_fit.png").stat().st_size > 0
     assert (plant_result / "identify_plant.json").exists()  # the store's manifest
 
@@ -242,3 +249,23 @@ def test_the_identification_document_runs():
         assert abs(row["fitted"]["E_rege"] - row["log"]["E_rege"]) < abs(row["prior"]["E_rege"] - row["log"]["E_rege"])
     assert ns["errors"]["fitted"] < ns["errors"]["nominal"]
     assert (ns["energy_error"]["fitted"] < 0.2 * ns["energy_error"]["nominal"]).all()
+
+
+def test_segment_sensitivities_refuse_bad_input_with_errors_not_panics():
+    core = rd._core
+    with pytest.raises(rd.InvalidInput, match="controls"):
+        core.segment_sensitivities(BASE, np.zeros(6), np.zeros((3, 2)))
+    with pytest.raises(rd.InvalidInput, match="x0"):
+        core.segment_sensitivities(BASE, np.zeros(5), np.zeros((3, 3)))
+    with pytest.raises(rd.InvalidInput, match="finite"):
+        core.segment_sensitivities(BASE, np.array([0, np.nan, 0, 0, 0, 0.0]), np.zeros((3, 3)))
+    out = core.segment_sensitivities(BASE, np.zeros(6), np.zeros((4, 3)))
+    assert out["states"].shape == (5, 6) and out["d_state"].shape == (5, 6, 6)
+    assert out["d_params"].shape == (5, 6, len(out["params"]))
+    np.testing.assert_array_equal(out["d_state"][0], np.eye(6))
+    # The states are the planner's simulation, bit for bit.
+    u = np.column_stack([np.linspace(0, 0.5, 10), np.full(10, 0.6), np.linspace(0, 1, 10)])
+    x0 = np.array([0.1, 0.2, 0.0, 0.5, 0.1, 0.0])
+    np.testing.assert_array_equal(
+        core.segment_sensitivities(BASE, x0, u)["states"], core.simulate(BASE, u, x0)["states"]
+    )
