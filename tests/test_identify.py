@@ -96,6 +96,7 @@ def test_plant_files_load_and_name_only_the_fitted_fields(plant_result):
     assert set(s["residual_rms"]) == {"q", "theta1", "theta2"}
     assert (plant_result / "identification_fit.png").stat().st_size > 0
     assert (plant_result / "identify_plant.json").exists()  # the store's manifest
+    assert rd.summary(plant_result).problems() == []
 
 
 def test_held_out_movements_are_predicted_better_by_the_fit(plant_result):

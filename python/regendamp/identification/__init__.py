@@ -91,7 +91,7 @@ def save(
             unit,
             command=s["command"],
             key=checksum[:16] or "frame",
-            inputs={"data": checksum} if checksum else {},
+            run={"data_sha256": checksum} if checksum else {},
             setup=s["prior_setup"],
             seed=s["seed"],
         ) as tx:

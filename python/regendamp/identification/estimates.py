@@ -109,7 +109,6 @@ def summarize(
             "prior": float(prior[i]),
             "determined": determined,
             "estimate": value if determined else None,
-            "fit_value": value,  # what the optimiser ended at, even when undetermined
             "standard_error": float(value * se[i]) if determined else None,
             "relative_standard_error": float(se[i]) if determined else None,
             "interval_95": [float(value * np.exp(-quantile * se[i])), float(value * np.exp(quantile * se[i]))]
