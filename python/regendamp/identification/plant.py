@@ -454,7 +454,8 @@ def identify_plant(
             "evaluations": int(sol.nfev),
             "cost": float(sol.cost),
         },
-        "max_defect": float(np.max(np.abs(r[_defect_mask(problem)]))) * float(DEFECT_SCALE.max())
+        # The largest continuity gap between segments at the solution, rad or rad/s.
+        "max_defect": float(np.max(np.abs(r[_defect_mask(problem)].reshape(-1, 6) * DEFECT_SCALE)))
         if problem.n_seg > len(fit_moves)
         else 0.0,
         "residual_rms": rms,
