@@ -207,7 +207,7 @@ mod tests {
                 let exact = seg.d_params[k].column(col).into_owned();
                 largest = largest.max(exact.amax());
                 // Compared as log-scale sensitivities `v·∂x/∂v` (the fit's own scaling).
-                let err = (fd - &exact).amax() * v;
+                let err = (fd - exact).amax() * v;
                 assert!(
                     err <= 1e-7 * (1.0 + exact.amax() * v),
                     "{} step {k}: fd {fd:?} exact {exact:?}",
