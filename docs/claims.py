@@ -160,13 +160,18 @@ def _energy_comparisons(results: Path) -> dict[str, tuple[str, str]]:
         key = f"ec.{variant}.{cond}.{pert}.{mode}.{r['metric']}"
         out[key] = (_rel_ci(c), f"energy_comparisons.csv: {variant} − paper, {cond}, {pert}/{mode}, {r['metric']}")
         out[f"{key}.verdict"] = (str(r["verdict"]), "energy_comparisons.csv: its verdict")
-        if r["metric"] == "E_net":
-            spans.setdefault(f"ec.{variant}.{cond}.E_net.range", []).append(100 * c.relative)
-    for key, v in spans.items():
-        lo, hi = min(v), max(v)
-        out[key] = (
+        if r["metric"] == "E_net" and pert != "tradeoff":  # (the trade-off pairs with FSFD, not the paper)
+            spans.setdefault(f"ec.{variant}.{cond}.E_net", []).append(c)
+    for key, cs in spans.items():
+        lo, hi = min(100 * c.relative for c in cs), max(100 * c.relative for c in cs)
+        out[f"{key}.range"] = (
             f"{'+' if lo >= 0 else '−'}{abs(lo):.1f} to {'+' if hi >= 0 else '−'}{abs(hi):.1f} %",
             "energy_comparisons.csv: the net-energy change against the paper over every plant and mode",
+        )
+        verdicts = [c.verdict for c in cs]
+        out[f"{key}.verdicts"] = (
+            ", ".join(f"{verdicts.count(v)} {v}" for v in ("holds", "tie", "fails") if verdicts.count(v)),
+            "energy_comparisons.csv: the verdicts over every plant and mode",
         )
     return out
 
