@@ -6,7 +6,7 @@ segment's initial state is a decision variable, its states come from the core's 
 (`_core.segment_sensitivities`, the planner's integrator and sub-steps, with the exact
 Jacobians in the state and the parameters), and the residuals are the measured signals'
 misfits (in units of their noise) and the continuity defects between segments. The outer
-loop is `scipy.optimize.least_squares` (trust-region reflective) on `z = log(p / p_prior)`
+loop is `scipy.optimize.least_squares` (dogbox, with the exact Jacobian) on `z = log(p / p_prior)`
 and the segment states. Python loops over segments; the time steps are the core's.
 """
 
