@@ -4,14 +4,129 @@
 //! set-ups' `validate` enforces, in words.
 
 /// One field: its dotted path (a trailing `.*` stands for every field of an optional
-/// section), unit ("1" dimensionless, "—" a label or a choice), range and meaning.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// section), unit ("1" dimensionless, "—" a label or a choice), range, meaning and, for a
+/// property of the hardware, its plausible range ([`Plausible`], `regendamp`'s warnings).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FieldDoc {
     pub path: &'static str,
     pub unit: &'static str,
     pub range: &'static str,
     pub meaning: &'static str,
+    pub plausible: Plausible,
 }
+
+/// The values a real part of this class of actuator has (docs/plausibility.md). A value
+/// inside the valid range but outside this one is accepted with a warning: it is most
+/// often a unit slip (k_t typed in mN·m/A, a rotor in g·cm²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Plausible {
+    /// No plausible range: a setting of the experiment or of the software ([`SETTINGS`]).
+    None,
+    /// `lo..=hi` in the field's unit, or exactly 0 where `zero` (the part left out of the
+    /// model, as `rotor_inertia = 0` does), with the `source` of the range.
+    Range {
+        lo: f64,
+        hi: f64,
+        zero: bool,
+        source: &'static str,
+    },
+    /// A `.*` pattern whose fields take the range of the same-named field of this section
+    /// (`execution.plant.inertia` that of `plant.inertia`).
+    Like(&'static str),
+}
+
+/// Sections and fields that set up the experiment or the software (commands, weights,
+/// the solver, the targets, the measurement) rather than describe the hardware: they have
+/// no plausible range. Every other field must have one (tested), so a new field of a
+/// hardware section, or a new section, gets its range next to its doc.
+pub const SETTINGS: &[&str] = &[
+    "task.",
+    "bounds.",
+    "fixed.",
+    "starts.",
+    "weights.",
+    "targets.",
+    "metrics.",
+    "solver.",
+    "initial.",
+    "critical.",
+    "sweep.",
+    "execution.mode",
+    "execution.seed",
+    "execution.noise_",
+    "execution.delay",
+    "execution.mpc.",
+    "execution.disturbance.",
+    "damper.scheme",
+    "damper.u_r",
+    "rig.u_r",
+    "rig.settle_time",
+    "rig.average_time",
+    "rig.noise_",
+];
+
+/// Whether `path` is a setting ([`SETTINGS`]), not a property of the hardware.
+pub fn is_setting(path: &str) -> bool {
+    SETTINGS.iter().any(|s| path.starts_with(s))
+}
+
+impl FieldDoc {
+    /// The field's plausible range, `lo..=hi` in its unit, from `source`.
+    const fn typical(self, lo: f64, hi: f64, source: &'static str) -> Self {
+        FieldDoc {
+            plausible: Plausible::Range {
+                lo,
+                hi,
+                zero: false,
+                source,
+            },
+            ..self
+        }
+    }
+
+    /// The same, with 0 also plausible (the part left out of the model).
+    const fn typical_or_zero(self, lo: f64, hi: f64, source: &'static str) -> Self {
+        FieldDoc {
+            plausible: Plausible::Range {
+                lo,
+                hi,
+                zero: true,
+                source,
+            },
+            ..self
+        }
+    }
+
+    /// A pattern's fields take the range of the same-named field of `section`.
+    const fn typical_as(self, section: &'static str) -> Self {
+        FieldDoc {
+            plausible: Plausible::Like(section),
+            ..self
+        }
+    }
+}
+
+// The sources of the plausible ranges (docs/plausibility.md gives each range with its source).
+/// Small brushed DC motors with gearheads, as regenerative dampers use.
+const DC_MOTOR: &str = "catalogues of small brushed DC motors: Maxon A-max, RE and DCX (6–40 mm), Faulhaber 1016–2342 series, Pololu micro metal gearmotors";
+/// The store or load resistor of the damping circuit.
+const LOAD: &str = "load and store resistors of damping circuits: a power resistor or a supercapacitor's charger, 0.5 Ω to 1 kΩ";
+/// Gearheads of those motors.
+const GEARHEAD: &str = "planetary and spur gearheads of those motors (Maxon GP, Faulhaber series 15A–26A, Pololu 5:1–1000:1)";
+/// MACCEPA-class joints built on hobby or Dynamixel-class servos.
+const JOINT: &str = "bench-top MACCEPA-class joints on hobby or Dynamixel-class servos (levers of centimetres, links of 0.1–2 kg at 5–50 cm)";
+/// Extension springs of such joints.
+const SPRING: &str = "extension springs of such joints (catalogue springs, 10 N/m to 10 kN/m)";
+/// Servo speed and torque.
+const SERVO: &str = "hobby and Dynamixel-class servos: 60° in 0.05–0.5 s, stall torque 0.2–10 N·m";
+/// The ideal VIA of the pendulum study.
+const IDEAL_VIA: &str =
+    "an ideal VIA at human-arm scale (the pendulum study's 1 kg at 1 m, within a decade or two)";
+/// The circuit test's bench.
+const BENCH: &str = "a bench circuit test: lab supplies, MOSFET H-bridges, microcontroller PWM";
+/// Model errors of robustness studies.
+const MODEL_ERROR: &str =
+    "model errors of a robustness study: within a factor of 5 of the nominal value";
 
 const fn f(
     path: &'static str,
@@ -24,6 +139,7 @@ const fn f(
         unit,
         range,
         meaning,
+        plausible: Plausible::None,
     }
 }
 
@@ -60,23 +176,23 @@ const SETTLING: &[FieldDoc] = &[
 /// The consecutive-reaching set-up (`experiments/reach.toml`).
 #[rustfmt::skip]
 pub const REACH: &[FieldDoc] = &[
-    f("plant.b_lever", "m", "> 0, ≠ C", "lever length B"),
-    f("plant.c_lever", "m", "> 0, ≠ B", "distance from the joint to the spring's fixed point C",),
-    f("plant.r_drum", "m", "> 0", "radius r of the pretension drum",),
-    f("plant.kappa", "N/m", "> 0", "linear spring constant κ"),
-    f("plant.inertia", "kg·m²", "> 0", "inertia m at the joint: the paper's \"link inertia\", read as the total measured with the damper at plant_includes_rotor_at (an assumption; 0 reads it as the link's alone)",),
-    f("plant.friction", "N·m·s/rad", "≥ 0", "joint viscous friction b",),
-    f("plant.beta", "1/s", "> 0", "servo bandwidth β (critically damped second-order servos)",),
-    f("plant.tau_ext", "N·m", "finite", "constant external torque on the joint",),
+    f("plant.b_lever", "m", "> 0, ≠ C", "lever length B").typical(0.005, 0.3, JOINT),
+    f("plant.c_lever", "m", "> 0, ≠ B", "distance from the joint to the spring's fixed point C",).typical(0.01, 0.5, JOINT),
+    f("plant.r_drum", "m", "> 0", "radius r of the pretension drum",).typical(0.002, 0.05, JOINT),
+    f("plant.kappa", "N/m", "> 0", "linear spring constant κ").typical(10.0, 1e4, SPRING),
+    f("plant.inertia", "kg·m²", "> 0", "inertia m at the joint: the paper's \"link inertia\", read as the total measured with the damper at plant_includes_rotor_at (an assumption; 0 reads it as the link's alone)",).typical(1e-5, 0.5, JOINT),
+    f("plant.friction", "N·m·s/rad", "≥ 0", "joint viscous friction b",).typical_or_zero(1e-5, 0.5, JOINT),
+    f("plant.beta", "1/s", "> 0", "servo bandwidth β (critically damped second-order servos)",).typical(2.0, 200.0, SERVO),
+    f("plant.tau_ext", "N·m", "finite", "constant external torque on the joint",).typical(-10.0, 10.0, SERVO),
     f("damper.scheme", "—", "hybrid | dynamic | regenerative", "the damping module's switching scheme",),
     f("damper.u_r", "1", "(0, 1) or \"linear\"", "hybrid switch-over command (\"linear\": d2_bar/d3_bar, a linear d(u))",),
-    f("damper.circuit.k_t", "N·m/A", "> 0", "torque (= back-EMF) constant of the damper motor",),
-    f("damper.circuit.r_m", "Ω", "> 0", "terminal resistance of the damper motor",),
-    f("damper.circuit.r_l", "Ω", "> 0", "resistance standing in for the store",),
-    f("damper.circuit.n_d", "1", "> 0", "gear ratio between the joint and the damper motor",),
-    f("damper.drivetrain.rotor_inertia", "kg·m²", "≥ 0", "damper rotor inertia J_r at the motor shaft; the joint sees n_d² J_r",),
-    f("damper.drivetrain.rotor_friction", "N·m·s/rad", "≥ 0", "damper rotor-side viscous friction b_r; the joint sees n_d² b_r (dissipated, not regenerated)",),
-    f("damper.drivetrain.plant_includes_rotor_at", "1", "≥ 0", "gear ratio at which [plant] inertia and friction were measured with the rotor (0: link only)",),
+    f("damper.circuit.k_t", "N·m/A", "> 0", "torque (= back-EMF) constant of the damper motor",).typical(1e-3, 0.1, DC_MOTOR),
+    f("damper.circuit.r_m", "Ω", "> 0", "terminal resistance of the damper motor",).typical(0.3, 150.0, DC_MOTOR),
+    f("damper.circuit.r_l", "Ω", "> 0", "resistance standing in for the store",).typical(0.5, 1000.0, LOAD),
+    f("damper.circuit.n_d", "1", "> 0", "gear ratio between the joint and the damper motor",).typical(1.0, 1000.0, GEARHEAD),
+    f("damper.drivetrain.rotor_inertia", "kg·m²", "≥ 0", "damper rotor inertia J_r at the motor shaft; the joint sees n_d² J_r",).typical_or_zero(1e-9, 1e-5, DC_MOTOR),
+    f("damper.drivetrain.rotor_friction", "N·m·s/rad", "≥ 0", "damper rotor-side viscous friction b_r; the joint sees n_d² b_r (dissipated, not regenerated)",).typical_or_zero(1e-9, 1e-5, DC_MOTOR),
+    f("damper.drivetrain.plant_includes_rotor_at", "1", "≥ 0", "gear ratio at which [plant] inertia and friction were measured with the rotor (0: link only)",).typical_or_zero(1.0, 1000.0, GEARHEAD),
     f("task.dt", "s", "(0, 10]", "control interval (zero-order hold)",),
     f("task.substeps", "1", "[1, 1000]", "RK4 steps per control interval",),
     f("task.steps", "1", "[1, 100000]", "control intervals per movement",),
@@ -117,22 +233,22 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.disturbance.random_pulses", "1", "[0, 1000]", "further seeded pulses per movement",),
     f("execution.disturbance.random_torque", "N·m", "[lo, hi], lo ≥ 0", "range of the random pulses' |torque|",),
     f("execution.disturbance.random_duration", "s", "[lo, hi] ⊂ (0, duration]", "range of the random pulses' duration",),
-    f("execution.plant.*", "as [plant]", "as [plant]", "a [plant] field of the executed plant (model error)",),
-    f("execution.plant_scale.*", "1", "> 0", "a factor on a [plant] field of the executed plant",),
-    f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",),
-    f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",),
+    f("execution.plant.*", "as [plant]", "as [plant]", "a [plant] field of the executed plant (model error)",).typical_as("plant"),
+    f("execution.plant_scale.*", "1", "> 0", "a factor on a [plant] field of the executed plant",).typical(0.2, 5.0, MODEL_ERROR),
+    f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",).typical_as("damper.circuit"),
+    f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",).typical(0.2, 5.0, MODEL_ERROR),
 ];
 
 /// The pendulum study's set-up (`experiments/pendulum.toml`).
 #[rustfmt::skip]
 pub const PENDULUM: &[FieldDoc] = &[
-    f("plant.m", "kg", "> 0", "pendulum mass"),
-    f("plant.l", "m", "> 0", "pendulum length"),
-    f("plant.b", "N·m·s/rad", "≥ 0", "viscous friction"),
-    f("plant.k_max", "N·m/rad", "> 0", "maximum stiffness, k(u2) = k_max·u2",),
-    f("damper.d2_bar", "N·m·s/rad", "> 0", "maximum damping of regenerative braking",),
-    f("damper.d3_bar", "N·m·s/rad", "≥ d2_bar", "maximum damping of the hybrid scheme",),
-    f("damper.alpha", "1", "[0, 1]", "share of the generated power that reaches the store",),
+    f("plant.m", "kg", "> 0", "pendulum mass").typical(0.01, 20.0, IDEAL_VIA),
+    f("plant.l", "m", "> 0", "pendulum length").typical(0.02, 2.0, IDEAL_VIA),
+    f("plant.b", "N·m·s/rad", "≥ 0", "viscous friction").typical_or_zero(1e-5, 10.0, IDEAL_VIA),
+    f("plant.k_max", "N·m/rad", "> 0", "maximum stiffness, k(u2) = k_max·u2",).typical(0.1, 2000.0, IDEAL_VIA),
+    f("damper.d2_bar", "N·m·s/rad", "> 0", "maximum damping of regenerative braking",).typical(1e-3, 500.0, IDEAL_VIA),
+    f("damper.d3_bar", "N·m·s/rad", "≥ d2_bar", "maximum damping of the hybrid scheme",).typical(1e-3, 1000.0, IDEAL_VIA),
+    f("damper.alpha", "1", "[0, 1]", "share of the generated power that reaches the store",).typical(0.05, 1.0, IDEAL_VIA),
     f("damper.u_r", "1", "(0, 1) or \"linear\"", "hybrid switch-over command",),
     f("task.q0", "rad", "finite", "start angle (at rest)"),
     f("task.target", "rad", "finite", "target q*"),
@@ -158,23 +274,23 @@ pub const PENDULUM: &[FieldDoc] = &[
 /// The circuit test's set-up (`experiments/circuit_test.toml`).
 #[rustfmt::skip]
 pub const CIRCUIT: &[FieldDoc] = &[
-    f("rig.v_bb", "V", "[1e-3, 1e3]", "driver supply voltage"),
+    f("rig.v_bb", "V", "[1e-3, 1e3]", "driver supply voltage").typical(3.0, 60.0, BENCH),
     f("rig.u_r", "1", "(0, 1) or \"linear\"", "hybrid switch-over command",),
-    f("rig.pwm_hz", "Hz", "[1, 1e6]", "PWM frequency of the switches",),
-    f("rig.inductance", "H", "[1e-9, 10]", "terminal inductance of each motor (assumed)",),
-    f("rig.rotor_inertia", "kg·m²", "[1e-12, 1]", "rotor inertia of each motor, motor side (assumed)",),
-    f("rig.gear_inertia", "kg·m²", "≥ 0", "extra inertia at the output shaft (gears, coupling)",),
-    f("rig.friction", "N·m·s/rad", "≥ 0", "viscous friction at the output shaft (assumed)",),
-    f("rig.diode_drop", "V", "≥ 0", "forward drop of a MOSFET body diode",),
-    f("rig.blocking_voltage", "V", "≥ 0", "the clamp an interrupted inductive current works against (0: the plain body-diode path)",),
+    f("rig.pwm_hz", "Hz", "[1, 1e6]", "PWM frequency of the switches",).typical(50.0, 1e5, BENCH),
+    f("rig.inductance", "H", "[1e-9, 10]", "terminal inductance of each motor (assumed)",).typical(1e-5, 0.02, DC_MOTOR),
+    f("rig.rotor_inertia", "kg·m²", "[1e-12, 1]", "rotor inertia of each motor, motor side (assumed)",).typical(1e-9, 1e-5, DC_MOTOR),
+    f("rig.gear_inertia", "kg·m²", "≥ 0", "extra inertia at the output shaft (gears, coupling)",).typical_or_zero(1e-9, 1e-3, GEARHEAD),
+    f("rig.friction", "N·m·s/rad", "≥ 0", "viscous friction at the output shaft (assumed)",).typical_or_zero(1e-7, 0.1, GEARHEAD),
+    f("rig.diode_drop", "V", "≥ 0", "forward drop of a MOSFET body diode",).typical_or_zero(0.2, 2.0, BENCH),
+    f("rig.blocking_voltage", "V", "≥ 0", "the clamp an interrupted inductive current works against (0: the plain body-diode path)",).typical_or_zero(5.0, 500.0, BENCH),
     f("rig.settle_time", "s", "[0, 100]", "time let pass before reading, per command",),
     f("rig.average_time", "s", "[1e-6, 100]", "one multimeter reading window",),
     f("rig.noise_rel", "1", "[0, 1]", "relative reading noise σ/|I|"),
     f("rig.noise_abs", "A", "[0, 1]", "absolute reading noise"),
-    f("rig.motor.k_t", "N·m/A", "> 0", "torque constant of both motors",),
-    f("rig.motor.r_m", "Ω", "> 0", "terminal resistance of both motors",),
-    f("rig.motor.r_l", "Ω", "> 0", "load resistor standing in for the store",),
-    f("rig.motor.n_d", "1", "> 0", "gearhead ratio of both motors"),
+    f("rig.motor.k_t", "N·m/A", "> 0", "torque constant of both motors",).typical(1e-3, 0.1, DC_MOTOR),
+    f("rig.motor.r_m", "Ω", "> 0", "terminal resistance of both motors",).typical(0.3, 150.0, DC_MOTOR),
+    f("rig.motor.r_l", "Ω", "> 0", "load resistor standing in for the store",).typical(0.5, 1000.0, LOAD),
+    f("rig.motor.n_d", "1", "> 0", "gearhead ratio of both motors").typical(1.0, 1000.0, GEARHEAD),
     f("sweep.u", "1", "values in [0, 1], non-empty", "damping commands to test",),
     f("sweep.reps", "1", "[1, 10000]", "repetitions (readings) per command",),
     f("sweep.seed", "1", "≥ 0", "seed of the reading noise"),
@@ -255,6 +371,44 @@ mod tests {
                 d.path
             );
             assert!(!d.unit.is_empty() && !d.range.is_empty() && !d.meaning.is_empty());
+        }
+    }
+
+    /// Every property of the hardware has a plausible range and no setting has one: a
+    /// new field fails here until its doc names its range (or [`SETTINGS`] lists it).
+    #[test]
+    fn every_physical_field_has_a_plausible_range() {
+        for name in ["reach", "pendulum", "circuit-test"] {
+            for d in docs(name) {
+                match d.plausible {
+                    Plausible::None => assert!(
+                        is_setting(d.path),
+                        "{name}: {} has no plausible range (add .typical(lo, hi, SOURCE) to its doc, \
+                         or list it in SETTINGS if it is not a property of the hardware)",
+                        d.path
+                    ),
+                    Plausible::Range { lo, hi, .. } => {
+                        assert!(!is_setting(d.path), "{name}: {} is a setting", d.path);
+                        assert!(lo.is_finite() && hi.is_finite() && lo < hi, "{}", d.path);
+                    }
+                    Plausible::Like(section) => {
+                        // Every field the pattern stands for has a range of its own.
+                        let mirrored: Vec<_> = docs(name)
+                            .into_iter()
+                            .filter(|m| m.path.starts_with(&format!("{section}.")))
+                            .collect();
+                        assert!(!mirrored.is_empty(), "{}", d.path);
+                        for m in mirrored {
+                            assert!(
+                                matches!(m.plausible, Plausible::Range { .. })
+                                    || is_setting(m.path),
+                                "{}",
+                                m.path
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 

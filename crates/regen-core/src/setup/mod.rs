@@ -10,9 +10,11 @@
 //! all go through here, so there is no second copy of any default.
 
 mod circuit;
+mod feasible;
 pub mod fields;
 pub mod packaged;
 mod pendulum;
+pub mod plausibility;
 mod reach;
 
 use std::fmt::Debug;

@@ -224,6 +224,7 @@ impl Setup for PendulumSetup {
         for &tf in &s.tf {
             steps_of("sweep.tf", tf, t.dt)?;
         }
-        Ok(())
+        // Last: the physics needs every field in range.
+        super::feasible::pendulum_moves(self)
     }
 }

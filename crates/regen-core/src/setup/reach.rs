@@ -931,6 +931,8 @@ impl Setup for ReachSetup {
             &format!("below {why}: a wider band lets a link that does not move arrive"),
         )?;
         self.solver.validate()?;
-        self.execution.validate(self)
+        self.execution.validate(self)?;
+        // Last: the physics needs every field in range.
+        super::feasible::reach_link_moves(self)
     }
 }
