@@ -104,7 +104,7 @@ def summary(folder: Path | str) -> Summary:
         cond = (meta.get("details") or {}).get("condition")
         if whole and name.startswith("reach_") and cond in reach.CONDITIONS:
             try:
-                setup = ReachSetup.from_dict(meta["setup"])
+                setup = ReachSetup.from_dict(meta["setup"], warn=False)
                 ctx = {"duration": setup["task.steps"] * setup["task.dt"]}
                 moves[cond] = store.read_table(name, reach.files(cond)["movements"], context=ctx)
                 trials[cond] = store.read_table(name, reach.files(cond)["trials"], context=ctx)

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use regen_core::setup::{self, CircuitSetup, PendulumSetup, ReachSetup, Setup};
+use regen_core::setup::plausibility::{self, Warning};
+use regen_core::setup::{self, CircuitSetup, PendulumSetup, ReachSetup, Setup, fields::Plausible};
 use toml::{Table, Value};
 
 use crate::errors::{IntoPyResult, config_error};
@@ -15,7 +16,23 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPendulumSetup>()?;
     m.add_class::<PyCircuitSetup>()?;
     m.add_function(wrap_pyfunction!(field_docs, m)?)?;
+    m.add_function(wrap_pyfunction!(plausibility_warning, m)?)?;
     Ok(())
+}
+
+/// The warning (a dict, as `setup.warnings()` gives) for `value` at `path` of the set-up
+/// `name`, or None when it is plausible or the field has no plausible range.
+#[pyfunction]
+fn plausibility_warning<'py>(
+    py: Python<'py>,
+    name: &str,
+    path: &str,
+    value: f64,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
+    match plausibility::check(name, path, value) {
+        None => Ok(None),
+        Some(w) => Ok(Some(warning_dicts(py, &[w])?.get_item(0)?)),
+    }
 }
 
 /// Every field of the set-up `name` (`reach`, `pendulum`, `circuit-test`): dicts of
@@ -35,9 +52,59 @@ fn field_docs<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyList>> 
         item.set_item("unit", d.unit)?;
         item.set_item("range", d.range)?;
         item.set_item("meaning", d.meaning)?;
+        let plausible = PyDict::new(py);
+        match d.plausible {
+            Plausible::None => {}
+            Plausible::Range {
+                lo,
+                hi,
+                zero,
+                source,
+            } => {
+                plausible.set_item("lo", lo)?;
+                plausible.set_item("hi", hi)?;
+                plausible.set_item("zero", zero)?;
+                plausible.set_item("source", source)?;
+            }
+            Plausible::Like(section) => plausible.set_item("like", section)?,
+        }
+        item.set_item("plausible", plausible)?;
         out.append(item)?;
     }
     Ok(out)
+}
+
+/// Implausible values as dicts: `path`, `value`, `unit`, `lo`, `hi`, `zero` (0 also
+/// plausible), `source`, `likely_unit` and `likely_value` (the slip, or None) and the
+/// one-line `message`.
+fn warning_dicts<'py>(py: Python<'py>, warnings: &[Warning]) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for w in warnings {
+        let item = PyDict::new(py);
+        item.set_item("path", &w.path)?;
+        item.set_item("value", w.value)?;
+        item.set_item("unit", w.unit)?;
+        item.set_item("lo", w.lo)?;
+        item.set_item("hi", w.hi)?;
+        item.set_item("zero", w.zero)?;
+        item.set_item("source", w.source)?;
+        item.set_item("likely_unit", w.likely.map(|l| l.0))?;
+        item.set_item("likely_value", w.likely.map(|l| l.1))?;
+        item.set_item("message", w.message())?;
+        out.append(item)?;
+    }
+    Ok(out)
+}
+
+/// Hand implausible values to Python, which logs each as one warning of the logger
+/// `regendamp` (`regendamp.plausibility.emit`), `origin` leading (a file's path).
+fn emit(py: Python<'_>, warnings: &[Warning], origin: &str) -> PyResult<()> {
+    if warnings.is_empty() {
+        return Ok(());
+    }
+    py.import("regendamp.plausibility")?
+        .call_method1("emit", (warning_dicts(py, warnings)?, origin))?;
+    Ok(())
 }
 
 /// How deep a set-up value may nest (the packaged ones nest 4 deep): a deeper one, or a
@@ -169,31 +236,46 @@ macro_rules! setup_class {
             }
 
             /// A set-up from a TOML file; keys it does not name keep the packaged defaults.
+            /// Its implausible values are logged (logger `regendamp`), one warning each.
             #[staticmethod]
-            fn from_toml(path: &Bound<'_, PyAny>) -> PyResult<Self> {
+            fn from_toml(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<Self> {
                 let path: PathBuf = path.extract().map_err(|_| {
                     config_error(format!(
                         "from_toml() takes a path (str or os.PathLike), got {}",
                         path.get_type().name().map_or("?".into(), |n| n.to_string())
                     ))
                 })?;
-                Ok(Self {
-                    inner: setup::from_toml_file(&path).py()?,
-                })
+                let inner: $core = setup::from_toml_file(&path).py()?;
+                emit(
+                    py,
+                    &plausibility::warnings(&inner),
+                    &format!("{}: ", path.display()),
+                )?;
+                Ok(Self { inner })
             }
 
-            /// A set-up from a (possibly partial, nested) dict, as `to_dict()` gives.
+            /// A set-up from a (possibly partial, nested) dict, as `to_dict()` gives; its
+            /// implausible values are logged unless `warn` is false (a stored set-up read back).
             #[staticmethod]
-            fn from_dict(data: &Bound<'_, PyAny>) -> PyResult<Self> {
+            #[pyo3(signature = (data, warn = true))]
+            fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, warn: bool) -> PyResult<Self> {
                 let data = data.cast::<PyDict>().map_err(|_| {
                     config_error("from_dict() takes a dict, as to_dict() gives".into())
                 })?;
                 let Value::Table(t) = to_toml(data.as_any(), "")? else {
                     unreachable!()
                 };
-                Ok(Self {
-                    inner: setup::from_table(t).py()?,
-                })
+                let inner: $core = setup::from_table(t).py()?;
+                if warn {
+                    emit(py, &plausibility::warnings(&inner), "")?;
+                }
+                Ok(Self { inner })
+            }
+
+            /// The set-up's values outside their fields' plausible ranges (dicts, see
+            /// `regendamp.plausibility`): a unit slip, most often. Nothing is logged.
+            fn warnings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+                warning_dicts(py, &plausibility::warnings(&self.inner))
             }
 
             /// Every field, nested as in the TOML file.
@@ -206,15 +288,29 @@ macro_rules! setup_class {
                 toml::to_string(&setup::to_table(&self.inner)).expect("a table serialises")
             }
 
-            /// A copy with fields changed, by dotted path: `{"plant.inertia": 0.0045}`.
-            fn replace(&self, changes: &Bound<'_, PyAny>) -> PyResult<Self> {
+            /// A copy with fields changed, by dotted path: `{"plant.inertia": 0.0045}`. The
+            /// changed fields' implausible values are logged, one warning each.
+            fn replace(&self, py: Python<'_>, changes: &Bound<'_, PyAny>) -> PyResult<Self> {
                 let changes = changes.cast::<PyDict>().map_err(|_| {
                     config_error("replace() takes a dict {\"dotted.path\": value}".into())
                 })?;
                 let changes = self::changes(changes)?;
-                Ok(Self {
-                    inner: setup::replace(&self.inner, changes).py()?,
-                })
+                let paths: Vec<String> = changes.iter().map(|(p, _)| p.clone()).collect();
+                let inner: $core = setup::replace(&self.inner, changes).py()?;
+                // Only what this call changed: the rest was warned of where it was typed.
+                let changed: Vec<Warning> = plausibility::warnings(&inner)
+                    .into_iter()
+                    .filter(|w| {
+                        paths.iter().any(|p| {
+                            w.path == *p
+                                || w.path
+                                    .strip_prefix(p.as_str())
+                                    .is_some_and(|r| r.starts_with('.'))
+                        })
+                    })
+                    .collect();
+                emit(py, &changed, "")?;
+                Ok(Self { inner })
             }
 
             /// The value at a dotted path.
@@ -274,8 +370,15 @@ macro_rules! setup_class {
             fn __reduce__<'py>(
                 slf: &Bound<'py, Self>,
             ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
-                let from_dict = slf.get_type().getattr("from_dict")?;
-                Ok((from_dict, (slf.get().to_dict(slf.py())?,)))
+                // (Read back quietly: its values were warned of where they were typed.)
+                let restore = slf.get_type().getattr("_restore")?;
+                Ok((restore, (slf.get().to_dict(slf.py())?,)))
+            }
+
+            /// `from_dict` without warnings: unpickling (a worker's copy of a set-up).
+            #[staticmethod]
+            fn _restore(py: Python<'_>, data: &Bound<'_, PyAny>) -> PyResult<Self> {
+                Self::from_dict(py, data, false)
             }
         }
     };

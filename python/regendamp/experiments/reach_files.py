@@ -128,7 +128,7 @@ def write_summary(store: Store, command: str) -> Path:
         meta = store.manifest(unit(cond))
         if meta is None or store.fresh(unit(cond), meta["key"]) is None:
             continue
-        setup = ReachSetup.from_dict(meta["setup"])
+        setup = ReachSetup.from_dict(meta["setup"], warn=False)
         ctx = context(setup)
         moves[cond] = store.read_table(unit(cond), files(cond)["movements"], context=ctx)
         trials[cond] = store.read_table(unit(cond), files(cond)["trials"], context=ctx)

@@ -77,7 +77,7 @@ POINT_FAILURES = (NonFiniteError, InvalidParameter, ConfigError)
 def run_task(task: Task, jobs: int = 0) -> TaskResult:
     """One task's row (metrics, wall time, error) and movements, in any process."""
     exp = get(task.experiment)
-    setup: Any = exp.setup_class.from_dict(task.setup)  # type: ignore[attr-defined]
+    setup: Any = exp.setup_class.from_dict(task.setup, warn=False)  # type: ignore[attr-defined]
     t0 = time.perf_counter()
     try:
         out = exp.run_point(setup, task.condition, task.shared, jobs)

@@ -119,7 +119,7 @@ pub(crate) fn reach_link_moves(setup: &ReachSetup) -> Result<()> {
             short(d_min),
             number(u3[0]),
             short(farthest),
-            number(step),
+            short(step),
             implausible(setup)
         ),
     ))
