@@ -65,7 +65,7 @@ def test_a_rotor_in_kg_m2_instead_of_g_cm2_is_refused_naming_the_field_and_its_s
             )
         message = str(e.value)
         assert message.startswith("plant.inertia, damper.drivetrain.rotor_inertia") and "cannot move" in message
-        assert "damper.drivetrain.rotor_inertia = 6 kg·m² is outside the plausible 1e-9–1e-5 kg·m²" in message
+        assert "damper.drivetrain.rotor_inertia = 6 kg·m² is outside the plausible 1e-9–3e-5 kg·m²" in message
         assert message.endswith("g·cm²? 6 g·cm² = 6e-7 kg·m²)")
     # The value itself, checked alone, is the same one-line warning.
     assert plausibility.check("reach", "damper.drivetrain.rotor_inertia", 6.0)["message"].endswith(

@@ -108,11 +108,11 @@ impl FieldDoc {
 
 // The sources of the plausible ranges (docs/plausibility.md gives each range with its source).
 /// Small brushed DC motors with gearheads, as regenerative dampers use.
-const DC_MOTOR: &str = "catalogues of small brushed DC motors: Maxon A-max, RE and DCX (6–40 mm), Faulhaber 1016–2342 series, Pololu micro metal gearmotors";
+const DC_MOTOR: &str = "small brushed DC motors' catalogues, 6–40 mm: from a Pololu micro metal gearmotor (k_t ≈ 1.7 mN·m/A and R ≈ 16 Ω from its 12 V stall figures) through the paper's Maxon A-max 22 (21.2 mN·m/A, 21.2 Ω, rotor ≈ 4 g·cm²) to a 40 mm Maxon RE (tens of mN·m/A, a few tenths of an ohm, rotor ≈ 130 g·cm²); 6 mm motors' rotors ≈ 0.01 g·cm²; rotor friction from no-load current × k_t / no-load speed";
 /// The store or load resistor of the damping circuit.
 const LOAD: &str = "load and store resistors of damping circuits: a power resistor or a supercapacitor's charger, 0.5 Ω to 1 kΩ";
 /// Gearheads of those motors.
-const GEARHEAD: &str = "planetary and spur gearheads of those motors (Maxon GP, Faulhaber series 15A–26A, Pololu 5:1–1000:1)";
+const GEARHEAD: &str = "gearheads of those motors: Pololu micro metal gearboxes 5:1 to 1000:1, Maxon GP and Faulhaber planetary heads from about 4:1 to several hundred to one; output-side inertia and friction of couplings and gears";
 /// MACCEPA-class joints built on hobby or Dynamixel-class servos.
 const JOINT: &str = "bench-top MACCEPA-class joints on hobby or Dynamixel-class servos (levers of centimetres, links of 0.1–2 kg at 5–50 cm)";
 /// Extension springs of such joints.
@@ -187,10 +187,10 @@ pub const REACH: &[FieldDoc] = &[
     f("damper.scheme", "—", "hybrid | dynamic | regenerative", "the damping module's switching scheme",),
     f("damper.u_r", "1", "(0, 1) or \"linear\"", "hybrid switch-over command (\"linear\": d2_bar/d3_bar, a linear d(u))",),
     f("damper.circuit.k_t", "N·m/A", "> 0", "torque (= back-EMF) constant of the damper motor",).typical(1e-3, 0.1, DC_MOTOR),
-    f("damper.circuit.r_m", "Ω", "> 0", "terminal resistance of the damper motor",).typical(0.3, 150.0, DC_MOTOR),
+    f("damper.circuit.r_m", "Ω", "> 0", "terminal resistance of the damper motor",).typical(0.1, 200.0, DC_MOTOR),
     f("damper.circuit.r_l", "Ω", "> 0", "resistance standing in for the store",).typical(0.5, 1000.0, LOAD),
     f("damper.circuit.n_d", "1", "> 0", "gear ratio between the joint and the damper motor",).typical(1.0, 1000.0, GEARHEAD),
-    f("damper.drivetrain.rotor_inertia", "kg·m²", "≥ 0", "damper rotor inertia J_r at the motor shaft; the joint sees n_d² J_r",).typical_or_zero(1e-9, 1e-5, DC_MOTOR),
+    f("damper.drivetrain.rotor_inertia", "kg·m²", "≥ 0", "damper rotor inertia J_r at the motor shaft; the joint sees n_d² J_r",).typical_or_zero(1e-9, 3e-5, DC_MOTOR),
     f("damper.drivetrain.rotor_friction", "N·m·s/rad", "≥ 0", "damper rotor-side viscous friction b_r; the joint sees n_d² b_r (dissipated, not regenerated)",).typical_or_zero(1e-9, 1e-5, DC_MOTOR),
     f("damper.drivetrain.plant_includes_rotor_at", "1", "≥ 0", "gear ratio at which [plant] inertia and friction were measured with the rotor (0: link only)",).typical_or_zero(1.0, 1000.0, GEARHEAD),
     f("task.dt", "s", "(0, 10]", "control interval (zero-order hold)",),
@@ -278,7 +278,7 @@ pub const CIRCUIT: &[FieldDoc] = &[
     f("rig.u_r", "1", "(0, 1) or \"linear\"", "hybrid switch-over command",),
     f("rig.pwm_hz", "Hz", "[1, 1e6]", "PWM frequency of the switches",).typical(50.0, 1e5, BENCH),
     f("rig.inductance", "H", "[1e-9, 10]", "terminal inductance of each motor (assumed)",).typical(1e-5, 0.02, DC_MOTOR),
-    f("rig.rotor_inertia", "kg·m²", "[1e-12, 1]", "rotor inertia of each motor, motor side (assumed)",).typical(1e-9, 1e-5, DC_MOTOR),
+    f("rig.rotor_inertia", "kg·m²", "[1e-12, 1]", "rotor inertia of each motor, motor side (assumed)",).typical(1e-9, 3e-5, DC_MOTOR),
     f("rig.gear_inertia", "kg·m²", "≥ 0", "extra inertia at the output shaft (gears, coupling)",).typical_or_zero(1e-9, 1e-3, GEARHEAD),
     f("rig.friction", "N·m·s/rad", "≥ 0", "viscous friction at the output shaft (assumed)",).typical_or_zero(1e-7, 0.1, GEARHEAD),
     f("rig.diode_drop", "V", "≥ 0", "forward drop of a MOSFET body diode",).typical_or_zero(0.2, 2.0, BENCH),
@@ -288,7 +288,7 @@ pub const CIRCUIT: &[FieldDoc] = &[
     f("rig.noise_rel", "1", "[0, 1]", "relative reading noise σ/|I|"),
     f("rig.noise_abs", "A", "[0, 1]", "absolute reading noise"),
     f("rig.motor.k_t", "N·m/A", "> 0", "torque constant of both motors",).typical(1e-3, 0.1, DC_MOTOR),
-    f("rig.motor.r_m", "Ω", "> 0", "terminal resistance of both motors",).typical(0.3, 150.0, DC_MOTOR),
+    f("rig.motor.r_m", "Ω", "> 0", "terminal resistance of both motors",).typical(0.1, 200.0, DC_MOTOR),
     f("rig.motor.r_l", "Ω", "> 0", "load resistor standing in for the store",).typical(0.5, 1000.0, LOAD),
     f("rig.motor.n_d", "1", "> 0", "gearhead ratio of both motors").typical(1.0, 1000.0, GEARHEAD),
     f("sweep.u", "1", "values in [0, 1], non-empty", "damping commands to test",),
