@@ -330,10 +330,13 @@ fn drivetrain_values_that_leave_no_link_are_refused_naming_the_field() {
         "leaves the link",
     );
     // Exactly no link (every number exact in binary): refused for the inertia, which must
-    // be > 0; a friction of exactly 0 is a frictionless link, accepted.
+    // be > 0; a friction of exactly 0 is a frictionless link, accepted. (The gear at n_ref,
+    // so that the joint keeps the measured 0.25: at 40:1 the rotor's 1596 × 0.0625 N·m·s/rad
+    // would hold the link still, which is refused for that.)
     let exact = |field: &str| {
         vec![
             (format!("plant.{field}"), Value::Float(0.25)),
+            ("damper.circuit.n_d".to_string(), Value::Float(2.0)),
             (
                 "damper.drivetrain.plant_includes_rotor_at".to_string(),
                 Value::Float(2.0),
@@ -368,7 +371,10 @@ fn drivetrain_values_that_leave_no_link_are_refused_naming_the_field() {
         ("damper.drivetrain.plant_includes_rotor_at", 0.0),
         ("damper.drivetrain.rotor_inertia", 1e300),
     ];
-    assert!(replaced(&big).is_ok());
+    // (Finite at 40:1, 1.6e303 kg·m², but a link that heavy cannot move: refused for that,
+    // after the executed plant's own checks below.)
+    let e = replaced(&big).unwrap_err().to_string();
+    assert!(e.contains("the link cannot move"), "{e}");
     refused(
         &[big[0], big[1], ("execution.damper.n_d", 1e5)],
         "damper.drivetrain at the executed n_d = 100000: execution.plant.inertia = inf",
