@@ -54,23 +54,26 @@ def test_a_unit_slip_is_one_warning_naming_the_field(warned, path, value, slip):
     assert record["likely_unit"] in slip and record["lo"] < record["hi"] and record["source"]
 
 
-def test_a_rotor_in_kg_m2_instead_of_g_cm2_is_refused_naming_the_field_and_its_slip():
-    # 6.0 kg·m² at the motor shaft leaves a link that cannot move at any gear ratio (at
-    # 1:1 too): it is refused, and the refusal names the rotor's plausible range and slip.
-    for n_d in (1.0, 40.0):
-        with pytest.raises(rd.ConfigError) as e:
-            rd.ReachSetup.default().replace(
-                {"damper.drivetrain.plant_includes_rotor_at": 0.0, "plant.inertia": 0.003,
-                 "damper.circuit.n_d": n_d, "damper.drivetrain.rotor_inertia": 6.0}
-            )
-        message = str(e.value)
-        assert message.startswith("plant.inertia, damper.drivetrain.rotor_inertia") and "cannot move" in message
-        assert "damper.drivetrain.rotor_inertia = 6 kg·m² is outside the plausible 1e-9–3e-5 kg·m²" in message
-        assert message.endswith("g·cm²? 6 g·cm² = 6e-7 kg·m²)")
-    # The value itself, checked alone, is the same one-line warning.
-    assert plausibility.check("reach", "damper.drivetrain.rotor_inertia", 6.0)["message"].endswith(
-        "g·cm²? 6 g·cm² = 6e-7 kg·m²"
-    )
+def test_a_rotor_in_kg_m2_instead_of_g_cm2_is_named_with_its_slip(warned):
+    # (The link's own inertia measured alone, so that the rotor is what the joint adds.)
+    rotor = {"damper.drivetrain.plant_includes_rotor_at": 0.0, "plant.inertia": 0.003,
+             "damper.drivetrain.rotor_inertia": 6.0}
+    # Accepted at 1:1, where the 6 kg·m² rotor leaves a sluggish link that still moves, with
+    # the warning …
+    s = rd.ReachSetup.default().replace({**rotor, "damper.circuit.n_d": 1.0})
+    slip = "g·cm²? 6 g·cm² = 6e-7 kg·m²"
+    (line,) = [w for w in warned() if w.startswith("damper.drivetrain.rotor_inertia")]
+    assert line.startswith("damper.drivetrain.rotor_inertia = 6 kg·m² is outside the plausible 1e-9–3e-5 kg·m²")
+    assert line.endswith(slip)
+    assert [w["message"] for w in s.warnings() if w["path"] == "damper.drivetrain.rotor_inertia"] == [line]
+    # … and refused at 40:1, where 40² × 6 kg·m² leaves a link that cannot move; the
+    # refusal names the fields and the slip.
+    with pytest.raises(rd.ConfigError) as e:
+        rd.ReachSetup.default().replace(rotor)
+    message = str(e.value)
+    assert message.startswith("plant.inertia, damper.drivetrain.rotor_inertia") and "cannot move" in message
+    assert message.endswith(slip + ")")
+    assert plausibility.check("reach", "damper.drivetrain.rotor_inertia", 6.0)["message"] == line
 
 
 def test_the_new_users_rig_is_plausible(warned):
@@ -127,20 +130,22 @@ def test_the_cli_prints_each_warning_as_one_line(tmp_path, capsys):
 
 
 def test_a_link_that_cannot_move_is_refused_by_the_cli_and_nothing_is_written(tmp_path, capsys):
-    cfg = tmp_path / "stuck.toml"
-    cfg.write_text("[plant]\nfriction = 7.7\n")  # mN·m·s/rad typed as N·m·s/rad
+    cfg = tmp_path / "stuck.toml"  # a rotor of 6.0 kg·m² (6 g·cm² meant) at 40:1
+    cfg.write_text(
+        "[plant]\ninertia = 0.003\n[damper.drivetrain]\nrotor_inertia = 6.0\nplant_includes_rotor_at = 0.0\n"
+    )
     out = tmp_path / "out"
     assert main(["reach", "--config", str(cfg), "--out", str(out), "--trials", "1", "--targets", "1"]) == 1
     err = capsys.readouterr().err
     (line,) = [line for line in err.splitlines() if line.startswith("error:")]
-    assert "plant.friction" in line and "the link cannot move" in line
-    assert "mN·m·s/rad? 7.7 mN·m·s/rad = 0.0077 N·m·s/rad" in line
+    assert "damper.drivetrain.rotor_inertia" in line and "the link cannot move" in line
+    assert line.endswith("g·cm²? 6 g·cm² = 6e-7 kg·m²)")
     assert not out.exists()
     # A study whose point leaves the link stuck is refused as it loads, before any plan.
     with pytest.raises(rd.ConfigError, match="the link cannot move"):
         sweep.load(
             {"experiment": "reach", "base": "packaged", "conditions": ["VSVD"], "trials": 1, "targets": 1,
-             "fields": [{"path": "plant.friction", "values": [0.0077, 7.7]}]}
+             "fields": [{"path": "plant.friction", "values": [0.0077, 100.0]}]}
         )
 
 

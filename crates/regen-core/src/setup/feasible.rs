@@ -10,15 +10,21 @@
 //!
 //! `x(T) = F/d_min · (T − τ (1 − e^{−T/τ}))`, with `τ = m / d_min` (`F T² / 2m` when `d_min → 0`),
 //!
-//! within a movement of `T`. That is at most `F T² / 2m` (inertia-limited) and at most
-//! `F T / d_min` (damping-limited). A set-up is refused when `F ≤ 0` (the spring cannot
-//! hold the link against the external torque anywhere) or when `x(T)` is below the
-//! smallest step its targets make: no command can make the link arrive. The bound is
-//! generous (full torque all the way), so it never refuses a link that can move.
+//! in a time `T`. That is at most `F T² / 2m` (inertia-limited) and at most `F T / d_min`
+//! (damping-limited). A set-up is refused when `F ≤ 0` (the spring cannot hold the link
+//! against the external torque anywhere) or when even in [`HORIZONS`] movements' time
+//! `x` stays below the smallest step its targets make: the time the link needs is far
+//! beyond the task's horizon, and no command can make it take part. The bound is generous
+//! (full torque all the way) and so is the factor, so that sluggish links and the short
+//! movements of quick checks (`task.steps = 3`) are accepted.
 
 use super::{ReachSetup, Setup, config, plausibility};
 use crate::error::{RegenError, Result, number};
 use crate::models::maccepa::Maccepa;
+
+/// How many movements' time the link is given to cover the smallest step: a link that
+/// needs longer cannot take part in the task.
+pub(crate) const HORIZONS: f64 = 10.0;
 
 /// The farthest a link of inertia `m`, damping `d` driven by a constant torque `f` goes
 /// from rest in time `t`.
@@ -79,7 +85,7 @@ pub(crate) fn reach_link_moves(setup: &ReachSetup) -> Result<()> {
     }
     let d_min = plant.friction + damper.coefficients(u3[0]).d;
     let m = plant.inertia;
-    let t = setup.duration();
+    let t = HORIZONS * setup.duration();
     // A step within the arrival band arrives without moving: with s_min = 0 the link must
     // still be able to cross one band.
     let (step, step_name) = if g.s_min > 0.0 {
@@ -108,8 +114,8 @@ pub(crate) fn reach_link_moves(setup: &ReachSetup) -> Result<()> {
     Err(config(
         &fields.join(", "),
         &format!(
-            "the link cannot move: within a movement (task.steps × task.dt = {} s) the spring's \
-             largest torque less the external one ({} N·m) moves the link's inertia ({} kg·m², \
+            "the link cannot move: within ten movements' time (10 × task.steps × task.dt = {} s) \
+             the spring's largest torque less the external one ({} N·m) moves the link's inertia ({} kg·m², \
              the rotor's n_d² J_r included) against its least damping ({} N·m·s/rad, the \
              friction and the damper at bounds.u3[0] = {}) by at most {} rad, less than \
              {step_name} = {} rad{}",
@@ -135,17 +141,17 @@ pub(crate) fn pendulum_moves(setup: &super::PendulumSetup) -> Result<()> {
     let d_min = p.b + damper.coefficients(setup.bounds.u3[0]).d;
     let m = p.m * p.l * p.l;
     let step = (t.target - t.q0).abs();
-    let farthest = reach_in(drive, m, d_min, t.tf);
+    let farthest = reach_in(drive, m, d_min, HORIZONS * t.tf);
     if farthest >= step {
         return Ok(());
     }
     Err(config(
         "plant.m, plant.l, plant.b, plant.k_max, task.tf",
         &format!(
-            "the pendulum cannot reach its target: within task.tf = {} s its largest spring \
+            "the pendulum cannot reach its target: within ten horizons (10 × task.tf = {} s) its largest spring \
              torque ({} N·m) moves its inertia m l² = {} kg·m² against its least damping ({} \
              N·m·s/rad) by at most {} rad, less than |task.target − task.q0| = {} rad{}",
-            number(t.tf),
+            number(HORIZONS * t.tf),
             short(drive),
             short(m),
             short(d_min),
@@ -220,12 +226,18 @@ mod tests {
 
     #[test]
     fn friction_or_damping_that_hold_the_link_still_are_refused() {
-        // Friction typed in mN·m·s/rad as N·m·s/rad (× 1000).
-        let err = reach_with(&[("plant.friction", 7.7)])
+        // A friction of 100 N·m·s/rad: 0.12 rad in ten movements.
+        let err = reach_with(&[("plant.friction", 100.0)])
             .unwrap_err()
             .to_string();
         assert!(err.starts_with("plant.friction"), "{err}");
-        assert!(err.contains("mN·m·s/rad? 7.7 mN·m·s/rad = 0.0077"), "{err}");
+        assert!(
+            err.contains("ten movements' time (10 × task.steps × task.dt = 15 s)"),
+            "{err}"
+        );
+        // Friction typed in mN·m·s/rad (7.7 for 0.0077): sluggish (5 s a step), accepted;
+        // its plausibility warning names the slip.
+        reach_with(&[("plant.friction", 7.7)]).unwrap();
         // A damper whose least command still brakes hard: u3 ≥ 0.5 with k_t ×1000.
         let s = replace(
             &ReachSetup::packaged(),
@@ -242,9 +254,21 @@ mod tests {
             err.contains("bounds.u3[0]") && err.contains("damper.circuit"),
             "{err}"
         );
+        assert!(err.contains("mN·m/A? 21.2 mN·m/A = 0.0212 N·m/A"), "{err}");
         // The same k_t with the damper free to open its circuit (u3 = 0) is accepted (with
         // a plausibility warning): a plan can let the link move.
         reach_with(&[("damper.circuit.k_t", 21.2)]).unwrap();
+    }
+
+    #[test]
+    fn the_short_movements_of_quick_checks_are_accepted() {
+        for steps in [1, 3] {
+            replace(
+                &ReachSetup::packaged(),
+                vec![("task.steps".into(), Value::Integer(steps))],
+            )
+            .unwrap();
+        }
     }
 
     #[test]
@@ -298,7 +322,7 @@ mod tests {
         PendulumSetup::packaged().validate().unwrap();
         let err = replace(
             &PendulumSetup::packaged(),
-            vec![("plant.m".into(), Value::Float(1000.0))],
+            vec![("plant.m".into(), Value::Float(1e5))],
         )
         .unwrap_err()
         .to_string();
@@ -307,8 +331,14 @@ mod tests {
             "{err}"
         );
         assert!(
-            err.contains("plant.m = 1000 kg is outside the plausible"),
+            err.contains("plant.m = 1e5 kg is outside the plausible"),
             "{err}"
         );
+        // A heavy one (1000 kg at 1 m: 10 rad in ten horizons) is accepted.
+        replace(
+            &PendulumSetup::packaged(),
+            vec![("plant.m".into(), Value::Float(1000.0))],
+        )
+        .unwrap();
     }
 }
