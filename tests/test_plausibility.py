@@ -56,8 +56,11 @@ def test_a_unit_slip_is_one_warning_naming_the_field(warned, path, value, slip):
 
 def test_a_rotor_in_kg_m2_instead_of_g_cm2_is_named_with_its_slip(warned):
     # (The link's own inertia measured alone, so that the rotor is what the joint adds.)
-    rotor = {"damper.drivetrain.plant_includes_rotor_at": 0.0, "plant.inertia": 0.003,
-             "damper.drivetrain.rotor_inertia": 6.0}
+    rotor = {
+        "damper.drivetrain.plant_includes_rotor_at": 0.0,
+        "plant.inertia": 0.003,
+        "damper.drivetrain.rotor_inertia": 6.0,
+    }
     # Accepted at 1:1, where the 6 kg·m² rotor leaves a sluggish link that still moves, with
     # the warning …
     s = rd.ReachSetup.default().replace({**rotor, "damper.circuit.n_d": 1.0})
@@ -144,8 +147,14 @@ def test_a_link_that_cannot_move_is_refused_by_the_cli_and_nothing_is_written(tm
     # A study whose point leaves the link stuck is refused as it loads, before any plan.
     with pytest.raises(rd.ConfigError, match="the link cannot move"):
         sweep.load(
-            {"experiment": "reach", "base": "packaged", "conditions": ["VSVD"], "trials": 1, "targets": 1,
-             "fields": [{"path": "plant.friction", "values": [0.0077, 100.0]}]}
+            {
+                "experiment": "reach",
+                "base": "packaged",
+                "conditions": ["VSVD"],
+                "trials": 1,
+                "targets": 1,
+                "fields": [{"path": "plant.friction", "values": [0.0077, 100.0]}],
+            }
         )
 
 

@@ -20,8 +20,11 @@ from typing import Any
 log = logging.getLogger("regendamp")
 
 #: The set-ups, by their field dictionaries' names, as docs/plausibility.md lists them.
-SETUPS = {"reach": "Reaching (`experiments/reach.toml`)", "pendulum": "Pendulum (`experiments/pendulum.toml`)",
-          "circuit-test": "Circuit test (`experiments/circuit_test.toml`)"}
+SETUPS = {
+    "reach": "Reaching (`experiments/reach.toml`)",
+    "pendulum": "Pendulum (`experiments/pendulum.toml`)",
+    "circuit-test": "Circuit test (`experiments/circuit_test.toml`)",
+}
 
 
 def emit(records: Iterable[dict[str, Any]], origin: str = "") -> None:
