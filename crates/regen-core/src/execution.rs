@@ -18,7 +18,7 @@ use crate::costs::ReachProblem;
 use crate::error::{RegenError, Result};
 use crate::ilqr::{self, Policy, Solution, Start, Status, Workspace};
 use crate::integrator::Rk4;
-use crate::models::maccepa::{Maccepa, State};
+use crate::models::maccepa::{Maccepa, State, flow};
 use crate::ocp::Ocp;
 use crate::setup::{DamperSetup, ExecutionMode, MpcWarmStart, Pulse, ReachSetup};
 use crate::simulate::{Trajectory, simulate_policy};
@@ -75,7 +75,9 @@ impl ExecutedPlant {
         let e = &setup.execution;
         // `[execution.plant]` and the executed damper's gear ratio (through its drivetrain;
         // without either, exactly the planning model's parameters).
-        let mut model = Maccepa::new(setup.execution_plant(), exact.model.damper)?;
+        // The exact loss laws (the planner's model may smooth the storage threshold).
+        let mut model = Maccepa::new(setup.execution_plant(), exact.model.damper)?
+            .with_losses(setup.exact_losses(&setup.execution_circuit()));
         if let Some(c) = e.circuit(&setup.damper.circuit) {
             let damper = DamperSetup {
                 circuit: c,
@@ -112,7 +114,7 @@ impl ExecutedPlant {
     /// a pulse touches is integrated sub-step by sub-step, each with the pulse's mean
     /// torque over it (so a pulse's impulse is exact whatever its timing); the others are
     /// the planner's RK4 step.
-    pub fn step(&self, k: usize, x: &State, u: &Vector3<f64>) -> (State, SVector<f64, 7>) {
+    pub fn step(&self, k: usize, x: &State, u: &Vector3<f64>) -> (State, SVector<f64, { flow::COUNT }>) {
         let dt = self.rk4.dt;
         let t0 = k as f64 * dt;
         if !self.touches(t0, t0 + dt) {
@@ -120,7 +122,7 @@ impl ExecutedPlant {
         }
         let h = self.rk4.h();
         let one = Rk4 { dt: h, substeps: 1 };
-        let (mut x, mut e) = (*x, SVector::<f64, 7>::zeros());
+        let (mut x, mut e) = (*x, SVector::<f64, { flow::COUNT }>::zeros());
         for s in 0..self.rk4.substeps {
             let ts = t0 + s as f64 * h;
             let mut m = self.model;
@@ -214,7 +216,7 @@ impl Sensor {
 /// What executing a movement gave.
 #[derive(Debug, Clone)]
 pub struct Execution {
-    pub trajectory: Trajectory<6, 3, 7>,
+    pub trajectory: Trajectory<6, 3, { flow::COUNT }>,
     pub replans: ReplanStats,
 }
 

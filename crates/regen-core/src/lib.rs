@@ -5,6 +5,8 @@
 //!
 //! - [`circuit`]: the simulated test rig of the damping module (paper §III-D).
 //! - [`damping`]: the damping module (schemes, duty cycles, `d(u)`, `P_rege`).
+//! - [`losses`]: the hardware's optional loss terms (servo electrics, gearbox, Coulomb
+//!   friction, storage threshold).
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
 //! - [`ilqr`]: box-constrained iLQR; [`ocp`], [`costs`]: the problems it solves.
@@ -26,6 +28,7 @@ pub mod error;
 pub mod execution;
 pub mod ilqr;
 pub mod integrator;
+pub mod losses;
 pub mod metrics;
 pub mod models;
 pub mod ocp;

@@ -87,7 +87,8 @@ impl ReachSetup {
             ));
         }
         // The plant with the damper's drivetrain at its gear ratio (MODEL.md §4.7).
-        let plant = Maccepa::new(self.planning_plant(), self.damper.module()?.smoothed(eps))?;
+        let plant = Maccepa::new(self.planning_plant(), self.damper.module()?.smoothed(eps))?
+            .with_losses(self.planning_losses(&self.damper.circuit));
         Ok(Ocp {
             model: plant,
             cost: ReachCost {
@@ -99,6 +100,7 @@ impl ReachSetup {
                 energy: EnergyTerms {
                     w_rege: self.weights.w_rege,
                     w_pos: self.weights.w_pos,
+                    w_el: self.weights.w_el,
                     smoothing: eps * POWER_SCALE,
                     convex_reward: false,
                 },
@@ -177,7 +179,8 @@ impl ReachSetup {
         }
         // With fixed damping the damper's kink is never visited, and without the positive
         // servo power no term is smoothed: one exact solve suffices.
-        let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 {
+        let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 || self.weights.w_el > 0.0
+        {
             &self.solver.smoothing
         } else {
             &[0.0]
@@ -347,7 +350,7 @@ pub struct Movement {
     pub replan_ms_max: f64,
     pub replan_iterations_mean: f64,
     pub replan_failures: usize,
-    pub trajectory: Trajectory<6, 3, 7>,
+    pub trajectory: Trajectory<6, 3, { flow::COUNT }>,
     pub qddot: Vec<f64>,
     pub damping: Vec<f64>,
     pub p_rege: Vec<f64>,

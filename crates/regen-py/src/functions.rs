@@ -169,7 +169,10 @@ fn simulate<'py>(
             use regen_core::models::maccepa::Observation as O;
             let s = &s.inner;
             // The plant with the damper's drivetrain at its gear ratio (MODEL.md §4.7).
-            let model = Maccepa::new(s.planning_plant(), damper).py()?;
+            // With the loss terms' exact laws, as the movements run (MODEL.md §9).
+            let model = Maccepa::new(s.planning_plant(), damper)
+                .py()?
+                .with_losses(s.exact_losses(&s.damper.circuit));
             let rk4 = Rk4::new(s.task.dt, s.task.substeps).py()?;
             let x0 = match &x0 {
                 Some(x) => vector::<6>(x, "x0")?,

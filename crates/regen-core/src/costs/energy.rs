@@ -27,6 +27,9 @@ pub struct EnergyTerms {
     pub w_rege: f64,
     /// Weight of the positive servo power.
     pub w_pos: f64,
+    /// Weight of the servos' electrical supply power (MODEL.md §9.1; needs the model's
+    /// `[losses.servo]`).
+    pub w_el: f64,
     /// Smoothing width of `max(P, 0)`, W (0: the exact term).
     pub smoothing: f64,
     /// Give the backward pass only the positive semidefinite part of the reward's Hessian
@@ -82,6 +85,12 @@ struct ServoPower {
 
 /// `P_in1 = τ_s θ̇1` and `P_in2 = F_s r θ̇2` at `x`, with exact first and second derivatives.
 fn servo_powers(plant: &Maccepa, x: &State) -> [ServoPower; 2] {
+    servo_loads(plant, x).map(|(p, _)| p)
+}
+
+/// Each servo's power and the torque it delivers, `(P_in,i, τ_i)` with `τ_1 = τ_s` and
+/// `τ_2 = F_s r`, with exact first and second derivatives in the state.
+fn servo_loads(plant: &Maccepa, x: &State) -> [(ServoPower, ServoPower); 2] {
     let p = &plant.params;
     let (kappa, b, c, r) = (p.kappa, p.b_lever, p.c_lever, p.r_drum);
     let sp = plant.spring_at(x);
@@ -139,14 +148,64 @@ fn servo_powers(plant: &Maccepa, x: &State) -> [ServoPower; 2] {
         }
     };
     [
-        product(sp.torque, &dtau, &htau, 4, 1.0),
-        product(sp.force, &dforce, &hforce, 5, r),
+        (
+            product(sp.torque, &dtau, &htau, 4, 1.0),
+            ServoPower {
+                value: sp.torque,
+                grad: dtau,
+                hess: htau,
+            },
+        ),
+        (
+            product(sp.force, &dforce, &hforce, 5, r),
+            ServoPower {
+                value: r * sp.force,
+                grad: dforce * r,
+                hess: hforce * r,
+            },
+        ),
     ]
+}
+
+/// Each servo's supply power `P_el,i` (or `max(P_el,i, 0)` for a driver that does not
+/// regenerate) with its gradient and Hessian in the state; the gear's driving/driven step
+/// and the supply's `max` smoothed over `eps` (W), exact at 0 (MODEL.md §9.1). Empty
+/// without `[losses.servo]`.
+fn servo_supplies(plant: &Maccepa, x: &State, eps: f64) -> Vec<ServoPower> {
+    let Some(drive) = plant.losses.servo else {
+        return Vec::new();
+    };
+    servo_loads(plant, x)
+        .into_iter()
+        .map(|(p, t)| {
+            let v = drive.electrical(p.value, t.value, eps);
+            let grad = p.grad * v.d_p + t.grad * v.d_t;
+            let pt = p.grad * t.grad.transpose();
+            let hess = p.hess * v.d_p
+                + t.hess * v.d_t
+                + p.grad * p.grad.transpose() * v.d_pp
+                + (pt + pt.transpose()) * v.d_pt
+                + t.grad * t.grad.transpose() * v.d_tt;
+            if drive.regenerative {
+                return ServoPower {
+                    value: v.value,
+                    grad,
+                    hess,
+                };
+            }
+            let (m, m1, m2) = smooth_max(v.value, eps);
+            ServoPower {
+                value: m,
+                grad: grad * m1,
+                hess: hess * m1 + grad * grad.transpose() * m2,
+            }
+        })
+        .collect()
 }
 
 impl EnergyTerms {
     pub fn is_zero(&self) -> bool {
-        self.w_rege == 0.0 && self.w_pos == 0.0
+        self.w_rege == 0.0 && self.w_pos == 0.0 && self.w_el == 0.0
     }
 
     /// The terms' running cost (per unit time) at `(x, u)`.
@@ -154,11 +213,16 @@ impl EnergyTerms {
     pub fn running(&self, plant: &Maccepa, x: &State, u: &Vector3<f64>) -> f64 {
         let mut l = 0.0;
         if self.w_rege != 0.0 {
-            l -= self.w_rege * plant.damper.rege_power(u[2], x[1]).value;
+            l -= self.w_rege * plant.rege_power(u[2], x[1]).value;
         }
         if self.w_pos != 0.0 {
             for p in servo_powers(plant, x) {
                 l += self.w_pos * smooth_max(p.value, self.smoothing).0;
+            }
+        }
+        if self.w_el != 0.0 {
+            for p in servo_supplies(plant, x, self.smoothing) {
+                l += self.w_el * p.value;
             }
         }
         l
@@ -174,7 +238,7 @@ impl EnergyTerms {
         e: &mut RunningExpansion<6, 3>,
     ) {
         if self.w_rege != 0.0 {
-            let p = plant.damper.rege_power(u[2], x[1]);
+            let p = plant.rege_power(u[2], x[1]);
             let w = self.w_rege;
             e.l -= w * p.value;
             e.lx[1] -= w * p.d_qdot;
@@ -195,6 +259,13 @@ impl EnergyTerms {
                 e.l += self.w_pos * m;
                 e.lx += p.grad * (self.w_pos * m1);
                 e.lxx += (p.hess * m1 + p.grad * p.grad.transpose() * m2) * self.w_pos;
+            }
+        }
+        if self.w_el != 0.0 {
+            for p in servo_supplies(plant, x, self.smoothing) {
+                e.l += self.w_el * p.value;
+                e.lx += p.grad * self.w_el;
+                e.lxx += p.hess * self.w_el;
             }
         }
     }
@@ -226,6 +297,7 @@ mod tests {
             energy: EnergyTerms {
                 w_rege,
                 w_pos,
+                w_el: 0.0,
                 smoothing,
                 convex_reward: false,
             },

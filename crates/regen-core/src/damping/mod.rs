@@ -341,6 +341,32 @@ impl DampingModule {
         (d_r, d_d)
     }
 
+    /// The duty cycles `D_r` (load) and `D_d` (short) at command `u`, each as
+    /// `[value, d/du, d²/du²]`, smoothed and one-sided at the kink as
+    /// [`DampingModule::coefficients`] is (the storage law of MODEL.md §9 needs them apart:
+    /// the load conducts for `D_r − D_d` of the time, the short for `D_d`).
+    #[inline]
+    pub fn duty_derivatives(&self, u: f64) -> ([f64; 3], [f64; 3]) {
+        let inside = (0.0..=1.0).contains(&u);
+        let u = u.clamp(0.0, 1.0);
+        let g = if inside { 1.0 } else { 0.0 };
+        let (d_r, d_d) = match self.scheme {
+            Scheme::Dynamic => ([0.0; 3], [u, 1.0, 0.0]),
+            Scheme::Regenerative => ([u, 1.0, 0.0], [0.0; 3]),
+            Scheme::Hybrid => {
+                self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink)
+            }
+            Scheme::Fixed { d } => {
+                let (r, s) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
+                return ([r[0], 0.0, 0.0], [s[0], 0.0, 0.0]);
+            }
+        };
+        (
+            [d_r[0], g * d_r[1], g * d_r[2]],
+            [d_d[0], g * d_d[1], g * d_d[2]],
+        )
+    }
+
     /// Damping and regeneration coefficients at command `u` (saturated to `[0, 1]`,
     /// as a PWM duty cycle saturates; outside the range the derivatives are zero).
     #[inline]

@@ -12,6 +12,7 @@ use super::{Dynamics, EnergyFlows};
 use crate::damping::{Coefficients, DampingModule};
 use crate::error::{RegenError, Result, check_finite, check_non_negative, check_positive};
 use crate::integrator::Rk4;
+use crate::losses::{LossTerms, ServoPowers, coulomb_torque};
 
 pub type State = SVector<f64, 6>;
 pub type Control = SVector<f64, 3>;
@@ -84,6 +85,8 @@ pub struct Spring {
 pub struct Maccepa {
     pub params: MaccepaParams,
     pub damper: DampingModule,
+    /// The hardware's loss terms (docs/MODEL.md §9); all off by default.
+    pub losses: LossTerms,
 }
 
 /// Indices of [`Maccepa`]'s energy flows.
@@ -95,12 +98,136 @@ pub mod flow {
     pub const P_REGE: usize = 4;
     pub const P_DAMPER: usize = 5;
     pub const P_FRICTION: usize = 6;
+    /// The servos' supply power (0 without `[losses.servo]`).
+    pub const P_EL: usize = 7;
+    /// The servos' copper loss `Σ R_s I_i²`.
+    pub const P_SERVO_COPPER: usize = 8;
+    /// The servos' gearhead loss.
+    pub const P_SERVO_GEAR: usize = 9;
+    /// What a driver that does not regenerate burns, `Σ (max(P_el,i, 0) − P_el,i)`.
+    pub const P_SERVO_DRIVER: usize = 10;
+    /// The damper gearbox's loss `(1 − η_g)·P_damper`.
+    pub const P_DAMPER_GEAR: usize = 11;
+    /// Coulomb friction (link and rotor).
+    pub const P_COULOMB: usize = 12;
+    /// The rectifier's diodes, `2 V_D |I|` on the regenerative branch.
+    pub const P_RECTIFIER: usize = 13;
+    /// The store's charging loss `(1 − η_c)·V_s |I|`.
+    pub const P_CHARGING: usize = 14;
+    /// The circuit's resistive loss: what reaches the generator, less the other parts.
+    pub const P_CIRCUIT_COPPER: usize = 15;
+    /// How many flows.
+    pub const COUNT: usize = 16;
 }
 
 impl Maccepa {
     pub fn new(params: MaccepaParams, damper: DampingModule) -> Result<Self> {
         params.validate()?;
-        Ok(Self { params, damper })
+        Ok(Self {
+            params,
+            damper,
+            losses: LossTerms::default(),
+        })
+    }
+
+    /// The same model with the loss terms `losses`.
+    pub fn with_losses(mut self, losses: LossTerms) -> Self {
+        self.losses = losses;
+        self
+    }
+
+    /// The damper's coefficients as the link sees them: `d(u3)/η_g` (the gearbox amplifies
+    /// the generator's torque on its way to the link); `P0` is the circuit's, unchanged.
+    /// Without a storage threshold this is the whole damper (linear in `q̇`).
+    #[inline(always)]
+    pub fn link_coefficients(&self, u3: f64) -> Coefficients {
+        let c = self.damper.coefficients(u3);
+        let eta = self.losses.eta_g;
+        if eta == 1.0 {
+            return c;
+        }
+        Coefficients {
+            d: c.d / eta,
+            d_u: c.d_u / eta,
+            d_uu: c.d_uu / eta,
+            ..c
+        }
+    }
+
+    /// The damper's torque against the motion at the link, `τ_d(u3, q̇)`, with `∂/∂q̇` and
+    /// `∂/∂u3`: `d(u3)·q̇/η_g`, or with the storage threshold
+    /// `(τ_branch(q̇)·(D_r − D_d) + d3_bar·D_d·q̇)/η_g` (MODEL.md §9.4).
+    #[inline]
+    pub fn damper_torque(&self, u3: f64, qdot: f64) -> [f64; 3] {
+        let eta = self.losses.eta_g;
+        match &self.losses.storage {
+            None => {
+                let c = self.link_coefficients(u3);
+                [c.d * qdot, c.d, c.d_u * qdot]
+            }
+            Some(branch) => {
+                let (dr, dd) = self.damper.duty_derivatives(u3);
+                let (load, load_u) = (dr[0] - dd[0], dr[1] - dd[1]);
+                let b = branch.at(qdot).torque;
+                let d3 = self.damper.d3_bar;
+                [
+                    (b[0] * load + d3 * dd[0] * qdot) / eta,
+                    (b[1] * load + d3 * dd[0]) / eta,
+                    (b[0] * load_u + d3 * dd[1] * qdot) / eta,
+                ]
+            }
+        }
+    }
+
+    /// Everything against the motion at the joint but the viscous `b q̇`: the damper and
+    /// Coulomb friction, with `∂/∂q̇` and `∂/∂u3` (the generic path, MODEL.md §9).
+    #[inline]
+    fn resisting_torque(&self, u3: f64, qdot: f64) -> [f64; 3] {
+        let mut t = self.damper_torque(u3, qdot);
+        if let Some(c) = &self.losses.coulomb {
+            let f = coulomb_torque(c.torque, c.speed, qdot);
+            t[0] += f[0];
+            t[1] += f[1];
+        }
+        t
+    }
+
+    /// Regeneration power `P_rege(u3, q̇)` and its derivatives: the circuit's `P0(u3)·q̇²`,
+    /// or with the storage threshold `η_c V_s |I(q̇)|·(D_r − D_d)`.
+    #[inline]
+    pub fn rege_power(&self, u3: f64, qdot: f64) -> crate::damping::PowerTerm {
+        match &self.losses.storage {
+            None => self.damper.rege_power(u3, qdot),
+            Some(branch) => {
+                let (dr, dd) = self.damper.duty_derivatives(u3);
+                let l = [dr[0] - dd[0], dr[1] - dd[1], dr[2] - dd[2]];
+                let i = branch.at(qdot).current;
+                let k = branch.efficiency * branch.voltage;
+                crate::damping::PowerTerm {
+                    value: k * i[0] * l[0],
+                    d_u: k * i[0] * l[1],
+                    d_qdot: k * i[1] * l[0],
+                    d_uu: k * i[0] * l[2],
+                    d_uqdot: k * i[1] * l[1],
+                    d_qdotqdot: k * i[2] * l[0],
+                }
+            }
+        }
+    }
+
+    /// The servos' electrical books at `x` (zero without `[losses.servo]`): servo 1 delivers
+    /// the spring torque `τ_s` at `θ̇1`, servo 2 the drum torque `F_s r` at `θ̇2`.
+    pub fn servo_electrical(&self, x: &State) -> [ServoPowers; 2] {
+        match &self.losses.servo {
+            None => [ServoPowers::default(); 2],
+            Some(s) => {
+                let sp = self.spring_at(x);
+                [
+                    s.powers(sp.torque, x[4]),
+                    s.powers(sp.force * self.params.r_drum, x[5]),
+                ]
+            }
+        }
     }
 
     /// Spring quantities at `(q, θ1, θ2)`.
@@ -147,8 +274,11 @@ impl Dynamics<6, 3> for Maccepa {
     #[inline]
     fn derivative(&self, x: &State, u: &Control) -> State {
         let p = &self.params;
+        if self.losses.nonlinear() {
+            return self.joint_row(x, u).0;
+        }
         let sp = self.spring_at(x);
-        let d = self.damper.coefficients(u[2]).d;
+        let d = self.link_coefficients(u[2]).d;
         let (beta, beta2) = (p.beta, p.beta * p.beta);
         State::new(
             x[1],
@@ -226,7 +356,10 @@ impl Dynamics<6, 3> for Maccepa {
     /// evaluated once instead of at every stage. Same arithmetic, same result.
     #[inline]
     fn rk4_step(&self, rk4: &Rk4, x: &State, u: &Control) -> State {
-        let d = self.damper.coefficients(u[2]).d;
+        if self.losses.nonlinear() {
+            return rk4.step_generic(self, x, u);
+        }
+        let d = self.link_coefficients(u[2]).d;
         rk4.integrate(*x, |x| self.derivative_held(x, u, d))
     }
 
@@ -246,8 +379,12 @@ impl Dynamics<6, 3> for Maccepa {
         x: &State,
         u: &Control,
     ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+        if self.losses.nonlinear() {
+            // The held-coefficient structure below assumes a torque linear in q̇.
+            return rk4.step_linearized_generic(self, x, u);
+        }
         let h = rk4.h();
-        let c = self.damper.coefficients(u[2]);
+        let c = self.link_coefficients(u[2]);
         let mut x = *x;
         // Joint rows: ∂q/∂(x_0, u) and ∂q̇/∂(x_0, u), columns (q, q̇, θ1, θ2, θ̇1, θ̇2, u1, u2, u3).
         let mut jq = [0.0; 9];
@@ -302,6 +439,11 @@ impl Dynamics<6, 3> for Maccepa {
 
     /// `q⁺` and `q̇⁺`: the servo rows are linear (see `maccepa/second.rs`).
     fn second_order_outputs(&self) -> [bool; 6] {
+        // The Hessians of `second.rs` know only the lossless joint row: with a term
+        // nonlinear in q̇ the planner stays Gauss–Newton (MODEL.md §9).
+        if self.losses.nonlinear() {
+            return [false; 6];
+        }
         Self::SECOND_ORDER_OUTPUTS
     }
 
@@ -314,6 +456,9 @@ impl Dynamics<6, 3> for Maccepa {
         u: &Control,
         hessians: &mut [crate::ilqr::StepHessian<6, 3>],
     ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>) {
+        if self.losses.nonlinear() {
+            return self.rk4_step_linearized(rk4, x, u);
+        }
         self.rk4_step_linearized_second_impl(rk4, x, u, hessians)
     }
 
@@ -335,6 +480,10 @@ impl Dynamics<6, 3> for Maccepa {
     ) -> SMatrix<f64, 6, 3> {
         if !right[2] {
             return *fu;
+        }
+        // With the storage threshold u3 enters through two duty cycles, not one `d(u3)`.
+        if self.losses.storage.is_some() {
+            return self.rk4_step_linearized_side(rk4, x, u, right).2;
         }
         super::damper_column_side(&self.damper, u[2], fu)
             .unwrap_or_else(|| self.rk4_step_linearized_side(rk4, x, u, right).2)
@@ -455,9 +604,37 @@ impl Maccepa {
     /// `f`, the dense row `∂q̈/∂(q, q̇, θ1, θ2)` and `∂q̈/∂u3`.
     #[inline]
     fn joint_row(&self, x: &State, u: &Control) -> (State, [f64; 4], f64) {
-        let c = self.damper.coefficients(u[2]);
+        if self.losses.nonlinear() {
+            return self.joint_row_nonlinear(x, u);
+        }
+        let c = self.link_coefficients(u[2]);
         let (f, row) = self.joint_row_with(x, u, &c);
         (f, row, -c.d_u * x[1] * (1.0 / self.params.inertia))
+    }
+
+    /// [`Maccepa::joint_row`] with the loss terms nonlinear in `q̇`:
+    /// `q̈ = (τ_s − b q̇ − τ_r(u3, q̇) − τ_ext)/m`, `τ_r` the damper and Coulomb friction.
+    fn joint_row_nonlinear(&self, x: &State, u: &Control) -> (State, [f64; 4], f64) {
+        let p = &self.params;
+        let sp = self.spring_at(x);
+        let inv = 1.0 / p.inertia;
+        let (beta, beta2) = (p.beta, p.beta * p.beta);
+        let r = self.resisting_torque(u[2], x[1]);
+        let f = State::new(
+            x[1],
+            (sp.torque - p.friction * x[1] - r[0] - p.tau_ext) * inv,
+            x[4],
+            x[5],
+            beta2 * (u[0] - x[2]) - 2.0 * beta * x[4],
+            beta2 * (u[1] - x[3]) - 2.0 * beta * x[5],
+        );
+        let row = [
+            -sp.stiffness * inv,
+            -(p.friction + r[1]) * inv,
+            sp.stiffness * inv,
+            sp.torque_theta2 * inv,
+        ];
+        (f, row, -r[2] * inv)
     }
 
     /// `f` and the dense row `∂q̈/∂(q, q̇, θ1, θ2)` for given damper coefficients (the RK4
@@ -486,8 +663,8 @@ impl Maccepa {
     }
 }
 
-impl EnergyFlows<6, 3, 7> for Maccepa {
-    const NAMES: [&'static str; 7] = [
+impl EnergyFlows<6, 3, { flow::COUNT }> for Maccepa {
+    const NAMES: [&'static str; flow::COUNT] = [
         "P_in1",
         "P_in2",
         "P_in_pos",
@@ -495,24 +672,71 @@ impl EnergyFlows<6, 3, 7> for Maccepa {
         "P_rege",
         "P_damper",
         "P_friction",
+        "P_el",
+        "P_servo_copper",
+        "P_servo_gear",
+        "P_servo_driver",
+        "P_damper_gear",
+        "P_coulomb",
+        "P_rectifier",
+        "P_charging",
+        "P_circuit_copper",
     ];
 
+    /// The books (MODEL.md §7, §9). Two balances hold at every instant: the link's,
+    /// `P_out = d/dt(½ m q̇²) + P_damper + P_friction + P_coulomb + τ_ext q̇`, and the
+    /// damper's, `η_g·P_damper = P_rege + P_rectifier + P_charging + P_circuit_copper`
+    /// (exactly with the exact storage law); the servos' is
+    /// `P_el = P_in1 + P_in2 + P_servo_copper + P_servo_gear`.
     #[inline]
-    fn powers(&self, x: &State, u: &Control) -> SVector<f64, 7> {
+    fn powers(&self, x: &State, u: &Control) -> SVector<f64, { flow::COUNT }> {
         let sp = self.spring_at(x);
-        let c = self.damper.coefficients(u[2]);
+        let c = self.link_coefficients(u[2]);
         let p_in1 = sp.torque * x[4];
         let p_in2 = sp.force * self.params.r_drum * x[5];
         let w2 = x[1] * x[1];
-        SVector::<f64, 7>::from([
-            p_in1,
-            p_in2,
-            p_in1.max(0.0) + p_in2.max(0.0),
-            sp.torque * x[1],
-            c.p0 * w2,
-            c.d * w2,
-            self.params.friction * w2,
-        ])
+        let mut pw = SVector::<f64, { flow::COUNT }>::zeros();
+        pw[flow::P_IN1] = p_in1;
+        pw[flow::P_IN2] = p_in2;
+        pw[flow::P_IN_POS] = p_in1.max(0.0) + p_in2.max(0.0);
+        pw[flow::P_OUT] = sp.torque * x[1];
+        pw[flow::P_FRICTION] = self.params.friction * w2;
+        let eta = self.losses.eta_g;
+        match &self.losses.storage {
+            None => {
+                pw[flow::P_REGE] = c.p0 * w2;
+                pw[flow::P_DAMPER] = c.d * w2;
+                // What reaches the generator, `η_g·d·q̇²`, less what the store takes.
+                pw[flow::P_CIRCUIT_COPPER] = (eta * c.d - c.p0) * w2;
+            }
+            Some(branch) => {
+                let (dr, dd) = self.damper.duty_derivatives(u[2]);
+                let load = dr[0] - dd[0];
+                let i = branch.at(x[1]).current[0] * load;
+                pw[flow::P_REGE] = self.rege_power(u[2], x[1]).value;
+                pw[flow::P_DAMPER] = self.damper_torque(u[2], x[1])[0] * x[1];
+                pw[flow::P_RECTIFIER] = 2.0 * branch.diode_drop * i;
+                pw[flow::P_CHARGING] = (1.0 - branch.efficiency) * branch.voltage * i;
+                // Each conducting interval's current through R_m + R_l, and the shorted
+                // motor's R_m (its torque d3_bar·q̇ during D_d).
+                let i_on = branch.at(x[1]).current[0];
+                pw[flow::P_CIRCUIT_COPPER] = branch.resistance * i_on * i_on * load
+                    + self.damper.d3_bar * dd[0] * w2;
+            }
+        }
+        pw[flow::P_DAMPER_GEAR] = (1.0 - eta) * pw[flow::P_DAMPER];
+        if let Some(k) = &self.losses.coulomb {
+            pw[flow::P_COULOMB] = coulomb_torque(k.torque, k.speed, x[1])[0] * x[1];
+        }
+        if self.losses.servo.is_some() {
+            for s in self.servo_electrical(x) {
+                pw[flow::P_EL] += s.supply;
+                pw[flow::P_SERVO_COPPER] += s.copper;
+                pw[flow::P_SERVO_GEAR] += s.gear;
+                pw[flow::P_SERVO_DRIVER] += s.supply - s.electrical;
+            }
+        }
+        pw
     }
 }
 
@@ -534,15 +758,21 @@ pub struct Observation {
 impl Maccepa {
     pub fn observe(&self, x: &State, u: &Control) -> Observation {
         let sp = self.spring_at(x);
-        let c = self.damper.coefficients(u[2]);
         let pw = self.powers(x, u);
+        // The damping the link feels, `τ_d/q̇` (its slope at rest): `d(u3)` when lossless.
+        let damping = if self.losses.storage.is_none() {
+            self.link_coefficients(u[2]).d
+        } else {
+            let t = self.damper_torque(u[2], x[1]);
+            if x[1] != 0.0 { t[0] / x[1] } else { t[1] }
+        };
         Observation {
             qddot: self.joint_acceleration(x, u),
             spring_torque: sp.torque,
             spring_force: sp.force,
             stiffness: sp.stiffness,
             spring_energy: sp.energy,
-            damping: c.d,
+            damping,
             p_rege: pw[flow::P_REGE],
             p_in1: pw[flow::P_IN1],
             p_in2: pw[flow::P_IN2],

@@ -6,6 +6,7 @@ use super::{SettlingBands, Setup, SolverSetup, check, check_count, check_weights
 
 use crate::damping::{DampingModule, MotorCircuit, Scheme, SwitchOver};
 use crate::error::Result;
+use crate::losses::{LossTerms, Losses};
 use crate::models::maccepa::MaccepaParams;
 use crate::targets::TargetSpec;
 
@@ -38,6 +39,9 @@ pub struct ReachSetup {
     pub metrics: ReachMetrics,
     pub solver: SolverSetup,
     pub execution: ExecutionSetup,
+    /// The hardware's optional loss terms (MODEL.md §9); absent: the paper's lossless model.
+    #[serde(default, skip_serializing_if = "Losses::is_off")]
+    pub losses: Losses,
 }
 
 /// The damping module of the reaching plant, from its motor circuit.
@@ -252,6 +256,13 @@ pub struct ReachWeights {
     pub w_rege: f64,
     /// Weight of the positive servo power `max(P_in1, 0) + max(P_in2, 0)`.
     pub w_pos: f64,
+    /// Weight of the servos' electrical supply power (needs `[losses.servo]`); absent: 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub w_el: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl ReachWeights {
@@ -755,6 +766,19 @@ impl ReachSetup {
         self.effective_plant(&p, &self.execution_circuit())
     }
 
+    /// The loss terms of the planner's model with the damper `circuit` (the storage
+    /// threshold smoothed over `[losses.storage] width`).
+    pub fn planning_losses(&self, circuit: &MotorCircuit) -> LossTerms {
+        let c = circuit;
+        LossTerms::new(&self.losses, c.k_t, c.r_m, c.r_l, c.n_d)
+    }
+
+    /// The loss terms with their exact laws (the plants the movements run on).
+    pub fn exact_losses(&self, circuit: &MotorCircuit) -> LossTerms {
+        let c = circuit;
+        LossTerms::new(&self.losses.exact(), c.k_t, c.r_m, c.r_l, c.n_d)
+    }
+
     /// The damper circuit of the plant the movements run on.
     pub fn execution_circuit(&self) -> MotorCircuit {
         self.execution
@@ -874,7 +898,11 @@ impl Setup for ReachSetup {
             ">= 0",
         )?;
         check("weights.u3_ref", w.u3_ref, |_| true, "")?;
-        for (name, v) in [("weights.w_rege", w.w_rege), ("weights.w_pos", w.w_pos)] {
+        for (name, v) in [
+            ("weights.w_rege", w.w_rege),
+            ("weights.w_pos", w.w_pos),
+            ("weights.w_el", w.w_el),
+        ] {
             check(
                 name,
                 v,
@@ -930,6 +958,16 @@ impl Setup for ReachSetup {
             |v| v < limit,
             &format!("below {why}: a wider band lets a link that does not move arrive"),
         )?;
+        self.losses.validate().map_err(|e| within("losses", e))?;
+        if w.w_el != 0.0 && self.losses.servo.is_none() {
+            return Err(config(
+                "weights.w_el",
+                &format!(
+                    "= {} prices the servos' electrical energy, which needs [losses.servo]",
+                    w.w_el
+                ),
+            ));
+        }
         self.solver.validate()?;
         self.execution.validate(self)
     }

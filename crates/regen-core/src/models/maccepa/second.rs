@@ -73,7 +73,7 @@ impl Maccepa {
         u: &Control,
     ) -> (State, SMatrix<f64, 6, 6>, SMatrix<f64, 6, 3>, [Sym; 2]) {
         let h = rk4.h();
-        let c = self.damper.coefficients(u[2]);
+        let c = self.link_coefficients(u[2]);
         let mut x = *x;
         let mut jq = [0.0; 9];
         let mut jw = [0.0; 9];
