@@ -485,4 +485,69 @@ mod tests {
             c.running_expansion(&x, &u).lu
         );
     }
+
+    /// The packaged plant with the rig's servo electrics (MODEL.md §9.1) and the storage law.
+    fn lossy_plant(regenerative: bool, width: f64) -> Maccepa {
+        let s = <crate::setup::ReachSetup as crate::setup::Setup>::packaged();
+        let c = s.damper.circuit;
+        let losses = crate::losses::Losses {
+            servo: Some(crate::losses::ServoDrive {
+                k_s: 0.012,
+                r_s: 6.0,
+                n_s: 300.0,
+                eta_s: 0.6,
+                regenerative,
+            }),
+            storage: Some(crate::losses::Storage {
+                voltage: 1.0,
+                diode_drop: 0.3,
+                efficiency: 0.9,
+                width,
+            }),
+            ..Default::default()
+        };
+        plant().with_losses(crate::losses::LossTerms::new(&losses, c.k_t, c.r_m, c.r_l, c.n_d))
+    }
+
+    #[test]
+    fn the_electrical_servo_term_and_the_storage_reward_match_finite_differences() {
+        for regenerative in [false, true] {
+            for smoothing in [0.05, 0.01] {
+                let mut c = cost(2.0, 0.0, smoothing);
+                c.energy.w_el = 3.0;
+                c.plant = lossy_plant(regenerative, 0.05);
+                for x in STATES {
+                    for u3 in [0.3, 0.8] {
+                        matches_differences(&c, &State::from(x), &Vector3::new(0.3, 0.9, u3));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_exact_electrical_term_is_the_books_supply_power() {
+        for regenerative in [false, true] {
+            let p = lossy_plant(regenerative, 0.0);
+            let mut c = cost(0.0, 0.0, 0.0);
+            c.plant = p;
+            let base = c.running(&State::from(STATES[0]), &Vector3::new(0.2, 0.5, 0.4));
+            c.energy.w_el = 1.0;
+            for x in STATES {
+                let x = State::from(x);
+                let u = Vector3::new(0.2, 0.5, 0.4);
+                let books = p.powers(&x, &u);
+                let mut b = c;
+                b.energy.w_el = 0.0;
+                let got = c.running(&x, &u) - b.running(&x, &u);
+                assert!(
+                    (got - books[crate::models::maccepa::flow::P_EL]).abs() < 1e-12,
+                    "{got} vs {}",
+                    books[crate::models::maccepa::flow::P_EL]
+                );
+                assert!(books[crate::models::maccepa::flow::P_EL] != 0.0);
+            }
+            assert!(base.is_finite());
+        }
+    }
 }
