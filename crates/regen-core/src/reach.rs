@@ -319,6 +319,8 @@ pub struct Movement {
     pub e_in: f64,
     pub e_in_pos: f64,
     pub e_rege: f64,
+    /// The loss terms' books (MODEL.md §9), J; zero for a term that is off.
+    pub losses: LossEnergies,
     /// `Σ_{k<N} F_s(x_k)² dt`, N²·s, and `Σ_{k<N} τ_s(x_k)² dt`, N²·m²·s: the spring force
     /// and torque the servos hold, in the quadrature of the paper's consumption proxy
     /// `w2·F_s²` (the running cost's, at each interval's start). Losses that grow with the
@@ -356,6 +358,36 @@ pub struct Movement {
     pub p_rege: Vec<f64>,
     pub p_in1: Vec<f64>,
     pub p_in2: Vec<f64>,
+}
+
+/// A movement's energies of the loss terms (MODEL.md §9), J.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossEnergies {
+    /// The servos' supply energy `∫ Σ P_el,i dt` (what a driver that does not regenerate
+    /// draws: `∫ Σ max(P_el,i, 0) dt`).
+    pub e_el: f64,
+    pub e_servo_copper: f64,
+    pub e_servo_gear: f64,
+    pub e_servo_driver: f64,
+    pub e_damper_gear: f64,
+    pub e_coulomb: f64,
+    pub e_rectifier: f64,
+    pub e_charging: f64,
+}
+
+impl LossEnergies {
+    fn of(e: &nalgebra::SVector<f64, { flow::COUNT }>) -> Self {
+        Self {
+            e_el: e[flow::P_EL],
+            e_servo_copper: e[flow::P_SERVO_COPPER],
+            e_servo_gear: e[flow::P_SERVO_GEAR],
+            e_servo_driver: e[flow::P_SERVO_DRIVER],
+            e_damper_gear: e[flow::P_DAMPER_GEAR],
+            e_coulomb: e[flow::P_COULOMB],
+            e_rectifier: e[flow::P_RECTIFIER],
+            e_charging: e[flow::P_CHARGING],
+        }
+    }
 }
 
 /// Plan and execute one movement from `x` to `target` (movement `id` of its run, which
@@ -411,6 +443,7 @@ pub fn run_movement(
         e_in: e[flow::P_IN1] + e[flow::P_IN2],
         e_in_pos: e[flow::P_IN_POS],
         e_rege: e[flow::P_REGE],
+        losses: LossEnergies::of(&e),
         spring_force_sq: held_square(&obs, setup.task.dt, |o| o.spring_force),
         spring_torque_sq: held_square(&obs, setup.task.dt, |o| o.spring_torque),
         final_error: (end[0] - target).abs(),

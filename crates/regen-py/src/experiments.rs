@@ -352,6 +352,15 @@ fn trial_dict<'py>(py: Python<'py>, moves: &[Movement]) -> PyResult<Bound<'py, P
     out.set_item("E_in", scalar(|m| m.e_in))?;
     out.set_item("E_in_pos", scalar(|m| m.e_in_pos))?;
     out.set_item("E_rege", scalar(|m| m.e_rege))?;
+    // The loss terms' books (MODEL.md §9): zero for a term that is off.
+    out.set_item("E_el", scalar(|m| m.losses.e_el))?;
+    out.set_item("E_servo_copper", scalar(|m| m.losses.e_servo_copper))?;
+    out.set_item("E_servo_gear", scalar(|m| m.losses.e_servo_gear))?;
+    out.set_item("E_servo_driver", scalar(|m| m.losses.e_servo_driver))?;
+    out.set_item("E_damper_gear", scalar(|m| m.losses.e_damper_gear))?;
+    out.set_item("E_coulomb", scalar(|m| m.losses.e_coulomb))?;
+    out.set_item("E_rectifier", scalar(|m| m.losses.e_rectifier))?;
+    out.set_item("E_charging", scalar(|m| m.losses.e_charging))?;
     out.set_item("F_s_sq", scalar(|m| m.spring_force_sq))?;
     out.set_item("tau_s_sq", scalar(|m| m.spring_torque_sq))?;
     out.set_item("final_error", scalar(|m| m.final_error))?;

@@ -96,6 +96,7 @@ pub const REACH: &[FieldDoc] = &[
     f("weights.terminal_rest", "s²/rad²", "≥ 0", "weight of the terminal rest term q̇_N² + θ̇1_N² + θ̇2_N² (end at rest)",),
     f("weights.w_rege", "1/J", "≥ 0", "weight of the regeneration reward −P_rege (the model's predicted regenerated power)",),
     f("weights.w_pos", "1/J", "≥ 0", "weight of the servos' positive power max(P_in1, 0) + max(P_in2, 0)",),
+    f("weights.w_el", "1/J", "≥ 0; > 0 needs [losses.servo]", "weight of the servos' electrical supply power Σ P_el,i (copper and gear losses included; MODEL.md §9); absent: 0",),
     f("metrics.band_rel", "1", "[0, 1)", "arrival band relative to the step |q* − q_0|",),
     f("metrics.band_abs", "rad", "(0, targets.s_min) (or half the target range when s_min = 0)", "the arrival band's floor",),
     f("targets.trials", "1", "[1, 100000], trials × per_trial ≤ 100000", "trials per condition",),
@@ -121,6 +122,21 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.plant_scale.*", "1", "> 0", "a factor on a [plant] field of the executed plant",),
     f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",),
     f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",),
+    // The hardware's optional losses (MODEL.md §9): an absent section is off. Defaults are
+    // none; the rig.s values and their sources are in docs/MODEL.md §9.
+    f("losses.servo.k_s", "N·m/A", "> 0 (hobby-servo motors: 0.003–0.03)", "servo motor torque (= back-EMF) constant",),
+    f("losses.servo.r_s", "Ω", "≥ 0 (1–20)", "servo motor winding resistance",),
+    f("losses.servo.n_s", "1", "> 0 (100–500)", "servo gear ratio, motor turns per output turn",),
+    f("losses.servo.eta_s", "1", "(0, 1] (spur gearheads: 0.5–0.8)", "servo gearhead efficiency η_s",),
+    f("losses.servo.regenerative", "—", "true | false", "whether the servo's driver returns a negative electrical power to the supply (a hobby servo's does not: its supply sees max(P_el, 0))",),
+    f("losses.gear_efficiency", "1", "(0, 1] (planetary gearheads: 0.6–0.9)", "damper gearbox efficiency η_g: the link sees d/η_g, the gearbox dissipates (1 − η_g)·P_damper",),
+    f("losses.coulomb.link", "N·m", "≥ 0", "the link's Coulomb friction torque τ_c·tanh(q̇/v_c)",),
+    f("losses.coulomb.rotor", "N·m", "≥ 0 (a few mN·m)", "the damper rotor's Coulomb friction at the motor shaft (the joint sees n_d times it)",),
+    f("losses.coulomb.speed", "rad/s", "> 0", "smoothing speed v_c of tanh(q̇/v_c), at the joint",),
+    f("losses.storage.voltage", "V", "≥ 0", "storage voltage V_s: the regenerative branch conducts only while n_d k_t |q̇| > V_s + 2 V_D",),
+    f("losses.storage.diode_drop", "V", "≥ 0 (Schottky 0.2–0.5, silicon 0.6–1)", "forward drop V_D of one rectifier diode (two conduct)",),
+    f("losses.storage.efficiency", "1", "(0, 1]", "charging efficiency η_c: the share of V_s·|I| that is stored",),
+    f("losses.storage.width", "V", "≥ 0", "width of the threshold's smoothing in the planner's model (0: exact); the plants the movements run on use the exact law",),
 ];
 
 /// The pendulum study's set-up (`experiments/pendulum.toml`).
