@@ -123,7 +123,7 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",),
     f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",),
     // The hardware's optional losses (MODEL.md §9): an absent section is off. Defaults are
-    // none; the rig.s values and their sources are in docs/MODEL.md §9.
+    // none; the rig's values and their sources are in docs/MODEL.md §9.
     f("losses.servo.k_s", "N·m/A", "> 0 (hobby-servo motors: 0.003–0.03)", "servo motor torque (= back-EMF) constant",),
     f("losses.servo.r_s", "Ω", "≥ 0 (1–20)", "servo motor winding resistance",),
     f("losses.servo.n_s", "1", "> 0 (100–500)", "servo gear ratio, motor turns per output turn",),
