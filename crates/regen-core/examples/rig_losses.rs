@@ -24,19 +24,56 @@ fn e_rege(losses: Losses, trials: u64) -> (f64, f64) {
 fn main() {
     let trials: u64 = std::env::args().nth(1).map_or(3, |a| a.parse().unwrap());
     let gear = Some(0.7);
-    let coulomb = Some(Coulomb { link: 0.0, rotor: 0.001, speed: 0.05 });
-    let storage = |v: f64| Some(Storage { voltage: v, diode_drop: 0.3, efficiency: 0.9, width: 0.05 });
+    let coulomb = Some(Coulomb {
+        link: 0.0,
+        rotor: 0.001,
+        speed: 0.05,
+    });
+    let storage = |v: f64| {
+        Some(Storage {
+            voltage: v,
+            diode_drop: 0.3,
+            efficiency: 0.9,
+            width: 0.05,
+        })
+    };
     let show = |name: &str, l: Losses| {
         let (r, d) = e_rege(l, trials);
         println!("{name:40} E_rege = {r:.4} J per trial (rectifier+charging {d:.4} J)");
     };
     show("lossless", Losses::default());
-    show("gear 0.7", Losses { gear_efficiency: gear, ..Default::default() });
-    show("coulomb rotor 1 mN·m", Losses { coulomb, ..Default::default() });
+    show(
+        "gear 0.7",
+        Losses {
+            gear_efficiency: gear,
+            ..Default::default()
+        },
+    );
+    show(
+        "coulomb rotor 1 mN·m",
+        Losses {
+            coulomb,
+            ..Default::default()
+        },
+    );
     for v in [0.0, 1.0, 2.0, 3.7, 5.0] {
-        show(&format!("storage V_s = {v} V, V_D 0.3, η_c 0.9"), Losses { storage: storage(v), ..Default::default() });
+        show(
+            &format!("storage V_s = {v} V, V_D 0.3, η_c 0.9"),
+            Losses {
+                storage: storage(v),
+                ..Default::default()
+            },
+        );
     }
     for v in [1.0, 2.0, 3.7, 5.0] {
-        show(&format!("all: gear, coulomb, storage V_s = {v}"), Losses { gear_efficiency: gear, coulomb, storage: storage(v), ..Default::default() });
+        show(
+            &format!("all: gear, coulomb, storage V_s = {v}"),
+            Losses {
+                gear_efficiency: gear,
+                coulomb,
+                storage: storage(v),
+                ..Default::default()
+            },
+        );
     }
 }

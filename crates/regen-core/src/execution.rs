@@ -114,7 +114,12 @@ impl ExecutedPlant {
     /// a pulse touches is integrated sub-step by sub-step, each with the pulse's mean
     /// torque over it (so a pulse's impulse is exact whatever its timing); the others are
     /// the planner's RK4 step.
-    pub fn step(&self, k: usize, x: &State, u: &Vector3<f64>) -> (State, SVector<f64, { flow::COUNT }>) {
+    pub fn step(
+        &self,
+        k: usize,
+        x: &State,
+        u: &Vector3<f64>,
+    ) -> (State, SVector<f64, { flow::COUNT }>) {
         let dt = self.rk4.dt;
         let t0 = k as f64 * dt;
         if !self.touches(t0, t0 + dt) {

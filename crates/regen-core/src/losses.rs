@@ -196,7 +196,11 @@ pub type Scalar2 = [f64; 3];
 pub fn smooth_ramp(z: f64, w: f64) -> Scalar2 {
     if w > 0.0 {
         let s = (z * z + w * w).sqrt();
-        [0.5 * (z + s), 0.5 * (1.0 + z / s), 0.5 * w * w / (s * s * s)]
+        [
+            0.5 * (z + s),
+            0.5 * (1.0 + z / s),
+            0.5 * w * w / (s * s * s),
+        ]
     } else if z > 0.0 {
         [z, 1.0, 0.0]
     } else {
@@ -211,7 +215,11 @@ pub fn smooth_step(p: f64, eps: f64) -> Scalar2 {
     if eps > 0.0 {
         let r = (p * p + eps * eps).sqrt();
         let r3 = r * r * r;
-        [0.5 * (1.0 + p / r), 0.5 * eps * eps / r3, -1.5 * eps * eps * p / (r3 * r * r)]
+        [
+            0.5 * (1.0 + p / r),
+            0.5 * eps * eps / r3,
+            -1.5 * eps * eps * p / (r3 * r * r),
+        ]
     } else if p >= 0.0 {
         [1.0, 0.0, 0.0]
     } else {
@@ -289,7 +297,11 @@ impl ServoDrive {
             electrical,
             copper,
             gear: shaft_motor - p,
-            supply: if self.regenerative { electrical } else { electrical.max(0.0) },
+            supply: if self.regenerative {
+                electrical
+            } else {
+                electrical.max(0.0)
+            },
         }
     }
 }

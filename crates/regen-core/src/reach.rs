@@ -179,12 +179,12 @@ impl ReachSetup {
         }
         // With fixed damping the damper's kink is never visited, and without the positive
         // servo power no term is smoothed: one exact solve suffices.
-        let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 || self.weights.w_el > 0.0
-        {
-            &self.solver.smoothing
-        } else {
-            &[0.0]
-        };
+        let schedule: &[f64] =
+            if condition.varies_damping() || self.weights.w_pos > 0.0 || self.weights.w_el > 0.0 {
+                &self.solver.smoothing
+            } else {
+                &[0.0]
+            };
         let build = |eps: f64| {
             if eps == 0.0 {
                 exact.clone()

@@ -506,7 +506,9 @@ mod tests {
             }),
             ..Default::default()
         };
-        plant().with_losses(crate::losses::LossTerms::new(&losses, c.k_t, c.r_m, c.r_l, c.n_d))
+        plant().with_losses(crate::losses::LossTerms::new(
+            &losses, c.k_t, c.r_m, c.r_l, c.n_d,
+        ))
     }
 
     #[test]

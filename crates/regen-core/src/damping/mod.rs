@@ -353,9 +353,7 @@ impl DampingModule {
         let (d_r, d_d) = match self.scheme {
             Scheme::Dynamic => ([0.0; 3], [u, 1.0, 0.0]),
             Scheme::Regenerative => ([u, 1.0, 0.0], [0.0; 3]),
-            Scheme::Hybrid => {
-                self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink)
-            }
+            Scheme::Hybrid => self.hybrid_duties(u, self.smoothing, self.right_derivatives_at_kink),
             Scheme::Fixed { d } => {
                 let (r, s) = self.hybrid_duties(self.hybrid_command_for(d), 0.0, false);
                 return ([r[0], 0.0, 0.0], [s[0], 0.0, 0.0]);

@@ -59,7 +59,11 @@ fn busy_controls(n: usize) -> Vec<Control> {
             let t = k as f64 * 0.02;
             Vector3::new(
                 if t < 0.4 { 0.9 } else { -0.6 },
-                if t < 0.7 { std::f64::consts::FRAC_PI_3 } else { 0.2 },
+                if t < 0.7 {
+                    std::f64::consts::FRAC_PI_3
+                } else {
+                    0.2
+                },
                 0.5 + 0.45 * (9.0 * t).sin(),
             )
         })
@@ -77,7 +81,10 @@ fn balances_close(m: &Maccepa) -> SVector<f64, { flow::COUNT }> {
     let scale = e[flow::P_IN1].abs() + e[flow::P_IN2].abs();
     assert!(scale > 1e-2, "the test movement must move energy: {scale}");
     let close = |what: &str, a: f64, b: f64| {
-        assert!((a - b).abs() < 1e-5 * scale, "{what}: {a} vs {b} (scale {scale})");
+        assert!(
+            (a - b).abs() < 1e-5 * scale,
+            "{what}: {a} vs {b} (scale {scale})"
+        );
     };
     let es = |x: &State| m.spring_at(x).energy;
     close(
@@ -124,7 +131,12 @@ fn balances_close(m: &Maccepa) -> SVector<f64, { flow::COUNT }> {
         flow::P_CHARGING,
         flow::P_CIRCUIT_COPPER,
     ] {
-        assert!(e[k] >= -1e-12, "{} = {} must not be negative", Maccepa::NAMES[k], e[k]);
+        assert!(
+            e[k] >= -1e-12,
+            "{} = {} must not be negative",
+            Maccepa::NAMES[k],
+            e[k]
+        );
     }
     e
 }
@@ -200,8 +212,17 @@ fn the_servo_law_matches_finite_differences() {
         let dpp = (fp(p + h, t).d_p - fp(p - h, t).d_p) / (2.0 * h);
         let dpt = (fp(p, t + h).d_p - fp(p, t - h).d_p) / (2.0 * h);
         let dtt = (fp(p, t + h).d_t - fp(p, t - h).d_t) / (2.0 * h);
-        for (a, b) in [(v.d_p, dp), (v.d_t, dt), (v.d_pp, dpp), (v.d_pt, dpt), (v.d_tt, dtt)] {
-            assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{a} vs {b} at ({p}, {t})");
+        for (a, b) in [
+            (v.d_p, dp),
+            (v.d_t, dt),
+            (v.d_pp, dpp),
+            (v.d_pt, dpt),
+            (v.d_tt, dtt),
+        ] {
+            assert!(
+                (a - b).abs() < 1e-6 * (1.0 + b.abs()),
+                "{a} vs {b} at ({p}, {t})"
+            );
         }
     }
 }
@@ -274,7 +295,10 @@ fn the_storage_threshold_blocks_slow_braking_and_gives_the_circuit_law_above_it(
     });
     let lossless = model(Losses::default());
     for (u3, qdot) in [(0.3, 1.7), (0.8, -2.2)] {
-        let (a, b) = (zero.damper_torque(u3, qdot)[0], lossless.damper_torque(u3, qdot)[0]);
+        let (a, b) = (
+            zero.damper_torque(u3, qdot)[0],
+            lossless.damper_torque(u3, qdot)[0],
+        );
         assert!((a - b).abs() < 1e-12 * b.abs(), "{a} vs {b}");
     }
 }
@@ -307,7 +331,9 @@ fn every_term_at_once_balances() {
 fn points(n: usize, threshold_speed: Option<f64>) -> Vec<(State, Control)> {
     let mut s = 11u64;
     let mut next = |lo: f64, hi: f64| {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
     };
     (0..n)
@@ -344,7 +370,10 @@ fn close<const R: usize, const C: usize>(
     for i in 0..R {
         for j in 0..C {
             let (x, y) = (a[(i, j)], b[(i, j)]);
-            assert!((x - y).abs() <= tol * (1.0 + y.abs()), "{what}[{i},{j}]: {x} vs {y}");
+            assert!(
+                (x - y).abs() <= tol * (1.0 + y.abs()),
+                "{what}[{i},{j}]: {x} vs {y}"
+            );
         }
     }
 }
@@ -363,7 +392,10 @@ fn jacobians_match_differences(m: &Maccepa, pts: &[(State, Control)]) {
         for j in 0..6 {
             let mut d = State::zeros();
             d[j] = h;
-            fa.set_column(j, &((m.derivative(&(x + d), u) - m.derivative(&(x - d), u)) / (2.0 * h)));
+            fa.set_column(
+                j,
+                &((m.derivative(&(x + d), u) - m.derivative(&(x - d), u)) / (2.0 * h)),
+            );
             fsx.set_column(
                 j,
                 &((m.rk4_step(&rk4, &(x + d), u) - m.rk4_step(&rk4, &(x - d), u)) / (2.0 * h)),
@@ -374,7 +406,10 @@ fn jacobians_match_differences(m: &Maccepa, pts: &[(State, Control)]) {
         for j in 0..3 {
             let mut d = Control::zeros();
             d[j] = h;
-            fb.set_column(j, &((m.derivative(x, &(u + d)) - m.derivative(x, &(u - d))) / (2.0 * h)));
+            fb.set_column(
+                j,
+                &((m.derivative(x, &(u + d)) - m.derivative(x, &(u - d))) / (2.0 * h)),
+            );
             fsu.set_column(
                 j,
                 &((m.rk4_step(&rk4, x, &(u + d)) - m.rk4_step(&rk4, x, &(u - d))) / (2.0 * h)),
@@ -401,7 +436,10 @@ fn jacobians_match_finite_differences_with_each_term() {
         ),
         (
             Losses {
-                coulomb: Some(Coulomb { speed: 0.5, ..coulomb() }),
+                coulomb: Some(Coulomb {
+                    speed: 0.5,
+                    ..coulomb()
+                }),
                 ..Default::default()
             },
             None,
@@ -424,7 +462,10 @@ fn jacobians_match_finite_differences_with_each_term() {
             Losses {
                 servo: Some(servo(false)),
                 gear_efficiency: Some(0.7),
-                coulomb: Some(Coulomb { speed: 0.5, ..coulomb() }),
+                coulomb: Some(Coulomb {
+                    speed: 0.5,
+                    ..coulomb()
+                }),
                 storage: Some(storage(0.05)),
             },
             None,
@@ -452,7 +493,10 @@ fn the_generic_path_reproduces_the_fast_one_when_the_nonlinear_terms_vanish() {
     assert!(generic.losses.nonlinear());
     let rk4 = Rk4::new(0.02, 5).unwrap();
     for (x, u) in points(20, None) {
-        let (a, b) = (fast.rk4_step_linearized(&rk4, &x, &u), generic.rk4_step_linearized(&rk4, &x, &u));
+        let (a, b) = (
+            fast.rk4_step_linearized(&rk4, &x, &u),
+            generic.rk4_step_linearized(&rk4, &x, &u),
+        );
         close(&b.0, &a.0, 1e-13, "x⁺");
         close(&b.1, &a.1, 1e-12, "∂x⁺/∂x");
         close(&b.2, &a.2, 1e-12, "∂x⁺/∂u");
@@ -471,21 +515,30 @@ fn invalid_loss_fields_are_refused_by_name() {
         ),
         (
             Losses {
-                servo: Some(ServoDrive { eta_s: 0.0, ..servo(false) }),
+                servo: Some(ServoDrive {
+                    eta_s: 0.0,
+                    ..servo(false)
+                }),
                 ..Default::default()
             },
             "servo.eta_s",
         ),
         (
             Losses {
-                coulomb: Some(Coulomb { speed: 0.0, ..coulomb() }),
+                coulomb: Some(Coulomb {
+                    speed: 0.0,
+                    ..coulomb()
+                }),
                 ..Default::default()
             },
             "coulomb.speed",
         ),
         (
             Losses {
-                storage: Some(Storage { voltage: -1.0, ..storage(0.0) }),
+                storage: Some(Storage {
+                    voltage: -1.0,
+                    ..storage(0.0)
+                }),
                 ..Default::default()
             },
             "storage.voltage",

@@ -720,8 +720,8 @@ impl EnergyFlows<6, 3, { flow::COUNT }> for Maccepa {
                 // Each conducting interval's current through R_m + R_l, and the shorted
                 // motor's R_m (its torque d3_bar·q̇ during D_d).
                 let i_on = branch.at(x[1]).current[0];
-                pw[flow::P_CIRCUIT_COPPER] = branch.resistance * i_on * i_on * load
-                    + self.damper.d3_bar * dd[0] * w2;
+                pw[flow::P_CIRCUIT_COPPER] =
+                    branch.resistance * i_on * i_on * load + self.damper.d3_bar * dd[0] * w2;
             }
         }
         pw[flow::P_DAMPER_GEAR] = (1.0 - eta) * pw[flow::P_DAMPER];

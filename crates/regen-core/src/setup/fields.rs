@@ -123,7 +123,7 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",),
     f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",),
     // The hardware's optional losses (MODEL.md §9): an absent section is off. Defaults are
-    // none; the rig's values and their sources are in docs/MODEL.md §9.
+    // none; the rig's values, with their sources, are experiments/losses/rig.toml.
     f("losses.servo.k_s", "N·m/A", "> 0 (hobby-servo motors: 0.003–0.03)", "servo motor torque (= back-EMF) constant",),
     f("losses.servo.r_s", "Ω", "≥ 0 (1–20)", "servo motor winding resistance",),
     f("losses.servo.n_s", "1", "> 0 (100–500)", "servo gear ratio, motor turns per output turn",),
@@ -246,9 +246,18 @@ mod tests {
         }
     }
 
-    fn covered<S: Setup>() {
+    /// The packaged set-up and the packaged partial files of its kind laid over it (the
+    /// optional sections they set are then checked as the packaged set-up's fields are).
+    fn covered<S: Setup>(partials: &[&str]) {
         let mut paths = Vec::new();
         leaves("", &Value::Table(to_table(&S::packaged())), &mut paths);
+        for name in partials {
+            let text = crate::setup::packaged::file(name).unwrap();
+            let s: S = crate::setup::from_toml_str(text, name).unwrap();
+            leaves("", &Value::Table(to_table(&s)), &mut paths);
+        }
+        paths.sort();
+        paths.dedup();
         let docs = docs(S::NAME);
         for p in &paths {
             let n = docs
@@ -276,9 +285,15 @@ mod tests {
 
     #[test]
     fn every_field_of_every_set_up_is_documented_once() {
-        covered::<ReachSetup>();
-        covered::<PendulumSetup>();
-        covered::<CircuitSetup>();
+        let reach_partials: Vec<&str> = crate::setup::packaged::FILES
+            .iter()
+            .map(|(n, _)| *n)
+            .filter(|n| n.starts_with("variants/") || n.starts_with("losses/"))
+            .collect();
+        assert!(reach_partials.contains(&"losses/rig"));
+        covered::<ReachSetup>(&reach_partials);
+        covered::<PendulumSetup>(&[]);
+        covered::<CircuitSetup>(&[]);
         assert_eq!(doc("reach", "plant.inertia").unwrap().unit, "kg·m²");
         assert_eq!(
             doc("reach", "execution.plant.inertia").unwrap().path,

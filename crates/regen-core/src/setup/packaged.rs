@@ -18,6 +18,10 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../experiments/robustness.toml"),
     ),
     (
+        "losses/rig",
+        include_str!("../../experiments/losses/rig.toml"),
+    ),
+    (
         "sweeps/damper_design",
         include_str!("../../experiments/sweeps/damper_design.toml"),
     ),
@@ -48,6 +52,10 @@ pub const FILES: &[(&str, &str)] = &[
     (
         "variants/both",
         include_str!("../../experiments/variants/both.toml"),
+    ),
+    (
+        "variants/electrical",
+        include_str!("../../experiments/variants/electrical.toml"),
     ),
     (
         "variants/paper",
