@@ -7,20 +7,28 @@ use regen_core::reach::{ReachSetup, run_trial};
 use regen_core::setup::{self, Setup, packaged};
 use regen_core::targets::draw_trial_targets;
 
-/// Mean over `trials` of the per-trial E_rege and of the rectifier's and charging losses.
-fn e_rege(losses: Losses, trials: u64) -> (f64, f64) {
+/// Mean and standard deviation over `trials` of the per-trial E_rege, and the means of the
+/// rectifier's and charging losses and of the servos' E_in and E_el, J per trial.
+fn e_rege(losses: Losses, trials: u64) -> [f64; 5] {
     let mut s = ReachSetup::packaged();
     s.losses = losses;
     let spec = s.targets.spec(s.task.x0[0]);
-    let (mut rege, mut circuit) = (0.0, 0.0);
+    let (mut per_trial, mut circuit, mut e_in, mut e_el) = (Vec::new(), 0.0, 0.0, 0.0);
     for trial in 0..trials {
         let t = draw_trial_targets(&spec, s.targets.seed, trial, s.targets.per_trial).unwrap();
+        let mut rege = 0.0;
         for m in run_trial(&s, Condition::Fsfd, trial as usize, &t, None).unwrap() {
             rege += m.e_rege;
             circuit += m.losses.e_rectifier + m.losses.e_charging;
+            e_in += m.e_in;
+            e_el += m.losses.e_el;
         }
+        per_trial.push(rege);
     }
-    (rege / trials as f64, circuit / trials as f64)
+    let n = trials as f64;
+    let mean = per_trial.iter().sum::<f64>() / n;
+    let var = per_trial.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    [mean, var.sqrt(), circuit / n, e_in / n, e_el / n]
 }
 
 fn main() {
@@ -29,8 +37,10 @@ fn main() {
         setup::from_toml_str(packaged::file("losses/rig").unwrap(), "losses/rig").unwrap();
     let rig = rig.losses;
     let show = |name: &str, l: Losses| {
-        let (r, c) = e_rege(l, trials);
-        println!("{name:44} E_rege = {r:.4} J per trial (rectifier + charging {c:.4} J)");
+        let [r, sd, c, e_in, e_el] = e_rege(l, trials);
+        println!(
+            "{name:36} E_rege = {r:.3} ± {sd:.3} J (rectifier + charging {c:.3}; E_in {e_in:.3}, E_el {e_el:.3})"
+        );
     };
     println!("FSFD, {trials} trials of the packaged targets");
     show("lossless", Losses::default());
