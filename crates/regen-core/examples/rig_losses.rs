@@ -45,13 +45,48 @@ fn main() {
     println!("FSFD, {trials} trials of the packaged targets");
     show("lossless", Losses::default());
     let none = Losses::default();
-    show("gearbox alone", Losses { gear_efficiency: rig.gear_efficiency, ..none });
-    show("Coulomb friction alone", Losses { coulomb: rig.coulomb, ..none });
-    show("storage alone", Losses { storage: rig.storage, ..none });
+    show(
+        "gearbox alone",
+        Losses {
+            gear_efficiency: rig.gear_efficiency,
+            ..none
+        },
+    );
+    show(
+        "Coulomb friction alone",
+        Losses {
+            coulomb: rig.coulomb,
+            ..none
+        },
+    );
+    show(
+        "storage alone",
+        Losses {
+            storage: rig.storage,
+            ..none
+        },
+    );
     show("the rig (every term)", rig);
-    let at = |v: f64| Some(Storage { voltage: v, ..rig.storage.unwrap() });
+    let at = |v: f64| {
+        Some(Storage {
+            voltage: v,
+            ..rig.storage.unwrap()
+        })
+    };
     for v in [0.5, 1.0, 2.0, 5.0, 6.0, 8.0] {
-        show(&format!("storage alone, V_s = {v} V"), Losses { storage: at(v), ..none });
-        show(&format!("the rig with V_s = {v} V"), Losses { storage: at(v), ..rig });
+        show(
+            &format!("storage alone, V_s = {v} V"),
+            Losses {
+                storage: at(v),
+                ..none
+            },
+        );
+        show(
+            &format!("the rig with V_s = {v} V"),
+            Losses {
+                storage: at(v),
+                ..rig
+            },
+        );
     }
 }

@@ -339,10 +339,8 @@ fn points(n: usize, threshold_speed: Option<f64>) -> Vec<(State, Control)> {
     (0..n)
         .map(|_| {
             let mut qdot = next(-4.0, 4.0);
-            if let Some(v) = threshold_speed {
-                if (qdot.abs() - v).abs() < 0.05 {
-                    qdot += 0.1;
-                }
+            if threshold_speed.is_some_and(|v| (qdot.abs() - v).abs() < 0.05) {
+                qdot += 0.1;
             }
             let x = State::from([
                 next(-1.0, 1.0),

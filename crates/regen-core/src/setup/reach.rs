@@ -237,9 +237,10 @@ pub const MAX_EXTRA_STARTS: usize = 16;
 /// single movement outlasts a Ctrl-C by more.
 pub const MAX_MPC_WORK: usize = 100_000_000;
 
-/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu − w_rege P_rege
-/// + w_pos Σ max(P_in,i, 0)] + terminal·(q_N − q*)² + terminal_rest·(q̇_N² + θ̇1_N² + θ̇2_N²)`
-/// (the power terms are the model's, MODEL.md §7.5; zero in the paper's cost).
+/// `J = Σ dt·[w1 (q−q*)² + w2 F_s² + w3 (u3 − u3_ref)² + w4 uᵀu − w_rege P_rege +
+/// w_pos Σ max(P_in,i, 0) + w_el Σ P_el,i] + terminal·(q_N − q*)² +
+/// terminal_rest·(q̇_N² + θ̇1_N² + θ̇2_N²)` (the power terms are the model's, MODEL.md §7.5
+/// and §9.6; zero in the paper's cost).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReachWeights {
