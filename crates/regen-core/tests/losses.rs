@@ -106,3 +106,21 @@ fn w_el_without_the_servos_electrical_side_is_refused_by_name() {
         "{err}"
     );
 }
+
+#[test]
+fn a_coulomb_smoothing_too_narrow_for_the_integrator_is_refused() {
+    // The rig's 40 mN·m at the joint over 0.0036 kg·m² with 4 ms steps: v_c = 0.05 rad/s is
+    // stable (step × rate 0.89), 0.01 rad/s is not (4.4).
+    let text = packaged::file("losses/rig")
+        .unwrap()
+        .replace("speed = 0.05", "speed = 0.01");
+    let err = setup::from_toml_str::<ReachSetup>(&text, "test")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("losses.coulomb.speed") && err.contains("substeps"),
+        "{err}"
+    );
+    let more = format!("{text}\n[task]\nsubsteps = 25\n");
+    assert!(setup::from_toml_str::<ReachSetup>(&more, "test").is_ok());
+}

@@ -960,6 +960,26 @@ impl Setup for ReachSetup {
             &format!("below {why}: a wider band lets a link that does not move arrive"),
         )?;
         self.losses.validate().map_err(|e| within("losses", e))?;
+        if let Some(c) = &self.losses.coulomb {
+            // Near rest tanh(q̇/v_c) acts as a damping τ_c/v_c: RK4 is stable only while the
+            // step times its rate stays below 2.78; 2 keeps a margin.
+            let tau = c.link + self.damper.circuit.n_d * c.rotor;
+            let h = t.dt / t.substeps as f64;
+            let rate = tau / (c.speed * self.planning_plant().inertia);
+            if h * rate > 2.0 {
+                return Err(config(
+                    "losses.coulomb.speed",
+                    &format!(
+                        "= {} rad/s makes the friction near rest a damping τ_c/v_c that the \
+                         integrator cannot follow (step × rate = {:.3} > 2; RK4 is unstable \
+                         above 2.78): use speed >= {:.3e} rad/s or more task.substeps",
+                        c.speed,
+                        h * rate,
+                        tau * h / (2.0 * self.planning_plant().inertia)
+                    ),
+                ));
+            }
+        }
         if w.w_el != 0.0 && self.losses.servo.is_none() {
             return Err(config(
                 "weights.w_el",
