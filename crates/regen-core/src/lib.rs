@@ -5,6 +5,8 @@
 //!
 //! - [`circuit`]: the simulated test rig of the damping module (paper §III-D).
 //! - [`damping`]: the damping module (schemes, duty cycles, `d(u)`, `P_rege`).
+//! - [`losses`]: the hardware's optional loss terms (servo electrics, gearbox, Coulomb
+//!   friction, storage threshold).
 //! - [`models`]: the ideal-VIA pendulum and MACCEPA-VD, with Jacobians and energy flows.
 //! - [`integrator`], [`simulate`]: RK4 with exact discrete Jacobians and energy quadrature.
 //! - [`identify`]: segment sensitivities (states, parameters) for fitting the plant to logs.
@@ -28,6 +30,7 @@ pub mod execution;
 pub mod identify;
 pub mod ilqr;
 pub mod integrator;
+pub mod losses;
 pub mod metrics;
 pub mod models;
 pub mod ocp;

@@ -87,7 +87,8 @@ impl ReachSetup {
             ));
         }
         // The plant with the damper's drivetrain at its gear ratio (MODEL.md §4.7).
-        let plant = Maccepa::new(self.planning_plant(), self.damper.module()?.smoothed(eps))?;
+        let plant = Maccepa::new(self.planning_plant(), self.damper.module()?.smoothed(eps))?
+            .with_losses(self.planning_losses(&self.damper.circuit));
         Ok(Ocp {
             model: plant,
             cost: ReachCost {
@@ -99,6 +100,7 @@ impl ReachSetup {
                 energy: EnergyTerms {
                     w_rege: self.weights.w_rege,
                     w_pos: self.weights.w_pos,
+                    w_el: self.weights.w_el,
                     smoothing: eps * POWER_SCALE,
                     convex_reward: false,
                 },
@@ -177,11 +179,12 @@ impl ReachSetup {
         }
         // With fixed damping the damper's kink is never visited, and without the positive
         // servo power no term is smoothed: one exact solve suffices.
-        let schedule: &[f64] = if condition.varies_damping() || self.weights.w_pos > 0.0 {
-            &self.solver.smoothing
-        } else {
-            &[0.0]
-        };
+        let schedule: &[f64] =
+            if condition.varies_damping() || self.weights.w_pos > 0.0 || self.weights.w_el > 0.0 {
+                &self.solver.smoothing
+            } else {
+                &[0.0]
+            };
         let build = |eps: f64| {
             if eps == 0.0 {
                 exact.clone()
@@ -316,6 +319,8 @@ pub struct Movement {
     pub e_in: f64,
     pub e_in_pos: f64,
     pub e_rege: f64,
+    /// The loss terms' books (MODEL.md §9), J; zero for a term that is off.
+    pub losses: LossEnergies,
     /// `Σ_{k<N} F_s(x_k)² dt`, N²·s, and `Σ_{k<N} τ_s(x_k)² dt`, N²·m²·s: the spring force
     /// and torque the servos hold, in the quadrature of the paper's consumption proxy
     /// `w2·F_s²` (the running cost's, at each interval's start). Losses that grow with the
@@ -347,12 +352,42 @@ pub struct Movement {
     pub replan_ms_max: f64,
     pub replan_iterations_mean: f64,
     pub replan_failures: usize,
-    pub trajectory: Trajectory<6, 3, 7>,
+    pub trajectory: Trajectory<6, 3, { flow::COUNT }>,
     pub qddot: Vec<f64>,
     pub damping: Vec<f64>,
     pub p_rege: Vec<f64>,
     pub p_in1: Vec<f64>,
     pub p_in2: Vec<f64>,
+}
+
+/// A movement's energies of the loss terms (MODEL.md §9), J.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossEnergies {
+    /// The servos' supply energy `∫ Σ P_el,i dt` (what a driver that does not regenerate
+    /// draws: `∫ Σ max(P_el,i, 0) dt`).
+    pub e_el: f64,
+    pub e_servo_copper: f64,
+    pub e_servo_gear: f64,
+    pub e_servo_driver: f64,
+    pub e_damper_gear: f64,
+    pub e_coulomb: f64,
+    pub e_rectifier: f64,
+    pub e_charging: f64,
+}
+
+impl LossEnergies {
+    fn of(e: &nalgebra::SVector<f64, { flow::COUNT }>) -> Self {
+        Self {
+            e_el: e[flow::P_EL],
+            e_servo_copper: e[flow::P_SERVO_COPPER],
+            e_servo_gear: e[flow::P_SERVO_GEAR],
+            e_servo_driver: e[flow::P_SERVO_DRIVER],
+            e_damper_gear: e[flow::P_DAMPER_GEAR],
+            e_coulomb: e[flow::P_COULOMB],
+            e_rectifier: e[flow::P_RECTIFIER],
+            e_charging: e[flow::P_CHARGING],
+        }
+    }
 }
 
 /// Plan and execute one movement from `x` to `target` (movement `id` of its run, which
@@ -408,6 +443,7 @@ pub fn run_movement(
         e_in: e[flow::P_IN1] + e[flow::P_IN2],
         e_in_pos: e[flow::P_IN_POS],
         e_rege: e[flow::P_REGE],
+        losses: LossEnergies::of(&e),
         spring_force_sq: held_square(&obs, setup.task.dt, |o| o.spring_force),
         spring_torque_sq: held_square(&obs, setup.task.dt, |o| o.spring_torque),
         final_error: (end[0] - target).abs(),

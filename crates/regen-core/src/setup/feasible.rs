@@ -66,24 +66,42 @@ pub(crate) fn reach_link_moves(setup: &ReachSetup) -> Result<()> {
             model.spring(0.0, phi, u2[1]).torque.abs()
         })
         .fold(0.0, f64::max);
-    // What the spring must exceed before the link moves at all. The Coulomb friction of
-    // the link and of the damper's rotor (n_d² times it at the joint), once the model has
-    // them, add here: a spring that cannot overcome its friction is refused the same way.
-    let holding = plant.tau_ext.abs();
+    // What the spring must exceed before the link moves at all: the external torque and
+    // the Coulomb friction of the link and of the damper's rotor (n_d times it at the
+    // joint), when the set-up has it.
+    let losses = setup.planning_losses(&setup.damper.circuit);
+    let coulomb = losses.coulomb.map_or(0.0, |c| c.torque);
+    let holding = plant.tau_ext.abs() + coulomb;
     let drive = torque_max - holding;
     if drive <= 0.0 {
-        return Err(RegenError::Config(format!(
-            "plant.tau_ext = {} N·m: more than the spring can hold: its largest torque within \
-             bounds.u1 and bounds.u2 (plant.kappa = {} N/m, pretension up to bounds.u2[1] = {}) \
-             is {} N·m, so the link cannot be held at any target{}",
-            number(plant.tau_ext),
-            number(plant.kappa),
-            short(u2[1]),
-            short(torque_max),
-            implausible(setup)
-        )));
+        let (field, what) = if coulomb > 0.0 {
+            (
+                "plant.tau_ext, losses.coulomb",
+                format!(
+                    "|τ_ext| + the Coulomb friction (losses.coulomb.link + n_d · losses.coulomb.rotor) \
+                     = {} N·m + {} N·m",
+                    number(plant.tau_ext.abs()),
+                    short(coulomb)
+                ),
+            )
+        } else {
+            ("plant.tau_ext", format!("|τ_ext| = {} N·m", number(plant.tau_ext.abs())))
+        };
+        return Err(config(
+            field,
+            &format!(
+                "{what} is more than the spring can overcome: its largest torque within bounds.u1 \
+                 and bounds.u2 (plant.kappa = {} N/m, pretension up to bounds.u2[1] = {}) is {} N·m, \
+                 so the link cannot be moved to or held at any target{}",
+                number(plant.kappa),
+                short(u2[1]),
+                short(torque_max),
+                implausible(setup)
+            ),
+        ));
     }
-    let d_min = plant.friction + damper.coefficients(u3[0]).d;
+    // The damper's least braking as the link sees it (through the gearbox: d/η_g).
+    let d_min = plant.friction + damper.coefficients(u3[0]).d / losses.eta_g;
     let m = plant.inertia;
     let t = HORIZONS * setup.duration();
     // A step within the arrival band arrives without moving: with s_min = 0 the link must
@@ -276,10 +294,31 @@ mod tests {
         let err = reach_with(&[("plant.tau_ext", 2.0)])
             .unwrap_err()
             .to_string();
-        assert!(err.starts_with("plant.tau_ext = 2 N·m"), "{err}");
-        assert!(err.contains("more than the spring can hold"), "{err}");
+        assert!(err.starts_with("plant.tau_ext: |τ_ext| = 2 N·m is more"), "{err}");
+        assert!(err.contains("more than the spring can overcome"), "{err}");
         assert!(err.contains("is 0.8118 N·m"), "{err}");
         reach_with(&[("plant.tau_ext", -0.3)]).unwrap();
+    }
+
+    #[test]
+    fn coulomb_friction_the_spring_cannot_overcome_is_refused() {
+        // The spring's largest torque is 0.8118 N·m: the link's Coulomb friction and the
+        // rotor's, n_d = 40 times 10 mN·m at the joint, together 0.5 + 0.4 N·m, exceed it.
+        let with = |link: f64, rotor: f64| {
+            replace(
+                &ReachSetup::packaged(),
+                vec![
+                    ("losses.coulomb.link".into(), Value::Float(link)),
+                    ("losses.coulomb.rotor".into(), Value::Float(rotor)),
+                    ("losses.coulomb.speed".into(), Value::Float(0.5)),
+                ],
+            )
+        };
+        let err = with(0.5, 0.01).unwrap_err().to_string();
+        assert!(err.starts_with("plant.tau_ext, losses.coulomb: "), "{err}");
+        assert!(err.contains("= 0 N·m + 0.9 N·m is more than the spring can overcome"), "{err}");
+        // Within the spring's reach (0.5 + 0.2 N·m) the link moves: accepted.
+        with(0.5, 0.005).unwrap();
     }
 
     #[test]

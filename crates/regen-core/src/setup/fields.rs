@@ -59,6 +59,9 @@ pub const SETTINGS: &[&str] = &[
     "execution.disturbance.",
     "damper.scheme",
     "damper.u_r",
+    "losses.servo.regenerative",
+    "losses.coulomb.speed",
+    "losses.storage.width",
     "rig.u_r",
     "rig.settle_time",
     "rig.average_time",
@@ -125,6 +128,10 @@ const IDEAL_VIA: &str =
 /// The circuit test's bench.
 const BENCH: &str = "a bench circuit test: lab supplies, MOSFET H-bridges, microcontroller PWM";
 /// Model errors of robustness studies.
+/// The motors and gear trains inside such servos.
+const SERVO_MOTOR: &str = "the small DC motors and spur gear trains inside hobby and Dynamixel-class servos: k ≈ 3–30 mN·m/A, windings of 1–20 Ω, 100:1 to 500:1 at an efficiency of 0.5–0.8";
+/// The store of a regenerative damper and its rectifier.
+const STORAGE: &str = "the store of a regenerative damper: a supercapacitor or one to a few Li-ion cells (0.5–50 V) charged through a diode bridge (Schottky 0.2–0.5 V, silicon 0.6–1 V per diode) or a charger IC (0.5–1 efficient)";
 const MODEL_ERROR: &str =
     "model errors of a robustness study: within a factor of 5 of the nominal value";
 
@@ -212,6 +219,7 @@ pub const REACH: &[FieldDoc] = &[
     f("weights.terminal_rest", "s²/rad²", "≥ 0", "weight of the terminal rest term q̇_N² + θ̇1_N² + θ̇2_N² (end at rest)",),
     f("weights.w_rege", "1/J", "≥ 0", "weight of the regeneration reward −P_rege (the model's predicted regenerated power)",),
     f("weights.w_pos", "1/J", "≥ 0", "weight of the servos' positive power max(P_in1, 0) + max(P_in2, 0)",),
+    f("weights.w_el", "1/J", "≥ 0; > 0 needs [losses.servo]", "weight of the servos' electrical supply power Σ P_el,i (copper and gear losses included; MODEL.md §9); absent: 0",),
     f("metrics.band_rel", "1", "[0, 1)", "arrival band relative to the step |q* − q_0|",),
     f("metrics.band_abs", "rad", "(0, targets.s_min) (or half the target range when s_min = 0)", "the arrival band's floor",),
     f("targets.trials", "1", "[1, 100000], trials × per_trial ≤ 100000", "trials per condition",),
@@ -237,6 +245,21 @@ pub const REACH: &[FieldDoc] = &[
     f("execution.plant_scale.*", "1", "> 0", "a factor on a [plant] field of the executed plant",).typical(0.2, 5.0, MODEL_ERROR),
     f("execution.damper.*", "as [damper.circuit]", "as [damper.circuit]", "a [damper.circuit] field of the executed plant",).typical_as("damper.circuit"),
     f("execution.damper_scale.*", "1", "> 0", "a factor on a [damper.circuit] field of the executed plant",).typical(0.2, 5.0, MODEL_ERROR),
+    // The hardware's optional losses (MODEL.md §9): an absent section is off. Defaults are
+    // none; the rig's values, with their sources, are experiments/losses/rig.toml.
+    f("losses.servo.k_s", "N·m/A", "> 0", "servo motor torque (= back-EMF) constant",).typical(1e-3, 0.1, SERVO_MOTOR),
+    f("losses.servo.r_s", "Ω", "≥ 0", "servo motor winding resistance",).typical(0.3, 50.0, SERVO_MOTOR),
+    f("losses.servo.n_s", "1", "> 0", "servo gear ratio, motor turns per output turn",).typical(20.0, 2000.0, SERVO_MOTOR),
+    f("losses.servo.eta_s", "1", "(0, 1]", "servo gearhead efficiency η_s",).typical(0.3, 0.95, SERVO_MOTOR),
+    f("losses.servo.regenerative", "—", "true | false", "whether the servo's driver returns a negative electrical power to the supply (a hobby servo's does not: its supply sees max(P_el, 0))",),
+    f("losses.gear_efficiency", "1", "(0, 1]", "damper gearbox efficiency η_g: the link sees d/η_g, the gearbox dissipates (1 − η_g)·P_damper",).typical(0.4, 0.98, GEARHEAD),
+    f("losses.coulomb.link", "N·m", "≥ 0", "the link's Coulomb friction torque τ_c·tanh(q̇/v_c)",).typical_or_zero(1e-4, 0.5, JOINT),
+    f("losses.coulomb.rotor", "N·m", "≥ 0", "the damper rotor's Coulomb friction at the motor shaft (the joint sees n_d times it)",).typical_or_zero(1e-5, 0.02, DC_MOTOR),
+    f("losses.coulomb.speed", "rad/s", "> 0", "smoothing speed v_c of tanh(q̇/v_c), at the joint",),
+    f("losses.storage.voltage", "V", "≥ 0", "storage voltage V_s: the regenerative branch conducts only while n_d k_t |q̇| > V_s + 2 V_D",).typical_or_zero(0.5, 50.0, STORAGE),
+    f("losses.storage.diode_drop", "V", "≥ 0", "forward drop V_D of one rectifier diode (two conduct)",).typical_or_zero(0.1, 1.2, STORAGE),
+    f("losses.storage.efficiency", "1", "(0, 1]", "charging efficiency η_c: the share of V_s·|I| that is stored",).typical(0.5, 1.0, STORAGE),
+    f("losses.storage.width", "V", "≥ 0", "width of the threshold's smoothing in the planner's model (0: exact); the plants the movements run on use the exact law",),
 ];
 
 /// The pendulum study's set-up (`experiments/pendulum.toml`).
@@ -346,9 +369,18 @@ mod tests {
         }
     }
 
-    fn covered<S: Setup>() {
+    /// The packaged set-up and the packaged partial files of its kind laid over it (the
+    /// optional sections they set are then checked as the packaged set-up's fields are).
+    fn covered<S: Setup>(partials: &[&str]) {
         let mut paths = Vec::new();
         leaves("", &Value::Table(to_table(&S::packaged())), &mut paths);
+        for name in partials {
+            let text = crate::setup::packaged::file(name).unwrap();
+            let s: S = crate::setup::from_toml_str(text, name).unwrap();
+            leaves("", &Value::Table(to_table(&s)), &mut paths);
+        }
+        paths.sort();
+        paths.dedup();
         let docs = docs(S::NAME);
         for p in &paths {
             let n = docs
@@ -414,9 +446,15 @@ mod tests {
 
     #[test]
     fn every_field_of_every_set_up_is_documented_once() {
-        covered::<ReachSetup>();
-        covered::<PendulumSetup>();
-        covered::<CircuitSetup>();
+        let reach_partials: Vec<&str> = crate::setup::packaged::FILES
+            .iter()
+            .map(|(n, _)| *n)
+            .filter(|n| n.starts_with("variants/") || n.starts_with("losses/"))
+            .collect();
+        assert!(reach_partials.contains(&"losses/rig"));
+        covered::<ReachSetup>(&reach_partials);
+        covered::<PendulumSetup>(&[]);
+        covered::<CircuitSetup>(&[]);
         assert_eq!(doc("reach", "plant.inertia").unwrap().unit, "kg·m²");
         assert_eq!(
             doc("reach", "execution.plant.inertia").unwrap().path,
