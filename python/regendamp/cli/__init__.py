@@ -380,8 +380,10 @@ def summary(
 
 # The study commands (robustness, energy, report, sweep) live in studies.py; importing it
 # registers them on `app`, after the experiment commands, in the order `--help` lists them.
+# isort: off
 from . import studies  # noqa: E402, F401
 from . import identify  # noqa: E402, F401
+# isort: on
 
 if __name__ == "__main__":  # pragma: no cover
     entry()

@@ -6,7 +6,7 @@ sweep.md."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import pandas as pd
@@ -71,6 +71,12 @@ class Holdout:
     labels: list[dict[str, Any]]
     #: The study that ran it (None when read back), whose cache entries go after the commit.
     study: Study | None = None
+    #: Why a held-out row is no result, by (held-out point, condition): no verdict from it.
+    failed: dict[tuple[int, str], str] = field(default_factory=dict)
+
+    def failed_record(self) -> list[dict[str, Any]]:
+        """`failed` for the manifest."""
+        return [{"point": j, "condition": c, "why": why} for (j, c), why in self.failed.items()]
 
 
 def read_holdout(store: Store, meta: dict[str, Any], spec: Any) -> Holdout | None:
@@ -81,7 +87,9 @@ def read_holdout(store: Store, meta: dict[str, Any], spec: Any) -> Holdout | Non
         return None
     trials = store.read_table("sweep", "sweep_holdout.parquet", spec=Table("sweep_holdout.parquet", "", spec.columns))
     points = [p.get("point") for p in held.get("points", [])]
-    return Holdout(trials, int(held.get("seed", 0)), points, [p.get("values", {}) for p in held.get("points", [])])
+    failed = {(int(f["point"]), str(f["condition"])): str(f["why"]) for f in held.get("failed", [])}
+    labels = [p.get("values", {}) for p in held.get("points", [])]
+    return Holdout(trials, int(held.get("seed", 0)), points, labels, failed=failed)
 
 
 def reference_labels(sweep: Sweep) -> dict[str, Any]:
@@ -120,7 +128,9 @@ def rerun_held_out(
     h, seed = holdout_study(sweep, picks)
     run = h.run(store, executor, progress)
     assert run.trials is not None  # (a reach study has trials)
-    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in h.points], h)
+    why = sweep.failures(run.rows)
+    failed = {(int(r["point"]), str(r["condition"])): str(why[i]) for i, r in run.rows[why.notna()].iterrows()}
+    return Holdout(run.trials, seed, [None, *picks], [p.labels for p in h.points], h, failed)
 
 
 def holdout_study(sweep: Sweep, picks: list[int]) -> tuple[Study, int]:
@@ -191,12 +201,14 @@ def _at(sweep: Sweep, labels: Any) -> str:
 def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) -> list[tuple[str, cmp.Comparison]]:
     """Per figure metric and condition: every result point against the best (on the
     sweep's targets; a tie is "indistinguishable from the best"), and the best against the
-    reference design, on the sweep's targets (when the grid holds it) and on held-out ones."""
+    reference design, on the sweep's targets (when the grid holds it) and on held-out ones;
+    never against a row that is no result."""
     if result.trials is None:
         return []
     out = []
     ok = result.rows[sweep.failures(result.rows).isna()]
     ref = reference_point(sweep)
+    results = {(int(r["point"]), str(r["condition"])) for _, r in ok.iterrows()}
     for _, b in best_points(sweep, result.rows).iterrows():
         m, cond, best = b["metric"], b["condition"], int(b["point"])
         tm, unit = _trial_metric(m), _unit(sweep, m)
@@ -217,7 +229,7 @@ def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) 
                 unit=unit,
             )
             out.append((f"{label}, {cond}: against every point", c))
-        if ref is not None and ref != best:
+        if ref is not None and ref != best and (ref, cond) in results:
             c = cmp.between(
                 mine,
                 _trials(result.trials, ref, cond),
@@ -230,6 +242,8 @@ def design_comparisons(sweep: Sweep, result: StudyRun, holdout: Holdout | None) 
             out.append((f"{label}, {cond}: against the reference", c))
         if holdout is not None and best in holdout.points:
             j = holdout.points.index(best)
+            if {(0, cond), (j, cond)} & set(holdout.failed):
+                continue  # (a held-out row that is no result gives no verdict)
             c = cmp.between(
                 _trials(holdout.trials, j, cond),
                 _trials(holdout.trials, 0, cond),
@@ -301,12 +315,18 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str], holdout: Hol
             spread = f" ({compact(min(vals))}–{compact(max(vals))})"
         against = next((c for ctx, c in found if ctx == f"{label}: against the reference"), None)
         held = next((c for ctx, c in found if ctx.startswith(f"{label}: held out")), None)
+        against_cell = _verdict_cell(against, unit)
+        if against is None and reference_row_failed(sweep, result, r["condition"]):
+            against_cell = "the reference is no result"
+        held_cell = _verdict_cell(held, unit)
+        if held is None and held_out_failure(holdout, int(r["point"]), r["condition"]):
+            held_cell = "no result"
         lines.append(
             f"| {r['metric']} | {r['condition']} | {value} | {at} | {len(same)} of {len(every)}{spread} | "
-            f"{_verdict_cell(against, unit)} | {_verdict_cell(held, unit)} |"
+            f"{against_cell} | {held_cell} |"
         )
     if result.trials is not None:
-        lines += ["", *_design_sentences(sweep, result, found)]
+        lines += ["", *_design_sentences(sweep, result, found, holdout)]
     bad = sweep.failures(result.rows)
     failed = result.rows[bad.notna()]
     lines += [
@@ -325,13 +345,37 @@ def findings(sweep: Sweep, result: StudyRun, units: dict[str, str], holdout: Hol
     return "\n".join(lines).rstrip() + "\n"
 
 
+def reference_row_failed(sweep: Sweep, result: StudyRun, condition: str) -> bool:
+    """Whether the grid's reference design is a row that is no result for `condition`."""
+    ref = reference_point(sweep)
+    if ref is None:
+        return False
+    why = sweep.failures(result.rows)
+    rows = result.rows[(result.rows["point"] == ref) & (result.rows["condition"] == condition)]
+    return bool(len(rows)) and bool(why[rows.index].notna().any())
+
+
+def held_out_failure(holdout: Holdout | None, point: int, condition: str) -> str | None:
+    """Why the held-out rerun of `point` (or of the reference) gives no verdict, if it is
+    no result."""
+    if holdout is None or point not in holdout.points:
+        return None
+    j = holdout.points.index(point)
+    for k, name in ((j, f"point {point}"), (0, "the reference design")):
+        if (k, condition) in holdout.failed:
+            return f"{name} on held-out targets: {holdout.failed[(k, condition)]}"
+    return None
+
+
 def _verdict_cell(c: cmp.Comparison | None, unit: str) -> str:
     if c is None:
         return "—"
     return f"{c.difference_text(unit)}: {c.verdict}"
 
 
-def _design_sentences(sweep: Sweep, result: StudyRun, found: list[tuple[str, cmp.Comparison]]) -> list[str]:
+def _design_sentences(
+    sweep: Sweep, result: StudyRun, found: list[tuple[str, cmp.Comparison]], holdout: Holdout | None = None
+) -> list[str]:
     """One sentence per condition on the net energy, the design question: is the best
     design better than the reference, on targets it was not chosen on?"""
     out = []
@@ -342,6 +386,16 @@ def _design_sentences(sweep: Sweep, result: StudyRun, found: list[tuple[str, cmp
         if not every and held is None:
             continue
         same = sum(c.verdict == "tie" for c in every)
+        best = best_points(sweep, result.rows)
+        best = best[(best["metric"] == "E_net_mean") & (best["condition"] == cond)]
+        failure = held_out_failure(holdout, int(best["point"].iloc[0]), cond) if len(best) else None
+        if held is None and failure is not None:
+            out.append(
+                f"- {cond}: no verdict on held-out targets, where a row is no result "
+                f"({markdown_text(failure)}); {same} of {len(every)} other points are indistinguishable from the "
+                "grid's least net energy on the sweep's targets."
+            )
+            continue
         if held is None:
             out.append(f"- {cond}: the reference design is the least net energy's best point.")
             continue

@@ -331,6 +331,7 @@ def write(
             else {
                 "seed": holdout.seed,
                 "points": [{"point": i, "values": v} for i, v in zip(holdout.points, holdout.labels, strict=True)],
+                "failed": holdout.failed_record(),
             },
         }
 

@@ -19,7 +19,7 @@
 //! movements of quick checks (`task.steps = 3`) are accepted.
 
 use super::{ReachSetup, Setup, config, plausibility};
-use crate::error::{RegenError, Result, number};
+use crate::error::{Result, number};
 use crate::models::maccepa::Maccepa;
 
 /// How many movements' time the link is given to cover the smallest step: a link that
@@ -85,7 +85,10 @@ pub(crate) fn reach_link_moves(setup: &ReachSetup) -> Result<()> {
                 ),
             )
         } else {
-            ("plant.tau_ext", format!("|τ_ext| = {} N·m", number(plant.tau_ext.abs())))
+            (
+                "plant.tau_ext",
+                format!("|τ_ext| = {} N·m", number(plant.tau_ext.abs())),
+            )
         };
         return Err(config(
             field,
@@ -294,7 +297,10 @@ mod tests {
         let err = reach_with(&[("plant.tau_ext", 2.0)])
             .unwrap_err()
             .to_string();
-        assert!(err.starts_with("plant.tau_ext: |τ_ext| = 2 N·m is more"), "{err}");
+        assert!(
+            err.starts_with("plant.tau_ext: |τ_ext| = 2 N·m is more"),
+            "{err}"
+        );
         assert!(err.contains("more than the spring can overcome"), "{err}");
         assert!(err.contains("is 0.8118 N·m"), "{err}");
         reach_with(&[("plant.tau_ext", -0.3)]).unwrap();
@@ -310,13 +316,16 @@ mod tests {
                 vec![
                     ("losses.coulomb.link".into(), Value::Float(link)),
                     ("losses.coulomb.rotor".into(), Value::Float(rotor)),
-                    ("losses.coulomb.speed".into(), Value::Float(0.5)),
+                    ("losses.coulomb.speed".into(), Value::Float(1.0)),
                 ],
             )
         };
         let err = with(0.5, 0.01).unwrap_err().to_string();
         assert!(err.starts_with("plant.tau_ext, losses.coulomb: "), "{err}");
-        assert!(err.contains("= 0 N·m + 0.9 N·m is more than the spring can overcome"), "{err}");
+        assert!(
+            err.contains("= 0 N·m + 0.9 N·m is more than the spring can overcome"),
+            "{err}"
+        );
         // Within the spring's reach (0.5 + 0.2 N·m) the link moves: accepted.
         with(0.5, 0.005).unwrap();
     }
