@@ -628,7 +628,15 @@ def _en(t: dict[str, Any], variant: str, pert: str, mode: str, cond: str) -> Any
     row = e[(e["variant"] == variant) & (e["perturbation"] == pert) & (e["mode"] == mode) & (e["condition"] == cond)]
     if len(row) != 1:
         raise KeyError(f"no energy row {variant}/{pert}/{mode}/{cond}")
-    return row.iloc[0]
+    return _a_result(row.iloc[0], f"{variant}/{pert}/{mode}/{cond}")
+
+
+def _a_result(row: Any, what: str) -> Any:
+    """The row, if it is a result (no plan gave up, no error); else NoResult."""
+    gave_up = ("iteration_limit", "non_finite", "regularization_limit", "stopped")
+    if any(row.get(f"status_{x}", 0) > 0 for x in gave_up) or isinstance(row.get("error"), str):
+        raise NoResult(what)
+    return row
 
 
 def _energy_claims() -> None:
@@ -687,7 +695,7 @@ def _energy_claims() -> None:
             def row(t: dict[str, Any], cond: str = cond, pick: str = pick) -> Any:
                 e = t["energy"]
                 g = e[(e["part"] == "tradeoff") & (e["condition"] == cond)]
-                return g.loc[getattr(g["weight"], pick)()]
+                return _a_result(g.loc[getattr(g["weight"], pick)()], f"trade-off {cond}, {pick[3:]} weight")
 
             for key, col, fmt in (
                 ("weight", "weight", "{:g}"),
@@ -706,7 +714,7 @@ def _tradeoff_at(t: dict[str, Any], cond: str, weight: float) -> Any:
     g = e[(e["part"] == "tradeoff") & (e["condition"] == cond) & np.isclose(e["weight"], weight)]
     if len(g) != 1:
         raise KeyError(f"no trade-off point {cond}, w = {weight}")
-    return g.iloc[0]
+    return _a_result(g.iloc[0], f"trade-off {cond}, w = {weight:g}")
 
 
 def _tradeoff_claims() -> None:
