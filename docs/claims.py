@@ -98,6 +98,10 @@ def _tables(results: Path) -> dict[str, Any]:
             q = results / name / (f"sweep_{part}.parquet" if part == "trials" else f"sweep_{part}.csv")
             if q.exists():
                 t[f"{name}.{part}"] = read(q)
+        manifest = results / name / "sweep.json"
+        if manifest.exists():
+            held = (json.loads(manifest.read_text()).get("details") or {}).get("holdout") or {}
+            t[f"{name}.held_out_failed"] = held.get("failed", [])
     return t
 
 
@@ -546,6 +550,10 @@ def _held_out(t: dict[str, Any], study: str, cond: str) -> Any:
     d = t[f"{study}.comparisons"]
     row = d[d["context"].str.startswith(f"best E_net_mean, {cond}: held out")]
     if len(row) != 1:
+        # The sweep reran its chosen designs, but a held-out row is no result (its
+        # manifest says which): no verdict, never a number.
+        if any(f.get("condition") == cond for f in t.get(f"{study}.held_out_failed", [])):
+            raise NoResult(f"{study}: a held-out row of {cond}")
         raise KeyError(f"no held-out comparison in {study}")
     return cmp.Comparison.from_row(row.iloc[0])
 
