@@ -92,6 +92,17 @@ def test_a_replace_warns_of_the_fields_it_changes_only(warned):
     assert len(s.replace({"targets.seed": 3}).warnings()) == 1
 
 
+def test_a_fits_trial_values_are_quiet_and_its_result_is_not(warned):
+    """`identify` makes a set-up per trial value of its solver: those log nothing; the
+    same change outside `quiet()` warns once."""
+    base = rd.ReachSetup.default()
+    with plausibility.quiet():
+        base.replace({"damper.circuit.k_t": 30.0})
+    assert warned() == []
+    base.replace({"damper.circuit.k_t": 30.0})
+    assert len(warned()) == 1 and "damper.circuit.k_t" in warned()[0]
+
+
 def test_a_set_up_file_warns_with_its_path(warned, tmp_path):
     cfg = tmp_path / "rig.toml"
     cfg.write_text("[damper.circuit]\nk_t = 30.0\n")

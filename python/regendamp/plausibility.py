@@ -13,11 +13,28 @@ cannot move is refused (a `ConfigError`) by the core's checks, before any plan.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import logging
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 log = logging.getLogger("regendamp")
+
+#: Set-ups made inside `quiet()` log nothing: the fitted values are checked once, at the end.
+_quiet = contextvars.ContextVar("regendamp_plausibility_quiet", default=False)
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Log no implausible value of the set-ups made meanwhile: a fit's trial values
+    (`identify`) are not typed by hand, and its result is checked when it is written."""
+    token = _quiet.set(True)
+    try:
+        yield
+    finally:
+        _quiet.reset(token)
+
 
 #: The set-ups, by their field dictionaries' names, as docs/plausibility.md lists them.
 SETUPS = {
@@ -29,6 +46,8 @@ SETUPS = {
 
 def emit(records: Iterable[dict[str, Any]], origin: str = "") -> None:
     """Log each implausible value as one warning (`origin` leads, e.g. a file's path)."""
+    if _quiet.get():
+        return
     for r in records:
         log.warning("%s%s", origin, r["message"])
 

@@ -22,7 +22,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
-from .. import _core
+from .. import _core, plausibility
 from .._core import ReachSetup
 from ..errors import ConfigError, InvalidInput, NonFiniteError
 from .estimates import FittedField, bootstrap_summary, summarize
@@ -176,7 +176,8 @@ class PlantProblem:
         values = self.p0 * np.exp(z)
         changes: dict[str, Any] = {f.path: float(v) for f, v in zip(self.fields, values, strict=True)}
         changes["damper.circuit.n_d"] = n_d
-        return self.prior.replace(changes)
+        with plausibility.quiet():  # (the solver's trial values; the fitted ones warn once)
+            return self.prior.replace(changes)
 
     def _evaluate(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = v.tobytes()
