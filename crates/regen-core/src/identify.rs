@@ -250,6 +250,56 @@ mod tests {
     }
 
     #[test]
+    fn model_parameter_jacobian_holds_with_the_loss_terms() {
+        // ∂q̈/∂m = −q̈/m with the model's own q̈: the gearbox's d/η_g, Coulomb friction and
+        // the store's threshold (smoothed) included; each parameter against central differences.
+        use crate::losses::{Coulomb, LossTerms, Losses, Storage};
+        let losses = Losses {
+            gear_efficiency: Some(0.7),
+            coulomb: Some(Coulomb {
+                link: 0.02,
+                rotor: 0.001,
+                speed: 0.5,
+            }),
+            storage: Some(Storage {
+                voltage: 0.2,
+                diode_drop: 0.1,
+                efficiency: 0.9,
+                width: 0.1,
+            }),
+            ..Losses::default()
+        };
+        let terms = LossTerms::new(&losses, 0.0212, 21.2, 25.3, 40.0);
+        let lossy = |p: MaccepaParams| model(p).with_losses(terms);
+        let p0 = params();
+        let (x0, u) = inputs();
+        for (x, u) in [
+            (x0, u[3]),
+            (State::new(-0.4, -2.0, 0.2, 0.9, 3.0, -1.0), u[20]),
+        ] {
+            let j = lossy(p0).parameter_jacobian(&x, &u);
+            assert!((lossy(p0).derivative(&x, &u) - model(p0).derivative(&x, &u)).amax() > 1e-3);
+            for (col, param) in PlantParam::ALL.iter().enumerate() {
+                let v = param.get(&p0);
+                let h = 1e-7 * v;
+                let f = |v: f64| {
+                    let mut p = p0;
+                    param.set(&mut p, v);
+                    lossy(p).derivative(&x, &u)
+                };
+                let fd = (f(v + h) - f(v - h)) / (2.0 * h);
+                let err = (fd - j.column(col)).amax();
+                assert!(
+                    err <= 1e-6 * (1.0 + fd.amax()),
+                    "{}: fd {fd:?} exact {:?}",
+                    param.name(),
+                    j.column(col)
+                );
+            }
+        }
+    }
+
+    #[test]
     fn state_jacobian_matches_finite_differences() {
         let m = model(params());
         let rk4 = Rk4::new(0.02, 5).unwrap();

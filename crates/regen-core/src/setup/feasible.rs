@@ -331,6 +331,54 @@ mod tests {
     }
 
     #[test]
+    fn the_least_damping_is_the_dampers_through_its_gearbox() {
+        // The damper held near full braking (bounds.u3 = [0.95, 1]): the link sees d/η_g.
+        // A joint friction b just inside the bound with a lossless gearbox is refused with
+        // η_g = 0.5, which doubles the damper's share of the least damping.
+        let at = |friction: f64, eta: f64| {
+            let mut changes = vec![
+                (
+                    "bounds.u3".to_string(),
+                    Value::Array(vec![Value::Float(0.95), Value::Float(1.0)]),
+                ),
+                ("fixed.u3".to_string(), Value::Float(1.0)),
+                ("weights.u3_ref".to_string(), Value::Float(1.0)),
+                ("plant.friction".to_string(), Value::Float(friction)),
+            ];
+            if eta < 1.0 {
+                changes.push(("losses.gear_efficiency".to_string(), Value::Float(eta)));
+            }
+            replace(&ReachSetup::packaged(), changes)
+        };
+        let d = ReachSetup::packaged()
+            .damper
+            .module()
+            .unwrap()
+            .coefficients(0.95)
+            .d;
+        assert!(d > 0.0);
+        // The friction where the lossless set-up starts to be refused (bisection).
+        // (From 1 mN·m·s/rad: the packaged friction holds the rotor's, 0.2 mN·m·s/rad.)
+        let (mut lo, mut hi) = (1e-3, 1e4);
+        at(lo, 1.0).unwrap();
+        assert!(at(hi, 1.0).is_err());
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid, 1.0).is_ok() {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        // b + d is just inside the bound; b + 2d (η_g = 0.5) is d beyond it.
+        let b = lo - 0.5 * d;
+        assert!(b > 1e-3, "b* = {lo}, d = {d}");
+        at(b, 1.0).unwrap();
+        let err = at(b, 0.5).unwrap_err().to_string();
+        assert!(err.contains("the link cannot move"), "{err}");
+    }
+
+    #[test]
     fn reasonable_variations_are_never_refused() {
         // The packaged studies' grids and wider: inertia ×0.2…×10, friction ×0…×10, κ ×0.2…×5,
         // n_d 1…120, R_l 1…1000 Ω, k_t ×0.1…×3, the rotor 0…8e-7 kg·m² (the rotor study's).
