@@ -311,3 +311,26 @@ def test_an_error_raised_by_the_interrupt_is_told_as_the_interrupt():
         assert stop.value.exit_code == 130
     finally:
         interrupts.reset()
+
+
+def test_a_ctrl_c_raced_with_a_handler_switch_is_a_quiet_interrupt():
+    """A Ctrl-C that lands while the SIGINT handler is switched (CPython then writes an
+    unraisable `OSError: Signal 2 ignored due to race condition`, seen in CI after the
+    command's last `quiet_exit`) is recorded as the interrupt, without a traceback; any
+    other unraisable error still reaches the previous hook."""
+    from types import SimpleNamespace
+
+    from regendamp import interrupts
+
+    seen: list[object] = []
+    hook = interrupts.quiet_unraisable(seen.append)
+    interrupts.reset()
+    try:
+        hook(SimpleNamespace(exc_value=OSError(f"Signal {int(signal.SIGINT)} ignored due to race condition")))
+        assert seen == [] and interrupts.requested()
+        interrupts.reset()
+        other = SimpleNamespace(exc_value=OSError("Signal 15 ignored due to race condition"))
+        hook(other)
+        assert seen == [other] and not interrupts.requested()
+    finally:
+        interrupts.reset()

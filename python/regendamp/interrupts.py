@@ -39,13 +39,20 @@ def at_startup(signum: int, frame: Any) -> None:
     os._exit(130)
 
 
+def _raced(exc: BaseException | None) -> bool:
+    """CPython's word for a Ctrl-C that landed while the SIGINT handler was being switched
+    (it finds SIG_IGN or SIG_DFL where the signal was caught, e.g. at `quiet_exit`): the
+    same Ctrl-C, not an error."""
+    return isinstance(exc, OSError) and str(exc) == f"Signal {int(signal.SIGINT)} ignored due to race condition"
+
+
 def quiet_unraisable(hook: Any = None) -> Any:
     """A `sys.unraisablehook` that says nothing of a Ctrl-C Python had to swallow (it is
     recorded, and the run stops with 130); anything else goes to `hook` (the default)."""
     previous = hook or sys.__unraisablehook__
 
     def unraisable(info: Any) -> None:
-        if isinstance(info.exc_value, KeyboardInterrupt):
+        if isinstance(info.exc_value, KeyboardInterrupt) or _raced(info.exc_value):
             _requested.set()
             return
         previous(info)
