@@ -218,12 +218,12 @@ mod tests {
         }
     }
 
-    #[test]
-    fn model_parameter_jacobian_matches_finite_differences() {
-        // The continuous-time ∂f/∂p at single points, each parameter on its own.
+    /// The continuous-time ∂f/∂p of `model_of(params())` at two points, each parameter on
+    /// its own, against central differences.
+    fn check_parameter_jacobian(model_of: impl Fn(MaccepaParams) -> Maccepa) {
         let p0 = params();
         let (x0, u) = inputs();
-        let m0 = model(p0);
+        let m0 = model_of(p0);
         for (x, u) in [
             (x0, u[3]),
             (State::new(-0.4, -2.0, 0.2, 0.9, 3.0, -1.0), u[20]),
@@ -235,7 +235,7 @@ mod tests {
                 let f = |v: f64| {
                     let mut p = p0;
                     param.set(&mut p, v);
-                    model(p).derivative(&x, &u)
+                    model_of(p).derivative(&x, &u)
                 };
                 let fd = (f(v + h) - f(v - h)) / (2.0 * h);
                 let err = (fd - j.column(col)).amax();
@@ -250,9 +250,14 @@ mod tests {
     }
 
     #[test]
+    fn model_parameter_jacobian_matches_finite_differences() {
+        check_parameter_jacobian(model);
+    }
+
+    #[test]
     fn model_parameter_jacobian_holds_with_the_loss_terms() {
         // ∂q̈/∂m = −q̈/m with the model's own q̈: the gearbox's d/η_g, Coulomb friction and
-        // the store's threshold (smoothed) included; each parameter against central differences.
+        // the store's threshold (smoothed) included.
         use crate::losses::{Coulomb, LossTerms, Losses, Storage};
         let losses = Losses {
             gear_efficiency: Some(0.7),
@@ -271,32 +276,14 @@ mod tests {
         };
         let terms = LossTerms::new(&losses, 0.0212, 21.2, 25.3, 40.0);
         let lossy = |p: MaccepaParams| model(p).with_losses(terms);
-        let p0 = params();
+        // (The terms change the dynamics, so the check is not the lossless one again.)
         let (x0, u) = inputs();
-        for (x, u) in [
-            (x0, u[3]),
-            (State::new(-0.4, -2.0, 0.2, 0.9, 3.0, -1.0), u[20]),
-        ] {
-            let j = lossy(p0).parameter_jacobian(&x, &u);
-            assert!((lossy(p0).derivative(&x, &u) - model(p0).derivative(&x, &u)).amax() > 1e-3);
-            for (col, param) in PlantParam::ALL.iter().enumerate() {
-                let v = param.get(&p0);
-                let h = 1e-7 * v;
-                let f = |v: f64| {
-                    let mut p = p0;
-                    param.set(&mut p, v);
-                    lossy(p).derivative(&x, &u)
-                };
-                let fd = (f(v + h) - f(v - h)) / (2.0 * h);
-                let err = (fd - j.column(col)).amax();
-                assert!(
-                    err <= 1e-6 * (1.0 + fd.amax()),
-                    "{}: fd {fd:?} exact {:?}",
-                    param.name(),
-                    j.column(col)
-                );
-            }
-        }
+        assert!(
+            (lossy(params()).derivative(&x0, &u[3]) - model(params()).derivative(&x0, &u[3]))
+                .amax()
+                > 1e-3
+        );
+        check_parameter_jacobian(lossy);
     }
 
     #[test]
