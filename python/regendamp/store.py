@@ -28,7 +28,6 @@ import logging
 import os
 import platform
 import shutil
-import stat
 import sys
 import tempfile
 import threading
@@ -39,69 +38,25 @@ from typing import Any, ClassVar
 
 from . import _core
 from .atomic import is_real_folder as _real_folder
-from .atomic import is_regular as _regular
 from .atomic import matches as _matches
 from .atomic import read_regular, sha256
 from .atomic import temporary as _temporary
 from .cache import Cache
 from .errors import DamagedTable, InvalidInput
 from .interrupts import deferred_interrupts
+from .journal import CACHE_DIR, JOURNAL_SCHEMA, Recovery
+from .journal import journal_path as _journal
+from .journal import plain_name as _plain_name
 
 log = logging.getLogger("regendamp")
 
 MANIFEST_SCHEMA = "regendamp-manifest/1"
-#: A commit under way: what its renames are, so that a killed one can be finished.
-JOURNAL_SCHEMA = "regendamp-commit/1"
 #: The folder's lock file, held by every command while it writes.
 LOCK_NAME = ".regendamp.lock"
-#: Where cache entries live, inside the results folder.
-CACHE_DIR = ".cache"
 
 
 def now() -> _dt.datetime:
     return _dt.datetime.now(_dt.UTC)
-
-
-def _journal(folder: Path, unit: str) -> Path:
-    return folder / f".{unit}.commit"
-
-
-def _temporary_name(name: Any) -> bool:
-    """Whether a journal's name is of a temporary file in the folder itself."""
-    return (
-        isinstance(name, str)
-        and name.startswith(".")
-        and name.endswith(".tmp")
-        and "/" not in name
-        and "\x00" not in name
-    )
-
-
-def _plain_name(name: Any) -> bool:
-    """Whether a manifest's file name is a plain, visible file name of the folder itself:
-    a manifest is read from disk, and the store removes the files it lists."""
-    return (
-        isinstance(name, str)
-        and bool(name)
-        and not name.startswith(".")
-        and "/" not in name
-        and "\\" not in name
-        and "\x00" not in name
-        and Path(name).name == name
-    )
-
-
-def _cache_name(name: Any) -> bool:
-    """Whether a journal's name is of a cache entry: `.cache/<namespace>/<entry>.parquet`."""
-    if not isinstance(name, str):
-        return False
-    parts = name.split("/")
-    return (
-        len(parts) == 3
-        and parts[0] == CACHE_DIR
-        and all(_plain_name(n) for n in parts[1:])
-        and parts[2].endswith(".parquet")
-    )
 
 
 def versions() -> dict[str, Any]:
@@ -152,8 +107,9 @@ class _Hold:
     count: int = 1
 
 
-class Store:
-    """A results folder (see the module's docstring)."""
+class Store(Recovery):
+    """A results folder (see the module's docstring); finishing the commits killed runs
+    began is `journal.Recovery`'s."""
 
     # The folders whose lock this thread holds, with how often it took each: re-entrant in
     # one thread only. Another thread of the process takes the file lock like another
@@ -290,106 +246,6 @@ class Store:
     def holds_lock(self) -> bool:
         """Whether this thread holds the folder's lock (every writer must)."""
         return self.folder.resolve() in Store._held()
-
-    def journals(self) -> dict[str, dict[str, Any]]:
-        """The journals of commits that killed runs began, by unit, each one checked: a
-        regular file of our layout, its unit its name's, its files plain names of the
-        folder and its temporaries the folder's, no file it drops listed by another unit,
-        and each unit it makes stale (and not yet removed) computed from this one or
-        another it makes stale.
-        Reading changes nothing (a reader may call it)."""
-        out = {}
-        metas: dict[str, dict[str, Any]] | None = None
-        for path in sorted(self.folder.glob(".*.commit")):
-            try:
-                if not stat.S_ISREG(os.lstat(path).st_mode):
-                    continue  # not a file of ours (a FIFO would block the read)
-                rec = json.loads(read_regular(path))
-                unit, files, manifest = rec["unit"], rec["files"], rec["manifest"]
-                dropped, stale = rec["dropped"], rec["stale"]
-                forget = rec.setdefault("cache", [])  # (journals of earlier versions have none)
-                ok = (
-                    rec["schema"] == JOURNAL_SCHEMA
-                    and isinstance(unit, str)
-                    and path == _journal(self.folder, unit)
-                    and isinstance(files, dict)
-                    and isinstance(dropped, list)
-                    and isinstance(stale, list)
-                    and all(_plain_name(n) for n in [*files, *dropped])
-                    and all(_temporary_name(t) for t in [manifest, *files.values()])
-                    and all(isinstance(u, str) and _plain_name(f"{u}.json") for u in stale)
-                    and isinstance(forget, list)
-                    and all(_cache_name(n) for n in forget)
-                )
-                if ok:
-                    metas = self.manifests() if metas is None else metas
-                    others = {n for u, m in metas.items() if u != unit for n in m["files"]}
-                    ok = not others & set(dropped) and all(
-                        u not in metas or {unit, *stale} & set(metas[u].get("inputs") or {}) for u in stale
-                    )  # (a stale unit without a manifest any more: already removed)
-            except (OSError, ValueError, KeyError, TypeError, RecursionError):
-                ok = False
-            out[unit if ok else path.name] = rec if ok else {}
-        return out
-
-    def complete_commits(self) -> list[str]:
-        """Finish the commits that killed runs began (their journal was written, so every
-        file of theirs was whole): the renames not yet made, then the manifest, then the
-        removals; the units done. A journal that is not one of ours is removed."""
-        done = []
-        for unit, rec in self.journals().items():
-            if not rec:  # `unit` is the file's name then
-                with contextlib.suppress(OSError):
-                    (self.folder / unit).unlink()
-                continue
-            files, manifest = rec["files"], rec["manifest"]
-            with deferred_interrupts():
-                if (self.folder / manifest).is_file():  # cut short before its manifest
-                    (self.folder / f"{unit}.json").unlink(missing_ok=True)
-                    for name, tmp in files.items():
-                        if (self.folder / tmp).is_file():
-                            os.replace(self.folder / tmp, self.folder / name)
-                    os.replace(self.folder / manifest, self.folder / f"{unit}.json")
-                self._finish(unit, rec["dropped"], rec["stale"], rec["cache"])
-            done.append(unit)
-        return done
-
-    def _finish(self, unit: str, dropped: Iterable[str], stale: Iterable[str], cache: Iterable[str] = ()) -> None:
-        """A commit's last step: remove the files of the unit's previous version that the
-        new one does not write, the units computed from that version, the cache entries
-        whose results the unit now holds (`cache`: `.cache/<namespace>/<entry>`), then its
-        journal (so a kill before that is finished by the next writer)."""
-        for name in dropped:
-            if (self.folder / name).is_file():
-                (self.folder / name).unlink()
-        for other in stale:
-            self.remove(other)
-            log.info("removed %s: it was computed from other results of %s", other, unit)
-        cache = list(cache)
-        if cache and _real_folder(self.folder / CACHE_DIR):
-            for name in cache:
-                p = self.folder / name
-                if _real_folder(p.parent):  # (never through a link)
-                    p.unlink(missing_ok=True)
-            self.prune_cache()
-        _journal(self.folder, unit).unlink(missing_ok=True)
-
-    def clean_leftovers(self) -> list[Path]:
-        """Temporary files of runs that were killed before they could remove them."""
-        gone = []
-        for p in [*self.folder.glob(".*.tmp"), *self.folder.glob(".write-test-*")]:
-            if p.is_file():
-                p.unlink(missing_ok=True)
-                gone.append(p)
-        cache = self.folder / CACHE_DIR
-        if _real_folder(cache):  # (never through a link: its target is not ours to clean)
-            for root, _, names in os.walk(cache, followlinks=False):
-                for name in names:
-                    p = Path(root) / name
-                    if name.startswith(".") and name.endswith(".tmp") and _regular(p):
-                        p.unlink(missing_ok=True)
-                        gone.append(p)
-        return gone
 
     def transaction(
         self,
